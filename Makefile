@@ -1,0 +1,108 @@
+# clnerf - build, dependencies, tests, demo, bench.
+#   make            build ./clnerf
+#   make deps       install the Debian packages below (no-op when present)
+#   make test       install, build, run every test (PoCL, then kernel tests under Oclgrind)
+#   make test SANITIZE=1   the same with AddressSanitizer + UndefinedBehaviorSanitizer
+#   make demo       install, build, train + render + eval on the built-in scene
+#   make bench      clnerf bench
+
+# The one list of Debian packages the project needs (build, tests, benchmark reference).
+DEB_PACKAGES := build-essential pkg-config pocl-opencl-icd ocl-icd-opencl-dev opencl-headers \
+                libopenimageio-dev libjansson-dev libopenblas-dev oclgrind libcmocka-dev clang
+
+CC  ?= cc
+CXX ?= c++
+SANITIZE ?= 0
+ifeq ($(SANITIZE),1)
+BUILD := build-san
+SANFLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
+BIN := $(BUILD)/clnerf
+else
+BUILD := build
+SANFLAGS :=
+BIN := clnerf
+endif
+
+OPT ?= -O2
+WARN := -Wall -Wextra
+CFLAGS += -std=c11 $(OPT) -g $(WARN) -D_DEFAULT_SOURCE -MMD -MP $(SANFLAGS)
+CXXFLAGS += -std=c++17 $(OPT) -g $(WARN) -MMD -MP $(SANFLAGS)
+LDLIBS := -lOpenCL -ljansson -lOpenImageIO -lOpenImageIO_Util -lopenblas -lstdc++ -lm -lpthread
+LDFLAGS += $(SANFLAGS)
+
+SRC_C   := $(shell find src -name '*.c' | sort)
+SRC_CXX := $(shell find src -name '*.cpp' | sort)
+KERNELS := kernels/common.clh $(sort $(wildcard kernels/*.cl))
+OBJ     := $(SRC_C:%.c=$(BUILD)/%.o) $(SRC_CXX:%.cpp=$(BUILD)/%.o) $(BUILD)/kernels_embed.o
+LIBOBJ  := $(filter-out $(BUILD)/src/main.o,$(OBJ))
+
+TEST_SRC  := $(sort $(wildcard tests/test_*.c))
+TEST_BINS := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
+TEST_LIB  := $(patsubst %.c,$(BUILD)/%.o,tests/harness.c $(sort $(wildcard tests/ref/*.c)))
+
+.PHONY: all deps test demo bench clean check-deps tests
+all: $(BIN)
+
+# ---------------------------------------------------------------------------
+# dependencies: apt-get (through sudo when not root); a quick no-op when present
+deps:
+	@missing=""; for p in $(DEB_PACKAGES); do \
+	  dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+	  echo "make deps: installing$$missing"; \
+	  SUDO=""; [ "$$(id -u)" != 0 ] && SUDO=sudo; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $$missing; \
+	else echo "make deps: all packages present"; fi
+
+# ---------------------------------------------------------------------------
+# build
+$(BIN): $(OBJ)
+	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS)
+
+$(BUILD)/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -c -o $@ $<
+
+$(BUILD)/%.o: %.cpp
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXXFLAGS) -c -o $@ $<
+
+$(BUILD)/tools/embed: tools/embed.c
+	@mkdir -p $(dir $@)
+	$(CC) -O1 -o $@ $<
+
+$(BUILD)/kernels_embed.c: $(BUILD)/tools/embed $(KERNELS)
+	$(BUILD)/tools/embed $@ $(KERNELS)
+
+$(BUILD)/kernels_embed.o: $(BUILD)/kernels_embed.c
+	$(CC) $(CFLAGS) -w -c -o $@ $<
+
+# ---------------------------------------------------------------------------
+# tests: one cmocka binary per tests/test_*.c, linked with the library objects,
+# the harness and the plain-C references in tests/ref/
+$(BUILD)/tests/%: tests/%.c $(TEST_LIB) $(LIBOBJ)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -Isrc -Itests -o $@ $< $(TEST_LIB) $(LIBOBJ) $(LDFLAGS) $(LDLIBS) -lcmocka
+
+$(BUILD)/tests/%.o: tests/%.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -Isrc -Itests -c -o $@ $<
+
+tests: $(BIN) $(TEST_BINS)
+
+test: deps
+	$(MAKE) tests
+	BUILD=$(BUILD) CLNERF_BIN=$(abspath $(BIN)) SANITIZE=$(SANITIZE) bash tests/run.sh
+
+demo: deps
+	$(MAKE) $(BIN)
+	bash tools/demo.sh $(abspath $(BIN))
+
+bench: $(BIN)
+	./$(BIN) bench
+
+clean:
+	rm -rf build build-san clnerf
+
+-include $(shell find build build-san -name '*.d' 2>/dev/null)

@@ -1,0 +1,59 @@
+/* opt.h - the option table: one row per option (name, type, default, range, help,
+ * field offset) drives command-line parsing, config files, validation, --help and
+ * the printed effective configuration (as redis config.c does). */
+#ifndef CLNERF_OPT_H
+#define CLNERF_OPT_H
+
+#include <stddef.h>
+#include <stdio.h>
+
+#define OPT_STRLEN 512
+#define OPT_LISTMAX 16
+
+typedef enum { OPT_STR, OPT_INT, OPT_FLOAT, OPT_BOOL, OPT_INTLIST } OptType;
+
+typedef struct { int n; int v[OPT_LISTMAX]; } IntList;
+
+typedef struct OptDef {
+    const char *name;
+    OptType type;
+    const char *def;  /* default, as text ("" for an empty string or list) */
+    size_t off;       /* offset of the field in its struct */
+    double min, max;  /* inclusive range for numbers (and list items); min > max: unchecked */
+    const char *help;
+} OptDef;
+
+/* A set of tables parsed together, each filling its own struct. */
+typedef struct OptGroup {
+    const char *title;
+    const OptDef *defs; /* terminated by a row with name == NULL */
+    void *base;
+} OptGroup;
+
+#define OPT_S(st, field, name, def, help) {name, OPT_STR, def, offsetof(st, field), 1, 0, help}
+#define OPT_I(st, field, name, def, lo, hi, help) {name, OPT_INT, def, offsetof(st, field), lo, hi, help}
+#define OPT_F(st, field, name, def, lo, hi, help) {name, OPT_FLOAT, def, offsetof(st, field), lo, hi, help}
+#define OPT_B(st, field, name, def, help) {name, OPT_BOOL, def, offsetof(st, field), 1, 0, help}
+#define OPT_L(st, field, name, def, lo, hi, help) {name, OPT_INTLIST, def, offsetof(st, field), lo, hi, help}
+#define OPT_END {NULL, OPT_STR, NULL, 0, 0, 0, NULL}
+
+/* Applies every default. */
+void opt_defaults(const OptGroup *g, int ng);
+/* Sets one option from text; `where` names the source for errors ("command line",
+ * "configs/x.txt:12"). Returns 0 or CN_EINPUT with a recorded error. */
+int opt_set(const OptGroup *g, int ng, const char *key, const char *val, const char *where);
+const OptDef *opt_find(const OptGroup *g, int ng, const char *key, void **base);
+/* Parses argv[0..argc) ("--key value", "--key=value", "--flag"). Positional
+ * arguments are an error. Returns 0, CN_EINPUT, or -1 when --help/-h was given. */
+int opt_parse_argv(const OptGroup *g, int ng, int argc, char **argv);
+/* Reads a nerf-pytorch style "key = value" file (# comments, blank lines). */
+int opt_parse_file(const OptGroup *g, int ng, const char *path);
+/* Was the option set explicitly (command line or file) rather than by default? */
+int opt_was_set(const OptGroup *g, int ng, const char *key);
+void opt_help(FILE *f, const char *usage, const OptGroup *g, int ng);
+/* Prints "key = value" for every option of the groups (the effective configuration). */
+void opt_print(FILE *f, const OptGroup *g, int ng);
+/* Formats one option's current value. */
+const char *opt_format(const OptDef *d, const void *base, char *buf, size_t n);
+
+#endif

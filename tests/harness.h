@@ -1,0 +1,48 @@
+/* harness.h - shared test helpers: the OpenCL device under test, allclose with the
+ * worst element printed, seeded inputs, shared data lookup, and running the CLI. */
+#ifndef CLNERF_HARNESS_H
+#define CLNERF_HARNESS_H
+
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include "cl/clx.h"
+
+/* The device under test: $CLNERF_TEST_DEVICE, default "auto" (under Oclgrind the
+ * only platform is Oclgrind's). Opened once per process. */
+Clx *th_cl(void);
+/* True when running under Oclgrind (tests shrink their sizes: it is ~1000x slower). */
+int th_small(void);
+
+/* |got - ref| <= atol + rtol*|ref| for every element; prints the worst element
+ * (index, got, ref, error, allowed) and the count of failures. Returns 1 when close. */
+int th_allclose(const char *what, const float *got, const float *ref, size_t n, double atol, double rtol);
+int th_allclose_d(const char *what, const double *got, const double *ref, size_t n, double atol, double rtol);
+
+/* Seeded uniform values in [lo, hi). */
+void th_fill_uniform(float *x, size_t n, uint32_t seed, float lo, float hi);
+
+/* ../shared/data/<rel> if it exists (returns a static buffer), else NULL; under
+ * CI (CI=true) a missing shared data dir is a test failure, otherwise callers skip. */
+const char *th_shared(const char *rel);
+#define TH_SHARED_OR_SKIP(var, rel)                                                   \
+    const char *var = th_shared(rel);                                                 \
+    do {                                                                              \
+        if (!var) {                                                                   \
+            if (th_is_ci()) fail_msg("../shared/data/%s is missing (required under CI)", rel); \
+            print_message("SKIP: ../shared/data/%s not found\n", rel);                \
+            skip();                                                                   \
+        }                                                                             \
+    } while (0)
+int th_is_ci(void);
+
+/* Runs the clnerf binary ($CLNERF_BIN, default ./clnerf) with a shell-quoted
+ * argument string, capturing stdout+stderr into out (may be NULL). Returns the exit code. */
+int th_run_cli(const char *args, char *out, size_t outsz);
+/* A fresh temporary directory (removed at exit). */
+const char *th_tmpdir(void);
+
+#endif

@@ -1,0 +1,62 @@
+#!/usr/bin/env bash
+# tests/run.sh - runs every test binary on the default OpenCL device (PoCL here),
+# then the kernel tests (those that open a device, unless marked TH_NO_OCLGRIND)
+# under Oclgrind, which must report nothing. Prints "N passed, N failed" at the end.
+set -u
+BUILD=${BUILD:-build}
+cd "$(dirname "$0")/.."
+export CLNERF_BIN=${CLNERF_BIN:-$PWD/clnerf}
+if [ "${SANITIZE:-0}" = 1 ]; then
+  export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0}
+  export LSAN_OPTIONS=suppressions=$PWD/tests/lsan.supp:print_suppressions=0
+  export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+fi
+passed=0; failed=0; skipped=0; failures=()
+only=${TESTS:-}
+
+run_one() { # name, log, command...
+  local name=$1 log=$2; shift 2
+  local t0=$SECONDS
+  "$@" >"$log" 2>&1
+  local rc=$?
+  local p f s
+  p=$(grep -oE '\[  PASSED  \] [0-9]+' "$log" | grep -oE '[0-9]+$' | tail -1)
+  f=$(grep -oE '\[  FAILED  \] [0-9]+' "$log" | grep -oE '[0-9]+$' | tail -1)
+  s=$(grep -oE '\[  SKIPPED \] [0-9]+' "$log" | grep -oE '[0-9]+$' | tail -1)
+  p=${p:-0}; f=${f:-0}; s=${s:-0}
+  if [ $rc -ne 0 ] && [ "$f" = 0 ]; then f=1; fi
+  passed=$((passed + p)); failed=$((failed + f)); skipped=$((skipped + s))
+  if [ "$f" != 0 ]; then
+    failures+=("$name"); echo "FAIL $name (rc $rc, $((SECONDS - t0)) s)"; sed 's/^/    /' "$log" | tail -60
+  else
+    echo "ok   $name: $p passed, $s skipped ($((SECONDS - t0)) s)"
+  fi
+}
+
+mkdir -p "$BUILD/test-logs"
+for t in tests/test_*.c; do
+  name=$(basename "$t" .c)
+  [ -n "$only" ] && ! echo " $only " | grep -q " $name " && continue
+  run_one "$name" "$BUILD/test-logs/$name.log" "$BUILD/tests/$name"
+done
+
+# Oclgrind: a second OpenCL implementation that checks every access.
+if [ "${NO_OCLGRIND:-0}" != 1 ] && command -v oclgrind >/dev/null; then
+  for t in tests/test_*.c; do
+    name=$(basename "$t" .c)
+    [ -n "$only" ] && ! echo " $only " | grep -q " $name " && continue
+    grep -q 'th_cl()' "$t" || continue
+    grep -q 'TH_NO_OCLGRIND' "$t" && continue
+    log="$BUILD/test-logs/$name.oclgrind.log"
+    run_one "$name (oclgrind)" "$log" oclgrind --check-api --data-races --uninitialized "$BUILD/tests/$name"
+    if grep -qE 'Invalid (read|write)|Uninitiali[sz]ed|data race|runtime error detected|Oclgrind - ' "$log"; then
+      echo "FAIL $name (oclgrind reported errors)"; grep -E -A4 'Invalid|Uninitiali|race|error' "$log" | head -40
+      failures+=("$name (oclgrind reports)"); failed=$((failed + 1))
+    fi
+  done
+fi
+
+echo
+[ ${#failures[@]} -gt 0 ] && echo "failed: ${failures[*]}"
+echo "tests: $passed passed, $failed failed, $skipped skipped"
+[ "$failed" = 0 ]
