@@ -1,0 +1,49 @@
+/* config.h - the training configuration: nerf-pytorch's option names, in one
+ * option table (config.c) used for config files, --KEY VALUE overrides, --help,
+ * validation and the run directory's effective config. */
+#ifndef CLNERF_CONFIG_H
+#define CLNERF_CONFIG_H
+
+#include "../cli/opt.h"
+
+typedef struct NerfConfig {
+    /* nerf-pytorch keys */
+    char expname[OPT_STRLEN], basedir[OPT_STRLEN], datadir[OPT_STRLEN], dataset_type[OPT_STRLEN];
+    int netdepth, netwidth, netdepth_fine, netwidth_fine;
+    int N_rand;
+    double lrate;
+    int lrate_decay;
+    int chunk, netchunk;
+    int no_batching, no_reload;
+    char ft_path[OPT_STRLEN];
+    int N_samples, N_importance;
+    double perturb;
+    int use_viewdirs, i_embed, multires, multires_views;
+    double raw_noise_std;
+    int render_only, render_test;
+    int render_factor;
+    int precrop_iters;
+    double precrop_frac;
+    int testskip;
+    int white_bkgd, half_res, lindisp, spherify, llffhold, no_ndc;
+    char shape[OPT_STRLEN];
+    int factor;
+    int i_print, i_img, i_weights, i_testset, i_video;
+    IntList skips;            /* not a nerf-pytorch flag (it hard-codes [4]); the seed varies it */
+    /* clnerf keys */
+    char model[OPT_STRLEN];   /* "nerf" (vanilla) or "ngp" (fast mode) */
+    int N_iters;              /* nerf-pytorch's hard-coded 200000 + 1 as a key */
+    int downscale;            /* integer area-filter factor (half_res is downscale 2) */
+    double adam_beta1, adam_beta2, adam_eps;
+    int seed;
+} NerfConfig;
+
+/* The option rows (terminated), and a group for opt_* functions. */
+extern const OptDef nerf_config_defs[];
+void nerf_config_group(NerfConfig *cfg, OptGroup *g);
+void nerf_config_defaults(NerfConfig *cfg);
+/* Cross-field checks (skip index beyond depth, N_importance with no fine net, ...):
+ * 0 or CN_EINPUT naming the key. `where` names the source. */
+int nerf_config_validate(const NerfConfig *cfg, const char *where);
+
+#endif
