@@ -1,0 +1,78 @@
+/* model.h - the interface every model (vanilla NeRF: nerf.c; fast mode: ngp.c)
+ * gives the training loop, the renderer, checkpoints and bench. A model owns one
+ * flat parameter buffer with its gradients and Adam moments in the same layout;
+ * `tensors` names slices of it (nerf-pytorch names for the vanilla model), which
+ * is what checkpoints and --init-weights read and write. */
+#ifndef CLNERF_MODEL_H
+#define CLNERF_MODEL_H
+
+#include "../cl/clx.h"
+#include "../scene/scene.h"
+#include "../train/config.h"
+
+typedef struct ModelTensor {
+    char name[96];
+    int ndim;
+    int shape[4];
+    size_t off;  /* offset in floats into the parameter buffer */
+    size_t n;    /* element count */
+} ModelTensor;
+
+/* A batch of rays on the device (R rays): origins, directions (scene convention),
+ * unit view directions, bounds, and for training the target colours (R x 3). */
+typedef struct RayBatch {
+    int R;
+    cl_mem o, d, vd, near, far;
+    cl_mem target; /* NULL when rendering */
+} RayBatch;
+
+/* Per-ray outputs (device buffers of R, or R*3 for rgb); the *0 ones are the coarse
+ * network's (NULL when the model has none). */
+typedef struct RenderOut {
+    cl_mem rgb, depth, acc, disp;
+    cl_mem rgb0, depth0, acc0, disp0;
+} RenderOut;
+
+typedef struct StepStats {
+    float loss;      /* total loss (coarse + fine) */
+    float mse;       /* fine (final) MSE, for train PSNR */
+    float mse0;      /* coarse MSE (0 if none) */
+    double flops;    /* model FLOPs of this step (for utilisation) */
+    long samples;    /* samples evaluated */
+} StepStats;
+
+typedef struct Model {
+    const char *type;      /* "nerf" or "ngp" */
+    Clx *c;
+    NerfConfig cfg;        /* copy */
+    int ntensors;
+    ModelTensor *tensors;
+    size_t nparams;
+    cl_mem params, grads, adam_m, adam_v;
+    int adam_t;            /* Adam steps taken */
+    void *impl;
+    /* One training step on a batch: forward, loss, backward, Adam with lr. */
+    int (*train_step)(struct Model *m, const RayBatch *b, int step, double lr, StepStats *st);
+    /* Eval-mode render (no perturb, no noise, deterministic pdf), chunked by cfg.chunk;
+     * out buffers are allocated by the caller with R (or R*3) floats. */
+    void (*render)(struct Model *m, const RayBatch *b, RenderOut *out);
+    /* Optional: per-step scene-dependent state (occupancy grid...) saved with checkpoints
+     * as extra tensors: the model lists them in tensors with names starting "state.". */
+    void (*destroy)(struct Model *m);
+} Model;
+
+/* Creates the model given by cfg->model ("nerf" or "ngp") with seeded init.
+ * Returns NULL with a recorded error (CN_EINPUT for a bad architecture). */
+Model *model_create(Clx *c, const NerfConfig *cfg, const Scene *s);
+void model_destroy(Model *m);
+const ModelTensor *model_tensor(const Model *m, const char *name);
+
+/* Constructors (model.c dispatches on cfg->model). */
+Model *nerf_model_create(Clx *c, const NerfConfig *cfg, const Scene *s);
+Model *ngp_model_create(Clx *c, const NerfConfig *cfg, const Scene *s);
+
+/* Helpers for implementations: allocate params/grads/moments for `n` floats
+ * (grads, m, v zeroed) after the tensor table is filled. */
+void model_alloc_params(Model *m);
+
+#endif
