@@ -387,6 +387,10 @@ void clx_copy(Clx *c, cl_mem dst, cl_mem src, size_t bytes) {
     if (bytes) CL_CHECK(clEnqueueCopyBuffer(c->q, src, dst, 0, 0, bytes, 0, NULL, NULL));
 }
 
+void clx_copy_region(Clx *c, cl_mem dst, size_t dst_off, cl_mem src, size_t src_off, size_t bytes) {
+    if (bytes) CL_CHECK(clEnqueueCopyBuffer(c->q, src, dst, src_off, dst_off, bytes, 0, NULL, NULL));
+}
+
 void clx_run(Clx *c, cl_kernel k, cl_uint dim, const size_t *global, const size_t *local) {
     size_t g[3];
     for (cl_uint i = 0; i < dim; i++) {

@@ -94,6 +94,8 @@ void clx_read(Clx *c, cl_mem m, void *host, size_t bytes);
 void clx_read_at(Clx *c, cl_mem m, size_t offset, void *host, size_t bytes);
 void clx_fill0(Clx *c, cl_mem m, size_t bytes);
 void clx_copy(Clx *c, cl_mem dst, cl_mem src, size_t bytes);
+/* Device-to-device copy of a region (offsets in bytes). */
+void clx_copy_region(Clx *c, cl_mem dst, size_t dst_off, cl_mem src, size_t src_off, size_t bytes);
 
 /* Launch: global sizes are rounded up to a multiple of local (kernels guard with
  * if (i < n)); local may be NULL. */

@@ -1,15 +1,155 @@
-/* info.c - `clnerf info`. */
+/* info.c - `clnerf info`: loads a dataset's cameras (without decoding images unless
+ * --images) and prints its format, split counts, resolution, intrinsics, bounds,
+ * normalisation and the extent of the camera positions; --cameras writes every
+ * camera as JSON (atomically). */
+#include <jansson.h>
+#include <math.h>
+#include <stdio.h>
 #include <string.h>
 
+#include "../cli/opt.h"
+#include "../scene/scene.h"
 #include "../util/util.h"
 #include "cmd.h"
 
-void help_info(FILE *f) { fprintf(f, "usage: clnerf info ...\n(not built yet in this version)\n"); }
+typedef struct {
+    char data[OPT_STRLEN];
+    char dataset_type[OPT_STRLEN];
+    int downscale;
+    int white_bkgd;
+    int test_every;
+    int images;
+    char cameras[OPT_STRLEN];
+} InfoOpts;
 
+static const OptDef info_opts[] = {
+    OPT_S(InfoOpts, data, "data", "", "dataset directory (required)"),
+    OPT_S(InfoOpts, dataset_type, "dataset_type", "auto", "auto, blender, klevr or transforms"),
+    OPT_I(InfoOpts, downscale, "downscale", "1", 1, 64, "integer area-filter factor for images and intrinsics"),
+    OPT_B(InfoOpts, white_bkgd, "white_bkgd", "true", "composite RGBA onto white (else black)"),
+    OPT_I(InfoOpts, test_every, "test_every", "8", 0, 1000000, "transforms.json without splits: every Nth frame is a test view (0: none)"),
+    OPT_B(InfoOpts, images, "images", "false", "also decode every image (checks them; slower)"),
+    OPT_S(InfoOpts, cameras, "cameras", "", "write every camera to this JSON file"),
+    OPT_END,
+};
+
+static InfoOpts g_o;
+static const OptGroup groups[] = {{"options", info_opts, &g_o}};
+
+void help_info(FILE *f) {
+    opt_help(f, "usage: clnerf info --data DIR [--dataset_type T] [--downscale N] [--white_bkgd B] [--cameras FILE.json]\n"
+                "Prints a dataset's format, images per split, resolution, focal (fx, fy), cx, cy, near/far or box,\n"
+                "world normalisation and the camera positions' extent, from the cameras alone.",
+             groups, 1);
+}
+
+// --- the printout --------------------------------------------------------------------
+static void print_info(const Scene *s) {
+    const Camera *c0 = &s->cams[0];
+    printf("format         %s\n", s->format);
+    printf("directory      %s\n", s->dir);
+    printf("images         train %d, val %d, test %d (%d cameras)\n", s->count[SPLIT_TRAIN], s->count[SPLIT_VAL],
+           s->count[SPLIT_TEST], s->ncam);
+    printf("resolution     %dx%d (downscale %d)\n", c0->w, c0->h, g_o.downscale);
+    float lo[4] = {c0->fx, c0->fy, c0->cx, c0->cy}, hi[4] = {c0->fx, c0->fy, c0->cx, c0->cy};
+    float nlo = c0->near, nhi = c0->near, flo = c0->far, fhi = c0->far;
+    double pmin[3], pmax[3];
+    for (int k = 0; k < 3; k++) pmin[k] = pmax[k] = c0->c2w_orig[k * 4 + 3];
+    for (int i = 0; i < s->ncam; i++) {
+        const Camera *c = &s->cams[i];
+        float v[4] = {c->fx, c->fy, c->cx, c->cy};
+        for (int k = 0; k < 4; k++) { lo[k] = fminf(lo[k], v[k]); hi[k] = fmaxf(hi[k], v[k]); }
+        nlo = fminf(nlo, c->near); nhi = fmaxf(nhi, c->near);
+        flo = fminf(flo, c->far); fhi = fmaxf(fhi, c->far);
+        for (int k = 0; k < 3; k++) {
+            pmin[k] = fmin(pmin[k], c->c2w_orig[k * 4 + 3]);
+            pmax[k] = fmax(pmax[k], c->c2w_orig[k * 4 + 3]);
+        }
+    }
+    static const char *const iname[4] = {"fx", "fy", "cx", "cy"};
+    printf("intrinsics    ");
+    for (int k = 0; k < 4; k++) {
+        if (lo[k] == hi[k]) printf(" %s %.3f", iname[k], lo[k]);
+        else printf(" %s %.3f..%.3f", iname[k], lo[k], hi[k]);
+    }
+    printf(" (pixels)\n");
+    if (s->ray_box)
+        printf("bounds         per ray from the box (slab); camera near %.4g..%.4g, far %.4g..%.4g\n", nlo, nhi, flo, fhi);
+    else if (nlo == nhi && flo == fhi)
+        printf("bounds         near %g, far %g\n", nlo, flo);
+    else
+        printf("bounds         near %.4g..%.4g, far %.4g..%.4g (per camera, from the box)\n", nlo, nhi, flo, fhi);
+    printf("box            [%g, %g] x [%g, %g] x [%g, %g] (normalised world)\n", s->box_min[0], s->box_max[0],
+           s->box_min[1], s->box_max[1], s->box_min[2], s->box_max[2]);
+    printf("normalisation  scale (%g, %g, %g), offset (%g, %g, %g)%s\n", s->norm_scale[0], s->norm_scale[1],
+           s->norm_scale[2], s->norm_offset[0], s->norm_offset[1], s->norm_offset[2],
+           s->norm_scale[0] == 1 && s->norm_scale[1] == 1 && s->norm_scale[2] == 1 && s->norm_offset[0] == 0 &&
+                   s->norm_offset[1] == 0 && s->norm_offset[2] == 0 ? " (none)" : "");
+    printf("rays           pixel_offset %d, normalize_dirs %d, ray_box %d, white_bkgd %d\n", s->pixel_offset,
+           s->normalize_dirs, s->ray_box, s->white_bkgd);
+    if (strcmp(s->format, "transforms") == 0) printf("aabb_scale     %g\n", s->aabb_scale);
+    printf("positions      x [%.4f, %.4f]  y [%.4f, %.4f]  z [%.4f, %.4f] (dataset world)\n", pmin[0], pmax[0],
+           pmin[1], pmax[1], pmin[2], pmax[2]);
+}
+
+// --- --cameras JSON --------------------------------------------------------------------------
+static json_t *vec3(const float *v) { return json_pack("[fff]", (double)v[0], (double)v[1], (double)v[2]); }
+
+static json_t *cameras_json(const Scene *s) {
+    json_t *root = json_object(), *cams = json_array();
+    json_object_set_new(root, "format", json_string(s->format));
+    json_object_set_new(root, "dir", json_string(s->dir));
+    json_object_set_new(root, "normalization",
+                        json_pack("{s:o, s:o}", "scale", vec3(s->norm_scale), "offset", vec3(s->norm_offset)));
+    for (int i = 0; i < s->ncam; i++) {
+        const Camera *c = &s->cams[i];
+        json_t *m = json_array();
+        for (int r = 0; r < 4; r++)
+            json_array_append_new(m, json_pack("[ffff]", c->c2w_orig[r * 4], c->c2w_orig[r * 4 + 1],
+                                               c->c2w_orig[r * 4 + 2], c->c2w_orig[r * 4 + 3]));
+        json_array_append_new(cams, json_pack("{s:s, s:i, s:s, s:s, s:i, s:i, s:f, s:f, s:f, s:f, s:o, s:f, s:f}",
+                                              "split", split_names[c->split], "frame", c->frame, "file", c->file,
+                                              "name", c->name, "width", c->w, "height", c->h, "fx", (double)c->fx,
+                                              "fy", (double)c->fy, "cx", (double)c->cx, "cy", (double)c->cy, "c2w",
+                                              m, "near", (double)c->near, "far", (double)c->far));
+    }
+    json_object_set_new(root, "cameras", cams);
+    return root;
+}
+
+static int dump_json(FILE *f, void *arg) {
+    if (json_dumpf((json_t *)arg, f, JSON_INDENT(1) | JSON_REAL_PRECISION(10))) return CN_ERUNTIME;
+    return fputc('\n', f) == EOF ? CN_ERUNTIME : 0;
+}
+
+// --- the command ------------------------------------------------------------------------------
 int cmd_info(int argc, char **argv) {
-    for (int i = 0; i < argc; i++)
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) { help_info(stdout); return 0; }
-    cn_err(CN_ERUNTIME, "'clnerf info' is not built yet in this version");
-    cn_report();
-    return CN_ERUNTIME;
+    opt_defaults(groups, 1);
+    CMD_PARSE(groups, 1, argc, argv, help_info);
+    if (!g_o.data[0]) {
+        cn_err(CN_EINPUT, "info: --data DIR is required");
+        cn_report();
+        return CN_EINPUT;
+    }
+    SceneOpts so;
+    scene_opts_default(&so);
+    so.dataset_type = g_o.dataset_type;
+    so.downscale = g_o.downscale;
+    so.white_bkgd = g_o.white_bkgd;
+    so.test_every = g_o.test_every;
+    so.load_images = g_o.images;
+    Scene s;
+    int rc = scene_load(&s, g_o.data, &so);
+    if (rc) { cn_report(); return rc; }
+    print_info(&s);
+    if (g_o.images) printf("decoded        every image of every split\n");
+    if (g_o.cameras[0]) {
+        json_t *j = cameras_json(&s);
+        rc = cn_write_atomic_fn(g_o.cameras, dump_json, j);
+        json_decref(j);
+        if (rc) cn_report();
+        else printf("cameras        written to %s\n", g_o.cameras);
+    }
+    scene_free(&s);
+    return rc;
 }

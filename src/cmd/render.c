@@ -1,15 +1,266 @@
-/* render.c - `clnerf render`. */
+/* render.c - `clnerf render`: novel views of a trained run (a dataset split or a
+ * camera path) with depth (EXR + colour-mapped PNG), opacity and comparison sheets;
+ * or exactly the rays of a JSON file, written back as JSON. */
+#define _POSIX_C_SOURCE 200809L
+#include <jansson.h>
+#include <math.h>
+#include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
+#include "../cli/opt.h"
+#include "../img/image.h"
+#include "../render/render.h"
+#include "../train/train.h"
 #include "../util/util.h"
 #include "cmd.h"
 
-void help_render(FILE *f) { fprintf(f, "usage: clnerf render ...\n(not built yet in this version)\n"); }
+typedef struct RenderOpts {
+    char run[OPT_STRLEN], split[OPT_STRLEN], out[OPT_STRLEN], path[OPT_STRLEN], device[OPT_STRLEN];
+    char data[OPT_STRLEN], depth_kind[OPT_STRLEN], colormap[OPT_STRLEN], rays[OPT_STRLEN], json[OPT_STRLEN];
+    int every, frames, chunk, max_views;
+} RenderOpts;
+
+#define RO RenderOpts
+static const OptDef render_defs[] = {
+    OPT_S(RO, run, "run", "", "run directory written by clnerf train (required)"),
+    OPT_S(RO, split, "split", "test", "dataset split to render: test, val or train"),
+    OPT_I(RO, every, "every", "1", 1, 1e6, "render every K-th view of the split"),
+    OPT_I(RO, max_views, "max-views", "0", 0, 1e6, "render at most this many views (0: all)"),
+    OPT_S(RO, out, "out", "", "output directory (default RUN/render_SPLIT or RUN/path_KIND)"),
+    OPT_S(RO, path, "path", "", "render a camera path instead of a split: orbit or spiral"),
+    OPT_I(RO, frames, "frames", "60", 1, 100000, "frames of the camera path"),
+    OPT_S(RO, depth_kind, "depth-kind", "distance", "depth written to the EXR: distance (along the ray) or z (camera z-depth)"),
+    OPT_S(RO, colormap, "colormap", "turbo", "colour map of the depth PNG: turbo or viridis"),
+    OPT_S(RO, rays, "rays", "", "render the rays of this JSON file (rays_o, rays_d, near, far) instead of views"),
+    OPT_S(RO, json, "json", "", "with --rays: write per-ray rgb, depth, disp, acc (fine and coarse) to this JSON file"),
+    OPT_S(RO, data, "data", "", "scene directory (default: the run's datadir)"),
+    OPT_I(RO, chunk, "chunk", "4096", 1, 1 << 24, "rays per device batch"),
+    OPT_S(RO, device, "device", "auto", "OpenCL device: auto, cpu, gpu, accelerator, P:D, N or part of a name"),
+    OPT_END,
+};
+
+static RenderOpts g_o;
+static const OptGroup groups[] = {{"render options", render_defs, &g_o}};
+
+void help_render(FILE *f) {
+    opt_help(f,
+             "usage: clnerf render --run RUN [--split test|val|train] [--every K] [--out DIR]\n"
+             "                     [--path orbit|spiral --frames N] [--rays FILE.json --json OUT.json]\n"
+             "Per view: NAME.png (RGB, named like the ground truth), NAME_depth.exr (float), NAME_depth.png\n"
+             "(colour-mapped with a near/far bar), NAME_opacity.png, NAME_sheet.png (ground truth | render |\n"
+             "|error| | depth). A path also gives video.mp4 when ffmpeg is installed.",
+             groups, 1);
+}
+
+static void bar(double f, void *arg) {
+    const char *label = arg;
+    if (!isatty(1)) return;
+    int n = (int)(f * 30);
+    printf("\r%s [", label);
+    for (int i = 0; i < 30; i++) putchar(i < n ? '#' : '.');
+    printf("] %3.0f%%", f * 100);
+    fflush(stdout);
+}
+
+static void stem_of(const char *name, char *stem, size_t n) {
+    snprintf(stem, n, "%s", name);
+    char *dot = strrchr(stem, '.');
+    if (dot) *dot = 0;
+}
+
+static int render_views(Run *r, const Scene *s, const char *outdir, int with_gt) {
+    const RenderOpts *o = &g_o;
+    int split = -1;
+    if (!s->ncam) return cn_err(CN_EINPUT, "nothing to render");
+    for (int k = 0; k < NSPLIT; k++) if (!strcmp(o->split, split_names[k])) split = k;
+    if (with_gt && split < 0) return cn_err(CN_EINPUT, "--split: unknown split '%s' (test, val or train)", o->split);
+    if (with_gt && s->count[split] == 0) return cn_err(CN_EINPUT, "%s: the scene has no %s split", s->dir, o->split);
+    int viridis = !strcmp(o->colormap, "viridis");
+    if (!viridis && strcmp(o->colormap, "turbo")) return cn_err(CN_EINPUT, "--colormap: '%s' is not turbo or viridis", o->colormap);
+    int zk = !strcmp(o->depth_kind, "z");
+    if (!zk && strcmp(o->depth_kind, "distance")) return cn_err(CN_EINPUT, "--depth-kind: '%s' is not distance or z", o->depth_kind);
+    int rc = cn_mkdirs(outdir);
+    if (rc) return rc;
+    Batcher bt;
+    batcher_init(&bt, &r->cl, s, o->chunk, 0, -1);
+    int k = 0, done = 0, total = 0;
+    for (int i = 0; i < s->ncam; i++) if (!with_gt || s->cams[i].split == split) total++;
+    int want = (total + o->every - 1) / o->every;
+    if (o->max_views > 0 && want > o->max_views) want = o->max_views;
+    double t0 = cn_now();
+    for (int i = 0; i < s->ncam && done < want; i++) {
+        const Camera *cm = &s->cams[i];
+        if (with_gt && cm->split != split) continue;
+        if (k++ % o->every) continue;
+        char label[160], stem[128], path[OPT_STRLEN + 160];
+        snprintf(label, sizeof label, "view %d/%d %s", done + 1, want, cm->name);
+        View v;
+        double tv = cn_now();
+        render_view(r->model, &bt, s, i, &v, bar, label);
+        double took = cn_now() - tv;
+        stem_of(cm->name, stem, sizeof stem);
+        int w = v.w, h = v.h;
+        rc = img_write_png(cn_path_join(path, sizeof path, outdir, cm->name), w, h, 3, v.rgb);
+        char fname[200];
+        snprintf(fname, sizeof fname, "%s_depth.exr", stem);
+        if (!rc) rc = img_write_float(cn_path_join(path, sizeof path, outdir, fname), w, h, 1, zk ? v.zdepth : v.depth);
+        snprintf(fname, sizeof fname, "%s_opacity.png", stem);
+        if (!rc) rc = img_write_png(cn_path_join(path, sizeof path, outdir, fname), w, h, 1, v.acc);
+        /* colour-map range: the camera's near/far (KLEVR: the box's extent along the view) */
+        float nearv = cm->near, farv = cm->far;
+        if (s->ray_box) { nearv = 0; farv = 2.0f * sqrtf(3.0f); }
+        const float *dk = zk ? v.zdepth : v.depth;
+        int dh = 0;
+        float *dpic = depth_picture(dk, v.acc, w, h, nearv, farv, viridis, &dh);
+        snprintf(fname, sizeof fname, "%s_depth.png", stem);
+        if (!rc) rc = img_write_png(cn_path_join(path, sizeof path, outdir, fname), w, dh, 3, dpic);
+        snprintf(fname, sizeof fname, "%s_sheet.png", stem);
+        if (!rc) rc = write_sheet(cn_path_join(path, sizeof path, outdir, fname), with_gt ? cm->rgb : NULL, v.rgb, dpic, w, h, dh);
+        free(dpic);
+        view_free(&v);
+        if (rc) break;
+        done++;
+        if (isatty(1)) printf("\r");
+        printf("rendered %s (%dx%d) in %.2f s -> %s\n", cm->name, w, h, took, outdir);
+    }
+    batcher_free(&bt);
+    if (!rc) printf("%d views in %.1f s written to %s\n", done, cn_now() - t0, outdir);
+    return rc;
+}
+
+// ----------------------------------------------------------------------------
+// --rays FILE.json
+
+static int read_rays_json(const char *path, float **o, float **d, float **nr, float **fr, int *n) {
+    json_error_t je;
+    json_t *root = json_load_file(path, 0, &je);
+    if (!root) return cn_err(CN_EINPUT, "%s: malformed JSON at line %d column %d: %s", path, je.line, je.column, je.text);
+    int rc = 0;
+    json_t *jo = json_object_get(root, "rays_o"), *jd = json_object_get(root, "rays_d");
+    json_t *jn = json_object_get(root, "near"), *jf = json_object_get(root, "far");
+    if (!json_is_array(jo) || !json_is_array(jd)) { rc = cn_err(CN_EINPUT, "%s: rays_o and rays_d must be arrays of [x, y, z]", path); goto out; }
+    *n = (int)json_array_size(jo);
+    if (*n == 0 || json_array_size(jd) != (size_t)*n) { rc = cn_err(CN_EINPUT, "%s: rays_o and rays_d must be non-empty and the same length", path); goto out; }
+    *o = cn_malloc((size_t)*n * 3 * sizeof(float));
+    *d = cn_malloc((size_t)*n * 3 * sizeof(float));
+    *nr = cn_malloc((size_t)*n * sizeof(float));
+    *fr = cn_malloc((size_t)*n * sizeof(float));
+    for (int i = 0; i < *n && !rc; i++) {
+        json_t *a = json_array_get(jo, i), *b = json_array_get(jd, i);
+        if (json_array_size(a) != 3 || json_array_size(b) != 3) { rc = cn_err(CN_EINPUT, "%s: rays_o[%d] / rays_d[%d]: expected 3 numbers", path, i, i); break; }
+        for (int k = 0; k < 3; k++) {
+            json_t *x = json_array_get(a, k), *y = json_array_get(b, k);
+            if (!json_is_number(x) || !json_is_number(y)) { rc = cn_err(CN_EINPUT, "%s: rays_o[%d] / rays_d[%d]: not a number", path, i, i); break; }
+            (*o)[3 * i + k] = (float)json_number_value(x);
+            (*d)[3 * i + k] = (float)json_number_value(y);
+        }
+        if (rc) break;
+        json_t *vn = json_is_array(jn) ? json_array_get(jn, i) : jn, *vf = json_is_array(jf) ? json_array_get(jf, i) : jf;
+        if (!json_is_number(vn) || !json_is_number(vf)) { rc = cn_err(CN_EINPUT, "%s: near/far: expected numbers (or arrays of them) for ray %d", path, i); break; }
+        (*nr)[i] = (float)json_number_value(vn);
+        (*fr)[i] = (float)json_number_value(vf);
+        if (!isfinite((*nr)[i]) || !isfinite((*fr)[i]) || !((*fr)[i] > (*nr)[i])) { rc = cn_err(CN_EINPUT, "%s: ray %d: near/far must be finite with far > near", path, i); break; }
+    }
+out:
+    json_decref(root);
+    return rc;
+}
+
+static json_t *jarr(const float *x, int n, int k) {
+    json_t *a = json_array();
+    for (int i = 0; i < n; i++) {
+        if (k == 1) { json_array_append_new(a, json_real(x[i])); continue; }
+        json_t *r = json_array();
+        for (int j = 0; j < k; j++) json_array_append_new(r, json_real(x[i * k + j]));
+        json_array_append_new(a, r);
+    }
+    return a;
+}
+
+static int dump_json(FILE *f, void *arg) { return json_dumpf((json_t *)arg, f, JSON_INDENT(1)) ? cn_err(CN_ERUNTIME, "JSON write failed") : 0; }
+
+static int render_rays(Run *r) {
+    float *o = NULL, *d = NULL, *nr = NULL, *fr = NULL;
+    int n = 0, rc;
+    if ((rc = read_rays_json(g_o.rays, &o, &d, &nr, &fr, &n)) != 0) return rc;
+    Clx *c = &r->cl;
+    size_t f = sizeof(float);
+    float *vd = cn_malloc((size_t)n * 3 * f);
+    for (int i = 0; i < n; i++) {
+        float l = sqrtf(d[3 * i] * d[3 * i] + d[3 * i + 1] * d[3 * i + 1] + d[3 * i + 2] * d[3 * i + 2]);
+        if (!(l > 0) || !isfinite(l)) { rc = cn_err(CN_EINPUT, "%s: rays_d[%d] is zero or not finite", g_o.rays, i); break; }
+        for (int k = 0; k < 3; k++) vd[3 * i + k] = d[3 * i + k] / l;
+    }
+    if (!rc) {
+        RayBatch b = {n, clx_alloc_copy(c, o, (size_t)n * 3 * f), clx_alloc_copy(c, d, (size_t)n * 3 * f),
+                      clx_alloc_copy(c, vd, (size_t)n * 3 * f), clx_alloc_copy(c, nr, (size_t)n * f),
+                      clx_alloc_copy(c, fr, (size_t)n * f), NULL};
+        RenderOut out;
+        cl_mem *bufs[] = {&out.rgb, &out.depth, &out.acc, &out.disp, &out.rgb0, &out.depth0, &out.acc0, &out.disp0};
+        int widths[] = {3, 1, 1, 1, 3, 1, 1, 1};
+        const char *names[] = {"rgb", "depth", "acc", "disp", "rgb0", "depth0", "acc0", "disp0"};
+        for (int i = 0; i < 8; i++) *bufs[i] = clx_alloc(c, (size_t)n * widths[i] * f);
+        r->model->render(r->model, &b, &out);
+        json_t *root = json_object();
+        float *h = cn_malloc((size_t)n * 3 * f);
+        for (int i = 0; i < 8; i++) {
+            clx_read(c, *bufs[i], h, (size_t)n * widths[i] * f);
+            json_object_set_new(root, names[i], jarr(h, n, widths[i]));
+            clx_free(c, *bufs[i]);
+        }
+        free(h);
+        json_object_set_new(root, "step", json_integer(r->step));
+        if (g_o.json[0]) rc = cn_write_atomic_fn(g_o.json, dump_json, root);
+        else json_dumpf(root, stdout, JSON_INDENT(1));
+        json_decref(root);
+        clx_free(c, b.o); clx_free(c, b.d); clx_free(c, b.vd); clx_free(c, b.near); clx_free(c, b.far);
+        if (!rc && g_o.json[0]) printf("%d rays rendered to %s\n", n, g_o.json);
+    }
+    free(o); free(d); free(nr); free(fr); free(vd);
+    return rc;
+}
 
 int cmd_render(int argc, char **argv) {
-    for (int i = 0; i < argc; i++)
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) { help_render(stdout); return 0; }
-    cn_err(CN_ERUNTIME, "'clnerf render' is not built yet in this version");
-    cn_report();
-    return CN_ERUNTIME;
+    opt_defaults(groups, 1);
+    CMD_PARSE(groups, 1, argc, argv, help_render);
+    if (!g_o.run[0]) {
+        cn_err(CN_EINPUT, "command line: --run RUN is required (a directory written by clnerf train)");
+        cn_report();
+        return CN_EINPUT;
+    }
+    Run r;
+    int with_gt = !g_o.path[0] && !g_o.rays[0];
+    int mask = 0;
+    for (int k = 0; k < NSPLIT; k++) if (with_gt && !strcmp(g_o.split, split_names[k])) mask = 1 << k;
+    int rc = run_open(&r, g_o.run, g_o.data, g_o.device, mask);
+    if (rc) { cn_report(); return rc; }
+    char outdir[2 * OPT_STRLEN + 16] = "";
+    if (g_o.rays[0]) {
+        rc = render_rays(&r);
+    } else if (g_o.path[0]) {
+        Scene ps;
+        rc = render_path_scene(&r.scene, g_o.path, g_o.frames, &ps);
+        if (!rc) {
+            if (g_o.out[0]) snprintf(outdir, sizeof outdir, "%s", g_o.out);
+            else snprintf(outdir, sizeof outdir, "%s/path_%s", g_o.run, g_o.path);
+            rc = render_views(&r, &ps, outdir, 0);
+            free(ps.cams);
+            if (!rc && system("command -v ffmpeg >/dev/null 2>&1") == 0) {
+                char cmd[6 * OPT_STRLEN];
+                snprintf(cmd, sizeof cmd,
+                         "ffmpeg -loglevel error -y -framerate 24 -i '%s/path_%%04d.png' -pix_fmt yuv420p '%s/video.mp4'",
+                         outdir, outdir);
+                if (system(cmd) == 0) printf("video: %s/video.mp4\n", outdir);
+                else fprintf(stderr, "clnerf: warning: ffmpeg failed; the PNG frames are in %s\n", outdir);
+            }
+        }
+    } else {
+        if (g_o.out[0]) snprintf(outdir, sizeof outdir, "%s", g_o.out);
+        else snprintf(outdir, sizeof outdir, "%s/render_%s", g_o.run, g_o.split);
+        rc = render_views(&r, &r.scene, outdir, 1);
+    }
+    run_close(&r);
+    if (rc) cn_report();
+    return rc;
 }

@@ -1,15 +1,37 @@
-/* synth.c - `clnerf synth`. */
+/* synth.c - `clnerf synth`: writes the built-in procedural scene as a KLEVR or
+ * Blender dataset (src/scene/synth.h). */
 #include <string.h>
 
+#include "../cli/opt.h"
+#include "../scene/synth.h"
 #include "../util/util.h"
 #include "cmd.h"
 
-void help_synth(FILE *f) { fprintf(f, "usage: clnerf synth ...\n(not built yet in this version)\n"); }
+static SynthOpts g_o;
+static const OptGroup groups[] = {{"options", synth_opt_defs, &g_o}};
+
+void help_synth(FILE *f) {
+    opt_help(f, "usage: clnerf synth --out DIR [--format klevr|blender] [--size N] [--views N] [--seed N]\n"
+                "                    [--cameras METADATA.json]\n"
+                "Renders clnerf's procedural scene (spheres, boxes, a cylinder on a textured floor, specular\n"
+                "highlights, shadows) with an analytic ray tracer and writes it laid out as the real datasets:\n"
+                "  klevr:   metadata.json, rgba_%05d.png, depth_%05d.tiff (float distance along the ray),\n"
+                "           segmentation_%05d.png; rays through pixel centres (+0.5)\n"
+                "  blender: transforms_{train,val,test}.json, SPLIT/r_N.png (RGBA, transparent background),\n"
+                "           SPLIT/r_N_depth.exr (float distance along the ray); rays as nerf-pytorch (no +0.5)\n"
+                "Default cameras: an orbit of radius 4 around the scene (box [-1.5,1.5]^2 x [-0.6,0.8]).",
+             groups, 1);
+}
 
 int cmd_synth(int argc, char **argv) {
-    for (int i = 0; i < argc; i++)
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) { help_synth(stdout); return 0; }
-    cn_err(CN_ERUNTIME, "'clnerf synth' is not built yet in this version");
-    cn_report();
-    return CN_ERUNTIME;
+    opt_defaults(groups, 1);
+    CMD_PARSE(groups, 1, argc, argv, help_synth);
+    if (g_o.cameras[0]) {
+        /* with a camera file, size and views default to the file's */
+        if (!opt_was_set(groups, 1, "size")) g_o.size = 0;
+        if (!opt_was_set(groups, 1, "views")) g_o.views = 0;
+    }
+    int rc = synth_generate(&g_o);
+    if (rc) cn_report();
+    return rc;
 }

@@ -50,6 +50,7 @@ typedef struct Model {
     size_t nparams;
     cl_mem params, grads, adam_m, adam_v;
     int adam_t;            /* Adam steps taken */
+    int skip_update;       /* tests and bench: train_step leaves the gradients in grads, no Adam */
     void *impl;
     /* One training step on a batch: forward, loss, backward, Adam with lr. */
     int (*train_step)(struct Model *m, const RayBatch *b, int step, double lr, StepStats *st);
@@ -76,3 +77,15 @@ Model *ngp_model_create(Clx *c, const NerfConfig *cfg, const Scene *s);
 void model_alloc_params(Model *m);
 
 #endif
+
+/* Weights as safetensors with the model's tensor names (nerf-pytorch's for the
+ * vanilla model). Loading checks every name and shape: a missing tensor or another
+ * architecture is CN_EINPUT naming the tensor and both shapes. "state." tensors
+ * are optional on load. */
+int model_load_weights(Model *m, const char *path);
+/* Host copy of the parameters (nparams floats, malloc'd). */
+float *model_download(Model *m, cl_mem which);
+/* Uploads host tensors by name from an open safetensors file into `which`
+ * (params, adam_m or adam_v); `suffix` is appended to each name (".exp_avg"). */
+typedef struct St St;
+int model_upload_from(Model *m, const St *st, const char *file, const char *suffix, cl_mem which);

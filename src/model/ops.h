@@ -10,6 +10,8 @@
 #ifndef CLNERF_OPS_H
 #define CLNERF_OPS_H
 
+#include <math.h>
+
 #include "devptr.h"
 
 /* RNG streams: stream = step * OPS_NSTREAM + purpose. */
@@ -21,8 +23,11 @@ enum { RNG_PERTURB = 0, RNG_PDF = 1, RNG_NOISE_C = 2, RNG_NOISE_F = 3, RNG_RAYS 
 void op_sample_stratified(Clx *c, int R, int S, cl_mem near, cl_mem far, int lindisp, int perturb,
                           cl_uint seed, cl_uint stream, cl_mem z);
 /* sample_pdf on bins = mids of z (S-1), weights w[:,1:-1] + 1e-5; u = linspace(0,1,NI)
- * when det else U[0,1); then the sorted merge of z (S) and the new samples (NI):
- * z_all is R x (S+NI), sorted per ray. z_new may be NULL (not kept). */
+ * when det else U[0,1) (cn_rng_uniform(seed, stream, r*NI + j)); then the sorted merge
+ * of z (S) and the new samples (NI): z_all is R x (S+NI), sorted per ray. z_new may be
+ * NULL (not kept); it holds each ray's NI samples in ascending u order (so ascending).
+ * S >= 2 and NI <= OPS_MAX_NI, else exits with CN_EINPUT naming N_samples/N_importance. */
+enum { OPS_MAX_NI = 4096 };
 void op_sample_pdf_merge(Clx *c, int R, int S, cl_mem z, cl_mem w, int NI, int det, cl_uint seed,
                          cl_uint stream, cl_mem z_new, cl_mem z_all);
 
@@ -53,14 +58,22 @@ void op_render_bwd(Clx *c, int R, int S, RenderBufs in, cl_mem z, cl_mem d, floa
                    cl_uint stream, int white_bkgd, cl_mem rgb_map, cl_mem drgb, RenderBufs grad_out);
 
 /* loss.cl ----------------------------------------------------------------- */
-/* MSE over R rays x 3 channels; writes dpred = 2(pred-target)/(3R) * scale and returns
- * (reads back) the loss, reduced in a fixed order. partial: >= 256 floats scratch. */
+/* MSE over R rays x 3 channels; writes dpred = 2(pred-target)/(3R) * scale (dpred may be
+ * NULL: no gradient, or pred itself) and returns (reads back) the loss, reduced in a
+ * fixed order. partial: >= 256 floats scratch. */
 float op_mse(Clx *c, int R, cl_mem pred, cl_mem target, cl_mem dpred, float scale, cl_mem partial);
+/* PSNR in dB of a mean squared error of values in [0, 1] (host side). */
+static inline double psnr_from_mse(double mse) { return -10.0 * log10(mse); }
 
 /* adam.cl ------------------------------------------------------------------ */
 /* Bias-corrected Adam over n parameters: m = b1 m + (1-b1) g; v = b2 v + (1-b2) g^2;
  * p -= lr * (m / (1-b1^t)) / (sqrt(v / (1-b2^t)) + eps); t >= 1. Zeroes g after. */
 void op_adam(Clx *c, size_t n, cl_mem p, cl_mem g, cl_mem m, cl_mem v, float lr, float b1, float b2, float eps,
              int t);
+/* The learning rate of step `step` (nerf-pytorch): lrate * 0.1^(step / (lrate_decay * 1000)),
+ * computed on the host and passed to op_adam as lr. */
+static inline double lr_schedule(double lrate, int lrate_decay, int step) {
+    return lrate * pow(0.1, (double)step / ((double)lrate_decay * 1000.0));
+}
 
 #endif

@@ -45,5 +45,8 @@ void nerf_config_defaults(NerfConfig *cfg);
 /* Cross-field checks (skip index beyond depth, N_importance with no fine net, ...):
  * 0 or CN_EINPUT naming the key. `where` names the source. */
 int nerf_config_validate(const NerfConfig *cfg, const char *where);
+/* The image downscale factor to load with: 2 when half_res is set (and downscale is
+ * left at 1), else downscale. */
+int nerf_config_downscale(const NerfConfig *cfg);
 
 #endif

@@ -1,0 +1,93 @@
+/* blender.c - the NeRF-synthetic (Blender) loader: transforms_{train,val,test}.json
+ * with camera_angle_x and per-frame file_path + transform_matrix (camera-to-world,
+ * OpenGL axes). As nerf-pytorch: near 2, far 6, no pixel-centre offset, camera-z = 1
+ * ray directions, no world normalisation, RGBA composited onto white or black
+ * (after the area downscale). The test split's r_N_depth_0001.png are 8-bit
+ * visualisations and are not loaded. */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "../img/image.h"
+#include "../util/util.h"
+#include "scene.h"
+#include "scene_int.h"
+
+// --- one split file ---------------------------------------------------------------
+static int has_ext(const char *p) {
+    const char *b = strrchr(p, '/');
+    b = b ? b + 1 : p;
+    const char *dot = strrchr(b, '.');
+    return dot && dot != b && strlen(dot) >= 2 && strlen(dot) <= 5;
+}
+
+static int load_frame(Scene *s, const char *dir, const char *path, json_t *fr, int split, int idx, double angle) {
+    char field[96];
+    if (!json_is_object(fr)) return cn_err(CN_EINPUT, "%s: frames[%d]: expected an object", path, idx);
+    json_t *fp = json_object_get(fr, "file_path");
+    if (!json_is_string(fp) || !*json_string_value(fp))
+        return cn_err(CN_EINPUT, "%s: frames[%d].file_path: missing or not a string", path, idx);
+    Camera *c = scene_add_camera(s, split, idx);
+    char rel[1024];
+    const char *fv = json_string_value(fp);
+    snprintf(rel, sizeof rel, "%s%s", fv, has_ext(fv) ? "" : ".png");
+    scene_set_file(c, dir, rel);
+    snprintf(field, sizeof field, "frames[%d].transform_matrix", idx);
+    int rc = sj_mat4(json_object_get(fr, "transform_matrix"), c->c2w_orig, path, field);
+    if (!rc) rc = scene_check_pose(c->c2w_orig, path, field);
+    if (!rc) rc = img_probe(c->file, &c->w, &c->h, NULL);
+    if (rc) return rc;
+    double focal = 0.5 * c->w / tan(0.5 * angle);
+    c->fx = c->fy = (float)focal;
+    c->cx = 0.5f * (float)c->w;
+    c->cy = 0.5f * (float)c->h;
+    c->near = s->near;
+    c->far = s->far;
+    return 0;
+}
+
+static int load_split(Scene *s, const char *dir, int split) {
+    char name[64], path[2048];
+    snprintf(name, sizeof name, "transforms_%s.json", split_names[split]);
+    cn_path_join(path, sizeof path, dir, name);
+    if (split != SPLIT_TRAIN && !cn_file_exists(path)) return 0; /* val and test are optional */
+    json_t *j = sj_load(path);
+    if (!j) return CN_EINPUT;
+    double angle = 0;
+    int rc = sj_num(j, "camera_angle_x", &angle, 1, path, "");
+    if (!rc && !(angle > 1e-6 && angle < M_PI - 1e-6))
+        rc = cn_err(CN_EINPUT, "%s: camera_angle_x: %g is not a field of view in (0, pi)", path, angle);
+    json_t *frames = json_object_get(j, "frames");
+    if (!rc && !json_is_array(frames)) rc = cn_err(CN_EINPUT, "%s: frames: missing or not an array", path);
+    if (!rc && json_array_size(frames) == 0)
+        rc = cn_err(CN_EINPUT, "%s: frames: the %s split is empty", path, split_names[split]);
+    for (size_t i = 0; !rc && i < json_array_size(frames); i++)
+        rc = load_frame(s, dir, path, json_array_get(frames, i), split, (int)i, angle);
+    json_decref(j);
+    return rc;
+}
+
+// --- the loader --------------------------------------------------------------------
+int scene_load_blender(Scene *s, const char *dir, const SceneOpts *o) {
+    memset(s, 0, sizeof *s);
+    snprintf(s->format, sizeof s->format, "blender");
+    snprintf(s->dir, sizeof s->dir, "%s", dir);
+    s->white_bkgd = o->white_bkgd;
+    s->pixel_offset = 0;
+    s->normalize_dirs = 0;
+    s->ray_box = 0;
+    s->near = 2.0f;
+    s->far = 6.0f;
+    for (int k = 0; k < 3; k++) {
+        s->box_min[k] = -1.5f;
+        s->box_max[k] = 1.5f;
+        s->norm_scale[k] = 1.0f;
+        s->norm_offset[k] = 0.0f;
+    }
+    s->aabb_scale = 1.0f;
+    int rc = 0;
+    for (int sp = 0; sp < NSPLIT && !rc; sp++) rc = load_split(s, dir, sp);
+    if (!rc) rc = scene_finish(s, o, 1);
+    if (rc) scene_free(s);
+    return rc;
+}

@@ -1,0 +1,314 @@
+/* scene.c - what every dataset format shares: format detection and dispatch,
+ * JSON helpers whose errors name the file and field, pose validation, --downscale,
+ * the normalised poses, image decoding and compositing, and the packed camera
+ * records for kernels/rays.cl. Conventions: ../shared/docs/nerf-reference.md §1. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "../img/image.h"
+#include "../util/util.h"
+#include "scene.h"
+#include "scene_int.h"
+
+const char *const split_names[NSPLIT] = {"train", "val", "test"};
+
+void scene_opts_default(SceneOpts *o) {
+    memset(o, 0, sizeof *o);
+    o->dataset_type = NULL;
+    o->white_bkgd = 1;
+    o->downscale = 1;
+    o->load_images = 1;
+    o->splits_mask = 0;
+    o->test_every = 8;
+}
+
+// --- JSON ------------------------------------------------------------------------
+json_t *sj_load(const char *path) {
+    if (cn_is_dir(path)) { cn_err(CN_EINPUT, "%s: is a directory, not a JSON file", path); return NULL; }
+    if (!cn_file_exists(path)) { cn_err(CN_EINPUT, "%s: file not found", path); return NULL; }
+    json_error_t e;
+    json_t *j = json_load_file(path, JSON_REJECT_DUPLICATES, &e);
+    if (!j) {
+        if (e.line > 0)
+            cn_err(CN_EINPUT, "%s: malformed JSON at line %d column %d: %s", path, e.line, e.column, e.text);
+        else
+            cn_err(CN_EINPUT, "%s: cannot read JSON: %s", path, e.text);
+        return NULL;
+    }
+    if (!json_is_object(j)) {
+        json_decref(j);
+        cn_err(CN_EINPUT, "%s: the top level is not a JSON object", path);
+        return NULL;
+    }
+    return j;
+}
+
+static const char *field_name(char *buf, size_t n, const char *ctx, const char *key) {
+    if (ctx && *ctx) snprintf(buf, n, "%s.%s", ctx, key);
+    else snprintf(buf, n, "%s", key);
+    return buf;
+}
+
+int sj_num(const json_t *obj, const char *key, double *out, int required, const char *file, const char *ctx) {
+    char f[256];
+    json_t *v = json_object_get(obj, key);
+    if (!v) {
+        if (!required) return 1;
+        return cn_err(CN_EINPUT, "%s: %s: missing", file, field_name(f, sizeof f, ctx, key));
+    }
+    if (!json_is_number(v))
+        return cn_err(CN_EINPUT, "%s: %s: expected a number", file, field_name(f, sizeof f, ctx, key));
+    double x = json_number_value(v);
+    if (!isfinite(x)) return cn_err(CN_EINPUT, "%s: %s: not finite", file, field_name(f, sizeof f, ctx, key));
+    *out = x;
+    return 0;
+}
+
+int sj_vec(const json_t *v, double *out, int n, const char *file, const char *field) {
+    if (!json_is_array(v) || (int)json_array_size(v) != n)
+        return cn_err(CN_EINPUT, "%s: %s: expected an array of %d numbers", file, field, n);
+    for (int i = 0; i < n; i++) {
+        json_t *x = json_array_get(v, i);
+        if (!json_is_number(x))
+            return cn_err(CN_EINPUT, "%s: %s[%d]: expected a number", file, field, i);
+        out[i] = json_number_value(x);
+        if (!isfinite(out[i])) return cn_err(CN_EINPUT, "%s: %s[%d]: not finite", file, field, i);
+    }
+    return 0;
+}
+
+int sj_mat4(const json_t *v, double out[16], const char *file, const char *field) {
+    size_t rows = json_is_array(v) ? json_array_size(v) : 0;
+    if (rows != 4 && rows != 3)
+        return cn_err(CN_EINPUT, "%s: %s: expected a 4x4 (or 3x4) matrix", file, field);
+    char f[300];
+    for (size_t r = 0; r < rows; r++) {
+        snprintf(f, sizeof f, "%s[%zu]", field, r);
+        int rc = sj_vec(json_array_get(v, r), out + 4 * r, 4, file, f);
+        if (rc) return rc;
+    }
+    if (rows == 3) { out[12] = out[13] = out[14] = 0; out[15] = 1; }
+    return 0;
+}
+
+// --- cameras -------------------------------------------------------------------
+Camera *scene_add_camera(Scene *s, int split, int frame) {
+    s->cams = cn_realloc(s->cams, sizeof(Camera) * (size_t)(s->ncam + 1));
+    Camera *c = &s->cams[s->ncam++];
+    memset(c, 0, sizeof *c);
+    c->split = split;
+    c->frame = frame;
+    return c;
+}
+
+void scene_set_file(Camera *c, const char *dir, const char *rel) {
+    while (rel[0] == '.' && rel[1] == '/') rel += 2;
+    if (rel[0] == '/') snprintf(c->file, sizeof c->file, "%s", rel);
+    else cn_path_join(c->file, sizeof c->file, dir, rel);
+    const char *b = strrchr(c->file, '/');
+    snprintf(c->name, sizeof c->name, "%s", b ? b + 1 : c->file);
+}
+
+int scene_check_pose(const double m[16], const char *file, const char *field) {
+    for (int i = 0; i < 16; i++) {
+        if (!isfinite(m[i]))
+            return cn_err(CN_EINPUT, "%s: %s: element %d is not finite", file, field, i);
+        if (fabs(m[i]) > 1e30)
+            return cn_err(CN_EINPUT, "%s: %s: element %d (%g) is beyond single precision", file, field, i, m[i]);
+    }
+    if (fabs(m[12]) > 1e-4 || fabs(m[13]) > 1e-4 || fabs(m[14]) > 1e-4 || fabs(m[15] - 1) > 1e-4)
+        return cn_err(CN_EINPUT, "%s: %s: bottom row is %g %g %g %g, not 0 0 0 1", file, field, m[12], m[13],
+                      m[14], m[15]);
+    double worst = 0; /* max |R^T R - I| */
+    for (int a = 0; a < 3; a++)
+        for (int b = 0; b < 3; b++) {
+            double d = 0;
+            for (int r = 0; r < 3; r++) d += m[r * 4 + a] * m[r * 4 + b];
+            d -= a == b;
+            if (fabs(d) > worst) worst = fabs(d);
+        }
+    if (worst > 1e-3)
+        return cn_err(CN_EINPUT, "%s: %s: rotation is not orthonormal (max |R^T R - I| = %.3g > 1e-3)", file,
+                      field, worst);
+    double det = m[0] * (m[5] * m[10] - m[6] * m[9]) - m[1] * (m[4] * m[10] - m[6] * m[8]) +
+                 m[2] * (m[4] * m[9] - m[5] * m[8]);
+    if (fabs(det - 1) > 1e-3)
+        return cn_err(CN_EINPUT, "%s: %s: rotation has determinant %.4g, not +1 (a reflection)", file, field, det);
+    return 0;
+}
+
+void scene_box_bounds(const float o[3], const float bmin[3], const float bmax[3], float near_min, float *near,
+                      float *far) {
+    double in2 = 0, out2 = 0;
+    for (int k = 0; k < 3; k++) {
+        double q = o[k] < bmin[k] ? bmin[k] : o[k] > bmax[k] ? bmax[k] : o[k];
+        in2 += (o[k] - q) * (o[k] - q);
+        double a = fabs(o[k] - bmin[k]), b = fabs(o[k] - bmax[k]);
+        out2 += (a > b ? a : b) * (a > b ? a : b);
+    }
+    float n = (float)sqrt(in2), f = (float)sqrt(out2);
+    *near = n > near_min ? n : near_min;
+    *far = f > *near ? f : *near * 2;
+}
+
+int scene_wants_images(const SceneOpts *o, int split) {
+    return o->load_images && (o->splits_mask == 0 || (o->splits_mask >> split) & 1);
+}
+
+// --- finishing: sizes, downscale, normalised poses, pixels ---------------------
+static int check_sizes(const Scene *s) {
+    const Camera *c0 = &s->cams[0];
+    for (int i = 0; i < s->ncam; i++) {
+        const Camera *c = &s->cams[i];
+        if (c->w <= 0 || c->h <= 0 || c->w > 16384 || c->h > 16384)
+            return cn_err(CN_EINPUT, "%s: image size %dx%d is outside 1..16384", c->file, c->w, c->h);
+        if (c->w != c0->w || c->h != c0->h)
+            return cn_err(CN_EINPUT, "%s: image is %dx%d but %s is %dx%d (all images must have one size)", c->file,
+                          c->w, c->h, c0->name, c0->w, c0->h);
+        if (!(c->fx > 0) || !(c->fy > 0) || !isfinite(c->fx) || !isfinite(c->fy) || !isfinite(c->cx) ||
+            !isfinite(c->cy))
+            return cn_err(CN_EINPUT, "%s: intrinsics fx %g fy %g cx %g cy %g are not valid", c->file, c->fx, c->fy,
+                          c->cx, c->cy);
+        if (!(c->near > 0) || !(c->far > c->near) || !isfinite(c->far))
+            return cn_err(CN_EINPUT, "%s: bounds near %g far %g are not valid (0 < near < far)", c->file, c->near,
+                          c->far);
+    }
+    return 0;
+}
+
+static int normalise_pose(const Scene *s, Camera *c) {
+    for (int r = 0; r < 3; r++) {
+        for (int k = 0; k < 3; k++) c->c2w[r * 4 + k] = (float)(s->norm_scale[r] * c->c2w_orig[r * 4 + k]);
+        c->c2w[r * 4 + 3] = (float)(s->norm_scale[r] * c->c2w_orig[r * 4 + 3] + s->norm_offset[r]);
+    }
+    for (int i = 0; i < 12; i++)
+        if (!isfinite(c->c2w[i])) return cn_err(CN_EINPUT, "%s: normalised pose is not finite", c->file);
+    return 0;
+}
+
+/* Decodes one camera's image: full size check, area downscale of all channels
+ * (RGBA before compositing), then RGB (+ alpha). */
+static int load_pixels(const Scene *s, Camera *c, int factor, int use_alpha) {
+    Image im, sm;
+    int rc = img_read(c->file, &im);
+    if (rc) return rc;
+    if (im.w != c->w * factor || im.h != c->h * factor) {
+        rc = cn_err(CN_EINPUT, "%s: image is %dx%d, the cameras say %dx%d", c->file, im.w, im.h, c->w * factor,
+                    c->h * factor);
+        img_free(&im);
+        return rc;
+    }
+    if (factor > 1) {
+        rc = img_downscale(&im, factor, &sm);
+        img_free(&im);
+        if (rc) return rc;
+        im = sm;
+    }
+    size_t n = (size_t)c->w * c->h;
+    int ch = im.c, grey = ch < 3, ac = ch == 2 ? 1 : ch >= 4 ? 3 : -1;
+    c->rgb = cn_malloc(n * 3 * sizeof(float));
+    if (ac >= 0) c->alpha = cn_malloc(n * sizeof(float));
+    float bg = s->white_bkgd ? 1.0f : 0.0f;
+    for (size_t p = 0; p < n; p++) {
+        const float *q = im.px + p * ch;
+        float a = ac >= 0 ? q[ac] : 1.0f;
+        for (int k = 0; k < 3; k++) {
+            float v = q[grey ? 0 : k];
+            c->rgb[p * 3 + k] = use_alpha && ac >= 0 ? v * a + bg * (1.0f - a) : v;
+        }
+        if (ac >= 0) c->alpha[p] = a;
+    }
+    img_free(&im);
+    return 0;
+}
+
+int scene_finish(Scene *s, const SceneOpts *o, int use_alpha) {
+    if (s->ncam == 0) return cn_err(CN_EINPUT, "%s: no cameras found", s->dir);
+    memset(s->count, 0, sizeof s->count);
+    for (int i = 0; i < s->ncam; i++) s->count[s->cams[i].split]++;
+    if (s->count[SPLIT_TRAIN] == 0) return cn_err(CN_EINPUT, "%s: the train split is empty", s->dir);
+    int rc = check_sizes(s);
+    if (rc) return rc;
+    int f = o->downscale;
+    if (f < 1) return cn_err(CN_EINPUT, "downscale: %d must be >= 1", f);
+    if (s->cams[0].w % f || s->cams[0].h % f)
+        return cn_err(CN_EINPUT, "%s: downscale: image size %dx%d is not divisible by %d", s->cams[0].file,
+                      s->cams[0].w, s->cams[0].h, f);
+    for (int i = 0; i < s->ncam; i++) {
+        Camera *c = &s->cams[i];
+        c->w /= f;
+        c->h /= f;
+        c->fx /= (float)f;
+        c->fy /= (float)f;
+        c->cx /= (float)f;
+        c->cy /= (float)f;
+        if ((rc = normalise_pose(s, c)) != 0) return rc;
+    }
+    for (int i = 0; i < s->ncam; i++)
+        if (scene_wants_images(o, s->cams[i].split) && (rc = load_pixels(s, &s->cams[i], f, use_alpha)) != 0)
+            return rc;
+    return 0;
+}
+
+// --- detection and dispatch -------------------------------------------------------
+static int has_file(const char *dir, const char *name) {
+    char p[2048];
+    cn_path_join(p, sizeof p, dir, name);
+    return cn_file_exists(p) && !cn_is_dir(p);
+}
+
+const char *scene_detect(const char *dir) {
+    if (!cn_is_dir(dir)) return NULL;
+    if (has_file(dir, "transforms.json")) return "transforms";
+    if (has_file(dir, "transforms_train.json")) return "blender";
+    if (has_file(dir, "metadata.json")) return "klevr";
+    return NULL;
+}
+
+int scene_load(Scene *s, const char *dir, const SceneOpts *o) {
+    memset(s, 0, sizeof *s);
+    if (!cn_file_exists(dir) && !cn_is_dir(dir)) return cn_err(CN_EINPUT, "%s: no such directory", dir);
+    if (!cn_is_dir(dir)) return cn_err(CN_EINPUT, "%s: is a file, not a dataset directory", dir);
+    const char *t = o->dataset_type;
+    if (!t || !*t || !strcmp(t, "auto")) {
+        t = scene_detect(dir);
+        if (!t)
+            return cn_err(CN_EINPUT,
+                          "%s: no dataset found (expected transforms_train.json for Blender, metadata.json for "
+                          "KLEVR, or transforms.json)",
+                          dir);
+    }
+    if (!strcmp(t, "blender")) return scene_load_blender(s, dir, o);
+    if (!strcmp(t, "klevr")) return scene_load_klevr(s, dir, o);
+    if (!strcmp(t, "transforms")) return scene_load_transforms(s, dir, o);
+    return cn_err(CN_EINPUT, "dataset_type: unknown '%s' (auto, blender, klevr, transforms)", t);
+}
+
+void scene_free(Scene *s) {
+    if (!s) return;
+    for (int i = 0; i < s->ncam; i++) {
+        free(s->cams[i].rgb);
+        free(s->cams[i].alpha);
+        free(s->cams[i].depth);
+    }
+    free(s->cams);
+    memset(s, 0, sizeof *s);
+}
+
+// --- packed cameras for kernels/rays.cl ---------------------------------------------
+void scene_pack_cameras(const Scene *s, float *out) {
+    for (int i = 0; i < s->ncam; i++) {
+        const Camera *c = &s->cams[i];
+        float *r = out + (size_t)i * CAM_FLOATS;
+        memset(r, 0, sizeof(float) * CAM_FLOATS);
+        r[0] = c->fx; r[1] = c->fy; r[2] = c->cx; r[3] = c->cy;
+        memcpy(r + 4, c->c2w, sizeof c->c2w);
+        r[16] = c->near; r[17] = c->far;
+        r[18] = (float)c->w; r[19] = (float)c->h;
+        r[20] = (float)s->pixel_offset; r[21] = (float)s->normalize_dirs; r[22] = (float)s->ray_box;
+        memcpy(r + 24, s->box_min, sizeof s->box_min);
+        memcpy(r + 27, s->box_max, sizeof s->box_max);
+    }
+}

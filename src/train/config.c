@@ -1,0 +1,148 @@
+/* config.c - the training configuration table: nerf-pytorch's option names and
+ * defaults (run_nerf.py config_parser @63a5a63) plus clnerf's own keys, their
+ * ranges and help, and the cross-field checks no single row can express. */
+#include "config.h"
+
+#include <string.h>
+
+#include "../util/util.h"
+
+#define NC NerfConfig
+#define BIG 1e9
+
+// ---------------------------------------------------------------------------
+// the table
+
+const OptDef nerf_config_defs[] = {
+    /* experiment and data */
+    OPT_S(NC, expname, "expname", "", "experiment name: the run directory is basedir/expname"),
+    OPT_S(NC, basedir, "basedir", "./logs/", "where run directories (checkpoints, logs) are stored"),
+    OPT_S(NC, datadir, "datadir", "./data/llff/fern", "input data directory"),
+    OPT_S(NC, dataset_type, "dataset_type", "llff", "blender, klevr, transforms or auto (llff, deepvoxels: nerf-pytorch only)"),
+    /* network */
+    OPT_I(NC, netdepth, "netdepth", "8", 1, 64, "layers in the coarse network's trunk"),
+    OPT_I(NC, netwidth, "netwidth", "256", 1, 4096, "channels per layer (coarse network)"),
+    OPT_I(NC, netdepth_fine, "netdepth_fine", "8", 0, 64, "layers in the fine network's trunk (0: no fine network)"),
+    OPT_I(NC, netwidth_fine, "netwidth_fine", "256", 1, 4096, "channels per layer (fine network)"),
+    OPT_L(NC, skips, "skips", "[4]", 0, 63, "trunk layers whose output is concatenated with the encoded input, e.g. [4] or 2,5"),
+    /* optimisation */
+    OPT_I(NC, N_rand, "N_rand", "4096", 1, 1 << 24, "batch size: random rays per gradient step"),
+    OPT_F(NC, lrate, "lrate", "5e-4", 0, 10, "learning rate"),
+    OPT_I(NC, lrate_decay, "lrate_decay", "250", 1, BIG, "exponential decay: lr = lrate * 0.1^(step / (lrate_decay*1000))"),
+    OPT_I(NC, chunk, "chunk", "32768", 1, 1 << 28, "rays processed in parallel (memory; smaller if out of memory)"),
+    OPT_I(NC, netchunk, "netchunk", "65536", 1, 1 << 28, "points sent through the network in parallel (memory)"),
+    OPT_B(NC, no_batching, "no_batching", "False", "take each step's rays from one random image only"),
+    OPT_B(NC, no_reload, "no_reload", "False", "do not resume from the run directory's checkpoint"),
+    OPT_S(NC, ft_path, "ft_path", "", "checkpoint (run directory) to load the coarse network from"),
+    OPT_I(NC, N_iters, "N_iters", "200000", 1, BIG, "gradient steps to train (nerf-pytorch hard-codes 200000)"),
+    OPT_F(NC, adam_beta1, "adam_beta1", "0.9", 0, 1, "Adam beta1"),
+    OPT_F(NC, adam_beta2, "adam_beta2", "0.999", 0, 1, "Adam beta2"),
+    OPT_F(NC, adam_eps, "adam_eps", "1e-8", 0, 1, "Adam epsilon (PyTorch default; TensorFlow's was 1e-7)"),
+    OPT_I(NC, seed, "seed", "0", 0, 2147483647, "random seed (ray batches, stratified jitter, noise, init)"),
+    /* rendering */
+    OPT_I(NC, N_samples, "N_samples", "64", 2, 4096, "coarse samples per ray"),
+    OPT_I(NC, N_importance, "N_importance", "0", 0, 4096, "additional fine samples per ray (importance sampling)"),
+    OPT_F(NC, perturb, "perturb", "1.0", 0, 1, "stratified sampling jitter: 0 none, 1 full"),
+    OPT_B(NC, use_viewdirs, "use_viewdirs", "False", "feed the view direction to the network (5D input)"),
+    OPT_I(NC, i_embed, "i_embed", "0", -1, 0, "encoding: 0 positional (sin/cos), -1 none"),
+    OPT_I(NC, multires, "multires", "10", 0, 20, "log2 of the max positional-encoding frequency (points)"),
+    OPT_I(NC, multires_views, "multires_views", "4", 0, 20, "log2 of the max positional-encoding frequency (view directions)"),
+    OPT_F(NC, raw_noise_std, "raw_noise_std", "0", 0, 1e3, "std of the Gaussian noise added to raw density while training"),
+    OPT_B(NC, render_only, "render_only", "False", "do not train: render the render poses (or the test set)"),
+    OPT_B(NC, render_test, "render_test", "False", "render the test set instead of the render poses"),
+    OPT_I(NC, render_factor, "render_factor", "0", 0, 64, "downsampling factor for faster preview renders (0: none)"),
+    /* training options */
+    OPT_I(NC, precrop_iters, "precrop_iters", "0", 0, BIG, "steps to train on central crops first"),
+    OPT_F(NC, precrop_frac, "precrop_frac", "0.5", 0, 1, "fraction of the image taken by the central crop"),
+    /* dataset options */
+    OPT_I(NC, testskip, "testskip", "8", 0, 1000000, "load 1/N of the val/test images (0 or 1: all)"),
+    OPT_S(NC, shape, "shape", "greek", "deepvoxels shape: armchair, cube, greek, vase"),
+    OPT_B(NC, white_bkgd, "white_bkgd", "False", "composite onto a white background (Blender RGBA)"),
+    OPT_B(NC, half_res, "half_res", "False", "load images at half resolution (the same as downscale 2)"),
+    OPT_I(NC, downscale, "downscale", "1", 1, 64, "integer area-filter downscale of the images (half_res means 2)"),
+    OPT_I(NC, factor, "factor", "8", 1, 64, "LLFF image downsample factor"),
+    OPT_B(NC, no_ndc, "no_ndc", "False", "LLFF: do not use normalized device coordinates"),
+    OPT_B(NC, lindisp, "lindisp", "False", "sample linearly in disparity rather than depth"),
+    OPT_B(NC, spherify, "spherify", "False", "LLFF: 360-degree scene"),
+    OPT_I(NC, llffhold, "llffhold", "8", 0, 1000000, "LLFF: every Nth image is a test image"),
+    /* model */
+    OPT_S(NC, model, "model", "nerf", "nerf (vanilla MLP) or ngp (fast mode: hash grid)"),
+    /* logging */
+    OPT_I(NC, i_print, "i_print", "100", 0, BIG, "steps between printed lines (and log flushes; 0: never)"),
+    OPT_I(NC, i_img, "i_img", "500", 0, BIG, "steps between validation image renders (0: never)"),
+    OPT_I(NC, i_weights, "i_weights", "10000", 0, BIG, "steps between checkpoints (0: only at the end)"),
+    OPT_I(NC, i_testset, "i_testset", "50000", 0, BIG, "steps between test-set renders (0: never)"),
+    OPT_I(NC, i_video, "i_video", "50000", 0, BIG, "steps between render-path videos (0: never)"),
+    OPT_END,
+};
+
+#undef NC
+
+void nerf_config_group(NerfConfig *cfg, OptGroup *g) {
+    g->title = "training configuration (nerf-pytorch keys; config file 'key = value' or --key value)";
+    g->defs = nerf_config_defs;
+    g->base = cfg;
+}
+
+void nerf_config_defaults(NerfConfig *cfg) {
+    OptGroup g;
+    memset(cfg, 0, sizeof *cfg);
+    nerf_config_group(cfg, &g);
+    opt_defaults(&g, 1);
+}
+
+int nerf_config_downscale(const NerfConfig *cfg) { return cfg->half_res && cfg->downscale == 1 ? 2 : cfg->downscale; }
+
+// ---------------------------------------------------------------------------
+// cross-field checks
+
+static int one_of(const char *v, const char *const *names) {
+    for (int i = 0; names[i]; i++)
+        if (!strcmp(v, names[i])) return 1;
+    return 0;
+}
+
+/* Skip indices must leave the last trunk layer feeding the heads: 0..depth-2. */
+static int check_skips(const IntList *s, int depth, const char *depthkey, const char *where) {
+    for (int i = 0; i < s->n; i++) {
+        if (s->v[i] < 0 || s->v[i] > depth - 2)
+            return cn_err(CN_EINPUT, "%s: 'skips' item %d is out of range for %s = %d (allowed 0..%d: the last layer feeds the heads)",
+                          where, s->v[i], depthkey, depth, depth - 2);
+        for (int j = 0; j < i; j++)
+            if (s->v[j] == s->v[i]) return cn_err(CN_EINPUT, "%s: 'skips' lists layer %d twice", where, s->v[i]);
+    }
+    return 0;
+}
+
+int nerf_config_validate(const NerfConfig *c, const char *where) {
+    static const char *const models[] = {"nerf", "ngp", NULL};
+    static const char *const datasets[] = {"auto", "blender", "klevr", "transforms", "llff", "deepvoxels", NULL};
+    if (!where) where = "config";
+    if (!c->expname[0])
+        return cn_err(CN_EINPUT, "%s: 'expname' is empty: give --expname NAME (the run directory is basedir/expname)", where);
+    if (strchr(c->expname, '/') || !strcmp(c->expname, ".") || !strcmp(c->expname, ".."))
+        return cn_err(CN_EINPUT, "%s: 'expname' = '%s' must be a plain name (no '/')", where, c->expname);
+    if (!one_of(c->model, models))
+        return cn_err(CN_EINPUT, "%s: 'model' = '%s' is not one of nerf, ngp", where, c->model);
+    if (!one_of(c->dataset_type, datasets))
+        return cn_err(CN_EINPUT, "%s: 'dataset_type' = '%s' is not one of blender, klevr, transforms, auto, llff, deepvoxels",
+                      where, c->dataset_type);
+    if (!(c->lrate > 0)) return cn_err(CN_EINPUT, "%s: 'lrate' = %g must be > 0", where, c->lrate);
+    if (!(c->adam_beta1 < 1)) return cn_err(CN_EINPUT, "%s: 'adam_beta1' = %g must be < 1", where, c->adam_beta1);
+    if (!(c->adam_beta2 < 1)) return cn_err(CN_EINPUT, "%s: 'adam_beta2' = %g must be < 1", where, c->adam_beta2);
+    if (!(c->adam_eps > 0)) return cn_err(CN_EINPUT, "%s: 'adam_eps' = %g must be > 0", where, c->adam_eps);
+    int rc = check_skips(&c->skips, c->netdepth, "netdepth", where);
+    if (rc) return rc;
+    if (c->N_importance > 0) {
+        if (c->netdepth_fine == 0)
+            return cn_err(CN_EINPUT, "%s: 'N_importance' = %d needs a fine network, but 'netdepth_fine' = 0", where, c->N_importance);
+        if ((rc = check_skips(&c->skips, c->netdepth_fine, "netdepth_fine", where)) != 0) return rc;
+        if (c->N_samples < 3)
+            return cn_err(CN_EINPUT, "%s: 'N_samples' = %d: importance sampling needs at least 3 coarse samples", where, c->N_samples);
+    }
+    if (c->half_res && c->downscale != 1 && c->downscale != 2)
+        return cn_err(CN_EINPUT, "%s: 'half_res' means 'downscale' = 2, but 'downscale' = %d", where, c->downscale);
+    if (c->precrop_iters > 0 && !(c->precrop_frac > 0))
+        return cn_err(CN_EINPUT, "%s: 'precrop_frac' = %g must be > 0 when 'precrop_iters' = %d", where, c->precrop_frac, c->precrop_iters);
+    return 0;
+}

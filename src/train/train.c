@@ -1,0 +1,348 @@
+/* train.c - `clnerf train`: the loop (rays -> model step -> Adam), the run
+ * directory, checkpoints every i_weights steps, at the end and on SIGINT/SIGTERM,
+ * resume, progress, the CSV log and the curve plot; and run_open for render/eval. */
+#define _POSIX_C_SOURCE 200809L
+#include "train.h"
+
+#include <math.h>
+#include <signal.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "../scene/rays.h"
+#include "../scene/synth.h"
+#include "../util/util.h"
+#include "../model/ops.h"
+#include "batch.h"
+#include "checkpoint.h"
+#include "plot.h"
+#include "progress.h"
+
+#define TO TrainOpts
+const OptDef train_cli_defs[] = {
+    OPT_S(TO, data, "data", "", "scene directory (Blender, KLEVR or transforms.json); none: the built-in scene"),
+    OPT_S(TO, out, "out", "", "run directory (default: basedir/expname)"),
+    OPT_S(TO, config, "config", "", "config file in nerf-pytorch's key = value format"),
+    OPT_S(TO, device, "device", "auto", "OpenCL device: auto, cpu, gpu, accelerator, P:D, N or part of a name"),
+    OPT_S(TO, init_weights, "init-weights", "", "start from these weights (safetensors with the model's tensor names)"),
+    OPT_I(TO, iters, "iters", "0", 0, 1e9, "total gradient steps (0: N_iters); with --resume, the step to reach"),
+    OPT_F(TO, time_limit, "time-limit", "0", 0, 1e9, "stop after this many seconds of training (0: no limit)"),
+    OPT_B(TO, resume, "resume", "false", "continue the run in --out from its newest checkpoint"),
+    OPT_I(TO, test_views, "test-views", "0", 0, 100000, "at the end, render this many test views and print their PSNR"),
+    OPT_END,
+};
+
+static volatile sig_atomic_t g_stop;
+static void on_signal(int sig) { g_stop = sig; }
+
+void scene_opts_from_config(SceneOpts *so, const NerfConfig *cfg) {
+    scene_opts_default(so);
+    so->white_bkgd = cfg->white_bkgd;
+    so->downscale = cfg->downscale > 1 ? cfg->downscale : (cfg->half_res ? 2 : 1);
+    if (!strcmp(cfg->dataset_type, "blender") || !strcmp(cfg->dataset_type, "klevr") ||
+        !strcmp(cfg->dataset_type, "transforms"))
+        so->dataset_type = cfg->dataset_type;
+    else
+        so->dataset_type = "auto";
+}
+
+// ----------------------------------------------------------------------------
+// checkpoints of a model
+
+typedef struct HostState {
+    float *p, *m, *v;
+    CkptTensor *t;
+} HostState;
+
+static void host_state(Model *m, HostState *h, int download) {
+    h->p = download ? model_download(m, m->params) : cn_calloc(m->nparams, sizeof(float));
+    h->m = download ? model_download(m, m->adam_m) : cn_calloc(m->nparams, sizeof(float));
+    h->v = download ? model_download(m, m->adam_v) : cn_calloc(m->nparams, sizeof(float));
+    h->t = cn_calloc((size_t)m->ntensors, sizeof *h->t);
+    for (int i = 0; i < m->ntensors; i++) {
+        const ModelTensor *T = &m->tensors[i];
+        CkptTensor *c = &h->t[i];
+        c->name = T->name;
+        c->ndim = T->ndim;
+        for (int k = 0; k < T->ndim; k++) c->shape[k] = T->shape[k];
+        c->data = h->p + T->off;
+        c->exp_avg = h->m + T->off;
+        c->exp_avg_sq = h->v + T->off;
+    }
+}
+
+static void host_state_free(HostState *h) {
+    free(h->p); free(h->m); free(h->v); free(h->t);
+}
+
+static int save_model(const char *dir, Model *m, long step, double seconds, double loss, double psnr) {
+    HostState h;
+    host_state(m, &h, 1);
+    CkptState s;
+    memset(&s, 0, sizeof s);
+    s.step = step;
+    snprintf(s.model, sizeof s.model, "%s", m->type);
+    s.seed = (uint32_t)m->cfg.seed;
+    s.rng[0] = (uint64_t)m->adam_t; /* the counter RNG has no state beyond (seed, step); keep Adam's t */
+    s.seconds = seconds;
+    s.loss = loss;
+    s.psnr = psnr;
+    int rc = ckpt_save(dir, &s, &m->cfg, h.t, m->ntensors);
+    host_state_free(&h);
+    return rc;
+}
+
+static int load_model(const char *dir, Model *m, CkptState *s) {
+    HostState h;
+    host_state(m, &h, 0);
+    int rc = ckpt_load(dir, s, h.t, m->ntensors);
+    if (rc == 0) {
+        size_t bytes = m->nparams * sizeof(float);
+        clx_write(m->c, m->params, h.p, bytes);
+        clx_write(m->c, m->adam_m, h.m, bytes);
+        clx_write(m->c, m->adam_v, h.v, bytes);
+        m->adam_t = (int)s->rng[0];
+    }
+    host_state_free(&h);
+    return rc;
+}
+
+// ----------------------------------------------------------------------------
+// scene
+
+static int resolve_data(const TrainOpts *o, const NerfConfig *cfg, char *dir, size_t n) {
+    if (o->data[0]) {
+        snprintf(dir, n, "%s", o->data);
+        return 0;
+    }
+    if (cfg->datadir[0] && cn_is_dir(cfg->datadir)) {
+        snprintf(dir, n, "%s", cfg->datadir);
+        return 0;
+    }
+    printf("no --data given: training on the built-in synthetic scene\n");
+    return synth_default_scene(dir, n);
+}
+
+static double test_psnr(Model *m, Batcher *bt, const Scene *s, int nviews, int *counted);
+
+// ----------------------------------------------------------------------------
+// the loop
+
+int train_main(TrainOpts *o, NerfConfig *cfg) {
+    int rc = nerf_config_validate(cfg, "config");
+    if (rc) { cn_report(); return rc; }
+    char run[OPT_STRLEN + 8];
+    if (o->out[0]) snprintf(run, sizeof run, "%s", o->out);
+    else snprintf(run, sizeof run, "%s/%s", cfg->basedir, cfg->expname[0] ? cfg->expname : "clnerf");
+    int have_ckpt = ckpt_exists(run);
+    if (have_ckpt && !o->resume) {
+        cn_err(CN_EINPUT, "%s: already holds a checkpoint: continue it with --resume, or choose another --out", run);
+        cn_report();
+        return CN_EINPUT;
+    }
+    char data[OPT_STRLEN];
+    if ((rc = resolve_data(o, cfg, data, sizeof data)) != 0) { cn_report(); return rc; }
+    snprintf(cfg->datadir, sizeof cfg->datadir, "%s", data);
+
+    Scene scene;
+    SceneOpts so;
+    scene_opts_from_config(&so, cfg);
+    double t0 = cn_now();
+    if ((rc = scene_load(&scene, data, &so)) != 0) { cn_report(); return rc; }
+    if (scene.count[SPLIT_TRAIN] == 0) {
+        cn_err(CN_EINPUT, "%s: the scene has no train split", data);
+        cn_report();
+        scene_free(&scene);
+        return CN_EINPUT;
+    }
+    printf("scene %s (%s): %d train / %d val / %d test views, %dx%d, loaded in %.1f s\n", data, scene.format,
+           scene.count[SPLIT_TRAIN], scene.count[SPLIT_VAL], scene.count[SPLIT_TEST], scene.cams[0].w,
+           scene.cams[0].h, cn_now() - t0);
+
+    Clx cl;
+    if ((rc = clx_open(&cl, o->device)) != 0) { cn_report(); scene_free(&scene); return rc; }
+    printf("device %d:%d %s (%s)\n", cl.pidx, cl.didx, cl.name, cl.platform_name);
+
+    Model *m = model_create(&cl, cfg, &scene);
+    if (!m) { cn_report(); clx_close(&cl); scene_free(&scene); return CN_EINPUT; }
+    long start = 0;
+    double trained_s = 0;
+    if (o->resume && have_ckpt) {
+        CkptState s;
+        if ((rc = load_model(run, m, &s)) != 0) goto fail;
+        start = s.step;
+        trained_s = s.seconds;
+        printf("resumed %s at step %ld (%.0f s trained)\n", run, start, trained_s);
+    } else if (o->init_weights[0]) {
+        if ((rc = model_load_weights(m, o->init_weights)) != 0) goto fail;
+        printf("initial weights from %s\n", o->init_weights);
+    }
+    long iters = o->iters > 0 ? o->iters : cfg->N_iters;
+    if ((rc = cn_mkdirs(run)) != 0) goto fail;
+    if ((rc = ckpt_write_config(run, cfg)) != 0) goto fail;
+    if (start >= iters) {
+        printf("the checkpoint is at step %ld, at or beyond --iters %ld: nothing to train\n", start, iters);
+        if (!have_ckpt && (rc = save_model(run, m, start, trained_s, NAN, NAN)) != 0) goto fail;
+        goto done;
+    }
+
+    {
+        RaySampler rs;
+        if ((rc = rays_sampler_init(&rs, &scene, SPLIT_TRAIN)) != 0) goto fail;
+        Batcher bt;
+        batcher_init(&bt, &cl, &scene, cfg->N_rand, 1, SPLIT_TRAIN);
+        uint32_t *ids = cn_malloc((size_t)cfg->N_rand * 2 * sizeof(uint32_t));
+        char csv[OPT_STRLEN + 32], png[OPT_STRLEN + 32];
+        snprintf(csv, sizeof csv, "%s/log.csv", run);
+        snprintf(png, sizeof png, "%s/curve.png", run);
+        CsvLog log;
+        if ((rc = csvlog_open(&log, csv, (o->resume && have_ckpt) ? start : -1)) != 0) { cn_report(); goto loop_end; }
+        Progress pg;
+        progress_init(&pg, stdout, start, iters, o->time_limit, cfg->i_print, cfg->N_rand);
+        signal(SIGINT, on_signal);
+        signal(SIGTERM, on_signal);
+        double loop_t0 = cn_now(), last_loss = NAN, last_psnr = NAN;
+        long step = start, last_ckpt = start;
+        while (step < iters && !g_stop) {
+            if (o->time_limit > 0 && cn_now() - loop_t0 >= o->time_limit) break;
+            long i = step; /* 0-based, as nerf-pytorch's loop index */
+            double lr = lr_schedule(cfg->lrate, cfg->lrate_decay, (int)i);
+            rays_sample_ids(&rs, (uint32_t)cfg->seed, (int)i, cfg->N_rand, cfg->no_batching, cfg->precrop_iters,
+                            (float)cfg->precrop_frac, ids);
+            batcher_make(&bt, ids, cfg->N_rand);
+            StepStats st;
+            memset(&st, 0, sizeof st);
+            if (m->train_step(m, &bt.b, (int)i + 1, lr, &st) != 0) {
+                rc = CN_ERUNTIME;
+                progress_end(&pg);
+                cn_report();
+                fprintf(stderr, "clnerf: the last good checkpoint in %s is kept (step %ld)\n", run, last_ckpt);
+                csvlog_close(&log);
+                goto loop_end;
+            }
+            step++;
+            double psnr = st.mse > 0 ? -10.0 * log10(st.mse) : INFINITY;
+            last_loss = st.loss;
+            last_psnr = psnr;
+            double elapsed = trained_s + (cn_now() - loop_t0);
+            csvlog_append(&log, step, st.loss, psnr, lr, elapsed);
+            progress_update(&pg, step, st.loss, psnr, lr);
+            if (cfg->i_weights > 0 && step % cfg->i_weights == 0 && step < iters) {
+                if ((rc = save_model(run, m, step, elapsed, st.loss, psnr)) != 0) { cn_report(); csvlog_close(&log); goto loop_end; }
+                last_ckpt = step;
+                progress_note(&pg, "checkpoint at step %ld saved in %s", step, run);
+                plot_log(csv, png);
+            }
+        }
+        progress_end(&pg);
+        double elapsed = trained_s + (cn_now() - loop_t0);
+        csvlog_close(&log);
+        if ((rc = save_model(run, m, step, elapsed, last_loss, last_psnr)) != 0) { cn_report(); goto loop_end; }
+        plot_log(csv, png);
+        double took = cn_now() - loop_t0;
+        printf("trained steps %ld..%ld in %.1f s (%.2f it/s), final loss %.5f, train PSNR %.2f dB; run saved in %s\n",
+               start, step, took, took > 0 ? (double)(step - start) / took : 0.0, last_loss, last_psnr, run);
+        if (g_stop) {
+            printf("interrupted by signal %d at step %ld: checkpoint saved; continue with --resume\n", (int)g_stop, step);
+            rc = CN_ERUNTIME;
+        }
+        if (!g_stop && o->test_views > 0 && scene.count[SPLIT_TEST] > 0) {
+            batcher_free(&bt);
+            batcher_init(&bt, &cl, &scene, cfg->chunk < 4096 ? cfg->chunk : 4096, 0, SPLIT_TEST);
+            int counted = 0;
+            double p = test_psnr(m, &bt, &scene, o->test_views, &counted);
+            printf("test PSNR over %d views: %.2f dB\n", counted, p);
+        }
+    loop_end:
+        free(ids);
+        batcher_free(&bt);
+        rays_sampler_free(&rs);
+    }
+    if (rc) goto fail;
+done:
+    model_destroy(m);
+    clx_close(&cl);
+    scene_free(&scene);
+    return rc;
+fail:
+    if (cn_errmsg()[0] && rc == CN_EINPUT) cn_report();
+    model_destroy(m);
+    clx_close(&cl);
+    scene_free(&scene);
+    return rc ? rc : CN_ERUNTIME;
+}
+
+/* Mean PSNR (of the mean MSE per view) over nviews test views spread over the split. */
+static double test_psnr(Model *m, Batcher *bt, const Scene *s, int nviews, int *counted) {
+    int ntest = s->count[SPLIT_TEST], every = ntest > nviews ? ntest / nviews : 1, k = 0;
+    double sum = 0;
+    *counted = 0;
+    Clx *c = m->c;
+    RenderOut out;
+    memset(&out, 0, sizeof out);
+    out.rgb = clx_alloc(c, (size_t)bt->cap * 3 * sizeof(float));
+    float *h = cn_malloc((size_t)bt->cap * 3 * sizeof(float));
+    uint32_t *ids = cn_malloc((size_t)bt->cap * 2 * sizeof(uint32_t));
+    for (int i = 0; i < s->ncam && *counted < nviews; i++) {
+        const Camera *cm = &s->cams[i];
+        if (cm->split != SPLIT_TEST) continue;
+        if (k++ % every) continue;
+        if (!cm->rgb) continue;
+        double se = 0;
+        long np = (long)cm->w * cm->h;
+        for (long st = 0; st < np; st += bt->cap) {
+            int n = rays_camera_ids(s, i, st, bt->cap, ids);
+            batcher_make(bt, ids, n);
+            m->render(m, &bt->b, &out);
+            clx_read(c, out.rgb, h, (size_t)n * 3 * sizeof(float));
+            for (int j = 0; j < n * 3; j++) {
+                /* 8-bit quantised, as scored by eval */
+                float p = h[j] < 0 ? 0 : (h[j] > 1 ? 1 : h[j]);
+                p = floorf(p * 255.0f + 0.5f) / 255.0f;
+                float g = floorf(cm->rgb[st * 3 + j] * 255.0f + 0.5f) / 255.0f;
+                se += (double)(p - g) * (p - g);
+            }
+        }
+        double mse = se / ((double)np * 3);
+        sum += -10.0 * log10(mse > 1e-12 ? mse : 1e-12);
+        (*counted)++;
+    }
+    free(h);
+    free(ids);
+    clx_free(c, out.rgb);
+    return *counted ? sum / *counted : NAN;
+}
+
+// ----------------------------------------------------------------------------
+// runs for render / eval
+
+int run_open(Run *r, const char *dir, const char *data, const char *device, int images_mask) {
+    memset(r, 0, sizeof *r);
+    snprintf(r->dir, sizeof r->dir, "%s", dir);
+    if (!cn_is_dir(dir)) return cn_err(CN_EINPUT, "%s: no such run directory", dir);
+    if (!ckpt_exists(dir)) return cn_err(CN_EINPUT, "%s: no %s in the run directory (train first)", dir, CKPT_JSON);
+    nerf_config_defaults(&r->cfg);
+    int rc = ckpt_read_config(dir, &r->cfg);
+    if (rc) return rc;
+    const char *sd = data && data[0] ? data : r->cfg.datadir;
+    SceneOpts so;
+    scene_opts_from_config(&so, &r->cfg);
+    so.load_images = images_mask != 0;
+    so.splits_mask = images_mask > 0 ? images_mask : 0;
+    if ((rc = scene_load(&r->scene, sd, &so)) != 0) return rc;
+    if ((rc = clx_open(&r->cl, device)) != 0) { scene_free(&r->scene); return rc; }
+    r->model = model_create(&r->cl, &r->cfg, &r->scene);
+    if (!r->model) { clx_close(&r->cl); scene_free(&r->scene); return CN_EINPUT; }
+    CkptState s;
+    if ((rc = load_model(dir, r->model, &s)) != 0) { run_close(r); return rc; }
+    r->step = (int)s.step;
+    return 0;
+}
+
+void run_close(Run *r) {
+    model_destroy(r->model);
+    r->model = NULL;
+    clx_close(&r->cl);
+    scene_free(&r->scene);
+}

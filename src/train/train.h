@@ -1,0 +1,46 @@
+/* train.h - the training loop and the run directory it writes: config.txt,
+ * checkpoint.json + weights/optimizer safetensors, log.csv, curve.png. Also the
+ * loading of a run for render and eval. */
+#ifndef CLNERF_TRAIN_H
+#define CLNERF_TRAIN_H
+
+#include "../cli/opt.h"
+#include "../model/model.h"
+#include "../scene/scene.h"
+#include "config.h"
+
+typedef struct TrainOpts {
+    char data[OPT_STRLEN], out[OPT_STRLEN], config[OPT_STRLEN], device[OPT_STRLEN];
+    char init_weights[OPT_STRLEN];
+    int iters;            /* total steps (0: N_iters of the config) */
+    double time_limit;    /* seconds of training in this invocation (0: none) */
+    int resume;
+    int test_views;       /* at the end: render this many test views and print their PSNR (0: none) */
+    int skip_update;      /* tests: compute gradients but do not apply them */
+} TrainOpts;
+
+extern const OptDef train_cli_defs[];
+
+/* Runs `clnerf train` with parsed options; returns the exit code. */
+int train_main(TrainOpts *o, NerfConfig *cfg);
+
+/* A loaded run for render/eval: its config, scene (cameras; images when asked),
+ * device and model with the newest checkpoint's weights. */
+typedef struct Run {
+    char dir[OPT_STRLEN];
+    NerfConfig cfg;
+    Scene scene;
+    Clx cl;
+    Model *model;
+    int step;
+} Run;
+
+/* data: override the scene directory ("" = the run's datadir); images_mask: load the
+ * pixels of these splits (bit 1<<SPLIT_*; -1 all; 0 cameras only). */
+int run_open(Run *r, const char *dir, const char *data, const char *device, int images_mask);
+void run_close(Run *r);
+
+/* The scene options a config implies (white_bkgd, downscale / half_res, dataset_type). */
+void scene_opts_from_config(SceneOpts *so, const NerfConfig *cfg);
+
+#endif

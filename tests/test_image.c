@@ -1,0 +1,216 @@
+/* test_image.c - the OpenImageIO shim: 8-bit PNG, 16-bit PNG (hand-made), EXR and
+ * TIFF float round trips, header probes, the exact area downscale, atomic writes
+ * (no temp files left behind) and clean errors on missing, garbage and lying files. */
+#define _POSIX_C_SOURCE 200809L
+#include <dirent.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "harness.h"
+#include "img/image.h"
+#include "th_png.h"
+#include "util/util.h"
+
+static char path_buf[2048];
+static const char *tmp_path(const char *name) {
+    return cn_path_join(path_buf, sizeof path_buf, th_tmpdir(), name);
+}
+
+// --- round trips -------------------------------------------------------------
+static void test_png8_round_trip(void **state) {
+    (void)state;
+    const int w = 7, h = 5;
+    for (int c = 1; c <= 4; c++) {
+        if (c == 2) continue;
+        float *px = malloc(sizeof(float) * w * h * c);
+        for (int i = 0; i < w * h * c; i++) px[i] = (float)((i * 37 + c) % 256) / 255.0f;
+        if (c == 4) /* fully transparent pixels keep their colour (unassociated alpha) */
+            for (int i = 0; i < w * h; i++) px[i * 4 + 3] = (i % 3) ? (float)(i % 256) / 255.0f : 0.0f;
+        char name[32];
+        snprintf(name, sizeof name, "rt%d.png", c);
+        const char *p = tmp_path(name);
+        assert_int_equal(img_write_png(p, w, h, c, px), 0);
+        int pw, ph, pc;
+        assert_int_equal(img_probe(p, &pw, &ph, &pc), 0);
+        assert_int_equal(pw, w); assert_int_equal(ph, h); assert_int_equal(pc, c);
+        Image im;
+        assert_int_equal(img_read(p, &im), 0);
+        assert_int_equal(im.w, w); assert_int_equal(im.h, h); assert_int_equal(im.c, c);
+        assert_true(th_allclose("png8", im.px, px, (size_t)w * h * c, 1e-6, 0));
+        img_free(&im);
+        free(px);
+    }
+}
+
+static void test_png8_clamps_and_rounds(void **state) {
+    (void)state;
+    float px[6] = {-0.5f, 1.5f, NAN, 0.5f / 255.0f + 1e-4f, 0.4999f / 255.0f, 1.0f};
+    float want[6] = {0, 1, 0, 1.0f / 255.0f, 0, 1};
+    const char *p = tmp_path("clamp.png");
+    assert_int_equal(img_write_png(p, 2, 1, 3, px), 0);
+    Image im;
+    assert_int_equal(img_read(p, &im), 0);
+    assert_true(th_allclose("clamped", im.px, want, 6, 1e-6, 0));
+    img_free(&im);
+}
+
+static void test_png16_read(void **state) {
+    (void)state;
+    const int w = 4, h = 3, c = 3;
+    uint16_t v[4 * 3 * 3];
+    float want[4 * 3 * 3];
+    for (int i = 0; i < w * h * c; i++) {
+        v[i] = (uint16_t)(i * 1871 + 3);
+        want[i] = (float)v[i] / 65535.0f;
+    }
+    const char *p = tmp_path("p16.png");
+    assert_int_equal(th_png_write16(p, w, h, c, v), 0);
+    Image im;
+    assert_int_equal(img_read(p, &im), 0);
+    assert_int_equal(im.w, w); assert_int_equal(im.h, h); assert_int_equal(im.c, c);
+    assert_true(th_allclose("png16", im.px, want, (size_t)w * h * c, 1e-6, 0));
+    img_free(&im);
+}
+
+static void float_round_trip(const char *name, int c) {
+    const int w = 9, h = 4;
+    float *px = malloc(sizeof(float) * w * h * c);
+    th_fill_uniform(px, (size_t)w * h * c, 7, -3.0f, 100.0f);
+    const char *p = tmp_path(name);
+    assert_int_equal(img_write_float(p, w, h, c, px), 0);
+    Image im;
+    assert_int_equal(img_read(p, &im), 0);
+    assert_int_equal(im.w, w); assert_int_equal(im.h, h); assert_int_equal(im.c, c);
+    assert_true(th_allclose(name, im.px, px, (size_t)w * h * c, 0, 0));
+    img_free(&im);
+    free(px);
+}
+
+static void test_float_round_trips(void **state) {
+    (void)state;
+    float_round_trip("f1.exr", 1);
+    float_round_trip("f3.exr", 3);
+    float_round_trip("f4.exr", 4);
+    float_round_trip("f1.tiff", 1);
+    float_round_trip("f3.tif", 3);
+}
+
+// --- downscale ---------------------------------------------------------------
+static void test_downscale_exact(void **state) {
+    (void)state;
+    const int w = 6, h = 4, c = 2, f = 2;
+    Image in = {w, h, c, malloc(sizeof(float) * w * h * c)};
+    for (int y = 0; y < h; y++)
+        for (int x = 0; x < w; x++) {
+            in.px[(y * w + x) * c + 0] = (float)(x + 10 * y);
+            in.px[(y * w + x) * c + 1] = (float)((x + y) % 2); /* checkerboard -> 0.5 */
+        }
+    Image out;
+    assert_int_equal(img_downscale(&in, f, &out), 0);
+    assert_int_equal(out.w, 3); assert_int_equal(out.h, 2); assert_int_equal(out.c, 2);
+    float want[3 * 2 * 2];
+    for (int y = 0; y < 2; y++)
+        for (int x = 0; x < 3; x++) {
+            /* mean of x in {2x, 2x+1} = 2x + 0.5; of 10y in {20y, 20y+10} = 20y + 5 */
+            want[(y * 3 + x) * 2 + 0] = 2.0f * x + 0.5f + 20.0f * y + 5.0f;
+            want[(y * 3 + x) * 2 + 1] = 0.5f;
+        }
+    assert_true(th_allclose("downscale", out.px, want, 12, 0, 0));
+    img_free(&out);
+    assert_int_equal(img_downscale(&in, 1, &out), 0);
+    assert_true(th_allclose("factor 1", out.px, in.px, (size_t)w * h * c, 0, 0));
+    img_free(&out);
+    assert_int_equal(img_downscale(&in, 4, &out), CN_EINPUT); /* 6 is not divisible by 4 */
+    assert_non_null(strstr(cn_errmsg(), "not divisible"));
+    assert_null(out.px);
+    img_free(&in);
+}
+
+// --- atomic writes and errors --------------------------------------------------
+static void test_atomic_leaves_no_temp(void **state) {
+    (void)state;
+    char d[2048];
+    snprintf(d, sizeof d, "%s/atomic", th_tmpdir());
+    assert_int_equal(cn_mkdirs(d), 0);
+    char p[2200];
+    float px[12] = {0.1f, 0.2f, 0.3f, 0.4f, 0.5f, 0.6f, 0.7f, 0.8f, 0.9f, 1.0f, 0.0f, 0.5f};
+    snprintf(p, sizeof p, "%s/a.png", d);
+    assert_int_equal(img_write_png(p, 2, 2, 3, px), 0);
+    assert_int_equal(img_write_png(p, 2, 2, 3, px), 0); /* overwrite */
+    snprintf(p, sizeof p, "%s/b.exr", d);
+    assert_int_equal(img_write_float(p, 2, 2, 3, px), 0);
+    DIR *dir = opendir(d);
+    assert_non_null(dir);
+    int n = 0;
+    struct dirent *e;
+    while ((e = readdir(dir)) != NULL) {
+        if (e->d_name[0] == '.' && (!e->d_name[1] || !strcmp(e->d_name, ".."))) continue;
+        if (strcmp(e->d_name, "a.png") && strcmp(e->d_name, "b.exr")) fail_msg("stray file %s", e->d_name);
+        n++;
+    }
+    closedir(dir);
+    assert_int_equal(n, 2);
+    snprintf(p, sizeof p, "%s/no/such/dir/x.png", d);
+    assert_int_equal(img_write_png(p, 2, 2, 3, px), CN_ERUNTIME);
+    assert_non_null(strstr(cn_errmsg(), "x.png"));
+    assert_int_equal(img_write_png(tmp_path("c2.png"), 2, 2, 2, px), CN_ERUNTIME);
+}
+
+static void test_read_errors(void **state) {
+    (void)state;
+    Image im;
+    const char *p = tmp_path("missing.png");
+    assert_int_equal(img_read(p, &im), CN_EINPUT);
+    assert_non_null(strstr(cn_errmsg(), "missing.png"));
+    assert_non_null(strstr(cn_errmsg(), "not found"));
+    assert_null(im.px);
+
+    p = tmp_path("garbage.png");
+    char junk[300];
+    for (int i = 0; i < 300; i++) junk[i] = (char)(i * 91 + 7);
+    assert_int_equal(th_write_bytes(p, junk, sizeof junk), 0);
+    assert_int_equal(img_read(p, &im), CN_EINPUT);
+    assert_non_null(strstr(cn_errmsg(), "garbage.png"));
+    assert_null(strchr(cn_errmsg(), '\n'));
+    print_message("garbage: %s\n", cn_errmsg());
+    assert_int_equal(img_probe(p, NULL, NULL, NULL), CN_EINPUT);
+
+    p = tmp_path("huge.png");
+    assert_int_equal(th_png_write_liar(p, 20000, 30000), 0);
+    assert_int_equal(img_probe(p, NULL, NULL, NULL), CN_EINPUT);
+    assert_non_null(strstr(cn_errmsg(), "20000x30000"));
+    assert_int_equal(img_read(p, &im), CN_EINPUT);
+    assert_non_null(strstr(cn_errmsg(), "huge.png"));
+
+    /* a truncated real PNG: header fine, pixel data cut off */
+    p = tmp_path("trunc.png");
+    float px[64 * 64 * 3];
+    th_fill_uniform(px, 64 * 64 * 3, 3, 0, 1);
+    assert_int_equal(img_write_png(p, 64, 64, 3, px), 0);
+    size_t len;
+    char *bytes = cn_read_file(p, &len);
+    assert_non_null(bytes);
+    assert_int_equal(th_write_bytes(p, bytes, len / 2), 0);
+    free(bytes);
+    assert_int_equal(img_read(p, &im), CN_EINPUT);
+    assert_non_null(strstr(cn_errmsg(), "trunc.png"));
+    print_message("truncated: %s\n", cn_errmsg());
+
+    assert_int_equal(img_read(th_tmpdir(), &im), CN_EINPUT);
+    assert_non_null(strstr(cn_errmsg(), "directory"));
+}
+
+int main(void) {
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_png8_round_trip),
+        cmocka_unit_test(test_png8_clamps_and_rounds),
+        cmocka_unit_test(test_png16_read),
+        cmocka_unit_test(test_float_round_trips),
+        cmocka_unit_test(test_downscale_exact),
+        cmocka_unit_test(test_atomic_leaves_no_temp),
+        cmocka_unit_test(test_read_errors),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
