@@ -5,6 +5,10 @@
  * The new samples carry no gradient: there is no backward here. */
 #pragma OPENCL FP_CONTRACT OFF
 
+/* Helpers are forced inline: PoCL's inliner otherwise leaves calls that stop it
+ * vectorising across work-items (see render.cl). */
+#define OPS_INLINE inline __attribute__((always_inline))
+
 /* Per-ray private arrays of sample_pdf_merge: at least N_importance (the host
  * passes the next power of two >= N_importance, at least 64). */
 #ifndef PDF_MAX_NI
@@ -16,31 +20,31 @@
 
 /* torch.linspace(0, 1, n)[i] in float: the symmetric formula of PyTorch's
  * (CUDA and scalar CPU) kernel: start + step*i below n/2, end - step*(n-1-i) above. */
-inline float lin01(uint i, uint n) {
+OPS_INLINE float lin01(uint i, uint n) {
     if (n < 2) return 0.0f;
     float step = 1.0f / (float)(n - 1);
     return (i < n / 2) ? step * (float)i : 1.0f - step * (float)(n - 1 - i);
 }
 
 /* The unjittered sample s of S on [zn, zf]: linear in depth or in disparity. */
-inline float zlin(float zn, float zf, uint s, uint S, int lindisp) {
+OPS_INLINE float zlin(float zn, float zf, uint s, uint S, int lindisp) {
     float t = lin01(s, S);
     if (lindisp) return 1.0f / (1.0f / zn * (1.0f - t) + 1.0f / zf * t);
     return zn * (1.0f - t) + zf * t;
 }
 
 // ----------------------------------------------------------------------------
-// stratified samples: one work-item per sample n = r*S + s (coalesced writes)
+// stratified samples: one work-item per sample, range (S, R) (coalesced writes)
 
-/* z[n], n < N = R*S: the unjittered sample, or with perturb
- * lower + (upper - lower) * U[0,1), U = cn_rng_uniform(seed, stream, n),
- * lower/upper the mids between neighbours (the end samples at the ends). */
-__kernel void sample_stratified(__global const float *near, __global const float *far, __global float *z,
-                                const uint N, const uint S, const int lindisp, const int perturb,
+/* z[r*S + s]: the unjittered sample, or with perturb lower + (upper - lower) * U[0,1),
+ * U = cn_rng_uniform(seed, stream, r*S + s), lower/upper the mids between neighbours
+ * (the end samples at the ends). */
+__kernel void sample_stratified(__global const float *restrict near, __global const float *restrict far,
+                                __global float *restrict z, const uint S, const int lindisp, const int perturb,
                                 const uint seed, const uint stream) {
-    uint n = get_global_id(0);
-    if (n >= N) return;
-    uint r = n / S, s = n - r * S;
+    uint s = get_global_id(0), r = get_global_id(1);
+    if (s >= S) return;
+    uint n = r * S + s;
     float zn = near[r], zf = far[r];
     float zc = zlin(zn, zf, s, S, lindisp);
     if (perturb) {

@@ -1,5 +1,5 @@
 /* test_image.c - the OpenImageIO shim: 8-bit PNG, 16-bit PNG (hand-made), EXR and
- * TIFF float round trips, header probes, the exact area downscale, atomic writes
+ * TIFF float round trips, JPEG reads, header probes, the exact area downscale, atomic writes
  * (no temp files left behind) and clean errors on missing, garbage and lying files. */
 #define _POSIX_C_SOURCE 200809L
 #include <dirent.h>
@@ -12,6 +12,12 @@
 #include "img/image.h"
 #include "th_png.h"
 #include "util/util.h"
+
+/* Under AddressSanitizer: OIIO's PNG reader leaves libpng by longjmp on a truncated
+ * file and leaks a std::string inside OIIO; full stack unwinding lets the
+ * tests/lsan.supp entry for libOpenImageIO see whose it is. */
+const char *__asan_default_options(void);
+const char *__asan_default_options(void) { return "fast_unwind_on_malloc=0"; }
 
 static char path_buf[2048];
 static const char *tmp_path(const char *name) {
@@ -95,6 +101,22 @@ static void test_float_round_trips(void **state) {
     float_round_trip("f4.exr", 4);
     float_round_trip("f1.tiff", 1);
     float_round_trip("f3.tif", 3);
+}
+
+static void test_jpeg_read(void **state) {
+    (void)state;
+    const int w = 16, h = 8;
+    float px[16 * 8 * 3];
+    for (int y = 0; y < h; y++)
+        for (int x = 0; x < w; x++)
+            for (int k = 0; k < 3; k++) px[(y * w + x) * 3 + k] = 0.2f + 0.03f * (float)x + 0.05f * (float)k;
+    const char *p = tmp_path("smooth.jpg");
+    assert_int_equal(img_write_png(p, w, h, 3, px), 0);
+    Image im;
+    assert_int_equal(img_read(p, &im), 0);
+    assert_int_equal(im.c, 3);
+    assert_true(th_allclose("jpeg (lossy)", im.px, px, (size_t)w * h * 3, 0.03, 0));
+    img_free(&im);
 }
 
 // --- downscale ---------------------------------------------------------------
@@ -208,6 +230,7 @@ int main(void) {
         cmocka_unit_test(test_png8_clamps_and_rounds),
         cmocka_unit_test(test_png16_read),
         cmocka_unit_test(test_float_round_trips),
+        cmocka_unit_test(test_jpeg_read),
         cmocka_unit_test(test_downscale_exact),
         cmocka_unit_test(test_atomic_leaves_no_temp),
         cmocka_unit_test(test_read_errors),

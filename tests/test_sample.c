@@ -1,7 +1,8 @@
 /* test_sample.c - kernels/sample.cl (op_sample_stratified, op_sample_pdf_merge)
  * against the plain-C transcription of nerf-pytorch (tests/ref/ops_ref.c), a
  * hand-worked sample_pdf example, the uniform-weights property (cdf inversion of
- * uniform weights reproduces uniform bins), sortedness, and bit-for-bit reruns. */
+ * uniform weights reproduces uniform bins), sortedness, PyTorch's values
+ * (tests/fixtures/ops_torch.txt), and bit-for-bit reruns. */
 #include <stdlib.h>
 #include <string.h>
 
@@ -168,6 +169,53 @@ static void test_pdf_edges(void **state) {
     pdf_vs_ref(4, 3, 5);
 }
 
+/* Unsorted z (not what the pipeline produces): the merge still returns the true
+ * sort of the union (this exercises the insertion path of emit_sorted). */
+static void test_pdf_unsorted_z(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    int R = 8, S = 16, NI = 24;
+    size_t N = (size_t)R * S, NA = (size_t)R * (S + NI);
+    float *z = fmalloc(N), *w = fmalloc(N), *ga = fmalloc(NA), *ra = fmalloc(NA), *rn = fmalloc((size_t)R * NI);
+    th_fill_uniform(z, N, 31, 2, 6);
+    th_fill_uniform(w, N, 32, 0, 1);
+    for (int det = 0; det < 2; det++) {
+        run_pdf(c, R, S, z, w, NI, det, 4, NULL, ga);
+        ref_sample_pdf_merge(R, S, z, w, NI, det, 4, 5, rn, ra);
+        assert_true(th_allclose("pdf z_all (unsorted z)", ga, ra, NA, 1e-6, 1e-6));
+    }
+    free(z); free(w); free(ga); free(ra); free(rn);
+}
+
+// ----------------------------------------------------------------------------
+// PyTorch (tests/fixtures/ops_torch.txt)
+
+/* torch.linspace-based z and nerf-pytorch's sample_pdf (det) + torch.sort: the
+ * values agree to float rounding (torch's CPU cumsum accumulates in double). */
+static void test_torch_fixture(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    float near[3], far[3], got[24], want[24];
+    assert_int_equal(ref_fixture("strat_near", near, 3), 0);
+    assert_int_equal(ref_fixture("strat_far", far, 3), 0);
+    cl_mem bn = upload(c, near, 3), bf = upload(c, far, 3), bz = clx_alloc(c, 24 * 4);
+    for (int lindisp = 0; lindisp < 2; lindisp++) {
+        op_sample_stratified(c, 3, 8, bn, bf, lindisp, 0, 0, 0, bz);
+        download(c, bz, got, 24);
+        assert_int_equal(ref_fixture(lindisp ? "strat_z_lindisp" : "strat_z", want, 24), 0);
+        assert_true(th_allclose(lindisp ? "torch z (lindisp)" : "torch z", got, want, 24, 0, 1e-6));
+    }
+    clx_free(c, bn); clx_free(c, bf); clx_free(c, bz);
+    float z[24], w[24], zn[24], za[48], wn[24], wa[48];
+    assert_int_equal(ref_fixture("pdf_z", z, 24), 0);
+    assert_int_equal(ref_fixture("pdf_w", w, 24), 0);
+    assert_int_equal(ref_fixture("pdf_samples", wn, 24), 0);
+    assert_int_equal(ref_fixture("pdf_z_all", wa, 48), 0);
+    run_pdf(c, 3, 8, z, w, 8, 1, 0, zn, za);
+    assert_true(th_allclose("torch sample_pdf", zn, wn, 24, 1e-6, 1e-6));
+    assert_true(th_allclose("torch sort(z, samples)", za, wa, 48, 1e-6, 1e-6));
+}
+
 // ----------------------------------------------------------------------------
 // determinism
 
@@ -201,6 +249,8 @@ int main(void) {
         cmocka_unit_test(test_pdf_uniform_weights),
         cmocka_unit_test(test_pdf_vs_ref),
         cmocka_unit_test(test_pdf_edges),
+        cmocka_unit_test(test_pdf_unsorted_z),
+        cmocka_unit_test(test_torch_fixture),
         cmocka_unit_test(test_sample_bitwise_rerun),
     };
     return cmocka_run_group_tests_name("sample", tests, NULL, NULL);

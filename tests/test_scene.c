@@ -293,8 +293,8 @@ static void test_transforms_every_8th(void **state) {
     char js[16384] = "{\"fl_x\": 20.5, \"fl_y\": 21.0, \"cx\": 7.5, \"frames\": [\n";
     for (int i = 0; i < 10; i++) {
         char name[64], fr[512];
-        snprintf(name, sizeof name, "images/frame_%02d.png", i);
-        write_png(d, name, 16, 12, 3, (uint32_t)i, NULL);
+        snprintf(name, sizeof name, i == 3 ? "images/frame_%02d.jpg" : "images/frame_%02d.png", i);
+        write_png(d, name, 16, 12, 3, (uint32_t)i, NULL); /* .jpg: an 8-bit JPEG */
         snprintf(name, sizeof name, i % 2 ? "./images/frame_%02d" : "images/frame_%02d.png", i);
         frame_json(fr, sizeof fr, name, 0.1 * i, "");
         strcat(js, fr);
@@ -314,6 +314,7 @@ static void test_transforms_every_8th(void **state) {
     const Camera *t8 = find_cam(&s, SPLIT_TEST, 8), *c5 = find_cam(&s, SPLIT_TRAIN, 5);
     assert_string_equal(t8->name, "frame_08.png");
     assert_string_equal(c5->name, "frame_05.png"); /* extension found on disk */
+    assert_string_equal(find_cam(&s, SPLIT_TRAIN, 3)->name, "frame_03.jpg");
     assert_int_equal(c5->w, 16);                   /* probed */
     assert_int_equal(c5->h, 12);
     assert_true(c5->fx == 20.5f && c5->fy == 21.0f && c5->cx == 7.5f && c5->cy == 6.0f);
@@ -322,7 +323,8 @@ static void test_transforms_every_8th(void **state) {
     assert_int_equal(s.pixel_offset, 1);
     assert_int_equal(s.normalize_dirs, 0);
     scene_free(&s);
-    o.test_every = 0; /* no test split */
+    o.test_every = 0; /* no test split; decode every image (the JPEG too) */
+    o.load_images = 1;
     if (scene_load(&s, d, &o)) fail_msg("%s", cn_errmsg());
     assert_int_equal(s.count[SPLIT_TRAIN], 10);
     scene_free(&s);
@@ -449,7 +451,7 @@ static void test_info_cli(void **state) {
     assert_non_null(strstr(out, "format         blender"));
     assert_non_null(strstr(out, "train 100, val 100, test 200"));
     assert_non_null(strstr(out, "400x400"));
-    assert_non_null(strstr(out, "fx 555.555"));
+    assert_non_null(strstr(out, "fx 555.556"));
     assert_non_null(strstr(out, "near 2, far 6"));
     json_error_t e;
     json_t *j = json_load_file(cams, 0, &e);
@@ -467,7 +469,7 @@ static void test_info_cli(void **state) {
     snprintf(args, sizeof args, "info --data '%s' --downscale 2", dir);
     assert_int_equal(th_run_cli(args, out, sizeof out), 0);
     assert_non_null(strstr(out, "200x200"));
-    assert_non_null(strstr(out, "fx 277.77"));
+    assert_non_null(strstr(out, "fx 277.778"));
     assert_int_equal(th_run_cli("info --help", out, sizeof out), 0);
     assert_non_null(strstr(out, "--downscale"));
     assert_non_null(strstr(out, "--cameras"));

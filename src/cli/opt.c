@@ -165,8 +165,10 @@ int opt_parse_file(const OptGroup *g, int ng, const char *path) {
         save = strchr(line, '\n');
         if (save) *save++ = 0;
         lineno++;
-        char *hash = strchr(line, '#');
-        if (hash) *hash = 0;
+        /* a comment starts at a '#' at the line's start or after whitespace
+         * (so a path like data/scene#2 survives) */
+        for (char *h = line; *h; h++)
+            if (*h == '#' && (h == line || isspace((unsigned char)h[-1]))) { *h = 0; break; }
         char *l = trim(line);
         if (!*l) continue;
         char where[4200];
@@ -219,7 +221,14 @@ const char *opt_format(const OptDef *d, const void *base, char *buf, size_t n) {
     switch (d->type) {
     case OPT_STR: snprintf(buf, n, "%s", field); break;
     case OPT_INT: snprintf(buf, n, "%d", *(const int *)field); break;
-    case OPT_FLOAT: snprintf(buf, n, "%.9g", *(const double *)field); break;
+    case OPT_FLOAT: { /* the shortest form that reads back to the same double */
+        double x = *(const double *)field;
+        for (int prec = 6; prec <= 17; prec++) {
+            snprintf(buf, n, "%.*g", prec, x);
+            if (strtod(buf, NULL) == x) break;
+        }
+        break;
+    }
     case OPT_BOOL: snprintf(buf, n, "%s", *(const int *)field ? "True" : "False"); break;
     case OPT_INTLIST: {
         const IntList *l = (const IntList *)field;

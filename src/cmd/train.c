@@ -54,5 +54,9 @@ int cmd_train(int argc, char **argv) {
     }
     if (o.config[0] && (rc = opt_parse_file(&g[1], 1, o.config)) != 0) { cn_report(); return rc; }
     if ((rc = opt_parse_argv(g, 2, argc, argv)) != 0) { cn_report(); return rc; }
+    if (!g_cfg.expname[0]) { /* name the experiment after the run directory */
+        const char *b = g_o.out[0] ? strrchr(g_o.out, '/') : NULL;
+        snprintf(g_cfg.expname, sizeof g_cfg.expname, "%s", g_o.out[0] ? (b && b[1] ? b + 1 : g_o.out) : "clnerf");
+    }
     return train_main(&g_o, &g_cfg);
 }

@@ -172,23 +172,22 @@ void lpips_weights_free(LpipsWeights *lw) {
 }
 
 const char *lpips_find_weights(int net, char *buf, size_t n, char *why, size_t whyn) {
-    const char *env = getenv(LPIPS_ENV), *home = getenv("HOME");
+    const char *env = getenv(LPIPS_ENV), *home = getenv("HOME"), *name = lpips_net_name(net);
     char cands[3][1024];
     int nc = 0;
     if (env && *env) snprintf(cands[nc++], sizeof cands[0], "%s", env);
-    if (home && *home) snprintf(cands[nc++], sizeof cands[0], "%s/.cache/clnerf/lpips_%s.safetensors", home, lpips_net_name(net));
-    snprintf(cands[nc++], sizeof cands[0], "/usr/share/clnerf/lpips_%s.safetensors", lpips_net_name(net));
+    if (home && *home) snprintf(cands[nc++], sizeof cands[0], "%s/.cache/clnerf/lpips_%s.safetensors", home, name);
+    snprintf(cands[nc++], sizeof cands[0], "/usr/share/clnerf/lpips_%s.safetensors", name);
     for (int i = 0; i < nc; i++)
         if (cn_file_exists(cands[i]) && !cn_is_dir(cands[i])) {
             snprintf(buf, n, "%s", cands[i]);
             return buf;
         }
-    size_t k = (size_t)snprintf(why, whyn, "no LPIPS %s weights file (looked at %s%s", lpips_net_name(net),
-                                env && *env ? "" : "$" LPIPS_ENV " (unset), ", cands[0]);
-    for (int i = 1; i < nc && k < whyn; i++) k += (size_t)snprintf(why + k, whyn - k, ", %s", cands[i]);
+    size_t k = (size_t)snprintf(why, whyn, "no LPIPS %s weights file: looked at $%s%s%s", name, LPIPS_ENV,
+                                env && *env ? "=" : " (unset)", env && *env ? env : "");
+    for (int i = env && *env ? 1 : 0; i < nc && k < whyn; i++) k += (size_t)snprintf(why + k, whyn - k, ", %s", cands[i]);
     if (k < whyn)
-        snprintf(why + k, whyn - k, "; make one with tools/lpips_weights.py --net %s, or pass --lpips-weights FILE)",
-                 lpips_net_name(net));
+        snprintf(why + k, whyn - k, "; make one with tools/lpips_weights.py --net %s, or pass --lpips-weights FILE", name);
     return NULL;
 }
 
@@ -197,6 +196,12 @@ const char *lpips_find_weights(int net, char *buf, size_t n, char *why, size_t w
 static const char *conv_opts(char *buf, size_t n, int k, int s) {
     snprintf(buf, n, "-DCONV_K=%d -DCONV_S=%d -DMETRICS_WG=" STR(METRICS_WG) " -DMETRICS_GROUPS=" STR(METRICS_GROUPS), k, s);
     return buf;
+}
+
+void lpips_repack_conv(const float *w, int oc, int ic, int k, float *out) {
+    size_t r = (size_t)ic * k * k;
+    for (int o = 0; o < oc; o++)
+        for (size_t i = 0; i < r; i++) out[i * oc + o] = w[(size_t)o * r + i];
 }
 
 void lpips_init(Lpips *l, Clx *c, const LpipsWeights *lw) {
@@ -214,11 +219,10 @@ void lpips_init(Lpips *l, Clx *c, const LpipsWeights *lw) {
         }
         if (o->kind != LP_CONV) continue;
         CN_ASSERT(o->oc % CONV_OCT == 0);
-        /* [oc][ic][ky][kx] -> [ic][ky][kx][oc]: the work-item's 8 output channels are adjacent */
-        size_t kk = (size_t)o->k * o->k, n = (size_t)o->oc * o->ic * kk;
+        /* the work-item's 8 output channels adjacent */
+        size_t n = (size_t)o->oc * o->ic * o->k * o->k;
         float *t = cn_malloc(n * sizeof *t);
-        for (int oc = 0; oc < o->oc; oc++)
-            for (size_t r = 0; r < (size_t)o->ic * kk; r++) t[r * o->oc + oc] = lw->w[ci][(size_t)oc * o->ic * kk + r];
+        lpips_repack_conv(lw->w[ci], o->oc, o->ic, o->k, t);
         l->wt[ci] = clx_alloc_copy(c, t, n * sizeof *t);
         free(t);
         l->bias[ci] = clx_alloc_copy(c, lw->b[ci], (size_t)o->oc * sizeof(float));
@@ -314,8 +318,11 @@ int lpips_distance(Lpips *l, const float *a, const float *b, int w, int h, doubl
         return cn_err(CN_EINPUT, "image is %dx%d: LPIPS %s needs at least %dx%d pixels", w, h, lpips_net_name(l->net), ms, ms);
     ensure_acts(l, w, h);
     size_t n = (size_t)w * h * 3;
-    clx_write_at(l->c, l->in, 0, a, n * sizeof(float));
-    clx_write_at(l->c, l->in, n * sizeof(float), b, n * sizeof(float));
+    float *pair = cn_malloc(2 * n * sizeof *pair); /* one write: the pair as a batch (2, h, w, 3) */
+    memcpy(pair, a, n * sizeof *pair);
+    memcpy(pair + n, b, n * sizeof *pair);
+    clx_write(l->c, l->in, pair, 2 * n * sizeof *pair);
+    free(pair);
     CLX_ARG(l->k_prep, 0, l->in); CLX_ARG(l->k_prep, 1, l->act[0]); CLX_ARG(l->k_prep, 2, w); CLX_ARG(l->k_prep, 3, h);
     size_t g[3] = {(size_t)w, (size_t)h, 2};
     clx_run(l->c, l->k_prep, 3, g, NULL);

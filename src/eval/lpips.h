@@ -85,6 +85,9 @@ typedef struct Lpips {
     cl_mem in, act[2], map, partial;  /* act: ping-pong (2, C, H, W) */
 } Lpips;
 
+/* The conv kernel's weight layout: w (oc, ic, k, k) -> out (ic, k, k, oc). */
+void lpips_repack_conv(const float *w, int oc, int ic, int k, float *out);
+
 /* Uploads the weights (repacked for the conv kernel) and builds the kernels. */
 void lpips_init(Lpips *l, Clx *c, const LpipsWeights *lw);
 void lpips_free(Lpips *l);

@@ -18,7 +18,8 @@ int img_read(const char *path, Image *out);
 /* Reads only the header: width, height, channels. */
 int img_probe(const char *path, int *w, int *h, int *c);
 void img_free(Image *im);
-/* Writes 8-bit PNG (values clamped to [0,1], rounded), c = 1, 3 or 4. Atomic. */
+/* Writes 8-bit PNG (values clamped to [0,1], rounded), c = 1, 3 or 4. Atomic.
+ * (The extension picks the format: a .jpg path gives an 8-bit JPEG.) */
 int img_write_png(const char *path, int w, int h, int c, const float *px);
 /* Writes 32-bit float EXR (or TIFF by extension). Atomic. */
 int img_write_float(const char *path, int w, int h, int c, const float *px);

@@ -27,6 +27,28 @@ void mlp_bwd_data(Clx *c, int N, DevPtr dY, int ldy, DevPtr Y, int M, DevPtr W, 
 void mlp_bwd_weights(Clx *c, int N, DevPtr dY, int ldy, DevPtr Y, int M, MlpIn in, DevPtr dW, DevPtr db,
                      int accumulate);
 
+/* Tunables of kernels/mlp.cl (their -D names: MLP_VW, MLP_TR, ...), defaults per
+ * device type; $CLNERF_MLP_OPTS (e.g. "-DMLP_TR=8 -DMLP_NV=2") overrides them at
+ * the first use on a device, mlp_configure at any time. Results are reproducible
+ * for one configuration: chunk fixes the order of the weight-gradient sums. */
+typedef struct MlpTune {
+    int vw, tr, nv; /* vector width (2/4/8/16), register tile rows, vectors per tile row */
+    int stage;      /* 1: dZ staged in private memory, a work-item loops over column tiles (CPU) */
+    int pb, nb;     /* staged blocks: dX reduction (a multiple of vw), dW samples */
+    int lr;         /* work-group size along rows (host side) */
+    int chunk;      /* dW: samples per partial sum (a multiple of nb) */
+} MlpTune;
+MlpTune mlp_tune_default(const Clx *c);
+/* Applies "-DNAME=VALUE ..." to t and checks it; 0 or CN_EINPUT naming `where`. */
+int mlp_tune_parse(MlpTune *t, const char *opts, const char *where);
+/* "-DMLP_VW=16 -DMLP_TR=6 ..." (kernel_only: the -D options the kernels read). */
+const char *mlp_tune_str(const MlpTune *t, char *buf, size_t n, int kernel_only);
+/* The device defaults with opts applied; 0 or CN_EINPUT with a recorded error. */
+int mlp_configure(Clx *c, const char *opts);
+MlpTune mlp_tune(Clx *c);
+/* Frees the scratch buffers kept for c (call before clx_close; optional). */
+void mlp_release(Clx *c);
+
 /* Flops of one forward of an N x K x M layer (2NKM); backward is twice that. */
 static inline double mlp_flops(double N, double K, double M) { return 2.0 * N * K * M; }
 

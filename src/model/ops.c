@@ -12,6 +12,8 @@
 #define OPS_LOSS_WG 64   /* LOSS_WG of loss.cl */
 #define OPS_LOSS_GROUPS 256 /* at most this many partial sums (the size of `partial`) */
 #define OPS_ENC_ROWS 4   /* rows per work-group of the encoders (local size W x rows) */
+#define OPS_RENDER_TS 64  /* RENDER_TS of render.cl: samples per tile */
+#define OPS_RENDER_RAYS 2 /* RENDER_RAYS of render.cl: rays per work-group */
 
 // ----------------------------------------------------------------------------
 // checks
@@ -36,11 +38,12 @@ void op_sample_stratified(Clx *c, int R, int S, cl_mem near, cl_mem far, int lin
     check_u32((double)R * S, "sample_stratified", "rays x N_samples");
     if (R == 0) return;
     cl_kernel k = clx_kernel(c, "sample.cl", "sample_stratified", "");
-    cl_uint N = (cl_uint)R * (cl_uint)S, uS = (cl_uint)S;
+    cl_uint uS = (cl_uint)S;
     cl_int ld = lindisp != 0, pt = perturb != 0;
-    CLX_ARG(k, 0, near); CLX_ARG(k, 1, far); CLX_ARG(k, 2, z); CLX_ARG(k, 3, N); CLX_ARG(k, 4, uS);
-    CLX_ARG(k, 5, ld); CLX_ARG(k, 6, pt); CLX_ARG(k, 7, seed); CLX_ARG(k, 8, stream);
-    clx_run1(c, k, N, OPS_WG);
+    CLX_ARG(k, 0, near); CLX_ARG(k, 1, far); CLX_ARG(k, 2, z); CLX_ARG(k, 3, uS); CLX_ARG(k, 4, ld);
+    CLX_ARG(k, 5, pt); CLX_ARG(k, 6, seed); CLX_ARG(k, 7, stream);
+    size_t g[2] = {(size_t)S, (size_t)R}, l[2] = {S >= OPS_WG ? OPS_WG : (size_t)S, 1};
+    clx_run(c, k, 2, g, l);
 }
 
 void op_sample_pdf_merge(Clx *c, int R, int S, cl_mem z, cl_mem w, int NI, int det, cl_uint seed,
@@ -71,11 +74,11 @@ void op_sample_pdf_merge(Clx *c, int R, int S, cl_mem z, cl_mem w, int NI, int d
 // encode.cl
 
 static void encode_launch(Clx *c, cl_kernel k, int R, int S, int W) {
-    size_t g[2] = {(size_t)W, (size_t)R * (size_t)S};
     size_t rows = OPS_ENC_ROWS;
     while (rows > 1 && (size_t)W * rows > c->max_wg) rows /= 2;
-    size_t l[2] = {(size_t)W, rows};
-    clx_run(c, k, 2, g, l);
+    size_t g[3] = {(size_t)W, (size_t)S, (size_t)R}, l[3] = {(size_t)W, rows, 1};
+    /* a row wider than the device's work-group limit: let the driver choose */
+    clx_run(c, k, 3, g, (size_t)W <= c->max_wg ? l : NULL);
 }
 
 static void encode_check(const char *op, int R, int S, int L, int include_input, DevPtr out, int ld) {
@@ -92,11 +95,10 @@ void op_encode_points(Clx *c, int R, int S, cl_mem o, cl_mem d, cl_mem z, int L,
     encode_check("encode_points", R, S, L, include_input, out, ld);
     if (R == 0 || S == 0) return;
     cl_kernel k = clx_kernel(c, "encode.cl", "encode_points", "");
-    cl_uint off = out.off, uld = (cl_uint)ld, N = (cl_uint)R * (cl_uint)S, uS = (cl_uint)S;
-    cl_uint W = (cl_uint)enc_width(L, include_input);
+    cl_uint off = out.off, uld = (cl_uint)ld, uS = (cl_uint)S, W = (cl_uint)enc_width(L, include_input);
     cl_int inc = include_input != 0;
     CLX_ARG(k, 0, o); CLX_ARG(k, 1, d); CLX_ARG(k, 2, z); CLX_ARG(k, 3, out.buf); CLX_ARG(k, 4, off);
-    CLX_ARG(k, 5, uld); CLX_ARG(k, 6, N); CLX_ARG(k, 7, uS); CLX_ARG(k, 8, W); CLX_ARG(k, 9, inc);
+    CLX_ARG(k, 5, uld); CLX_ARG(k, 6, uS); CLX_ARG(k, 7, W); CLX_ARG(k, 8, inc);
     encode_launch(c, k, R, S, (int)W);
 }
 
@@ -104,16 +106,26 @@ void op_encode_dirs(Clx *c, int R, int S, cl_mem vd, int L, int include_input, D
     encode_check("encode_dirs", R, S, L, include_input, out, ld);
     if (R == 0 || S == 0) return;
     cl_kernel k = clx_kernel(c, "encode.cl", "encode_dirs", "");
-    cl_uint off = out.off, uld = (cl_uint)ld, N = (cl_uint)R * (cl_uint)S, uS = (cl_uint)S;
-    cl_uint W = (cl_uint)enc_width(L, include_input);
+    cl_uint off = out.off, uld = (cl_uint)ld, uS = (cl_uint)S, W = (cl_uint)enc_width(L, include_input);
     cl_int inc = include_input != 0;
-    CLX_ARG(k, 0, vd); CLX_ARG(k, 1, out.buf); CLX_ARG(k, 2, off); CLX_ARG(k, 3, uld); CLX_ARG(k, 4, N);
-    CLX_ARG(k, 5, uS); CLX_ARG(k, 6, W); CLX_ARG(k, 7, inc);
+    CLX_ARG(k, 0, vd); CLX_ARG(k, 1, out.buf); CLX_ARG(k, 2, off); CLX_ARG(k, 3, uld); CLX_ARG(k, 4, uS);
+    CLX_ARG(k, 5, W); CLX_ARG(k, 6, inc);
     encode_launch(c, k, R, S, (int)W);
 }
 
 // ----------------------------------------------------------------------------
 // render.cl
+
+static cl_kernel render_kernel(Clx *c, const char *name) {
+    char opts[64];
+    snprintf(opts, sizeof opts, "-DRENDER_TS=%d -DRENDER_RAYS=%d", OPS_RENDER_TS, OPS_RENDER_RAYS);
+    return clx_kernel(c, "render.cl", name, opts);
+}
+
+static void render_launch(Clx *c, cl_kernel k, int R) {
+    size_t g[2] = {OPS_RENDER_TS, (size_t)R}, l[2] = {OPS_RENDER_TS, OPS_RENDER_RAYS};
+    clx_run(c, k, 2, g, l);
+}
 
 static void render_check(const char *op, int R, int S, RenderBufs b) {
     check_pos(R, op, "rays");
@@ -130,7 +142,7 @@ void op_render_fwd(Clx *c, int R, int S, RenderBufs in, cl_mem z, cl_mem d, floa
                    cl_mem weights) {
     render_check("render_fwd", R, S, in);
     if (R == 0) return;
-    cl_kernel k = clx_kernel(c, "render.cl", "render_fwd", "");
+    cl_kernel k = render_kernel(c, "render_fwd");
     cl_uint so = in.sigma.off, lds = (cl_uint)in.ld_sigma, co = in.rgb.off, ldc = (cl_uint)in.ld_rgb;
     cl_uint uR = (cl_uint)R, uS = (cl_uint)S;
     cl_int wh = white_bkgd != 0;
@@ -138,7 +150,7 @@ void op_render_fwd(Clx *c, int R, int S, RenderBufs in, cl_mem z, cl_mem d, floa
     CLX_ARG(k, 4, co); CLX_ARG(k, 5, ldc); CLX_ARG(k, 6, z); CLX_ARG(k, 7, d); CLX_ARG(k, 8, noise_std);
     CLX_ARG(k, 9, seed); CLX_ARG(k, 10, stream); CLX_ARG(k, 11, wh); CLX_ARG(k, 12, rgb); CLX_ARG(k, 13, depth);
     CLX_ARG(k, 14, acc); CLX_ARG(k, 15, disp); CLX_ARG(k, 16, weights); CLX_ARG(k, 17, uR); CLX_ARG(k, 18, uS);
-    clx_run1(c, k, (size_t)R, OPS_WG);
+    render_launch(c, k, R);
 }
 
 void op_render_bwd(Clx *c, int R, int S, RenderBufs in, cl_mem z, cl_mem d, float noise_std, cl_uint seed,
@@ -146,7 +158,7 @@ void op_render_bwd(Clx *c, int R, int S, RenderBufs in, cl_mem z, cl_mem d, floa
     render_check("render_bwd", R, S, in);
     render_check("render_bwd (gradient)", R, S, grad_out);
     if (R == 0) return;
-    cl_kernel k = clx_kernel(c, "render.cl", "render_bwd", "");
+    cl_kernel k = render_kernel(c, "render_bwd");
     cl_uint so = in.sigma.off, lds = (cl_uint)in.ld_sigma, co = in.rgb.off, ldc = (cl_uint)in.ld_rgb;
     cl_uint dso = grad_out.sigma.off, ldds = (cl_uint)grad_out.ld_sigma;
     cl_uint dco = grad_out.rgb.off, lddc = (cl_uint)grad_out.ld_rgb;
@@ -158,7 +170,7 @@ void op_render_bwd(Clx *c, int R, int S, RenderBufs in, cl_mem z, cl_mem d, floa
     CLX_ARG(k, 13, drgb); CLX_ARG(k, 14, grad_out.sigma.buf); CLX_ARG(k, 15, dso); CLX_ARG(k, 16, ldds);
     CLX_ARG(k, 17, grad_out.rgb.buf); CLX_ARG(k, 18, dco); CLX_ARG(k, 19, lddc); CLX_ARG(k, 20, uR);
     CLX_ARG(k, 21, uS);
-    clx_run1(c, k, (size_t)R, OPS_WG);
+    render_launch(c, k, R);
 }
 
 // ----------------------------------------------------------------------------

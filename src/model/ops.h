@@ -34,7 +34,9 @@ void op_sample_pdf_merge(Clx *c, int R, int S, cl_mem z, cl_mem w, int NI, int d
 /* encode.cl --------------------------------------------------------------- */
 /* Row n = r*S+s of out (leading dim ld): x = o_r + d_r * z_n, then
  * [x (if include_input), sin(2^0 x), cos(2^0 x), ..., sin(2^(L-1) x), cos(2^(L-1) x)]
- * (each a 3-vector, nerf-pytorch order); width 3*(include_input + 2L). */
+ * (each a 3-vector, nerf-pytorch order); width 3*(include_input + 2L). sin/cos are
+ * encode.cl's own (abs error <= 1e-7 while |2^l x| <= 12868). No backward: the
+ * inputs carry no gradient. */
 void op_encode_points(Clx *c, int R, int S, cl_mem o, cl_mem d, cl_mem z, int L, int include_input,
                       DevPtr out, int ld);
 /* The same encoding of vd_r, broadcast to the S rows of ray r. */
@@ -45,7 +47,8 @@ static inline int enc_width(int L, int include_input) { return 3 * (include_inpu
 /* Inputs per sample: sigma_raw[n] (ld 1), rgb_raw[n*3] (logits; sigmoid applied here).
  * noise_std > 0 adds N(0,1)*noise_std to sigma_raw (training only), regenerated in bwd.
  * dists = z[i+1]-z[i], last 1e10, times |d_r|. Outputs per ray: rgb[r*3], depth[r],
- * acc[r], disp[r]; per sample: weights[n] (needed by sample_pdf and bwd). */
+ * acc[r], disp[r] (an empty ray, acc = 0, gets disp 1e10 where torch gives NaN);
+ * per sample: weights[n] (needed by sample_pdf). */
 typedef struct RenderBufs {
     DevPtr sigma; int ld_sigma; /* sigma_raw of sample n at sigma.off + n*ld_sigma */
     DevPtr rgb; int ld_rgb;     /* rgb logits of sample n at rgb.off + n*ld_rgb + {0,1,2} */
@@ -53,7 +56,8 @@ typedef struct RenderBufs {
 void op_render_fwd(Clx *c, int R, int S, RenderBufs in, cl_mem z, cl_mem d, float noise_std, cl_uint seed,
                    cl_uint stream, int white_bkgd, cl_mem rgb, cl_mem depth, cl_mem acc, cl_mem disp,
                    cl_mem weights);
-/* Given drgb[r*3] = dL/d rgb_map, writes dsigma_raw and drgb_logits (same layout as in). */
+/* Given drgb[r*3] = dL/d rgb_map and rgb_map (op_render_fwd's rgb: the backward streams
+ * its suffix sums from it), writes dsigma_raw and drgb_logits (same layout as in). */
 void op_render_bwd(Clx *c, int R, int S, RenderBufs in, cl_mem z, cl_mem d, float noise_std, cl_uint seed,
                    cl_uint stream, int white_bkgd, cl_mem rgb_map, cl_mem drgb, RenderBufs grad_out);
 
@@ -67,7 +71,8 @@ static inline double psnr_from_mse(double mse) { return -10.0 * log10(mse); }
 
 /* adam.cl ------------------------------------------------------------------ */
 /* Bias-corrected Adam over n parameters: m = b1 m + (1-b1) g; v = b2 v + (1-b2) g^2;
- * p -= lr * (m / (1-b1^t)) / (sqrt(v / (1-b2^t)) + eps); t >= 1. Zeroes g after. */
+ * p -= lr * (m / (1-b1^t)) / (sqrt(v / (1-b2^t)) + eps); t >= 1. Zeroes g after.
+ * Evaluated as PyTorch: (lr/(1-b1^t)) * m / (sqrt(v)/sqrt(1-b2^t) + eps). */
 void op_adam(Clx *c, size_t n, cl_mem p, cl_mem g, cl_mem m, cl_mem v, float lr, float b1, float b2, float eps,
              int t);
 /* The learning rate of step `step` (nerf-pytorch): lrate * 0.1^(step / (lrate_decay * 1000)),

@@ -92,7 +92,7 @@ static int read_meta(Scene *s, const json_t *j, const char *path, KlevrMeta *km)
             return cn_err(CN_EINPUT, "%s: scene_boundaries: max[%d] %g is not above min[%d] %g", path, k, hi[k], k,
                           lo[k]);
         s->norm_scale[k] = (float)(2.0 / (hi[k] - lo[k]));
-        s->norm_offset[k] = (float)(-(hi[k] + lo[k]) / (hi[k] - lo[k]));
+        s->norm_offset[k] = (float)(-(hi[k] + lo[k]) / (hi[k] - lo[k])) + 0.0f; /* no -0 */
         s->box_min[k] = -1.0f;
         s->box_max[k] = 1.0f;
     }

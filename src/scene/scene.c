@@ -108,7 +108,10 @@ void scene_set_file(Camera *c, const char *dir, const char *rel) {
     if (rel[0] == '/') snprintf(c->file, sizeof c->file, "%s", rel);
     else cn_path_join(c->file, sizeof c->file, dir, rel);
     const char *b = strrchr(c->file, '/');
-    snprintf(c->name, sizeof c->name, "%s", b ? b + 1 : c->file);
+    b = b ? b + 1 : c->file;
+    size_t n = strlen(b) < sizeof c->name ? strlen(b) : sizeof c->name - 1;
+    memcpy(c->name, b, n);
+    c->name[n] = 0;
 }
 
 int scene_check_pose(const double m[16], const char *file, const char *field) {

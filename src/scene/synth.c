@@ -427,7 +427,10 @@ int synth_cameras_klevr(SynthCams *cm, const char *path, int size, int views) {
     memset(cm, 0, sizeof *cm);
     json_error_t err;
     json_t *root = json_load_file(path, 0, &err);
-    if (!root) return cn_err(CN_EINPUT, "%s: line %d: %s", path, err.line, err.text);
+    if (!root) {
+        if (err.line <= 0) return cn_err(CN_EINPUT, "%s: cannot read the camera file: %s", path, err.text);
+        return cn_err(CN_EINPUT, "%s: malformed JSON at line %d: %s", path, err.line, err.text);
+    }
     int rc = 0;
     const char *field = NULL;
     json_t *meta = json_object_get(root, "metadata"), *cam = json_object_get(root, "camera");
@@ -590,6 +593,7 @@ static int write_klevr_meta(const SynthScene *sc, const SynthCams *cm, const cha
     json_object_set_new(box, "max", jarr(cm->box_max, 3));
     json_object_set_new(root, "scene_boundaries", box);
     for (int s = 0; s < NSPLIT; s++) {
+        if (cm->nsplit[s] == 0) continue; /* only val can be empty: the loaders reject an empty list */
         json_t *a = json_array();
         for (int i = 0; i < cm->nsplit[s]; i++) json_array_append_new(a, json_integer(cm->ids[s][i]));
         json_object_set_new(spl, split_names[s], a);
@@ -603,6 +607,7 @@ static int write_klevr_meta(const SynthScene *sc, const SynthCams *cm, const cha
 
 static int write_blender_meta(const SynthCams *cm, const char *dir) {
     for (int s = 0; s < NSPLIT; s++) {
+        if (cm->nsplit[s] == 0) continue;
         json_t *root = json_object(), *frames = json_array();
         json_object_set_new(root, "camera_angle_x", json_real(2 * atan(0.5 * cm->w / cm->fx)));
         for (int i = 0; i < cm->nsplit[s]; i++) {
@@ -690,6 +695,12 @@ int synth_generate(const SynthOpts *o) {
         rc = synth_cameras_orbit(&cm, &sc, o->size, o->views, (uint32_t)o->seed);
     }
     if (rc) return rc;
+    for (int s = 0; s < NSPLIT; s += 2)
+        if (cm.nsplit[s] == 0) {
+            rc = cn_err(CN_EINPUT, "synth: --views %d: no %s frame among the first %d of %s", o->views,
+                        split_names[s], cm.n, o->cameras);
+            goto done;
+        }
     char sub[2048];
     if ((rc = cn_mkdirs(o->out)) != 0) goto done;
     for (int s = 0; blender && s < NSPLIT; s++)

@@ -118,15 +118,16 @@ int nerf_config_validate(const NerfConfig *c, const char *where) {
     static const char *const models[] = {"nerf", "ngp", NULL};
     static const char *const datasets[] = {"auto", "blender", "klevr", "transforms", "llff", "deepvoxels", NULL};
     if (!where) where = "config";
-    if (!c->expname[0])
-        return cn_err(CN_EINPUT, "%s: 'expname' is empty: give --expname NAME (the run directory is basedir/expname)", where);
-    if (strchr(c->expname, '/') || !strcmp(c->expname, ".") || !strcmp(c->expname, ".."))
+    if (strchr(c->expname, '/') || !strcmp(c->expname, ".."))
         return cn_err(CN_EINPUT, "%s: 'expname' = '%s' must be a plain name (no '/')", where, c->expname);
     if (!one_of(c->model, models))
         return cn_err(CN_EINPUT, "%s: 'model' = '%s' is not one of nerf, ngp", where, c->model);
     if (!one_of(c->dataset_type, datasets))
         return cn_err(CN_EINPUT, "%s: 'dataset_type' = '%s' is not one of blender, klevr, transforms, auto, llff, deepvoxels",
                       where, c->dataset_type);
+    if (c->i_embed != 0)
+        return cn_err(CN_EINPUT, "%s: 'i_embed' = %d: clnerf implements 0 (positional encoding) only; model = ngp selects the hash grid",
+                      where, c->i_embed);
     if (!(c->lrate > 0)) return cn_err(CN_EINPUT, "%s: 'lrate' = %g must be > 0", where, c->lrate);
     if (!(c->adam_beta1 < 1)) return cn_err(CN_EINPUT, "%s: 'adam_beta1' = %g must be < 1", where, c->adam_beta1);
     if (!(c->adam_beta2 < 1)) return cn_err(CN_EINPUT, "%s: 'adam_beta2' = %g must be < 1", where, c->adam_beta2);

@@ -68,6 +68,7 @@ static const Glyph font[] = {
 static const Glyph *glyph(char c) {
     for (size_t i = 0; i < sizeof font / sizeof font[0]; i++)
         if (font[i].c == c) return &font[i];
+    if (c >= 'a' && c <= 'z') return glyph((char)(c - 'a' + 'A'));
     return NULL; /* space and anything else: blank */
 }
 
@@ -106,18 +107,28 @@ static void line(Canvas *c, int x0, int y0, int x1, int y1, Rgb col) {
     }
 }
 
-static int text_w(const char *s) { return (int)strlen(s) * 6 * S - S; }
+static int text_w_at(const char *s, int sc) { return s[0] ? (int)strlen(s) * 6 * sc - sc : 0; }
+static int text_w(const char *s) { return text_w_at(s, S); }
 
-/* Text with its top-left corner at (x, y). */
-static void text(Canvas *c, int x, int y, const char *s, Rgb col) {
-    for (; *s; s++, x += 6 * S) {
+/* Text at scale sc with its top-left corner at (x, y). */
+static void text_at(Canvas *c, int x, int y, const char *s, Rgb col, int sc) {
+    for (; *s; s++, x += 6 * sc) {
         const Glyph *g = glyph(*s);
         if (!g) continue;
         for (int r = 0; r < 7; r++)
             for (int k = 0; k < 5; k++)
-                if (g->r[r][k] == '#') fill(c, x + k * S, y + r * S, x + k * S + S - 1, y + r * S + S - 1, col);
+                if (g->r[r][k] == '#') fill(c, x + k * sc, y + r * sc, x + k * sc + sc - 1, y + r * sc + sc - 1, col);
     }
 }
+
+static void text(Canvas *c, int x, int y, const char *s, Rgb col) { text_at(c, x, y, s, col, S); }
+
+void plot_text(float *px, int w, int h, int x, int y, const char *s, const float rgb[3]) {
+    Canvas c = {w, h, px};
+    text_at(&c, x, y, s, (Rgb){rgb[0], rgb[1], rgb[2]}, 1);
+}
+
+int plot_text_width(const char *s) { return text_w_at(s, 1); }
 
 // ---------------------------------------------------------------------------
 // axes and labels
@@ -126,6 +137,7 @@ typedef struct {
     int x0, y0, pw, ph;     /* plot area */
     double xlo, xhi, ylo, yhi;
     int logy;
+    double ystep;           /* linear axis: tick spacing (ylo, yhi are multiples) */
 } Panel;
 
 static int px_x(const Panel *p, double x) { return p->x0 + (int)lround((x - p->xlo) / (p->xhi - p->xlo) * (p->pw - 1)); }
@@ -179,7 +191,7 @@ static void axes(Canvas *c, const Panel *p) {
             }
         }
     } else {
-        double ys = nice_step(p->yhi - p->ylo, 5);
+        double ys = p->ystep;
         int dec = ys >= 1 ? 0 : (int)ceil(-log10(ys) - 1e-9);
         for (double y = ceil(p->ylo / ys - 1e-9) * ys; y <= p->yhi + 1e-9 * ys; y += ys) {
             snprintf(buf, sizeof buf, "%.*f", dec, y);
@@ -222,9 +234,9 @@ static void panel(Canvas *c, Panel *p, const long *step, const double *v, int n,
         if (p->yhi <= p->ylo) p->yhi = p->ylo + 1;
     } else {
         if (hi - lo < 1e-6) { lo -= 1; hi += 1; }
-        double ys = nice_step(hi - lo, 5);
-        p->ylo = floor(lo / ys) * ys;
-        p->yhi = ceil(hi / ys) * ys;
+        p->ystep = nice_step(hi - lo, 5);
+        p->ylo = floor(lo / p->ystep) * p->ystep;
+        p->yhi = ceil(hi / p->ystep) * p->ystep;
     }
     fill(c, p->x0, p->y0, p->x0 + p->pw - 1, p->y0 + p->ph - 1, WHITE);
     axes(c, p);
@@ -275,7 +287,7 @@ float *plot_render(const long *step, const double *loss, const double *psnr, int
         if (step[i] > xmax) xmax = step[i];
     const int top = 44, xlab = 36, bottom = 32, left = 110, right = 28;
     int ph = (h - 2 * top - 2 * xlab - bottom) / 2;
-    Panel a = {left, top, w - left - right, ph, 0, (double)xmax, 0, 1, 1};
+    Panel a = {left, top, w - left - right, ph, 0, (double)xmax, 0, 1, 1, 1};
     Panel b = a;
     b.y0 = top + ph + xlab + top;
     b.logy = 0;

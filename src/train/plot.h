@@ -13,6 +13,12 @@
 float *plot_render(const long *step, const double *loss, const double *psnr, int n, int w, int h);
 /* Renders and writes a PNG atomically (img_write_png). 0, CN_EINPUT or CN_ERUNTIME. */
 int plot_curves(const char *png, const long *step, const double *loss, const double *psnr, int n, int w, int h);
+/* Text in the built-in 5x7 font (digits, A-Z, . - + ( ) / : and e k d; other
+ * lowercase letters are drawn as capitals), one pixel per font dot, 6 pixels per
+ * character, top-left corner at (x, y), clipped to the w*h RGB image px. */
+void plot_text(float *px, int w, int h, int x, int y, const char *s, const float rgb[3]);
+/* Width in pixels of plot_text's rendering of s. */
+int plot_text_width(const char *s);
 /* Plots a training log (progress.h's CSV) into png at PLOT_W x PLOT_H. */
 int plot_log(const char *csv, const char *png);
 

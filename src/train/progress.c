@@ -28,18 +28,19 @@ void progress_restart(Progress *p, long start_step) {
     }
 }
 
-Progress *progress_new(long start_step, long total, double time_limit, int every, long rays_per_step) {
-    Progress *p = cn_calloc(1, sizeof *p);
-    p->out = stdout;
-    p->tty = isatty(fileno(stdout));
+void progress_init(Progress *p, FILE *out, long start_step, long total, double time_limit, int every, long rays_per_step) {
+    memset(p, 0, sizeof *p);
+    p->out = out;
+    p->tty = isatty(fileno(out));
     p->total = total;
     p->time_limit = time_limit;
     p->every = every;
     p->rays_per_step = rays_per_step;
     p->clock = cn_now;
     progress_restart(p, start_step);
-    return p;
 }
+
+double progress_elapsed(const Progress *p) { return p->clock() - p->t0; }
 
 double progress_rate(const Progress *p, long step, double now) {
     double dt = now - p->mark_t[0];
@@ -90,7 +91,8 @@ static const char *si(double x, char *buf, size_t n) {
     return buf;
 }
 
-void progress_format(const Progress *p, long step, double loss, double psnr, double now, int bar, char *buf, size_t n) {
+void progress_format(const Progress *p, long step, double loss, double psnr, double lr, double now, int bar, char *buf,
+                     size_t n) {
     char el[32], eta[32], rays[32];
     int by_time;
     double r = progress_rate(p, step, now), left = progress_eta(p, step, now, &by_time);
@@ -107,7 +109,7 @@ void progress_format(const Progress *p, long step, double loss, double psnr, dou
         b[BAR_W] = 0;
         k = (size_t)snprintf(buf, n, "%ld/%ld [%s] %5.1f%% loss %.5f psnr %.2f", step, p->total, b, 100 * frac, loss, psnr);
     } else {
-        k = (size_t)snprintf(buf, n, "step %ld/%ld loss %.5f psnr %.2f", step, p->total, loss, psnr);
+        k = (size_t)snprintf(buf, n, "step %ld/%ld loss %.5f psnr %.2f lr %.3g", step, p->total, loss, psnr, lr);
     }
     if (k < n) snprintf(buf + k, n - k, " %.2f it/s %s rays/s elapsed %s ETA %s%s", r, rays, el, eta, by_time ? " (time limit)" : "");
 }
@@ -121,20 +123,20 @@ static void draw(Progress *p) {
     p->on_screen = 1;
 }
 
-void progress_step(Progress *p, long step, double loss, double psnr) {
+void progress_update(Progress *p, long step, double loss, double psnr, double lr) {
     double now = p->clock();
     advance_marks(p, step, now);
     int last = step >= p->total;
     if (p->tty) {
         if (!last && now - p->last_draw < REDRAW_S) return;
-        progress_format(p, step, loss, psnr, now, 1, p->line, sizeof p->line);
+        progress_format(p, step, loss, psnr, lr, now, 1, p->line, sizeof p->line);
         p->last_draw = now;
         draw(p);
         return;
     }
     if (!last && (p->every <= 0 || step % p->every != 0)) return;
     char line[512];
-    progress_format(p, step, loss, psnr, now, 0, line, sizeof line);
+    progress_format(p, step, loss, psnr, lr, now, 0, line, sizeof line);
     fprintf(p->out, "%s\n", line);
     fflush(p->out);
 }
@@ -151,10 +153,9 @@ void progress_note(Progress *p, const char *fmt, ...) {
 }
 
 void progress_end(Progress *p) {
-    if (!p) return;
     if (p->tty && p->on_screen) fprintf(p->out, "\n");
+    p->on_screen = 0;
     fflush(p->out);
-    free(p);
 }
 
 // ---------------------------------------------------------------------------
@@ -211,9 +212,7 @@ int csvlog_open(CsvLog *l, const char *path, long resume_step) {
     snprintf(l->path, sizeof l->path, "%s", path);
     char *text = NULL;
     size_t len = 0;
-    if (resume_step >= 0 && cn_file_exists(path)) {
-        if (!(text = cn_read_file(path, &len))) return CN_ERUNTIME;
-    }
+    if (resume_step >= 0 && cn_file_exists(path) && !(text = cn_read_file(path, &len))) return CN_ERUNTIME;
     Kept k = {text, text ? keep_rows(text, resume_step) : 0};
     int rc = cn_write_atomic_fn(path, write_kept, &k);
     free(text);

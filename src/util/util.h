@@ -8,6 +8,11 @@
 #include <stdint.h>
 #include <stdio.h>
 
+#ifdef __cplusplus
+#define _Noreturn [[noreturn]]
+extern "C" {
+#endif
+
 /* Exit codes used everywhere. */
 enum { CN_OK = 0, CN_ERUNTIME = 1, CN_EINPUT = 2 };
 
@@ -76,4 +81,8 @@ static inline float cn_rng_uniform(uint32_t seed, uint32_t stream, uint32_t idx)
     return (float)(cn_rng_u32(seed, stream, idx) >> 8) * (1.0f / 16777216.0f);
 }
 
+#ifdef __cplusplus
+}
+#undef _Noreturn
+#endif
 #endif

@@ -2,6 +2,7 @@
 #include "ops_ref.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -253,4 +254,41 @@ void ref_adam(size_t n, float *p, float *g, float *m, float *v, float lr, float 
         p[i] = p[i] + (-step_size) * (m[i] / den); /* param.addcdiv_(exp_avg, denom, value=-step_size) */
         g[i] = 0.0f;
     }
+}
+
+// ----------------------------------------------------------------------------
+// the PyTorch fixture
+
+int ref_fixture(const char *name, float *out, size_t n) {
+    const char *path = "tests/fixtures/ops_torch.txt";
+    size_t len = 0;
+    char *text = cn_read_file(path, &len);
+    if (!text) {
+        fprintf(stderr, "ref_fixture: cannot read %s (run the tests from the repository root)\n", path);
+        return -1;
+    }
+    int rc = -1;
+    size_t nl = strlen(name);
+    for (char *line = text; line && *line; line = strchr(line, '\n') ? strchr(line, '\n') + 1 : NULL) {
+        if (strncmp(line, name, nl) != 0 || line[nl] != ' ') continue;
+        char *p = line + nl, *end;
+        unsigned long cnt = strtoul(p, &end, 10);
+        if (cnt != n) {
+            fprintf(stderr, "ref_fixture: %s: %s has %lu values, expected %zu\n", path, name, cnt, n);
+            break;
+        }
+        p = end;
+        size_t i = 0;
+        for (; i < n; i++) {
+            out[i] = strtof(p, &end);
+            if (end == p) break;
+            p = end;
+        }
+        if (i == n) rc = 0;
+        else fprintf(stderr, "ref_fixture: %s: %s: value %zu is not a number\n", path, name, i);
+        break;
+    }
+    if (rc && !strstr(text, name)) fprintf(stderr, "ref_fixture: %s: no array '%s'\n", path, name);
+    free(text);
+    return rc;
 }

@@ -51,4 +51,9 @@ double ref_mse(size_t n, const float *pred, const float *target, float *dpred, f
 /* adam.cl ------------------------------------------------------------------- */
 void ref_adam(size_t n, float *p, float *g, float *m, float *v, float lr, float b1, float b2, float eps, int t);
 
+/* tests/fixtures/ops_torch.txt (made by make_ops_fixture.py from PyTorch) --- */
+/* Reads the array `name` (exactly n values) from the fixture, relative to the
+ * repository root (the tests' working directory). Returns 0, or -1 with a message. */
+int ref_fixture(const char *name, float *out, size_t n);
+
 #endif

@@ -1,0 +1,152 @@
+/* hashgrid.cl - multiresolution hash encoding (instant-ngp / tiny-cuda-nn HashGrid,
+ * linear interpolation, F = 2 features per level): forward, and the backward
+ * scatter-add of the feature gradients into the table gradient.
+ *
+ * Level l (host table, src/model/ngp_ops.c): lvl[l] = (offset in entries, entries,
+ * res, dense), scale[l] = N_min * b^l - 1. A point x in [0,1]^3 lands at
+ * pos = x*scale + 0.5, cell = floor(pos), frac = pos - cell; corner c (bit d of c
+ * set: +1 along axis d) has weight prod_d (bit ? frac_d : 1 - frac_d) and index
+ *   dense:  cx + cy*res + cz*res^2 (wrapped once into the level's entries)
+ *   hashed: (cx * 1) ^ (cy * 2654435761) ^ (cz * 805459861) & (entries - 1).
+ *
+ * Layouts (feature-major): x01 is 3 x ld (row a = axis a), enc is 2L x ld
+ * (row 2l+f = feature f of level l), the table is entries x 2 floats.
+ *
+ * Backward: two deterministic ways, no float atomics.
+ *  - hash_bwd_level: one work-item per level owns that level's slice of the table
+ *    gradient and adds in sample order (plain float adds; the CPU path).
+ *  - hash_bwd_atomic (HG_ATOMIC64): int64 fixed-point atom_add (2^HG_FX_BITS units),
+ *    exact and so independent of order; hash_fx_flush converts and clears. */
+
+#ifndef HG_L
+#define HG_L 16
+#endif
+#ifndef HG_FX_BITS
+#define HG_FX_BITS 40
+#endif
+
+// ---------------------------------------------------------------------------
+// one level: the cell and fractions of a point
+inline uint hg_corner_index(uint4 lv, uint cx, uint cy, uint cz) {
+    if (lv.w) {
+        uint i = cx + cy * lv.z + cz * lv.z * lv.z;
+        return i >= lv.y ? i - lv.y : i; /* < 2*entries always: one wrap is enough */
+    }
+    return (cx ^ (cy * 2654435761u) ^ (cz * 805459861u)) & (lv.y - 1u);
+}
+
+inline float hg_clamp01(float v) { return fmin(fmax(v, 0.0f), 1.0f); }
+
+// ---------------------------------------------------------------------------
+// forward: enc[(2l+f)*ld + n]. No bounds check: the host launches a multiple of 64
+// work-items <= ld, and rows past the sample count hold finite (stale) points, so the
+// body is straight-line code that PoCL vectorises across work-items (gathers).
+__kernel void hash_fwd(const uint ld, __global const float *restrict x01,
+                       __global const float *restrict table, const uint toff,
+                       __global const uint4 *restrict lvl, __global const float *restrict lscale,
+                       __global float *restrict enc) {
+    uint n = get_global_id(0);
+    float px = hg_clamp01(x01[n]), py = hg_clamp01(x01[ld + n]), pz = hg_clamp01(x01[2 * ld + n]);
+    __global const float *tab = table + toff;
+#pragma unroll
+    for (int l = 0; l < HG_L; l++) {
+        uint4 lv = lvl[l];
+        float s = lscale[l];
+        float fx = fma(px, s, 0.5f), fy = fma(py, s, 0.5f), fz = fma(pz, s, 0.5f);
+        float gx = floor(fx), gy = floor(fy), gz = floor(fz);
+        fx -= gx; fy -= gy; fz -= gz;
+        uint cx = (uint)(int)gx, cy = (uint)(int)gy, cz = (uint)(int)gz;
+        float a0 = 0.0f, a1 = 0.0f;
+#pragma unroll
+        for (int c = 0; c < 8; c++) {
+            float w = ((c & 1) ? fx : 1.0f - fx) * ((c & 2) ? fy : 1.0f - fy);
+            w *= (c & 4) ? fz : 1.0f - fz;
+            uint e = lv.x + hg_corner_index(lv, cx + (c & 1), cy + ((c >> 1) & 1), cz + ((c >> 2) & 1));
+            a0 = fma(w, tab[2 * e], a0);
+            a1 = fma(w, tab[2 * e + 1], a1);
+        }
+        enc[(2 * l) * ld + n] = a0;
+        enc[(2 * l + 1) * ld + n] = a1;
+    }
+}
+
+// ---------------------------------------------------------------------------
+// backward by level ownership: work-item l adds level l's share of every sample,
+// in sample order, into grad[goff + 2*entry + f]. Launch HG_L work-items.
+__kernel void hash_bwd_level(const uint N, const uint ld, __global const float *restrict x01,
+                             __global const float *restrict denc, __global float *restrict grad,
+                             const uint goff, __global const uint4 *restrict lvl,
+                             __global const float *restrict lscale) {
+    int l = (int)get_global_id(0);
+    if (l >= HG_L) return;
+    uint4 lv = lvl[l];
+    float s = lscale[l];
+    __global float *g = grad + goff + 2 * (size_t)lv.x;
+    __global const float *d0 = denc + (size_t)(2 * l) * ld, *d1 = denc + (size_t)(2 * l + 1) * ld;
+    for (uint n = 0; n < N; n++) {
+        float e0 = d0[n], e1 = d1[n];
+        if (e0 == 0.0f && e1 == 0.0f) continue;
+        float px = hg_clamp01(x01[n]), py = hg_clamp01(x01[ld + n]), pz = hg_clamp01(x01[2 * ld + n]);
+        float fx = fma(px, s, 0.5f), fy = fma(py, s, 0.5f), fz = fma(pz, s, 0.5f);
+        float gx = floor(fx), gy = floor(fy), gz = floor(fz);
+        fx -= gx; fy -= gy; fz -= gz;
+        uint cx = (uint)(int)gx, cy = (uint)(int)gy, cz = (uint)(int)gz;
+        for (int c = 0; c < 8; c++) {
+            float w = 1.0f;
+            uint ix = cx, iy = cy, iz = cz;
+            if (c & 1) { w *= fx; ix++; } else w *= 1.0f - fx;
+            if (c & 2) { w *= fy; iy++; } else w *= 1.0f - fy;
+            if (c & 4) { w *= fz; iz++; } else w *= 1.0f - fz;
+            uint i = 2u * hg_corner_index(lv, ix, iy, iz);
+            g[i] = fma(w, e0, g[i]);
+            g[i + 1] = fma(w, e1, g[i + 1]);
+        }
+    }
+}
+
+#if HG_ATOMIC64
+#pragma OPENCL EXTENSION cl_khr_int64_base_atomics : enable
+// ---------------------------------------------------------------------------
+// backward by int64 fixed-point atomics: acc[2*entry + f] += round(w*g * 2^HG_FX_BITS)
+__kernel void hash_bwd_atomic(const uint N, const uint ld, __global const float *restrict x01,
+                              __global const float *restrict denc, __global long *acc,
+                              __global const uint4 *restrict lvl, __global const float *restrict lscale) {
+    uint n = get_global_id(0);
+    if (n >= N) return;
+    const float unit = (float)(1L << HG_FX_BITS), lim = 1e6f;
+    float px = hg_clamp01(x01[n]), py = hg_clamp01(x01[ld + n]), pz = hg_clamp01(x01[2 * ld + n]);
+    for (int l = 0; l < HG_L; l++) {
+        float e0 = denc[(2 * l) * ld + n], e1 = denc[(2 * l + 1) * ld + n];
+        if (e0 == 0.0f && e1 == 0.0f) continue;
+        uint4 lv = lvl[l];
+        float s = lscale[l];
+        float fx = fma(px, s, 0.5f), fy = fma(py, s, 0.5f), fz = fma(pz, s, 0.5f);
+        float gx = floor(fx), gy = floor(fy), gz = floor(fz);
+        fx -= gx; fy -= gy; fz -= gz;
+        uint cx = (uint)(int)gx, cy = (uint)(int)gy, cz = (uint)(int)gz;
+        __global long *a = acc + 2 * (size_t)lv.x;
+        for (int c = 0; c < 8; c++) {
+            float w = 1.0f;
+            uint ix = cx, iy = cy, iz = cz;
+            if (c & 1) { w *= fx; ix++; } else w *= 1.0f - fx;
+            if (c & 2) { w *= fy; iy++; } else w *= 1.0f - fy;
+            if (c & 4) { w *= fz; iz++; } else w *= 1.0f - fz;
+            uint i = 2u * hg_corner_index(lv, ix, iy, iz);
+            float v0 = clamp(w * e0, -lim, lim), v1 = clamp(w * e1, -lim, lim);
+            if (v0 != 0.0f) atom_add(a + i, (long)rint(v0 * unit));
+            if (v1 != 0.0f) atom_add(a + i + 1, (long)rint(v1 * unit));
+        }
+    }
+}
+
+// grad[goff + i] += acc[i] * 2^-HG_FX_BITS; acc[i] = 0 (n = 2 * entries)
+__kernel void hash_fx_flush(const uint n, __global long *acc, __global float *restrict grad, const uint goff) {
+    uint i = get_global_id(0);
+    if (i >= n) return;
+    long v = acc[i];
+    if (v != 0) {
+        grad[goff + i] += convert_float(v) * (1.0f / (float)(1L << HG_FX_BITS));
+        acc[i] = 0;
+    }
+}
+#endif

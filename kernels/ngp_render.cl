@@ -1,0 +1,99 @@
+/* ngp_render.cl - volume rendering over compacted samples (each ray's samples are
+ * one contiguous segment [offs[r], offs[r+1])), the loss and its gradient, and Adam.
+ *
+ * Per sample q: raw[q] = log-density (sigma = exp(raw), gradient through
+ * exp(clamp(raw, -15, 15)) as trunc_exp), rgb rows 0..2 of a 3 x ld array
+ * (sigmoid already applied), constant step dt:
+ *   alpha = 1 - exp(-sigma dt), w = T alpha, T *= 1 - alpha,
+ *   C = sum w c + T_end bg, depth = sum w s/|d|, acc = sum w, disp = 1/max(1e-10, depth/acc).
+ * Backward (instant-ngp): dC/dsigma_q = dt (T_{q+1} c_q - (C - sum_{i<=q} w_i c_i)). */
+
+// ---------------------------------------------------------------------------
+// training: per ray the squared error over 3 channels (ray_err), and given
+// dL/dC = scale * (C - target) (scale = 2/(3R) for the MSE over R rays) the
+// gradients dlogit (3 x ld, dL/d rgb logit) and dsig (dL/d raw).
+__kernel void composite_train(const uint R, __global const uint *restrict offs, const uint ld,
+                              __global const float *restrict raw, __global const float *restrict rgb,
+                              const float dt, __global const float *restrict target, const float4 bg,
+                              const float scale, __global float *restrict dlogit, __global float *restrict dsig,
+                              __global float *restrict ray_err) {
+    uint r = get_global_id(0);
+    if (r >= R) return;
+    uint q0 = offs[r], q1 = offs[r + 1];
+    float T = 1.0f;
+    float3 C = (float3)(0.0f);
+    for (uint q = q0; q < q1; q++) {
+        float sigma = exp(fmin(raw[q], 80.0f));
+        float a = 1.0f - exp(-sigma * dt);
+        float3 c = (float3)(rgb[q], rgb[ld + q], rgb[2 * ld + q]);
+        C += (T * a) * c;
+        T *= 1.0f - a;
+    }
+    C += T * bg.xyz;
+    float3 err = C - (float3)(target[3 * r], target[3 * r + 1], target[3 * r + 2]);
+    ray_err[r] = err.x * err.x + err.y * err.y + err.z * err.z;
+    float3 g = scale * err;
+    float3 P = (float3)(0.0f);
+    T = 1.0f;
+    for (uint q = q0; q < q1; q++) {
+        float rq = raw[q];
+        float sigma = exp(fmin(rq, 80.0f));
+        float a = 1.0f - exp(-sigma * dt);
+        float3 c = (float3)(rgb[q], rgb[ld + q], rgb[2 * ld + q]);
+        float w = T * a;
+        P += w * c;
+        float Tn = T * (1.0f - a);
+        float3 dl = w * g * c * (1.0f - c);
+        dlogit[q] = dl.x; dlogit[ld + q] = dl.y; dlogit[2 * ld + q] = dl.z;
+        float3 dc = Tn * c - (C - P);
+        float ds = dt * (g.x * dc.x + g.y * dc.y + g.z * dc.z);
+        dsig[q] = ds * exp(clamp(rq, -15.0f, 15.0f));
+        T = Tn;
+    }
+}
+
+// rendering: rays ray_base + r get rgb (3 floats), depth, acc, disp
+__kernel void composite_render(const uint R, const uint ray_base, __global const uint *restrict offs,
+                               const uint ld, __global const float *restrict raw,
+                               __global const float *restrict rgb, __global const float *restrict samp_s,
+                               const float dt, __global const float *restrict d, const float4 bg,
+                               __global float *restrict out_rgb, __global float *restrict out_depth,
+                               __global float *restrict out_acc, __global float *restrict out_disp) {
+    uint r = get_global_id(0);
+    if (r >= R) return;
+    uint ray = ray_base + r;
+    float dl = sqrt(d[3 * ray] * d[3 * ray] + d[3 * ray + 1] * d[3 * ray + 1] + d[3 * ray + 2] * d[3 * ray + 2]);
+    float T = 1.0f, D = 0.0f, A = 0.0f;
+    float3 C = (float3)(0.0f);
+    for (uint q = offs[r]; q < offs[r + 1]; q++) {
+        float sigma = exp(fmin(raw[q], 80.0f));
+        float a = 1.0f - exp(-sigma * dt);
+        float w = T * a;
+        C += w * (float3)(rgb[q], rgb[ld + q], rgb[2 * ld + q]);
+        D += w * (samp_s[q] / dl);
+        A += w;
+        T *= 1.0f - a;
+    }
+    C += T * bg.xyz;
+    out_rgb[3 * ray] = C.x; out_rgb[3 * ray + 1] = C.y; out_rgb[3 * ray + 2] = C.z;
+    out_depth[ray] = D;
+    out_acc[ray] = A;
+    out_disp[ray] = 1.0f / fmax(1e-10f, D / fmax(A, 1e-10f));
+}
+
+// ---------------------------------------------------------------------------
+// Adam (bias-corrected, PyTorch's form) over n parameters; zeroes g.
+// c1 = 1/(1 - b1^t), c2 = 1/(1 - b2^t).
+__kernel void ngp_adam(const uint n, __global float *restrict p, __global float *restrict g,
+                       __global float *restrict m, __global float *restrict v, const float lr, const float b1,
+                       const float b2, const float eps, const float c1, const float c2) {
+    uint i = get_global_id(0);
+    if (i >= n) return;
+    float gi = g[i];
+    float mi = b1 * m[i] + (1.0f - b1) * gi;
+    float vi = b2 * v[i] + (1.0f - b2) * gi * gi;
+    m[i] = mi;
+    v[i] = vi;
+    p[i] -= lr * (mi * c1) / (sqrt(vi * c2) + eps);
+    g[i] = 0.0f;
+}

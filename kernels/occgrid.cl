@@ -1,0 +1,280 @@
+/* occgrid.cl - the fast mode's occupancy grid (instant-ngp's density grid, one
+ * cascade), ray marching through it, and the integer prefix sums that compact
+ * samples and rays (deterministic: integer adds in a fixed order).
+ *
+ * Grid: G^3 cells over the scene box, cell (x, y, z) at x + y*G + z*G^2; occ[cell]
+ * is an optical thickness (density * step), bits[cell/32] bit cell%32 says occupied.
+ * Update (host: every 16 steps): occ_points places one jittered point in each chosen
+ * cell, the density net evaluates it, occ_splat keeps the largest value per cell
+ * (integer atomic_max on the float's bits: the values are >= 0), occ_ema sets
+ * occ = max(decay*occ, new), occ_bits marks occ > min(thresh, mean(occ)).
+ *
+ * Marching: a ray (o, d) with near/far (along d) gives the distances
+ * [s0, s1] = [near|d|, far|d|] clipped to the box along dn = d/|d|; step k sits at
+ * s = s0 + (k + j)*dt, j the ray's jitter (U[0,1) when training, 0.5 otherwise).
+ * Occupied steps become samples; an empty cell is left in one jump. Samples
+ * (sorted by ray, then k) carry their ray, k, s and the point in the unit cube. */
+#pragma OPENCL FP_CONTRACT OFF
+
+#ifndef SCAN_B
+#define SCAN_B 256 /* elements per scan block */
+#endif
+#define K_END 0xffffffffu
+
+// ---------------------------------------------------------------------------
+// prefix sums (exclusive; out[n] = total), three launches:
+//   scan_blocks: bsum[b] = sum of block b;  scan_top: exclusive scan of bsum (one
+//   work-item), bsum[nb] = total;  scan_final: out[i] within each block.
+__kernel void scan_blocks(const uint n, __global const uint *restrict in, __global uint *restrict bsum) {
+    uint b = get_global_id(0), i0 = b * SCAN_B;
+    if (i0 >= n && !(b == 0 && n == 0)) return;
+    uint i1 = min(n, i0 + SCAN_B), s = 0;
+    for (uint i = i0; i < i1; i++) s += in[i];
+    bsum[b] = s;
+}
+
+__kernel void scan_top(const uint nb, __global uint *restrict bsum) {
+    if (get_global_id(0) != 0) return;
+    uint s = 0;
+    for (uint b = 0; b < nb; b++) {
+        uint v = bsum[b];
+        bsum[b] = s;
+        s += v;
+    }
+    bsum[nb] = s;
+}
+
+__kernel void scan_final(const uint n, __global const uint *restrict in, __global const uint *restrict bsum,
+                         __global uint *restrict out) {
+    uint b = get_global_id(0), i0 = b * SCAN_B;
+    if (i0 >= n && !(b == 0 && n == 0)) return;
+    uint i1 = min(n, i0 + SCAN_B), s = bsum[b];
+    for (uint i = i0; i < i1; i++) {
+        out[i] = s;
+        s += in[i];
+    }
+    if (i1 == n) out[n] = s;
+}
+
+// out[offs[i]] = in[i] where flag[i] (in: NULL-free list; offs from the scan of flag)
+__kernel void compact_u32(const uint n, __global const uint *restrict flag, __global const uint *restrict offs,
+                          __global const uint *restrict in, __global uint *restrict out) {
+    uint i = get_global_id(0);
+    if (i >= n) return;
+    if (flag[i]) out[offs[i]] = in[i];
+}
+
+// ---------------------------------------------------------------------------
+// marching
+typedef struct MarchRay {
+    float3 u0, du;   /* unit-cube point at s = 0 and its change per unit s */
+    float s0, s1, j; /* distance range and jitter */
+} MarchRay;
+
+inline MarchRay march_ray(uint r, __global const float *o, __global const float *d, __global const float *near,
+                          __global const float *far, float4 bmin, float4 bmax, uint seed, uint stream, uint jitter) {
+    MarchRay m;
+    float3 ro = (float3)(o[3 * r], o[3 * r + 1], o[3 * r + 2]);
+    float3 rd = (float3)(d[3 * r], d[3 * r + 1], d[3 * r + 2]);
+    float len = sqrt(rd.x * rd.x + rd.y * rd.y + rd.z * rd.z);
+    float3 dn = rd / len;
+    float3 lo = bmin.xyz, hi = bmax.xyz;
+    float3 inv = 1.0f / (hi - lo);
+    float3 ta = (lo - ro) / dn, tb = (hi - ro) / dn; /* +-inf on a zero component */
+    float3 tmin = fmin(ta, tb), tmax = fmax(ta, tb);
+    float s_in = fmax(fmax(tmin.x, tmin.y), tmin.z), s_out = fmin(fmin(tmax.x, tmax.y), tmax.z);
+    m.s0 = fmax(near[r] * len, s_in);
+    m.s1 = fmin(far[r] * len, s_out);
+    m.u0 = (ro - lo) * inv;
+    m.du = dn * inv;
+    m.j = jitter ? cn_rng_uniform(seed, stream, r) : 0.5f;
+    return m;
+}
+
+inline uint cell_of(float3 u, uint G) {
+    float g = (float)G;
+    uint cx = min((uint)(fmax(u.x, 0.0f) * g), G - 1), cy = min((uint)(fmax(u.y, 0.0f) * g), G - 1),
+         cz = min((uint)(fmax(u.z, 0.0f) * g), G - 1);
+    return cx + cy * G + cz * G * G;
+}
+
+/* The first step index after k whose point lies outside the cell containing u. */
+inline uint march_skip(const MarchRay *m, float3 u, float s, uint k, uint G, float dt) {
+    float g = (float)G;
+    float3 c = floor(clamp(u, 0.0f, 1.0f) * g);
+    float3 nb = (float3)(m->du.x > 0.0f ? c.x + 1.0f : c.x, m->du.y > 0.0f ? c.y + 1.0f : c.y,
+                         m->du.z > 0.0f ? c.z + 1.0f : c.z) / g;
+    float3 t = (nb - u) / m->du; /* distance to each face ahead (inf where du = 0) */
+    float se = s + fmin(fmin(t.x, t.y), t.z);
+    float kf = ceil((se - m->s0) / dt - m->j);
+    uint kn = kf < 4.0e9f ? (uint)fmax(kf, 0.0f) : K_END;
+    return max(k + 1, kn);
+}
+
+/* One marching pass over the rays r = alive[i] (use_alive) or ray_base + i:
+ * starting at step kpos[r] (0 when !use_kpos), emit at most maxemit occupied steps
+ * with k < kstop[r] (no bound when !use_kstop). write == 0: cnt[i] = the count.
+ * write == 1: sample offs[i] + e gets ray r, its k, s and unit-cube point (x01 rows
+ * 0..2, leading dim ld); kpos[r] (use_kpos) becomes the step after the last sample
+ * emitted, or K_END when the ray left the box (or reached kstop). */
+__kernel void march(const uint n, __global const uint *restrict alive, const uint use_alive, const uint ray_base,
+                    __global const float *restrict o, __global const float *restrict d,
+                    __global const float *restrict near, __global const float *restrict far, const float4 bmin,
+                    const float4 bmax, const uint G, __global const uint *restrict bits, const float dt,
+                    const uint seed, const uint stream, const uint jitter, __global uint *restrict kpos,
+                    const uint use_kpos, __global const uint *restrict kstop, const uint use_kstop,
+                    const uint maxemit, const uint write, __global uint *restrict cnt,
+                    __global uint *restrict samp_ray, __global uint *restrict samp_k,
+                    __global float *restrict samp_s, __global float *restrict x01, const uint ld) {
+    uint i = get_global_id(0);
+    if (i >= n) return;
+    uint r = use_alive ? alive[i] : ray_base + i;
+    MarchRay m = march_ray(r, o, d, near, far, bmin, bmax, seed, stream, jitter);
+    uint k = use_kpos ? kpos[r] : 0u;
+    uint kend = use_kstop ? kstop[r] : K_END;
+    uint e = 0, base = write ? cnt[i] : 0u;
+    while (e < maxemit) {
+        if (k >= kend) { k = K_END; break; }
+        float s = m.s0 + ((float)k + m.j) * dt;
+        if (!(s < m.s1)) { k = K_END; break; }
+        float3 u = m.u0 + s * m.du;
+        uint ci = cell_of(u, G);
+        if ((bits[ci >> 5] >> (ci & 31u)) & 1u) {
+            if (write) {
+                uint q = base + e;
+                samp_ray[q] = r;
+                samp_k[q] = k;
+                samp_s[q] = s;
+                float3 uc = clamp(u, 0.0f, 1.0f);
+                x01[q] = uc.x; x01[ld + q] = uc.y; x01[2 * ld + q] = uc.z;
+            }
+            e++;
+            k++;
+        } else {
+            k = march_skip(&m, u, s, k, G, dt);
+        }
+    }
+    if (write) {
+        if (use_kpos) kpos[r] = k;
+    } else {
+        cnt[i] = e;
+    }
+}
+
+/* After a density-only round: ray r = alive[i] absorbs its samples [offs[i], offs[i+1])
+ * (raw log-density raw[q]) into T[r] while T >= thresh and live[r] < cap; the first
+ * sample it refuses sets kstop[r] = that sample's k and ends the ray; a ray that ran
+ * out of steps ends with kstop = K_END, one that reached the limit with kstop = kpos.
+ * flag[i] = 1 for rays still marching. */
+__kernel void march_absorb(const uint n, __global const uint *restrict alive, __global const uint *restrict offs,
+                           __global const uint *restrict samp_k, __global const float *restrict raw,
+                           const float dt, const float thresh, const uint cap,
+                           __global const uint *restrict kpos, __global float *restrict T,
+                           __global uint *restrict live, __global uint *restrict kstop,
+                           __global uint *restrict flag) {
+    uint i = get_global_id(0);
+    if (i >= n) return;
+    uint r = alive[i];
+    float t = T[r];
+    uint nl = live[r], done = 0, ks = K_END;
+    for (uint q = offs[i]; q < offs[i + 1]; q++) {
+        if (t < thresh || nl >= cap) { ks = samp_k[q]; done = 1; break; }
+        float sigma = exp(fmin(raw[q], 80.0f));
+        t *= exp(-sigma * dt);
+        nl++;
+    }
+    if (!done) {
+        if (kpos[r] == K_END) { done = 1; ks = K_END; }
+        else if (t < thresh || nl >= cap) { done = 1; ks = kpos[r]; }
+    }
+    T[r] = t;
+    live[r] = nl;
+    if (done) kstop[r] = ks;
+    flag[i] = done ? 0u : 1u;
+}
+
+// ---------------------------------------------------------------------------
+// occupancy grid update
+/* G = 2^lg. mode 0: cell base + i; 1: a uniformly random cell; 2: a random cell of the
+ * occupied list (list[0..*nocc), uniform when empty). Writes cell[i] and a
+ * uniformly jittered point of it into x01 (3 x ld). */
+__kernel void occ_points(const uint n, const uint mode, const uint base, const uint seed, const uint stream,
+                         const uint G, const uint lg, __global const uint *restrict list, __global const uint *restrict nocc,
+                         __global uint *restrict cell, __global float *restrict x01, const uint ld) {
+    uint i = get_global_id(0);
+    if (i >= n) return;
+    uint ncell = G * G * G, c;
+    if (mode == 0) c = base + i;
+    else {
+        uint u = cn_rng_u32(seed, stream, i);
+        uint m = mode == 2 ? nocc[0] : 0u;
+        c = m > 0 ? list[mul_hi(u, m)] : mul_hi(u, ncell);
+    }
+    cell[i] = c;
+    uint cx = c & (G - 1u), cy = (c >> lg) & (G - 1u), cz = c >> (2u * lg);
+    float g = (float)G;
+    x01[i] = ((float)cx + cn_rng_uniform(seed, stream + 1u, 3 * i)) / g;
+    x01[ld + i] = ((float)cy + cn_rng_uniform(seed, stream + 1u, 3 * i + 1)) / g;
+    x01[2 * ld + i] = ((float)cz + cn_rng_uniform(seed, stream + 1u, 3 * i + 2)) / g;
+}
+
+// tmp[cell[i]] = max(tmp, exp(raw[i]) * dt) (as float bits: the values are >= 0)
+__kernel void occ_splat(const uint n, __global const uint *restrict cell, __global const float *restrict raw,
+                        const float dt, __global uint *tmp) {
+    uint i = get_global_id(0);
+    if (i >= n) return;
+    float v = exp(fmin(raw[i], 80.0f)) * dt;
+    if (!(v >= 0.0f)) v = 0.0f;
+    atomic_max(tmp + cell[i], as_uint(v));
+}
+
+// occ = max(decay*occ, tmp); tmp = 0
+__kernel void occ_ema(const uint n, __global float *restrict occ, __global uint *restrict tmp, const float decay) {
+    uint i = get_global_id(0);
+    if (i >= n) return;
+    occ[i] = fmax(occ[i] * decay, as_float(tmp[i]));
+    tmp[i] = 0u;
+}
+
+// float sums: fsum_blocks (SCAN_B elements a block, in order), then fsum_top (one work-item)
+__kernel void fsum_blocks(const uint n, __global const float *restrict in, __global float *restrict bsum) {
+    uint b = get_global_id(0), i0 = b * SCAN_B;
+    if (i0 >= n) return;
+    uint i1 = min(n, i0 + SCAN_B);
+    float s = 0.0f;
+    for (uint i = i0; i < i1; i++) s += in[i];
+    bsum[b] = s;
+}
+
+__kernel void fsum_top(const uint nb, __global const float *restrict bsum, __global float *restrict out) {
+    if (get_global_id(0) != 0) return;
+    float s = 0.0f;
+    for (uint b = 0; b < nb; b++) s += bsum[b];
+    out[0] = s;
+}
+
+// bits of cells 32w..32w+31: occ > min(thresh, sum[0] * inv_n), or all set while the
+// grid is still empty (sum[0] == 0: before the first update); cnt[w] = popcount
+__kernel void occ_bits(const uint nwords, __global const float *restrict occ, __global const float *restrict sum,
+                       const float inv_n, const float thresh, __global uint *restrict bits,
+                       __global uint *restrict cnt) {
+    uint w = get_global_id(0);
+    if (w >= nwords) return;
+    float t = fmin(thresh, sum[0] * inv_n);
+    uint b = 0;
+    for (uint k = 0; k < 32; k++)
+        if (occ[32 * w + k] > t) b |= 1u << k;
+    if (sum[0] == 0.0f) b = 0xffffffffu;
+    bits[w] = b;
+    cnt[w] = popcount(b);
+}
+
+// list[offs[w] + j] = the j-th occupied cell of word w
+__kernel void occ_list(const uint nwords, __global const uint *restrict bits, __global const uint *restrict offs,
+                       __global uint *restrict list) {
+    uint w = get_global_id(0);
+    if (w >= nwords) return;
+    uint b = bits[w], q = offs[w];
+    for (uint k = 0; k < 32; k++)
+        if ((b >> k) & 1u) list[q++] = 32 * w + k;
+}

@@ -1,0 +1,220 @@
+/* tinymlp.cl - the fast mode's tiny fused MLPs (64 neurons, no biases, as
+ * tiny-cuda-nn's FullyFusedMLP): forward and input-gradient backward with every
+ * activation of a sample kept in registers, and the weight gradients as a chunked
+ * GEMM with fixed-order sums (deterministic).
+ *
+ *   density net: enc (DIN = 2L) -> 64 ReLU -> 16 linear   (out row 0 = log-density)
+ *   colour net:  cin (32 = 16 geo + 16 SH) -> 64 ReLU -> 64 ReLU -> 3 linear (logits)
+ * Weights are row-major (out, in) slices of the parameter buffer at P + offset.
+ *
+ * Layouts (feature-major): row f of sample n at buf[f*ld + n]. A work-item takes
+ * VW consecutive samples as one vector (VW = 16 on a CPU, 1 on a GPU); N is padded
+ * to a multiple of VW by the caller and every row below it must hold finite values. */
+
+#ifndef VW
+#define VW 16
+#endif
+#ifndef DIN
+#define DIN 32
+#endif
+#define HID 64
+#define DOUT 16
+#define CIN 32
+#define GEO 16
+#define COUT 3
+#ifndef JB
+#define JB 4 /* outputs computed together (register blocking) */
+#endif
+
+#if VW == 1
+typedef float vf;
+typedef int vi;
+#define LANES 0
+#define VLD(p) (*(p))
+#define VST(v, p) (*(p) = (v))
+inline float vsum(vf v) { return v; }
+#elif VW == 4
+typedef float4 vf;
+typedef int4 vi;
+#define LANES ((int4)(0, 1, 2, 3))
+#define VLD(p) vload4(0, (p))
+#define VST(v, p) vstore4((v), 0, (p))
+inline float vsum(vf v) { float2 a = v.lo + v.hi; return a.x + a.y; }
+#elif VW == 8
+typedef float8 vf;
+typedef int8 vi;
+#define LANES ((int8)(0, 1, 2, 3, 4, 5, 6, 7))
+#define VLD(p) vload8(0, (p))
+#define VST(v, p) vstore8((v), 0, (p))
+inline float vsum(vf v) { float4 a = v.lo + v.hi; float2 b = a.lo + a.hi; return b.x + b.y; }
+#elif VW == 16
+typedef float16 vf;
+typedef int16 vi;
+#define LANES ((int16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15))
+#define VLD(p) vload16(0, (p))
+#define VST(v, p) vstore16((v), 0, (p))
+inline float vsum(vf v) { float8 a = v.lo + v.hi; float4 b = a.lo + a.hi; float2 c = b.lo + b.hi; return c.x + c.y; }
+#else
+#error "VW must be 1, 4, 8 or 16"
+#endif
+
+/* dReLU: a where the ReLU output h is positive, else 0 */
+#define RELU_GRAD(a, h) select((vf)0.0f, (a), (vi)((h) > (vf)0.0f))
+
+// ---------------------------------------------------------------------------
+// y[j] = act(sum_k W[j*K + k] x[k]) for j < M (M a multiple of JB)
+#define DENSE_FWD(y, W, x, M, K, RELU)                                       \
+    for (int j = 0; j < (M); j += JB) {                                      \
+        vf acc[JB];                                                          \
+        for (int u = 0; u < JB; u++) acc[u] = (vf)0.0f;                      \
+        for (int k = 0; k < (K); k++) {                                      \
+            vf xk = (x)[k];                                                  \
+            for (int u = 0; u < JB; u++) acc[u] = fma((vf)((W)[(j + u) * (K) + k]), xk, acc[u]); \
+        }                                                                    \
+        for (int u = 0; u < JB; u++) (y)[j + u] = (RELU) ? fmax(acc[u], (vf)0.0f) : acc[u]; \
+    }
+
+// dx[k] = sum_j W[j*K + k] dy[j] for k < K (K a multiple of JB)
+#define DENSE_BWD(dx, W, dy, M, K)                                           \
+    for (int k = 0; k < (K); k += JB) {                                      \
+        vf acc[JB];                                                          \
+        for (int u = 0; u < JB; u++) acc[u] = (vf)0.0f;                      \
+        for (int j = 0; j < (M); j++) {                                      \
+            vf g = (dy)[j];                                                  \
+            for (int u = 0; u < JB; u++) acc[u] = fma((vf)((W)[j * (K) + k + u]), g, acc[u]); \
+        }                                                                    \
+        for (int u = 0; u < JB; u++) (dx)[k + u] = acc[u];                   \
+    }
+
+// ---------------------------------------------------------------------------
+// density net forward: out (16 x ld) = W1 relu(W0 enc); hid (64 x ld) kept when store
+__kernel void dens_fwd(const uint N, const uint ld, __global const float *restrict enc,
+                       __global const float *restrict P, const uint w0, const uint w1,
+                       __global float *restrict hid, const uint store, __global float *restrict out) {
+    uint n = get_global_id(0) * VW;
+    if (n >= N) return;
+    vf x[DIN], h[HID], y[DOUT];
+    for (int k = 0; k < DIN; k++) x[k] = VLD(enc + k * ld + n);
+    DENSE_FWD(h, P + w0, x, HID, DIN, 1);
+    if (store)
+        for (int j = 0; j < HID; j++) VST(h[j], hid + j * ld + n);
+    DENSE_FWD(y, P + w1, h, DOUT, HID, 0);
+    for (int o = 0; o < DOUT; o++) VST(y[o], out + o * ld + n);
+}
+
+// density net backward: dout (16 x ld) -> dhid (64 x ld, after the ReLU mask), denc (DIN x ld)
+__kernel void dens_bwd(const uint N, const uint ld, __global const float *restrict dout,
+                       __global const float *restrict hid, __global const float *restrict P, const uint w0,
+                       const uint w1, __global float *restrict dhid, __global float *restrict denc) {
+    uint n = get_global_id(0) * VW;
+    if (n >= N) return;
+    vf g[DOUT], dh[HID], dx[DIN];
+    for (int o = 0; o < DOUT; o++) g[o] = VLD(dout + o * ld + n);
+    DENSE_BWD(dh, P + w1, g, DOUT, HID);
+    for (int j = 0; j < HID; j++) {
+        dh[j] = RELU_GRAD(dh[j], VLD(hid + j * ld + n));
+        VST(dh[j], dhid + j * ld + n);
+    }
+    DENSE_BWD(dx, P + w0, dh, HID, DIN);
+    for (int k = 0; k < DIN; k++) VST(dx[k], denc + k * ld + n);
+}
+
+// ---------------------------------------------------------------------------
+// colour net forward: rgb (3 x ld) = sigmoid(W2 relu(W1 relu(W0 cin))); h1, h2 kept when store
+__kernel void col_fwd(const uint N, const uint ld, __global const float *restrict cin,
+                      __global const float *restrict P, const uint w0, const uint w1, const uint w2,
+                      __global float *restrict h1, __global float *restrict h2, const uint store,
+                      __global float *restrict rgb) {
+    uint n = get_global_id(0) * VW;
+    if (n >= N) return;
+    vf x[CIN], a[HID], b[HID];
+    for (int k = 0; k < CIN; k++) x[k] = VLD(cin + k * ld + n);
+    DENSE_FWD(a, P + w0, x, HID, CIN, 1);
+    if (store)
+        for (int j = 0; j < HID; j++) VST(a[j], h1 + j * ld + n);
+    DENSE_FWD(b, P + w1, a, HID, HID, 1);
+    if (store)
+        for (int j = 0; j < HID; j++) VST(b[j], h2 + j * ld + n);
+    __global const float *W2 = P + w2;
+    for (int o = 0; o < COUT; o++) {
+        vf acc = (vf)0.0f;
+        for (int j = 0; j < HID; j++) acc = fma((vf)W2[o * HID + j], b[j], acc);
+        VST(1.0f / (1.0f + exp(-acc)), rgb + o * ld + n);
+    }
+}
+
+// colour net backward: dlogit (3 x ld) -> dh2, dh1 (64 x ld, masked) and the geo
+// gradient dgeo (16 x ld) = (W0^T dh1)[0..16), plus dsig (ld) on row 0 (log-density).
+// Samples n >= nreal (the padding) get zero gradients whatever dlogit and dsig hold there.
+__kernel void col_bwd(const uint N, const uint nreal, const uint ld, __global const float *restrict dlogit,
+                      __global const float *restrict dsig, __global const float *restrict h1,
+                      __global const float *restrict h2, __global const float *restrict P, const uint w0,
+                      const uint w1, const uint w2, __global float *restrict dh1,
+                      __global float *restrict dh2, __global float *restrict dgeo) {
+    uint n = get_global_id(0) * VW;
+    if (n >= N) return;
+    vf g[4], db[HID], da[HID];
+    vi real = (vi)(LANES + (int)n) < (vi)(int)nreal;
+    for (int o = 0; o < COUT; o++) g[o] = select((vf)0.0f, VLD(dlogit + o * ld + n), real);
+    g[3] = select((vf)0.0f, VLD(dsig + n), real);
+    __global const float *W2 = P + w2;
+    for (int j = 0; j < HID; j++) {
+        vf acc = (vf)0.0f;
+        for (int o = 0; o < COUT; o++) acc = fma((vf)W2[o * HID + j], g[o], acc);
+        db[j] = RELU_GRAD(acc, VLD(h2 + j * ld + n));
+        VST(db[j], dh2 + j * ld + n);
+    }
+    DENSE_BWD(da, P + w1, db, HID, HID);
+    for (int j = 0; j < HID; j++) {
+        da[j] = RELU_GRAD(da[j], VLD(h1 + j * ld + n));
+        VST(da[j], dh1 + j * ld + n);
+    }
+    __global const float *W0 = P + w0;
+    for (int k = 0; k < GEO; k += JB) {
+        vf acc[JB];
+        for (int u = 0; u < JB; u++) acc[u] = (vf)0.0f;
+        for (int j = 0; j < HID; j++)
+            for (int u = 0; u < JB; u++) acc[u] = fma((vf)W0[j * CIN + k + u], da[j], acc[u]);
+        if (k == 0) acc[0] += g[3];
+        for (int u = 0; u < JB; u++) VST(acc[u], dgeo + (k + u) * ld + n);
+    }
+}
+
+// ---------------------------------------------------------------------------
+// weight gradients: part[(c*M + m)*K + k] = sum_{n in chunk c} A[m*ld + n] B[k*ld + n]
+// (chunk c = samples [c*chunk, min(N, (c+1)*chunk)), chunk a multiple of VW).
+// Global size (ceil(K/4), ceil(M/4), chunks); a work-item owns a 4 x 4 tile.
+__kernel void wgrad(const uint N, const uint ld, const uint M, const uint K, __global const float *restrict A,
+                    __global const float *restrict B, const uint chunk, __global float *restrict part) {
+    uint k0 = get_global_id(0) * 4, m0 = get_global_id(1) * 4, c = get_global_id(2);
+    if (k0 >= K || m0 >= M) return;
+    uint n0 = c * chunk, n1 = min(N, n0 + chunk);
+    __global const float *a[4], *b[4];
+    for (int u = 0; u < 4; u++) {
+        a[u] = A + (size_t)min(m0 + u, M - 1) * ld;
+        b[u] = B + (size_t)min(k0 + u, K - 1) * ld;
+    }
+    vf acc[4][4];
+    for (int i = 0; i < 4; i++)
+        for (int j = 0; j < 4; j++) acc[i][j] = (vf)0.0f;
+    for (uint n = n0; n < n1; n += VW) {
+        vf av[4], bv[4];
+        for (int u = 0; u < 4; u++) { av[u] = VLD(a[u] + n); bv[u] = VLD(b[u] + n); }
+        for (int i = 0; i < 4; i++)
+            for (int j = 0; j < 4; j++) acc[i][j] = fma(av[i], bv[j], acc[i][j]);
+    }
+    __global float *p = part + (size_t)c * M * K;
+    for (int i = 0; i < 4; i++)
+        for (int j = 0; j < 4; j++)
+            if (m0 + i < M && k0 + j < K) p[(m0 + i) * K + k0 + j] = vsum(acc[i][j]);
+}
+
+// grad[goff + i] += sum_c part[c*MK + i], c = 0, 1, ... in order
+__kernel void wsum(const uint MK, const uint nchunks, __global const float *restrict part,
+                   __global float *restrict grad, const uint goff) {
+    uint i = get_global_id(0);
+    if (i >= MK) return;
+    float s = 0.0f;
+    for (uint c = 0; c < nchunks; c++) s += part[(size_t)c * MK + i];
+    grad[goff + i] += s;
+}

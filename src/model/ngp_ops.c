@@ -1,0 +1,445 @@
+/* ngp_ops.c - see ngp_ops.h: the fast mode's grid geometry, hyper-parameter
+ * defaults, kernel set-up and launch wrappers. */
+#include "ngp_ops.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "../util/util.h"
+
+// ---------------------------------------------------------------------------
+// grid geometry and defaults
+
+int ngp_grid_init(NgpGrid *g, int L, int log2T, int nmin, int nmax) {
+    memset(g, 0, sizeof *g);
+    if (L < 1 || L > NGP_MAXL) return cn_err(CN_EINPUT, "ngp: levels = %d must be in 1..%d", L, NGP_MAXL);
+    if (log2T < 4 || log2T > 24) return cn_err(CN_EINPUT, "ngp: log2 table size = %d must be in 4..24", log2T);
+    if (nmin < 2 || nmax < nmin)
+        return cn_err(CN_EINPUT, "ngp: resolutions %d..%d must satisfy 2 <= N_min <= N_max", nmin, nmax);
+    g->L = L; g->log2T = log2T; g->nmin = nmin; g->nmax = nmax;
+    double b = L > 1 ? exp(log((double)nmax / nmin) / (L - 1)) : 1.0;
+    uint64_t T = 1ull << log2T, off = 0;
+    for (int l = 0; l < L; l++) {
+        double scale = nmin * pow(b, l) - 1.0;
+        g->scale[l] = (float)scale;
+        uint64_t res = (uint64_t)ceil((double)g->scale[l]) + 1;
+        uint64_t r3 = res * res * res;
+        uint64_t size = r3 > T ? T : (r3 + 7) / 8 * 8;
+        g->res[l] = (uint32_t)res;
+        g->size[l] = (uint32_t)size;
+        g->dense[l] = r3 <= size;
+        g->off[l] = (uint32_t)off;
+        off += size;
+    }
+    g->n_entries = (size_t)off;
+    return 0;
+}
+
+void ngp_hyper_default(NgpHyper *h) {
+    memset(h, 0, sizeof *h);
+    h->levels = 16;
+    h->log2T = 19;
+    h->nmin = 16;
+    h->nmax = 0;
+    h->grid = 128;
+    h->steps = 1024;
+    h->max_samples = 1024;
+    h->budget = 1 << 18;
+    h->round_budget = 1 << 18;
+    h->kmin = 4;
+    h->kmax = 64;
+    h->chunk_a = 2048;
+    h->occ_every = 16;
+    h->occ_warmup = 256;
+    h->occ_decay = 0.95f;
+    h->occ_thresh = 0.01f;
+    h->t_thresh = 1e-4f;
+    h->bwd = NGP_BWD_AUTO;
+    h->vw = 0;
+}
+
+// ---------------------------------------------------------------------------
+// set-up
+
+int ngp_has_int64_atomics(Clx *c) {
+    size_t n = 0;
+    if (clGetDeviceInfo(c->device, CL_DEVICE_EXTENSIONS, 0, NULL, &n) != CL_SUCCESS || !n) return 0;
+    char *s = cn_malloc(n + 1);
+    s[0] = 0;
+    clGetDeviceInfo(c->device, CL_DEVICE_EXTENSIONS, n, s, NULL);
+    s[n] = 0;
+    int ok = strstr(s, "cl_khr_int64_base_atomics") != NULL;
+    free(s);
+    return ok;
+}
+
+int ngp_ops_init(NgpOps *o, Clx *c, const NgpGrid *g, int bwd, int vw) {
+    memset(o, 0, sizeof *o);
+    o->c = c;
+    o->g = *g;
+    int atom = ngp_has_int64_atomics(c);
+    if (bwd == NGP_BWD_ATOMIC && !atom)
+        return cn_err(CN_EINPUT, "ngp: the atomic hash-grid backward needs cl_khr_int64_base_atomics, which '%s' lacks",
+                      c->name);
+    if (bwd == NGP_BWD_AUTO) bwd = (!c->is_cpu && atom) ? NGP_BWD_ATOMIC : NGP_BWD_OWNER;
+    o->bwd = bwd;
+    if (vw == 0) vw = c->is_cpu ? 16 : 1;
+    if (vw != 1 && vw != 4 && vw != 8 && vw != 16) return cn_err(CN_EINPUT, "ngp: vw = %d must be 1, 4, 8 or 16", vw);
+    o->vw = vw;
+
+    char hopt[96], mopt[96];
+    snprintf(hopt, sizeof hopt, "-DHG_L=%d%s", g->L, atom ? " -DHG_ATOMIC64=1" : "");
+    snprintf(mopt, sizeof mopt, "-DVW=%d -DDIN=%d", vw, 2 * g->L);
+    o->hash_fwd = clx_kernel(c, "hashgrid.cl", "hash_fwd", hopt);
+    o->hash_bwd_level = clx_kernel(c, "hashgrid.cl", "hash_bwd_level", hopt);
+    if (atom) {
+        o->hash_bwd_atomic = clx_kernel(c, "hashgrid.cl", "hash_bwd_atomic", hopt);
+        o->hash_fx_flush = clx_kernel(c, "hashgrid.cl", "hash_fx_flush", hopt);
+    }
+    o->sh_fwd = clx_kernel(c, "sh.cl", "sh_fwd", "");
+    o->dens_fwd = clx_kernel(c, "tinymlp.cl", "dens_fwd", mopt);
+    o->dens_bwd = clx_kernel(c, "tinymlp.cl", "dens_bwd", mopt);
+    o->col_fwd = clx_kernel(c, "tinymlp.cl", "col_fwd", mopt);
+    o->col_bwd = clx_kernel(c, "tinymlp.cl", "col_bwd", mopt);
+    o->wgrad = clx_kernel(c, "tinymlp.cl", "wgrad", mopt);
+    o->wsum = clx_kernel(c, "tinymlp.cl", "wsum", mopt);
+    o->scan_blocks = clx_kernel(c, "occgrid.cl", "scan_blocks", "");
+    o->scan_top = clx_kernel(c, "occgrid.cl", "scan_top", "");
+    o->scan_final = clx_kernel(c, "occgrid.cl", "scan_final", "");
+    o->compact = clx_kernel(c, "occgrid.cl", "compact_u32", "");
+    o->march = clx_kernel(c, "occgrid.cl", "march", "");
+    o->absorb = clx_kernel(c, "occgrid.cl", "march_absorb", "");
+    o->occ_points = clx_kernel(c, "occgrid.cl", "occ_points", "");
+    o->occ_splat = clx_kernel(c, "occgrid.cl", "occ_splat", "");
+    o->occ_ema = clx_kernel(c, "occgrid.cl", "occ_ema", "");
+    o->fsum_blocks = clx_kernel(c, "occgrid.cl", "fsum_blocks", "");
+    o->fsum_top = clx_kernel(c, "occgrid.cl", "fsum_top", "");
+    o->occ_bits = clx_kernel(c, "occgrid.cl", "occ_bits", "");
+    o->occ_list = clx_kernel(c, "occgrid.cl", "occ_list", "");
+    o->comp_train = clx_kernel(c, "ngp_render.cl", "composite_train", "");
+    o->comp_render = clx_kernel(c, "ngp_render.cl", "composite_render", "");
+    o->adam = clx_kernel(c, "ngp_render.cl", "ngp_adam", "");
+
+    uint32_t lv[NGP_MAXL * 4];
+    for (int l = 0; l < g->L; l++) {
+        lv[4 * l] = g->off[l]; lv[4 * l + 1] = g->size[l];
+        lv[4 * l + 2] = g->res[l]; lv[4 * l + 3] = g->dense[l];
+    }
+    o->lvl = clx_alloc_copy(c, lv, (size_t)g->L * 4 * sizeof(uint32_t));
+    o->lscale = clx_alloc_copy(c, g->scale, (size_t)g->L * sizeof(float));
+    o->dummy = clx_alloc(c, 64);
+    clx_fill0(c, o->dummy, 64);
+    if (bwd == NGP_BWD_ATOMIC) {
+        size_t bytes = g->n_entries * 2 * sizeof(int64_t);
+        o->fx = clx_alloc(c, bytes);
+        clx_fill0(c, o->fx, bytes);
+    }
+    return 0;
+}
+
+void ngp_ops_free(NgpOps *o) {
+    if (!o->c) return;
+    clx_free(o->c, o->lvl); clx_free(o->c, o->lscale); clx_free(o->c, o->fx); clx_free(o->c, o->dummy);
+    clx_free(o->c, o->scan_b); clx_free(o->c, o->part);
+    memset(o, 0, sizeof *o);
+}
+
+/* Grows a scratch buffer to at least `bytes` (contents not kept, zero-filled). */
+static void scratch(Clx *c, cl_mem *m, size_t *cap, size_t bytes) {
+    if (*m && *cap >= bytes) return;
+    clx_free(c, *m);
+    *cap = bytes < 256 ? 256 : bytes;
+    *m = clx_alloc(c, *cap);
+    clx_fill0(c, *m, *cap);
+}
+
+static cl_mem or_dummy(NgpOps *o, cl_mem m) { return m ? m : o->dummy; }
+
+// ---------------------------------------------------------------------------
+// encodings
+
+void ngp_hash_fwd(NgpOps *o, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc) {
+    if (N <= 0) return;
+    cl_kernel k = o->hash_fwd;
+    cl_uint l = (cl_uint)ld;
+    CN_ASSERT(ld % 64 == 0 && N <= ld);
+    CLX_ARG(k, 0, l); CLX_ARG(k, 1, x01); CLX_ARG(k, 2, table.buf); CLX_ARG(k, 3, table.off);
+    CLX_ARG(k, 4, o->lvl); CLX_ARG(k, 5, o->lscale); CLX_ARG(k, 6, enc);
+    clx_run1(o->c, k, (size_t)N, 64);
+}
+
+void ngp_hash_bwd(NgpOps *o, int N, int ld, cl_mem x01, cl_mem denc, DevPtr gtable) {
+    if (N <= 0) return;
+    cl_uint n = (cl_uint)N, l = (cl_uint)ld;
+    if (o->bwd == NGP_BWD_ATOMIC) {
+        cl_kernel k = o->hash_bwd_atomic;
+        CLX_ARG(k, 0, n); CLX_ARG(k, 1, l); CLX_ARG(k, 2, x01); CLX_ARG(k, 3, denc); CLX_ARG(k, 4, o->fx);
+        CLX_ARG(k, 5, o->lvl); CLX_ARG(k, 6, o->lscale);
+        clx_run1(o->c, k, (size_t)N, 64);
+        cl_kernel f = o->hash_fx_flush;
+        cl_uint m = (cl_uint)(2 * o->g.n_entries);
+        CLX_ARG(f, 0, m); CLX_ARG(f, 1, o->fx); CLX_ARG(f, 2, gtable.buf); CLX_ARG(f, 3, gtable.off);
+        clx_run1(o->c, f, (size_t)m, 64);
+    } else {
+        cl_kernel k = o->hash_bwd_level;
+        CLX_ARG(k, 0, n); CLX_ARG(k, 1, l); CLX_ARG(k, 2, x01); CLX_ARG(k, 3, denc); CLX_ARG(k, 4, gtable.buf);
+        CLX_ARG(k, 5, gtable.off); CLX_ARG(k, 6, o->lvl); CLX_ARG(k, 7, o->lscale);
+        clx_run1(o->c, k, (size_t)o->g.L, 1);
+    }
+}
+
+void ngp_sh_fwd(NgpOps *o, int N, int ld, cl_mem ray_id, int ray_base, cl_mem vd, cl_mem out, int row0) {
+    if (N <= 0) return;
+    cl_kernel k = o->sh_fwd;
+    cl_uint n = (cl_uint)N, l = (cl_uint)ld, use = ray_id != NULL, rb = (cl_uint)ray_base, r0 = (cl_uint)row0;
+    cl_mem ids = or_dummy(o, ray_id);
+    CLX_ARG(k, 0, n); CLX_ARG(k, 1, l); CLX_ARG(k, 2, ids); CLX_ARG(k, 3, use); CLX_ARG(k, 4, rb);
+    CLX_ARG(k, 5, vd); CLX_ARG(k, 6, out); CLX_ARG(k, 7, r0);
+    clx_run1(o->c, k, (size_t)N, 64);
+}
+
+// ---------------------------------------------------------------------------
+// MLPs: one work-item per vw samples
+
+static void run_vec(NgpOps *o, cl_kernel k, int N) {
+    size_t items = ((size_t)N + o->vw - 1) / o->vw;
+    clx_run1(o->c, k, items, o->vw > 1 ? 4 : 64);
+}
+static cl_uint padded(NgpOps *o, int N) { return (cl_uint)(((size_t)N + o->vw - 1) / o->vw * o->vw); }
+
+void ngp_dens_fwd(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem hid, cl_mem out) {
+    if (N <= 0) return;
+    cl_kernel k = o->dens_fwd;
+    cl_uint n = padded(o, N), l = (cl_uint)ld, w0 = (cl_uint)w->d0, w1 = (cl_uint)w->d1, st = hid != NULL;
+    cl_mem h = or_dummy(o, hid);
+    CLX_ARG(k, 0, n); CLX_ARG(k, 1, l); CLX_ARG(k, 2, enc); CLX_ARG(k, 3, P); CLX_ARG(k, 4, w0); CLX_ARG(k, 5, w1);
+    CLX_ARG(k, 6, h); CLX_ARG(k, 7, st); CLX_ARG(k, 8, out);
+    run_vec(o, k, N);
+}
+
+void ngp_dens_bwd(NgpOps *o, int N, int ld, cl_mem dout, cl_mem hid, cl_mem P, const NgpNet *w, cl_mem dhid,
+                  cl_mem denc) {
+    if (N <= 0) return;
+    cl_kernel k = o->dens_bwd;
+    cl_uint n = padded(o, N), l = (cl_uint)ld, w0 = (cl_uint)w->d0, w1 = (cl_uint)w->d1;
+    CLX_ARG(k, 0, n); CLX_ARG(k, 1, l); CLX_ARG(k, 2, dout); CLX_ARG(k, 3, hid); CLX_ARG(k, 4, P);
+    CLX_ARG(k, 5, w0); CLX_ARG(k, 6, w1); CLX_ARG(k, 7, dhid); CLX_ARG(k, 8, denc);
+    run_vec(o, k, N);
+}
+
+void ngp_col_fwd(NgpOps *o, int N, int ld, cl_mem cin, cl_mem P, const NgpNet *w, cl_mem h1, cl_mem h2,
+                 cl_mem rgb) {
+    if (N <= 0) return;
+    cl_kernel k = o->col_fwd;
+    cl_uint n = padded(o, N), l = (cl_uint)ld, w0 = (cl_uint)w->c0, w1 = (cl_uint)w->c1, w2 = (cl_uint)w->c2;
+    cl_uint st = h1 != NULL && h2 != NULL;
+    cl_mem a = or_dummy(o, st ? h1 : NULL), b = or_dummy(o, st ? h2 : NULL);
+    CLX_ARG(k, 0, n); CLX_ARG(k, 1, l); CLX_ARG(k, 2, cin); CLX_ARG(k, 3, P); CLX_ARG(k, 4, w0); CLX_ARG(k, 5, w1);
+    CLX_ARG(k, 6, w2); CLX_ARG(k, 7, a); CLX_ARG(k, 8, b); CLX_ARG(k, 9, st); CLX_ARG(k, 10, rgb);
+    run_vec(o, k, N);
+}
+
+void ngp_col_bwd(NgpOps *o, int N, int ld, cl_mem dlogit, cl_mem dsig, cl_mem h1, cl_mem h2, cl_mem P,
+                 const NgpNet *w, cl_mem dh1, cl_mem dh2, cl_mem dgeo) {
+    if (N <= 0) return;
+    cl_kernel k = o->col_bwd;
+    cl_uint n = padded(o, N), nr = (cl_uint)N, l = (cl_uint)ld;
+    cl_uint w0 = (cl_uint)w->c0, w1 = (cl_uint)w->c1, w2 = (cl_uint)w->c2;
+    CLX_ARG(k, 0, n); CLX_ARG(k, 1, nr); CLX_ARG(k, 2, l); CLX_ARG(k, 3, dlogit); CLX_ARG(k, 4, dsig);
+    CLX_ARG(k, 5, h1); CLX_ARG(k, 6, h2); CLX_ARG(k, 7, P); CLX_ARG(k, 8, w0); CLX_ARG(k, 9, w1);
+    CLX_ARG(k, 10, w2); CLX_ARG(k, 11, dh1); CLX_ARG(k, 12, dh2); CLX_ARG(k, 13, dgeo);
+    run_vec(o, k, N);
+}
+
+void ngp_wgrad(NgpOps *o, int N, int ld, int M, int K, cl_mem A, cl_mem B, DevPtr grad) {
+    if (N <= 0) return;
+    Clx *c = o->c;
+    cl_uint n = padded(o, N), l = (cl_uint)ld, m = (cl_uint)M, kk = (cl_uint)K, ch = NGP_WCHUNK;
+    cl_uint nch = (n + ch - 1) / ch, mk = m * kk;
+    scratch(c, &o->part, &o->part_cap, (size_t)nch * mk * sizeof(float));
+    cl_kernel k = o->wgrad;
+    CLX_ARG(k, 0, n); CLX_ARG(k, 1, l); CLX_ARG(k, 2, m); CLX_ARG(k, 3, kk); CLX_ARG(k, 4, A); CLX_ARG(k, 5, B);
+    CLX_ARG(k, 6, ch); CLX_ARG(k, 7, o->part);
+    size_t g[3] = {(size_t)(K + 3) / 4, (size_t)(M + 3) / 4, nch}, loc[3] = {1, 1, 1};
+    clx_run(c, k, 3, g, loc);
+    cl_kernel s = o->wsum;
+    CLX_ARG(s, 0, mk); CLX_ARG(s, 1, nch); CLX_ARG(s, 2, o->part); CLX_ARG(s, 3, grad.buf); CLX_ARG(s, 4, grad.off);
+    clx_run1(c, s, mk, 64);
+}
+
+// ---------------------------------------------------------------------------
+// scans
+
+#define SCAN_B 256
+
+void ngp_scan(NgpOps *o, int n, cl_mem in, cl_mem out) {
+    Clx *c = o->c;
+    cl_uint nn = (cl_uint)n, nb = (cl_uint)((n + SCAN_B - 1) / SCAN_B);
+    if (nb == 0) nb = 1;
+    scratch(c, &o->scan_b, &o->scan_b_cap, ((size_t)nb + 1) * sizeof(uint32_t));
+    cl_kernel k = o->scan_blocks;
+    CLX_ARG(k, 0, nn); CLX_ARG(k, 1, in); CLX_ARG(k, 2, o->scan_b);
+    clx_run1(c, k, nb, 0);
+    k = o->scan_top;
+    CLX_ARG(k, 0, nb); CLX_ARG(k, 1, o->scan_b);
+    clx_run1(c, k, 1, 0);
+    k = o->scan_final;
+    CLX_ARG(k, 0, nn); CLX_ARG(k, 1, in); CLX_ARG(k, 2, o->scan_b); CLX_ARG(k, 3, out);
+    clx_run1(c, k, nb, 0);
+}
+
+uint32_t ngp_scan_total(NgpOps *o, int n, cl_mem out) {
+    uint32_t t = 0;
+    clx_read_at(o->c, out, (size_t)n * sizeof(uint32_t), &t, sizeof t);
+    return t;
+}
+
+void ngp_compact(NgpOps *o, int n, cl_mem flag, cl_mem offs, cl_mem in, cl_mem out) {
+    if (n <= 0) return;
+    cl_kernel k = o->compact;
+    cl_uint nn = (cl_uint)n;
+    CLX_ARG(k, 0, nn); CLX_ARG(k, 1, flag); CLX_ARG(k, 2, offs); CLX_ARG(k, 3, in); CLX_ARG(k, 4, out);
+    clx_run1(o->c, k, (size_t)n, 64);
+}
+
+// ---------------------------------------------------------------------------
+// marching
+
+void ngp_march(NgpOps *o, const NgpMarch *mp, int n, cl_mem alive, int ray_base, cl_mem kpos, cl_mem kstop,
+               int maxemit, int write, cl_mem cnt, cl_mem samp_ray, cl_mem samp_k, cl_mem samp_s, cl_mem x01,
+               int ld) {
+    if (n <= 0) return;
+    cl_kernel k = o->march;
+    cl_uint nn = (cl_uint)n, ua = alive != NULL, rb = (cl_uint)ray_base, G = (cl_uint)mp->G;
+    cl_uint seed = mp->seed, stream = mp->stream, jit = (cl_uint)mp->jitter;
+    cl_uint uk = kpos != NULL, us = kstop != NULL, me = (cl_uint)maxemit, wr = (cl_uint)write, l = (cl_uint)ld;
+    cl_float4 bmin = {{mp->bmin[0], mp->bmin[1], mp->bmin[2], 0}}, bmax = {{mp->bmax[0], mp->bmax[1], mp->bmax[2], 0}};
+    float dt = mp->dt;
+    cl_mem a = or_dummy(o, alive), kp = or_dummy(o, kpos), ks = or_dummy(o, kstop);
+    cl_mem sr = or_dummy(o, write ? samp_ray : NULL), sk = or_dummy(o, write ? samp_k : NULL);
+    cl_mem ss = or_dummy(o, write ? samp_s : NULL), sx = or_dummy(o, write ? x01 : NULL);
+    int i = 0;
+    CLX_ARG(k, i++, nn); CLX_ARG(k, i++, a); CLX_ARG(k, i++, ua); CLX_ARG(k, i++, rb);
+    CLX_ARG(k, i++, mp->o); CLX_ARG(k, i++, mp->d); CLX_ARG(k, i++, mp->near); CLX_ARG(k, i++, mp->far);
+    CLX_ARG(k, i++, bmin); CLX_ARG(k, i++, bmax); CLX_ARG(k, i++, G); CLX_ARG(k, i++, mp->bits);
+    CLX_ARG(k, i++, dt); CLX_ARG(k, i++, seed); CLX_ARG(k, i++, stream); CLX_ARG(k, i++, jit);
+    CLX_ARG(k, i++, kp); CLX_ARG(k, i++, uk); CLX_ARG(k, i++, ks); CLX_ARG(k, i++, us);
+    CLX_ARG(k, i++, me); CLX_ARG(k, i++, wr); CLX_ARG(k, i++, cnt);
+    CLX_ARG(k, i++, sr); CLX_ARG(k, i++, sk); CLX_ARG(k, i++, ss); CLX_ARG(k, i++, sx); CLX_ARG(k, i++, l);
+    clx_run1(o->c, k, (size_t)n, 64);
+}
+
+void ngp_absorb(NgpOps *o, int n, cl_mem alive, cl_mem offs, cl_mem samp_k, cl_mem raw, float dt, float thresh,
+                int cap, cl_mem kpos, cl_mem T, cl_mem live, cl_mem kstop, cl_mem flag) {
+    if (n <= 0) return;
+    cl_kernel k = o->absorb;
+    cl_uint nn = (cl_uint)n, cp = (cl_uint)cap;
+    int i = 0;
+    CLX_ARG(k, i++, nn); CLX_ARG(k, i++, alive); CLX_ARG(k, i++, offs); CLX_ARG(k, i++, samp_k);
+    CLX_ARG(k, i++, raw); CLX_ARG(k, i++, dt); CLX_ARG(k, i++, thresh); CLX_ARG(k, i++, cp);
+    CLX_ARG(k, i++, kpos); CLX_ARG(k, i++, T); CLX_ARG(k, i++, live); CLX_ARG(k, i++, kstop);
+    CLX_ARG(k, i++, flag);
+    clx_run1(o->c, k, (size_t)n, 64);
+}
+
+// ---------------------------------------------------------------------------
+// occupancy grid
+
+void ngp_occ_points(NgpOps *o, int n, int mode, uint32_t base, uint32_t seed, uint32_t stream, int G, cl_mem list,
+                    cl_mem nocc, cl_mem cell, cl_mem x01, int ld) {
+    if (n <= 0) return;
+    cl_kernel k = o->occ_points;
+    cl_uint nn = (cl_uint)n, md = (cl_uint)mode, gg = (cl_uint)G, lg = 0, l = (cl_uint)ld;
+    while ((1 << lg) < G) lg++;
+    cl_mem li = or_dummy(o, list), no = or_dummy(o, nocc);
+    int i = 0;
+    CLX_ARG(k, i++, nn); CLX_ARG(k, i++, md); CLX_ARG(k, i++, base); CLX_ARG(k, i++, seed);
+    CLX_ARG(k, i++, stream); CLX_ARG(k, i++, gg); CLX_ARG(k, i++, lg); CLX_ARG(k, i++, li);
+    CLX_ARG(k, i++, no); CLX_ARG(k, i++, cell); CLX_ARG(k, i++, x01); CLX_ARG(k, i++, l);
+    clx_run1(o->c, k, (size_t)n, 64);
+}
+
+void ngp_occ_splat(NgpOps *o, int n, cl_mem cell, cl_mem raw, float dt, cl_mem tmp) {
+    if (n <= 0) return;
+    cl_kernel k = o->occ_splat;
+    cl_uint nn = (cl_uint)n;
+    CLX_ARG(k, 0, nn); CLX_ARG(k, 1, cell); CLX_ARG(k, 2, raw); CLX_ARG(k, 3, dt); CLX_ARG(k, 4, tmp);
+    clx_run1(o->c, k, (size_t)n, 64);
+}
+
+void ngp_occ_ema(NgpOps *o, int ncell, cl_mem occ, cl_mem tmp, float decay) {
+    cl_kernel k = o->occ_ema;
+    cl_uint n = (cl_uint)ncell;
+    CLX_ARG(k, 0, n); CLX_ARG(k, 1, occ); CLX_ARG(k, 2, tmp); CLX_ARG(k, 3, decay);
+    clx_run1(o->c, k, (size_t)ncell, 64);
+}
+
+void ngp_fsum(NgpOps *o, int n, cl_mem in, cl_mem bsum, cl_mem sum) {
+    cl_kernel k = o->fsum_blocks;
+    cl_uint nn = (cl_uint)n, nb = (cl_uint)((n + SCAN_B - 1) / SCAN_B);
+    CLX_ARG(k, 0, nn); CLX_ARG(k, 1, in); CLX_ARG(k, 2, bsum);
+    clx_run1(o->c, k, nb, 0);
+    k = o->fsum_top;
+    CLX_ARG(k, 0, nb); CLX_ARG(k, 1, bsum); CLX_ARG(k, 2, sum);
+    clx_run1(o->c, k, 1, 0);
+}
+
+void ngp_occ_bits(NgpOps *o, int ncell, cl_mem occ, cl_mem sum, float thresh, cl_mem bits, cl_mem wcnt) {
+    cl_kernel k = o->occ_bits;
+    cl_uint nw = (cl_uint)(ncell / 32);
+    float inv = 1.0f / (float)ncell;
+    CLX_ARG(k, 0, nw); CLX_ARG(k, 1, occ); CLX_ARG(k, 2, sum); CLX_ARG(k, 3, inv); CLX_ARG(k, 4, thresh);
+    CLX_ARG(k, 5, bits); CLX_ARG(k, 6, wcnt);
+    clx_run1(o->c, k, nw, 64);
+}
+
+void ngp_occ_list(NgpOps *o, int nwords, cl_mem bits, cl_mem woffs, cl_mem list) {
+    cl_kernel k = o->occ_list;
+    cl_uint nw = (cl_uint)nwords;
+    CLX_ARG(k, 0, nw); CLX_ARG(k, 1, bits); CLX_ARG(k, 2, woffs); CLX_ARG(k, 3, list);
+    clx_run1(o->c, k, (size_t)nwords, 64);
+}
+
+// ---------------------------------------------------------------------------
+// rendering, loss, Adam
+
+void ngp_composite_train(NgpOps *o, int R, cl_mem offs, int ld, cl_mem raw, cl_mem rgb, float dt, cl_mem target,
+                         const float bg[3], float scale, cl_mem dlogit, cl_mem dsig, cl_mem ray_err) {
+    if (R <= 0) return;
+    cl_kernel k = o->comp_train;
+    cl_uint r = (cl_uint)R, l = (cl_uint)ld;
+    cl_float4 b = {{bg[0], bg[1], bg[2], 0}};
+    int i = 0;
+    CLX_ARG(k, i++, r); CLX_ARG(k, i++, offs); CLX_ARG(k, i++, l); CLX_ARG(k, i++, raw); CLX_ARG(k, i++, rgb);
+    CLX_ARG(k, i++, dt); CLX_ARG(k, i++, target); CLX_ARG(k, i++, b); CLX_ARG(k, i++, scale);
+    CLX_ARG(k, i++, dlogit); CLX_ARG(k, i++, dsig); CLX_ARG(k, i++, ray_err);
+    clx_run1(o->c, k, (size_t)R, 64);
+}
+
+void ngp_composite_render(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, cl_mem raw, cl_mem rgb,
+                          cl_mem samp_s, float dt, cl_mem d, const float bg[3], cl_mem rgb_out, cl_mem depth,
+                          cl_mem acc, cl_mem disp) {
+    if (R <= 0) return;
+    cl_kernel k = o->comp_render;
+    cl_uint r = (cl_uint)R, rb = (cl_uint)ray_base, l = (cl_uint)ld;
+    cl_float4 b = {{bg[0], bg[1], bg[2], 0}};
+    int i = 0;
+    CLX_ARG(k, i++, r); CLX_ARG(k, i++, rb); CLX_ARG(k, i++, offs); CLX_ARG(k, i++, l); CLX_ARG(k, i++, raw);
+    CLX_ARG(k, i++, rgb); CLX_ARG(k, i++, samp_s); CLX_ARG(k, i++, dt); CLX_ARG(k, i++, d); CLX_ARG(k, i++, b);
+    CLX_ARG(k, i++, rgb_out); CLX_ARG(k, i++, depth); CLX_ARG(k, i++, acc); CLX_ARG(k, i++, disp);
+    clx_run1(o->c, k, (size_t)R, 64);
+}
+
+void ngp_adam(NgpOps *o, size_t n, cl_mem p, cl_mem g, cl_mem m, cl_mem v, float lr, float b1, float b2, float eps,
+              int t) {
+    if (!n) return;
+    cl_kernel k = o->adam;
+    cl_uint nn = (cl_uint)n;
+    float c1 = (float)(1.0 / (1.0 - pow(b1, t))), c2 = (float)(1.0 / (1.0 - pow(b2, t)));
+    int i = 0;
+    CLX_ARG(k, i++, nn); CLX_ARG(k, i++, p); CLX_ARG(k, i++, g); CLX_ARG(k, i++, m); CLX_ARG(k, i++, v);
+    CLX_ARG(k, i++, lr); CLX_ARG(k, i++, b1); CLX_ARG(k, i++, b2); CLX_ARG(k, i++, eps); CLX_ARG(k, i++, c1);
+    CLX_ARG(k, i++, c2);
+    clx_run1(o->c, k, n, 64);
+}

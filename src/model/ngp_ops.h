@@ -1,0 +1,188 @@
+/* ngp_ops.h - host wrappers of the fast-mode kernels (kernels/hashgrid.cl, sh.cl,
+ * tinymlp.cl, occgrid.cl, ngp_render.cl), the fast mode's hyper-parameters, and its
+ * bench rows. Every wrapper only enqueues unless it says that it reads back.
+ *
+ * Per-sample arrays are feature-major: feature f of sample n at buf[f*ld + n], with
+ * ld a multiple of NGP_PAD and >= the sample count, so that a work-item's VW
+ * consecutive samples load as one vector. Arrays named here:
+ *   x01  3 x ld    points in the unit cube of the scene box
+ *   enc  2L x ld   hash-grid features (row 2l+f)
+ *   cin  32 x ld   colour-net input: rows 0..15 the density net's outputs (row 0 =
+ *                  log-density), rows 16..31 the SH encoding of the view direction
+ *   rgb  3 x ld    colours after the sigmoid
+ * Per-ray arrays are indexed by the ray's index in its RayBatch. */
+#ifndef CLNERF_NGP_OPS_H
+#define CLNERF_NGP_OPS_H
+
+#include <stdint.h>
+#include <stdio.h>
+
+#include "devptr.h"
+
+#define NGP_PAD 64
+#define NGP_MAXL 32
+#define NGP_HID 64
+#define NGP_GEO 16
+#define NGP_CIN 32
+#define NGP_K_END 0xffffffffu
+#define NGP_WCHUNK 4096 /* samples per weight-gradient partial (fixed: deterministic) */
+
+// ---------------------------------------------------------------------------
+// hash-grid geometry
+typedef struct NgpGrid {
+    int L, log2T, nmin, nmax;
+    uint32_t off[NGP_MAXL];   /* first entry of level l */
+    uint32_t size[NGP_MAXL];  /* entries: min(next multiple of 8 of res^3, 2^log2T) */
+    uint32_t res[NGP_MAXL];   /* ceil(scale) + 1 */
+    uint32_t dense[NGP_MAXL]; /* res^3 <= size: direct indexing */
+    float scale[NGP_MAXL];    /* nmin * b^l - 1, b = exp(ln(nmax/nmin) / (L-1)) */
+    size_t n_entries;         /* total entries (2 floats each) */
+} NgpGrid;
+
+/* 0, or CN_EINPUT naming the field (levels 1..32, log2T 4..24, 2 <= nmin <= nmax). */
+int ngp_grid_init(NgpGrid *g, int L, int log2T, int nmin, int nmax);
+
+// ---------------------------------------------------------------------------
+// hyper-parameters (defaults: ngp_hyper_default; instant-ngp's where it has one)
+enum { NGP_BWD_AUTO = 0, NGP_BWD_OWNER = 1, NGP_BWD_ATOMIC = 2 };
+
+typedef struct NgpHyper {
+    int levels, log2T, nmin, nmax; /* hash grid; nmax 0: 2048 * aabb_scale */
+    int grid;          /* occupancy grid resolution (power of 2) */
+    int steps;         /* marching steps along the box diagonal: dt = diag / steps */
+    int max_samples;   /* samples per ray at most */
+    int budget;        /* training samples per step: rays past it are left out */
+    int round_budget;  /* density-only samples per marching round */
+    int kmin, kmax;    /* steps per ray and round */
+    int chunk_a;       /* rays per density-only marching chunk when training */
+    int occ_every, occ_warmup; /* update interval; steps that sample every cell */
+    float occ_decay, occ_thresh;
+    float t_thresh;    /* a ray stops when its transmittance falls below this */
+    int bwd;           /* NGP_BWD_*: hash-grid backward */
+    int vw;            /* samples per work-item in the MLPs: 0 = 16 on a CPU, 1 on a GPU */
+} NgpHyper;
+
+void ngp_hyper_default(NgpHyper *h);
+
+// ---------------------------------------------------------------------------
+// kernels and their scratch
+typedef struct NgpOps {
+    Clx *c;
+    NgpGrid g;
+    int vw;                /* MLP vector width */
+    int bwd;               /* NGP_BWD_OWNER or NGP_BWD_ATOMIC (resolved) */
+    cl_mem lvl, lscale;    /* L x uint4, L floats */
+    cl_mem fx;             /* atomic mode: 2*n_entries int64 accumulators */
+    cl_mem dummy;          /* stands in for unused buffer arguments */
+    cl_mem scan_b;         /* scan block sums */
+    size_t scan_b_cap;
+    cl_mem part;           /* weight-gradient partials */
+    size_t part_cap;
+    cl_kernel hash_fwd, hash_bwd_level, hash_bwd_atomic, hash_fx_flush, sh_fwd;
+    cl_kernel dens_fwd, dens_bwd, col_fwd, col_bwd, wgrad, wsum;
+    cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb;
+    cl_kernel occ_points, occ_splat, occ_ema, fsum_blocks, fsum_top, occ_bits, occ_list;
+    cl_kernel comp_train, comp_render, adam;
+} NgpOps;
+
+/* Builds every kernel for the grid g; bwd as NgpHyper.bwd, vw as NgpHyper.vw.
+ * Returns 0, or CN_EINPUT (atomic backward asked for without int64 atomics). */
+int ngp_ops_init(NgpOps *o, Clx *c, const NgpGrid *g, int bwd, int vw);
+void ngp_ops_free(NgpOps *o);
+/* Whether the device has cl_khr_int64_base_atomics. */
+int ngp_has_int64_atomics(Clx *c);
+static inline size_t ngp_pad(size_t n) { return (n + NGP_PAD - 1) / NGP_PAD * NGP_PAD; }
+
+// ---------------------------------------------------------------------------
+// encodings
+/* enc = hash grid of x01 for n < N (table: n_entries x 2 floats). */
+void ngp_hash_fwd(NgpOps *o, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc);
+/* gtable += d enc / d table applied to denc (2L x ld), for n < N. */
+void ngp_hash_bwd(NgpOps *o, int N, int ld, cl_mem x01, cl_mem denc, DevPtr gtable);
+/* out rows row0..row0+15 = SH(vd[ray]), ray = ray_id[n] (ray_id NULL: ray_base + n). */
+void ngp_sh_fwd(NgpOps *o, int N, int ld, cl_mem ray_id, int ray_base, cl_mem vd, cl_mem out, int row0);
+
+// ---------------------------------------------------------------------------
+// MLPs (weights in P at float offsets; hid/h1/h2 NULL: not kept)
+typedef struct NgpNet {
+    size_t d0, d1;     /* density net: 64 x 2L, 16 x 64 */
+    size_t c0, c1, c2; /* colour net: 64 x 32, 64 x 64, 3 x 64 */
+} NgpNet;
+void ngp_dens_fwd(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem hid, cl_mem out);
+void ngp_dens_bwd(NgpOps *o, int N, int ld, cl_mem dout, cl_mem hid, cl_mem P, const NgpNet *w, cl_mem dhid,
+                  cl_mem denc);
+void ngp_col_fwd(NgpOps *o, int N, int ld, cl_mem cin, cl_mem P, const NgpNet *w, cl_mem h1, cl_mem h2,
+                 cl_mem rgb);
+/* dgeo (16 x ld) = d/d cin[0..16) given dlogit (3 x ld) and dsig (ld, added to row 0). */
+void ngp_col_bwd(NgpOps *o, int N, int ld, cl_mem dlogit, cl_mem dsig, cl_mem h1, cl_mem h2, cl_mem P,
+                 const NgpNet *w, cl_mem dh1, cl_mem dh2, cl_mem dgeo);
+/* grad (M x K) += A^T B over n < N: A rows 0..M-1, B rows 0..K-1 (leading dim ld),
+ * as fixed chunks of NGP_WCHUNK samples summed in order. Rows N..pad(N, vw) of A
+ * must be zero (the backward kernels make them so). */
+void ngp_wgrad(NgpOps *o, int N, int ld, int M, int K, cl_mem A, cl_mem B, DevPtr grad);
+
+// ---------------------------------------------------------------------------
+// prefix sums and compaction
+/* out[0..n] = exclusive prefix sum of in[0..n), out[n] = total. */
+void ngp_scan(NgpOps *o, int n, cl_mem in, cl_mem out);
+/* Reads back out[n] after ngp_scan (waits). */
+uint32_t ngp_scan_total(NgpOps *o, int n, cl_mem out);
+/* out[offs[i]] = in[i] where flag[i]. */
+void ngp_compact(NgpOps *o, int n, cl_mem flag, cl_mem offs, cl_mem in, cl_mem out);
+
+// ---------------------------------------------------------------------------
+// marching
+typedef struct NgpMarch {
+    cl_mem o, d, near, far;   /* the batch's rays */
+    float bmin[3], bmax[3];   /* scene box */
+    int G;                    /* grid resolution */
+    cl_mem bits;              /* occupancy bitfield */
+    float dt;
+    uint32_t seed, stream;
+    int jitter;               /* 1: U[0,1) per ray, 0: 0.5 */
+} NgpMarch;
+/* The march kernel (kernels/occgrid.cl): rays alive[i] (NULL: ray_base + i) from
+ * kpos (NULL: 0) below kstop (NULL: none), at most maxemit samples each.
+ * write 0: cnt[i] = count. write 1: samples at cnt[i] (offsets) into samp_ray, samp_k,
+ * samp_s, x01 (ld), kpos updated. */
+void ngp_march(NgpOps *o, const NgpMarch *mp, int n, cl_mem alive, int ray_base, cl_mem kpos, cl_mem kstop,
+               int maxemit, int write, cl_mem cnt, cl_mem samp_ray, cl_mem samp_k, cl_mem samp_s, cl_mem x01,
+               int ld);
+void ngp_absorb(NgpOps *o, int n, cl_mem alive, cl_mem offs, cl_mem samp_k, cl_mem raw, float dt, float thresh,
+                int cap, cl_mem kpos, cl_mem T, cl_mem live, cl_mem kstop, cl_mem flag);
+
+// ---------------------------------------------------------------------------
+// occupancy grid
+void ngp_occ_points(NgpOps *o, int n, int mode, uint32_t base, uint32_t seed, uint32_t stream, int G, cl_mem list,
+                    cl_mem nocc, cl_mem cell, cl_mem x01, int ld);
+void ngp_occ_splat(NgpOps *o, int n, cl_mem cell, cl_mem raw, float dt, cl_mem tmp);
+void ngp_occ_ema(NgpOps *o, int ncell, cl_mem occ, cl_mem tmp, float decay);
+/* sum[0] = sum of in[0..n) in a fixed order (bsum: ceil(n/256) floats scratch). */
+void ngp_fsum(NgpOps *o, int n, cl_mem in, cl_mem bsum, cl_mem sum);
+/* bits (and per-word counts) from occ > min(thresh, sum[0]/ncell); all set when sum[0] == 0. */
+void ngp_occ_bits(NgpOps *o, int ncell, cl_mem occ, cl_mem sum, float thresh, cl_mem bits, cl_mem wcnt);
+void ngp_occ_list(NgpOps *o, int nwords, cl_mem bits, cl_mem woffs, cl_mem list);
+
+// ---------------------------------------------------------------------------
+// rendering, loss, Adam
+void ngp_composite_train(NgpOps *o, int R, cl_mem offs, int ld, cl_mem raw, cl_mem rgb, float dt, cl_mem target,
+                         const float bg[3], float scale, cl_mem dlogit, cl_mem dsig, cl_mem ray_err);
+void ngp_composite_render(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, cl_mem raw, cl_mem rgb,
+                          cl_mem samp_s, float dt, cl_mem d, const float bg[3], cl_mem rgb_out, cl_mem depth,
+                          cl_mem acc, cl_mem disp);
+void ngp_adam(NgpOps *o, size_t n, cl_mem p, cl_mem g, cl_mem m, cl_mem v, float lr, float b1, float b2, float eps,
+              int t);
+
+// ---------------------------------------------------------------------------
+// bench rows (for `clnerf bench`): throughput of each stage and of whole steps
+typedef struct NgpBenchRow {
+    char name[48];
+    double value;
+    char unit[16];
+    char note[96];
+} NgpBenchRow;
+/* Fills up to max rows on the device c (quick: smaller sizes, about 10 s on this
+ * 2-core CPU; else about 60 s); returns the row count, or -1 with a recorded error. */
+int ngp_bench_rows(Clx *c, int quick, NgpBenchRow *rows, int max);
+
+#endif

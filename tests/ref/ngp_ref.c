@@ -1,0 +1,304 @@
+/* ngp_ref.c - see ngp_ref.h. */
+#include "ngp_ref.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "util/util.h"
+
+// ---------------------------------------------------------------------------
+// hash grid
+
+static float clamp01f(float v) { return fminf(fmaxf(v, 0.0f), 1.0f); }
+
+static uint32_t corner_index(const NgpGrid *g, int l, uint32_t x, uint32_t y, uint32_t z) {
+    uint32_t size = g->size[l], res = g->res[l];
+    if (g->dense[l]) {
+        uint32_t i = x + y * res + z * res * res;
+        return i >= size ? i - size : i;
+    }
+    return (x ^ (y * 2654435761u) ^ (z * 805459861u)) & (size - 1u);
+}
+
+/* The 8 corners of point n at level l: entry indices and weights (float, as the kernel). */
+static void corners(const NgpGrid *g, int l, int ld, const float *x01, int n, uint32_t *idx, double *w) {
+    float p[3] = {clamp01f(x01[n]), clamp01f(x01[ld + n]), clamp01f(x01[2 * ld + n])};
+    float f[3];
+    uint32_t c[3];
+    for (int a = 0; a < 3; a++) {
+        float v = fmaf(p[a], g->scale[l], 0.5f), fl = floorf(v);
+        f[a] = v - fl;
+        c[a] = (uint32_t)(int)fl;
+    }
+    for (int k = 0; k < 8; k++) {
+        float wk = 1.0f;
+        uint32_t q[3];
+        for (int a = 0; a < 3; a++) {
+            if (k & (1 << a)) { wk *= f[a]; q[a] = c[a] + 1; }
+            else { wk *= 1.0f - f[a]; q[a] = c[a]; }
+        }
+        idx[k] = g->off[l] + corner_index(g, l, q[0], q[1], q[2]);
+        w[k] = wk;
+    }
+}
+
+void ref_ngp_hash_fwd(const NgpGrid *g, int N, int ld, const float *x01, const double *table, double *enc) {
+    for (int n = 0; n < N; n++)
+        for (int l = 0; l < g->L; l++) {
+            uint32_t idx[8];
+            double w[8], a0 = 0, a1 = 0;
+            corners(g, l, ld, x01, n, idx, w);
+            for (int k = 0; k < 8; k++) {
+                a0 += w[k] * table[2 * (size_t)idx[k]];
+                a1 += w[k] * table[2 * (size_t)idx[k] + 1];
+            }
+            enc[(size_t)(2 * l) * ld + n] = a0;
+            enc[(size_t)(2 * l + 1) * ld + n] = a1;
+        }
+}
+
+void ref_ngp_hash_bwd(const NgpGrid *g, int N, int ld, const float *x01, const double *denc, double *gtable) {
+    for (int n = 0; n < N; n++)
+        for (int l = 0; l < g->L; l++) {
+            uint32_t idx[8];
+            double w[8];
+            corners(g, l, ld, x01, n, idx, w);
+            double e0 = denc[(size_t)(2 * l) * ld + n], e1 = denc[(size_t)(2 * l + 1) * ld + n];
+            for (int k = 0; k < 8; k++) {
+                gtable[2 * (size_t)idx[k]] += w[k] * e0;
+                gtable[2 * (size_t)idx[k] + 1] += w[k] * e1;
+            }
+        }
+}
+
+// ---------------------------------------------------------------------------
+// spherical harmonics (tiny-cuda-nn's degree-4 table)
+
+void ref_ngp_sh(double x, double y, double z, double *o) {
+    double xy = x * y, xz = x * z, yz = y * z, x2 = x * x, y2 = y * y, z2 = z * z;
+    o[0] = 0.28209479177387814;
+    o[1] = -0.48860251190291987 * y;
+    o[2] = 0.48860251190291987 * z;
+    o[3] = -0.48860251190291987 * x;
+    o[4] = 1.0925484305920792 * xy;
+    o[5] = -1.0925484305920792 * yz;
+    o[6] = 0.94617469575755997 * z2 - 0.31539156525251999;
+    o[7] = -1.0925484305920792 * xz;
+    o[8] = 0.54627421529603959 * x2 - 0.54627421529603959 * y2;
+    o[9] = 0.59004358992664352 * y * (-3.0 * x2 + y2);
+    o[10] = 2.8906114426405538 * xy * z;
+    o[11] = 0.45704579946446572 * y * (1.0 - 5.0 * z2);
+    o[12] = 0.3731763325901154 * z * (5.0 * z2 - 3.0);
+    o[13] = 0.45704579946446572 * x * (1.0 - 5.0 * z2);
+    o[14] = 1.4453057213202769 * z * (x2 - y2);
+    o[15] = 0.59004358992664352 * x * (-x2 + 3.0 * y2);
+}
+
+// ---------------------------------------------------------------------------
+// MLPs
+
+static void dense(int M, int K, const double *W, const double *x, double *y, int relu) {
+    for (int j = 0; j < M; j++) {
+        double a = 0;
+        for (int k = 0; k < K; k++) a += W[j * K + k] * x[k];
+        y[j] = relu && a < 0 ? 0 : a;
+    }
+}
+/* dx = W^T dy; dW += dy x^T */
+static void dense_bwd(int M, int K, const double *W, const double *x, const double *dy, double *dx, double *dW) {
+    if (dx)
+        for (int k = 0; k < K; k++) {
+            double a = 0;
+            for (int j = 0; j < M; j++) a += W[j * K + k] * dy[j];
+            dx[k] = a;
+        }
+    if (dW)
+        for (int j = 0; j < M; j++)
+            for (int k = 0; k < K; k++) dW[j * K + k] += dy[j] * x[k];
+}
+
+void ref_ngp_dens_fwd(int din, const double *x, const double *W0, const double *W1, double *h, double *y) {
+    dense(NGP_HID, din, W0, x, h, 1);
+    dense(16, NGP_HID, W1, h, y, 0);
+}
+
+void ref_ngp_dens_bwd(int din, const double *x, const double *dy, const double *h, const double *W0, const double *W1,
+                  double *dh, double *dx, double *dW0, double *dW1) {
+    dense_bwd(16, NGP_HID, W1, h, dy, dh, dW1);
+    for (int j = 0; j < NGP_HID; j++)
+        if (!(h[j] > 0)) dh[j] = 0;
+    dense_bwd(NGP_HID, din, W0, x, dh, dx, dW0);
+}
+
+void ref_ngp_col_fwd(const double *x, const double *W0, const double *W1, const double *W2, double *h1, double *h2,
+                 double *rgb) {
+    double z[3];
+    dense(NGP_HID, NGP_CIN, W0, x, h1, 1);
+    dense(NGP_HID, NGP_HID, W1, h1, h2, 1);
+    dense(3, NGP_HID, W2, h2, z, 0);
+    for (int o = 0; o < 3; o++) rgb[o] = 1.0 / (1.0 + exp(-z[o]));
+}
+
+void ref_ngp_col_bwd(const double *x, const double *dlogit, const double *h1, const double *h2, const double *W0,
+                 const double *W1, const double *W2, double *dh1, double *dh2, double *dx, double *dW0,
+                 double *dW1, double *dW2) {
+    dense_bwd(3, NGP_HID, W2, h2, dlogit, dh2, dW2);
+    for (int j = 0; j < NGP_HID; j++)
+        if (!(h2[j] > 0)) dh2[j] = 0;
+    dense_bwd(NGP_HID, NGP_HID, W1, h1, dh2, dh1, dW1);
+    for (int j = 0; j < NGP_HID; j++)
+        if (!(h1[j] > 0)) dh1[j] = 0;
+    dense_bwd(NGP_HID, NGP_CIN, W0, x, dh1, dx, dW0);
+}
+
+// ---------------------------------------------------------------------------
+// marching (the kernel's float operations in the same order)
+
+typedef struct { float u0[3], du[3], s0, s1, j; } MRay;
+
+static MRay mray(const RefMarch *m, uint32_t r) {
+    MRay q;
+    float ro[3], rd[3], dn[3];
+    for (int a = 0; a < 3; a++) { ro[a] = m->o[3 * r + a]; rd[a] = m->d[3 * r + a]; }
+    float len = sqrtf(rd[0] * rd[0] + rd[1] * rd[1] + rd[2] * rd[2]);
+    float smin = -INFINITY, smax = INFINITY;
+    for (int a = 0; a < 3; a++) {
+        dn[a] = rd[a] / len;
+        float inv = 1.0f / (m->bmax[a] - m->bmin[a]);
+        float ta = (m->bmin[a] - ro[a]) / dn[a], tb = (m->bmax[a] - ro[a]) / dn[a];
+        float lo = fminf(ta, tb), hi = fmaxf(ta, tb);
+        smin = a == 0 ? lo : fmaxf(smin, lo);
+        smax = a == 0 ? hi : fminf(smax, hi);
+        q.u0[a] = (ro[a] - m->bmin[a]) * inv;
+        q.du[a] = dn[a] * inv;
+    }
+    q.s0 = fmaxf(m->near[r] * len, smin);
+    q.s1 = fminf(m->far[r] * len, smax);
+    q.j = m->jitter ? cn_rng_uniform(m->seed, m->stream, r) : 0.5f;
+    return q;
+}
+
+static uint32_t cell_of(const float *u, int G) {
+    float g = (float)G;
+    uint32_t c[3];
+    for (int a = 0; a < 3; a++) {
+        uint32_t v = (uint32_t)(fmaxf(u[a], 0.0f) * g);
+        c[a] = v < (uint32_t)G - 1 ? v : (uint32_t)G - 1;
+    }
+    return c[0] + c[1] * (uint32_t)G + c[2] * (uint32_t)G * (uint32_t)G;
+}
+
+static uint32_t skip(const MRay *q, const float *u, float s, uint32_t k, int G, float dt) {
+    float g = (float)G, t[3];
+    for (int a = 0; a < 3; a++) {
+        float c = floorf(fminf(fmaxf(u[a], 0.0f), 1.0f) * g);
+        float nb = (q->du[a] > 0.0f ? c + 1.0f : c) / g;
+        t[a] = (nb - u[a]) / q->du[a];
+    }
+    float se = s + fminf(fminf(t[0], t[1]), t[2]);
+    float kf = ceilf((se - q->s0) / dt - q->j);
+    uint32_t kn = kf < 4.0e9f ? (uint32_t)fmaxf(kf, 0.0f) : NGP_K_END;
+    return kn > k + 1 ? kn : k + 1;
+}
+
+int ref_ngp_march_ray(const RefMarch *m, uint32_t r, uint32_t k0, uint32_t kstop, int maxemit, uint32_t *ks,
+                  float *ss, float *u01, uint32_t *knext) {
+    MRay q = mray(m, r);
+    uint32_t k = k0;
+    int e = 0;
+    while (e < maxemit) {
+        if (k >= kstop) { k = NGP_K_END; break; }
+        float s = q.s0 + ((float)k + q.j) * m->dt;
+        if (!(s < q.s1)) { k = NGP_K_END; break; }
+        float u[3];
+        for (int a = 0; a < 3; a++) u[a] = q.u0[a] + s * q.du[a];
+        uint32_t ci = cell_of(u, m->G);
+        if ((m->bits[ci >> 5] >> (ci & 31u)) & 1u) {
+            if (ks) ks[e] = k;
+            if (ss) ss[e] = s;
+            if (u01)
+                for (int a = 0; a < 3; a++) u01[3 * e + a] = fminf(fmaxf(u[a], 0.0f), 1.0f);
+            e++;
+            k++;
+        } else {
+            k = skip(&q, u, s, k, m->G, m->dt);
+        }
+    }
+    if (knext) *knext = k;
+    return e;
+}
+
+// ---------------------------------------------------------------------------
+// volume rendering
+
+void ref_ngp_composite(int n, const double *raw, const double *rgb, double dt, const double bg[3], double *C,
+                   const double *dC, double *draw, double *dlogit) {
+    double T = 1, acc[3] = {0, 0, 0};
+    for (int i = 0; i < n; i++) {
+        double a = 1 - exp(-exp(raw[i]) * dt);
+        for (int c = 0; c < 3; c++) acc[c] += T * a * rgb[3 * i + c];
+        T *= 1 - a;
+    }
+    for (int c = 0; c < 3; c++) C[c] = acc[c] + T * bg[c];
+    if (!dC) return;
+    double P[3] = {0, 0, 0};
+    T = 1;
+    for (int i = 0; i < n; i++) {
+        double sig = exp(raw[i]), a = 1 - exp(-sig * dt), w = T * a, Tn = T * (1 - a), ds = 0;
+        for (int c = 0; c < 3; c++) {
+            double col = rgb[3 * i + c];
+            P[c] += w * col;
+            dlogit[3 * i + c] = w * dC[c] * col * (1 - col);
+            ds += dC[c] * (Tn * col - (C[c] - P[c]));
+        }
+        draw[i] = dt * ds * sig;
+        T = Tn;
+    }
+}
+
+void ref_ngp_composite_render(int n, const double *raw, const double *rgb, const double *s, double dt, double dlen,
+                          const double bg[3], double *C, double *depth, double *acc) {
+    double T = 1, D = 0, A = 0, c3[3] = {0, 0, 0};
+    for (int i = 0; i < n; i++) {
+        double a = 1 - exp(-exp(raw[i]) * dt), w = T * a;
+        for (int c = 0; c < 3; c++) c3[c] += w * rgb[3 * i + c];
+        D += w * s[i] / dlen;
+        A += w;
+        T *= 1 - a;
+    }
+    for (int c = 0; c < 3; c++) C[c] = c3[c] + T * bg[c];
+    *depth = D;
+    *acc = A;
+}
+
+// ---------------------------------------------------------------------------
+// occupancy bits (the kernel's blocked float sum)
+
+void ref_ngp_occ_bits(int ncell, const float *occ, float thresh, uint32_t *bits) {
+    float total = 0;
+    for (int b = 0; b * 256 < ncell; b++) {
+        float s = 0;
+        for (int i = b * 256; i < ncell && i < (b + 1) * 256; i++) s += occ[i];
+        total += s;
+    }
+    float t = fminf(thresh, total * (1.0f / (float)ncell));
+    for (int w = 0; w < ncell / 32; w++) {
+        uint32_t v = 0;
+        for (int k = 0; k < 32; k++)
+            if (occ[32 * w + k] > t) v |= 1u << k;
+        bits[w] = total == 0.0f ? 0xffffffffu : v;
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Adam
+
+void ref_ngp_adam(size_t n, float *p, float *g, float *m, float *v, float lr, float b1, float b2, float eps, int t) {
+    double c1 = 1.0 / (1.0 - pow(b1, t)), c2 = 1.0 / (1.0 - pow(b2, t));
+    for (size_t i = 0; i < n; i++) {
+        m[i] = b1 * m[i] + (1 - b1) * g[i];
+        v[i] = b2 * v[i] + (1 - b2) * g[i] * g[i];
+        p[i] -= (float)(lr * (m[i] * c1) / (sqrt(v[i] * c2) + eps));
+        g[i] = 0;
+    }
+}

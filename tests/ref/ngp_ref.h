@@ -1,0 +1,67 @@
+/* ngp_ref.h - plain-C references of the fast-mode kernels (kernels/hashgrid.cl,
+ * sh.cl, tinymlp.cl, occgrid.cl, ngp_render.cl), in double where a test takes
+ * finite differences. Layouts as src/model/ngp_ops.h (feature-major, leading dim ld). */
+#ifndef CLNERF_NGP_REF_H
+#define CLNERF_NGP_REF_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "model/ngp_ops.h"
+
+// ---------------------------------------------------------------------------
+// hash grid (table: n_entries x 2)
+void ref_ngp_hash_fwd(const NgpGrid *g, int N, int ld, const float *x01, const double *table, double *enc);
+/* gtable (2*n_entries) += backward of denc (2L x ld) */
+void ref_ngp_hash_bwd(const NgpGrid *g, int N, int ld, const float *x01, const double *denc, double *gtable);
+
+// ---------------------------------------------------------------------------
+// spherical harmonics of a unit direction (16 values)
+void ref_ngp_sh(double x, double y, double z, double *out);
+
+// ---------------------------------------------------------------------------
+// MLPs on one sample (weights row-major (out, in), no biases); din = 2L
+void ref_ngp_dens_fwd(int din, const double *x, const double *W0, const double *W1, double *h, double *y);
+/* dy (16) -> dh (64, masked), dx (din); dW0, dW1 accumulated (+=) */
+void ref_ngp_dens_bwd(int din, const double *x, const double *dy, const double *h, const double *W0, const double *W1,
+                  double *dh, double *dx, double *dW0, double *dW1);
+void ref_ngp_col_fwd(const double *x, const double *W0, const double *W1, const double *W2, double *h1, double *h2,
+                 double *rgb);
+/* dlogit (3) -> dx (32), dW0..2 accumulated (+=) */
+void ref_ngp_col_bwd(const double *x, const double *dlogit, const double *h1, const double *h2, const double *W0,
+                 const double *W1, const double *W2, double *dh1, double *dh2, double *dx, double *dW0,
+                 double *dW1, double *dW2);
+
+// ---------------------------------------------------------------------------
+// marching (float arithmetic as the kernel's, so the samples agree)
+typedef struct RefMarch {
+    const float *o, *d, *near, *far;
+    float bmin[3], bmax[3];
+    int G;
+    const uint32_t *bits;
+    float dt;
+    uint32_t seed, stream;
+    int jitter;
+} RefMarch;
+/* Samples of ray r from step k0 below kstop, at most maxemit: writes k and s of each
+ * (when not NULL) and returns the count; *knext = the step after the last, or K_END. */
+int ref_ngp_march_ray(const RefMarch *m, uint32_t r, uint32_t k0, uint32_t kstop, int maxemit, uint32_t *ks,
+                  float *ss, float *u01, uint32_t *knext);
+
+// ---------------------------------------------------------------------------
+// volume rendering of one ray: raw (n), rgb (n x 3, after the sigmoid)
+/* C (3) and, when dC (3) is given, draw (n) = dL/draw and dlogit (n x 3) for dL/dC = dC. */
+void ref_ngp_composite(int n, const double *raw, const double *rgb, double dt, const double bg[3], double *C,
+                   const double *dC, double *draw, double *dlogit);
+void ref_ngp_composite_render(int n, const double *raw, const double *rgb, const double *s, double dt, double dlen,
+                          const double bg[3], double *C, double *depth, double *acc);
+
+// ---------------------------------------------------------------------------
+// occupancy grid: occ = max(decay*occ, new); bits from occ > min(thresh, mean)
+void ref_ngp_occ_bits(int ncell, const float *occ, float thresh, uint32_t *bits);
+
+// ---------------------------------------------------------------------------
+// Adam as PyTorch's
+void ref_ngp_adam(size_t n, float *p, float *g, float *m, float *v, float lr, float b1, float b2, float eps, int t);
+
+#endif

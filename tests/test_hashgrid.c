@@ -1,0 +1,203 @@
+/* test_hashgrid.c - kernels/hashgrid.cl against tests/ref/ngp_ref.c: the level
+ * geometry, the forward, both backward paths (level ownership; int64 fixed-point
+ * atomics) against the reference and central finite differences in double, and
+ * run-to-run bit equality of the backward. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "harness.h"
+#include "model/ngp_ops.h"
+#include "ref/ngp_ref.h"
+#include "util/util.h"
+
+typedef struct Case {
+    NgpGrid g;
+    int N, ld;
+    float *x01, *table, *denc;
+} Case;
+
+static void case_make(Case *t, int L, int log2T, int nmin, int nmax, int N, uint32_t seed) {
+    assert_int_equal(ngp_grid_init(&t->g, L, log2T, nmin, nmax), 0);
+    t->N = N;
+    t->ld = (int)ngp_pad((size_t)N);
+    size_t nt = t->g.n_entries * 2;
+    t->x01 = calloc((size_t)3 * t->ld, sizeof(float));
+    t->table = malloc(nt * sizeof(float));
+    t->denc = calloc((size_t)2 * L * t->ld, sizeof(float));
+    th_fill_uniform(t->x01, (size_t)3 * t->ld, seed, 0.0f, 1.0f);
+    /* the faces of the cube (the dense index wraps there) */
+    for (int a = 0; a < 3; a++) { t->x01[a * t->ld + 0] = 1.0f; t->x01[a * t->ld + 1] = 0.0f; }
+    th_fill_uniform(t->table, nt, seed + 1, -1.0f, 1.0f);
+    th_fill_uniform(t->denc, (size_t)2 * L * t->ld, seed + 2, -1.0f, 1.0f);
+}
+
+static void case_free(Case *t) { free(t->x01); free(t->table); free(t->denc); }
+
+static double *to_d(const float *x, size_t n) {
+    double *d = malloc(n * sizeof *d);
+    for (size_t i = 0; i < n; i++) d[i] = x[i];
+    return d;
+}
+
+// ---------------------------------------------------------------------------
+
+static void test_geometry(void **state) {
+    (void)state;
+    NgpGrid g;
+    assert_int_equal(ngp_grid_init(&g, 16, 19, 16, 2048), 0);
+    assert_int_equal(g.res[0], 16); /* scale 15: ceil(15) + 1 */
+    assert_true(g.dense[0]);
+    assert_int_equal(g.size[0], 4096);
+    assert_false(g.dense[15]);
+    assert_int_equal(g.size[15], 1u << 19);
+    double b = exp(log(2048.0 / 16.0) / 15.0);
+    for (int l = 0; l < 16; l++) {
+        assert_true(fabs(g.scale[l] - (16.0 * pow(b, l) - 1.0)) < 1e-3);
+        assert_int_equal(g.res[l], (uint32_t)ceil(g.scale[l]) + 1);
+        if (l) assert_int_equal(g.off[l], g.off[l - 1] + g.size[l - 1]);
+    }
+    assert_true(fabs(g.scale[15] - 2047.0) < 1e-2);
+    assert_int_equal(ngp_grid_init(&g, 0, 19, 16, 2048), CN_EINPUT);
+    assert_int_equal(ngp_grid_init(&g, 16, 19, 64, 16), CN_EINPUT);
+    cn_errclear();
+}
+
+static void test_forward(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    Case t;
+    if (th_small()) case_make(&t, 4, 10, 4, 64, 64, 11);
+    else case_make(&t, 16, 14, 16, 1024, 4000, 11);
+    NgpOps o;
+    assert_int_equal(ngp_ops_init(&o, c, &t.g, NGP_BWD_OWNER, 0), 0);
+    size_t nt = t.g.n_entries * 2, ne = (size_t)2 * t.g.L * t.ld;
+    cl_mem x = clx_alloc_copy(c, t.x01, (size_t)3 * t.ld * 4);
+    /* the table sits at an offset in a bigger buffer, as in the parameter buffer */
+    size_t off = 37;
+    float *tb = calloc(nt + off, sizeof(float));
+    memcpy(tb + off, t.table, nt * 4);
+    cl_mem tab = clx_alloc_copy(c, tb, (nt + off) * 4);
+    cl_mem enc = clx_alloc(c, ne * 4);
+    clx_fill0(c, enc, ne * 4);
+    ngp_hash_fwd(&o, t.N, t.ld, x, dp(tab, off), enc);
+    float *got = malloc(ne * 4), *ref = calloc(ne, 4);
+    clx_read(c, enc, got, ne * 4);
+    double *td = to_d(t.table, nt), *rd = calloc(ne, sizeof(double));
+    ref_ngp_hash_fwd(&t.g, t.N, t.ld, t.x01, td, rd);
+    for (size_t i = 0; i < ne; i++) ref[i] = (float)rd[i];
+    assert_true(th_allclose("hash_fwd", got, ref, ne, 1e-6, 1e-5));
+    clx_free(c, x); clx_free(c, tab); clx_free(c, enc);
+    ngp_ops_free(&o);
+    free(tb); free(got); free(ref); free(td); free(rd);
+    case_free(&t);
+}
+
+/* Runs the backward with `mode` twice; checks against the reference and bitwise
+ * equality of the two runs. */
+static void check_backward(Case *t, int mode, const double *gref) {
+    Clx *c = th_cl();
+    NgpOps o;
+    assert_int_equal(ngp_ops_init(&o, c, &t->g, mode, 0), 0);
+    size_t nt = t->g.n_entries * 2, ne = (size_t)2 * t->g.L * t->ld, off = 5;
+    cl_mem x = clx_alloc_copy(c, t->x01, (size_t)3 * t->ld * 4);
+    cl_mem de = clx_alloc_copy(c, t->denc, ne * 4);
+    cl_mem gt = clx_alloc(c, (nt + off) * 4);
+    float *got = malloc(nt * 4), *again = malloc(nt * 4), *ref = malloc(nt * 4);
+    for (int run = 0; run < 2; run++) {
+        clx_fill0(c, gt, (nt + off) * 4);
+        ngp_hash_bwd(&o, t->N, t->ld, x, de, dp(gt, off));
+        clx_read_at(c, gt, off * 4, run ? again : got, nt * 4);
+    }
+    for (size_t i = 0; i < nt; i++) ref[i] = (float)gref[i];
+    assert_true(th_allclose(mode == NGP_BWD_ATOMIC ? "hash_bwd atomic" : "hash_bwd owner", got, ref, nt, 1e-5, 1e-5));
+    assert_memory_equal(got, again, nt * 4);
+    clx_free(c, x); clx_free(c, de); clx_free(c, gt);
+    ngp_ops_free(&o);
+    free(got); free(again); free(ref);
+}
+
+static void test_backward(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    Case t;
+    if (th_small()) case_make(&t, 4, 10, 4, 64, 64, 21);
+    else case_make(&t, 16, 14, 16, 1024, 4000, 21);
+    size_t nt = t.g.n_entries * 2, ne = (size_t)2 * t.g.L * t.ld;
+    double *de = to_d(t.denc, ne), *gref = calloc(nt, sizeof(double));
+    ref_ngp_hash_bwd(&t.g, t.N, t.ld, t.x01, de, gref);
+
+    /* finite differences of L = sum denc * enc(table) in double, on entries touched
+     * by sample 2 at every level (and one untouched: 0) */
+    double *td = to_d(t.table, nt), *enc = malloc(ne * sizeof(double));
+    double h = 1e-3, worst = 0;
+    for (int l = 0; l < t.g.L; l++) {
+        size_t i = 2 * (size_t)t.g.off[l] + (size_t)(l % 2);
+        double keep = td[i], lp = 0, lm = 0;
+        td[i] = keep + h;
+        ref_ngp_hash_fwd(&t.g, t.N, t.ld, t.x01, td, enc);
+        for (size_t k = 0; k < ne; k++) lp += de[k] * enc[k];
+        td[i] = keep - h;
+        ref_ngp_hash_fwd(&t.g, t.N, t.ld, t.x01, td, enc);
+        for (size_t k = 0; k < ne; k++) lm += de[k] * enc[k];
+        td[i] = keep;
+        double fd = (lp - lm) / (2 * h), d = fabs(fd - gref[i]);
+        if (d > worst) worst = d;
+        assert_true(d <= 1e-6 + 1e-6 * fabs(fd));
+    }
+    print_message("hash_bwd reference vs finite differences: worst |d| %.3g\n", worst);
+
+    check_backward(&t, NGP_BWD_OWNER, gref);
+    if (ngp_has_int64_atomics(c)) check_backward(&t, NGP_BWD_ATOMIC, gref);
+    else print_message("no cl_khr_int64_base_atomics: atomic backward not tested\n");
+    free(de); free(gref); free(td); free(enc);
+    case_free(&t);
+}
+
+/* Throughput of both backward paths at training size (not under Oclgrind). */
+static void test_backward_speed(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    if (th_small()) skip();
+    Case t;
+    case_make(&t, 16, 19, 16, 2048, 1 << 17, 31);
+    size_t nt = t.g.n_entries * 2, ne = (size_t)2 * t.g.L * t.ld;
+    cl_mem x = clx_alloc_copy(c, t.x01, (size_t)3 * t.ld * 4);
+    cl_mem de = clx_alloc_copy(c, t.denc, ne * 4);
+    cl_mem gt = clx_alloc(c, nt * 4), enc = clx_alloc(c, ne * 4);
+    clx_fill0(c, gt, nt * 4);
+    for (int mode = NGP_BWD_OWNER; mode <= NGP_BWD_ATOMIC; mode++) {
+        if (mode == NGP_BWD_ATOMIC && !ngp_has_int64_atomics(c)) break;
+        NgpOps o;
+        assert_int_equal(ngp_ops_init(&o, c, &t.g, mode, 0), 0);
+        ngp_hash_bwd(&o, t.N, t.ld, x, de, dp(gt, 0));
+        clx_finish(c);
+        double t0 = cn_now();
+        ngp_hash_bwd(&o, t.N, t.ld, x, de, dp(gt, 0));
+        clx_finish(c);
+        double dtb = cn_now() - t0;
+        if (mode == NGP_BWD_OWNER) {
+            ngp_hash_fwd(&o, t.N, t.ld, x, dp(gt, 0), enc);
+            clx_finish(c);
+            t0 = cn_now();
+            ngp_hash_fwd(&o, t.N, t.ld, x, dp(gt, 0), enc);
+            clx_finish(c);
+            print_message("hash_fwd: %.2f M samples/s (16 levels, 2^19)\n", t.N / (cn_now() - t0) / 1e6);
+        }
+        print_message("hash_bwd %s: %.2f M samples/s, %.0f M adds/s\n", mode == NGP_BWD_OWNER ? "owner" : "atomic",
+                      t.N / dtb / 1e6, t.N * 16.0 * 16 / dtb / 1e6);
+        ngp_ops_free(&o);
+    }
+    clx_free(c, x); clx_free(c, de); clx_free(c, gt); clx_free(c, enc);
+    case_free(&t);
+}
+
+int main(void) {
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_geometry),
+        cmocka_unit_test(test_forward),
+        cmocka_unit_test(test_backward),
+        cmocka_unit_test(test_backward_speed),
+    };
+    return cmocka_run_group_tests_name("hashgrid", tests, NULL, NULL);
+}
