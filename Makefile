@@ -106,3 +106,6 @@ clean:
 	rm -rf build build-san clnerf
 
 -include $(shell find build build-san -name '*.d' 2>/dev/null)
+
+# fuzzing (libFuzzer, clang): targets and rules in tests/fuzz/fuzz.mk
+-include tests/fuzz/fuzz.mk
