@@ -72,7 +72,16 @@ __kernel void hash_fwd(const uint ld, __global const float *restrict x01,
 
 // ---------------------------------------------------------------------------
 // backward by level ownership: work-item l adds level l's share of every sample,
-// in sample order, into grad[goff + 2*entry + f]. Launch HG_L work-items.
+// in sample order, into grad[goff + 2*entry + f]. Launch HG_L work-items. The
+// corners of 16 samples are computed as vectors, then added one by one.
+inline uint16 hg_corner_index16(uint4 lv, uint16 x, uint16 y, uint16 z) {
+    if (lv.w) {
+        uint16 i = x + y * lv.z + z * (lv.z * lv.z);
+        return select(i, i - lv.y, i >= (uint16)lv.y);
+    }
+    return (x ^ (y * 2654435761u) ^ (z * 805459861u)) & (uint16)(lv.y - 1u);
+}
+
 __kernel void hash_bwd_level(const uint N, const uint ld, __global const float *restrict x01,
                              __global const float *restrict denc, __global float *restrict grad,
                              const uint goff, __global const uint4 *restrict lvl,
@@ -83,23 +92,31 @@ __kernel void hash_bwd_level(const uint N, const uint ld, __global const float *
     float s = lscale[l];
     __global float *g = grad + goff + 2 * (size_t)lv.x;
     __global const float *d0 = denc + (size_t)(2 * l) * ld, *d1 = denc + (size_t)(2 * l + 1) * ld;
-    for (uint n = 0; n < N; n++) {
-        float e0 = d0[n], e1 = d1[n];
-        if (e0 == 0.0f && e1 == 0.0f) continue;
-        float px = hg_clamp01(x01[n]), py = hg_clamp01(x01[ld + n]), pz = hg_clamp01(x01[2 * ld + n]);
-        float fx = fma(px, s, 0.5f), fy = fma(py, s, 0.5f), fz = fma(pz, s, 0.5f);
-        float gx = floor(fx), gy = floor(fy), gz = floor(fz);
+    const int16 lanes = (int16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    float va[16], vb[16];
+    uint vi[16];
+    for (uint n0 = 0; n0 < N; n0 += 16) { /* rows up to ld (a multiple of 64) are readable */
+        int16 real = ((int16)(int)n0 + lanes) < (int16)(int)N;
+        float16 e0 = select((float16)0.0f, vload16(0, d0 + n0), real);
+        float16 e1 = select((float16)0.0f, vload16(0, d1 + n0), real);
+        float16 fx = fma(clamp(vload16(0, x01 + n0), 0.0f, 1.0f), s, 0.5f);
+        float16 fy = fma(clamp(vload16(0, x01 + ld + n0), 0.0f, 1.0f), s, 0.5f);
+        float16 fz = fma(clamp(vload16(0, x01 + 2 * ld + n0), 0.0f, 1.0f), s, 0.5f);
+        float16 gx = floor(fx), gy = floor(fy), gz = floor(fz);
         fx -= gx; fy -= gy; fz -= gz;
-        uint cx = (uint)(int)gx, cy = (uint)(int)gy, cz = (uint)(int)gz;
+        uint16 cx = convert_uint16(convert_int16(gx)), cy = convert_uint16(convert_int16(gy)),
+               cz = convert_uint16(convert_int16(gz));
         for (int c = 0; c < 8; c++) {
-            float w = 1.0f;
-            uint ix = cx, iy = cy, iz = cz;
-            if (c & 1) { w *= fx; ix++; } else w *= 1.0f - fx;
-            if (c & 2) { w *= fy; iy++; } else w *= 1.0f - fy;
-            if (c & 4) { w *= fz; iz++; } else w *= 1.0f - fz;
-            uint i = 2u * hg_corner_index(lv, ix, iy, iz);
-            g[i] = fma(w, e0, g[i]);
-            g[i + 1] = fma(w, e1, g[i + 1]);
+            float16 w = ((c & 1) ? fx : 1.0f - fx) * ((c & 2) ? fy : 1.0f - fy);
+            w *= (c & 4) ? fz : 1.0f - fz;
+            uint16 e = hg_corner_index16(lv, cx + (uint)(c & 1), cy + (uint)((c >> 1) & 1), cz + (uint)((c >> 2) & 1));
+            vstore16(w * e0, 0, va);
+            vstore16(w * e1, 0, vb);
+            vstore16(2u * e, 0, vi);
+            for (int i = 0; i < 16; i++) {
+                g[vi[i]] += va[i];
+                g[vi[i] + 1] += vb[i];
+            }
         }
     }
 }

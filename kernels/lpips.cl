@@ -1,6 +1,6 @@
 /* lpips.cl - the layers of LPIPS v0.1 (../shared/docs/nerf-reference.md §4, src/eval/lpips.h):
- * the input scaling layer, 2-D convolution with stride and zero padding fused with its
- * bias and ReLU, max-pooling (no padding, floor), and the per-pixel tap distance (channel
+ * the input scaling layer, zero padding, 2-D convolution with stride fused with its bias
+ * and ReLU, max-pooling (no padding, floor), and the per-pixel tap distance (channel
  * unit-normalisation, squared difference, the 1x1 "lin" weights). Activations are planar
  * (N, C, H, W) with N = 2: the image pair goes through the trunk as one batch. The spatial
  * mean uses sum_partial of kernels/metrics.cl. */
@@ -10,6 +10,9 @@
 #endif
 #ifndef CONV_S
 #define CONV_S 1   /* stride (alex's first conv: 4) */
+#endif
+#ifndef CONV_PX
+#define CONV_PX 8  /* adjacent output pixels per work-item */
 #endif
 #define CONV_OCT 8 /* output channels per work-item (float8 accumulators) */
 
@@ -26,38 +29,54 @@ __kernel void lpips_prep(__global const float *in, __global float *out, const in
     }
 }
 
+/* out (NC, PH, PW) = in (NC, IH, IW) placed at (P, P) in zeros: the padded input of a
+ * convolution, wide enough that every pixel tile of conv2d_relu reads inside it.
+ * Global (PW, PH, NC). */
+__kernel void pad_input(__global const float *in, __global float *out, const int IH, const int IW,
+                        const int PH, const int PW, const int P) {
+    int x = get_global_id(0), y = get_global_id(1), z = get_global_id(2);
+    if (x >= PW || y >= PH) return;
+    int ix = x - P, iy = y - P;
+    int inside = ix >= 0 && ix < IW && iy >= 0 && iy < IH;
+    float v = in[((size_t)z * IH + clamp(iy, 0, IH - 1)) * IW + clamp(ix, 0, IW - 1)];
+    out[((size_t)z * PH + y) * PW + x] = inside ? v : 0.0f;
+}
+
 /* out (N, OC, OH, OW) = relu(bias[oc] + sum_{ic, ky, kx} w[oc][ic][ky][kx] *
- *                       in[n][ic][oy*S - P + ky][ox*S - P + kx]), zero outside the input.
- * wt is repacked as (IC, K, K, OC); OC % 8 == 0. Global (OW, OH, N * OC / 8). */
-__kernel void conv2d_relu(__global const float *in, __global const float *wt, __global const float *bias,
-                          __global float *out, const int IC, const int IH, const int IW, const int OC,
-                          const int OH, const int OW, const int P) {
-    int ox = get_global_id(0), oy = get_global_id(1), z = get_global_id(2);
-    if (ox >= OW || oy >= OH) return;
+ *                       pin[n][ic][oy*S + ky][ox*S + kx])
+ * with pin (N, IC, PH, PW) the zero-padded input (pad_input). wt is repacked as
+ * (IC, K, K, OC); OC % 8 == 0. A work-item computes 8 output channels (a float8) for
+ * CONV_PX adjacent pixels of one row. Global (ceil(OW / CONV_PX), OH, N * OC / 8). */
+__kernel void conv2d_relu(__global const float *pin, __global const float *wt, __global const float *bias,
+                          __global float *out, const int IC, const int PH, const int PW, const int OC,
+                          const int OH, const int OW) {
+    int tx = get_global_id(0), oy = get_global_id(1), z = get_global_id(2);
+    int ox0 = tx * CONV_PX;
+    if (ox0 >= OW || oy >= OH) return;
     int ngrp = OC / CONV_OCT, n = z / ngrp, oc0 = (z - n * ngrp) * CONV_OCT;
-    float8 acc = vload8(0, bias + oc0);
-    int iy0 = oy * CONV_S - P, ix0 = ox * CONV_S - P;
-    size_t plane = (size_t)IH * IW;
-    __global const float *src = in + (size_t)n * IC * plane;
+    float8 b = vload8(0, bias + oc0);
+    float8 acc[CONV_PX];
+    for (int j = 0; j < CONV_PX; j++) acc[j] = b;
+    size_t plane = (size_t)PH * PW;
+    __global const float *src = pin + (size_t)n * IC * plane + (size_t)(oy * CONV_S) * PW + ox0 * CONV_S;
+    __global const float *wp = wt + oc0;
     for (int ic = 0; ic < IC; ic++, src += plane) {
-        __global const float *wp = wt + (size_t)ic * CONV_K * CONV_K * OC + oc0;
         for (int ky = 0; ky < CONV_K; ky++) {
-            int iy = iy0 + ky;
-            int yin = iy >= 0 && iy < IH;
-            __global const float *row = src + (size_t)clamp(iy, 0, IH - 1) * IW;
-            for (int kx = 0; kx < CONV_K; kx++) {
-                int ix = ix0 + kx;
-                float v = row[clamp(ix, 0, IW - 1)];
-                v = (yin && ix >= 0 && ix < IW) ? v : 0.0f;
-                acc = fma((float8)(v), vload8(0, wp + (ky * CONV_K + kx) * OC), acc);
+            __global const float *row = src + ky * PW;
+            for (int kx = 0; kx < CONV_K; kx++, wp += OC) {
+                float8 w = vload8(0, wp);
+                for (int j = 0; j < CONV_PX; j++) acc[j] = fma((float8)(row[j * CONV_S + kx]), w, acc[j]);
             }
         }
     }
-    acc = fmax(acc, (float8)(0.0f));
     size_t ohw = (size_t)OH * OW;
-    __global float *dst = out + ((size_t)n * OC + oc0) * ohw + (size_t)oy * OW + ox;
-    dst[0] = acc.s0; dst[ohw] = acc.s1; dst[2 * ohw] = acc.s2; dst[3 * ohw] = acc.s3;
-    dst[4 * ohw] = acc.s4; dst[5 * ohw] = acc.s5; dst[6 * ohw] = acc.s6; dst[7 * ohw] = acc.s7;
+    __global float *dst = out + ((size_t)n * OC + oc0) * ohw + (size_t)oy * OW + ox0;
+    for (int j = 0; j < CONV_PX; j++) {
+        if (ox0 + j >= OW) break;
+        float8 v = fmax(acc[j], (float8)(0.0f));
+        dst[j] = v.s0; dst[j + ohw] = v.s1; dst[j + 2 * ohw] = v.s2; dst[j + 3 * ohw] = v.s3;
+        dst[j + 4 * ohw] = v.s4; dst[j + 5 * ohw] = v.s5; dst[j + 6 * ohw] = v.s6; dst[j + 7 * ohw] = v.s7;
+    }
 }
 
 /* out (NC, OH, OW) = max over the K x K window at (oy*S, ox*S) of in (NC, IH, IW).

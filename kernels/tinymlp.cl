@@ -68,8 +68,8 @@ inline float vsum(vf v) { float8 a = v.lo + v.hi; float4 b = a.lo + a.hi; float2
         vf acc[JB];                                                          \
         for (int u = 0; u < JB; u++) acc[u] = (vf)0.0f;                      \
         for (int k = 0; k < (K); k++) {                                      \
-            vf xk = (x)[k];                                                  \
-            for (int u = 0; u < JB; u++) acc[u] = fma((vf)((W)[(j + u) * (K) + k]), xk, acc[u]); \
+            vf xk_ = (x)[k];                                                 \
+            for (int u = 0; u < JB; u++) acc[u] = fma((vf)((W)[(j + u) * (K) + k]), xk_, acc[u]); \
         }                                                                    \
         for (int u = 0; u < JB; u++) (y)[j + u] = (RELU) ? fmax(acc[u], (vf)0.0f) : acc[u]; \
     }
@@ -80,8 +80,8 @@ inline float vsum(vf v) { float8 a = v.lo + v.hi; float4 b = a.lo + a.hi; float2
         vf acc[JB];                                                          \
         for (int u = 0; u < JB; u++) acc[u] = (vf)0.0f;                      \
         for (int j = 0; j < (M); j++) {                                      \
-            vf g = (dy)[j];                                                  \
-            for (int u = 0; u < JB; u++) acc[u] = fma((vf)((W)[j * (K) + k + u]), g, acc[u]); \
+            vf dyj_ = (dy)[j];                                               \
+            for (int u = 0; u < JB; u++) acc[u] = fma((vf)((W)[j * (K) + k + u]), dyj_, acc[u]); \
         }                                                                    \
         for (int u = 0; u < JB; u++) (dx)[k + u] = acc[u];                   \
     }

@@ -85,8 +85,14 @@ static void test_forward(void **state) {
     clx_read(c, enc, got, ne * 4);
     double *td = to_d(t.table, nt), *rd = calloc(ne, sizeof(double));
     ref_ngp_hash_fwd(&t.g, t.N, t.ld, t.x01, td, rd);
-    for (size_t i = 0; i < ne; i++) ref[i] = (float)rd[i];
-    assert_true(th_allclose("hash_fwd", got, ref, ne, 1e-6, 1e-5));
+    /* rows past N (padding) are computed too, from whatever points they hold: compare the real ones */
+    size_t m = 0;
+    for (int f = 0; f < 2 * t.g.L; f++)
+        for (int n = 0; n < t.N; n++, m++) {
+            got[m] = got[(size_t)f * t.ld + n];
+            ref[m] = (float)rd[(size_t)f * t.ld + n];
+        }
+    assert_true(th_allclose("hash_fwd", got, ref, m, 1e-6, 1e-5));
     clx_free(c, x); clx_free(c, tab); clx_free(c, enc);
     ngp_ops_free(&o);
     free(tb); free(got); free(ref); free(td); free(rd);

@@ -169,8 +169,8 @@ static void test_bad_inputs(void **state) {
     assert_non_null(strstr(out, "skips"));
     /* a data dir with no train split */
     char cmd[2048];
-    snprintf(cmd, sizeof cmd, "mkdir -p %s/notrain && cp -r %s/. %s/notrain/ && "
-             "sed -i 's/\"train\": *\\[[^]]*\\]/\"train\": []/' %s/notrain/metadata.json", t, scene, t, t);
+    snprintf(cmd, sizeof cmd, "mkdir -p %s/notrain && cp -r %s/. %s/notrain/ && tr -d '\\n' < %s/metadata.json | "
+             "sed 's/\"train\": *\\[[^]]*\\]/\"train\": []/' > %s/notrain/metadata.json", t, scene, t, scene, t);
     assert_int_equal(system(cmd), 0);
     snprintf(args, sizeof args, "train --data %s/notrain --out %s/x4 " SMALL " --iters 2", t, t);
     assert_int_equal(th_run_cli(args, out, sizeof out), 2);

@@ -53,82 +53,6 @@ void help_render(FILE *f) {
              groups, 1);
 }
 
-static void bar(double f, void *arg) {
-    const char *label = arg;
-    if (!isatty(1)) return;
-    int n = (int)(f * 30);
-    printf("\r%s [", label);
-    for (int i = 0; i < 30; i++) putchar(i < n ? '#' : '.');
-    printf("] %3.0f%%", f * 100);
-    fflush(stdout);
-}
-
-static void stem_of(const char *name, char *stem, size_t n) {
-    snprintf(stem, n, "%s", name);
-    char *dot = strrchr(stem, '.');
-    if (dot) *dot = 0;
-}
-
-static int render_views(Run *r, const Scene *s, const char *outdir, int with_gt) {
-    const RenderOpts *o = &g_o;
-    int split = -1;
-    if (!s->ncam) return cn_err(CN_EINPUT, "nothing to render");
-    for (int k = 0; k < NSPLIT; k++) if (!strcmp(o->split, split_names[k])) split = k;
-    if (with_gt && split < 0) return cn_err(CN_EINPUT, "--split: unknown split '%s' (test, val or train)", o->split);
-    if (with_gt && s->count[split] == 0) return cn_err(CN_EINPUT, "%s: the scene has no %s split", s->dir, o->split);
-    int viridis = !strcmp(o->colormap, "viridis");
-    if (!viridis && strcmp(o->colormap, "turbo")) return cn_err(CN_EINPUT, "--colormap: '%s' is not turbo or viridis", o->colormap);
-    int zk = !strcmp(o->depth_kind, "z");
-    if (!zk && strcmp(o->depth_kind, "distance")) return cn_err(CN_EINPUT, "--depth-kind: '%s' is not distance or z", o->depth_kind);
-    int rc = cn_mkdirs(outdir);
-    if (rc) return rc;
-    Batcher bt;
-    batcher_init(&bt, &r->cl, s, o->chunk, 0, -1);
-    int k = 0, done = 0, total = 0;
-    for (int i = 0; i < s->ncam; i++) if (!with_gt || s->cams[i].split == split) total++;
-    int want = (total + o->every - 1) / o->every;
-    if (o->max_views > 0 && want > o->max_views) want = o->max_views;
-    double t0 = cn_now();
-    for (int i = 0; i < s->ncam && done < want; i++) {
-        const Camera *cm = &s->cams[i];
-        if (with_gt && cm->split != split) continue;
-        if (k++ % o->every) continue;
-        char label[160], stem[128], path[OPT_STRLEN + 160];
-        snprintf(label, sizeof label, "view %d/%d %s", done + 1, want, cm->name);
-        View v;
-        double tv = cn_now();
-        render_view(r->model, &bt, s, i, &v, bar, label);
-        double took = cn_now() - tv;
-        stem_of(cm->name, stem, sizeof stem);
-        int w = v.w, h = v.h;
-        rc = img_write_png(cn_path_join(path, sizeof path, outdir, cm->name), w, h, 3, v.rgb);
-        char fname[200];
-        snprintf(fname, sizeof fname, "%s_depth.exr", stem);
-        if (!rc) rc = img_write_float(cn_path_join(path, sizeof path, outdir, fname), w, h, 1, zk ? v.zdepth : v.depth);
-        snprintf(fname, sizeof fname, "%s_opacity.png", stem);
-        if (!rc) rc = img_write_png(cn_path_join(path, sizeof path, outdir, fname), w, h, 1, v.acc);
-        /* colour-map range: the camera's near/far (KLEVR: the box's extent along the view) */
-        float nearv = cm->near, farv = cm->far;
-        if (s->ray_box) { nearv = 0; farv = 2.0f * sqrtf(3.0f); }
-        const float *dk = zk ? v.zdepth : v.depth;
-        int dh = 0;
-        float *dpic = depth_picture(dk, v.acc, w, h, nearv, farv, viridis, &dh);
-        snprintf(fname, sizeof fname, "%s_depth.png", stem);
-        if (!rc) rc = img_write_png(cn_path_join(path, sizeof path, outdir, fname), w, dh, 3, dpic);
-        snprintf(fname, sizeof fname, "%s_sheet.png", stem);
-        if (!rc) rc = write_sheet(cn_path_join(path, sizeof path, outdir, fname), with_gt ? cm->rgb : NULL, v.rgb, dpic, w, h, dh);
-        free(dpic);
-        view_free(&v);
-        if (rc) break;
-        done++;
-        if (isatty(1)) printf("\r");
-        printf("rendered %s (%dx%d) in %.2f s -> %s\n", cm->name, w, h, took, outdir);
-    }
-    batcher_free(&bt);
-    if (!rc) printf("%d views in %.1f s written to %s\n", done, cn_now() - t0, outdir);
-    return rc;
-}
-
 // ----------------------------------------------------------------------------
 // --rays FILE.json
 
@@ -236,6 +160,13 @@ int cmd_render(int argc, char **argv) {
     int rc = run_open(&r, g_o.run, g_o.data, g_o.device, mask);
     if (rc) { cn_report(); return rc; }
     char outdir[2 * OPT_STRLEN + 16] = "";
+    RenderSettings rs = {g_o.split, g_o.every, g_o.max_views, g_o.chunk, !strcmp(g_o.depth_kind, "z"),
+                         !strcmp(g_o.colormap, "viridis")};
+    if (strcmp(g_o.depth_kind, "z") && strcmp(g_o.depth_kind, "distance")) {
+        rc = cn_err(CN_EINPUT, "--depth-kind: '%s' is not distance or z", g_o.depth_kind);
+    } else if (strcmp(g_o.colormap, "turbo") && strcmp(g_o.colormap, "viridis")) {
+        rc = cn_err(CN_EINPUT, "--colormap: '%s' is not turbo or viridis", g_o.colormap);
+    } else
     if (g_o.rays[0]) {
         rc = render_rays(&r);
     } else if (g_o.path[0]) {
@@ -244,7 +175,7 @@ int cmd_render(int argc, char **argv) {
         if (!rc) {
             if (g_o.out[0]) snprintf(outdir, sizeof outdir, "%s", g_o.out);
             else snprintf(outdir, sizeof outdir, "%s/path_%s", g_o.run, g_o.path);
-            rc = render_views(&r, &ps, outdir, 0);
+            rc = render_views(&r, &ps, outdir, 0, &rs);
             free(ps.cams);
             if (!rc && system("command -v ffmpeg >/dev/null 2>&1") == 0) {
                 char cmd[6 * OPT_STRLEN];
@@ -258,7 +189,7 @@ int cmd_render(int argc, char **argv) {
     } else {
         if (g_o.out[0]) snprintf(outdir, sizeof outdir, "%s", g_o.out);
         else snprintf(outdir, sizeof outdir, "%s/render_%s", g_o.run, g_o.split);
-        rc = render_views(&r, &r.scene, outdir, 1);
+        rc = render_views(&r, &r.scene, outdir, 1, &rs);
     }
     run_close(&r);
     if (rc) cn_report();

@@ -14,6 +14,7 @@
 #define STR_(x) #x
 #define STR(x) STR_(x)
 #define CONV_OCT 8 /* output channels per work-item in conv2d_relu (float8) */
+#define CONV_PX 16  /* pixels per work-item in conv2d_relu */
 
 // --- the two trunks ---------------------------------------------------------------------
 
@@ -193,9 +194,18 @@ const char *lpips_find_weights(int net, char *buf, size_t n, char *why, size_t w
 
 // --- device set-up ---------------------------------------------------------------------------
 
-static const char *conv_opts(char *buf, size_t n, int k, int s) {
-    snprintf(buf, n, "-DCONV_K=%d -DCONV_S=%d -DMETRICS_WG=" STR(METRICS_WG) " -DMETRICS_GROUPS=" STR(METRICS_GROUPS), k, s);
+const char *lpips_conv_opts(char *buf, size_t n, int k, int s) {
+    snprintf(buf, n, "-DCONV_K=%d -DCONV_S=%d -DCONV_PX=%d -DMETRICS_WG=" STR(METRICS_WG) " -DMETRICS_GROUPS=" STR(METRICS_GROUPS),
+             k, s, CONV_PX);
     return buf;
+}
+
+void lpips_conv_geometry(int ih, int iw, int k, int s, int p, int *oh, int *ow, int *ph, int *pw) {
+    *oh = lpips_out_side(ih, k, s, p);
+    *ow = lpips_out_side(iw, k, s, p);
+    *ph = ih + 2 * p;
+    int tiles = (*ow + CONV_PX - 1) / CONV_PX, need = (tiles * CONV_PX - 1) * s + k;
+    *pw = iw + 2 * p > need ? iw + 2 * p : need;
 }
 
 void lpips_repack_conv(const float *w, int oc, int ic, int k, float *out) {
@@ -226,11 +236,12 @@ void lpips_init(Lpips *l, Clx *c, const LpipsWeights *lw) {
         l->wt[ci] = clx_alloc_copy(c, t, n * sizeof *t);
         free(t);
         l->bias[ci] = clx_alloc_copy(c, lw->b[ci], (size_t)o->oc * sizeof(float));
-        l->k_conv[ci] = clx_kernel(c, "lpips.cl", "conv2d_relu", conv_opts(opts, sizeof opts, o->k, o->stride));
+        l->k_conv[ci] = clx_kernel(c, "lpips.cl", "conv2d_relu", lpips_conv_opts(opts, sizeof opts, o->k, o->stride));
         ci++;
     }
-    conv_opts(opts, sizeof opts, 3, 1);
+    lpips_conv_opts(opts, sizeof opts, 3, 1);
     l->k_pool = clx_kernel(c, "lpips.cl", "maxpool", opts);
+    l->k_pad = clx_kernel(c, "lpips.cl", "pad_input", opts);
     l->k_prep = clx_kernel(c, "lpips.cl", "lpips_prep", opts);
     l->k_tap = clx_kernel(c, "lpips.cl", "lpips_tap", opts);
     l->k_sum = clx_kernel(c, "metrics.cl", "sum_partial", "-DMETRICS_WG=" STR(METRICS_WG) " -DMETRICS_GROUPS=" STR(METRICS_GROUPS));
@@ -240,8 +251,9 @@ void lpips_init(Lpips *l, Clx *c, const LpipsWeights *lw) {
 static void free_acts(Lpips *l) {
     clx_free(l->c, l->in);
     clx_free(l->c, l->map);
+    clx_free(l->c, l->pad);
     for (int i = 0; i < 2; i++) clx_free(l->c, l->act[i]);
-    l->in = l->map = l->act[0] = l->act[1] = NULL;
+    l->in = l->map = l->pad = l->act[0] = l->act[1] = NULL;
     l->w = l->h = 0;
 }
 
@@ -254,19 +266,21 @@ void lpips_free(Lpips *l) {
     memset(l, 0, sizeof *l);
 }
 
-/* Activation buffers for a w x h pair: the largest (2, C, H, W) of any layer. */
+/* Activation buffers for a w x h pair: the largest (2, C, H, W) of any layer, and the
+ * largest padded convolution input. */
 static void ensure_acts(Lpips *l, int w, int h) {
     if (l->w == w && l->h == h) return;
     free_acts(l);
-    size_t cap = (size_t)2 * 3 * w * h, mapcap = 1;
-    int cw = w, chh = h;
+    size_t cap = (size_t)2 * 3 * w * h, mapcap = 1, padcap = 1;
+    int cw = w, chh = h, ch = 3;
     for (int i = 0; i < l->nops; i++) {
         const LpipsOp *o = &l->ops[i];
         if (o->kind == LP_CONV) {
-            cw = lpips_out_side(cw, o->k, o->stride, o->pad);
-            chh = lpips_out_side(chh, o->k, o->stride, o->pad);
-            size_t n = (size_t)2 * o->oc * cw * chh;
-            if (n > cap) cap = n;
+            int oh, ow, ph, pw;
+            lpips_conv_geometry(chh, cw, o->k, o->stride, o->pad, &oh, &ow, &ph, &pw);
+            if ((size_t)2 * ch * ph * pw > padcap) padcap = (size_t)2 * ch * ph * pw;
+            cw = ow; chh = oh; ch = o->oc;
+            if ((size_t)2 * ch * cw * chh > cap) cap = (size_t)2 * ch * cw * chh;
             if ((size_t)cw * chh > mapcap) mapcap = (size_t)cw * chh;
         } else if (o->kind == LP_POOL) {
             cw = lpips_out_side(cw, o->k, o->stride, 0);
@@ -275,6 +289,7 @@ static void ensure_acts(Lpips *l, int w, int h) {
     }
     l->in = clx_alloc(l->c, (size_t)2 * 3 * w * h * sizeof(float));
     for (int i = 0; i < 2; i++) l->act[i] = clx_alloc(l->c, cap * sizeof(float));
+    l->pad = clx_alloc(l->c, padcap * sizeof(float));
     l->map = clx_alloc(l->c, mapcap * sizeof(float));
     l->actcap = cap;
     l->w = w;
@@ -283,12 +298,20 @@ static void ensure_acts(Lpips *l, int w, int h) {
 
 // --- one distance --------------------------------------------------------------------------------
 
-static void run_conv(Lpips *l, int ci, const LpipsOp *o, cl_mem in, cl_mem out, int ih, int iw, int oh, int ow) {
+/* in (2, ic, ih, iw) -> out (2, oc, oh, ow) through the padded copy l->pad. */
+static void run_conv(Lpips *l, int ci, const LpipsOp *o, cl_mem in, cl_mem out, int ih, int iw, int *oh, int *ow) {
+    int ph, pw;
+    lpips_conv_geometry(ih, iw, o->k, o->stride, o->pad, oh, ow, &ph, &pw);
+    cl_kernel kp = l->k_pad;
+    CLX_ARG(kp, 0, in); CLX_ARG(kp, 1, l->pad); CLX_ARG(kp, 2, ih); CLX_ARG(kp, 3, iw);
+    CLX_ARG(kp, 4, ph); CLX_ARG(kp, 5, pw); CLX_ARG(kp, 6, o->pad);
+    size_t gp[3] = {(size_t)pw, (size_t)ph, (size_t)2 * o->ic};
+    clx_run(l->c, kp, 3, gp, NULL);
     cl_kernel k = l->k_conv[ci];
-    CLX_ARG(k, 0, in); CLX_ARG(k, 1, l->wt[ci]); CLX_ARG(k, 2, l->bias[ci]); CLX_ARG(k, 3, out);
-    CLX_ARG(k, 4, o->ic); CLX_ARG(k, 5, ih); CLX_ARG(k, 6, iw); CLX_ARG(k, 7, o->oc);
-    CLX_ARG(k, 8, oh); CLX_ARG(k, 9, ow); CLX_ARG(k, 10, o->pad);
-    size_t g[3] = {(size_t)ow, (size_t)oh, (size_t)2 * o->oc / CONV_OCT};
+    CLX_ARG(k, 0, l->pad); CLX_ARG(k, 1, l->wt[ci]); CLX_ARG(k, 2, l->bias[ci]); CLX_ARG(k, 3, out);
+    CLX_ARG(k, 4, o->ic); CLX_ARG(k, 5, ph); CLX_ARG(k, 6, pw); CLX_ARG(k, 7, o->oc);
+    CLX_ARG(k, 8, *oh); CLX_ARG(k, 9, *ow);
+    size_t g[3] = {(size_t)(*ow + CONV_PX - 1) / CONV_PX, (size_t)*oh, (size_t)2 * o->oc / CONV_OCT};
     clx_run(l->c, k, 3, g, NULL);
 }
 
@@ -331,8 +354,8 @@ int lpips_distance(Lpips *l, const float *a, const float *b, int w, int h, doubl
         const LpipsOp *o = &l->ops[i];
         int nxt = 1 - cur;
         if (o->kind == LP_CONV) {
-            int oh = lpips_out_side(ih, o->k, o->stride, o->pad), ow = lpips_out_side(iw, o->k, o->stride, o->pad);
-            run_conv(l, ci++, o, l->act[cur], l->act[nxt], ih, iw, oh, ow);
+            int oh, ow;
+            run_conv(l, ci++, o, l->act[cur], l->act[nxt], ih, iw, &oh, &ow);
             ih = oh; iw = ow; ch = o->oc; cur = nxt;
         } else if (o->kind == LP_POOL) {
             int oh = lpips_out_side(ih, o->k, o->stride, 0), ow = lpips_out_side(iw, o->k, o->stride, 0);

@@ -79,12 +79,16 @@ typedef struct Lpips {
     int net, nops;
     const LpipsOp *ops;
     cl_mem wt[LPIPS_MAXCONV], bias[LPIPS_MAXCONV], lin[LPIPS_TAPS];
-    cl_kernel k_conv[LPIPS_MAXCONV], k_pool, k_prep, k_tap, k_sum;
+    cl_kernel k_conv[LPIPS_MAXCONV], k_pad, k_pool, k_prep, k_tap, k_sum;
     int w, h;                        /* size the activation buffers were made for */
     size_t actcap;                   /* floats per activation buffer */
-    cl_mem in, act[2], map, partial;  /* act: ping-pong (2, C, H, W) */
+    cl_mem in, act[2], pad, map, partial;  /* act: ping-pong (2, C, H, W); pad: a padded conv input */
 } Lpips;
 
+/* Build options of the conv kernel for kernel side k, stride s. */
+const char *lpips_conv_opts(char *buf, size_t n, int k, int s);
+/* A convolution's output size and the padded input (ph, pw) it reads (pad_input). */
+void lpips_conv_geometry(int ih, int iw, int k, int s, int p, int *oh, int *ow, int *ph, int *pw);
 /* The conv kernel's weight layout: w (oc, ic, k, k) -> out (ic, k, k, oc). */
 void lpips_repack_conv(const float *w, int oc, int ic, int k, float *out);
 

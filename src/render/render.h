@@ -41,4 +41,18 @@ int write_sheet(const char *path, const float *gt, const float *rgb, const float
  * those cameras (split SPLIT_TEST). */
 int render_path_scene(const Scene *s, const char *kind, int n, Scene *out);
 
+/* What render_views writes (see `clnerf render --help`). */
+typedef struct RenderSettings {
+    const char *split;  /* with_gt: the split to render */
+    int every, max_views, chunk;
+    int zdepth;         /* EXR holds camera z-depth instead of the distance along the ray */
+    int viridis;        /* depth colour map: viridis (else turbo) */
+} RenderSettings;
+
+struct Run;
+/* Renders the views of s (with_gt: of split rs->split, with comparison sheets against the
+ * ground truth) into outdir: NAME.png, NAME_depth.exr, NAME_depth.png, NAME_opacity.png,
+ * NAME_sheet.png. 0 or an error code with a recorded message. */
+int render_views(struct Run *r, const Scene *s, const char *outdir, int with_gt, const RenderSettings *rs);
+
 #endif

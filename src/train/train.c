@@ -26,7 +26,7 @@ const OptDef train_cli_defs[] = {
     OPT_S(TO, config, "config", "", "config file in nerf-pytorch's key = value format"),
     OPT_S(TO, device, "device", "auto", "OpenCL device: auto, cpu, gpu, accelerator, P:D, N or part of a name"),
     OPT_S(TO, init_weights, "init-weights", "", "start from these weights (safetensors with the model's tensor names)"),
-    OPT_I(TO, iters, "iters", "0", 0, 1e9, "total gradient steps (0: N_iters); with --resume, the step to reach"),
+    OPT_I(TO, iters, "iters", "-1", -1, 1e9, "total gradient steps (-1: N_iters; 0: only write the run); with --resume, the step to reach"),
     OPT_F(TO, time_limit, "time-limit", "0", 0, 1e9, "stop after this many seconds of training (0: no limit)"),
     OPT_B(TO, resume, "resume", "false", "continue the run in --out from its newest checkpoint"),
     OPT_I(TO, test_views, "test-views", "0", 0, 100000, "at the end, render this many test views and print their PSNR"),
@@ -132,7 +132,7 @@ static double test_psnr(Model *m, Batcher *bt, const Scene *s, int nviews, int *
 int train_main(TrainOpts *o, NerfConfig *cfg) {
     int rc = nerf_config_validate(cfg, "config");
     if (rc) { cn_report(); return rc; }
-    char run[OPT_STRLEN + 8];
+    char run[2 * OPT_STRLEN + 8];
     if (o->out[0]) snprintf(run, sizeof run, "%s", o->out);
     else snprintf(run, sizeof run, "%s/%s", cfg->basedir, cfg->expname[0] ? cfg->expname : "clnerf");
     int have_ckpt = ckpt_exists(run);
@@ -178,7 +178,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
         if ((rc = model_load_weights(m, o->init_weights)) != 0) goto fail;
         printf("initial weights from %s\n", o->init_weights);
     }
-    long iters = o->iters > 0 ? o->iters : cfg->N_iters;
+    long iters = o->iters >= 0 ? o->iters : cfg->N_iters;
     if ((rc = cn_mkdirs(run)) != 0) goto fail;
     if ((rc = ckpt_write_config(run, cfg)) != 0) goto fail;
     if (start >= iters) {
@@ -193,7 +193,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
         Batcher bt;
         batcher_init(&bt, &cl, &scene, cfg->N_rand, 1, SPLIT_TRAIN);
         uint32_t *ids = cn_malloc((size_t)cfg->N_rand * 2 * sizeof(uint32_t));
-        char csv[OPT_STRLEN + 32], png[OPT_STRLEN + 32];
+        char csv[2 * OPT_STRLEN + 32], png[2 * OPT_STRLEN + 32];
         snprintf(csv, sizeof csv, "%s/log.csv", run);
         snprintf(png, sizeof png, "%s/curve.png", run);
         CsvLog log;

@@ -12,7 +12,7 @@
 typedef struct TrainOpts {
     char data[OPT_STRLEN], out[OPT_STRLEN], config[OPT_STRLEN], device[OPT_STRLEN];
     char init_weights[OPT_STRLEN];
-    int iters;            /* total steps (0: N_iters of the config) */
+    int iters;            /* total steps (-1: N_iters of the config) */
     double time_limit;    /* seconds of training in this invocation (0: none) */
     int resume;
     int test_views;       /* at the end: render this many test views and print their PSNR (0: none) */
@@ -26,14 +26,15 @@ int train_main(TrainOpts *o, NerfConfig *cfg);
 
 /* A loaded run for render/eval: its config, scene (cameras; images when asked),
  * device and model with the newest checkpoint's weights. */
-typedef struct Run {
+typedef struct Run Run;
+struct Run {
     char dir[OPT_STRLEN];
     NerfConfig cfg;
     Scene scene;
     Clx cl;
     Model *model;
     int step;
-} Run;
+};
 
 /* data: override the scene directory ("" = the run's datadir); images_mask: load the
  * pixels of these splits (bit 1<<SPLIT_*; -1 all; 0 cameras only). */

@@ -1,0 +1,291 @@
+/* test_tinymlp.c - kernels/tinymlp.cl against tests/ref/ngp_ref.c: density and
+ * colour nets forward, input-gradient backward and weight gradients, for vector
+ * widths 16 and 1; the reference's gradients against central finite differences in
+ * double; run-to-run bit equality; throughput (not under Oclgrind). */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "harness.h"
+#include "model/ngp_ops.h"
+#include "ref/ngp_ref.h"
+#include "util/util.h"
+
+#define H NGP_HID
+
+typedef struct Nets {
+    int din;
+    NgpNet w;
+    size_t np;
+    float *P;
+} Nets;
+
+static void nets_make(Nets *t, int din, uint32_t seed) {
+    t->din = din;
+    size_t off = 3; /* not 0: the kernels must honour offsets */
+    t->w.d0 = off; off += (size_t)H * din;
+    t->w.d1 = off; off += 16 * H;
+    t->w.c0 = off; off += (size_t)H * NGP_CIN;
+    t->w.c1 = off; off += (size_t)H * H;
+    t->w.c2 = off; off += 3 * H;
+    t->np = off;
+    t->P = malloc(off * sizeof(float));
+    th_fill_uniform(t->P, off, seed, -0.3f, 0.3f);
+}
+
+static void col(const float *a, int ld, int n, int rows, double *x) {
+    for (int r = 0; r < rows; r++) x[r] = a[(size_t)r * ld + n];
+}
+static double *wd(const Nets *t, size_t off, size_t n) {
+    double *d = malloc(n * sizeof *d);
+    for (size_t i = 0; i < n; i++) d[i] = t->P[off + i];
+    return d;
+}
+
+/* Compares rows x samples of a (ld) with ref (ld), real samples only. */
+static int close_rows(const char *what, const float *a, const double *ref, int rows, int N, int ld, double atol,
+                      double rtol) {
+    float *g = malloc((size_t)rows * N * 4), *r = malloc((size_t)rows * N * 4);
+    for (int f = 0; f < rows; f++)
+        for (int n = 0; n < N; n++) {
+            g[(size_t)f * N + n] = a[(size_t)f * ld + n];
+            r[(size_t)f * N + n] = (float)ref[(size_t)f * ld + n];
+        }
+    int ok = th_allclose(what, g, r, (size_t)rows * N, atol, rtol);
+    free(g); free(r);
+    return ok;
+}
+
+static int close_d(const char *what, const float *a, const double *ref, size_t n, double atol, double rtol) {
+    float *r = malloc(n * 4);
+    for (size_t i = 0; i < n; i++) r[i] = (float)ref[i];
+    int ok = th_allclose(what, a, r, n, atol, rtol);
+    free(r);
+    return ok;
+}
+
+static float *rd(Clx *c, cl_mem m, size_t n) {
+    float *h = malloc(n * 4);
+    clx_read(c, m, h, n * 4);
+    return h;
+}
+
+// ---------------------------------------------------------------------------
+
+static void check_nets(int vw) {
+    Clx *c = th_cl();
+    NgpGrid g;
+    assert_int_equal(ngp_grid_init(&g, 16, 12, 16, 256), 0);
+    NgpOps o;
+    assert_int_equal(ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, vw), 0);
+    Nets t;
+    nets_make(&t, 32, 5);
+    int N = th_small() ? 40 : 1000, ld = (int)ngp_pad((size_t)N), din = t.din;
+    size_t f = sizeof(float), L = (size_t)ld;
+    float *enc = malloc(din * L * f), *sh = malloc(16 * L * f);
+    float *dlogit = malloc(3 * L * f), *dsig = malloc(L * f);
+    th_fill_uniform(enc, din * L, 7, -1, 1);
+    th_fill_uniform(sh, 16 * L, 8, -1, 1);
+    th_fill_uniform(dlogit, 3 * L, 9, -1, 1);
+    th_fill_uniform(dsig, L, 10, -1, 1);
+    cl_mem P = clx_alloc_copy(c, t.P, t.np * f);
+    cl_mem b_enc = clx_alloc_copy(c, enc, din * L * f);
+    cl_mem b_hid = clx_alloc(c, H * L * f), b_cin = clx_alloc(c, 32 * L * f);
+    cl_mem b_h1 = clx_alloc(c, H * L * f), b_h2 = clx_alloc(c, H * L * f), b_rgb = clx_alloc(c, 3 * L * f);
+    cl_mem b_dl = clx_alloc_copy(c, dlogit, 3 * L * f), b_ds = clx_alloc_copy(c, dsig, L * f);
+    cl_mem b_dh1 = clx_alloc(c, H * L * f), b_dh2 = clx_alloc(c, H * L * f), b_dgeo = clx_alloc(c, 16 * L * f);
+    cl_mem b_dhid = clx_alloc(c, H * L * f), b_denc = clx_alloc(c, din * L * f);
+    cl_mem b_grad = clx_alloc(c, t.np * f);
+    cl_mem all[] = {b_hid, b_cin, b_h1, b_h2, b_rgb, b_dh1, b_dh2, b_dgeo, b_dhid, b_denc, b_grad};
+    size_t sizes[] = {H * L, 32 * L, H * L, H * L, 3 * L, H * L, H * L, 16 * L, H * L, din * L, t.np};
+    for (int i = 0; i < 11; i++) clx_fill0(c, all[i], sizes[i] * f);
+    clx_write_at(c, b_cin, 16 * L * f, sh, 16 * L * f); /* SH rows 16..31 */
+
+    // forward
+    ngp_dens_fwd(&o, N, ld, b_enc, P, &t.w, b_hid, b_cin);
+    ngp_col_fwd(&o, N, ld, b_cin, P, &t.w, b_h1, b_h2, b_rgb);
+    // backward
+    ngp_col_bwd(&o, N, ld, b_dl, b_ds, b_h1, b_h2, P, &t.w, b_dh1, b_dh2, b_dgeo);
+    ngp_dens_bwd(&o, N, ld, b_dgeo, b_hid, P, &t.w, b_dhid, b_denc);
+    ngp_wgrad(&o, N, ld, H, din, b_dhid, b_enc, dp(b_grad, t.w.d0));
+    ngp_wgrad(&o, N, ld, 16, H, b_dgeo, b_hid, dp(b_grad, t.w.d1));
+    ngp_wgrad(&o, N, ld, H, NGP_CIN, b_dh1, b_cin, dp(b_grad, t.w.c0));
+    ngp_wgrad(&o, N, ld, H, H, b_dh2, b_h1, dp(b_grad, t.w.c1));
+    ngp_wgrad(&o, N, ld, 3, H, b_dl, b_h2, dp(b_grad, t.w.c2));
+    float *hid = rd(c, b_hid, H * L), *cin = rd(c, b_cin, 32 * L), *h1 = rd(c, b_h1, H * L), *h2 = rd(c, b_h2, H * L);
+    float *rgb = rd(c, b_rgb, 3 * L), *dgeo = rd(c, b_dgeo, 16 * L), *dhid = rd(c, b_dhid, H * L);
+    float *dh1 = rd(c, b_dh1, H * L), *dh2 = rd(c, b_dh2, H * L), *denc = rd(c, b_denc, din * L);
+    float *grad = rd(c, b_grad, t.np);
+
+    // reference, sample by sample
+    double *W0 = wd(&t, t.w.d0, (size_t)H * din), *W1 = wd(&t, t.w.d1, 16 * H);
+    double *C0 = wd(&t, t.w.c0, H * 32), *C1 = wd(&t, t.w.c1, H * H), *C2 = wd(&t, t.w.c2, 3 * H);
+    double *R_hid = calloc(H * L, 8), *R_cin = calloc(32 * L, 8), *R_h1 = calloc(H * L, 8), *R_h2 = calloc(H * L, 8);
+    double *R_rgb = calloc(3 * L, 8), *R_dgeo = calloc(16 * L, 8), *R_dhid = calloc(H * L, 8);
+    double *R_dh1 = calloc(H * L, 8), *R_dh2 = calloc(H * L, 8), *R_denc = calloc(din * L, 8);
+    double *R_g = calloc(t.np, 8);
+    for (int n = 0; n < N; n++) {
+        double x[32], h[H], y[16], ci[32], a[H], b[H], cc[3], dl[3], da[H], db[H], dx[32], dh[H], de[32];
+        col(enc, ld, n, din, x);
+        ref_ngp_dens_fwd(din, x, W0, W1, h, y);
+        for (int k = 0; k < 16; k++) { ci[k] = y[k]; ci[16 + k] = sh[(size_t)k * ld + n]; }
+        ref_ngp_col_fwd(ci, C0, C1, C2, a, b, cc);
+        col(dlogit, ld, n, 3, dl);
+        ref_ngp_col_bwd(ci, dl, a, b, C0, C1, C2, da, db, dx, R_g + t.w.c0, R_g + t.w.c1, R_g + t.w.c2);
+        dx[0] += dsig[n];
+        ref_ngp_dens_bwd(din, x, dx, h, W0, W1, dh, de, R_g + t.w.d0, R_g + t.w.d1);
+        for (int j = 0; j < H; j++) {
+            R_hid[(size_t)j * ld + n] = h[j]; R_h1[(size_t)j * ld + n] = a[j]; R_h2[(size_t)j * ld + n] = b[j];
+            R_dh1[(size_t)j * ld + n] = da[j]; R_dh2[(size_t)j * ld + n] = db[j]; R_dhid[(size_t)j * ld + n] = dh[j];
+        }
+        for (int k = 0; k < 32; k++) R_cin[(size_t)k * ld + n] = ci[k];
+        for (int k = 0; k < 16; k++) R_dgeo[(size_t)k * ld + n] = dx[k];
+        for (int k = 0; k < din; k++) R_denc[(size_t)k * ld + n] = de[k];
+        for (int k = 0; k < 3; k++) R_rgb[(size_t)k * ld + n] = cc[k];
+    }
+    double at = 1e-4, rt = 1e-4; /* float accumulation over <= 64 terms of O(1) values */
+    assert_true(close_rows("dens hid", hid, R_hid, H, N, ld, at, rt));
+    assert_true(close_rows("dens out", cin, R_cin, 16, N, ld, at, rt));
+    assert_true(close_rows("col h1", h1, R_h1, H, N, ld, at, rt));
+    assert_true(close_rows("col h2", h2, R_h2, H, N, ld, at, rt));
+    assert_true(close_rows("col rgb", rgb, R_rgb, 3, N, ld, at, rt));
+    assert_true(close_rows("col dh2", dh2, R_dh2, H, N, ld, at, rt));
+    assert_true(close_rows("col dh1", dh1, R_dh1, H, N, ld, at, rt));
+    assert_true(close_rows("col dgeo", dgeo, R_dgeo, 16, N, ld, at, rt));
+    assert_true(close_rows("dens dhid", dhid, R_dhid, H, N, ld, at, rt));
+    assert_true(close_rows("dens denc", denc, R_denc, din, N, ld, at, rt));
+    /* weight gradients: sums over N samples of O(1) products */
+    double gat = 1e-5 * N, grt = 1e-4;
+    assert_true(close_d("dW density.0", grad + t.w.d0, R_g + t.w.d0, (size_t)H * din, gat, grt));
+    assert_true(close_d("dW density.1", grad + t.w.d1, R_g + t.w.d1, 16 * H, gat, grt));
+    assert_true(close_d("dW color.0", grad + t.w.c0, R_g + t.w.c0, H * 32, gat, grt));
+    assert_true(close_d("dW color.1", grad + t.w.c1, R_g + t.w.c1, H * H, gat, grt));
+    assert_true(close_d("dW color.2", grad + t.w.c2, R_g + t.w.c2, 3 * H, gat, grt));
+
+    /* the same weight gradients again: bit for bit */
+    clx_fill0(c, b_grad, t.np * f);
+    ngp_wgrad(&o, N, ld, H, H, b_dh2, b_h1, dp(b_grad, t.w.c1));
+    float *again = rd(c, b_grad, t.np);
+    assert_memory_equal(again + t.w.c1, grad + t.w.c1, H * H * f);
+
+    for (int i = 0; i < 11; i++) clx_free(c, all[i]);
+    clx_free(c, P); clx_free(c, b_enc); clx_free(c, b_dl); clx_free(c, b_ds);
+    void *hs[] = {enc, sh, dlogit, dsig, hid, cin, h1, h2, rgb, dgeo, dhid, dh1, dh2, denc, grad, again,
+                  W0, W1, C0, C1, C2, R_hid, R_cin, R_h1, R_h2, R_rgb, R_dgeo, R_dhid, R_dh1, R_dh2, R_denc, R_g, t.P};
+    for (size_t i = 0; i < sizeof hs / sizeof *hs; i++) free(hs[i]);
+    ngp_ops_free(&o);
+}
+
+static void test_nets_vw16(void **state) { (void)state; check_nets(16); }
+static void test_nets_vw1(void **state) { (void)state; check_nets(1); }
+
+/* The reference backward against central differences of the reference forward:
+ * L = sum_o r_o rgb_o (colour net on a density net), in double. */
+static double loss_of(int din, const double *x, const double *sh, const double *W0, const double *W1,
+                      const double *C0, const double *C1, const double *C2, const double *r) {
+    double h[H], y[16], ci[32], a[H], b[H], cc[3];
+    ref_ngp_dens_fwd(din, x, W0, W1, h, y);
+    for (int k = 0; k < 16; k++) { ci[k] = y[k]; ci[16 + k] = sh[k]; }
+    ref_ngp_col_fwd(ci, C0, C1, C2, a, b, cc);
+    return r[0] * cc[0] + r[1] * cc[1] + r[2] * cc[2];
+}
+
+static void test_reference_fd(void **state) {
+    (void)state;
+    int din = 8;
+    double W0[H * 8], W1[16 * H], C0[H * 32], C1[H * H], C2[3 * H], x[8], sh[16], r[3] = {0.3, -0.7, 0.5};
+    double *ws[] = {W0, W1, C0, C1, C2, x, sh};
+    size_t ns[] = {H * 8, 16 * H, H * 32, H * H, 3 * H, 8, 16};
+    for (int i = 0; i < 7; i++)
+        for (size_t k = 0; k < ns[i]; k++) ws[i][k] = (cn_rng_uniform(40 + i, 0, (uint32_t)k) - 0.5) * 0.8;
+    /* analytic: the colour net's dlogit = r * rgb(1 - rgb) */
+    double h[H], y[16], ci[32], a[H], b[H], cc[3], dl[3], da[H], db[H], dx[32], dh[H], de[8];
+    double gW0[H * 8] = {0}, gW1[16 * H] = {0}, gC0[H * 32] = {0}, gC1[H * H] = {0}, gC2[3 * H] = {0};
+    ref_ngp_dens_fwd(din, x, W0, W1, h, y);
+    for (int k = 0; k < 16; k++) { ci[k] = y[k]; ci[16 + k] = sh[k]; }
+    ref_ngp_col_fwd(ci, C0, C1, C2, a, b, cc);
+    for (int o = 0; o < 3; o++) dl[o] = r[o] * cc[o] * (1 - cc[o]);
+    ref_ngp_col_bwd(ci, dl, a, b, C0, C1, C2, da, db, dx, gC0, gC1, gC2);
+    ref_ngp_dens_bwd(din, x, dx, h, W0, W1, dh, de, gW0, gW1);
+    double *grads[] = {gW0, gW1, gC0, gC1, gC2, de};
+    double worst = 0, eps = 1e-6;
+    for (int i = 0; i < 6; i++)
+        for (size_t k = 0; k < ns[i]; k += 7) {
+            double keep = ws[i][k];
+            ws[i][k] = keep + eps;
+            double lp = loss_of(din, x, sh, W0, W1, C0, C1, C2, r);
+            ws[i][k] = keep - eps;
+            double lm = loss_of(din, x, sh, W0, W1, C0, C1, C2, r);
+            ws[i][k] = keep;
+            double fd = (lp - lm) / (2 * eps), d = fabs(fd - grads[i][k]);
+            if (d > worst) worst = d;
+            if (!(d <= 1e-7 + 1e-5 * fabs(fd)))
+                fail_msg("tensor %d element %zu: analytic %.9g, finite differences %.9g", i, k, grads[i][k], fd);
+        }
+    print_message("MLP reference vs finite differences: worst |d| %.3g\n", worst);
+}
+
+/* Throughput on this device (not under Oclgrind). */
+static void test_speed(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    if (th_small()) skip();
+    NgpGrid g;
+    assert_int_equal(ngp_grid_init(&g, 16, 12, 16, 256), 0);
+    NgpOps o;
+    assert_int_equal(ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, 0), 0);
+    Nets t;
+    nets_make(&t, 32, 5);
+    int N = 1 << 16, ld = N;
+    size_t f = 4, L = (size_t)ld;
+    cl_mem P = clx_alloc_copy(c, t.P, t.np * f), G = clx_alloc(c, t.np * f);
+    cl_mem bufs[12];
+    size_t rows[12] = {32, H, 32, H, H, 3, 3, 1, H, H, 16, H};
+    for (int i = 0; i < 12; i++) {
+        bufs[i] = clx_alloc(c, rows[i] * L * f);
+        clx_fill0(c, bufs[i], rows[i] * L * f);
+    }
+    clx_fill0(c, G, t.np * f);
+    cl_mem enc = bufs[0], hid = bufs[1], cin = bufs[2], h1 = bufs[3], h2 = bufs[4], rgb = bufs[5], dl = bufs[6];
+    cl_mem ds = bufs[7], dh1 = bufs[8], dh2 = bufs[9], dgeo = bufs[10], dhid = bufs[11];
+    double tm[6] = {0};
+    for (int rep = 0; rep < 3; rep++) {
+        double t0 = cn_now();
+        ngp_dens_fwd(&o, N, ld, enc, P, &t.w, hid, cin); clx_finish(c);
+        double t1 = cn_now();
+        ngp_col_fwd(&o, N, ld, cin, P, &t.w, h1, h2, rgb); clx_finish(c);
+        double t2 = cn_now();
+        ngp_col_bwd(&o, N, ld, dl, ds, h1, h2, P, &t.w, dh1, dh2, dgeo); clx_finish(c);
+        double t3 = cn_now();
+        ngp_dens_bwd(&o, N, ld, dgeo, hid, P, &t.w, dhid, enc); clx_finish(c);
+        double t4 = cn_now();
+        ngp_wgrad(&o, N, ld, H, 32, dhid, enc, dp(G, t.w.d0));
+        ngp_wgrad(&o, N, ld, 16, H, dgeo, hid, dp(G, t.w.d1));
+        ngp_wgrad(&o, N, ld, H, 32, dh1, cin, dp(G, t.w.c0));
+        ngp_wgrad(&o, N, ld, H, H, dh2, h1, dp(G, t.w.c1));
+        ngp_wgrad(&o, N, ld, 3, H, dl, h2, dp(G, t.w.c2)); clx_finish(c);
+        double t5 = cn_now();
+        if (rep == 0) continue; /* warm-up */
+        double d[5] = {t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4};
+        for (int i = 0; i < 5; i++) tm[i] += d[i] / 2;
+    }
+    double macs[5] = {H * 32 + 16 * H, H * 32 + H * H + 3 * H, 3 * H + H * H + 16 * H, 16 * H + H * 32,
+                      H * 32 + 16 * H + H * 32 + H * H + 3 * H};
+    const char *names[5] = {"density fwd", "colour fwd", "colour bwd (data)", "density bwd (data)", "weight grads"};
+    for (int i = 0; i < 5; i++)
+        print_message("%-20s %7.2f M samples/s  %6.1f GFLOP/s\n", names[i], N / tm[i] / 1e6, 2 * macs[i] * N / tm[i] / 1e9);
+    for (int i = 0; i < 12; i++) clx_free(c, bufs[i]);
+    clx_free(c, P); clx_free(c, G);
+    free(t.P);
+    ngp_ops_free(&o);
+}
+
+int main(void) {
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_reference_fd),
+        cmocka_unit_test(test_nets_vw16),
+        cmocka_unit_test(test_nets_vw1),
+        cmocka_unit_test(test_speed),
+    };
+    return cmocka_run_group_tests_name("tinymlp", tests, NULL, NULL);
+}
