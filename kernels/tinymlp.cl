@@ -182,9 +182,10 @@ __kernel void col_bwd(const uint N, const uint nreal, const uint ld, __global co
 
 // ---------------------------------------------------------------------------
 // weight gradients: part[(c*M + m)*K + k] = sum_{n in chunk c} A[m*ld + n] B[k*ld + n]
-// (chunk c = samples [c*chunk, min(N, (c+1)*chunk)), chunk a multiple of VW).
-// Global size (ceil(K/4), ceil(M/4), chunks); a work-item owns a 4 x 4 tile.
-__kernel void wgrad(const uint N, const uint ld, const uint M, const uint K, __global const float *restrict A,
+// (chunk c = samples [c*chunk, min(N, (c+1)*chunk)), chunk a multiple of VW; N a
+// multiple of VW; A's samples >= nreal count as zero). Global size (ceil(K/4),
+// ceil(M/4), chunks); a work-item owns a 4 x 4 tile.
+__kernel void wgrad(const uint N, const uint nreal, const uint ld, const uint M, const uint K, __global const float *restrict A,
                     __global const float *restrict B, const uint chunk, __global float *restrict part) {
     uint k0 = get_global_id(0) * 4, m0 = get_global_id(1) * 4, c = get_global_id(2);
     if (k0 >= K || m0 >= M) return;
@@ -199,7 +200,8 @@ __kernel void wgrad(const uint N, const uint ld, const uint M, const uint K, __g
         for (int j = 0; j < 4; j++) acc[i][j] = (vf)0.0f;
     for (uint n = n0; n < n1; n += VW) {
         vf av[4], bv[4];
-        for (int u = 0; u < 4; u++) { av[u] = VLD(a[u] + n); bv[u] = VLD(b[u] + n); }
+        vi real = (vi)(LANES + (int)n) < (vi)(int)nreal;
+        for (int u = 0; u < 4; u++) { av[u] = select((vf)0.0f, VLD(a[u] + n), real); bv[u] = VLD(b[u] + n); }
         for (int i = 0; i < 4; i++)
             for (int j = 0; j < 4; j++) acc[i][j] = fma(av[i], bv[j], acc[i][j]);
     }

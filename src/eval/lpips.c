@@ -14,7 +14,7 @@
 #define STR_(x) #x
 #define STR(x) STR_(x)
 #define CONV_OCT 8 /* output channels per work-item in conv2d_relu (float8) */
-#define CONV_PX 16  /* pixels per work-item in conv2d_relu */
+#define CONV_PX LPIPS_CONV_PX
 
 // --- the two trunks ---------------------------------------------------------------------
 

@@ -25,6 +25,7 @@ enum { LPIPS_ALEX = 0, LPIPS_VGG = 1, LPIPS_NNETS = 2 };
 #define LPIPS_TAPS 5
 #define LPIPS_MAXCONV 13
 #define LPIPS_ENV "CLNERF_LPIPS_WEIGHTS"
+#define LPIPS_CONV_PX 8 /* output pixels per work-item of conv2d_relu (its global size 0 is ceil(OW / 8)) */
 
 // --- the two trunks -------------------------------------------------------------------
 

@@ -255,12 +255,12 @@ void ngp_col_bwd(NgpOps *o, int N, int ld, cl_mem dlogit, cl_mem dsig, cl_mem h1
 void ngp_wgrad(NgpOps *o, int N, int ld, int M, int K, cl_mem A, cl_mem B, DevPtr grad) {
     if (N <= 0) return;
     Clx *c = o->c;
-    cl_uint n = padded(o, N), l = (cl_uint)ld, m = (cl_uint)M, kk = (cl_uint)K, ch = NGP_WCHUNK;
+    cl_uint n = padded(o, N), nr = (cl_uint)N, l = (cl_uint)ld, m = (cl_uint)M, kk = (cl_uint)K, ch = NGP_WCHUNK;
     cl_uint nch = (n + ch - 1) / ch, mk = m * kk;
     scratch(c, &o->part, &o->part_cap, (size_t)nch * mk * sizeof(float));
     cl_kernel k = o->wgrad;
-    CLX_ARG(k, 0, n); CLX_ARG(k, 1, l); CLX_ARG(k, 2, m); CLX_ARG(k, 3, kk); CLX_ARG(k, 4, A); CLX_ARG(k, 5, B);
-    CLX_ARG(k, 6, ch); CLX_ARG(k, 7, o->part);
+    CLX_ARG(k, 0, n); CLX_ARG(k, 1, nr); CLX_ARG(k, 2, l); CLX_ARG(k, 3, m); CLX_ARG(k, 4, kk); CLX_ARG(k, 5, A);
+    CLX_ARG(k, 6, B); CLX_ARG(k, 7, ch); CLX_ARG(k, 8, o->part);
     size_t g[3] = {(size_t)(K + 3) / 4, (size_t)(M + 3) / 4, nch}, loc[3] = {1, 1, 1};
     clx_run(c, k, 3, g, loc);
     cl_kernel s = o->wsum;

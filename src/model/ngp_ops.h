@@ -117,8 +117,7 @@ void ngp_col_fwd(NgpOps *o, int N, int ld, cl_mem cin, cl_mem P, const NgpNet *w
 void ngp_col_bwd(NgpOps *o, int N, int ld, cl_mem dlogit, cl_mem dsig, cl_mem h1, cl_mem h2, cl_mem P,
                  const NgpNet *w, cl_mem dh1, cl_mem dh2, cl_mem dgeo);
 /* grad (M x K) += A^T B over n < N: A rows 0..M-1, B rows 0..K-1 (leading dim ld),
- * as fixed chunks of NGP_WCHUNK samples summed in order. Rows N..pad(N, vw) of A
- * must be zero (the backward kernels make them so). */
+ * as fixed chunks of NGP_WCHUNK samples summed in order (samples >= N of A count as 0). */
 void ngp_wgrad(NgpOps *o, int N, int ld, int M, int K, cl_mem A, cl_mem B, DevPtr grad);
 
 // ---------------------------------------------------------------------------
