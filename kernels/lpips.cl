@@ -12,7 +12,7 @@
 #define CONV_S 1   /* stride (alex's first conv: 4) */
 #endif
 #ifndef CONV_PX
-#define CONV_PX 8  /* adjacent output pixels per work-item */
+#define CONV_PX 8  /* adjacent output pixels per work-item: 1, 2, 4 or 8 */
 #endif
 #define CONV_OCT 8 /* output channels per work-item (float8 accumulators) */
 
@@ -42,6 +42,29 @@ __kernel void pad_input(__global const float *in, __global float *out, const int
     out[((size_t)z * PH + y) * PW + x] = inside ? v : 0.0f;
 }
 
+/* The pixel tile, unrolled by hand (no private arrays: cheap for interpreters too). */
+#if CONV_PX == 8
+#define CONV_TILE(M) M(0) M(1) M(2) M(3) M(4) M(5) M(6) M(7)
+#elif CONV_PX == 4
+#define CONV_TILE(M) M(0) M(1) M(2) M(3)
+#elif CONV_PX == 2
+#define CONV_TILE(M) M(0) M(1)
+#elif CONV_PX == 1
+#define CONV_TILE(M) M(0)
+#else
+#error "CONV_PX must be 1, 2, 4 or 8"
+#endif
+#define CONV_DECL(j) float8 acc##j = b;
+#define CONV_FMA(j) acc##j = fma((float8)(row[(j) * CONV_S + kx]), w, acc##j);
+#define CONV_STORE(j) if (ox0 + (j) < OW) store_relu8(dst + (j), ohw, acc##j);
+
+/* dst[k * stride] = max(v.sk, 0) for k < 8 */
+inline void store_relu8(__global float *dst, size_t stride, float8 v) {
+    v = fmax(v, (float8)(0.0f));
+    dst[0] = v.s0; dst[stride] = v.s1; dst[2 * stride] = v.s2; dst[3 * stride] = v.s3;
+    dst[4 * stride] = v.s4; dst[5 * stride] = v.s5; dst[6 * stride] = v.s6; dst[7 * stride] = v.s7;
+}
+
 /* out (N, OC, OH, OW) = relu(bias[oc] + sum_{ic, ky, kx} w[oc][ic][ky][kx] *
  *                       pin[n][ic][oy*S + ky][ox*S + kx])
  * with pin (N, IC, PH, PW) the zero-padded input (pad_input). wt is repacked as
@@ -55,8 +78,7 @@ __kernel void conv2d_relu(__global const float *pin, __global const float *wt, _
     if (ox0 >= OW || oy >= OH) return;
     int ngrp = OC / CONV_OCT, n = z / ngrp, oc0 = (z - n * ngrp) * CONV_OCT;
     float8 b = vload8(0, bias + oc0);
-    float8 acc[CONV_PX];
-    for (int j = 0; j < CONV_PX; j++) acc[j] = b;
+    CONV_TILE(CONV_DECL)
     size_t plane = (size_t)PH * PW;
     __global const float *src = pin + (size_t)n * IC * plane + (size_t)(oy * CONV_S) * PW + ox0 * CONV_S;
     __global const float *wp = wt + oc0;
@@ -65,18 +87,13 @@ __kernel void conv2d_relu(__global const float *pin, __global const float *wt, _
             __global const float *row = src + ky * PW;
             for (int kx = 0; kx < CONV_K; kx++, wp += OC) {
                 float8 w = vload8(0, wp);
-                for (int j = 0; j < CONV_PX; j++) acc[j] = fma((float8)(row[j * CONV_S + kx]), w, acc[j]);
+                CONV_TILE(CONV_FMA)
             }
         }
     }
     size_t ohw = (size_t)OH * OW;
     __global float *dst = out + ((size_t)n * OC + oc0) * ohw + (size_t)oy * OW + ox0;
-    for (int j = 0; j < CONV_PX; j++) {
-        if (ox0 + j >= OW) break;
-        float8 v = fmax(acc[j], (float8)(0.0f));
-        dst[j] = v.s0; dst[j + ohw] = v.s1; dst[j + 2 * ohw] = v.s2; dst[j + 3 * ohw] = v.s3;
-        dst[j + 4 * ohw] = v.s4; dst[j + 5 * ohw] = v.s5; dst[j + 6 * ohw] = v.s6; dst[j + 7 * ohw] = v.s7;
-    }
+    CONV_TILE(CONV_STORE)
 }
 
 /* out (NC, OH, OW) = max over the K x K window at (oy*S, ox*S) of in (NC, IH, IW).

@@ -9,7 +9,9 @@
  *
  * Layouts (feature-major): row f of sample n at buf[f*ld + n]. A work-item takes
  * VW consecutive samples as one vector (VW = 16 on a CPU, 1 on a GPU); N is padded
- * to a multiple of VW by the caller and every row below it must hold finite values. */
+ * to a multiple of VW by the caller and every row below it must hold finite values.
+ * Vectors are accessed through aligned pointers (vload16/vstore16 are split into
+ * 128-bit pieces by PoCL): buffers start at offset 0 and ld is a multiple of 64. */
 
 #ifndef VW
 #define VW 16
@@ -37,53 +39,68 @@ inline float vsum(vf v) { return v; }
 typedef float4 vf;
 typedef int4 vi;
 #define LANES ((int4)(0, 1, 2, 3))
-#define VLD(p) vload4(0, (p))
-#define VST(v, p) vstore4((v), 0, (p))
+#define VLD(p) (*(__global const vf *)(p))
+#define VST(v, p) (*(__global vf *)(p) = (v))
 inline float vsum(vf v) { float2 a = v.lo + v.hi; return a.x + a.y; }
 #elif VW == 8
 typedef float8 vf;
 typedef int8 vi;
 #define LANES ((int8)(0, 1, 2, 3, 4, 5, 6, 7))
-#define VLD(p) vload8(0, (p))
-#define VST(v, p) vstore8((v), 0, (p))
+#define VLD(p) (*(__global const vf *)(p))
+#define VST(v, p) (*(__global vf *)(p) = (v))
 inline float vsum(vf v) { float4 a = v.lo + v.hi; float2 b = a.lo + a.hi; return b.x + b.y; }
 #elif VW == 16
 typedef float16 vf;
 typedef int16 vi;
 #define LANES ((int16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15))
-#define VLD(p) vload16(0, (p))
-#define VST(v, p) vstore16((v), 0, (p))
+#define VLD(p) (*(__global const vf *)(p))
+#define VST(v, p) (*(__global vf *)(p) = (v))
 inline float vsum(vf v) { float8 a = v.lo + v.hi; float4 b = a.lo + a.hi; float2 c = b.lo + b.hi; return c.x + c.y; }
 #else
 #error "VW must be 1, 4, 8 or 16"
 #endif
 
-/* dReLU: a where the ReLU output h is positive, else 0 */
-#define RELU_GRAD(a, h) select((vf)0.0f, (a), (vi)((h) > (vf)0.0f))
+/* dReLU: a where the ReLU output h (>= +0: the forward adds +0 to fmax's result) is
+ * positive, else 0: integer ops on the bits (-bits(h) >> 31 is all ones iff h > 0).
+ * Not a compare, fmin or select: PoCL splits those into 128-bit pieces for float16. */
+#define RELU_GRAD(a, h) AS_VF(AS_VI(a) & ((-AS_VI(h)) >> 31))
+#if VW == 1
+#define VMASK(c) (-(int)(c))
+#define AS_VF as_float
+#define AS_VI as_int
+#else
+#define VMASK(c) (c)
+#define AS_VF CN_CAT(as_float, VW)
+#define AS_VI CN_CAT(as_int, VW)
+#endif
+#define CN_CAT_(a, b) a##b
+#define CN_CAT(a, b) CN_CAT_(a, b)
+/* v where the lane's sample index is below nreal, else 0 */
+#define LANE_MASK(v, n, nreal) AS_VF(AS_VI(v) & VMASK((vi)(LANES + (int)(n)) < (vi)(int)(nreal)))
 
 // ---------------------------------------------------------------------------
 // y[j] = act(sum_k W[j*K + k] x[k]) for j < M (M a multiple of JB)
 #define DENSE_FWD(y, W, x, M, K, RELU)                                       \
     for (int j = 0; j < (M); j += JB) {                                      \
         vf acc[JB];                                                          \
-        for (int u = 0; u < JB; u++) acc[u] = (vf)0.0f;                      \
-        for (int k = 0; k < (K); k++) {                                      \
+        _Pragma("unroll") for (int u = 0; u < JB; u++) acc[u] = (vf)0.0f;    \
+        _Pragma("unroll") for (int k = 0; k < (K); k++) {                    \
             vf xk_ = (x)[k];                                                 \
-            for (int u = 0; u < JB; u++) acc[u] = fma((vf)((W)[(j + u) * (K) + k]), xk_, acc[u]); \
+            _Pragma("unroll") for (int u = 0; u < JB; u++) acc[u] = fma((vf)((W)[(j + u) * (K) + k]), xk_, acc[u]); \
         }                                                                    \
-        for (int u = 0; u < JB; u++) (y)[j + u] = (RELU) ? fmax(acc[u], (vf)0.0f) : acc[u]; \
+        _Pragma("unroll") for (int u = 0; u < JB; u++) (y)[j + u] = (RELU) ? fmax(acc[u], (vf)0.0f) + 0.0f : acc[u]; \
     }
 
 // dx[k] = sum_j W[j*K + k] dy[j] for k < K (K a multiple of JB)
 #define DENSE_BWD(dx, W, dy, M, K)                                           \
     for (int k = 0; k < (K); k += JB) {                                      \
         vf acc[JB];                                                          \
-        for (int u = 0; u < JB; u++) acc[u] = (vf)0.0f;                      \
-        for (int j = 0; j < (M); j++) {                                      \
+        _Pragma("unroll") for (int u = 0; u < JB; u++) acc[u] = (vf)0.0f;    \
+        _Pragma("unroll") for (int j = 0; j < (M); j++) {                    \
             vf dyj_ = (dy)[j];                                               \
-            for (int u = 0; u < JB; u++) acc[u] = fma((vf)((W)[j * (K) + k + u]), dyj_, acc[u]); \
+            _Pragma("unroll") for (int u = 0; u < JB; u++) acc[u] = fma((vf)((W)[j * (K) + k + u]), dyj_, acc[u]); \
         }                                                                    \
-        for (int u = 0; u < JB; u++) (dx)[k + u] = acc[u];                   \
+        _Pragma("unroll") for (int u = 0; u < JB; u++) (dx)[k + u] = acc[u]; \
     }
 
 // ---------------------------------------------------------------------------
@@ -94,11 +111,14 @@ __kernel void dens_fwd(const uint N, const uint ld, __global const float *restri
     uint n = get_global_id(0) * VW;
     if (n >= N) return;
     vf x[DIN], h[HID], y[DOUT];
+#pragma unroll
     for (int k = 0; k < DIN; k++) x[k] = VLD(enc + k * ld + n);
     DENSE_FWD(h, P + w0, x, HID, DIN, 1);
     if (store)
+#pragma unroll
         for (int j = 0; j < HID; j++) VST(h[j], hid + j * ld + n);
     DENSE_FWD(y, P + w1, h, DOUT, HID, 0);
+#pragma unroll
     for (int o = 0; o < DOUT; o++) VST(y[o], out + o * ld + n);
 }
 
@@ -109,13 +129,16 @@ __kernel void dens_bwd(const uint N, const uint ld, __global const float *restri
     uint n = get_global_id(0) * VW;
     if (n >= N) return;
     vf g[DOUT], dh[HID], dx[DIN];
+#pragma unroll
     for (int o = 0; o < DOUT; o++) g[o] = VLD(dout + o * ld + n);
     DENSE_BWD(dh, P + w1, g, DOUT, HID);
+#pragma unroll
     for (int j = 0; j < HID; j++) {
         dh[j] = RELU_GRAD(dh[j], VLD(hid + j * ld + n));
         VST(dh[j], dhid + j * ld + n);
     }
     DENSE_BWD(dx, P + w0, dh, HID, DIN);
+#pragma unroll
     for (int k = 0; k < DIN; k++) VST(dx[k], denc + k * ld + n);
 }
 
@@ -128,16 +151,21 @@ __kernel void col_fwd(const uint N, const uint ld, __global const float *restric
     uint n = get_global_id(0) * VW;
     if (n >= N) return;
     vf x[CIN], a[HID], b[HID];
+#pragma unroll
     for (int k = 0; k < CIN; k++) x[k] = VLD(cin + k * ld + n);
     DENSE_FWD(a, P + w0, x, HID, CIN, 1);
     if (store)
+#pragma unroll
         for (int j = 0; j < HID; j++) VST(a[j], h1 + j * ld + n);
     DENSE_FWD(b, P + w1, a, HID, HID, 1);
     if (store)
+#pragma unroll
         for (int j = 0; j < HID; j++) VST(b[j], h2 + j * ld + n);
     __global const float *W2 = P + w2;
+#pragma unroll
     for (int o = 0; o < COUT; o++) {
         vf acc = (vf)0.0f;
+#pragma unroll
         for (int j = 0; j < HID; j++) acc = fma((vf)W2[o * HID + j], b[j], acc);
         VST(1.0f / (1.0f + exp(-acc)), rgb + o * ld + n);
     }
@@ -154,28 +182,36 @@ __kernel void col_bwd(const uint N, const uint nreal, const uint ld, __global co
     uint n = get_global_id(0) * VW;
     if (n >= N) return;
     vf g[4], db[HID], da[HID];
-    vi real = (vi)(LANES + (int)n) < (vi)(int)nreal;
-    for (int o = 0; o < COUT; o++) g[o] = select((vf)0.0f, VLD(dlogit + o * ld + n), real);
-    g[3] = select((vf)0.0f, VLD(dsig + n), real);
+#pragma unroll
+    for (int o = 0; o < COUT; o++) g[o] = LANE_MASK(VLD(dlogit + o * ld + n), n, nreal);
+    g[3] = LANE_MASK(VLD(dsig + n), n, nreal);
     __global const float *W2 = P + w2;
+#pragma unroll
     for (int j = 0; j < HID; j++) {
         vf acc = (vf)0.0f;
+#pragma unroll
         for (int o = 0; o < COUT; o++) acc = fma((vf)W2[o * HID + j], g[o], acc);
         db[j] = RELU_GRAD(acc, VLD(h2 + j * ld + n));
         VST(db[j], dh2 + j * ld + n);
     }
     DENSE_BWD(da, P + w1, db, HID, HID);
+#pragma unroll
     for (int j = 0; j < HID; j++) {
         da[j] = RELU_GRAD(da[j], VLD(h1 + j * ld + n));
         VST(da[j], dh1 + j * ld + n);
     }
     __global const float *W0 = P + w0;
-    for (int k = 0; k < GEO; k += JB) {
+        for (int k = 0; k < GEO; k += JB) {
         vf acc[JB];
+#pragma unroll
         for (int u = 0; u < JB; u++) acc[u] = (vf)0.0f;
-        for (int j = 0; j < HID; j++)
+#pragma unroll
+        for (int j = 0; j < HID; j++) {
+#pragma unroll
             for (int u = 0; u < JB; u++) acc[u] = fma((vf)W0[j * CIN + k + u], da[j], acc[u]);
+        }
         if (k == 0) acc[0] += g[3];
+#pragma unroll
         for (int u = 0; u < JB; u++) VST(acc[u], dgeo + (k + u) * ld + n);
     }
 }
@@ -191,22 +227,29 @@ __kernel void wgrad(const uint N, const uint nreal, const uint ld, const uint M,
     if (k0 >= K || m0 >= M) return;
     uint n0 = c * chunk, n1 = min(N, n0 + chunk);
     __global const float *a[4], *b[4];
+#pragma unroll
     for (int u = 0; u < 4; u++) {
         a[u] = A + (size_t)min(m0 + u, M - 1) * ld;
         b[u] = B + (size_t)min(k0 + u, K - 1) * ld;
     }
     vf acc[4][4];
+#pragma unroll
     for (int i = 0; i < 4; i++)
+#pragma unroll
         for (int j = 0; j < 4; j++) acc[i][j] = (vf)0.0f;
     for (uint n = n0; n < n1; n += VW) {
         vf av[4], bv[4];
-        vi real = (vi)(LANES + (int)n) < (vi)(int)nreal;
-        for (int u = 0; u < 4; u++) { av[u] = select((vf)0.0f, VLD(a[u] + n), real); bv[u] = VLD(b[u] + n); }
+#pragma unroll
+        for (int u = 0; u < 4; u++) { av[u] = LANE_MASK(VLD(a[u] + n), n, nreal); bv[u] = VLD(b[u] + n); }
+#pragma unroll
         for (int i = 0; i < 4; i++)
+#pragma unroll
             for (int j = 0; j < 4; j++) acc[i][j] = fma(av[i], bv[j], acc[i][j]);
     }
     __global float *p = part + (size_t)c * M * K;
+#pragma unroll
     for (int i = 0; i < 4; i++)
+#pragma unroll
         for (int j = 0; j < 4; j++)
             if (m0 + i < M && k0 + j < K) p[(m0 + i) * K + k0 + j] = vsum(acc[i][j]);
 }

@@ -70,7 +70,7 @@ static void test_quick_json_complete(void **state) {
     /* every expected row is there */
     const char *fixed[] = {"device copy_f32x4", "sgemm n^3", "encode points (L=10)", "encode dirs (L=4)",
                            "sample stratified", "sample pdf + merge (128)", "render fwd", "render bwd",
-                           "mse loss + gradient", "adam", "peak resident memory"};
+                           "mse loss + gradient", "adam", "peak resident memory", "mlp vanilla network"};
     for (size_t k = 0; k < sizeof fixed / sizeof fixed[0]; k++)
         if (!find_row(rows, fixed[k])) fail_msg("row '%s' is missing", fixed[k]);
     const char *prods[] = {"fwd", "dX", "dW"};
@@ -120,8 +120,10 @@ static void test_bad_options(void **state) {
     assert_non_null(strstr(out, "--only 'nothing'"));
     assert_int_equal(th_run_cli("bench --help", out, sizeof out), 0);
     assert_non_null(strstr(out, "usage: clnerf bench"));
+    char args[1024];
+    snprintf(args, sizeof args, "bench --only memory --json %s/bad.json", th_tmpdir());
     setenv("CLNERF_MLP_OPTS", "-DMLP_PB=100", 1);
-    int rc = th_run_cli("bench --only mlp --quick --reps 1 --samples 64", out, sizeof out);
+    int rc = th_run_cli(args, out, sizeof out);
     unsetenv("CLNERF_MLP_OPTS");
     assert_int_equal(rc, 2);
     assert_non_null(strstr(out, "CLNERF_MLP_OPTS"));

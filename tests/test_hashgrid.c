@@ -20,7 +20,7 @@ typedef struct Case {
 static void case_make(Case *t, int L, int log2T, int nmin, int nmax, int N, uint32_t seed) {
     assert_int_equal(ngp_grid_init(&t->g, L, log2T, nmin, nmax), 0);
     t->N = N;
-    t->ld = (int)ngp_pad((size_t)N);
+    t->ld = (int)ngp_ld((size_t)N);
     size_t nt = t->g.n_entries * 2;
     t->x01 = calloc((size_t)3 * t->ld, sizeof(float));
     t->table = malloc(nt * sizeof(float));

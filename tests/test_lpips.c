@@ -26,13 +26,14 @@
 static void test_conv(void **state) {
     (void)state;
     Clx *c = th_cl();
-    const int cfg[][4] = {{11, 4, 2, 3}, {5, 1, 2, 16}, {3, 1, 1, 24}, {3, 1, 0, 8}}; /* k, s, p, ic */
+    /* k, s, p, ic, pixel tile */
+    const int cfg[][5] = {{11, 4, 2, 3, 8}, {11, 4, 2, 3, 1}, {5, 1, 2, 16, 4}, {3, 1, 1, 24, 8}, {3, 1, 0, 8, 2}};
     char opts[160];
-    cl_kernel kp = clx_kernel(c, "lpips.cl", "pad_input", lpips_conv_opts(opts, sizeof opts, 3, 1));
+    cl_kernel kp = clx_kernel(c, "lpips.cl", "pad_input", lpips_conv_opts(opts, sizeof opts, 3, 1, 8));
     for (size_t t = 0; t < sizeof cfg / sizeof cfg[0]; t++) {
-        int k = cfg[t][0], s = cfg[t][1], p = cfg[t][2], ic = cfg[t][3], oc = 16;
+        int k = cfg[t][0], s = cfg[t][1], p = cfg[t][2], ic = cfg[t][3], px = cfg[t][4], oc = 16;
         int ih = th_small() ? 13 : 29, iw = th_small() ? 15 : 37, oh, ow, ph, pw;
-        lpips_conv_geometry(ih, iw, k, s, p, &oh, &ow, &ph, &pw);
+        lpips_conv_geometry(ih, iw, k, s, p, px, &oh, &ow, &ph, &pw);
         size_t nin = (size_t)ic * ih * iw, nw = (size_t)oc * ic * k * k, nout = (size_t)oc * oh * ow;
         float *in = malloc(2 * nin * 4), *w = malloc(nw * 4), *wt = malloc(nw * 4), *b = malloc(oc * 4);
         float *got = malloc(2 * nout * 4), *ref = malloc(2 * nout * 4);
@@ -48,15 +49,15 @@ static void test_conv(void **state) {
         CLX_ARG(kp, 4, ph); CLX_ARG(kp, 5, pw); CLX_ARG(kp, 6, p);
         size_t gp[3] = {(size_t)pw, (size_t)ph, (size_t)2 * ic};
         clx_run(c, kp, 3, gp, NULL);
-        cl_kernel kk = clx_kernel(c, "lpips.cl", "conv2d_relu", lpips_conv_opts(opts, sizeof opts, k, s));
+        cl_kernel kk = clx_kernel(c, "lpips.cl", "conv2d_relu", lpips_conv_opts(opts, sizeof opts, k, s, px));
         CLX_ARG(kk, 0, dpad); CLX_ARG(kk, 1, dw); CLX_ARG(kk, 2, db); CLX_ARG(kk, 3, dout);
         CLX_ARG(kk, 4, ic); CLX_ARG(kk, 5, ph); CLX_ARG(kk, 6, pw); CLX_ARG(kk, 7, oc);
         CLX_ARG(kk, 8, oh); CLX_ARG(kk, 9, ow);
-        size_t g[3] = {(size_t)(ow + LPIPS_CONV_PX - 1) / LPIPS_CONV_PX, (size_t)oh, 2 * oc / 8};
+        size_t g[3] = {(size_t)(ow + px - 1) / px, (size_t)oh, 2 * oc / 8};
         clx_run(c, kk, 3, g, NULL);
         clx_read(c, dout, got, 2 * nout * 4);
         char what[64];
-        snprintf(what, sizeof what, "conv k%d s%d p%d (%dx%d)", k, s, p, ow, oh);
+        snprintf(what, sizeof what, "conv k%d s%d p%d tile %d (%dx%d)", k, s, p, px, ow, oh);
         assert_true(th_allclose(what, got, ref, 2 * nout, 1e-5, 1e-5));
         clx_free(c, din); clx_free(c, dw); clx_free(c, db); clx_free(c, dout); clx_free(c, dpad);
         free(in); free(w); free(wt); free(b); free(got); free(ref);
@@ -67,7 +68,7 @@ static void test_pool_prep_tap(void **state) {
     (void)state;
     Clx *c = th_cl();
     char opts[160];
-    lpips_conv_opts(opts, sizeof opts, 3, 1);
+    lpips_conv_opts(opts, sizeof opts, 3, 1, 8);
     /* max-pool 3/2 and 2/2 on (2*5, 15, 12) */
     const int pk[2][2] = {{3, 2}, {2, 2}};
     int nc = 10, ih = 15, iw = 12;

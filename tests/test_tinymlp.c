@@ -5,6 +5,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "harness.h"
 #include "model/ngp_ops.h"
@@ -80,7 +81,7 @@ static void check_nets(int vw) {
     assert_int_equal(ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, vw), 0);
     Nets t;
     nets_make(&t, 32, 5);
-    int N = th_small() ? 40 : 1000, ld = (int)ngp_pad((size_t)N), din = t.din;
+    int N = th_small() ? 40 : 1000, ld = (int)ngp_ld((size_t)N), din = t.din;
     size_t f = sizeof(float), L = (size_t)ld;
     float *enc = malloc(din * L * f), *sh = malloc(16 * L * f);
     float *dlogit = malloc(3 * L * f), *dsig = malloc(L * f);
@@ -236,7 +237,7 @@ static void test_speed(void **state) {
     assert_int_equal(ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, 0), 0);
     Nets t;
     nets_make(&t, 32, 5);
-    int N = 1 << 16, ld = N;
+    int N = 1 << 16, ld = (int)ngp_ld((size_t)N);
     size_t f = 4, L = (size_t)ld;
     cl_mem P = clx_alloc_copy(c, t.P, t.np * f), G = clx_alloc(c, t.np * f);
     cl_mem bufs[12];
@@ -248,32 +249,34 @@ static void test_speed(void **state) {
     clx_fill0(c, G, t.np * f);
     cl_mem enc = bufs[0], hid = bufs[1], cin = bufs[2], h1 = bufs[3], h2 = bufs[4], rgb = bufs[5], dl = bufs[6];
     cl_mem ds = bufs[7], dh1 = bufs[8], dh2 = bufs[9], dgeo = bufs[10], dhid = bufs[11];
-    double tm[6] = {0};
-    for (int rep = 0; rep < 3; rep++) {
-        double t0 = cn_now();
-        ngp_dens_fwd(&o, N, ld, enc, P, &t.w, hid, cin); clx_finish(c);
-        double t1 = cn_now();
-        ngp_col_fwd(&o, N, ld, cin, P, &t.w, h1, h2, rgb); clx_finish(c);
-        double t2 = cn_now();
-        ngp_col_bwd(&o, N, ld, dl, ds, h1, h2, P, &t.w, dh1, dh2, dgeo); clx_finish(c);
-        double t3 = cn_now();
-        ngp_dens_bwd(&o, N, ld, dgeo, hid, P, &t.w, dhid, enc); clx_finish(c);
-        double t4 = cn_now();
-        ngp_wgrad(&o, N, ld, H, 32, dhid, enc, dp(G, t.w.d0));
-        ngp_wgrad(&o, N, ld, 16, H, dgeo, hid, dp(G, t.w.d1));
-        ngp_wgrad(&o, N, ld, H, 32, dh1, cin, dp(G, t.w.c0));
-        ngp_wgrad(&o, N, ld, H, H, dh2, h1, dp(G, t.w.c1));
-        ngp_wgrad(&o, N, ld, 3, H, dl, h2, dp(G, t.w.c2)); clx_finish(c);
-        double t5 = cn_now();
-        if (rep == 0) continue; /* warm-up */
-        double d[5] = {t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4};
-        for (int i = 0; i < 5; i++) tm[i] += d[i] / 2;
-    }
+    /* best of 3 after a warm-up, wall time and the process's CPU time (the machine
+     * is shared: CPU time over the 2 cores shows what an idle machine would do) */
+    double tm[5] = {1e30, 1e30, 1e30, 1e30, 1e30}, tc[5] = {1e30, 1e30, 1e30, 1e30, 1e30};
+    for (int rep = 0; rep < 4; rep++)
+        for (int s = 0; s < 5; s++) {
+            double t0 = cn_now(), c0 = (double)clock() / CLOCKS_PER_SEC;
+            if (s == 0) ngp_dens_fwd(&o, N, ld, enc, P, &t.w, hid, cin);
+            if (s == 1) ngp_col_fwd(&o, N, ld, cin, P, &t.w, h1, h2, rgb);
+            if (s == 2) ngp_col_bwd(&o, N, ld, dl, ds, h1, h2, P, &t.w, dh1, dh2, dgeo);
+            if (s == 3) ngp_dens_bwd(&o, N, ld, dgeo, hid, P, &t.w, dhid, enc);
+            if (s == 4) {
+                ngp_wgrad(&o, N, ld, H, 32, dhid, enc, dp(G, t.w.d0));
+                ngp_wgrad(&o, N, ld, 16, H, dgeo, hid, dp(G, t.w.d1));
+                ngp_wgrad(&o, N, ld, H, 32, dh1, cin, dp(G, t.w.c0));
+                ngp_wgrad(&o, N, ld, H, H, dh2, h1, dp(G, t.w.c1));
+                ngp_wgrad(&o, N, ld, 3, H, dl, h2, dp(G, t.w.c2));
+            }
+            clx_finish(c);
+            double dw = cn_now() - t0, dc = ((double)clock() / CLOCKS_PER_SEC - c0) / c->compute_units;
+            if (rep && dw < tm[s]) tm[s] = dw;
+            if (rep && dc < tc[s]) tc[s] = dc;
+        }
     double macs[5] = {H * 32 + 16 * H, H * 32 + H * H + 3 * H, 3 * H + H * H + 16 * H, 16 * H + H * 32,
                       H * 32 + 16 * H + H * 32 + H * H + 3 * H};
     const char *names[5] = {"density fwd", "colour fwd", "colour bwd (data)", "density bwd (data)", "weight grads"};
     for (int i = 0; i < 5; i++)
-        print_message("%-20s %7.2f M samples/s  %6.1f GFLOP/s\n", names[i], N / tm[i] / 1e6, 2 * macs[i] * N / tm[i] / 1e9);
+        print_message("%-20s %7.2f M samples/s %6.1f GFLOP/s (by CPU time: %7.2f M/s %6.1f GFLOP/s)\n", names[i],
+                      N / tm[i] / 1e6, 2 * macs[i] * N / tm[i] / 1e9, N / tc[i] / 1e6, 2 * macs[i] * N / tc[i] / 1e9);
     for (int i = 0; i < 12; i++) clx_free(c, bufs[i]);
     clx_free(c, P); clx_free(c, G);
     free(t.P);

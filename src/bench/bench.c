@@ -21,13 +21,13 @@ int openblas_get_num_threads(void);
 // the vanilla model's layer shapes (nerf-pytorch: D = 8, W = 256, skips = [4])
 
 const BenchLayer bench_layers[] = {
-    {"63->256", 63, 0, 256, 1},       /* first trunk layer (encoded points) */
-    {"256->256", 256, 0, 256, 1},     /* trunk layers 1-4, 6, 7 */
-    {"63+256->256", 63, 256, 256, 1}, /* skip: cat([input_pts, h]) */
-    {"256->1", 256, 0, 1, 0},         /* sigma head */
-    {"256->256 linear", 256, 0, 256, 0}, /* feature layer (no activation) */
-    {"256+27->128", 256, 27, 128, 1}, /* view branch: cat([feature, input_views]) */
-    {"128->3", 128, 0, 3, 0},         /* rgb head */
+    {"63->256", 63, 0, 256, 1, 1},          /* first trunk layer (encoded points) */
+    {"256->256", 256, 0, 256, 1, 6},        /* trunk layers 1-4, 6, 7 */
+    {"63+256->256", 63, 256, 256, 1, 1},    /* skip: cat([input_pts, h]) */
+    {"256->1", 256, 0, 1, 0, 1},            /* sigma head */
+    {"256->256 linear", 256, 0, 256, 0, 1}, /* feature layer (no activation) */
+    {"256+27->128", 256, 27, 128, 1, 1},    /* view branch: cat([feature, input_views]) */
+    {"128->3", 128, 0, 3, 0, 1},            /* rgb head */
 };
 const int bench_nlayers = (int)(sizeof bench_layers / sizeof bench_layers[0]);
 

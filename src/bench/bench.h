@@ -68,7 +68,7 @@ void bench_hook_render(Bench *b) __attribute__((weak));
 void bench_hook_fast_mode(Bench *b) __attribute__((weak));
 
 /* The MLP layer shapes of the vanilla model: k1 (+ k2 concatenated) -> M. */
-typedef struct BenchLayer { const char *name; int k1, k2, M, relu; } BenchLayer;
+typedef struct BenchLayer { const char *name; int k1, k2, M, relu, count; } BenchLayer; /* count: layers of this shape */
 extern const BenchLayer bench_layers[];
 extern const int bench_nlayers;
 

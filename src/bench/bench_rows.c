@@ -163,6 +163,8 @@ void bench_rows_mlp(Bench *b) {
     a.dX2 = clx_alloc(c, wide * sizeof(float));
     a.dW = clx_alloc(c, (320 * 256 + 256) * sizeof(float));
     char name[80], shape[48], ref[80];
+    double flops = 0, t_ours = 0, t_blas = 0; /* one network's MLP work (all three products) */
+    int have_blas = 1;
     for (int l = 0; l < bench_nlayers; l++) {
         a.L = &bench_layers[l];
         int K = a.L->k1 + a.L->k2, M = a.L->M;
@@ -173,10 +175,19 @@ void bench_rows_mlp(Bench *b) {
             snprintf(name, sizeof name, "mlp %s %s", a.L->name, prod_names[p]);
             snprintf(ref, sizeof ref, "sgemm %s %s", a.L->name, prod_names[p]);
             const BenchRow *r = bench_find(b, ref);
-            bench_add(b, "mlp", name, shape, mlp_flops(N, K, M) / t * 1e-9, "GFLOP/s", r ? r->value : b->sgemm_peak,
+            double f = mlp_flops(N, K, M);
+            bench_add(b, "mlp", name, shape, f / t * 1e-9, "GFLOP/s", r ? r->value : b->sgemm_peak,
                       r ? "OpenBLAS sgemm (same shape)" : "OpenBLAS sgemm n^3");
+            flops += a.L->count * f;
+            t_ours += a.L->count * t;
+            if (r) t_blas += a.L->count * f / (r->value * 1e9);
+            else have_blas = 0;
         }
     }
+    snprintf(shape, sizeof shape, "N=%d, D=8 W=256 skip 4", N);
+    bench_add(b, "mlp", "mlp vanilla network", shape, flops / t_ours * 1e-9, "GFLOP/s",
+              have_blas ? flops / t_blas * 1e-9 : b->sgemm_peak,
+              have_blas ? "OpenBLAS sgemm (same products)" : "OpenBLAS sgemm n^3");
     clx_free(c, a.x1); clx_free(c, a.x2); clx_free(c, a.W); clx_free(c, a.dY); clx_free(c, a.Y);
     clx_free(c, a.dX1); clx_free(c, a.dX2); clx_free(c, a.dW);
 }

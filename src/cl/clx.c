@@ -391,7 +391,42 @@ void clx_copy_region(Clx *c, cl_mem dst, size_t dst_off, cl_mem src, size_t src_
     if (bytes) CL_CHECK(clEnqueueCopyBuffer(c->q, src, dst, src_off, dst_off, bytes, 0, NULL, NULL));
 }
 
+// CLNERF_PROFILE=1: wait for every launch and print the time per kernel at exit
+// (a development aid: it serialises the queue, so totals exceed the real step time).
+#define PROF_MAX 128
+static struct { char name[64]; double s; long n; } g_prof[PROF_MAX];
+static int g_nprof = -1;
+
+static void prof_print(void) {
+    double tot = 0;
+    for (int i = 0; i < g_nprof; i++) tot += g_prof[i].s;
+    fprintf(stderr, "kernel profile (CLNERF_PROFILE): %.3f s in all\n", tot);
+    for (int i = 0; i < g_nprof; i++)
+        fprintf(stderr, "  %-32s %8ld launches %9.3f s %5.1f%%\n", g_prof[i].name, g_prof[i].n, g_prof[i].s,
+                100.0 * g_prof[i].s / (tot > 0 ? tot : 1));
+}
+
+static void prof_add(cl_kernel k, double s) {
+    char name[64] = "?";
+    clGetKernelInfo(k, CL_KERNEL_FUNCTION_NAME, sizeof name, name, NULL);
+    int i;
+    for (i = 0; i < g_nprof; i++) if (!strcmp(g_prof[i].name, name)) break;
+    if (i == g_nprof) {
+        if (g_nprof == PROF_MAX) return;
+        snprintf(g_prof[g_nprof++].name, 64, "%s", name);
+    }
+    g_prof[i].s += s;
+    g_prof[i].n++;
+}
+
 void clx_run(Clx *c, cl_kernel k, cl_uint dim, const size_t *global, const size_t *local) {
+    if (g_nprof < 0) {
+        const char *e = getenv("CLNERF_PROFILE");
+        g_nprof = (e && e[0] == '1') ? 0 : -2;
+        if (g_nprof == 0) atexit(prof_print);
+    }
+    double t0 = 0;
+    if (g_nprof >= 0) { clFinish(c->q); t0 = cn_now(); }
     size_t g[3];
     for (cl_uint i = 0; i < dim; i++) {
         g[i] = global[i];
@@ -399,6 +434,7 @@ void clx_run(Clx *c, cl_kernel k, cl_uint dim, const size_t *global, const size_
         if (g[i] == 0) return;
     }
     CL_CHECK(clEnqueueNDRangeKernel(c->q, k, dim, NULL, g, local, 0, NULL, NULL));
+    if (g_nprof >= 0) { clFinish(c->q); prof_add(k, cn_now() - t0); }
 }
 
 void clx_run1(Clx *c, cl_kernel k, size_t n, size_t local) {

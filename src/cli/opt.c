@@ -166,8 +166,18 @@ int opt_parse_file(const OptGroup *g, int ng, const char *path) {
         if (save) *save++ = 0;
         lineno++;
         /* a comment starts at a '#' at the line's start or after whitespace
-         * (so a path like data/scene#2 survives) */
-        for (char *h = line; *h; h++)
+         * (so a path like data/scene#2 survives), but not inside a value quoted
+         * as "..." or '...' (opt_print quotes values that hold such a '#') */
+        char *from = line, *eqq = strchr(line, '=');
+        for (char *h = line; eqq && h < eqq; h++)
+            if (*h == '#' && (h == line || isspace((unsigned char)h[-1]))) { eqq = NULL; break; }
+        if (eqq) {
+            char *v = eqq + 1;
+            while (*v == ' ' || *v == '\t') v++;
+            char *close = (*v == '"' || *v == '\'') ? strchr(v + 1, *v) : NULL;
+            if (close) from = close + 1;
+        }
+        for (char *h = from; *h; h++)
             if (*h == '#' && (h == line || isspace((unsigned char)h[-1]))) { *h = 0; break; }
         char *l = trim(line);
         if (!*l) continue;
@@ -242,8 +252,25 @@ const char *opt_format(const OptDef *d, const void *base, char *buf, size_t n) {
     return buf;
 }
 
+/* The quote character a text value needs to read back unchanged from a config file
+ * (surrounding whitespace, a '#' that would start a comment, or quotes of its own
+ * at both ends), or 0 when it needs none (or cannot be quoted: it holds both). */
+static int quote_for(const char *s) {
+    size_t n = strlen(s);
+    int need = n && (isspace((unsigned char)s[0]) || isspace((unsigned char)s[n - 1]));
+    need |= n >= 2 && (s[0] == '"' || s[0] == '\'') && s[n - 1] == s[0];
+    for (size_t i = 0; i < n && !need; i++) need = s[i] == '#' && (i == 0 || isspace((unsigned char)s[i - 1]));
+    if (!need) return 0;
+    return !strchr(s, '"') ? '"' : !strchr(s, '\'') ? '\'' : 0;
+}
+
 void opt_print(FILE *f, const OptGroup *g, int ng) {
     char buf[OPT_STRLEN + 32];
     for (int i = 0; i < ng; i++)
-        for (const OptDef *d = g[i].defs; d->name; d++) fprintf(f, "%s = %s\n", d->name, opt_format(d, g[i].base, buf, sizeof buf));
+        for (const OptDef *d = g[i].defs; d->name; d++) {
+            opt_format(d, g[i].base, buf, sizeof buf);
+            int q = d->type == OPT_STR ? quote_for(buf) : 0;
+            if (q) fprintf(f, "%s = %c%s%c\n", d->name, q, buf, q);
+            else fprintf(f, "%s = %s\n", d->name, buf);
+        }
 }

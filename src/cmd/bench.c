@@ -81,6 +81,7 @@ int cmd_bench(int argc, char **argv) {
     Clx c;
     int rc = clx_open(&c, g_o.device);
     if (rc) { cn_report(); return rc; }
+    mlp_tune(&c); /* checks $CLNERF_MLP_OPTS before anything runs */
     Bench b = {.c = &c, .quick = g_o.quick, .only = g_o.only[0] ? g_o.only : NULL};
     b.reps = g_o.reps ? g_o.reps : (b.quick ? 3 : 5);
     b.N = g_o.samples ? g_o.samples : (b.quick ? 16384 : 65536);

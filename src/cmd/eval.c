@@ -1,15 +1,150 @@
-/* eval.c - `clnerf eval`. */
+/* eval.c - `clnerf eval`: scores a directory of rendered views against a scene's ground
+ * truth (PSNR, SSIM, LPIPS; depth errors where both sides have depth), scores a run's
+ * renders (--run), or prints the markdown table comparing runs (--table). The scoring is
+ * src/eval/eval.h. */
+#include <stdlib.h>
 #include <string.h>
 
+#include "../cl/clx.h"
+#include "../cli/opt.h"
+#include "../eval/eval.h"
+#include "../eval/lpips.h"
+#include "../scene/scene.h"
 #include "../util/util.h"
 #include "cmd.h"
 
-void help_eval(FILE *f) { fprintf(f, "usage: clnerf eval ...\n(not built yet in this version)\n"); }
+typedef struct {
+    char pred[OPT_STRLEN], gt[OPT_STRLEN], split[OPT_STRLEN], json[OPT_STRLEN], csv[OPT_STRLEN];
+    char lpips_net[OPT_STRLEN], lpips_weights[OPT_STRLEN], device[OPT_STRLEN], run[OPT_STRLEN], data[OPT_STRLEN];
+    char dataset_type[OPT_STRLEN];
+    int every, white_bkgd, downscale, test_every, quiet;
+} EvalCli;
+
+static const OptDef eval_defs[] = {
+    OPT_S(EvalCli, pred, "pred", "", "directory of predictions: one image per view named like its ground truth (r_0.png)"),
+    OPT_S(EvalCli, gt, "gt", "", "the scene directory holding the ground truth"),
+    OPT_S(EvalCli, split, "split", "test", "split to score: test, val or train"),
+    OPT_I(EvalCli, every, "every", "1", 1, 1e6, "score every K-th view of the split"),
+    OPT_S(EvalCli, json, "json", "", "write per-image and mean scores to this JSON file"),
+    OPT_S(EvalCli, csv, "csv", "", "write per-image and mean scores to this CSV file"),
+    OPT_S(EvalCli, lpips_net, "lpips-net", "vgg", "LPIPS trunk: vgg (the paper's), alex, or none"),
+    OPT_S(EvalCli, lpips_weights, "lpips-weights", "",
+          "LPIPS weights (safetensors; tools/lpips_weights.py); default $" LPIPS_ENV
+          ", ~/.cache/clnerf/lpips_NET.safetensors, /usr/share/clnerf/lpips_NET.safetensors"),
+    OPT_S(EvalCli, device, "device", "auto", "OpenCL device: auto, cpu, gpu, accelerator, P:D or part of a name"),
+    OPT_S(EvalCli, run, "run", "", "score a run's renders (RUN/render_SPLIT) and write RUN/" EVAL_JSON),
+    OPT_S(EvalCli, data, "data", "", "with --run: the scene directory (default: the run's datadir)"),
+    OPT_S(EvalCli, dataset_type, "dataset_type", "auto", "auto, blender, klevr or transforms"),
+    OPT_B(EvalCli, white_bkgd, "white_bkgd", "true", "composite RGBA ground truth (and RGBA predictions) onto white, else black"),
+    OPT_I(EvalCli, downscale, "downscale", "1", 1, 64, "integer area-filter factor of the ground truth"),
+    OPT_I(EvalCli, test_every, "test_every", "8", 0, 1000000, "transforms.json without splits: every Nth frame is a test view"),
+    OPT_B(EvalCli, quiet, "quiet", "false", "no progress line per view"),
+    OPT_END,
+};
+
+static EvalCli g_o;
+static const OptGroup groups[] = {{"eval options", eval_defs, &g_o}};
+
+void help_eval(FILE *f) {
+    opt_help(f,
+             "usage: clnerf eval --pred DIR --gt DATA [--split test] [--every K] [--json FILE] [--csv FILE]\n"
+             "                   [--lpips-net vgg|alex|none] [--lpips-weights FILE] [--device SPEC]\n"
+             "       clnerf eval --run RUN [--split test]     (scores RUN/render_SPLIT, writes RUN/" EVAL_JSON ")\n"
+             "       clnerf eval --table RUN1 RUN2 ...        (markdown table: the differing config keys, PSNR, SSIM, LPIPS)\n"
+             "Scores 8-bit predictions against the 8-bit ground truth composited per --white_bkgd: PSNR (inf for\n"
+             "identical images), SSIM (tf.image.ssim: 11x11 Gaussian, sigma 1.5, valid), LPIPS v0.1; and depth RMSE\n"
+             "and mean absolute relative error where DIR holds <view>_depth.exr and the scene has ground-truth depth.\n"
+             "Without an LPIPS weights file, PSNR and SSIM are still scored and the table says why LPIPS was skipped.\n"
+             "JSON: {\"images\": {VIEW: {\"psnr\", \"ssim\", \"lpips\", ...}}, \"mean\": {...}}; an infinite PSNR is null\n"
+             "with \"psnr_inf\": true beside it.",
+             groups, 1);
+}
+
+static int split_index(const char *name) {
+    for (int k = 0; k < NSPLIT; k++)
+        if (!strcmp(name, split_names[k])) return k;
+    return -1;
+}
+
+/* --table RUN...: the runs are every argument after --table up to the next option. */
+static int table_mode(int argc, char **argv, int at) {
+    int n = 0;
+    while (at + 1 + n < argc && strncmp(argv[at + 1 + n], "--", 2)) n++;
+    if (n == 0) {
+        cn_err(CN_EINPUT, "--table: give one or more run directories");
+        cn_report();
+        return CN_EINPUT;
+    }
+    for (int i = 0; i < argc; i++)
+        if (i != at && (i < at + 1 || i > at + n) && strcmp(argv[i], "--table")) {
+            cn_err(CN_EINPUT, "--table takes only run directories (got '%s')", argv[i]);
+            cn_report();
+            return CN_EINPUT;
+        }
+    int rc = eval_table(stdout, argv + at + 1, n);
+    if (rc) cn_report();
+    return rc;
+}
+
+static int finish(int rc, EvalResult *r) {
+    if (!rc) {
+        eval_print(stdout, r);
+        if (g_o.json[0] && (rc = eval_write_json(g_o.json, r)) == 0) printf("wrote %s\n", g_o.json);
+        if (!rc && g_o.csv[0] && (rc = eval_write_csv(g_o.csv, r)) == 0) printf("wrote %s\n", g_o.csv);
+    }
+    if (rc) cn_report();
+    eval_result_free(r);
+    return rc;
+}
 
 int cmd_eval(int argc, char **argv) {
-    for (int i = 0; i < argc; i++)
+    for (int i = 0; i < argc; i++) {
         if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) { help_eval(stdout); return 0; }
-    cn_err(CN_ERUNTIME, "'clnerf eval' is not built yet in this version");
-    cn_report();
-    return CN_ERUNTIME;
+        if (!strcmp(argv[i], "--table")) return table_mode(argc, argv, i);
+    }
+    opt_defaults(groups, 1);
+    CMD_PARSE(groups, 1, argc, argv, help_eval);
+    int split = split_index(g_o.split), rc;
+    if (split < 0) rc = cn_err(CN_EINPUT, "--split: unknown split '%s' (test, val or train)", g_o.split);
+    else if (strcmp(g_o.lpips_net, "vgg") && strcmp(g_o.lpips_net, "alex") && strcmp(g_o.lpips_net, "none"))
+        rc = cn_err(CN_EINPUT, "--lpips-net: '%s' is not vgg, alex or none", g_o.lpips_net);
+    else if (g_o.run[0] && (g_o.pred[0] || g_o.gt[0]))
+        rc = cn_err(CN_EINPUT, "give either --run RUN or --pred DIR --gt DATA, not both");
+    else if (!g_o.run[0] && (!g_o.pred[0] || !g_o.gt[0]))
+        rc = cn_err(CN_EINPUT, "--pred DIR and --gt DATA are required (or --run RUN, or --table RUN...; see --help)");
+    else if (g_o.run[0]) rc = eval_check_run(g_o.run);
+    else rc = 0;
+    if (rc) { cn_report(); return rc; }
+
+    EvalOpts eo;
+    eval_opts_default(&eo);
+    eo.every = g_o.every;
+    eo.progress = !g_o.quiet;
+    snprintf(eo.lpips_net, sizeof eo.lpips_net, "%.15s", g_o.lpips_net);
+    eo.lpips_net_given = opt_was_set(groups, 1, "lpips-net");
+    snprintf(eo.lpips_weights, sizeof eo.lpips_weights, "%s", g_o.lpips_weights);
+    Clx c;
+    if ((rc = clx_open(&c, g_o.device)) != 0) { cn_report(); return rc; }
+    EvalResult r;
+    memset(&r, 0, sizeof r);
+    if (g_o.run[0]) {
+        rc = eval_run(&c, g_o.run, g_o.data, split, &eo, &r);
+        if (!rc) printf("wrote %s/%s\n", g_o.run, EVAL_JSON);
+    } else {
+        SceneOpts so;
+        scene_opts_default(&so);
+        so.dataset_type = strcmp(g_o.dataset_type, "auto") ? g_o.dataset_type : NULL;
+        so.white_bkgd = g_o.white_bkgd;
+        so.downscale = g_o.downscale;
+        so.test_every = g_o.test_every;
+        so.splits_mask = 1 << split;
+        Scene s;
+        memset(&s, 0, sizeof s);
+        rc = scene_load(&s, g_o.gt, &so);
+        if (!rc) rc = eval_score_dir(&c, &s, split, g_o.pred, &eo, &r);
+        scene_free(&s);
+    }
+    rc = finish(rc, &r);
+    clx_close(&c);
+    return rc;
 }

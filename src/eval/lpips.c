@@ -14,7 +14,10 @@
 #define STR_(x) #x
 #define STR(x) STR_(x)
 #define CONV_OCT 8 /* output channels per work-item in conv2d_relu (float8) */
-#define CONV_PX LPIPS_CONV_PX
+/* Fixed work-group sizes: PoCL compiles a work-group function per local size, so letting
+ * it choose (NULL) would compile anew for every layer shape. The conv's dimension 2 (the
+ * image and output-channel group, N * OC / 8) is always a multiple of 8. */
+static const size_t k_local2d[3] = {16, 4, 1}, k_local_conv[3] = {1, 1, 8};
 
 // --- the two trunks ---------------------------------------------------------------------
 
@@ -194,17 +197,19 @@ const char *lpips_find_weights(int net, char *buf, size_t n, char *why, size_t w
 
 // --- device set-up ---------------------------------------------------------------------------
 
-const char *lpips_conv_opts(char *buf, size_t n, int k, int s) {
+const char *lpips_conv_opts(char *buf, size_t n, int k, int s, int px) {
     snprintf(buf, n, "-DCONV_K=%d -DCONV_S=%d -DCONV_PX=%d -DMETRICS_WG=" STR(METRICS_WG) " -DMETRICS_GROUPS=" STR(METRICS_GROUPS),
-             k, s, CONV_PX);
+             k, s, px);
     return buf;
 }
 
-void lpips_conv_geometry(int ih, int iw, int k, int s, int p, int *oh, int *ow, int *ph, int *pw) {
+int lpips_conv_px(int ow) { return ow >= 8 ? 8 : ow >= 3 ? 4 : 1; }
+
+void lpips_conv_geometry(int ih, int iw, int k, int s, int p, int px, int *oh, int *ow, int *ph, int *pw) {
     *oh = lpips_out_side(ih, k, s, p);
     *ow = lpips_out_side(iw, k, s, p);
     *ph = ih + 2 * p;
-    int tiles = (*ow + CONV_PX - 1) / CONV_PX, need = (tiles * CONV_PX - 1) * s + k;
+    int tiles = (*ow + px - 1) / px, need = (tiles * px - 1) * s + k;
     *pw = iw + 2 * p > need ? iw + 2 * p : need;
 }
 
@@ -236,10 +241,9 @@ void lpips_init(Lpips *l, Clx *c, const LpipsWeights *lw) {
         l->wt[ci] = clx_alloc_copy(c, t, n * sizeof *t);
         free(t);
         l->bias[ci] = clx_alloc_copy(c, lw->b[ci], (size_t)o->oc * sizeof(float));
-        l->k_conv[ci] = clx_kernel(c, "lpips.cl", "conv2d_relu", lpips_conv_opts(opts, sizeof opts, o->k, o->stride));
         ci++;
     }
-    lpips_conv_opts(opts, sizeof opts, 3, 1);
+    lpips_conv_opts(opts, sizeof opts, 3, 1, 8);
     l->k_pool = clx_kernel(c, "lpips.cl", "maxpool", opts);
     l->k_pad = clx_kernel(c, "lpips.cl", "pad_input", opts);
     l->k_prep = clx_kernel(c, "lpips.cl", "lpips_prep", opts);
@@ -277,7 +281,8 @@ static void ensure_acts(Lpips *l, int w, int h) {
         const LpipsOp *o = &l->ops[i];
         if (o->kind == LP_CONV) {
             int oh, ow, ph, pw;
-            lpips_conv_geometry(chh, cw, o->k, o->stride, o->pad, &oh, &ow, &ph, &pw);
+            int px = lpips_conv_px(lpips_out_side(cw, o->k, o->stride, o->pad));
+            lpips_conv_geometry(chh, cw, o->k, o->stride, o->pad, px, &oh, &ow, &ph, &pw);
             if ((size_t)2 * ch * ph * pw > padcap) padcap = (size_t)2 * ch * ph * pw;
             cw = ow; chh = oh; ch = o->oc;
             if ((size_t)2 * ch * cw * chh > cap) cap = (size_t)2 * ch * cw * chh;
@@ -298,21 +303,23 @@ static void ensure_acts(Lpips *l, int w, int h) {
 
 // --- one distance --------------------------------------------------------------------------------
 
-/* in (2, ic, ih, iw) -> out (2, oc, oh, ow) through the padded copy l->pad. */
+/* in (2, ic, ih, iw) -> out (2, oc, oh, ow) through the padded copy l->pad; the pixel tile
+ * (a build option) fits the output width. */
 static void run_conv(Lpips *l, int ci, const LpipsOp *o, cl_mem in, cl_mem out, int ih, int iw, int *oh, int *ow) {
-    int ph, pw;
-    lpips_conv_geometry(ih, iw, o->k, o->stride, o->pad, oh, ow, &ph, &pw);
+    int ph, pw, px = lpips_conv_px(lpips_out_side(iw, o->k, o->stride, o->pad));
+    lpips_conv_geometry(ih, iw, o->k, o->stride, o->pad, px, oh, ow, &ph, &pw);
     cl_kernel kp = l->k_pad;
     CLX_ARG(kp, 0, in); CLX_ARG(kp, 1, l->pad); CLX_ARG(kp, 2, ih); CLX_ARG(kp, 3, iw);
     CLX_ARG(kp, 4, ph); CLX_ARG(kp, 5, pw); CLX_ARG(kp, 6, o->pad);
     size_t gp[3] = {(size_t)pw, (size_t)ph, (size_t)2 * o->ic};
-    clx_run(l->c, kp, 3, gp, NULL);
-    cl_kernel k = l->k_conv[ci];
+    clx_run(l->c, kp, 3, gp, k_local2d);
+    char opts[160];
+    cl_kernel k = clx_kernel(l->c, "lpips.cl", "conv2d_relu", lpips_conv_opts(opts, sizeof opts, o->k, o->stride, px));
     CLX_ARG(k, 0, l->pad); CLX_ARG(k, 1, l->wt[ci]); CLX_ARG(k, 2, l->bias[ci]); CLX_ARG(k, 3, out);
     CLX_ARG(k, 4, o->ic); CLX_ARG(k, 5, ph); CLX_ARG(k, 6, pw); CLX_ARG(k, 7, o->oc);
     CLX_ARG(k, 8, *oh); CLX_ARG(k, 9, *ow);
-    size_t g[3] = {(size_t)(*ow + CONV_PX - 1) / CONV_PX, (size_t)*oh, (size_t)2 * o->oc / CONV_OCT};
-    clx_run(l->c, k, 3, g, NULL);
+    size_t g[3] = {(size_t)(*ow + px - 1) / px, (size_t)*oh, (size_t)2 * o->oc / CONV_OCT};
+    clx_run(l->c, k, 3, g, k_local_conv);
 }
 
 static void run_pool(Lpips *l, const LpipsOp *o, cl_mem in, cl_mem out, int ch, int ih, int iw, int oh, int ow) {
@@ -320,14 +327,14 @@ static void run_pool(Lpips *l, const LpipsOp *o, cl_mem in, cl_mem out, int ch, 
     CLX_ARG(k, 0, in); CLX_ARG(k, 1, out); CLX_ARG(k, 2, ih); CLX_ARG(k, 3, iw);
     CLX_ARG(k, 4, oh); CLX_ARG(k, 5, ow); CLX_ARG(k, 6, o->k); CLX_ARG(k, 7, o->stride);
     size_t g[3] = {(size_t)ow, (size_t)oh, (size_t)2 * ch};
-    clx_run(l->c, k, 3, g, NULL);
+    clx_run(l->c, k, 3, g, k_local2d);
 }
 
 /* map = per-pixel tap distance of the pair in f (2, ch, h*w); partial[t] its sum. */
 static void run_tap(Lpips *l, int t, cl_mem f, int ch, int hw) {
     cl_kernel k = l->k_tap;
     CLX_ARG(k, 0, f); CLX_ARG(k, 1, l->lin[t]); CLX_ARG(k, 2, ch); CLX_ARG(k, 3, hw); CLX_ARG(k, 4, l->map);
-    clx_run1(l->c, k, (size_t)hw, 0);
+    clx_run1(l->c, k, (size_t)hw, 64);
     cl_uint off = 0, n = (cl_uint)hw, poff = (cl_uint)(t * METRICS_GROUPS);
     cl_kernel s = l->k_sum;
     CLX_ARG(s, 0, l->map); CLX_ARG(s, 1, off); CLX_ARG(s, 2, n); CLX_ARG(s, 3, l->partial); CLX_ARG(s, 4, poff);
@@ -348,7 +355,7 @@ int lpips_distance(Lpips *l, const float *a, const float *b, int w, int h, doubl
     free(pair);
     CLX_ARG(l->k_prep, 0, l->in); CLX_ARG(l->k_prep, 1, l->act[0]); CLX_ARG(l->k_prep, 2, w); CLX_ARG(l->k_prep, 3, h);
     size_t g[3] = {(size_t)w, (size_t)h, 2};
-    clx_run(l->c, l->k_prep, 3, g, NULL);
+    clx_run(l->c, l->k_prep, 3, g, k_local2d);
     int cur = 0, ch = 3, ih = h, iw = w, ci = 0, hw[LPIPS_TAPS] = {0};
     for (int i = 0; i < l->nops; i++) {
         const LpipsOp *o = &l->ops[i];

@@ -25,7 +25,6 @@ enum { LPIPS_ALEX = 0, LPIPS_VGG = 1, LPIPS_NNETS = 2 };
 #define LPIPS_TAPS 5
 #define LPIPS_MAXCONV 13
 #define LPIPS_ENV "CLNERF_LPIPS_WEIGHTS"
-#define LPIPS_CONV_PX 8 /* output pixels per work-item of conv2d_relu (its global size 0 is ceil(OW / 8)) */
 
 // --- the two trunks -------------------------------------------------------------------
 
@@ -80,16 +79,19 @@ typedef struct Lpips {
     int net, nops;
     const LpipsOp *ops;
     cl_mem wt[LPIPS_MAXCONV], bias[LPIPS_MAXCONV], lin[LPIPS_TAPS];
-    cl_kernel k_conv[LPIPS_MAXCONV], k_pad, k_pool, k_prep, k_tap, k_sum;
+    cl_kernel k_pad, k_pool, k_prep, k_tap, k_sum;
     int w, h;                        /* size the activation buffers were made for */
     size_t actcap;                   /* floats per activation buffer */
     cl_mem in, act[2], pad, map, partial;  /* act: ping-pong (2, C, H, W); pad: a padded conv input */
 } Lpips;
 
-/* Build options of the conv kernel for kernel side k, stride s. */
-const char *lpips_conv_opts(char *buf, size_t n, int k, int s);
-/* A convolution's output size and the padded input (ph, pw) it reads (pad_input). */
-void lpips_conv_geometry(int ih, int iw, int k, int s, int p, int *oh, int *ow, int *ph, int *pw);
+/* Build options of the conv kernel: kernel side k, stride s, px output pixels per work-item. */
+const char *lpips_conv_opts(char *buf, size_t n, int k, int s, int px);
+/* The pixel tile used for an output width: 8, 4 (widths 3..7) or 1. */
+int lpips_conv_px(int ow);
+/* A convolution's output size and the padded input (ph, pw) that tiles of px pixels read
+ * (pad_input); conv2d_relu's global size 0 is then ceil(ow / px). */
+void lpips_conv_geometry(int ih, int iw, int k, int s, int p, int px, int *oh, int *ow, int *ph, int *pw);
 /* The conv kernel's weight layout: w (oc, ic, k, k) -> out (ic, k, k, oc). */
 void lpips_repack_conv(const float *w, int oc, int ic, int k, float *out);
 

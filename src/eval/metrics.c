@@ -8,6 +8,8 @@
 
 #define STR_(x) #x
 #define STR(x) STR_(x)
+/* Fixed work-group sizes (PoCL compiles a work-group function per local size). */
+static const size_t k_local2d[3] = {16, 4, 1};
 static const char *const k_opts = "-DMETRICS_WG=" STR(METRICS_WG) " -DMETRICS_GROUPS=" STR(METRICS_GROUPS);
 
 // --- set-up ---------------------------------------------------------------------------
@@ -113,11 +115,11 @@ static void gauss_mean(Metrics *m, cl_mem in, cl_mem tmp, cl_mem mu, int w, int 
     CLX_ARG(m->k_blur_h, 0, in); CLX_ARG(m->k_blur_h, 1, tmp); CLX_ARG(m->k_blur_h, 2, w);
     CLX_ARG(m->k_blur_h, 3, h); CLX_ARG(m->k_blur_h, 4, m->gauss);
     size_t gh[3] = {(size_t)wv, (size_t)h, (size_t)ch};
-    clx_run(m->c, m->k_blur_h, 3, gh, NULL);
+    clx_run(m->c, m->k_blur_h, 3, gh, k_local2d);
     CLX_ARG(m->k_blur_v, 0, tmp); CLX_ARG(m->k_blur_v, 1, mu); CLX_ARG(m->k_blur_v, 2, wv);
     CLX_ARG(m->k_blur_v, 3, h); CLX_ARG(m->k_blur_v, 4, m->gauss);
     size_t gv[3] = {(size_t)wv, (size_t)hv, (size_t)ch};
-    clx_run(m->c, m->k_blur_v, 3, gv, NULL);
+    clx_run(m->c, m->k_blur_v, 3, gv, k_local2d);
 }
 
 double metrics_ssim_planar(Metrics *m, cl_mem a, cl_mem b, int w, int h, int ch, double *ch_out) {
@@ -130,7 +132,7 @@ double metrics_ssim_planar(Metrics *m, cl_mem a, cl_mem b, int w, int h, int ch,
     CLX_ARG(k, 0, a); CLX_ARG(k, 1, b); CLX_ARG(k, 2, m->mua); CLX_ARG(k, 3, m->mub);
     CLX_ARG(k, 4, w); CLX_ARG(k, 5, h); CLX_ARG(k, 6, m->gauss); CLX_ARG(k, 7, m->map);
     size_t g[3] = {(size_t)wv, (size_t)hv, (size_t)ch};
-    clx_run(m->c, k, 3, g, NULL);
+    clx_run(m->c, k, 3, g, k_local2d);
     double sums[SSIM_MAXC], mean = 0;
     metrics_sum_segments(m, m->map, 0, (size_t)wv * hv, ch, sums);
     for (int c = 0; c < ch; c++) {
@@ -147,7 +149,7 @@ static void to_planar(Metrics *m, cl_mem in, cl_mem out, int w, int h, int ch) {
     CLX_ARG(m->k_planar, 0, in); CLX_ARG(m->k_planar, 1, out); CLX_ARG(m->k_planar, 2, w);
     CLX_ARG(m->k_planar, 3, h); CLX_ARG(m->k_planar, 4, ch);
     size_t g[2] = {(size_t)w, (size_t)h};
-    clx_run(m->c, m->k_planar, 2, g, NULL);
+    clx_run(m->c, m->k_planar, 2, g, k_local2d);
 }
 
 int metrics_image(Metrics *m, const float *a, const float *b, int w, int h, int ch, ImageScores *out) {

@@ -132,9 +132,9 @@ static MlpState *state_new(Clx *c) {
     return s;
 }
 
-int mlp_configure(Clx *c, const char *opts) {
+static int configure_from(Clx *c, const char *opts, const char *where) {
     MlpTune t = mlp_tune_default(c);
-    int rc = mlp_tune_parse(&t, opts, "MLP tunables");
+    int rc = mlp_tune_parse(&t, opts, where);
     if (rc) return rc;
     MlpState *s = state_find(c);
     if (!s) s = state_new(c);
@@ -143,14 +143,12 @@ int mlp_configure(Clx *c, const char *opts) {
     return 0;
 }
 
+int mlp_configure(Clx *c, const char *opts) { return configure_from(c, opts, "MLP tunables"); }
+
 static MlpState *state_get(Clx *c) {
     MlpState *s = state_find(c);
     if (s) return s;
-    const char *env = getenv("CLNERF_MLP_OPTS");
-    if (mlp_configure(c, env) != 0) {
-        if (env) cn_die(CN_EINPUT, "$CLNERF_MLP_OPTS: %s", cn_errmsg());
-        cn_die_last(CN_EINPUT);
-    }
+    if (configure_from(c, getenv("CLNERF_MLP_OPTS"), "$CLNERF_MLP_OPTS") != 0) cn_die_last(CN_EINPUT);
     return state_find(c);
 }
 

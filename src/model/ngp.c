@@ -1,9 +1,453 @@
-/* ngp.c - the fast mode (hash grid + occupancy grid + tiny MLPs). */
+/* ngp.c - the fast mode (--model ngp), instant-ngp class: a multiresolution hash
+ * grid and spherical harmonics feed a density net (2L -> 64 -> 16) and a colour net
+ * (32 -> 64 -> 64 -> 3); an occupancy grid lets rays skip empty space.
+ *
+ * A training step, all on the device (only sample counts and the loss come back):
+ *  1. every occ_every steps, the occupancy grid update (every cell while warming up,
+ *     then a quarter of the cells at random plus a quarter of the occupied ones);
+ *  2. pass A (density only): rays march in rounds of a few occupied steps, absorb
+ *     them into their transmittance, and stop below t_thresh: each ray's live sample
+ *     count and stopping step. Rays go in chunks until the sample budget is full;
+ *     the rays past it are left out of this step (instant-ngp's batch sizing);
+ *  3. pass B: the live samples again, compacted (prefix sums), through the full
+ *     network with activations kept; volume rendering, MSE and its gradient; the
+ *     backward of both nets, the hash grid's scatter-add, and Adam.
+ * Rendering is passes A and B without jitter and without the backward.
+ *
+ * Parameter buffer: [hash table | 5 weight matrices | occupancy grid]; the first two
+ * are trained; "state.occupancy" is only kept there so that checkpoints carry it (the
+ * grid works on its own copy, rebuilt from the parameter buffer when rendering and at
+ * the first step). */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
 #include "../util/util.h"
 #include "model.h"
+#include "ngp_ops.h"
+
+typedef struct NgpImpl {
+    NgpHyper h;
+    NgpOps o;
+    NgpNet w;
+    size_t n_train, occ_off;
+    float bmin[3], bmax[3], dt, bg[3];
+    int G, ncell, nwords;
+    /* occupancy grid */
+    cl_mem occ, tmp, bits, wcnt, woffs, list, nocc, fsum_b, fsum, loss;
+    int occ_synced;
+    /* per ray, indexed by the ray's index in its batch */
+    int rcap;
+    cl_mem iota, kpos, T, live, kstop, flag, alive[2], cnt, offs, ray_err;
+    uint32_t *h_live, *h_offs;
+    /* per sample: capacity scap, leading dimension ld */
+    size_t scap;
+    int ld;
+    cl_mem s_ray, s_k, s_s, cell, x01, enc, cin, hid, h1, h2, rgb, dlogit, dsig, dh1, dh2, dgeo, dhid, denc;
+    long last_a; /* pass-A samples of the last step */
+} NgpImpl;
+
+#define OCC_CHUNK (1 << 18)
+
+// ---------------------------------------------------------------------------
+// buffers
+
+static cl_mem zalloc(Clx *c, size_t bytes) {
+    cl_mem m = clx_alloc(c, bytes ? bytes : 4);
+    clx_fill0(c, m, bytes ? bytes : 4);
+    return m;
+}
+
+static void fill_u32(Clx *c, cl_mem m, size_t first, size_t n, uint32_t v) {
+    if (n) CL_CHECK(clEnqueueFillBuffer(c->q, m, &v, 4, first * 4, n * 4, 0, NULL, NULL));
+}
+
+static void free_rays(Clx *c, NgpImpl *I) {
+    cl_mem *r[] = {&I->iota, &I->kpos, &I->T, &I->live, &I->kstop, &I->flag, &I->alive[0], &I->alive[1],
+                   &I->cnt, &I->offs, &I->ray_err};
+    for (size_t i = 0; i < sizeof r / sizeof *r; i++) { clx_free(c, *r[i]); *r[i] = NULL; }
+    free(I->h_live); free(I->h_offs);
+    I->h_live = I->h_offs = NULL;
+}
+
+static void ensure_rays(Clx *c, NgpImpl *I, int R) {
+    if (R <= I->rcap) return;
+    free_rays(c, I);
+    int cap = R < 1024 ? 1024 : R;
+    size_t b = (size_t)cap * 4, b1 = ((size_t)cap + 1) * 4;
+    uint32_t *io = cn_malloc(b);
+    for (int i = 0; i < cap; i++) io[i] = (uint32_t)i;
+    I->iota = clx_alloc_copy(c, io, b);
+    free(io);
+    I->kpos = zalloc(c, b); I->T = zalloc(c, b); I->live = zalloc(c, b); I->kstop = zalloc(c, b);
+    I->flag = zalloc(c, b); I->alive[0] = zalloc(c, b); I->alive[1] = zalloc(c, b);
+    I->cnt = zalloc(c, b1); I->offs = zalloc(c, b1); I->ray_err = zalloc(c, b);
+    I->h_live = cn_malloc(b);
+    I->h_offs = cn_malloc(b1);
+    I->rcap = cap;
+}
+
+static void free_samples(Clx *c, NgpImpl *I) {
+    cl_mem *s[] = {&I->s_ray, &I->s_k, &I->s_s, &I->cell, &I->x01, &I->enc, &I->cin, &I->hid, &I->h1,
+                   &I->h2, &I->rgb, &I->dlogit, &I->dsig, &I->dh1, &I->dh2, &I->dgeo, &I->dhid, &I->denc};
+    for (size_t i = 0; i < sizeof s / sizeof *s; i++) { clx_free(c, *s[i]); *s[i] = NULL; }
+}
+
+/* Sample arrays for n samples (contents are not kept: callers only grow them
+ * between phases). */
+static void ensure_samples(Clx *c, NgpImpl *I, size_t n) {
+    if (n <= I->scap && I->s_ray) return;
+    free_samples(c, I);
+    size_t cap = n < 4096 ? 4096 : n + n / 4;
+    size_t ld = ngp_ld(cap), f = 4, L2 = (size_t)2 * I->o.g.L;
+    I->scap = ngp_pad(cap);
+    I->ld = (int)ld;
+    I->s_ray = zalloc(c, ld * f); I->s_k = zalloc(c, ld * f); I->s_s = zalloc(c, ld * f); I->cell = zalloc(c, ld * f);
+    I->x01 = zalloc(c, 3 * ld * f); I->enc = zalloc(c, L2 * ld * f); I->cin = zalloc(c, NGP_CIN * ld * f);
+    I->hid = zalloc(c, NGP_HID * ld * f); I->h1 = zalloc(c, NGP_HID * ld * f); I->h2 = zalloc(c, NGP_HID * ld * f);
+    I->rgb = zalloc(c, 3 * ld * f); I->dlogit = zalloc(c, 3 * ld * f); I->dsig = zalloc(c, ld * f);
+    I->dh1 = zalloc(c, NGP_HID * ld * f); I->dh2 = zalloc(c, NGP_HID * ld * f); I->dgeo = zalloc(c, 16 * ld * f);
+    I->dhid = zalloc(c, NGP_HID * ld * f); I->denc = zalloc(c, L2 * ld * f);
+}
+
+// ---------------------------------------------------------------------------
+// occupancy grid
+
+static void occ_bits_rebuild(NgpImpl *I) {
+    ngp_fsum(&I->o, I->ncell, I->occ, I->fsum_b, I->fsum);
+    ngp_occ_bits(&I->o, I->ncell, I->occ, I->fsum, I->h.occ_thresh, I->bits, I->wcnt);
+}
+
+/* The grid's working copy from the parameter buffer (after a checkpoint load). */
+static void occ_sync(Model *m) {
+    NgpImpl *I = m->impl;
+    clx_copy_region(m->c, I->occ, 0, m->params, I->occ_off * 4, (size_t)I->ncell * 4);
+    occ_bits_rebuild(I);
+    I->occ_synced = 1;
+}
+
+static NgpMarch march_args(const Model *m, const RayBatch *b, int jitter, uint32_t stream) {
+    const NgpImpl *I = m->impl;
+    NgpMarch mp;
+    mp.o = b->o; mp.d = b->d; mp.near = b->near; mp.far = b->far;
+    for (int a = 0; a < 3; a++) { mp.bmin[a] = I->bmin[a]; mp.bmax[a] = I->bmax[a]; }
+    mp.G = I->G; mp.bits = I->bits; mp.dt = I->dt;
+    mp.seed = (uint32_t)m->cfg.seed; mp.stream = stream; mp.jitter = jitter;
+    return mp;
+}
+
+/* Density of n points x01 into cin row 0 (log-density; rows 1..15 too). */
+static void density_eval(Model *m, int n) {
+    NgpImpl *I = m->impl;
+    ngp_hash_fwd(&I->o, n, I->ld, I->x01, dp(m->params, 0), I->enc);
+    ngp_dens_fwd(&I->o, n, I->ld, I->enc, m->params, &I->w, NULL, I->cin);
+}
+
+static void occ_update(Model *m, int step) {
+    NgpImpl *I = m->impl;
+    Clx *c = m->c;
+    uint32_t seed = (uint32_t)m->cfg.seed ^ 0x5bd1e995u, stream = (uint32_t)step * 64u;
+    ensure_samples(c, I, OCC_CHUNK);
+    int warm = step < I->h.occ_warmup;
+    if (!warm) { /* the occupied cells' list, from the current bits */
+        ngp_scan(&I->o, I->nwords, I->wcnt, I->woffs);
+        ngp_occ_list(&I->o, I->nwords, I->bits, I->woffs, I->list);
+        clx_copy_region(c, I->nocc, 0, I->woffs, (size_t)I->nwords * 4, 4);
+    }
+    /* warm-up: every cell once; then ncell/4 uniform and ncell/4 occupied picks */
+    int parts = warm ? 1 : 2, chunk = 0;
+    for (int part = 0; part < parts; part++) {
+        int total = warm ? I->ncell : I->ncell / 4, mode = warm ? 0 : 1 + part;
+        for (int base = 0; base < total; base += OCC_CHUNK, chunk++) {
+            int n = total - base < OCC_CHUNK ? total - base : OCC_CHUNK;
+            ngp_occ_points(&I->o, n, mode, (uint32_t)base, seed, stream + 2u * (uint32_t)chunk, I->G, I->list,
+                           I->nocc, I->cell, I->x01, I->ld);
+            density_eval(m, n);
+            ngp_occ_splat(&I->o, n, I->cell, I->cin, I->dt, I->tmp);
+        }
+    }
+    ngp_occ_ema(&I->o, I->ncell, I->occ, I->tmp, I->h.occ_decay);
+    occ_bits_rebuild(I);
+    clx_copy_region(c, m->params, I->occ_off * 4, I->occ, 0, (size_t)I->ncell * 4);
+}
+
+// ---------------------------------------------------------------------------
+// pass A: live samples per ray (density only, rounds of a few steps per ray)
+
+/* Rays [r0, r1) of b: live[r] and kstop[r]. Returns the samples evaluated. */
+static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint32_t stream) {
+    NgpImpl *I = m->impl;
+    Clx *c = m->c;
+    int n = r1 - r0, cur = 0;
+    float one = 1.0f;
+    uint32_t one_bits;
+    memcpy(&one_bits, &one, 4);
+    fill_u32(c, I->kpos, (size_t)r0, (size_t)n, 0);
+    fill_u32(c, I->T, (size_t)r0, (size_t)n, one_bits);
+    fill_u32(c, I->live, (size_t)r0, (size_t)n, 0);
+    fill_u32(c, I->kstop, (size_t)r0, (size_t)n, NGP_K_END);
+    clx_copy_region(c, I->alive[0], 0, I->iota, (size_t)r0 * 4, (size_t)n * 4);
+    NgpMarch mp = march_args(m, b, jitter, stream);
+    long evaluated = 0;
+    int na = n;
+    while (na > 0) {
+        int K = I->h.round_budget / na;
+        if (K < I->h.kmin) K = I->h.kmin;
+        if (K > I->h.kmax) K = I->h.kmax;
+        ngp_march(&I->o, &mp, na, I->alive[cur], 0, I->kpos, NULL, K, 0, I->cnt, NULL, NULL, NULL, NULL, 0);
+        ngp_scan(&I->o, na, I->cnt, I->offs);
+        uint32_t M = ngp_scan_total(&I->o, na, I->offs);
+        ensure_samples(c, I, M);
+        ngp_march(&I->o, &mp, na, I->alive[cur], 0, I->kpos, NULL, K, 1, I->offs, I->s_ray, I->s_k, I->s_s, I->x01,
+                  I->ld);
+        if (M) density_eval(m, (int)M);
+        evaluated += M;
+        ngp_absorb(&I->o, na, I->alive[cur], I->offs, I->s_k, I->cin, I->dt, I->h.t_thresh, I->h.max_samples,
+                   I->kpos, I->T, I->live, I->kstop, I->flag);
+        ngp_scan(&I->o, na, I->flag, I->cnt);
+        int next = (int)ngp_scan_total(&I->o, na, I->cnt);
+        ngp_compact(&I->o, na, I->flag, I->cnt, I->alive[cur], I->alive[1 - cur]);
+        cur = 1 - cur;
+        na = next;
+    }
+    return evaluated;
+}
+
+/* Pass B's samples of rays [r0, r0 + n): their offsets in I->offs (n + 1, relative). */
+static void pass_b_samples(Model *m, const RayBatch *b, int r0, int n, int jitter, uint32_t stream) {
+    NgpImpl *I = m->impl;
+    NgpMarch mp = march_args(m, b, jitter, stream);
+    ngp_march(&I->o, &mp, n, NULL, r0, NULL, I->kstop, I->h.max_samples, 1, I->offs, I->s_ray, I->s_k, I->s_s,
+              I->x01, I->ld);
+}
+
+/* The full forward of N samples (activations kept when keep). */
+static void forward(Model *m, int N, int keep, cl_mem vd) {
+    NgpImpl *I = m->impl;
+    int ld = I->ld;
+    ngp_hash_fwd(&I->o, N, ld, I->x01, dp(m->params, 0), I->enc);
+    ngp_dens_fwd(&I->o, N, ld, I->enc, m->params, &I->w, keep ? I->hid : NULL, I->cin);
+    ngp_sh_fwd(&I->o, N, ld, I->s_ray, 0, vd, I->cin, NGP_GEO);
+    ngp_col_fwd(&I->o, N, ld, I->cin, m->params, &I->w, keep ? I->h1 : NULL, keep ? I->h2 : NULL, I->rgb);
+}
+
+// ---------------------------------------------------------------------------
+// train_step / render
+
+static uint32_t stream_of(int step) { return (uint32_t)step * 8u + 5u; }
+
+static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, StepStats *st) {
+    NgpImpl *I = m->impl;
+    Clx *c = m->c;
+    int R = b->R;
+    if (R <= 0 || !b->target) return cn_err(CN_EINPUT, "ngp: train_step needs rays with targets");
+    ensure_rays(c, I, R);
+    if (!I->occ_synced) occ_sync(m);
+    if (step > 0 && I->h.occ_every > 0 && step % I->h.occ_every == 0) occ_update(m, step);
+    uint32_t stream = stream_of(step);
+
+    /* pass A in chunks until the budget is full */
+    long evaluated = 0, live = 0;
+    int done = 0;
+    while (done < R && live < I->h.budget) {
+        int r1 = done + I->h.chunk_a < R ? done + I->h.chunk_a : R;
+        evaluated += pass_a(m, b, done, r1, 1, stream);
+        clx_read_at(c, I->live, (size_t)done * 4, I->h_live + done, (size_t)(r1 - done) * 4);
+        for (int r = done; r < r1; r++) live += I->h_live[r];
+        done = r1;
+    }
+    /* the rays that fit the budget (at least one) */
+    int Rp = 0;
+    uint32_t N = 0;
+    I->h_offs[0] = 0;
+    while (Rp < done && (Rp == 0 || N + I->h_live[Rp] <= (uint32_t)I->h.budget)) {
+        N += I->h_live[Rp];
+        I->h_offs[++Rp] = N;
+    }
+    clx_write(c, I->offs, I->h_offs, ((size_t)Rp + 1) * 4);
+    ensure_samples(c, I, N ? N : 1);
+    int ld = I->ld;
+    pass_b_samples(m, b, 0, Rp, 1, stream);
+
+    /* forward, loss, backward */
+    if (N) forward(m, (int)N, 1, b->vd);
+    ngp_composite_train(&I->o, Rp, I->offs, ld, I->cin, I->rgb, I->dt, b->target, I->bg, 2.0f / (3.0f * Rp),
+                        I->dlogit, I->dsig, I->ray_err);
+    ngp_fsum(&I->o, Rp, I->ray_err, I->fsum_b, I->loss);
+    if (N) {
+        int n = (int)N, L2 = 2 * I->o.g.L;
+        ngp_col_bwd(&I->o, n, ld, I->dlogit, I->dsig, I->h1, I->h2, m->params, &I->w, I->dh1, I->dh2, I->dgeo);
+        ngp_dens_bwd(&I->o, n, ld, I->dgeo, I->hid, m->params, &I->w, I->dhid, I->denc);
+        ngp_wgrad(&I->o, n, ld, NGP_HID, L2, I->dhid, I->enc, dp(m->grads, I->w.d0));
+        ngp_wgrad(&I->o, n, ld, 16, NGP_HID, I->dgeo, I->hid, dp(m->grads, I->w.d1));
+        ngp_wgrad(&I->o, n, ld, NGP_HID, NGP_CIN, I->dh1, I->cin, dp(m->grads, I->w.c0));
+        ngp_wgrad(&I->o, n, ld, NGP_HID, NGP_HID, I->dh2, I->h1, dp(m->grads, I->w.c1));
+        ngp_wgrad(&I->o, n, ld, 3, NGP_HID, I->dlogit, I->h2, dp(m->grads, I->w.c2));
+        ngp_hash_bwd(&I->o, n, ld, I->x01, I->denc, dp(m->grads, 0));
+    }
+    m->adam_t++;
+    ngp_adam(&I->o, I->n_train, m->params, m->grads, m->adam_m, m->adam_v, (float)lr, (float)m->cfg.adam_beta1,
+             (float)m->cfg.adam_beta2, (float)m->cfg.adam_eps, m->adam_t);
+    float sum = 0;
+    clx_read(c, I->loss, &sum, 4);
+    I->last_a = evaluated;
+    if (st) {
+        memset(st, 0, sizeof *st);
+        st->mse = sum / (3.0f * Rp);
+        st->loss = st->mse;
+        st->samples = (long)N + evaluated;
+        double fw = 2.0 * (NGP_HID * 2.0 * I->o.g.L + 16 * NGP_HID + NGP_HID * NGP_CIN + NGP_HID * NGP_HID + 3 * NGP_HID);
+        st->flops = 3.0 * fw * N + 2.0 * (NGP_HID * 2.0 * I->o.g.L + 16 * NGP_HID) * evaluated;
+    }
+    if (!isfinite(sum)) return cn_err(CN_ERUNTIME, "ngp: the loss is not finite at step %d (lower lrate?)", step);
+    return 0;
+}
+
+static void ngp_render(Model *m, const RayBatch *b, RenderOut *out) {
+    NgpImpl *I = m->impl;
+    Clx *c = m->c;
+    int R = b->R;
+    if (R <= 0) return;
+    ensure_rays(c, I, R);
+    occ_sync(m);
+    int chunk = m->cfg.chunk > 0 ? m->cfg.chunk : 32768;
+    for (int r0 = 0; r0 < R; r0 += chunk) {
+        int n = R - r0 < chunk ? R - r0 : chunk;
+        pass_a(m, b, r0, r0 + n, 0, 0);
+        clx_copy_region(c, I->cnt, 0, I->live, (size_t)r0 * 4, (size_t)n * 4);
+        ngp_scan(&I->o, n, I->cnt, I->offs);
+        uint32_t N = ngp_scan_total(&I->o, n, I->offs);
+        ensure_samples(c, I, N ? N : 1);
+        pass_b_samples(m, b, r0, n, 0, 0);
+        if (N) forward(m, (int)N, 0, b->vd);
+        ngp_composite_render(&I->o, n, r0, I->offs, I->ld, I->cin, I->rgb, I->s_s, I->dt, b->d, I->bg, out->rgb,
+                             out->depth, out->acc, out->disp);
+    }
+}
+
+static void ngp_destroy(Model *m) {
+    NgpImpl *I = m->impl;
+    if (!I) return;
+    Clx *c = m->c;
+    free_rays(c, I);
+    free_samples(c, I);
+    cl_mem g[] = {I->occ, I->tmp, I->bits, I->wcnt, I->woffs, I->list, I->nocc, I->fsum_b, I->fsum, I->loss};
+    for (size_t i = 0; i < sizeof g / sizeof *g; i++) clx_free(c, g[i]);
+    ngp_ops_free(&I->o);
+    free(I);
+    m->impl = NULL;
+}
+
+// ---------------------------------------------------------------------------
+// construction
+
+static void add_tensor(Model *m, const char *name, int ndim, int s0, int s1, int s2) {
+    ModelTensor *t = &m->tensors[m->ntensors++];
+    memset(t, 0, sizeof *t);
+    snprintf(t->name, sizeof t->name, "%s", name);
+    t->ndim = ndim;
+    t->shape[0] = s0; t->shape[1] = s1; t->shape[2] = s2;
+    t->n = (size_t)s0 * (ndim > 1 ? s1 : 1) * (ndim > 2 ? s2 : 1);
+    t->off = m->nparams;
+    m->nparams += t->n;
+}
+
+/* Xavier-uniform (tiny-cuda-nn's MLP init) for a (out, in) matrix. */
+static void xavier(float *w, int out, int in, uint32_t seed, uint32_t stream) {
+    float a = sqrtf(6.0f / (float)(in + out));
+    for (int i = 0; i < out * in; i++) w[i] = (2.0f * cn_rng_uniform(seed, stream, (uint32_t)i) - 1.0f) * a;
+}
+
+Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const NgpHyper *hp) {
+    NgpHyper h = *hp;
+    float aabb = s && s->aabb_scale > 0 ? s->aabb_scale : 1.0f;
+    if (h.nmax <= 0) h.nmax = (int)(2048 * aabb);
+    if (h.grid < 8 || (h.grid & (h.grid - 1)) || h.grid > 512) {
+        cn_err(CN_EINPUT, "ngp: occupancy grid = %d must be a power of two in 8..512", h.grid);
+        return NULL;
+    }
+    if (h.steps < 8 || h.max_samples < 1 || h.budget < 1 || h.round_budget < 1 || h.kmin < 1 || h.kmax < h.kmin ||
+        h.chunk_a < 1) {
+        cn_err(CN_EINPUT, "ngp: marching settings (steps %d, max_samples %d, budget %d, rounds %d/%d..%d) are out of range",
+               h.steps, h.max_samples, h.budget, h.round_budget, h.kmin, h.kmax);
+        return NULL;
+    }
+    NgpGrid g;
+    if (ngp_grid_init(&g, h.levels, h.log2T, h.nmin, h.nmax)) return NULL;
+    NgpImpl *I = cn_calloc(1, sizeof *I);
+    Model *m = cn_calloc(1, sizeof *m);
+    m->type = "ngp";
+    m->c = c;
+    m->cfg = *cfg;
+    m->impl = I;
+    I->h = h;
+    if (ngp_ops_init(&I->o, c, &g, h.bwd, h.vw)) {
+        free(I);
+        free(m);
+        return NULL;
+    }
+    m->train_step = ngp_train_step;
+    m->render = ngp_render;
+    m->destroy = ngp_destroy;
+
+    /* tensors */
+    int L2 = 2 * g.L;
+    m->tensors = cn_calloc(8, sizeof *m->tensors);
+    add_tensor(m, "hash_grid.table", 2, (int)g.n_entries, 2, 0);
+    add_tensor(m, "density_net.0.weight", 2, NGP_HID, L2, 0);
+    add_tensor(m, "density_net.1.weight", 2, 16, NGP_HID, 0);
+    add_tensor(m, "color_net.0.weight", 2, NGP_HID, NGP_CIN, 0);
+    add_tensor(m, "color_net.1.weight", 2, NGP_HID, NGP_HID, 0);
+    add_tensor(m, "color_net.2.weight", 2, 3, NGP_HID, 0);
+    I->n_train = m->nparams;
+    I->G = h.grid;
+    I->ncell = h.grid * h.grid * h.grid;
+    I->nwords = I->ncell / 32;
+    add_tensor(m, "state.occupancy", 3, h.grid, h.grid, h.grid);
+    I->occ_off = m->tensors[6].off;
+    I->w.d0 = m->tensors[1].off; I->w.d1 = m->tensors[2].off;
+    I->w.c0 = m->tensors[3].off; I->w.c1 = m->tensors[4].off; I->w.c2 = m->tensors[5].off;
+    model_alloc_params(m);
+
+    /* init: table U(-1e-4, 1e-4), Xavier weights, empty grid (all cells occupied) */
+    uint32_t seed = (uint32_t)cfg->seed;
+    float *p = cn_calloc(m->nparams, sizeof(float));
+    for (size_t i = 0; i < m->tensors[0].n; i++) p[i] = (2.0f * cn_rng_uniform(seed, 101, (uint32_t)i) - 1.0f) * 1e-4f;
+    for (int t = 1; t <= 5; t++)
+        xavier(p + m->tensors[t].off, m->tensors[t].shape[0], m->tensors[t].shape[1], seed, 101 + (uint32_t)t);
+    clx_write(c, m->params, p, m->nparams * sizeof(float));
+    free(p);
+
+    /* scene box, step, background */
+    float lo = -1.5f, hi = 1.5f;
+    for (int a = 0; a < 3; a++) {
+        I->bmin[a] = s ? s->box_min[a] : lo;
+        I->bmax[a] = s ? s->box_max[a] : hi;
+        if (!(I->bmax[a] > I->bmin[a])) { I->bmin[a] = lo; I->bmax[a] = hi; }
+    }
+    double diag = 0;
+    for (int a = 0; a < 3; a++) diag += (double)(I->bmax[a] - I->bmin[a]) * (I->bmax[a] - I->bmin[a]);
+    I->dt = (float)(sqrt(diag) / h.steps);
+    for (int a = 0; a < 3; a++) I->bg[a] = cfg->white_bkgd ? 1.0f : 0.0f;
+
+    size_t nc = (size_t)I->ncell;
+    I->occ = zalloc(c, nc * 4);
+    I->tmp = zalloc(c, nc * 4);
+    I->bits = zalloc(c, (size_t)I->nwords * 4);
+    I->wcnt = zalloc(c, (size_t)I->nwords * 4);
+    I->woffs = zalloc(c, ((size_t)I->nwords + 1) * 4);
+    I->list = zalloc(c, nc * 4);
+    I->nocc = zalloc(c, 4);
+    I->fsum_b = zalloc(c, (nc / 256 + 1) * 4);
+    I->fsum = zalloc(c, 4);
+    I->loss = zalloc(c, 4);
+    occ_sync(m);
+    I->occ_synced = 0; /* re-read at the first step: a checkpoint may be loaded in between */
+    return m;
+}
 
 Model *ngp_model_create(Clx *c, const NerfConfig *cfg, const Scene *s) {
-    (void)c; (void)cfg; (void)s;
-    cn_err(CN_ERUNTIME, "config: model: the ngp fast mode is not built yet in this version");
-    return NULL;
+    NgpHyper h;
+    ngp_hyper_default(&h);
+    return ngp_model_create_ex(c, cfg, s, &h);
 }

@@ -88,39 +88,8 @@ int ngp_ops_init(NgpOps *o, Clx *c, const NgpGrid *g, int bwd, int vw) {
     if (vw != 1 && vw != 4 && vw != 8 && vw != 16) return cn_err(CN_EINPUT, "ngp: vw = %d must be 1, 4, 8 or 16", vw);
     o->vw = vw;
 
-    char hopt[96], mopt[96];
-    snprintf(hopt, sizeof hopt, "-DHG_L=%d%s", g->L, atom ? " -DHG_ATOMIC64=1" : "");
-    snprintf(mopt, sizeof mopt, "-DVW=%d -DDIN=%d", vw, 2 * g->L);
-    o->hash_fwd = clx_kernel(c, "hashgrid.cl", "hash_fwd", hopt);
-    o->hash_bwd_level = clx_kernel(c, "hashgrid.cl", "hash_bwd_level", hopt);
-    if (atom) {
-        o->hash_bwd_atomic = clx_kernel(c, "hashgrid.cl", "hash_bwd_atomic", hopt);
-        o->hash_fx_flush = clx_kernel(c, "hashgrid.cl", "hash_fx_flush", hopt);
-    }
-    o->sh_fwd = clx_kernel(c, "sh.cl", "sh_fwd", "");
-    o->dens_fwd = clx_kernel(c, "tinymlp.cl", "dens_fwd", mopt);
-    o->dens_bwd = clx_kernel(c, "tinymlp.cl", "dens_bwd", mopt);
-    o->col_fwd = clx_kernel(c, "tinymlp.cl", "col_fwd", mopt);
-    o->col_bwd = clx_kernel(c, "tinymlp.cl", "col_bwd", mopt);
-    o->wgrad = clx_kernel(c, "tinymlp.cl", "wgrad", mopt);
-    o->wsum = clx_kernel(c, "tinymlp.cl", "wsum", mopt);
-    o->scan_blocks = clx_kernel(c, "occgrid.cl", "scan_blocks", "");
-    o->scan_top = clx_kernel(c, "occgrid.cl", "scan_top", "");
-    o->scan_final = clx_kernel(c, "occgrid.cl", "scan_final", "");
-    o->compact = clx_kernel(c, "occgrid.cl", "compact_u32", "");
-    o->march = clx_kernel(c, "occgrid.cl", "march", "");
-    o->absorb = clx_kernel(c, "occgrid.cl", "march_absorb", "");
-    o->occ_points = clx_kernel(c, "occgrid.cl", "occ_points", "");
-    o->occ_splat = clx_kernel(c, "occgrid.cl", "occ_splat", "");
-    o->occ_ema = clx_kernel(c, "occgrid.cl", "occ_ema", "");
-    o->fsum_blocks = clx_kernel(c, "occgrid.cl", "fsum_blocks", "");
-    o->fsum_top = clx_kernel(c, "occgrid.cl", "fsum_top", "");
-    o->occ_bits = clx_kernel(c, "occgrid.cl", "occ_bits", "");
-    o->occ_list = clx_kernel(c, "occgrid.cl", "occ_list", "");
-    o->comp_train = clx_kernel(c, "ngp_render.cl", "composite_train", "");
-    o->comp_render = clx_kernel(c, "ngp_render.cl", "composite_render", "");
-    o->adam = clx_kernel(c, "ngp_render.cl", "ngp_adam", "");
-
+    snprintf(o->hopt, sizeof o->hopt, "-DHG_L=%d%s", g->L, atom ? " -DHG_ATOMIC64=1" : "");
+    snprintf(o->mopt, sizeof o->mopt, "-DVW=%d -DDIN=%d", vw, 2 * g->L);
     uint32_t lv[NGP_MAXL * 4];
     for (int l = 0; l < g->L; l++) {
         lv[4 * l] = g->off[l]; lv[4 * l + 1] = g->size[l];
@@ -145,6 +114,20 @@ void ngp_ops_free(NgpOps *o) {
     memset(o, 0, sizeof *o);
 }
 
+/* Kernels are built on first use (a test of one file builds only that file). */
+static cl_kernel kget(NgpOps *o, cl_kernel *slot, const char *file, const char *name) {
+    if (!*slot) {
+        const char *opt = !strcmp(file, "hashgrid.cl") ? o->hopt : !strcmp(file, "tinymlp.cl") ? o->mopt : "";
+        *slot = clx_kernel(o->c, file, name, opt);
+    }
+    return *slot;
+}
+#define KH(f, name) kget(o, &o->f, "hashgrid.cl", name)
+#define KS(f, name) kget(o, &o->f, "sh.cl", name)
+#define KM(f, name) kget(o, &o->f, "tinymlp.cl", name)
+#define KO(f, name) kget(o, &o->f, "occgrid.cl", name)
+#define KR(f, name) kget(o, &o->f, "ngp_render.cl", name)
+
 /* Grows a scratch buffer to at least `bytes` (contents not kept, zero-filled). */
 static void scratch(Clx *c, cl_mem *m, size_t *cap, size_t bytes) {
     if (*m && *cap >= bytes) return;
@@ -161,9 +144,9 @@ static cl_mem or_dummy(NgpOps *o, cl_mem m) { return m ? m : o->dummy; }
 
 void ngp_hash_fwd(NgpOps *o, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc) {
     if (N <= 0) return;
-    cl_kernel k = o->hash_fwd;
+    cl_kernel k = KH(hash_fwd, "hash_fwd");
     cl_uint l = (cl_uint)ld;
-    CN_ASSERT(ld % 64 == 0 && N <= ld);
+    CN_ASSERT(ld % 16 == 0 && ngp_pad((size_t)N) <= (size_t)ld);
     CLX_ARG(k, 0, l); CLX_ARG(k, 1, x01); CLX_ARG(k, 2, table.buf); CLX_ARG(k, 3, table.off);
     CLX_ARG(k, 4, o->lvl); CLX_ARG(k, 5, o->lscale); CLX_ARG(k, 6, enc);
     clx_run1(o->c, k, (size_t)N, 64);
@@ -173,16 +156,16 @@ void ngp_hash_bwd(NgpOps *o, int N, int ld, cl_mem x01, cl_mem denc, DevPtr gtab
     if (N <= 0) return;
     cl_uint n = (cl_uint)N, l = (cl_uint)ld;
     if (o->bwd == NGP_BWD_ATOMIC) {
-        cl_kernel k = o->hash_bwd_atomic;
+        cl_kernel k = KH(hash_bwd_atomic, "hash_bwd_atomic");
         CLX_ARG(k, 0, n); CLX_ARG(k, 1, l); CLX_ARG(k, 2, x01); CLX_ARG(k, 3, denc); CLX_ARG(k, 4, o->fx);
         CLX_ARG(k, 5, o->lvl); CLX_ARG(k, 6, o->lscale);
         clx_run1(o->c, k, (size_t)N, 64);
-        cl_kernel f = o->hash_fx_flush;
+        cl_kernel f = KH(hash_fx_flush, "hash_fx_flush");
         cl_uint m = (cl_uint)(2 * o->g.n_entries);
         CLX_ARG(f, 0, m); CLX_ARG(f, 1, o->fx); CLX_ARG(f, 2, gtable.buf); CLX_ARG(f, 3, gtable.off);
         clx_run1(o->c, f, (size_t)m, 64);
     } else {
-        cl_kernel k = o->hash_bwd_level;
+        cl_kernel k = KH(hash_bwd_level, "hash_bwd_level");
         CLX_ARG(k, 0, n); CLX_ARG(k, 1, l); CLX_ARG(k, 2, x01); CLX_ARG(k, 3, denc); CLX_ARG(k, 4, gtable.buf);
         CLX_ARG(k, 5, gtable.off); CLX_ARG(k, 6, o->lvl); CLX_ARG(k, 7, o->lscale);
         clx_run1(o->c, k, (size_t)o->g.L, 1);
@@ -191,7 +174,7 @@ void ngp_hash_bwd(NgpOps *o, int N, int ld, cl_mem x01, cl_mem denc, DevPtr gtab
 
 void ngp_sh_fwd(NgpOps *o, int N, int ld, cl_mem ray_id, int ray_base, cl_mem vd, cl_mem out, int row0) {
     if (N <= 0) return;
-    cl_kernel k = o->sh_fwd;
+    cl_kernel k = KS(sh_fwd, "sh_fwd");
     cl_uint n = (cl_uint)N, l = (cl_uint)ld, use = ray_id != NULL, rb = (cl_uint)ray_base, r0 = (cl_uint)row0;
     cl_mem ids = or_dummy(o, ray_id);
     CLX_ARG(k, 0, n); CLX_ARG(k, 1, l); CLX_ARG(k, 2, ids); CLX_ARG(k, 3, use); CLX_ARG(k, 4, rb);
@@ -204,13 +187,13 @@ void ngp_sh_fwd(NgpOps *o, int N, int ld, cl_mem ray_id, int ray_base, cl_mem vd
 
 static void run_vec(NgpOps *o, cl_kernel k, int N) {
     size_t items = ((size_t)N + o->vw - 1) / o->vw;
-    clx_run1(o->c, k, items, o->vw > 1 ? 4 : 64);
+    clx_run1(o->c, k, items, o->vw > 1 ? 1 : 64);
 }
 static cl_uint padded(NgpOps *o, int N) { return (cl_uint)(((size_t)N + o->vw - 1) / o->vw * o->vw); }
 
 void ngp_dens_fwd(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem hid, cl_mem out) {
     if (N <= 0) return;
-    cl_kernel k = o->dens_fwd;
+    cl_kernel k = KM(dens_fwd, "dens_fwd");
     cl_uint n = padded(o, N), l = (cl_uint)ld, w0 = (cl_uint)w->d0, w1 = (cl_uint)w->d1, st = hid != NULL;
     cl_mem h = or_dummy(o, hid);
     CLX_ARG(k, 0, n); CLX_ARG(k, 1, l); CLX_ARG(k, 2, enc); CLX_ARG(k, 3, P); CLX_ARG(k, 4, w0); CLX_ARG(k, 5, w1);
@@ -221,7 +204,7 @@ void ngp_dens_fwd(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *
 void ngp_dens_bwd(NgpOps *o, int N, int ld, cl_mem dout, cl_mem hid, cl_mem P, const NgpNet *w, cl_mem dhid,
                   cl_mem denc) {
     if (N <= 0) return;
-    cl_kernel k = o->dens_bwd;
+    cl_kernel k = KM(dens_bwd, "dens_bwd");
     cl_uint n = padded(o, N), l = (cl_uint)ld, w0 = (cl_uint)w->d0, w1 = (cl_uint)w->d1;
     CLX_ARG(k, 0, n); CLX_ARG(k, 1, l); CLX_ARG(k, 2, dout); CLX_ARG(k, 3, hid); CLX_ARG(k, 4, P);
     CLX_ARG(k, 5, w0); CLX_ARG(k, 6, w1); CLX_ARG(k, 7, dhid); CLX_ARG(k, 8, denc);
@@ -231,7 +214,7 @@ void ngp_dens_bwd(NgpOps *o, int N, int ld, cl_mem dout, cl_mem hid, cl_mem P, c
 void ngp_col_fwd(NgpOps *o, int N, int ld, cl_mem cin, cl_mem P, const NgpNet *w, cl_mem h1, cl_mem h2,
                  cl_mem rgb) {
     if (N <= 0) return;
-    cl_kernel k = o->col_fwd;
+    cl_kernel k = KM(col_fwd, "col_fwd");
     cl_uint n = padded(o, N), l = (cl_uint)ld, w0 = (cl_uint)w->c0, w1 = (cl_uint)w->c1, w2 = (cl_uint)w->c2;
     cl_uint st = h1 != NULL && h2 != NULL;
     cl_mem a = or_dummy(o, st ? h1 : NULL), b = or_dummy(o, st ? h2 : NULL);
@@ -243,7 +226,7 @@ void ngp_col_fwd(NgpOps *o, int N, int ld, cl_mem cin, cl_mem P, const NgpNet *w
 void ngp_col_bwd(NgpOps *o, int N, int ld, cl_mem dlogit, cl_mem dsig, cl_mem h1, cl_mem h2, cl_mem P,
                  const NgpNet *w, cl_mem dh1, cl_mem dh2, cl_mem dgeo) {
     if (N <= 0) return;
-    cl_kernel k = o->col_bwd;
+    cl_kernel k = KM(col_bwd, "col_bwd");
     cl_uint n = padded(o, N), nr = (cl_uint)N, l = (cl_uint)ld;
     cl_uint w0 = (cl_uint)w->c0, w1 = (cl_uint)w->c1, w2 = (cl_uint)w->c2;
     CLX_ARG(k, 0, n); CLX_ARG(k, 1, nr); CLX_ARG(k, 2, l); CLX_ARG(k, 3, dlogit); CLX_ARG(k, 4, dsig);
@@ -258,12 +241,12 @@ void ngp_wgrad(NgpOps *o, int N, int ld, int M, int K, cl_mem A, cl_mem B, DevPt
     cl_uint n = padded(o, N), nr = (cl_uint)N, l = (cl_uint)ld, m = (cl_uint)M, kk = (cl_uint)K, ch = NGP_WCHUNK;
     cl_uint nch = (n + ch - 1) / ch, mk = m * kk;
     scratch(c, &o->part, &o->part_cap, (size_t)nch * mk * sizeof(float));
-    cl_kernel k = o->wgrad;
+    cl_kernel k = KM(wgrad, "wgrad");
     CLX_ARG(k, 0, n); CLX_ARG(k, 1, nr); CLX_ARG(k, 2, l); CLX_ARG(k, 3, m); CLX_ARG(k, 4, kk); CLX_ARG(k, 5, A);
     CLX_ARG(k, 6, B); CLX_ARG(k, 7, ch); CLX_ARG(k, 8, o->part);
     size_t g[3] = {(size_t)(K + 3) / 4, (size_t)(M + 3) / 4, nch}, loc[3] = {1, 1, 1};
     clx_run(c, k, 3, g, loc);
-    cl_kernel s = o->wsum;
+    cl_kernel s = KM(wsum, "wsum");
     CLX_ARG(s, 0, mk); CLX_ARG(s, 1, nch); CLX_ARG(s, 2, o->part); CLX_ARG(s, 3, grad.buf); CLX_ARG(s, 4, grad.off);
     clx_run1(c, s, mk, 64);
 }
@@ -278,13 +261,13 @@ void ngp_scan(NgpOps *o, int n, cl_mem in, cl_mem out) {
     cl_uint nn = (cl_uint)n, nb = (cl_uint)((n + SCAN_B - 1) / SCAN_B);
     if (nb == 0) nb = 1;
     scratch(c, &o->scan_b, &o->scan_b_cap, ((size_t)nb + 1) * sizeof(uint32_t));
-    cl_kernel k = o->scan_blocks;
+    cl_kernel k = KO(scan_blocks, "scan_blocks");
     CLX_ARG(k, 0, nn); CLX_ARG(k, 1, in); CLX_ARG(k, 2, o->scan_b);
     clx_run1(c, k, nb, 0);
-    k = o->scan_top;
+    k = KO(scan_top, "scan_top");
     CLX_ARG(k, 0, nb); CLX_ARG(k, 1, o->scan_b);
     clx_run1(c, k, 1, 0);
-    k = o->scan_final;
+    k = KO(scan_final, "scan_final");
     CLX_ARG(k, 0, nn); CLX_ARG(k, 1, in); CLX_ARG(k, 2, o->scan_b); CLX_ARG(k, 3, out);
     clx_run1(c, k, nb, 0);
 }
@@ -297,7 +280,7 @@ uint32_t ngp_scan_total(NgpOps *o, int n, cl_mem out) {
 
 void ngp_compact(NgpOps *o, int n, cl_mem flag, cl_mem offs, cl_mem in, cl_mem out) {
     if (n <= 0) return;
-    cl_kernel k = o->compact;
+    cl_kernel k = KO(compact, "compact_u32");
     cl_uint nn = (cl_uint)n;
     CLX_ARG(k, 0, nn); CLX_ARG(k, 1, flag); CLX_ARG(k, 2, offs); CLX_ARG(k, 3, in); CLX_ARG(k, 4, out);
     clx_run1(o->c, k, (size_t)n, 64);
@@ -310,7 +293,7 @@ void ngp_march(NgpOps *o, const NgpMarch *mp, int n, cl_mem alive, int ray_base,
                int maxemit, int write, cl_mem cnt, cl_mem samp_ray, cl_mem samp_k, cl_mem samp_s, cl_mem x01,
                int ld) {
     if (n <= 0) return;
-    cl_kernel k = o->march;
+    cl_kernel k = KO(march, "march");
     cl_uint nn = (cl_uint)n, ua = alive != NULL, rb = (cl_uint)ray_base, G = (cl_uint)mp->G;
     cl_uint seed = mp->seed, stream = mp->stream, jit = (cl_uint)mp->jitter;
     cl_uint uk = kpos != NULL, us = kstop != NULL, me = (cl_uint)maxemit, wr = (cl_uint)write, l = (cl_uint)ld;
@@ -333,7 +316,7 @@ void ngp_march(NgpOps *o, const NgpMarch *mp, int n, cl_mem alive, int ray_base,
 void ngp_absorb(NgpOps *o, int n, cl_mem alive, cl_mem offs, cl_mem samp_k, cl_mem raw, float dt, float thresh,
                 int cap, cl_mem kpos, cl_mem T, cl_mem live, cl_mem kstop, cl_mem flag) {
     if (n <= 0) return;
-    cl_kernel k = o->absorb;
+    cl_kernel k = KO(absorb, "march_absorb");
     cl_uint nn = (cl_uint)n, cp = (cl_uint)cap;
     int i = 0;
     CLX_ARG(k, i++, nn); CLX_ARG(k, i++, alive); CLX_ARG(k, i++, offs); CLX_ARG(k, i++, samp_k);
@@ -349,7 +332,7 @@ void ngp_absorb(NgpOps *o, int n, cl_mem alive, cl_mem offs, cl_mem samp_k, cl_m
 void ngp_occ_points(NgpOps *o, int n, int mode, uint32_t base, uint32_t seed, uint32_t stream, int G, cl_mem list,
                     cl_mem nocc, cl_mem cell, cl_mem x01, int ld) {
     if (n <= 0) return;
-    cl_kernel k = o->occ_points;
+    cl_kernel k = KO(occ_points, "occ_points");
     cl_uint nn = (cl_uint)n, md = (cl_uint)mode, gg = (cl_uint)G, lg = 0, l = (cl_uint)ld;
     while ((1 << lg) < G) lg++;
     cl_mem li = or_dummy(o, list), no = or_dummy(o, nocc);
@@ -362,31 +345,31 @@ void ngp_occ_points(NgpOps *o, int n, int mode, uint32_t base, uint32_t seed, ui
 
 void ngp_occ_splat(NgpOps *o, int n, cl_mem cell, cl_mem raw, float dt, cl_mem tmp) {
     if (n <= 0) return;
-    cl_kernel k = o->occ_splat;
+    cl_kernel k = KO(occ_splat, "occ_splat");
     cl_uint nn = (cl_uint)n;
     CLX_ARG(k, 0, nn); CLX_ARG(k, 1, cell); CLX_ARG(k, 2, raw); CLX_ARG(k, 3, dt); CLX_ARG(k, 4, tmp);
     clx_run1(o->c, k, (size_t)n, 64);
 }
 
 void ngp_occ_ema(NgpOps *o, int ncell, cl_mem occ, cl_mem tmp, float decay) {
-    cl_kernel k = o->occ_ema;
+    cl_kernel k = KO(occ_ema, "occ_ema");
     cl_uint n = (cl_uint)ncell;
     CLX_ARG(k, 0, n); CLX_ARG(k, 1, occ); CLX_ARG(k, 2, tmp); CLX_ARG(k, 3, decay);
     clx_run1(o->c, k, (size_t)ncell, 64);
 }
 
 void ngp_fsum(NgpOps *o, int n, cl_mem in, cl_mem bsum, cl_mem sum) {
-    cl_kernel k = o->fsum_blocks;
+    cl_kernel k = KO(fsum_blocks, "fsum_blocks");
     cl_uint nn = (cl_uint)n, nb = (cl_uint)((n + SCAN_B - 1) / SCAN_B);
     CLX_ARG(k, 0, nn); CLX_ARG(k, 1, in); CLX_ARG(k, 2, bsum);
     clx_run1(o->c, k, nb, 0);
-    k = o->fsum_top;
+    k = KO(fsum_top, "fsum_top");
     CLX_ARG(k, 0, nb); CLX_ARG(k, 1, bsum); CLX_ARG(k, 2, sum);
     clx_run1(o->c, k, 1, 0);
 }
 
 void ngp_occ_bits(NgpOps *o, int ncell, cl_mem occ, cl_mem sum, float thresh, cl_mem bits, cl_mem wcnt) {
-    cl_kernel k = o->occ_bits;
+    cl_kernel k = KO(occ_bits, "occ_bits");
     cl_uint nw = (cl_uint)(ncell / 32);
     float inv = 1.0f / (float)ncell;
     CLX_ARG(k, 0, nw); CLX_ARG(k, 1, occ); CLX_ARG(k, 2, sum); CLX_ARG(k, 3, inv); CLX_ARG(k, 4, thresh);
@@ -395,7 +378,7 @@ void ngp_occ_bits(NgpOps *o, int ncell, cl_mem occ, cl_mem sum, float thresh, cl
 }
 
 void ngp_occ_list(NgpOps *o, int nwords, cl_mem bits, cl_mem woffs, cl_mem list) {
-    cl_kernel k = o->occ_list;
+    cl_kernel k = KO(occ_list, "occ_list");
     cl_uint nw = (cl_uint)nwords;
     CLX_ARG(k, 0, nw); CLX_ARG(k, 1, bits); CLX_ARG(k, 2, woffs); CLX_ARG(k, 3, list);
     clx_run1(o->c, k, (size_t)nwords, 64);
@@ -407,7 +390,7 @@ void ngp_occ_list(NgpOps *o, int nwords, cl_mem bits, cl_mem woffs, cl_mem list)
 void ngp_composite_train(NgpOps *o, int R, cl_mem offs, int ld, cl_mem raw, cl_mem rgb, float dt, cl_mem target,
                          const float bg[3], float scale, cl_mem dlogit, cl_mem dsig, cl_mem ray_err) {
     if (R <= 0) return;
-    cl_kernel k = o->comp_train;
+    cl_kernel k = KR(comp_train, "composite_train");
     cl_uint r = (cl_uint)R, l = (cl_uint)ld;
     cl_float4 b = {{bg[0], bg[1], bg[2], 0}};
     int i = 0;
@@ -421,7 +404,7 @@ void ngp_composite_render(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, c
                           cl_mem samp_s, float dt, cl_mem d, const float bg[3], cl_mem rgb_out, cl_mem depth,
                           cl_mem acc, cl_mem disp) {
     if (R <= 0) return;
-    cl_kernel k = o->comp_render;
+    cl_kernel k = KR(comp_render, "composite_render");
     cl_uint r = (cl_uint)R, rb = (cl_uint)ray_base, l = (cl_uint)ld;
     cl_float4 b = {{bg[0], bg[1], bg[2], 0}};
     int i = 0;
@@ -434,7 +417,7 @@ void ngp_composite_render(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, c
 void ngp_adam(NgpOps *o, size_t n, cl_mem p, cl_mem g, cl_mem m, cl_mem v, float lr, float b1, float b2, float eps,
               int t) {
     if (!n) return;
-    cl_kernel k = o->adam;
+    cl_kernel k = KR(adam, "ngp_adam");
     cl_uint nn = (cl_uint)n;
     float c1 = (float)(1.0 / (1.0 - pow(b1, t))), c2 = (float)(1.0 / (1.0 - pow(b2, t)));
     int i = 0;

@@ -3,8 +3,8 @@
  * bench rows. Every wrapper only enqueues unless it says that it reads back.
  *
  * Per-sample arrays are feature-major: feature f of sample n at buf[f*ld + n], with
- * ld a multiple of NGP_PAD and >= the sample count, so that a work-item's VW
- * consecutive samples load as one vector. Arrays named here:
+ * ld >= ngp_pad(sample count) and a multiple of 16 (ngp_ld gives one), so that a
+ * work-item's VW consecutive samples load as one aligned vector. Arrays named here:
  *   x01  3 x ld    points in the unit cube of the scene box
  *   enc  2L x ld   hash-grid features (row 2l+f)
  *   cin  32 x ld   colour-net input: rows 0..15 the density net's outputs (row 0 =
@@ -64,6 +64,13 @@ typedef struct NgpHyper {
 
 void ngp_hyper_default(NgpHyper *h);
 
+/* The model with explicit hyper-parameters (ngp_model_create uses the defaults);
+ * NULL with a recorded error (CN_EINPUT) when one is out of range. */
+struct Model;
+struct NerfConfig;
+struct Scene;
+struct Model *ngp_model_create_ex(Clx *c, const struct NerfConfig *cfg, const struct Scene *s, const NgpHyper *h);
+
 // ---------------------------------------------------------------------------
 // kernels and their scratch
 typedef struct NgpOps {
@@ -83,15 +90,20 @@ typedef struct NgpOps {
     cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb;
     cl_kernel occ_points, occ_splat, occ_ema, fsum_blocks, fsum_top, occ_bits, occ_list;
     cl_kernel comp_train, comp_render, adam;
+    char hopt[96], mopt[96];      /* build options of hashgrid.cl and tinymlp.cl */
 } NgpOps;
 
-/* Builds every kernel for the grid g; bwd as NgpHyper.bwd, vw as NgpHyper.vw.
+/* Sets up the kernels for the grid g (each is built at its first use); bwd as
+ * NgpHyper.bwd, vw as NgpHyper.vw.
  * Returns 0, or CN_EINPUT (atomic backward asked for without int64 atomics). */
 int ngp_ops_init(NgpOps *o, Clx *c, const NgpGrid *g, int bwd, int vw);
 void ngp_ops_free(NgpOps *o);
 /* Whether the device has cl_khr_int64_base_atomics. */
 int ngp_has_int64_atomics(Clx *c);
 static inline size_t ngp_pad(size_t n) { return (n + NGP_PAD - 1) / NGP_PAD * NGP_PAD; }
+/* A leading dimension for n samples: padded, plus 16 so that consecutive rows do not
+ * fall into the same cache sets (a power-of-two stride thrashes L1 and L2). */
+static inline size_t ngp_ld(size_t n) { return ngp_pad(n) + 16; }
 
 // ---------------------------------------------------------------------------
 // encodings

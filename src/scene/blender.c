@@ -67,6 +67,38 @@ static int load_split(Scene *s, const char *dir, int split) {
     return rc;
 }
 
+// --- depth -------------------------------------------------------------------------
+/* Optional metric depth beside an image: <image stem>_depth.exr (as clnerf synth
+ * writes it), float distance along the ray in world units, 0 where nothing is hit.
+ * The published NeRF-synthetic r_N_depth_0001.png are 8-bit visualisations and are
+ * not read. Downscaling box-averages the full-resolution distances. */
+static int load_depth(Camera *c, int factor) {
+    char p[sizeof c->file + 16];
+    snprintf(p, sizeof p, "%s", c->file);
+    char *dot = strrchr(p, '.'), *slash = strrchr(p, '/');
+    if (dot && (!slash || dot > slash)) *dot = 0;
+    strcat(p, "_depth.exr");
+    if (!cn_file_exists(p)) return 0;
+    Image im, sm;
+    int rc = img_read(p, &im);
+    if (rc) return rc;
+    if (im.w != c->w * factor || im.h != c->h * factor) {
+        rc = cn_err(CN_EINPUT, "%s: depth is %dx%d, the image is %dx%d", p, im.w, im.h, c->w * factor, c->h * factor);
+        img_free(&im);
+        return rc;
+    }
+    if (factor > 1) {
+        rc = img_downscale(&im, factor, &sm);
+        img_free(&im);
+        if (rc) return rc;
+        im = sm;
+    }
+    c->depth = cn_malloc(sizeof(float) * (size_t)c->w * c->h);
+    for (size_t i = 0; i < (size_t)c->w * c->h; i++) c->depth[i] = im.px[i * im.c];
+    img_free(&im);
+    return 0;
+}
+
 // --- the loader --------------------------------------------------------------------
 int scene_load_blender(Scene *s, const char *dir, const SceneOpts *o) {
     memset(s, 0, sizeof *s);
@@ -88,6 +120,8 @@ int scene_load_blender(Scene *s, const char *dir, const SceneOpts *o) {
     int rc = 0;
     for (int sp = 0; sp < NSPLIT && !rc; sp++) rc = load_split(s, dir, sp);
     if (!rc) rc = scene_finish(s, o, 1);
+    for (int i = 0; !rc && i < s->ncam; i++)
+        if (scene_wants_images(o, s->cams[i].split)) rc = load_depth(&s->cams[i], o->downscale > 1 ? o->downscale : 1);
     if (rc) scene_free(s);
     return rc;
 }
