@@ -11,7 +11,8 @@
  * Edges: rows past the end read the last row and are not stored; the last vector of
  * a row of C >= VW columns is shifted left to end at column C (lanes that belong to
  * the previous vector are not stored), so every load stays in bounds. Rows narrower
- * than VW use guarded loads (forward: mlp_fwd_narrow).
+ * than VW use guarded loads; layers with M < VW (the sigma and rgb heads) have their
+ * own forward (dot products per sample) and weight gradient (vectors along k).
  *
  * With MLP_STAGE (CPU) the masked dZ is staged once in private memory and each
  * work-item loops over all column tiles of its rows; without it (GPU) a work-item
@@ -92,20 +93,21 @@ __kernel void mlp_transpose(__global const float *w, const uint woff, __global f
     if (m < M && k < K) wt[k * M + m] = w[woff + m * K + k];
 }
 
-/* acc += X[rows r0.., p] * Wt[p, cols s] for p < K (one part of the concatenation) */
-inline void fwd_part(VECF acc[MLP_TR][MLP_NV], const __global float *x, int ld, int K, int r0, int N,
-                     const __global float *wt, int M, const int s[MLP_NV]) {
-    const __global float *xr[MLP_TR];
-    UNROLL for (int i = 0; i < MLP_TR; i++) xr[i] = x + min(r0 + i, N - 1) * ld;
-    for (int p = 0; p < K; p++) {
-        VECF bv[MLP_NV];
-        UNROLL for (int v = 0; v < MLP_NV; v++) bv[v] = VLOAD(0, wt + p * M + s[v]);
-        UNROLL for (int i = 0; i < MLP_TR; i++) {
-            VECF a = (VECF)(xr[i][p]);
-            UNROLL for (int v = 0; v < MLP_NV; v++) acc[i][v] = fma(a, bv[v], acc[i][v]);
-        }
+/* acc += X[rows r0.., p] * WT[p, cols s] for p < K (one part of the concatenation);
+ * a macro, so that acc stays in registers */
+#define FWD_PART(X, LD, K, WT)                                                              \
+    {                                                                                       \
+        const __global float *xr[MLP_TR];                                                   \
+        UNROLL for (int i = 0; i < MLP_TR; i++) xr[i] = (X) + min(r0 + i, N - 1) * (LD);    \
+        for (int p = 0; p < (K); p++) {                                                     \
+            VECF bv[MLP_NV];                                                                \
+            UNROLL for (int v = 0; v < MLP_NV; v++) bv[v] = VLOAD(0, (WT) + p * M + s[v]);  \
+            UNROLL for (int i = 0; i < MLP_TR; i++) {                                       \
+                VECF a = (VECF)(xr[i][p]);                                                  \
+                UNROLL for (int v = 0; v < MLP_NV; v++) acc[i][v] = fma(a, bv[v], acc[i][v]); \
+            }                                                                               \
+        }                                                                                   \
     }
-}
 
 /* global (ceil(N/TR), ceil(M/TCW)); M >= VW. wt is (k1+k2) x M. */
 __kernel void mlp_fwd(__global const float *x1, const uint x1off, const int ld1, const int k1,
@@ -119,19 +121,19 @@ __kernel void mlp_fwd(__global const float *x1, const uint x1off, const int ld1,
     int s[MLP_NV];
     UNROLL for (int v = 0; v < MLP_NV; v++) s[v] = vec_start(c0, v, M);
     UNROLL for (int i = 0; i < MLP_TR; i++) UNROLL for (int v = 0; v < MLP_NV; v++) acc[i][v] = VZERO;
-    fwd_part(acc, x1 + x1off, ld1, k1, r0, N, wt, M, s);
-    if (k2 > 0) fwd_part(acc, x2 + x2off, ld2, k2, r0, N, wt + k1 * M, M, s);
+    FWD_PART(x1 + x1off, ld1, k1, wt)
+    if (k2 > 0) FWD_PART(x2 + x2off, ld2, k2, wt + k1 * M)
     VECF bias[MLP_NV];
     UNROLL for (int v = 0; v < MLP_NV; v++) bias[v] = VLOAD(0, b + boff + s[v]);
-    UNROLL for (int i = 0; i < MLP_TR; i++) {
-        if (r0 + i >= N) break;
-        __global float *yr = y + yoff + (r0 + i) * ldy;
-        UNROLL for (int v = 0; v < MLP_NV; v++) {
-            VECF z = acc[i][v] + bias[v];
-            if (relu) z = fmax(z, VZERO);
-            vstore_cols(z, yr, s[v], c0 + v * MLP_VW, M);
+    UNROLL for (int i = 0; i < MLP_TR; i++)
+        if (r0 + i < N) {
+            __global float *yr = y + yoff + (r0 + i) * ldy;
+            UNROLL for (int v = 0; v < MLP_NV; v++) {
+                VECF z = acc[i][v] + bias[v];
+                if (relu) z = fmax(z, VZERO);
+                vstore_cols(z, yr, s[v], c0 + v * MLP_VW, M);
+            }
         }
-    }
 }
 
 inline float hsum(VECF v) {
@@ -237,11 +239,11 @@ __kernel void mlp_dx(__global const float *dy, const uint dyoff, const int ldy,
 #else
             if (C >= MLP_VW) { DX_LOOP(DX_INLINE, 0) } else { DX_LOOP(DX_INLINE, 1) }
 #endif
-            UNROLL for (int i = 0; i < MLP_TR; i++) {
-                if (r0 + i >= N) break;
-                __global float *xr = xb + (r0 + i) * ldx;
-                UNROLL for (int v = 0; v < MLP_NV; v++) vstore_cols(acc[i][v], xr, s[v], c0 + v * MLP_VW, C);
-            }
+            UNROLL for (int i = 0; i < MLP_TR; i++)
+                if (r0 + i < N) {
+                    __global float *xr = xb + (r0 + i) * ldx;
+                    UNROLL for (int v = 0; v < MLP_NV; v++) vstore_cols(acc[i][v], xr, s[v], c0 + v * MLP_VW, C);
+                }
         }
     }
 }
@@ -334,6 +336,65 @@ __kernel void mlp_dw(__global const float *dy, const uint dyoff, const int ldy,
         for (int n = nbeg; n < nend; n++) for (int v = 0; v < MLP_NV; v++) bacc[v] += dz_vec(dy, yv, ldy, n, s[v], M, mask);
 #endif
     if (bias) UNROLL for (int v = 0; v < MLP_NV; v++) VSTORE(bacc[v], 0, pt + K * TCW + v * MLP_VW);
+}
+
+/* Narrow layers (M < VW: the sigma and rgb heads): vectors along k (rows of X), dZ
+ * read as scalars. Global (nt1 + nt2, nch): column tile t of X1 then X2, samples
+ * [gid1*chunk, +chunk). part[(ch*M + m)*(K+1) + k]; k = K holds the bias (tile 0). */
+__kernel void mlp_dw_narrow(__global const float *dy, const uint dyoff, const int ldy,
+                            __global const float *yv, const uint yvoff, const int mask,
+                            __global const float *x1, const uint x1off, const int ld1, const int k1,
+                            __global const float *x2, const uint x2off, const int ld2, const int k2,
+                            __global float *part, const int N, const int M, const int chunk) {
+    const int t = get_global_id(0), ch = get_global_id(1);
+    const int nt1 = (k1 + TCW - 1) / TCW, nt2 = (k2 + TCW - 1) / TCW, K = k1 + k2;
+    if (t >= nt1 + nt2 || ch * chunk >= N) return;
+    dy += dyoff; yv += yvoff;
+    const int second = t >= nt1, c0 = (second ? t - nt1 : t) * TCW, C = second ? k2 : k1;
+    const __global float *xp = second ? x2 + x2off : x1 + x1off;
+    const int ldp = second ? ld2 : ld1, kbase = second ? k1 : 0;
+    const int nbeg = ch * chunk, nend = min(N, nbeg + chunk);
+    int s[MLP_NV];
+    UNROLL for (int v = 0; v < MLP_NV; v++) s[v] = vec_start(c0, v, C);
+    for (int mb = 0; mb < M; mb += MLP_TR) {
+        VECF acc[MLP_TR][MLP_NV];
+        float sb[MLP_TR];
+        UNROLL for (int i = 0; i < MLP_TR; i++) {
+            sb[i] = 0.0f;
+            UNROLL for (int v = 0; v < MLP_NV; v++) acc[i][v] = VZERO;
+        }
+        for (int n = nbeg; n < nend; n++) {
+            const __global float *xr = xp + n * ldp;
+            VECF xv[MLP_NV];
+            UNROLL for (int v = 0; v < MLP_NV; v++) xv[v] = C < MLP_VW ? vload_n(xr, C) : VLOAD(0, xr + s[v]);
+            UNROLL for (int i = 0; i < MLP_TR; i++)
+                if (mb + i < M) { /* heads have 1 or 3 rows: skip the rest of the tile */
+                    const int e = n * ldy + mb + i;
+                    const float a = (mask && !(yv[e] > 0.0f)) ? 0.0f : dy[e];
+                    sb[i] += a;
+                    UNROLL for (int v = 0; v < MLP_NV; v++) acc[i][v] = fma((VECF)(a), xv[v], acc[i][v]);
+                }
+        }
+        UNROLL for (int i = 0; i < MLP_TR; i++)
+            if (mb + i < M) {
+                __global float *row = part + (ch * M + mb + i) * (K + 1);
+                UNROLL for (int v = 0; v < MLP_NV; v++) vstore_cols(acc[i][v], row + kbase, s[v], c0 + v * MLP_VW, C);
+                if (t == 0) row[K] = sb[i];
+            }
+    }
+}
+
+/* dW[m*K + k] (+)= sum over chunks of mlp_dw_narrow's partials, in chunk order;
+ * k = K is db[m]. Global (K+1, M). */
+__kernel void mlp_dw_reduce_narrow(__global const float *part, const int nch, const int K, const int M,
+                                   __global float *dw, const uint dwoff, __global float *db, const uint dboff,
+                                   const int accumulate) {
+    const int k = get_global_id(0), m = get_global_id(1);
+    if (k > K || m >= M) return;
+    float sum = 0.0f;
+    for (int ch = 0; ch < nch; ch++) sum += part[(ch * M + m) * (K + 1) + k];
+    __global float *o = k < K ? dw + dwoff + m * K + k : db + dboff + m;
+    *o = accumulate ? *o + sum : sum;
 }
 
 /* dW[m*K + k] (+)= sum over chunks of the partial tiles, in chunk order; row k = K is

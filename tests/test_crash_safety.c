@@ -236,7 +236,7 @@ static void test_kill_and_resume(void **state) {
     pid_t pid = start_train(run);
     rc = reap(pid);
     if (rc != 0) fail_msg("the final resume failed (%d); see %s.log", rc, run);
-    char cmd[800];
+    char cmd[2000];
     snprintf(cmd, sizeof cmd, "ls '%s' | grep -c '\\.tmp\\.' >'%s.tmpcount'", run, run);
     if (system(cmd) != 0) { /* grep -c exits 1 when it counts none */ }
     snprintf(cmd, sizeof cmd, "%s.tmpcount", run);

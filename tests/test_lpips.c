@@ -2,7 +2,7 @@
  * whole LPIPS v0.1 distance against the lpips Python package (tests/fixtures/
  * make_lpips_fixtures.py) on the seeded random trunk of tools/lpips_weights.py with the
  * published lin weights (../shared/data/lpips/{alex,vgg}_lin.txt). Under Oclgrind: the smallest
- * fixture of each net (alex 32x32, vgg 16x16). */
+ * alex fixture (32x32; vgg is skipped there: minutes per distance). */
 #include <jansson.h>
 #include <math.h>
 #include <stdio.h>
@@ -217,6 +217,10 @@ static void test_alex(void **state) {
 
 static void test_vgg(void **state) {
     (void)state;
+    if (th_small()) { /* its layers are checked above; the whole net takes minutes under Oclgrind */
+        print_message("SKIP: vgg distances under Oclgrind (too slow: about 160 MFLOP per 16x16 pair)\n");
+        skip();
+    }
     TH_SHARED_OR_SKIP(lin, "lpips/vgg_lin.txt");
     assert_int_equal(lpips_min_side(LPIPS_VGG), 16);
     check_net(LPIPS_VGG, lin);

@@ -110,8 +110,7 @@ void bench_run(Bench *b) {
     };
     for (size_t i = 0; i < sizeof items / sizeof items[0]; i++) {
         if (!items[i].fn) continue; /* a hook nobody defined */
-        int needed_as_limit = (!strcmp(items[i].group, "copy") && (!b->only || !strcmp(b->only, "ops"))) ||
-                              (!strcmp(items[i].group, "blas") && b->only && !strcmp(b->only, "mlp"));
+        int needed_as_limit = !strcmp(items[i].group, "blas") && b->only && !strcmp(b->only, "mlp");
         if (b->only && strcmp(b->only, items[i].group) && !needed_as_limit) continue;
         items[i].fn(b);
     }

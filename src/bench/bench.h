@@ -30,7 +30,7 @@ typedef struct Bench {
     int quiet;            /* no progress lines on stderr */
     BenchRow *rows;
     int nrows, cap;
-    double copy_gbs;      /* the device copy kernel's bandwidth (limit of bandwidth-bound rows) */
+    double copy_gbs;      /* the device copy kernel's bandwidth on 2 x 64 MiB (quick: 16 MiB) */
     double sgemm_peak;    /* OpenBLAS sgemm at 2048^3 (quick: 1024^3) */
 } Bench;
 
@@ -56,7 +56,7 @@ int bench_write_json(const Bench *b, const char *path);
 void bench_rows_blas(Bench *b);    /* OpenBLAS sgemm 2048^3 and every MLP shape x product */
 void bench_rows_copy(Bench *b);    /* device copy kernel bandwidth vs host memcpy */
 void bench_rows_mlp(Bench *b);     /* kernels/mlp.cl per layer shape x product vs OpenBLAS */
-void bench_rows_ops(Bench *b);     /* bandwidth-bound per-sample kernels vs the copy kernel */
+void bench_rows_ops(Bench *b);     /* bandwidth-bound per-sample kernels vs the copy kernel moving as many bytes */
 void bench_rows_memory(Bench *b);  /* peak resident memory of the process vs physical memory */
 
 /* Hooks for the model rows (the vanilla training step, render rays/s, the fast

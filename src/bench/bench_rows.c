@@ -104,6 +104,21 @@ static void run_memcpy(void *arg) {
     memcpy(a->hd, a->hs, a->bytes);
 }
 
+/* GB/s of the copy kernel moving `bytes` in all (bytes/2 read, bytes/2 written). */
+static double copy_gbs_at(Bench *b, size_t bytes) {
+    size_t n4 = bytes / 32 ? bytes / 32 : 1;
+    CopyArg a = {.c = b->c, .n4 = n4};
+    cl_mem src = clx_alloc(b->c, n4 * 16), dst = clx_alloc(b->c, n4 * 16);
+    clx_fill0(b->c, src, n4 * 16);
+    a.k = clx_kernel(b->c, "blas1.cl", "copy_f32x4", "");
+    cl_uint un4 = (cl_uint)n4;
+    CLX_ARG(a.k, 0, dst); CLX_ARG(a.k, 1, src); CLX_ARG(a.k, 2, un4);
+    double t = bench_time(b, run_copy, &a);
+    clx_free(b->c, src);
+    clx_free(b->c, dst);
+    return 2.0 * n4 * 16 / t * 1e-9;
+}
+
 void bench_rows_copy(Bench *b) {
     size_t n = (size_t)(b->quick ? 4 : 16) << 20, bytes = n * sizeof(float);
     CopyArg a = {.c = b->c, .n4 = n / 4, .bytes = bytes};
@@ -278,8 +293,8 @@ void bench_rows_ops(Bench *b) {
         if (a.which == 7) snprintf(shape, sizeof shape, "%zu parameters", a.nparams);
         else if (a.which == 6) snprintf(shape, sizeof shape, "%zu rays", RS);
         else snprintf(shape, sizeof shape, "R=%d S=%d", R, S);
-        bench_add(b, "ops", rows[a.which].name, shape, rows[a.which].bytes / t * 1e-9, "GB/s", b->copy_gbs,
-                  "device copy kernel");
+        bench_add(b, "ops", rows[a.which].name, shape, rows[a.which].bytes / t * 1e-9, "GB/s",
+                  copy_gbs_at(b, (size_t)rows[a.which].bytes), "device copy kernel, same bytes");
     }
     cl_mem all[] = {a.o, a.d, a.vd, a.near, a.far, a.z, a.w, a.zall, a.enc, a.sigma, a.rgb, a.target, a.drgb,
                     a.rgbmap, a.depth, a.acc, a.disp, a.weights, a.dsigma, a.drgbl, a.dpred, a.partial, a.p,

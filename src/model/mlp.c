@@ -280,26 +280,31 @@ void mlp_bwd_weights(Clx *c, int N, DevPtr dY, int ldy, DevPtr Y, int M, MlpIn i
     check_extent("dY", N, ldy, dY);
     check_extent("X1", N, in.ld1, in.x1);
     if (k2) check_extent("X2", N, in.ld2, in.x2);
-    int mask = Y.buf != NULL;
+    int mask = Y.buf != NULL, narrow = M < t->vw;
     size_t tcw = (size_t)t->nv * t->vw, nmt = (M + tcw - 1) / tcw, nch = ((size_t)N + t->chunk - 1) / t->chunk;
-    size_t part_floats = nch * nmt * (K + 1) * tcw;
+    size_t part_floats = nch * (narrow ? (size_t)M : nmt * tcw) * (K + 1);
     if ((double)part_floats >= (double)INT_MAX)
         cn_die(CN_EINPUT, "mlp: %zu weight-gradient partial sums exceed 2^31: raise MLP_CHUNK or lower N", part_floats);
     cl_mem part = scratch(c, &s->part, &s->part_bytes, part_floats * sizeof(float));
     cl_mem yv = buf_or(Y, dY.buf), x2 = buf_or(in.x2, in.x1.buf);
     cl_uint yoff = mask ? Y.off : 0, x2off = in.x2.buf ? in.x2.off : 0;
 
-    cl_kernel k = kern(c, s, "mlp_dw");
+    cl_kernel k = kern(c, s, narrow ? "mlp_dw_narrow" : "mlp_dw");
     CLX_ARG(k, 0, dY.buf); CLX_ARG(k, 1, dY.off); CLX_ARG(k, 2, ldy);
     CLX_ARG(k, 3, yv); CLX_ARG(k, 4, yoff); CLX_ARG(k, 5, mask);
     CLX_ARG(k, 6, in.x1.buf); CLX_ARG(k, 7, in.x1.off); CLX_ARG(k, 8, in.ld1); CLX_ARG(k, 9, in.k1);
     CLX_ARG(k, 10, x2); CLX_ARG(k, 11, x2off); CLX_ARG(k, 12, in.ld2); CLX_ARG(k, 13, k2);
     CLX_ARG(k, 14, part); CLX_ARG(k, 15, N); CLX_ARG(k, 16, M); CLX_ARG(k, 17, t->chunk);
-    size_t nkt = (in.k1 + t->tr - 1) / t->tr + (k2 + t->tr - 1) / t->tr;
-    size_t g[3] = {t->stage ? 1 : nkt, nmt, nch};
-    clx_run(c, k, 3, g, NULL);
+    if (narrow) { /* heads: a work-item per column tile of X and chunk */
+        size_t g[2] = {(in.k1 + tcw - 1) / tcw + (k2 + tcw - 1) / tcw, nch};
+        clx_run(c, k, 2, g, NULL);
+    } else { /* CPU: a work-item per m-tile and chunk loops over the k-tiles */
+        size_t nkt = (in.k1 + t->tr - 1) / t->tr + (k2 + t->tr - 1) / t->tr;
+        size_t g[3] = {t->stage ? 1 : nkt, nmt, nch};
+        clx_run(c, k, 3, g, NULL);
+    }
 
-    cl_kernel kr = kern(c, s, "mlp_dw_reduce");
+    cl_kernel kr = kern(c, s, narrow ? "mlp_dw_reduce_narrow" : "mlp_dw_reduce");
     int inch = (int)nch;
     CLX_ARG(kr, 0, part); CLX_ARG(kr, 1, inch); CLX_ARG(kr, 2, K); CLX_ARG(kr, 3, M);
     CLX_ARG(kr, 4, dW.buf); CLX_ARG(kr, 5, dW.off); CLX_ARG(kr, 6, db.buf); CLX_ARG(kr, 7, db.off);

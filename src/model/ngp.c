@@ -44,8 +44,24 @@ typedef struct NgpImpl {
     size_t scap;
     int ld;
     cl_mem s_ray, s_k, s_s, cell, x01, enc, cin, hid, h1, h2, rgb, dlogit, dsig, dh1, dh2, dgeo, dhid, denc;
-    long last_a; /* pass-A samples of the last step */
+    NgpProfile prof;
+    double t_mark;
 } NgpImpl;
+
+const char *const ngp_phase_names[NGP_NT] = {"occupancy update", "pass A (density)", "march", "forward",
+                                             "render + loss", "backward (data)", "weight grads",
+                                             "hash backward", "adam"};
+
+const NgpProfile *ngp_profile(const Model *m) { return &((const NgpImpl *)m->impl)->prof; }
+
+/* With profiling on: waits and adds the time since the last mark to phase p. */
+static void mark(Clx *c, NgpImpl *I, int p) {
+    if (!I->h.profile) return;
+    clx_finish(c);
+    double t = cn_now();
+    if (p >= 0) I->prof.t[p] += t - I->t_mark;
+    I->t_mark = t;
+}
 
 #define OCC_CHUNK (1 << 18)
 
@@ -242,8 +258,11 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
     int R = b->R;
     if (R <= 0 || !b->target) return cn_err(CN_EINPUT, "ngp: train_step needs rays with targets");
     ensure_rays(c, I, R);
+    memset(&I->prof, 0, sizeof I->prof);
+    mark(c, I, -1);
     if (!I->occ_synced) occ_sync(m);
     if (step > 0 && I->h.occ_every > 0 && step % I->h.occ_every == 0) occ_update(m, step);
+    mark(c, I, NGP_T_OCC);
     uint32_t stream = stream_of(step);
 
     /* pass A in chunks until the budget is full */
@@ -265,32 +284,42 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
         I->h_offs[++Rp] = N;
     }
     clx_write(c, I->offs, I->h_offs, ((size_t)Rp + 1) * 4);
+    mark(c, I, NGP_T_PASSA);
     ensure_samples(c, I, N ? N : 1);
     int ld = I->ld;
     pass_b_samples(m, b, 0, Rp, 1, stream);
+    mark(c, I, NGP_T_MARCH);
 
     /* forward, loss, backward */
     if (N) forward(m, (int)N, 1, b->vd);
+    mark(c, I, NGP_T_FWD);
     ngp_composite_train(&I->o, Rp, I->offs, ld, I->cin, I->rgb, I->dt, b->target, I->bg, 2.0f / (3.0f * Rp),
                         I->dlogit, I->dsig, I->ray_err);
     ngp_fsum(&I->o, Rp, I->ray_err, I->fsum_b, I->loss);
+    mark(c, I, NGP_T_LOSS);
     if (N) {
         int n = (int)N, L2 = 2 * I->o.g.L;
         ngp_col_bwd(&I->o, n, ld, I->dlogit, I->dsig, I->h1, I->h2, m->params, &I->w, I->dh1, I->dh2, I->dgeo);
         ngp_dens_bwd(&I->o, n, ld, I->dgeo, I->hid, m->params, &I->w, I->dhid, I->denc);
+        mark(c, I, NGP_T_BWD);
         ngp_wgrad(&I->o, n, ld, NGP_HID, L2, I->dhid, I->enc, dp(m->grads, I->w.d0));
         ngp_wgrad(&I->o, n, ld, 16, NGP_HID, I->dgeo, I->hid, dp(m->grads, I->w.d1));
         ngp_wgrad(&I->o, n, ld, NGP_HID, NGP_CIN, I->dh1, I->cin, dp(m->grads, I->w.c0));
         ngp_wgrad(&I->o, n, ld, NGP_HID, NGP_HID, I->dh2, I->h1, dp(m->grads, I->w.c1));
         ngp_wgrad(&I->o, n, ld, 3, NGP_HID, I->dlogit, I->h2, dp(m->grads, I->w.c2));
+        mark(c, I, NGP_T_WGRAD);
         ngp_hash_bwd(&I->o, n, ld, I->x01, I->denc, dp(m->grads, 0));
+        mark(c, I, NGP_T_HASHBWD);
     }
     m->adam_t++;
     ngp_adam(&I->o, I->n_train, m->params, m->grads, m->adam_m, m->adam_v, (float)lr, (float)m->cfg.adam_beta1,
              (float)m->cfg.adam_beta2, (float)m->cfg.adam_eps, m->adam_t);
     float sum = 0;
     clx_read(c, I->loss, &sum, 4);
-    I->last_a = evaluated;
+    mark(c, I, NGP_T_ADAM);
+    I->prof.samples_a = evaluated;
+    I->prof.samples_b = (long)N;
+    I->prof.rays = Rp;
     if (st) {
         memset(st, 0, sizeof *st);
         st->mse = sum / (3.0f * Rp);

@@ -60,7 +60,20 @@ typedef struct NgpHyper {
     float t_thresh;    /* a ray stops when its transmittance falls below this */
     int bwd;           /* NGP_BWD_*: hash-grid backward */
     int vw;            /* samples per work-item in the MLPs: 0 = 16 on a CPU, 1 on a GPU */
+    int profile;       /* 1: wait after each phase of a step and time it (ngp_profile) */
 } NgpHyper;
+
+/* Phase times of the last train_step (seconds; with NgpHyper.profile) and its sizes. */
+enum { NGP_T_OCC, NGP_T_PASSA, NGP_T_MARCH, NGP_T_FWD, NGP_T_LOSS, NGP_T_BWD, NGP_T_WGRAD, NGP_T_HASHBWD,
+       NGP_T_ADAM, NGP_NT };
+typedef struct NgpProfile {
+    double t[NGP_NT];
+    long samples_a, samples_b; /* pass A (density only) and pass B (full) samples */
+    int rays;                  /* rays used (within the budget) */
+} NgpProfile;
+extern const char *const ngp_phase_names[NGP_NT];
+/* The profile of model m (an ngp model) after its last step. */
+const NgpProfile *ngp_profile(const struct Model *m);
 
 void ngp_hyper_default(NgpHyper *h);
 

@@ -1,0 +1,236 @@
+/* test_ngp_render.c - kernels/ngp_render.cl against tests/ref/ngp_ref.c: volume
+ * rendering over compacted per-ray segments (training: colour, squared error and the
+ * gradients of raw density and colour logits; rendering: colour, depth, opacity,
+ * disparity), the reference's gradients against central finite differences in double,
+ * and Adam. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "harness.h"
+#include "model/ngp_ops.h"
+#include "ref/ngp_ref.h"
+#include "util/util.h"
+
+static NgpOps *ops(void) {
+    static NgpOps o;
+    static int ready;
+    if (!ready) {
+        NgpGrid g;
+        assert_int_equal(ngp_grid_init(&g, 2, 8, 4, 8), 0);
+        assert_int_equal(ngp_ops_init(&o, th_cl(), &g, NGP_BWD_OWNER, 0), 0);
+        ready = 1;
+    }
+    return &o;
+}
+
+typedef struct Seg {
+    int R, M, ld;
+    uint32_t *offs;
+    float *raw, *rgb, *s, *target, *d;
+} Seg;
+
+/* R rays with 0..39 samples each; densities from empty to opaque. */
+static void seg_make(Seg *t, int R, uint32_t seed) {
+    t->R = R;
+    t->offs = malloc(((size_t)R + 1) * 4);
+    t->offs[0] = 0;
+    for (int r = 0; r < R; r++) t->offs[r + 1] = t->offs[r] + (r == 1 ? 0 : cn_rng_u32(seed, 0, (uint32_t)r) % 40);
+    t->M = (int)t->offs[R];
+    t->ld = (int)ngp_ld((size_t)t->M);
+    t->raw = calloc((size_t)t->ld, 4);
+    t->rgb = calloc((size_t)t->ld * 3, 4);
+    t->s = calloc((size_t)t->ld, 4);
+    t->target = malloc((size_t)R * 12);
+    t->d = malloc((size_t)R * 12);
+    for (int q = 0; q < t->M; q++) {
+        t->raw[q] = 9.0f * cn_rng_uniform(seed, 1, (uint32_t)q) - 3.0f;
+        for (int k = 0; k < 3; k++) t->rgb[(size_t)k * t->ld + q] = 0.05f + 0.9f * cn_rng_uniform(seed, 2 + k, (uint32_t)q);
+    }
+    for (int r = 0; r < R; r++) {
+        for (uint32_t q = t->offs[r]; q < t->offs[r + 1]; q++) t->s[q] = 2.0f + 0.01f * (float)(q - t->offs[r]);
+        for (int k = 0; k < 3; k++) {
+            t->target[3 * r + k] = cn_rng_uniform(seed, 6 + k, (uint32_t)r);
+            t->d[3 * r + k] = cn_rng_uniform(seed, 9 + k, (uint32_t)r) - 0.5f;
+        }
+    }
+}
+
+static void seg_free(Seg *t) { free(t->offs); free(t->raw); free(t->rgb); free(t->s); free(t->target); free(t->d); }
+
+/* One ray's inputs in double, rgb as n x 3. */
+static void ray_inputs(const Seg *t, int r, double *raw, double *rgb) {
+    for (uint32_t q = t->offs[r]; q < t->offs[r + 1]; q++) {
+        int i = (int)(q - t->offs[r]);
+        raw[i] = t->raw[q];
+        for (int k = 0; k < 3; k++) rgb[3 * i + k] = t->rgb[(size_t)k * t->ld + q];
+    }
+}
+
+static void test_composite_train(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    Seg t;
+    seg_make(&t, th_small() ? 12 : 400, 3);
+    float dt = 0.02f, bg[3] = {1, 1, 1}, scale = 2.0f / (3.0f * t.R);
+    size_t L = (size_t)t.ld;
+    cl_mem bo = clx_alloc_copy(c, t.offs, ((size_t)t.R + 1) * 4), braw = clx_alloc_copy(c, t.raw, L * 4);
+    cl_mem brgb = clx_alloc_copy(c, t.rgb, L * 12), btg = clx_alloc_copy(c, t.target, (size_t)t.R * 12);
+    cl_mem bdl = clx_alloc(c, L * 12), bds = clx_alloc(c, L * 4), berr = clx_alloc(c, (size_t)t.R * 4);
+    clx_fill0(c, bdl, L * 12); clx_fill0(c, bds, L * 4);
+    ngp_composite_train(ops(), t.R, bo, t.ld, braw, brgb, dt, btg, bg, scale, bdl, bds, berr);
+    float *dl = malloc(L * 12), *ds = malloc(L * 4), *err = malloc((size_t)t.R * 4);
+    clx_read(c, bdl, dl, L * 12); clx_read(c, bds, ds, L * 4); clx_read(c, berr, err, (size_t)t.R * 4);
+    float *rdl = calloc(L * 3, 4), *rds = calloc(L, 4), *rerr = malloc((size_t)t.R * 4), *gdl = calloc(L * 3, 4);
+    double raw[40], rgb[120], C[3], dC[3], draw[40], dlog[120], bgd[3] = {1, 1, 1};
+    for (int r = 0; r < t.R; r++) {
+        int n = (int)(t.offs[r + 1] - t.offs[r]);
+        ray_inputs(&t, r, raw, rgb);
+        ref_ngp_composite(n, raw, rgb, dt, bgd, C, NULL, NULL, NULL);
+        double e2 = 0;
+        for (int k = 0; k < 3; k++) {
+            double e = C[k] - t.target[3 * r + k];
+            e2 += e * e;
+            dC[k] = scale * e;
+        }
+        rerr[r] = (float)e2;
+        ref_ngp_composite(n, raw, rgb, dt, bgd, C, dC, draw, dlog);
+        for (int i = 0; i < n; i++) {
+            uint32_t q = t.offs[r] + (uint32_t)i;
+            rds[q] = (float)draw[i];
+            for (int k = 0; k < 3; k++) {
+                rdl[(size_t)k * t.M + q] = (float)dlog[3 * i + k];
+                gdl[(size_t)k * t.M + q] = dl[(size_t)k * t.ld + q];
+            }
+        }
+    }
+    assert_true(th_allclose("ray squared error", err, rerr, (size_t)t.R, 1e-6, 1e-4));
+    assert_true(th_allclose("d raw", ds, rds, (size_t)t.M, 1e-8, 2e-3));
+    assert_true(th_allclose("d logit", gdl, rdl, (size_t)t.M * 3, 1e-8, 1e-3));
+
+    /* the reference against central differences of L = sum_k dC_k C_k (double) */
+    double worst = 0;
+    for (int r = 0; r < t.R && r < 6; r++) {
+        int n = (int)(t.offs[r + 1] - t.offs[r]);
+        ray_inputs(&t, r, raw, rgb);
+        for (int k = 0; k < 3; k++) dC[k] = 0.3 + 0.2 * k;
+        ref_ngp_composite(n, raw, rgb, dt, bgd, C, dC, draw, dlog);
+        for (int i = 0; i < n; i++) {
+            double h = 1e-5, Cp[3], Cm[3], keep = raw[i];
+            raw[i] = keep + h; ref_ngp_composite(n, raw, rgb, dt, bgd, Cp, NULL, NULL, NULL);
+            raw[i] = keep - h; ref_ngp_composite(n, raw, rgb, dt, bgd, Cm, NULL, NULL, NULL);
+            raw[i] = keep;
+            double fd = 0;
+            for (int k = 0; k < 3; k++) fd += dC[k] * (Cp[k] - Cm[k]) / (2 * h);
+            double d = fabs(fd - draw[i]);
+            if (d > worst) worst = d;
+            assert_true(d <= 1e-8 + 1e-5 * fabs(fd));
+            /* colour: dC/dc_i = w_i; dlogit = w_i dC c (1 - c) */
+            for (int k = 0; k < 3; k++) {
+                double kc = rgb[3 * i + k];
+                rgb[3 * i + k] = kc + h; ref_ngp_composite(n, raw, rgb, dt, bgd, Cp, NULL, NULL, NULL);
+                rgb[3 * i + k] = kc - h; ref_ngp_composite(n, raw, rgb, dt, bgd, Cm, NULL, NULL, NULL);
+                rgb[3 * i + k] = kc;
+                double fdc = dC[k] * (Cp[k] - Cm[k]) / (2 * h) * kc * (1 - kc);
+                assert_true(fabs(fdc - dlog[3 * i + k]) <= 1e-9 + 1e-6 * fabs(fdc));
+            }
+        }
+    }
+    print_message("composite reference vs finite differences: worst |d| %.3g\n", worst);
+    clx_free(c, bo); clx_free(c, braw); clx_free(c, brgb); clx_free(c, btg); clx_free(c, bdl); clx_free(c, bds);
+    clx_free(c, berr);
+    free(dl); free(ds); free(err); free(rdl); free(rds); free(rerr); free(gdl);
+    seg_free(&t);
+}
+
+static void test_composite_render(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    Seg t;
+    seg_make(&t, th_small() ? 12 : 400, 4);
+    int base = 2, R = t.R - base, Rall = t.R; /* rays base.. of the batch; offsets relative */
+    float dt = 0.02f, bg[3] = {0, 0, 0};
+    size_t L = (size_t)t.ld;
+    /* offsets of rays base.. relative to the first */
+    uint32_t *offs = malloc(((size_t)R + 1) * 4);
+    for (int i = 0; i <= R; i++) offs[i] = t.offs[base + i] - t.offs[base];
+    size_t s0 = t.offs[base];
+    cl_mem bo = clx_alloc_copy(c, offs, ((size_t)R + 1) * 4);
+    /* sample arrays starting at ray base's first sample */
+    float *raw = calloc(L, 4), *rgb = calloc(L * 3, 4), *s = calloc(L, 4);
+    for (size_t q = s0; q < (size_t)t.M; q++) {
+        raw[q - s0] = t.raw[q]; s[q - s0] = t.s[q];
+        for (int k = 0; k < 3; k++) rgb[(size_t)k * L + q - s0] = t.rgb[(size_t)k * L + q];
+    }
+    cl_mem braw = clx_alloc_copy(c, raw, L * 4), brgb = clx_alloc_copy(c, rgb, L * 12), bs = clx_alloc_copy(c, s, L * 4);
+    cl_mem bd = clx_alloc_copy(c, t.d, (size_t)Rall * 12);
+    cl_mem out[4];
+    for (int i = 0; i < 4; i++) { out[i] = clx_alloc(c, (size_t)Rall * 12); clx_fill0(c, out[i], (size_t)Rall * 12); }
+    ngp_composite_render(ops(), R, base, bo, t.ld, braw, brgb, bs, dt, bd, bg, out[0], out[1], out[2], out[3]);
+    float *g[4], *ref[4];
+    for (int i = 0; i < 4; i++) {
+        g[i] = malloc((size_t)Rall * 12);
+        ref[i] = calloc((size_t)Rall * 3, 4);
+        clx_read(c, out[i], g[i], (size_t)Rall * 12);
+    }
+    double rr[40], rc[120], ss[40], C[3], D, A, bgd[3] = {0, 0, 0};
+    for (int r = base; r < Rall; r++) {
+        int n = (int)(t.offs[r + 1] - t.offs[r]);
+        ray_inputs(&t, r, rr, rc);
+        for (int i = 0; i < n; i++) ss[i] = t.s[t.offs[r] + (uint32_t)i];
+        double dl = sqrt((double)t.d[3 * r] * t.d[3 * r] + (double)t.d[3 * r + 1] * t.d[3 * r + 1] +
+                         (double)t.d[3 * r + 2] * t.d[3 * r + 2]);
+        ref_ngp_composite_render(n, rr, rc, ss, dt, dl, bgd, C, &D, &A);
+        for (int k = 0; k < 3; k++) ref[0][3 * r + k] = (float)C[k];
+        ref[1][r] = (float)D;
+        ref[2][r] = (float)A;
+        ref[3][r] = (float)(1.0 / fmax(1e-10, D / fmax(A, 1e-10)));
+    }
+    assert_true(th_allclose("render rgb", g[0], ref[0], (size_t)Rall * 3, 1e-5, 1e-4));
+    assert_true(th_allclose("render depth", g[1], ref[1], (size_t)Rall, 1e-5, 1e-4));
+    assert_true(th_allclose("render acc", g[2], ref[2], (size_t)Rall, 1e-5, 1e-4));
+    assert_true(th_allclose("render disp", g[3], ref[3], (size_t)Rall, 1e-5, 1e-3));
+    for (int i = 0; i < 4; i++) { clx_free(c, out[i]); free(g[i]); free(ref[i]); }
+    clx_free(c, bo); clx_free(c, braw); clx_free(c, brgb); clx_free(c, bs); clx_free(c, bd);
+    free(offs); free(raw); free(rgb); free(s);
+    seg_free(&t);
+}
+
+static void test_adam(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    size_t n = th_small() ? 300 : 100001;
+    float *p = malloc(n * 4), *g = malloc(n * 4), *m = calloc(n, 4), *v = calloc(n, 4);
+    th_fill_uniform(p, n, 1, -1, 1);
+    cl_mem bp = clx_alloc_copy(c, p, n * 4), bg = clx_alloc(c, n * 4), bm = clx_alloc_copy(c, m, n * 4),
+           bv = clx_alloc_copy(c, v, n * 4);
+    for (int t = 1; t <= 3; t++) {
+        th_fill_uniform(g, n, 10 + (uint32_t)t, -1e-3f, 1e-3f);
+        for (size_t i = 0; i < n; i += 97) g[i] = 0; /* untouched entries */
+        clx_write(c, bg, g, n * 4);
+        ngp_adam(ops(), n, bp, bg, bm, bv, 1e-2f, 0.9f, 0.99f, 1e-15f, t);
+        ref_ngp_adam(n, p, g, m, v, 1e-2f, 0.9f, 0.99f, 1e-15f, t);
+    }
+    float *gp = malloc(n * 4), *gg = malloc(n * 4);
+    clx_read(c, bp, gp, n * 4);
+    clx_read(c, bg, gg, n * 4);
+    assert_true(th_allclose("adam params", gp, p, n, 1e-6, 1e-5));
+    for (size_t i = 0; i < n; i++) assert_true(gg[i] == 0.0f);
+    clx_free(c, bp); clx_free(c, bg); clx_free(c, bm); clx_free(c, bv);
+    free(p); free(g); free(m); free(v); free(gp); free(gg);
+}
+
+static int teardown(void **state) {
+    (void)state;
+    ngp_ops_free(ops());
+    return 0;
+}
+
+int main(void) {
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_composite_train),
+        cmocka_unit_test(test_composite_render),
+        cmocka_unit_test(test_adam),
+    };
+    return cmocka_run_group_tests_name("ngp_render", tests, NULL, teardown);
+}

@@ -1,0 +1,395 @@
+/* test_occgrid.c - kernels/occgrid.cl against tests/ref/ngp_ref.c and host loops:
+ * prefix sums and compaction (exact), ray marching through an occupancy bitfield
+ * (counts, steps, distances and points; in one pass and in rounds from saved step
+ * positions), absorption with early stopping, and the occupancy update (points,
+ * max-splat, decay, mean threshold, bits, occupied list). */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "harness.h"
+#include "model/ngp_ops.h"
+#include "ref/ngp_ref.h"
+#include "util/util.h"
+
+static NgpOps *ops(void) {
+    static NgpOps o;
+    static int ready;
+    if (!ready) {
+        NgpGrid g;
+        assert_int_equal(ngp_grid_init(&g, 2, 8, 4, 8), 0);
+        assert_int_equal(ngp_ops_init(&o, th_cl(), &g, NGP_BWD_OWNER, 0), 0);
+        ready = 1;
+    }
+    return &o;
+}
+
+// ---------------------------------------------------------------------------
+// scans
+
+static void test_scan_compact(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    int sizes[] = {0, 1, 255, 256, 257, 1000, th_small() ? 2000 : 100003};
+    for (size_t t = 0; t < sizeof sizes / sizeof *sizes; t++) {
+        int n = sizes[t];
+        uint32_t *in = malloc(((size_t)n + 1) * 4), *out = malloc(((size_t)n + 1) * 4), *flag = malloc(((size_t)n + 1) * 4);
+        for (int i = 0; i < n; i++) {
+            in[i] = cn_rng_u32(1, (uint32_t)t, (uint32_t)i) % 17;
+            flag[i] = in[i] > 8;
+        }
+        cl_mem bi = clx_alloc_copy(c, in, ((size_t)n + 1) * 4), bo = clx_alloc(c, ((size_t)n + 1) * 4);
+        ngp_scan(ops(), n, bi, bo);
+        clx_read(c, bo, out, ((size_t)n + 1) * 4);
+        uint32_t s = 0;
+        for (int i = 0; i < n; i++) {
+            assert_int_equal(out[i], s);
+            s += in[i];
+        }
+        assert_int_equal(out[n], s);
+        assert_int_equal(ngp_scan_total(ops(), n, bo), s);
+        /* compaction of the indices i with flag[i] */
+        if (n > 0) {
+            cl_mem bf = clx_alloc_copy(c, flag, (size_t)n * 4), bofs = clx_alloc(c, ((size_t)n + 1) * 4);
+            uint32_t *ids = malloc((size_t)n * 4);
+            for (int i = 0; i < n; i++) ids[i] = (uint32_t)(3 * i + 1);
+            cl_mem bid = clx_alloc_copy(c, ids, (size_t)n * 4), bc = clx_alloc(c, (size_t)n * 4);
+            clx_fill0(c, bc, (size_t)n * 4);
+            ngp_scan(ops(), n, bf, bofs);
+            uint32_t m = ngp_scan_total(ops(), n, bofs);
+            ngp_compact(ops(), n, bf, bofs, bid, bc);
+            uint32_t *got = malloc((size_t)n * 4);
+            clx_read(c, bc, got, (size_t)n * 4);
+            uint32_t q = 0;
+            for (int i = 0; i < n; i++)
+                if (flag[i]) assert_int_equal(got[q++], ids[i]);
+            assert_int_equal(q, m);
+            clx_free(c, bf); clx_free(c, bofs); clx_free(c, bid); clx_free(c, bc);
+            free(ids); free(got);
+        }
+        clx_free(c, bi); clx_free(c, bo);
+        free(in); free(out); free(flag);
+    }
+}
+
+// ---------------------------------------------------------------------------
+// marching
+
+typedef struct Rays {
+    int R, G;
+    float *o, *d, *near, *far;
+    uint32_t *bits;
+    cl_mem bo, bd, bn, bf, bbits;
+} Rays;
+
+/* Rays from a sphere of radius 4 towards the box (unnormalised d as Blender's), an
+ * occupancy bitfield of a ball and a slab plus random cells. */
+static void rays_make(Rays *t, int R, int G) {
+    Clx *c = th_cl();
+    t->R = R; t->G = G;
+    t->o = malloc((size_t)R * 12); t->d = malloc((size_t)R * 12);
+    t->near = malloc((size_t)R * 4); t->far = malloc((size_t)R * 4);
+    for (int r = 0; r < R; r++) {
+        float th = 6.2831853f * cn_rng_uniform(5, 0, (uint32_t)r), z = 2 * cn_rng_uniform(5, 1, (uint32_t)r) - 1;
+        float rr = sqrtf(1 - z * z), p[3] = {4 * rr * cosf(th), 4 * rr * sinf(th), 4 * z}, q[3];
+        for (int a = 0; a < 3; a++) q[a] = 1.2f * (2 * cn_rng_uniform(5, 2 + a, (uint32_t)r) - 1);
+        float len = 0.5f + cn_rng_uniform(5, 9, (uint32_t)r); /* |d| != 1 */
+        float dd[3], l = 0;
+        for (int a = 0; a < 3; a++) { dd[a] = q[a] - p[a]; l += dd[a] * dd[a]; }
+        l = sqrtf(l);
+        for (int a = 0; a < 3; a++) { t->o[3 * r + a] = p[a]; t->d[3 * r + a] = dd[a] / l * len; }
+        if (r % 7 == 0) t->d[3 * r] = 0; /* an axis-parallel component */
+        t->near[r] = 2.0f / len;
+        t->far[r] = 6.0f / len;
+    }
+    int nc = G * G * G;
+    t->bits = calloc((size_t)nc / 32, 4);
+    for (int z = 0; z < G; z++)
+        for (int y = 0; y < G; y++)
+            for (int x = 0; x < G; x++) {
+                float u[3] = {(x + 0.5f) / G - 0.5f, (y + 0.5f) / G - 0.5f, (z + 0.5f) / G - 0.5f};
+                int i = x + y * G + z * G * G;
+                int on = u[0] * u[0] + u[1] * u[1] + u[2] * u[2] < 0.09f || fabsf(u[2] + 0.3f) < 0.05f ||
+                         cn_rng_uniform(6, 0, (uint32_t)i) < 0.03f;
+                if (on) t->bits[i >> 5] |= 1u << (i & 31);
+            }
+    t->bo = clx_alloc_copy(c, t->o, (size_t)R * 12);
+    t->bd = clx_alloc_copy(c, t->d, (size_t)R * 12);
+    t->bn = clx_alloc_copy(c, t->near, (size_t)R * 4);
+    t->bf = clx_alloc_copy(c, t->far, (size_t)R * 4);
+    t->bbits = clx_alloc_copy(c, t->bits, (size_t)nc / 8);
+}
+
+static void rays_free(Rays *t) {
+    Clx *c = th_cl();
+    clx_free(c, t->bo); clx_free(c, t->bd); clx_free(c, t->bn); clx_free(c, t->bf); clx_free(c, t->bbits);
+    free(t->o); free(t->d); free(t->near); free(t->far); free(t->bits);
+}
+
+static NgpMarch margs(const Rays *t, int jitter) {
+    NgpMarch m;
+    m.o = t->bo; m.d = t->bd; m.near = t->bn; m.far = t->bf;
+    for (int a = 0; a < 3; a++) { m.bmin[a] = -1.5f; m.bmax[a] = 1.5f; }
+    m.G = t->G; m.bits = t->bbits; m.dt = sqrtf(27.0f) / 256; m.seed = 3; m.stream = 11; m.jitter = jitter;
+    return m;
+}
+
+static RefMarch rargs(const Rays *t, int jitter) {
+    RefMarch m;
+    m.o = t->o; m.d = t->d; m.near = t->near; m.far = t->far;
+    for (int a = 0; a < 3; a++) { m.bmin[a] = -1.5f; m.bmax[a] = 1.5f; }
+    m.G = t->G; m.bits = t->bits; m.dt = sqrtf(27.0f) / 256; m.seed = 3; m.stream = 11; m.jitter = jitter;
+    return m;
+}
+
+static void test_march(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    Rays t;
+    int R = th_small() ? 24 : 2000, base = 5, n = R - base, cap = 300;
+    rays_make(&t, R, th_small() ? 16 : 64);
+    for (int jitter = 0; jitter < 2; jitter++) {
+        NgpMarch mp = margs(&t, jitter);
+        RefMarch rm = rargs(&t, jitter);
+        /* kstop on some rays */
+        uint32_t *kstop = malloc((size_t)R * 4);
+        for (int r = 0; r < R; r++) kstop[r] = r % 5 == 0 ? 40 + (uint32_t)r % 30 : NGP_K_END;
+        cl_mem bks = clx_alloc_copy(c, kstop, (size_t)R * 4), bcnt = clx_alloc(c, ((size_t)n + 1) * 4);
+        cl_mem boff = clx_alloc(c, ((size_t)n + 1) * 4);
+        ngp_march(ops(), &mp, n, NULL, base, NULL, bks, cap, 0, bcnt, NULL, NULL, NULL, NULL, 0);
+        ngp_scan(ops(), n, bcnt, boff);
+        uint32_t M = ngp_scan_total(ops(), n, boff);
+        int ld = (int)ngp_ld(M ? M : 1);
+        cl_mem sr = clx_alloc(c, (size_t)ld * 4), sk = clx_alloc(c, (size_t)ld * 4), ss = clx_alloc(c, (size_t)ld * 4);
+        cl_mem sx = clx_alloc(c, (size_t)ld * 12);
+        ngp_march(ops(), &mp, n, NULL, base, NULL, bks, cap, 1, boff, sr, sk, ss, sx, ld);
+        uint32_t *cnt = malloc((size_t)n * 4), *off = malloc(((size_t)n + 1) * 4);
+        uint32_t *gr = malloc((size_t)ld * 4), *gk = malloc((size_t)ld * 4);
+        float *gs = malloc((size_t)ld * 4), *gx = malloc((size_t)ld * 12);
+        clx_read(c, bcnt, cnt, (size_t)n * 4);
+        clx_read(c, boff, off, ((size_t)n + 1) * 4);
+        if (M) {
+            clx_read(c, sr, gr, M * 4); clx_read(c, sk, gk, M * 4); clx_read(c, ss, gs, M * 4);
+            clx_read(c, sx, gx, (size_t)ld * 12);
+        }
+        uint32_t *rk = malloc((size_t)cap * 4);
+        float *rs = malloc((size_t)cap * 4), *ru = malloc((size_t)cap * 12);
+        long total = 0, hit = 0;
+        for (int i = 0; i < n; i++) {
+            uint32_t r = (uint32_t)(base + i), kn;
+            int e = ref_ngp_march_ray(&rm, r, 0, kstop[r], cap, rk, rs, ru, &kn);
+            assert_int_equal(cnt[i], (uint32_t)e);
+            hit += e > 0;
+            for (int q = 0; q < e; q++) {
+                uint32_t j = off[i] + (uint32_t)q;
+                assert_int_equal(gr[j], r);
+                assert_int_equal(gk[j], rk[q]);
+                assert_true(fabsf(gs[j] - rs[q]) <= 1e-6f * fabsf(rs[q]));
+                for (int a = 0; a < 3; a++) assert_true(fabsf(gx[(size_t)a * ld + j] - ru[3 * q + a]) <= 1e-6f);
+                if (kstop[r] != NGP_K_END) assert_true(rk[q] < kstop[r]);
+            }
+            total += e;
+        }
+        assert_int_equal(total, (long)M);
+        assert_true(hit > n / 4); /* most rays cross something */
+        /* in rounds of at most 3 samples from saved positions: the same samples */
+        uint32_t *kpos = calloc((size_t)R, 4);
+        cl_mem bkp = clx_alloc_copy(c, kpos, (size_t)R * 4), bal = clx_alloc(c, (size_t)R * 4);
+        uint32_t *al = malloc((size_t)R * 4);
+        for (int i = 0; i < n; i++) al[i] = (uint32_t)(base + n - 1 - i); /* reversed order */
+        clx_write(c, bal, al, (size_t)n * 4);
+        uint32_t *seen = calloc((size_t)R, 4);
+        for (int round = 0; round < cap; round++) {
+            ngp_march(ops(), &mp, n, bal, 0, bkp, bks, 3, 0, bcnt, NULL, NULL, NULL, NULL, 0);
+            ngp_scan(ops(), n, bcnt, boff);
+            uint32_t m = ngp_scan_total(ops(), n, boff);
+            if (!m) break;
+            ngp_march(ops(), &mp, n, bal, 0, bkp, bks, 3, 1, boff, sr, sk, ss, sx, ld);
+            clx_read(c, boff, off, ((size_t)n + 1) * 4);
+            clx_read(c, sr, gr, m * 4); clx_read(c, sk, gk, m * 4);
+            for (int i = 0; i < n; i++) {
+                uint32_t r = al[i];
+                for (uint32_t j = off[i]; j < off[i + 1]; j++) {
+                    uint32_t kn;
+                    int e = ref_ngp_march_ray(&rm, r, 0, kstop[r], cap, rk, NULL, NULL, &kn);
+                    assert_true((int)seen[r] < e);
+                    assert_int_equal(gr[j], r);
+                    assert_int_equal(gk[j], rk[seen[r]]);
+                    seen[r]++;
+                }
+            }
+        }
+        for (int i = 0; i < n; i++) assert_int_equal(seen[base + i], cnt[i]);
+        clx_read(c, bkp, kpos, (size_t)R * 4);
+        for (int i = 0; i < n; i++) assert_int_equal(kpos[base + i], NGP_K_END);
+        clx_free(c, bks); clx_free(c, bcnt); clx_free(c, boff); clx_free(c, sr); clx_free(c, sk); clx_free(c, ss);
+        clx_free(c, sx); clx_free(c, bkp); clx_free(c, bal);
+        free(kstop); free(cnt); free(off); free(gr); free(gk); free(gs); free(gx); free(rk); free(rs); free(ru);
+        free(kpos); free(al); free(seen);
+    }
+    rays_free(&t);
+}
+
+// ---------------------------------------------------------------------------
+// absorption
+
+static void test_absorb(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    int R = th_small() ? 20 : 500, cap = 12;
+    float dt = 0.01f, thresh = 1e-4f;
+    /* two alive rays lists entries per ray; sample counts 0..9 per ray this round */
+    uint32_t *alive = malloc((size_t)R * 4), *offs = malloc(((size_t)R + 1) * 4), *kpos = malloc((size_t)R * 4);
+    uint32_t *live = malloc((size_t)R * 4);
+    float *T = malloc((size_t)R * 4);
+    offs[0] = 0;
+    for (int i = 0; i < R; i++) {
+        alive[i] = (uint32_t)(R - 1 - i);
+        offs[i + 1] = offs[i] + cn_rng_u32(7, 0, (uint32_t)i) % 10;
+    }
+    for (int r = 0; r < R; r++) {
+        kpos[r] = r % 4 == 0 ? NGP_K_END : 100 + (uint32_t)r;
+        live[r] = (uint32_t)r % 5;
+        T[r] = r % 9 == 0 ? 5e-5f : 1.0f;
+    }
+    int M = (int)offs[R];
+    float *raw = malloc(((size_t)M + 1) * 4);
+    uint32_t *sk = malloc(((size_t)M + 1) * 4);
+    for (int q = 0; q < M; q++) {
+        raw[q] = 8.0f * cn_rng_uniform(7, 1, (uint32_t)q) - 2.0f;
+        sk[q] = 10 + (uint32_t)q;
+    }
+    cl_mem ba = clx_alloc_copy(c, alive, (size_t)R * 4), bo = clx_alloc_copy(c, offs, ((size_t)R + 1) * 4);
+    cl_mem bsk = clx_alloc_copy(c, sk, ((size_t)M + 1) * 4), braw = clx_alloc_copy(c, raw, ((size_t)M + 1) * 4);
+    cl_mem bkp = clx_alloc_copy(c, kpos, (size_t)R * 4), bT = clx_alloc_copy(c, T, (size_t)R * 4);
+    cl_mem bl = clx_alloc_copy(c, live, (size_t)R * 4), bks = clx_alloc(c, (size_t)R * 4), bfl = clx_alloc(c, (size_t)R * 4);
+    clx_fill0(c, bks, (size_t)R * 4);
+    ngp_absorb(ops(), R, ba, bo, bsk, braw, dt, thresh, cap, bkp, bT, bl, bks, bfl);
+    float *gT = malloc((size_t)R * 4);
+    uint32_t *gl = malloc((size_t)R * 4), *gks = malloc((size_t)R * 4), *gf = malloc((size_t)R * 4);
+    clx_read(c, bT, gT, (size_t)R * 4); clx_read(c, bl, gl, (size_t)R * 4);
+    clx_read(c, bks, gks, (size_t)R * 4); clx_read(c, bfl, gf, (size_t)R * 4);
+    for (int i = 0; i < R; i++) {
+        uint32_t r = alive[i], nl = live[r], ks = 0;
+        double t = T[r];
+        int done = 0;
+        for (uint32_t q = offs[i]; q < offs[i + 1]; q++) {
+            if (t < thresh || nl >= (uint32_t)cap) { ks = sk[q]; done = 1; break; }
+            t *= exp(-exp(raw[q]) * dt);
+            nl++;
+        }
+        if (!done && kpos[r] == NGP_K_END) { done = 1; ks = NGP_K_END; }
+        else if (!done && (t < thresh || nl >= (uint32_t)cap)) { done = 1; ks = kpos[r]; }
+        assert_int_equal(gl[r], nl);
+        assert_true(fabs(gT[r] - t) <= 1e-5 * t + 1e-30);
+        assert_int_equal(gf[i], (uint32_t)!done);
+        if (done) assert_int_equal(gks[r], ks);
+    }
+    clx_free(c, ba); clx_free(c, bo); clx_free(c, bsk); clx_free(c, braw); clx_free(c, bkp); clx_free(c, bT);
+    clx_free(c, bl); clx_free(c, bks); clx_free(c, bfl);
+    free(alive); free(offs); free(kpos); free(live); free(T); free(raw); free(sk); free(gT); free(gl); free(gks); free(gf);
+}
+
+// ---------------------------------------------------------------------------
+// occupancy update
+
+static void test_occupancy_update(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    int G = th_small() ? 8 : 64, nc = G * G * G, nw = nc / 32;
+    float dt = 0.01f, decay = 0.95f;
+    /* points: every cell (mode 0), then random (mode 1) and occupied-list (mode 2) picks */
+    int ld = (int)ngp_ld((size_t)nc);
+    cl_mem cell = clx_alloc(c, (size_t)ld * 4), x = clx_alloc(c, (size_t)ld * 12);
+    clx_fill0(c, x, (size_t)ld * 12);
+    ngp_occ_points(ops(), nc, 0, 0, 1, 2, G, NULL, NULL, cell, x, ld);
+    uint32_t *gc = malloc((size_t)ld * 4);
+    float *gx = malloc((size_t)ld * 12);
+    clx_read(c, cell, gc, (size_t)nc * 4);
+    clx_read(c, x, gx, (size_t)ld * 12);
+    for (int i = 0; i < nc; i++) {
+        assert_int_equal(gc[i], (uint32_t)i);
+        int xyz[3] = {i % G, (i / G) % G, i / (G * G)};
+        for (int a = 0; a < 3; a++) {
+            float v = gx[(size_t)a * ld + i] * G;
+            assert_true(v >= xyz[a] && v <= xyz[a] + 1);
+        }
+    }
+    /* raw log-densities per point, splat (max per cell) with duplicates */
+    int n = nc + nc / 2;
+    float *raw = malloc((size_t)n * 4);
+    uint32_t *cells = malloc((size_t)n * 4);
+    for (int i = 0; i < n; i++) {
+        cells[i] = i < nc ? (uint32_t)i : cn_rng_u32(8, 0, (uint32_t)i) % (uint32_t)nc;
+        float u = cn_rng_uniform(8, 1, (uint32_t)i);
+        raw[i] = u < 0.7f ? -8.0f + u : 6.0f * u; /* mostly empty */
+    }
+    float *occ = malloc((size_t)nc * 4), *ref = malloc((size_t)nc * 4);
+    for (int i = 0; i < nc; i++) occ[i] = cn_rng_uniform(8, 2, (uint32_t)i) * 0.02f;
+    cl_mem bcell = clx_alloc_copy(c, cells, (size_t)n * 4), braw = clx_alloc_copy(c, raw, (size_t)n * 4);
+    cl_mem bocc = clx_alloc_copy(c, occ, (size_t)nc * 4), btmp = clx_alloc(c, (size_t)nc * 4);
+    clx_fill0(c, btmp, (size_t)nc * 4);
+    ngp_occ_splat(ops(), n, bcell, braw, dt, btmp);
+    ngp_occ_ema(ops(), nc, bocc, btmp, decay);
+    for (int i = 0; i < nc; i++) ref[i] = occ[i] * decay;
+    for (int i = 0; i < n; i++) {
+        float v = expf(raw[i]) * dt;
+        if (v > ref[cells[i]]) ref[cells[i]] = v;
+    }
+    float *got = malloc((size_t)nc * 4);
+    clx_read(c, bocc, got, (size_t)nc * 4);
+    assert_true(th_allclose("occ ema", got, ref, (size_t)nc, 0, 2e-6));
+    uint32_t *tmp = malloc((size_t)nc * 4);
+    clx_read(c, btmp, tmp, (size_t)nc * 4);
+    for (int i = 0; i < nc; i++) assert_int_equal(tmp[i], 0u);
+    /* mean, bits, list: bit for bit against the reference's blocked sum */
+    cl_mem bsum_b = clx_alloc(c, ((size_t)nc / 256 + 1) * 4), bsum = clx_alloc(c, 4);
+    cl_mem bbits = clx_alloc(c, (size_t)nw * 4), bw = clx_alloc(c, (size_t)nw * 4), bwo = clx_alloc(c, ((size_t)nw + 1) * 4);
+    cl_mem blist = clx_alloc(c, (size_t)nc * 4);
+    ngp_fsum(ops(), nc, bocc, bsum_b, bsum);
+    ngp_occ_bits(ops(), nc, bocc, bsum, 0.01f, bbits, bw);
+    uint32_t *bits = malloc((size_t)nw * 4), *rbits = malloc((size_t)nw * 4);
+    clx_read(c, bbits, bits, (size_t)nw * 4);
+    ref_ngp_occ_bits(nc, got, 0.01f, rbits);
+    assert_memory_equal(bits, rbits, (size_t)nw * 4);
+    ngp_scan(ops(), nw, bw, bwo);
+    uint32_t nocc = ngp_scan_total(ops(), nw, bwo);
+    ngp_occ_list(ops(), nw, bbits, bwo, blist);
+    uint32_t *list = malloc((size_t)nc * 4), q = 0;
+    clx_read(c, blist, list, (size_t)nc * 4);
+    for (int i = 0; i < nc; i++)
+        if ((rbits[i >> 5] >> (i & 31)) & 1) assert_int_equal(list[q++], (uint32_t)i);
+    assert_int_equal(q, nocc);
+    assert_true(nocc > 0 && nocc < (uint32_t)nc);
+    /* mode 2 picks only occupied cells; mode 1 any */
+    cl_mem bno = clx_alloc_copy(c, &nocc, 4);
+    ngp_occ_points(ops(), 1000 < nc ? 1000 : nc, 2, 0, 4, 6, G, blist, bno, cell, x, ld);
+    clx_read(c, cell, gc, 1000 < nc ? 4000 : (size_t)nc * 4);
+    for (int i = 0; i < (1000 < nc ? 1000 : nc); i++) assert_true((rbits[gc[i] >> 5] >> (gc[i] & 31)) & 1);
+    /* an empty grid (sum 0) marks every cell */
+    clx_fill0(c, bocc, (size_t)nc * 4);
+    ngp_fsum(ops(), nc, bocc, bsum_b, bsum);
+    ngp_occ_bits(ops(), nc, bocc, bsum, 0.01f, bbits, bw);
+    clx_read(c, bbits, bits, (size_t)nw * 4);
+    for (int w = 0; w < nw; w++) assert_int_equal(bits[w], 0xffffffffu);
+    cl_mem ms[] = {cell, x, bcell, braw, bocc, btmp, bsum_b, bsum, bbits, bw, bwo, blist, bno};
+    for (size_t i = 0; i < sizeof ms / sizeof *ms; i++) clx_free(c, ms[i]);
+    free(gc); free(gx); free(raw); free(cells); free(occ); free(ref); free(got); free(tmp); free(bits); free(rbits);
+    free(list);
+}
+
+static int teardown(void **state) {
+    (void)state;
+    ngp_ops_free(ops());
+    return 0;
+}
+
+int main(void) {
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_scan_compact),
+        cmocka_unit_test(test_march),
+        cmocka_unit_test(test_absorb),
+        cmocka_unit_test(test_occupancy_update),
+    };
+    return cmocka_run_group_tests_name("occgrid", tests, NULL, teardown);
+}
