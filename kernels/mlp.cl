@@ -279,63 +279,72 @@ inline VECF dz_vec(const __global float *dy, const __global float *yv, int ldy, 
 #define DW_STAGED(q, v) stg[q][v]
 #define DW_INLINE(q, v) dz_vec(dy, yv, ldy, n0 + (q), s[v], M, mask)
 
-/* Global (G, ceil(M/TCW), nch): a work-item takes k-tiles t = gid0, gid0 + G, ... of
- * the nk1 + nk2 row tiles of X1 and X2 (CPU: G = 1) for m-tile gid1 over samples
- * [gid2*chunk, +chunk); the work-items with gid0 = 0 also sum dZ for the bias. */
+/* Global (G0, G1, nch): a work-item takes the k-tiles t = gid0, gid0 + G0, ... of the
+ * nk1 + nk2 row tiles of X1 and X2 and the m-tiles gid1, gid1 + G1, ... over samples
+ * [gid2*chunk, +chunk) (CPU: G0 = G1 = 1, so X is read once per chunk); the
+ * work-items with gid0 = 0 also sum dZ for the bias. */
 __kernel void mlp_dw(__global const float *dy, const uint dyoff, const int ldy,
                      __global const float *yv, const uint yvoff, const int mask,
                      __global const float *x1, const uint x1off, const int ld1, const int k1,
                      __global const float *x2, const uint x2off, const int ld2, const int k2,
                      __global float *part, const int N, const int M, const int chunk) {
-    const int mt = get_global_id(1), ch = get_global_id(2), c0 = mt * TCW;
-    const int nmt = (M + TCW - 1) / TCW, K = k1 + k2;
-    if (c0 >= M || ch * chunk >= N) return;
+    const int ch = get_global_id(2), nmt = (M + TCW - 1) / TCW, K = k1 + k2;
+    if (ch * chunk >= N) return;
     dy += dyoff; yv += yvoff;
     const int nbeg = ch * chunk, nend = min(N, nbeg + chunk);
     const int nk1 = (k1 + MLP_TR - 1) / MLP_TR, nk2 = (k2 + MLP_TR - 1) / MLP_TR;
     const int bias = get_global_id(0) == 0;
-    __global float *pt = part + (ch * nmt + mt) * (K + 1) * TCW;
-    int s[MLP_NV];
-    UNROLL for (int v = 0; v < MLP_NV; v++) s[v] = vec_start(c0, v, M);
-    VECF bacc[MLP_NV];
-    UNROLL for (int v = 0; v < MLP_NV; v++) bacc[v] = VZERO;
 #if MLP_STAGE
     VECF stg[MLP_NB][MLP_NV];
     for (int n0 = nbeg; n0 < nend; n0 += MLP_NB) {
         const int len = min(MLP_NB, nend - n0);
-        for (int q = 0; q < len; q++) UNROLL for (int v = 0; v < MLP_NV; v++) {
-            stg[q][v] = DW_INLINE(q, v);
-            if (bias) bacc[v] += stg[q][v];
-        }
 #else
     {
         const int n0 = nbeg, len = nend - nbeg;
 #endif
-        for (int t = get_global_id(0); t < nk1 + nk2; t += get_global_size(0)) {
-            const int second = t >= nk1;
-            const int r0 = (second ? t - nk1 : t) * MLP_TR, Kp = second ? k2 : k1;
-            const __global float *xp = second ? x2 + x2off : x1 + x1off;
-            const int ldp = second ? ld2 : ld1, kbase = second ? k1 : 0;
-            int ko[MLP_TR];
-            UNROLL for (int i = 0; i < MLP_TR; i++) ko[i] = min(r0 + i, Kp - 1);
-            VECF acc[MLP_TR][MLP_NV];
-            UNROLL for (int i = 0; i < MLP_TR; i++) UNROLL for (int v = 0; v < MLP_NV; v++)
-                acc[i][v] = (n0 > nbeg && r0 + i < Kp) ? VLOAD(0, pt + (kbase + r0 + i) * TCW + v * MLP_VW) : VZERO;
+        for (int mt = get_global_id(1); mt < nmt; mt += get_global_size(1)) {
+            const int c0 = mt * TCW;
+            __global float *pt = part + (ch * nmt + mt) * (K + 1) * TCW;
+            int s[MLP_NV];
+            UNROLL for (int v = 0; v < MLP_NV; v++) s[v] = vec_start(c0, v, M);
+            if (bias) { /* partial row K: the column sums of dZ */
+                VECF bacc[MLP_NV];
+                UNROLL for (int v = 0; v < MLP_NV; v++) bacc[v] = n0 > nbeg ? VLOAD(0, pt + K * TCW + v * MLP_VW) : VZERO;
 #if MLP_STAGE
-            DW_LOOP(DW_STAGED)
+                for (int q = 0; q < len; q++) UNROLL for (int v = 0; v < MLP_NV; v++) {
+                    stg[q][v] = DW_INLINE(q, v);
+                    bacc[v] += stg[q][v];
+                }
 #else
-            DW_LOOP(DW_INLINE)
+                for (int q = 0; q < len; q++) for (int v = 0; v < MLP_NV; v++) bacc[v] += DW_INLINE(q, v);
 #endif
-            UNROLL for (int i = 0; i < MLP_TR; i++)
-                if (r0 + i < Kp)
-                    UNROLL for (int v = 0; v < MLP_NV; v++) VSTORE(acc[i][v], 0, pt + (kbase + r0 + i) * TCW + v * MLP_VW);
+                UNROLL for (int v = 0; v < MLP_NV; v++) VSTORE(bacc[v], 0, pt + K * TCW + v * MLP_VW);
+            }
+#if MLP_STAGE
+            else
+                for (int q = 0; q < len; q++) UNROLL for (int v = 0; v < MLP_NV; v++) stg[q][v] = DW_INLINE(q, v);
+#endif
+            for (int t = get_global_id(0); t < nk1 + nk2; t += get_global_size(0)) {
+                const int second = t >= nk1;
+                const int r0 = (second ? t - nk1 : t) * MLP_TR, Kp = second ? k2 : k1;
+                const __global float *xp = second ? x2 + x2off : x1 + x1off;
+                const int ldp = second ? ld2 : ld1, kbase = second ? k1 : 0;
+                int ko[MLP_TR];
+                UNROLL for (int i = 0; i < MLP_TR; i++) ko[i] = min(r0 + i, Kp - 1);
+                VECF acc[MLP_TR][MLP_NV];
+                UNROLL for (int i = 0; i < MLP_TR; i++) UNROLL for (int v = 0; v < MLP_NV; v++)
+                    acc[i][v] = (n0 > nbeg && r0 + i < Kp) ? VLOAD(0, pt + (kbase + r0 + i) * TCW + v * MLP_VW) : VZERO;
+#if MLP_STAGE
+                DW_LOOP(DW_STAGED)
+#else
+                DW_LOOP(DW_INLINE)
+#endif
+                UNROLL for (int i = 0; i < MLP_TR; i++)
+                    if (r0 + i < Kp)
+                        UNROLL for (int v = 0; v < MLP_NV; v++) VSTORE(acc[i][v], 0, pt + (kbase + r0 + i) * TCW + v * MLP_VW);
+            }
         }
     }
-#if !MLP_STAGE
-    if (bias)
-        for (int n = nbeg; n < nend; n++) for (int v = 0; v < MLP_NV; v++) bacc[v] += dz_vec(dy, yv, ldy, n, s[v], M, mask);
-#endif
-    if (bias) UNROLL for (int v = 0; v < MLP_NV; v++) VSTORE(bacc[v], 0, pt + K * TCW + v * MLP_VW);
 }
 
 /* Narrow layers (M < VW: the sigma and rgb heads): vectors along k (rows of X), dZ

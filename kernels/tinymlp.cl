@@ -122,6 +122,24 @@ __kernel void dens_fwd(const uint N, const uint ld, __global const float *restri
     for (int o = 0; o < DOUT; o++) VST(y[o], out + o * ld + n);
 }
 
+// the log-density alone (row 0 of the density net's output): marching and the
+// occupancy grid need nothing else
+__kernel void dens_sigma(const uint N, const uint ld, __global const float *restrict enc,
+                         __global const float *restrict P, const uint w0, const uint w1,
+                         __global float *restrict out) {
+    uint n = get_global_id(0) * VW;
+    if (n >= N) return;
+    vf x[DIN], h[HID];
+#pragma unroll
+    for (int k = 0; k < DIN; k++) x[k] = VLD(enc + k * ld + n);
+    DENSE_FWD(h, P + w0, x, HID, DIN, 1);
+    __global const float *W1 = P + w1;
+    vf acc = (vf)0.0f;
+#pragma unroll
+    for (int j = 0; j < HID; j++) acc = fma((vf)W1[j], h[j], acc);
+    VST(acc, out + n);
+}
+
 // density net backward: dout (16 x ld) -> dhid (64 x ld, after the ReLU mask), denc (DIN x ld)
 __kernel void dens_bwd(const uint N, const uint ld, __global const float *restrict dout,
                        __global const float *restrict hid, __global const float *restrict P, const uint w0,

@@ -307,6 +307,14 @@ static void test_find_weights(void **state) {
     if (old_home) { setenv("HOME", old_home, 1); free(old_home); }
 }
 
+/* Closes the device before exit: Oclgrind frees its per-thread API state before the
+ * harness's atexit handler would release the buffers (valgrind: writes to freed memory). */
+static int teardown(void **state) {
+    (void)state;
+    clx_close(th_cl());
+    return 0;
+}
+
 int main(void) {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_conv),
@@ -316,5 +324,5 @@ int main(void) {
         cmocka_unit_test(test_weights_file_errors),
         cmocka_unit_test(test_find_weights),
     };
-    return cmocka_run_group_tests_name("lpips", tests, NULL, NULL);
+    return cmocka_run_group_tests_name("lpips", tests, NULL, teardown);
 }

@@ -149,9 +149,12 @@ static void test_fixtures_skimage(void **state) {
     json_decref(j);
 }
 
+/* Closes the device before exit: Oclgrind frees its per-thread API state before the
+ * harness's atexit handler would release the buffers (valgrind: writes to freed memory). */
 static int teardown(void **state) {
     (void)state;
     metrics_free(&g_m);
+    clx_close(th_cl());
     return 0;
 }
 

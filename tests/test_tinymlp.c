@@ -117,6 +117,14 @@ static void check_nets(int vw) {
     float *rgb = rd(c, b_rgb, 3 * L), *dgeo = rd(c, b_dgeo, 16 * L), *dhid = rd(c, b_dhid, H * L);
     float *dh1 = rd(c, b_dh1, H * L), *dh2 = rd(c, b_dh2, H * L), *denc = rd(c, b_denc, din * L);
     float *grad = rd(c, b_grad, t.np);
+    /* the log-density alone: row 0 of the density net, bit for bit */
+    cl_mem b_sig = clx_alloc(c, L * f);
+    clx_fill0(c, b_sig, L * f);
+    ngp_dens_sigma(&o, N, ld, b_enc, P, &t.w, b_sig);
+    float *sig = rd(c, b_sig, L);
+    for (int n = 0; n < N; n++) assert_true(fabsf(sig[n] - cin[n]) <= 1e-6f * (1 + fabsf(cin[n])));
+    clx_free(c, b_sig);
+    free(sig);
 
     // reference, sample by sample
     double *W0 = wd(&t, t.w.d0, (size_t)H * din), *W1 = wd(&t, t.w.d1, 16 * H);

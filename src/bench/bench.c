@@ -83,6 +83,33 @@ double bench_time(Bench *b, void (*fn)(void *arg), void *arg) {
     return n % 2 ? t[n / 2] : 0.5 * (t[n / 2 - 1] + t[n / 2]);
 }
 
+void bench_time_pair(Bench *b, void (*fa)(void *arg), void *a, void (*fb)(void *arg), void *bb, double *ta,
+                     double *tb, int pause_ms) {
+    struct timespec ts = {pause_ms / 1000, (long)(pause_ms % 1000) * 1000000L};
+    fa(a);
+    clx_finish(b->c);
+    fb(bb);
+    clx_finish(b->c);
+    double t1[64], t2[64];
+    int n = b->reps < 64 ? b->reps : 64;
+    for (int i = 0; i < n; i++) {
+        nanosleep(&ts, NULL);
+        double t0 = cn_now();
+        fa(a);
+        clx_finish(b->c);
+        t1[i] = cn_now() - t0;
+        nanosleep(&ts, NULL);
+        t0 = cn_now();
+        fb(bb);
+        clx_finish(b->c);
+        t2[i] = cn_now() - t0;
+    }
+    qsort(t1, (size_t)n, sizeof t1[0], cmp_double);
+    qsort(t2, (size_t)n, sizeof t2[0], cmp_double);
+    *ta = n % 2 ? t1[n / 2] : 0.5 * (t1[n / 2 - 1] + t1[n / 2]);
+    *tb = n % 2 ? t2[n / 2] : 0.5 * (t2[n / 2 - 1] + t2[n / 2]);
+}
+
 cl_mem bench_random_buffer(Bench *b, size_t n, unsigned seed, float lo, float hi) {
     float *h = cn_malloc(n * sizeof *h);
     for (size_t i = 0; i < n; i++) h[i] = lo + (hi - lo) * cn_rng_uniform(seed, 0, (uint32_t)i);
@@ -97,7 +124,7 @@ cl_mem bench_random_buffer(Bench *b, size_t n, unsigned seed, float lo, float hi
 typedef struct BenchItem { const char *group; void (*fn)(Bench *b); } BenchItem;
 
 void bench_run(Bench *b) {
-    /* order matters: copy and blas give the limits the later rows use */
+    /* the copy and blas rows come first: the model hooks may use them as limits */
     const BenchItem items[] = {
         {"copy", bench_rows_copy},
         {"blas", bench_rows_blas},
@@ -110,8 +137,7 @@ void bench_run(Bench *b) {
     };
     for (size_t i = 0; i < sizeof items / sizeof items[0]; i++) {
         if (!items[i].fn) continue; /* a hook nobody defined */
-        int needed_as_limit = !strcmp(items[i].group, "blas") && b->only && !strcmp(b->only, "mlp");
-        if (b->only && strcmp(b->only, items[i].group) && !needed_as_limit) continue;
+        if (b->only && strcmp(b->only, items[i].group)) continue;
         items[i].fn(b);
     }
 }
@@ -124,17 +150,20 @@ void bench_print(const Bench *b, FILE *f) {
     fprintf(f, "OpenBLAS %s, core %s, %d threads; medians of %d runs after a warm-up\n", openblas_get_config(),
             openblas_get_corename(), openblas_get_num_threads(), b->reps);
     fprintf(f, "%-34s %10s %-8s %10s %6s  %s\n", "name", "value", "unit", "limit", "ratio", "limit is");
-    const char *group = "";
-    for (int i = 0; i < b->nrows; i++) {
-        const BenchRow *r = &b->rows[i];
-        if (strcmp(group, r->group)) {
-            fprintf(f, "--- %s\n", r->group);
-            group = r->group;
+    /* groups in the order they first appear, each group's rows in order */
+    for (int g = 0; g < b->nrows; g++) {
+        int first = 1;
+        for (int j = 0; j < g; j++) first &= strcmp(b->rows[j].group, b->rows[g].group) != 0;
+        if (!first) continue;
+        fprintf(f, "--- %s\n", b->rows[g].group);
+        for (int i = g; i < b->nrows; i++) {
+            const BenchRow *r = &b->rows[i];
+            if (strcmp(r->group, b->rows[g].group)) continue;
+            fprintf(f, "%-34s %10.4g %-8s %10.4g %6.3f  %s", r->name, r->value, r->unit, r->limit,
+                    r->limit > 0 ? r->value / r->limit : 0.0, r->limit_name);
+            if (r->shape[0]) fprintf(f, " [%s]", r->shape);
+            fputc('\n', f);
         }
-        fprintf(f, "%-34s %10.4g %-8s %10.4g %6.3f  %s", r->name, r->value, r->unit, r->limit,
-                r->limit > 0 ? r->value / r->limit : 0.0, r->limit_name);
-        if (r->shape[0]) fprintf(f, " [%s]", r->shape);
-        fputc('\n', f);
     }
 }
 

@@ -42,6 +42,11 @@ const BenchRow *bench_find(const Bench *b, const char *name);
 /* Median seconds of b->reps runs of fn(arg) after one warm-up run; device work is
  * waited for (clFinish) inside each timed run. */
 double bench_time(Bench *b, void (*fn)(void *arg), void *arg);
+/* The same for two functions timed alternately (a, b, a, b, ...), so that both see
+ * the same load: each timed run follows a pause of pause_ms (OpenBLAS's threads spin
+ * for about 0.1 s after a call before they sleep). */
+void bench_time_pair(Bench *b, void (*fa)(void *arg), void *a, void (*fb)(void *arg), void *bb, double *ta,
+                     double *tb, int pause_ms);
 /* Device buffer of n floats filled with seeded values in [lo, hi). */
 cl_mem bench_random_buffer(Bench *b, size_t n, unsigned seed, float lo, float hi);
 
@@ -53,9 +58,10 @@ void bench_print(const Bench *b, FILE *f);
 int bench_write_json(const Bench *b, const char *path);
 
 /* Row functions (bench_rows.c). */
-void bench_rows_blas(Bench *b);    /* OpenBLAS sgemm 2048^3 and every MLP shape x product */
+void bench_rows_blas(Bench *b);    /* OpenBLAS sgemm 2048^3 (quick: 1024^3) */
 void bench_rows_copy(Bench *b);    /* device copy kernel bandwidth vs host memcpy */
-void bench_rows_mlp(Bench *b);     /* kernels/mlp.cl per layer shape x product vs OpenBLAS */
+void bench_rows_mlp(Bench *b);     /* kernels/mlp.cl per layer shape x product, timed alternately with
+                                      OpenBLAS sgemm on the same shape (whose rows go to group blas) */
 void bench_rows_ops(Bench *b);     /* bandwidth-bound per-sample kernels vs the copy kernel moving as many bytes */
 void bench_rows_memory(Bench *b);  /* peak resident memory of the process vs physical memory */
 

@@ -52,8 +52,8 @@ static void run_sgemm(void *arg) {
 }
 
 void bench_rows_blas(Bench *b) {
-    int n = b->quick ? 1024 : 2048, N = b->N;
-    char name[80], shape[48];
+    int n = b->quick ? 1024 : 2048;
+    char shape[48];
     BlasArg a = {.prod = 3, .n = n};
     float *A = host_random((size_t)n * n, 1, -1, 1), *B = host_random((size_t)n * n, 2, -1, 1);
     float *C = cn_malloc((size_t)n * n * sizeof *C);
@@ -63,30 +63,7 @@ void bench_rows_blas(Bench *b) {
     snprintf(shape, sizeof shape, "n=%d", n);
     bench_add(b, "blas", "sgemm n^3", shape, b->sgemm_peak, "GFLOP/s", b->sgemm_peak, "itself (the reference)");
     free(A); free(B); free(C);
-
-    int kmax = 0, mmax = 0;
-    for (int l = 0; l < bench_nlayers; l++) {
-        int K = bench_layers[l].k1 + bench_layers[l].k2;
-        kmax = K > kmax ? K : kmax;
-        mmax = bench_layers[l].M > mmax ? bench_layers[l].M : mmax;
-    }
-    float *X = host_random((size_t)N * kmax, 3, -1, 1), *W = host_random((size_t)mmax * kmax, 4, -0.06f, 0.06f);
-    float *Y = host_random((size_t)N * mmax, 5, -1, 1);
-    float *out = cn_malloc((size_t)N * (kmax > mmax ? kmax : mmax) * sizeof *out);
-    for (int l = 0; l < bench_nlayers; l++) {
-        const BenchLayer *L = &bench_layers[l];
-        BlasArg s = {.N = N, .K = L->k1 + L->k2, .M = L->M, .X = X, .W = W, .Y = Y, .out = out};
-        for (int p = 0; p < 3; p++) {
-            s.prod = p;
-            double ts = bench_time(b, run_sgemm, &s);
-            snprintf(name, sizeof name, "sgemm %s %s", L->name, prod_names[p]);
-            snprintf(shape, sizeof shape, "N=%d K=%d M=%d", N, s.K, s.M);
-            bench_add(b, "blas", name, shape, mlp_flops(N, s.K, s.M) / ts * 1e-9, "GFLOP/s", b->sgemm_peak,
-                      "OpenBLAS sgemm n^3 (above)");
-        }
-    }
-    free(X); free(W); free(Y); free(out);
-    pause_ms(300); /* let OpenBLAS's spinning threads go to sleep before device timings */
+    pause_ms(200); /* let OpenBLAS's spinning threads go to sleep before device timings */
 }
 
 // ----------------------------------------------------------------------------
@@ -177,34 +154,37 @@ void bench_rows_mlp(Bench *b) {
     a.dX1 = clx_alloc(c, wide * sizeof(float));
     a.dX2 = clx_alloc(c, wide * sizeof(float));
     a.dW = clx_alloc(c, (320 * 256 + 256) * sizeof(float));
-    char name[80], shape[48], ref[80];
+    /* host operands of OpenBLAS on the same shapes (K <= 319, M <= 256) */
+    float *X = host_random((size_t)N * 320, 3, -1, 1), *W = host_random(320 * 256, 4, -0.06f, 0.06f);
+    float *Y = host_random(wide, 5, -1, 1), *out = cn_malloc((size_t)N * 320 * sizeof *out);
+    char name[80], shape[48];
     double flops = 0, t_ours = 0, t_blas = 0; /* one network's MLP work (all three products) */
-    int have_blas = 1;
     for (int l = 0; l < bench_nlayers; l++) {
         a.L = &bench_layers[l];
         int K = a.L->k1 + a.L->k2, M = a.L->M;
+        BlasArg s = {.N = N, .K = K, .M = M, .X = X, .W = W, .Y = Y, .out = out};
         snprintf(shape, sizeof shape, "N=%d K=%d M=%d", N, K, M);
         for (int p = 0; p < 3; p++) { /* fwd first: it leaves Y, the ReLU mask of the backward */
-            a.prod = p;
-            double t = bench_time(b, run_mlp, &a);
-            snprintf(name, sizeof name, "mlp %s %s", a.L->name, prod_names[p]);
-            snprintf(ref, sizeof ref, "sgemm %s %s", a.L->name, prod_names[p]);
-            const BenchRow *r = bench_find(b, ref);
+            a.prod = s.prod = p;
+            double tb, t;
+            bench_time_pair(b, run_sgemm, &s, run_mlp, &a, &tb, &t, 120);
             double f = mlp_flops(N, K, M);
-            bench_add(b, "mlp", name, shape, f / t * 1e-9, "GFLOP/s", r ? r->value : b->sgemm_peak,
-                      r ? "OpenBLAS sgemm (same shape)" : "OpenBLAS sgemm n^3");
+            snprintf(name, sizeof name, "sgemm %s %s", a.L->name, prod_names[p]);
+            bench_add(b, "blas", name, shape, f / tb * 1e-9, "GFLOP/s", b->sgemm_peak > 0 ? b->sgemm_peak : f / tb * 1e-9,
+                      b->sgemm_peak > 0 ? "OpenBLAS sgemm n^3" : "itself (no n^3 row)");
+            snprintf(name, sizeof name, "mlp %s %s", a.L->name, prod_names[p]);
+            bench_add(b, "mlp", name, shape, f / t * 1e-9, "GFLOP/s", f / tb * 1e-9, "OpenBLAS sgemm (same shape)");
             flops += a.L->count * f;
             t_ours += a.L->count * t;
-            if (r) t_blas += a.L->count * f / (r->value * 1e9);
-            else have_blas = 0;
+            t_blas += a.L->count * tb;
         }
     }
     snprintf(shape, sizeof shape, "N=%d, D=8 W=256 skip 4", N);
-    bench_add(b, "mlp", "mlp vanilla network", shape, flops / t_ours * 1e-9, "GFLOP/s",
-              have_blas ? flops / t_blas * 1e-9 : b->sgemm_peak,
-              have_blas ? "OpenBLAS sgemm (same products)" : "OpenBLAS sgemm n^3");
+    bench_add(b, "mlp", "mlp vanilla network", shape, flops / t_ours * 1e-9, "GFLOP/s", flops / t_blas * 1e-9,
+              "OpenBLAS sgemm (same products)");
     clx_free(c, a.x1); clx_free(c, a.x2); clx_free(c, a.W); clx_free(c, a.dY); clx_free(c, a.Y);
     clx_free(c, a.dX1); clx_free(c, a.dX2); clx_free(c, a.dW);
+    free(X); free(W); free(Y); free(out);
 }
 
 // ----------------------------------------------------------------------------

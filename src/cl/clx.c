@@ -49,6 +49,25 @@ void clx_fail(cl_int err, const char *call, const char *file, int line) {
     cn_die(CN_ERUNTIME, "OpenCL call %s failed: %s (%d) at %s:%d%s", call, clx_errname(err), (int)err, file, line, hint);
 }
 
+/* Fault injection for tests (tests/test_device_failures.c), inert unless set:
+ * CLNERF_FAULT=KIND[:N] makes the N-th (default first) call of that kind fail as the
+ * device would: alloc (clCreateBuffer: CL_MEM_OBJECT_ALLOCATION_FAILURE), launch
+ * (CL_OUT_OF_RESOURCES), build (CL_BUILD_PROGRAM_FAILURE), device (a launch on a
+ * device that went away: CL_DEVICE_NOT_AVAILABLE). */
+static int clx_fault(const char *kind) {
+    static const char *e;
+    static long seen, at;
+    if (!e) { /* read once: this sits on the launch path */
+        e = getenv("CLNERF_FAULT");
+        if (!e) e = "";
+        const char *colon = strchr(e, ':');
+        at = colon ? atol(colon + 1) : 1;
+    }
+    size_t n = strlen(kind);
+    if (!e[0] || strncmp(e, kind, n) != 0 || (e[n] && e[n] != ':')) return 0;
+    return ++seen == at;
+}
+
 // ----------------------------------------------------------------------------
 // discovery
 
@@ -281,6 +300,7 @@ cl_program clx_program_try(Clx *c, const char *file, const char *opts) {
     char fullopts[1024];
     snprintf(fullopts, sizeof fullopts, "%s %s", clx_default_opts(c), opts);
     e = clBuildProgram(p, 1, &c->device, fullopts, NULL, NULL);
+    if (e == CL_SUCCESS && clx_fault("build")) e = CL_BUILD_PROGRAM_FAILURE;
     if (e != CL_SUCCESS) {
         size_t n = 0;
         clGetProgramBuildInfo(p, c->device, CL_PROGRAM_BUILD_LOG, 0, NULL, &n);
@@ -288,8 +308,12 @@ cl_program clx_program_try(Clx *c, const char *file, const char *opts) {
         log[0] = 0;
         clGetProgramBuildInfo(p, c->device, CL_PROGRAM_BUILD_LOG, n, log, NULL);
         log[n] = 0;
-        cn_err(CN_ERUNTIME, "building kernel file kernels/%s for '%s' failed: %s (options: %s)\n--- build log ---\n%s\n--- end of build log ---",
-               file, c->name, clx_errname(e), fullopts, log);
+        const char *kdir = getenv("CLNERF_KERNEL_DIR");
+        char where[600] = " (the device's compiler rejected it: check it with 'clnerf devices --build' or choose another --device)";
+        if (kdir && kdir[0])
+            snprintf(where, sizeof where, " (read from CLNERF_KERNEL_DIR=%s: fix that file or unset CLNERF_KERNEL_DIR to use the built-in kernels)", kdir);
+        cn_err(CN_ERUNTIME, "building kernel file kernels/%s for '%s' failed: %s%s (options: %s)\n--- build log ---\n%s\n--- end of build log ---",
+               file, c->name, clx_errname(e), where, fullopts, log);
         free(log);
         clReleaseProgram(p);
         return NULL;
@@ -334,6 +358,10 @@ cl_mem clx_alloc(Clx *c, size_t bytes) {
                bytes / 1048576.0, c->max_alloc / 1048576.0, c->name);
     cl_int e;
     cl_mem m = clCreateBuffer(c->ctx, CL_MEM_READ_WRITE, bytes, NULL, &e);
+    if (e == CL_SUCCESS && clx_fault("alloc")) {
+        clReleaseMemObject(m);
+        e = CL_MEM_OBJECT_ALLOCATION_FAILURE;
+    }
     CL_CHECK_ERR(e, "clCreateBuffer");
     c->bytes_alloc += bytes;
     return m;
@@ -433,6 +461,8 @@ void clx_run(Clx *c, cl_kernel k, cl_uint dim, const size_t *global, const size_
         if (local && local[i]) g[i] = (g[i] + local[i] - 1) / local[i] * local[i];
         if (g[i] == 0) return;
     }
+    if (clx_fault("launch")) clx_fail(CL_OUT_OF_RESOURCES, "clEnqueueNDRangeKernel", __FILE__, __LINE__);
+    if (clx_fault("device")) clx_fail(CL_DEVICE_NOT_AVAILABLE, "clEnqueueNDRangeKernel", __FILE__, __LINE__);
     CL_CHECK(clEnqueueNDRangeKernel(c->q, k, dim, NULL, g, local, 0, NULL, NULL));
     if (g_nprof >= 0) { clFinish(c->q); prof_add(k, cn_now() - t0); }
 }

@@ -33,7 +33,7 @@ static const OptDef eval_defs[] = {
           ", ~/.cache/clnerf/lpips_NET.safetensors, /usr/share/clnerf/lpips_NET.safetensors"),
     OPT_S(EvalCli, device, "device", "auto", "OpenCL device: auto, cpu, gpu, accelerator, P:D or part of a name"),
     OPT_S(EvalCli, run, "run", "", "score a run's renders (RUN/render_SPLIT) and write RUN/" EVAL_JSON),
-    OPT_S(EvalCli, data, "data", "", "with --run: the scene directory (default: the run's datadir)"),
+    OPT_S(EvalCli, data, "data", "", "with --run: the scene directory to use instead of the run's datadir"),
     OPT_S(EvalCli, dataset_type, "dataset_type", "auto", "auto, blender, klevr or transforms"),
     OPT_B(EvalCli, white_bkgd, "white_bkgd", "true", "composite RGBA ground truth (and RGBA predictions) onto white, else black"),
     OPT_I(EvalCli, downscale, "downscale", "1", 1, 64, "integer area-filter factor of the ground truth"),

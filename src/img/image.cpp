@@ -50,7 +50,11 @@ static std::string one_line(std::string m) {
 static ImageInput::unique_ptr open_input(const char *path) {
     ImageSpec config;
     config.attribute("oiio:UnassociatedAlpha", 1); // keep PNG/TIFF RGBA as stored
-    return ImageInput::open(path, &config);
+    auto in = ImageInput::open(path, &config);
+    // A successful open may leave the messages of the readers tried before it in
+    // OIIO's global error string, which would grow with every such file: drop them.
+    if (in) (void)OIIO::geterror();
+    return in;
 }
 
 static int open_error(const char *path) {

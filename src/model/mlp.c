@@ -295,13 +295,15 @@ void mlp_bwd_weights(Clx *c, int N, DevPtr dY, int ldy, DevPtr Y, int M, MlpIn i
     CLX_ARG(k, 6, in.x1.buf); CLX_ARG(k, 7, in.x1.off); CLX_ARG(k, 8, in.ld1); CLX_ARG(k, 9, in.k1);
     CLX_ARG(k, 10, x2); CLX_ARG(k, 11, x2off); CLX_ARG(k, 12, in.ld2); CLX_ARG(k, 13, k2);
     CLX_ARG(k, 14, part); CLX_ARG(k, 15, N); CLX_ARG(k, 16, M); CLX_ARG(k, 17, t->chunk);
+    /* one work-item per work-group on the CPU: PoCL runs a group on one thread */
+    size_t one[3] = {1, 1, 1};
     if (narrow) { /* heads: a work-item per column tile of X and chunk */
         size_t g[2] = {(in.k1 + tcw - 1) / tcw + (k2 + tcw - 1) / tcw, nch};
-        clx_run(c, k, 2, g, NULL);
-    } else { /* CPU: a work-item per m-tile and chunk loops over the k-tiles */
+        clx_run(c, k, 2, g, c->is_cpu ? one : NULL);
+    } else { /* CPU: a work-item per chunk loops over the m-tiles and k-tiles */
         size_t nkt = (in.k1 + t->tr - 1) / t->tr + (k2 + t->tr - 1) / t->tr;
-        size_t g[3] = {t->stage ? 1 : nkt, nmt, nch};
-        clx_run(c, k, 3, g, NULL);
+        size_t g[3] = {t->stage ? 1 : nkt, t->stage ? 1 : nmt, nch};
+        clx_run(c, k, 3, g, c->is_cpu ? one : NULL);
     }
 
     cl_kernel kr = kern(c, s, narrow ? "mlp_dw_reduce_narrow" : "mlp_dw_reduce");
@@ -309,6 +311,6 @@ void mlp_bwd_weights(Clx *c, int N, DevPtr dY, int ldy, DevPtr Y, int M, MlpIn i
     CLX_ARG(kr, 0, part); CLX_ARG(kr, 1, inch); CLX_ARG(kr, 2, K); CLX_ARG(kr, 3, M);
     CLX_ARG(kr, 4, dW.buf); CLX_ARG(kr, 5, dW.off); CLX_ARG(kr, 6, db.buf); CLX_ARG(kr, 7, db.off);
     CLX_ARG(kr, 8, accumulate);
-    size_t gr[2] = {(size_t)K + 1, (size_t)M};
-    clx_run(c, kr, 2, gr, NULL);
+    size_t gr[2] = {(size_t)K + 1, (size_t)M}, lr[2] = {16, 4};
+    clx_run(c, kr, 2, gr, c->is_cpu ? lr : NULL);
 }

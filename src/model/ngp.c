@@ -46,6 +46,7 @@ typedef struct NgpImpl {
     cl_mem s_ray, s_k, s_s, cell, x01, enc, cin, hid, h1, h2, rgb, dlogit, dsig, dh1, dh2, dgeo, dhid, denc;
     NgpProfile prof;
     double t_mark;
+    double live_per_ray; /* running estimate (pass A chunk sizes) */
 } NgpImpl;
 
 const char *const ngp_phase_names[NGP_NT] = {"occupancy update", "pass A (density)", "march", "forward",
@@ -109,19 +110,23 @@ static void free_samples(Clx *c, NgpImpl *I) {
     for (size_t i = 0; i < sizeof s / sizeof *s; i++) { clx_free(c, *s[i]); *s[i] = NULL; }
 }
 
-/* Sample arrays for n samples (contents are not kept: callers only grow them
- * between phases). */
-static void ensure_samples(Clx *c, NgpImpl *I, size_t n) {
-    if (n <= I->scap && I->s_ray) return;
+/* Sample arrays for n samples, with the training-only ones (activations and
+ * gradients) when train (contents are not kept: callers only grow them between
+ * phases). */
+static void ensure_samples(Clx *c, NgpImpl *I, size_t n, int train) {
+    if (n <= I->scap && I->s_ray && (!train || I->hid)) return;
+    if (n < I->scap) n = I->scap;
     free_samples(c, I);
-    size_t cap = n < 4096 ? 4096 : n + n / 4;
+    size_t cap = n < 4096 ? 4096 : n + n / 8;
     size_t ld = ngp_ld(cap), f = 4, L2 = (size_t)2 * I->o.g.L;
     I->scap = ngp_pad(cap);
     I->ld = (int)ld;
     I->s_ray = zalloc(c, ld * f); I->s_k = zalloc(c, ld * f); I->s_s = zalloc(c, ld * f); I->cell = zalloc(c, ld * f);
     I->x01 = zalloc(c, 3 * ld * f); I->enc = zalloc(c, L2 * ld * f); I->cin = zalloc(c, NGP_CIN * ld * f);
+    I->rgb = zalloc(c, 3 * ld * f);
+    if (!train) return;
     I->hid = zalloc(c, NGP_HID * ld * f); I->h1 = zalloc(c, NGP_HID * ld * f); I->h2 = zalloc(c, NGP_HID * ld * f);
-    I->rgb = zalloc(c, 3 * ld * f); I->dlogit = zalloc(c, 3 * ld * f); I->dsig = zalloc(c, ld * f);
+    I->dlogit = zalloc(c, 3 * ld * f); I->dsig = zalloc(c, ld * f);
     I->dh1 = zalloc(c, NGP_HID * ld * f); I->dh2 = zalloc(c, NGP_HID * ld * f); I->dgeo = zalloc(c, 16 * ld * f);
     I->dhid = zalloc(c, NGP_HID * ld * f); I->denc = zalloc(c, L2 * ld * f);
 }
@@ -152,18 +157,18 @@ static NgpMarch march_args(const Model *m, const RayBatch *b, int jitter, uint32
     return mp;
 }
 
-/* Density of n points x01 into cin row 0 (log-density; rows 1..15 too). */
+/* Log-density of n points x01 into cin row 0. */
 static void density_eval(Model *m, int n) {
     NgpImpl *I = m->impl;
     ngp_hash_fwd(&I->o, n, I->ld, I->x01, dp(m->params, 0), I->enc);
-    ngp_dens_fwd(&I->o, n, I->ld, I->enc, m->params, &I->w, NULL, I->cin);
+    ngp_dens_sigma(&I->o, n, I->ld, I->enc, m->params, &I->w, I->cin);
 }
 
 static void occ_update(Model *m, int step) {
     NgpImpl *I = m->impl;
     Clx *c = m->c;
     uint32_t seed = (uint32_t)m->cfg.seed ^ 0x5bd1e995u, stream = (uint32_t)step * 64u;
-    ensure_samples(c, I, OCC_CHUNK);
+    ensure_samples(c, I, OCC_CHUNK, 0);
     int warm = step < I->h.occ_warmup;
     if (!warm) { /* the occupied cells' list, from the current bits */
         ngp_scan(&I->o, I->nwords, I->wcnt, I->woffs);
@@ -213,7 +218,7 @@ static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint
         ngp_march(&I->o, &mp, na, I->alive[cur], 0, I->kpos, NULL, K, 0, I->cnt, NULL, NULL, NULL, NULL, 0);
         ngp_scan(&I->o, na, I->cnt, I->offs);
         uint32_t M = ngp_scan_total(&I->o, na, I->offs);
-        ensure_samples(c, I, M);
+        ensure_samples(c, I, M, 0);
         ngp_march(&I->o, &mp, na, I->alive[cur], 0, I->kpos, NULL, K, 1, I->offs, I->s_ray, I->s_k, I->s_s, I->x01,
                   I->ld);
         if (M) density_eval(m, (int)M);
@@ -265,14 +270,20 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
     mark(c, I, NGP_T_OCC);
     uint32_t stream = stream_of(step);
 
-    /* pass A in chunks until the budget is full */
+    /* pass A in chunks until the budget is full; a chunk is about the rays that the
+     * budget takes at the last steps' live samples per ray */
     long evaluated = 0, live = 0;
     int done = 0;
     while (done < R && live < I->h.budget) {
-        int r1 = done + I->h.chunk_a < R ? done + I->h.chunk_a : R;
+        double want = (I->h.budget - live) / (I->live_per_ray > 1 ? I->live_per_ray : 1) * 1.05 + 32;
+        int ch = want < I->h.chunk_a ? (int)want : I->h.chunk_a;
+        int r1 = done + ch < R ? done + ch : R;
         evaluated += pass_a(m, b, done, r1, 1, stream);
         clx_read_at(c, I->live, (size_t)done * 4, I->h_live + done, (size_t)(r1 - done) * 4);
-        for (int r = done; r < r1; r++) live += I->h_live[r];
+        long lc = 0;
+        for (int r = done; r < r1; r++) lc += I->h_live[r];
+        live += lc;
+        I->live_per_ray = 0.5 * I->live_per_ray + 0.5 * (double)lc / (r1 - done);
         done = r1;
     }
     /* the rays that fit the budget (at least one) */
@@ -285,7 +296,7 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
     }
     clx_write(c, I->offs, I->h_offs, ((size_t)Rp + 1) * 4);
     mark(c, I, NGP_T_PASSA);
-    ensure_samples(c, I, N ? N : 1);
+    ensure_samples(c, I, N ? N : 1, 1);
     int ld = I->ld;
     pass_b_samples(m, b, 0, Rp, 1, stream);
     mark(c, I, NGP_T_MARCH);
@@ -343,14 +354,24 @@ static void ngp_render(Model *m, const RayBatch *b, RenderOut *out) {
     for (int r0 = 0; r0 < R; r0 += chunk) {
         int n = R - r0 < chunk ? R - r0 : chunk;
         pass_a(m, b, r0, r0 + n, 0, 0);
-        clx_copy_region(c, I->cnt, 0, I->live, (size_t)r0 * 4, (size_t)n * 4);
-        ngp_scan(&I->o, n, I->cnt, I->offs);
-        uint32_t N = ngp_scan_total(&I->o, n, I->offs);
-        ensure_samples(c, I, N ? N : 1);
-        pass_b_samples(m, b, r0, n, 0, 0);
-        if (N) forward(m, (int)N, 0, b->vd);
-        ngp_composite_render(&I->o, n, r0, I->offs, I->ld, I->cin, I->rgb, I->s_s, I->dt, b->d, I->bg, out->rgb,
-                             out->depth, out->acc, out->disp);
+        clx_read_at(c, I->live, (size_t)r0 * 4, I->h_live, (size_t)n * 4);
+        /* pass B in groups of rays within the sample budget (at least one ray) */
+        for (int g0 = 0; g0 < n;) {
+            int g1 = g0;
+            uint32_t N = 0;
+            I->h_offs[0] = 0;
+            while (g1 < n && (g1 == g0 || N + I->h_live[g1] <= (uint32_t)I->h.budget)) {
+                N += I->h_live[g1++];
+                I->h_offs[g1 - g0] = N;
+            }
+            clx_write(c, I->offs, I->h_offs, ((size_t)(g1 - g0) + 1) * 4);
+            ensure_samples(c, I, N ? N : 1, 0);
+            pass_b_samples(m, b, r0 + g0, g1 - g0, 0, 0);
+            if (N) forward(m, (int)N, 0, b->vd);
+            ngp_composite_render(&I->o, g1 - g0, r0 + g0, I->offs, I->ld, I->cin, I->rgb, I->s_s, I->dt, b->d,
+                                 I->bg, out->rgb, out->depth, out->acc, out->disp);
+            g0 = g1;
+        }
     }
 }
 
@@ -472,6 +493,7 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
     I->loss = zalloc(c, 4);
     occ_sync(m);
     I->occ_synced = 0; /* re-read at the first step: a checkpoint may be loaded in between */
+    I->live_per_ray = 256;
     return m;
 }
 

@@ -48,8 +48,8 @@ void ngp_hyper_default(NgpHyper *h) {
     h->budget = 1 << 18;
     h->round_budget = 1 << 18;
     h->kmin = 4;
-    h->kmax = 64;
-    h->chunk_a = 2048;
+    h->kmax = 16;
+    h->chunk_a = 4096;
     h->occ_every = 16;
     h->occ_warmup = 256;
     h->occ_decay = 0.95f;
@@ -198,6 +198,15 @@ void ngp_dens_fwd(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *
     cl_mem h = or_dummy(o, hid);
     CLX_ARG(k, 0, n); CLX_ARG(k, 1, l); CLX_ARG(k, 2, enc); CLX_ARG(k, 3, P); CLX_ARG(k, 4, w0); CLX_ARG(k, 5, w1);
     CLX_ARG(k, 6, h); CLX_ARG(k, 7, st); CLX_ARG(k, 8, out);
+    run_vec(o, k, N);
+}
+
+void ngp_dens_sigma(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out) {
+    if (N <= 0) return;
+    cl_kernel k = KM(dens_sigma, "dens_sigma");
+    cl_uint n = padded(o, N), l = (cl_uint)ld, w0 = (cl_uint)w->d0, w1 = (cl_uint)w->d1;
+    CLX_ARG(k, 0, n); CLX_ARG(k, 1, l); CLX_ARG(k, 2, enc); CLX_ARG(k, 3, P); CLX_ARG(k, 4, w0); CLX_ARG(k, 5, w1);
+    CLX_ARG(k, 6, out);
     run_vec(o, k, N);
 }
 

@@ -63,6 +63,10 @@ typedef struct NgpHyper {
     int profile;       /* 1: wait after each phase of a step and time it (ngp_profile) */
 } NgpHyper;
 
+struct Model;
+struct NerfConfig;
+struct Scene;
+
 /* Phase times of the last train_step (seconds; with NgpHyper.profile) and its sizes. */
 enum { NGP_T_OCC, NGP_T_PASSA, NGP_T_MARCH, NGP_T_FWD, NGP_T_LOSS, NGP_T_BWD, NGP_T_WGRAD, NGP_T_HASHBWD,
        NGP_T_ADAM, NGP_NT };
@@ -79,9 +83,6 @@ void ngp_hyper_default(NgpHyper *h);
 
 /* The model with explicit hyper-parameters (ngp_model_create uses the defaults);
  * NULL with a recorded error (CN_EINPUT) when one is out of range. */
-struct Model;
-struct NerfConfig;
-struct Scene;
 struct Model *ngp_model_create_ex(Clx *c, const struct NerfConfig *cfg, const struct Scene *s, const NgpHyper *h);
 
 // ---------------------------------------------------------------------------
@@ -99,7 +100,7 @@ typedef struct NgpOps {
     cl_mem part;           /* weight-gradient partials */
     size_t part_cap;
     cl_kernel hash_fwd, hash_bwd_level, hash_bwd_atomic, hash_fx_flush, sh_fwd;
-    cl_kernel dens_fwd, dens_bwd, col_fwd, col_bwd, wgrad, wsum;
+    cl_kernel dens_fwd, dens_sigma, dens_bwd, col_fwd, col_bwd, wgrad, wsum;
     cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb;
     cl_kernel occ_points, occ_splat, occ_ema, fsum_blocks, fsum_top, occ_bits, occ_list;
     cl_kernel comp_train, comp_render, adam;
@@ -134,6 +135,8 @@ typedef struct NgpNet {
     size_t c0, c1, c2; /* colour net: 64 x 32, 64 x 64, 3 x 64 */
 } NgpNet;
 void ngp_dens_fwd(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem hid, cl_mem out);
+/* out (1 x ld) = the log-density row of ngp_dens_fwd alone. */
+void ngp_dens_sigma(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out);
 void ngp_dens_bwd(NgpOps *o, int N, int ld, cl_mem dout, cl_mem hid, cl_mem P, const NgpNet *w, cl_mem dhid,
                   cl_mem denc);
 void ngp_col_fwd(NgpOps *o, int N, int ld, cl_mem cin, cl_mem P, const NgpNet *w, cl_mem h1, cl_mem h2,

@@ -78,7 +78,9 @@ static int read_meta(Scene *s, const json_t *j, const char *path, KlevrMeta *km)
     km->n = (int)json_array_size(P);
     km->focal = fl * w / sw;
     double nf;
-    if (json_is_object(meta) && sj_num(meta, "num_frames", &nf, 0, path, "metadata") == 0 && (int)nf != km->n)
+    int rn = json_is_object(meta) ? sj_num(meta, "num_frames", &nf, 0, path, "metadata") : 1;
+    if (rn > 1) return rn; /* present but not a finite number */
+    if (rn == 0 && nf != (double)km->n) /* compared as doubles: (int) of 1e30 is undefined */
         return cn_err(CN_EINPUT, "%s: metadata.num_frames: %g, but camera.positions has %d", path, nf, km->n);
     /* scene box -> [-1, 1]^3 per axis: x' = x * 2/(max-min) - (max+min)/(max-min) */
     json_t *b = json_object_get(j, "scene_boundaries");

@@ -437,8 +437,8 @@ int synth_cameras_klevr(SynthCams *cm, const char *path, int size, int views) {
     json_t *box = json_object_get(root, "scene_boundaries"), *spl = json_object_get(root, "split_ids");
     double w = 0, h = 0, fl = 0, sw = 0;
     json_t *P = cam ? json_object_get(cam, "positions") : NULL, *Q = cam ? json_object_get(cam, "quaternions") : NULL;
-    if (!meta || !jnum(json_object_get(meta, "width"), &w) || w < 1) field = "metadata.width";
-    else if (!jnum(json_object_get(meta, "height"), &h) || h < 1) field = "metadata.height";
+    if (!meta || !jnum(json_object_get(meta, "width"), &w) || w < 1 || w > 16384) field = "metadata.width";
+    else if (!jnum(json_object_get(meta, "height"), &h) || h < 1 || h > 16384) field = "metadata.height";
     else if (!cam || !jnum(json_object_get(cam, "focal_length"), &fl) || fl <= 0) field = "camera.focal_length";
     else if (!jnum(json_object_get(cam, "sensor_width"), &sw) || sw <= 0) field = "camera.sensor_width";
     else if (!json_is_array(P) || json_array_size(P) == 0) field = "camera.positions";
@@ -487,6 +487,10 @@ int synth_cameras_klevr(SynthCams *cm, const char *path, int size, int views) {
     cm->w = (int)lround(w * scale);
     cm->h = (int)lround(h * scale);
     if (cm->w < 1 || cm->h < 1) { rc = cn_err(CN_EINPUT, "synth: --size %d is too small for %s", size, path); goto done; }
+    if (cm->w > 16384 || cm->h > 16384) {
+        rc = cn_err(CN_EINPUT, "synth: --size %d makes %s's images %dx%d, beyond 16384 pixels per side", size, path, cm->w, cm->h);
+        goto done;
+    }
     cm->focal_length = fl;
     cm->sensor_width = sw;
     cm->fx = cm->fy = fl * cm->w / sw;

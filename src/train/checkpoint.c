@@ -165,7 +165,7 @@ static int read_json(const char *dir, CkptState *s, CkptFile *w, CkptFile *o, in
         rc = cn_err(CN_EINPUT, "%s: version %lld, this clnerf reads version %d", path, (long long)version, CKPT_VERSION);
         goto done;
     }
-    if (step < 0 || seed < 0 || seed > 0xffffffffll || nt < 0 || !json_is_array(rng) || json_array_size(rng) != 4 || !json_is_object(files)) {
+    if (step < 0 || seed < 0 || seed > 0xffffffffll || nt < 0 || nt > 0x7fffffff || !json_is_array(rng) || json_array_size(rng) != 4 || !json_is_object(files)) {
         rc = cn_err(CN_EINPUT, "%s: bad step, seed, tensors or rng", path);
         goto done;
     }

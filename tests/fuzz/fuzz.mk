@@ -25,6 +25,13 @@ FUZZ_LDLIBS := -ljansson -lOpenImageIO -lOpenImageIO_Util -lm -lpthread
 # libFuzzer options: the committed inputs are small; images may be a few KiB
 FUZZ_OPTS ?= -timeout=20 -rss_limit_mb=3072 -max_len=8192 -print_final_stats=1
 
+# Leaks inside OpenImageIO/libpng (a longjmp over a C++ string in OIIO's PNG reader)
+# are suppressed as in the test suite; the suppressions need full malloc stacks,
+# which slow malloc tenfold, so only fuzz_image (the target that reaches OIIO's
+# error paths) gets them.
+FUZZ_ENV = LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp:print_suppressions=0 \
+           $$(case $$t in fuzz_image) echo ASAN_OPTIONS=fast_unwind_on_malloc=0;; esac)
+
 FUZZ_ALL := $(patsubst tests/fuzz/%.c,%,$(sort $(wildcard tests/fuzz/fuzz_*.c)))
 FUZZ_TARGETS ?= $(FUZZ_ALL)
 FUZZ_LIBSRC := $(filter src/util/% src/cli/% src/scene/% src/img/% src/train/%,$(SRC_C) $(SRC_CXX))
@@ -58,7 +65,7 @@ fuzz: fuzz-build
 	  mkdir -p $(FUZZ_DIR)/corpus/$$t $(FUZZ_DIR)/artifacts/$$t tests/fuzz/corpus/$$t tests/fuzz/regressions/$$t; \
 	  echo "fuzz: $$t for $(FUZZ_SECONDS) s (log: $(FUZZ_DIR)/$$t.log)"; \
 	  dict=""; [ -f tests/fuzz/$$t.dict ] && dict="-dict=tests/fuzz/$$t.dict"; \
-	  $(FUZZ_NICE) $(FUZZ_DIR)/$$t $(FUZZ_OPTS) $$dict -max_total_time=$(FUZZ_SECONDS) \
+	  env $(FUZZ_ENV) $(FUZZ_NICE) $(FUZZ_DIR)/$$t $(FUZZ_OPTS) $$dict -max_total_time=$(FUZZ_SECONDS) \
 	    -artifact_prefix=$(FUZZ_DIR)/artifacts/$$t/ \
 	    $(FUZZ_DIR)/corpus/$$t tests/fuzz/corpus/$$t tests/fuzz/regressions/$$t >$(FUZZ_DIR)/$$t.log 2>&1 \
 	    || failed="$$failed $$t"; \
@@ -69,7 +76,7 @@ fuzz: fuzz-build
 fuzz-replay: fuzz-build
 	@set -e; for t in $(FUZZ_ALL); do \
 	  echo "fuzz-replay: $$t"; \
-	  $(FUZZ_DIR)/$$t $(FUZZ_OPTS) -runs=0 tests/fuzz/corpus/$$t tests/fuzz/regressions/$$t 2>&1 | tail -1; \
+	  env $(FUZZ_ENV) $(FUZZ_DIR)/$$t $(FUZZ_OPTS) -runs=0 tests/fuzz/corpus/$$t tests/fuzz/regressions/$$t 2>&1 | tail -1; \
 	done
 
 fuzz-merge: fuzz-build
