@@ -51,6 +51,8 @@ typedef struct Row {
     const char *frag;   /* must appear in the output */
 } Row;
 
+/* 299 bytes of fixed binary junk without NUL bytes */
+#define JUNK "awk 'BEGIN { for (i = 1; i < 300; i++) printf \"%c\", (i * 131 + 17) % 255 + 1 }' "
 #define KLEVR_COPY "cp -r $S s && "
 #define BLENDER_COPY "cp -r $B b && "
 #define RUN_COPY "cp -r $R run && "
@@ -97,7 +99,7 @@ static const Row rows[] = {
      "c.txt:2: unknown config key 'no_such_key'"},
     {"config negative", "printf 'N_importance = -4\\n' >c.txt", NULL, TRAIN "--config $T/c.txt", 2, "'N_importance' = -4 is out of range"},
     {"config NaN", "printf 'lrate = NaN\\n' >c.txt", NULL, TRAIN "--config $T/c.txt", 2, "'lrate' expects a finite number"},
-    {"config binary", "head -c 300 /dev/urandom | tr -d '\\000' >c.txt", NULL, TRAIN "--config $T/c.txt", 2, "c.txt:"},
+    {"config binary", JUNK ">c.txt", NULL, TRAIN "--config $T/c.txt", 2, "c.txt:"},
     /* --- scene directories --------------------------------------------------------- */
     {"data missing", NULL, NULL, "train --data $T/none --out $T/out", 2, "no such directory"},
     {"data is a file", "touch f", NULL, "train --data $T/f --out $T/out", 2, "is a file, not a dataset directory"},
@@ -177,12 +179,12 @@ static const Row rows[] = {
     {"other architecture", RUN_COPY "true", NULL, RESUME "--netwidth 48", 2, "the model expects [48"},
     {"run config broken", RUN_COPY "echo 'netwidth = wide' >>run/config.txt", NULL, RESUME, 2, "config.txt:"},
     {"init weights missing", NULL, NULL, TRAIN "--init-weights $T/none.safetensors", 2, "none.safetensors: cannot open"},
-    {"init weights garbage", "head -c 500 /dev/urandom >w.safetensors", NULL, TRAIN "--init-weights $T/w.safetensors", 2,
+    {"init weights garbage", JUNK ">w.safetensors", NULL, TRAIN "--init-weights $T/w.safetensors", 2,
      "w.safetensors"},
     {"init weights header huge", "printf '\\377\\377\\377\\377\\377\\377\\377\\177{}' >w.safetensors", NULL,
      TRAIN "--init-weights $T/w.safetensors", 2, "exceeds the 100 MiB limit"},
     {"init weights offsets lie",
-     "printf '\\100\\000\\000\\000\\000\\000\\000\\000{\"a\":{\"dtype\":\"F32\",\"shape\":[4],\"data_offsets\":[0,99999]}}         ' >w.safetensors",
+     "printf '\\100\\000\\000\\000\\000\\000\\000\\000{\"a\":{\"dtype\":\"F32\",\"shape\":[4],\"data_offsets\":[0,99999]}}      ' >w.safetensors",
      NULL, TRAIN "--init-weights $T/w.safetensors", 2, "beyond the 0 data bytes"},
     /* --- render, eval, info, synth ----------------------------------------------------- */
     {"render no run dir", NULL, NULL, "render --run $T/none", 2, "no such run directory"},
@@ -283,7 +285,7 @@ static void test_table(void **state) {
             print_error("row %d '%s': %s: exit %d (want %d, '%s'):\n  $ clnerf %s\n  %.600s\n", i, r->name, why, rc, r->rc, r->frag,
                         r->args, out);
         } else if (getenv("CLNERF_TEST_VERBOSE")) {
-            const char *e = strstr(out, "error: ");
+            const char *e = strstr(out, "clnerf: error: ");
             print_message("row %2d %-26s exit %d: %.160s\n", i, r->name, rc, e ? e : out);
         }
     }

@@ -127,7 +127,7 @@ static void test_fixtures_skimage(void **state) {
         json_t *cs = json_array_get(cases, i);
         const char *name = json_string_value(json_object_get(cs, "name"));
         int w, h, w2, h2;
-        if (th_small() && json_integer_value(json_object_get(cs, "w")) > 64) continue; /* Oclgrind: the 64x48 ones */
+        if (th_small() && strcmp(name, "noise") && strcmp(name, "white")) continue; /* Oclgrind: two 64x48 pairs */
         float *a = read_rgb(json_string_value(json_object_get(cs, "a")), &w, &h);
         float *b = read_rgb(json_string_value(json_object_get(cs, "b")), &w2, &h2);
         assert_int_equal(w, w2); assert_int_equal(h, h2);

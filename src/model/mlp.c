@@ -281,7 +281,12 @@ void mlp_bwd_weights(Clx *c, int N, DevPtr dY, int ldy, DevPtr Y, int M, MlpIn i
     check_extent("X1", N, in.ld1, in.x1);
     if (k2) check_extent("X2", N, in.ld2, in.x2);
     int mask = Y.buf != NULL, narrow = M < t->vw;
-    size_t tcw = (size_t)t->nv * t->vw, nmt = (M + tcw - 1) / tcw, nch = ((size_t)N + t->chunk - 1) / t->chunk;
+    /* chunks of t->chunk samples, smaller when N is small so that every compute unit
+     * gets about 4 (a function of N and the device only: the sums stay reproducible) */
+    int per_cu = (int)((N + 4 * (int)c->compute_units - 1) / (4 * (int)c->compute_units));
+    int chunk = (per_cu + t->nb - 1) / t->nb * t->nb;
+    if (chunk > t->chunk) chunk = t->chunk;
+    size_t tcw = (size_t)t->nv * t->vw, nmt = (M + tcw - 1) / tcw, nch = ((size_t)N + chunk - 1) / chunk;
     size_t part_floats = nch * (narrow ? (size_t)M : nmt * tcw) * (K + 1);
     if ((double)part_floats >= (double)INT_MAX)
         cn_die(CN_EINPUT, "mlp: %zu weight-gradient partial sums exceed 2^31: raise MLP_CHUNK or lower N", part_floats);
@@ -294,7 +299,7 @@ void mlp_bwd_weights(Clx *c, int N, DevPtr dY, int ldy, DevPtr Y, int M, MlpIn i
     CLX_ARG(k, 3, yv); CLX_ARG(k, 4, yoff); CLX_ARG(k, 5, mask);
     CLX_ARG(k, 6, in.x1.buf); CLX_ARG(k, 7, in.x1.off); CLX_ARG(k, 8, in.ld1); CLX_ARG(k, 9, in.k1);
     CLX_ARG(k, 10, x2); CLX_ARG(k, 11, x2off); CLX_ARG(k, 12, in.ld2); CLX_ARG(k, 13, k2);
-    CLX_ARG(k, 14, part); CLX_ARG(k, 15, N); CLX_ARG(k, 16, M); CLX_ARG(k, 17, t->chunk);
+    CLX_ARG(k, 14, part); CLX_ARG(k, 15, N); CLX_ARG(k, 16, M); CLX_ARG(k, 17, chunk);
     /* one work-item per work-group on the CPU: PoCL runs a group on one thread */
     size_t one[3] = {1, 1, 1};
     if (narrow) { /* heads: a work-item per column tile of X and chunk */

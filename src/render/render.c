@@ -103,6 +103,24 @@ void colormap_viridis(float t, float rgb[3]) {
         rgb[i] = clamp01(c0[i] + t * (c1[i] + t * (c2[i] + t * (c3[i] + t * (c4[i] + t * (c5[i] + t * c6[i]))))));
 }
 
+static int cmp_float(const void *a, const void *b) {
+    float x = *(const float *)a, y = *(const float *)b;
+    return (x > y) - (x < y);
+}
+
+void depth_range(const float *depth, const float *acc, int n, float *near, float *far) {
+    float *v = cn_malloc((size_t)(n ? n : 1) * sizeof(float));
+    int k = 0;
+    for (int i = 0; i < n; i++)
+        if ((!acc || acc[i] >= 0.5f) && isfinite(depth[i])) v[k++] = depth[i];
+    if (k >= 16) {
+        qsort(v, (size_t)k, sizeof(float), cmp_float);
+        float lo = v[k / 50], hi = v[k - 1 - k / 50];
+        if (hi > lo) { *near = lo; *far = hi; }
+    }
+    free(v);
+}
+
 float *depth_picture(const float *depth, const float *acc, int w, int h, float near, float far, int viridis,
                      int *out_h) {
     int bar = 24, H = h + bar;
@@ -283,9 +301,11 @@ int render_views(Run *r, const Scene *s, const char *outdir, int with_gt, const 
         if (!rc) rc = img_write_float(cn_path_join(path, sizeof path, outdir, fname), w, h, 1, zk ? v.zdepth : v.depth);
         snprintf(fname, sizeof fname, "%s_opacity.png", stem);
         if (!rc) rc = img_write_png(cn_path_join(path, sizeof path, outdir, fname), w, h, 1, v.acc);
-        /* colour-map range: the camera's near/far (KLEVR: the box's extent along the view) */
+        /* colour-map range: the 2nd..98th percentile of the opaque pixels' depth
+         * (the camera's near/far when too few pixels are opaque) */
+        const float *dk0 = zk ? v.zdepth : v.depth;
         float nearv = cm->near, farv = cm->far;
-        if (s->ray_box) { nearv = 0; farv = 2.0f * sqrtf(3.0f); }
+        depth_range(dk0, v.acc, w * h, &nearv, &farv);
         const float *dk = zk ? v.zdepth : v.depth;
         int dh = 0;
         float *dpic = depth_picture(dk, v.acc, w, h, nearv, farv, viridis, &dh);

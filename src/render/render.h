@@ -29,6 +29,9 @@ void colormap_viridis(float t, float rgb[3]);
 /* Depth to an RGB picture (h x w) with a colour bar below it labelled near/far:
  * the output is (h + bar) x w, its height returned in *out_h. Transparent pixels
  * (acc < 0.5, when acc given) are drawn white. */
+/* The 2nd..98th percentile of depth over pixels with acc >= 0.5 (acc may be NULL);
+ * near/far are left as given when fewer than 16 pixels qualify. */
+void depth_range(const float *depth, const float *acc, int n, float *near, float *far);
 float *depth_picture(const float *depth, const float *acc, int w, int h, float near, float far, int viridis,
                      int *out_h);
 /* The comparison sheet: ground truth | render | |error| heat map | depth, side by side. */

@@ -1,0 +1,209 @@
+/* ngp_bench.c - the fast mode's bench rows (ngp_ops.h: ngp_bench_rows): throughput
+ * of each stage (hash-grid encoding and its backward, the MLPs, marching) on
+ * synthetic inputs, and whole training steps and renders of a fresh model on rays
+ * into the Blender box. Each figure is the best of a few runs after a warm-up. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "../train/config.h"
+#include "../util/util.h"
+#include "model.h"
+#include "ngp_ops.h"
+
+typedef struct Bench {
+    NgpBenchRow *rows;
+    int n, max;
+} Bench;
+
+static void row(Bench *b, const char *name, double value, const char *unit, const char *note) {
+    if (b->n >= b->max) return;
+    NgpBenchRow *r = &b->rows[b->n++];
+    snprintf(r->name, sizeof r->name, "%s", name);
+    r->value = value;
+    snprintf(r->unit, sizeof r->unit, "%s", unit);
+    snprintf(r->note, sizeof r->note, "%s", note);
+}
+
+/* Points along random rays through the unit cube (as marching makes them). */
+static void ray_points(float *x, int N, int ld, int per_ray) {
+    for (int n = 0; n < N; n++) {
+        uint32_t r = (uint32_t)(n / per_ray);
+        int k = n % per_ray;
+        float o[3], d[3], l = 0;
+        for (int a = 0; a < 3; a++) {
+            o[a] = 0.2f + 0.6f * cn_rng_uniform(1, (uint32_t)a, r);
+            d[a] = cn_rng_uniform(2, (uint32_t)a, r) - 0.5f;
+            l += d[a] * d[a];
+        }
+        l = sqrtf(l);
+        for (int a = 0; a < 3; a++) {
+            float v = o[a] + d[a] / l * 0.0017f * k;
+            x[(size_t)a * ld + n] = v < 0 ? 0 : v > 1 ? 1 : v;
+        }
+    }
+}
+
+/* Rays from a sphere of radius 4 at the Blender box (unnormalised d, near 2, far 6). */
+static void make_rays(Clx *c, RayBatch *rb, int R, int with_target) {
+    float *o = cn_malloc((size_t)R * 12), *d = cn_malloc((size_t)R * 12), *vd = cn_malloc((size_t)R * 12);
+    float *nf = cn_malloc((size_t)R * 8), *t = cn_malloc((size_t)R * 12);
+    for (int r = 0; r < R; r++) {
+        float th = 6.2831853f * cn_rng_uniform(3, 0, (uint32_t)r), z = 2 * cn_rng_uniform(3, 1, (uint32_t)r) - 1;
+        float rr = sqrtf(1 - z * z), p[3] = {4 * rr * cosf(th), 4 * rr * sinf(th), 4 * z}, l = 0;
+        for (int a = 0; a < 3; a++) {
+            d[3 * r + a] = 0.8f * (2 * cn_rng_uniform(3, 2 + a, (uint32_t)r) - 1) - p[a];
+            l += d[3 * r + a] * d[3 * r + a];
+        }
+        l = sqrtf(l);
+        for (int a = 0; a < 3; a++) {
+            o[3 * r + a] = p[a];
+            vd[3 * r + a] = d[3 * r + a] / l;
+            t[3 * r + a] = cn_rng_uniform(3, 6 + a, (uint32_t)r);
+        }
+        nf[r] = 2.0f / l;
+        nf[R + r] = 6.0f / l;
+    }
+    memset(rb, 0, sizeof *rb);
+    rb->R = R;
+    rb->o = clx_alloc_copy(c, o, (size_t)R * 12);
+    rb->d = clx_alloc_copy(c, d, (size_t)R * 12);
+    rb->vd = clx_alloc_copy(c, vd, (size_t)R * 12);
+    rb->near = clx_alloc_copy(c, nf, (size_t)R * 4);
+    rb->far = clx_alloc_copy(c, nf + R, (size_t)R * 4);
+    rb->target = with_target ? clx_alloc_copy(c, t, (size_t)R * 12) : NULL;
+    free(o); free(d); free(vd); free(nf); free(t);
+}
+
+static void free_rays(Clx *c, RayBatch *rb) {
+    clx_free(c, rb->o); clx_free(c, rb->d); clx_free(c, rb->vd); clx_free(c, rb->near); clx_free(c, rb->far);
+    clx_free(c, rb->target);
+}
+
+#define BEST(expr, reps, out)                           \
+    do {                                                \
+        (expr); clx_finish(c);                          \
+        double best_ = 1e30;                            \
+        for (int rep_ = 0; rep_ < (reps); rep_++) {     \
+            double t0_ = cn_now();                      \
+            (expr); clx_finish(c);                      \
+            double dt_ = cn_now() - t0_;                \
+            if (dt_ < best_) best_ = dt_;               \
+        }                                               \
+        (out) = best_;                                  \
+    } while (0)
+
+static void stage_rows(Clx *c, Bench *b, int quick) {
+    NgpGrid g;
+    ngp_grid_init(&g, 16, 19, 16, 2048);
+    NgpOps o;
+    if (ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, 0)) return;
+    int N = quick ? 1 << 16 : 1 << 18, ld = (int)ngp_ld((size_t)N), reps = quick ? 2 : 3;
+    size_t L = (size_t)ld, nt = g.n_entries * 2;
+    float *x = cn_malloc(3 * L * 4), *tab = cn_malloc(nt * 4);
+    ray_points(x, N, ld, 64);
+    for (size_t i = 0; i < nt; i++) tab[i] = (2 * cn_rng_uniform(4, 0, (uint32_t)i) - 1) * 1e-4f;
+    cl_mem bx = clx_alloc_copy(c, x, 3 * L * 4), bt = clx_alloc_copy(c, tab, nt * 4), bg = clx_alloc(c, nt * 4);
+    cl_mem enc = clx_alloc(c, 32 * L * 4);
+    clx_fill0(c, bg, nt * 4);
+    clx_fill0(c, enc, 32 * L * 4);
+    double t;
+    char note[96];
+    BEST(ngp_hash_fwd(&o, N, ld, bx, dp(bt, 0), enc), reps, t);
+    row(b, "ngp hash encode fwd", N / t / 1e6, "Msample/s", "16 levels x 8 corners, 2^19 table, points along rays");
+    BEST(ngp_hash_bwd(&o, N, ld, bx, enc, dp(bg, 0)), reps, t);
+    snprintf(note, sizeof note, "level ownership: %.0f M adds/s (no float atomics)", N * 16.0 * 16 / t / 1e6);
+    row(b, "ngp hash encode bwd", N / t / 1e6, "Msample/s", note);
+    ngp_ops_free(&o);
+    if (ngp_has_int64_atomics(c) && !ngp_ops_init(&o, c, &g, NGP_BWD_ATOMIC, 0)) {
+        BEST(ngp_hash_bwd(&o, N, ld, bx, enc, dp(bg, 0)), quick ? 1 : 2, t);
+        snprintf(note, sizeof note, "int64 fixed-point atom_add: %.0f M adds/s", N * 16.0 * 16 / t / 1e6);
+        row(b, "ngp hash encode bwd (atomic)", N / t / 1e6, "Msample/s", note);
+        ngp_ops_free(&o);
+    }
+    free(x); free(tab);
+    clx_free(c, bx); clx_free(c, bt); clx_free(c, bg);
+
+    /* MLPs */
+    if (ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, 0)) { clx_free(c, enc); return; }
+    NgpNet w = {0, 2048, 3072, 5120, 9216};
+    size_t np = 9216 + 192;
+    float *p = cn_malloc(np * 4);
+    for (size_t i = 0; i < np; i++) p[i] = (2 * cn_rng_uniform(5, 0, (uint32_t)i) - 1) * 0.2f;
+    cl_mem P = clx_alloc_copy(c, p, np * 4), G = clx_alloc(c, np * 4);
+    free(p);
+    clx_fill0(c, G, np * 4);
+    size_t rows[] = {64, 32, 64, 64, 3, 3, 1, 64, 64, 16, 64, 32};
+    cl_mem a[12];
+    for (int i = 0; i < 12; i++) {
+        a[i] = clx_alloc(c, rows[i] * L * 4);
+        clx_fill0(c, a[i], rows[i] * L * 4);
+    }
+    cl_mem hid = a[0], cin = a[1], h1 = a[2], h2 = a[3], rgb = a[4], dl = a[5], ds = a[6], dh1 = a[7], dh2 = a[8];
+    cl_mem dgeo = a[9], dhid = a[10], denc = a[11];
+    double fw = 2.0 * (64 * 32 + 16 * 64 + 64 * 32 + 64 * 64 + 3 * 64);
+    BEST((ngp_dens_fwd(&o, N, ld, enc, P, &w, hid, cin), ngp_col_fwd(&o, N, ld, cin, P, &w, h1, h2, rgb)), reps, t);
+    snprintf(note, sizeof note, "density 32-64-16 + colour 32-64-64-3: %.1f GFLOP/s", fw * N / t / 1e9);
+    row(b, "ngp MLP fwd", N / t / 1e6, "Msample/s", note);
+    BEST((ngp_col_bwd(&o, N, ld, dl, ds, h1, h2, P, &w, dh1, dh2, dgeo),
+          ngp_dens_bwd(&o, N, ld, dgeo, hid, P, &w, dhid, denc),
+          ngp_wgrad(&o, N, ld, 64, 32, dhid, enc, dp(G, w.d0)), ngp_wgrad(&o, N, ld, 16, 64, dgeo, hid, dp(G, w.d1)),
+          ngp_wgrad(&o, N, ld, 64, 32, dh1, cin, dp(G, w.c0)), ngp_wgrad(&o, N, ld, 64, 64, dh2, h1, dp(G, w.c1)),
+          ngp_wgrad(&o, N, ld, 3, 64, dl, h2, dp(G, w.c2))),
+         reps, t);
+    snprintf(note, sizeof note, "input + weight gradients (fixed-order sums): %.1f GFLOP/s", 2 * fw * N / t / 1e9);
+    row(b, "ngp MLP bwd", N / t / 1e6, "Msample/s", note);
+    for (int i = 0; i < 12; i++) clx_free(c, a[i]);
+    clx_free(c, P); clx_free(c, G); clx_free(c, enc);
+    ngp_ops_free(&o);
+}
+
+static void model_rows(Clx *c, Bench *b, int quick) {
+    NerfConfig cfg;
+    nerf_config_defaults(&cfg);
+    snprintf(cfg.model, sizeof cfg.model, "ngp");
+    cfg.white_bkgd = 1;
+    cfg.adam_beta1 = 0.9; cfg.adam_beta2 = 0.99; cfg.adam_eps = 1e-15;
+    Model *m = ngp_model_create(c, &cfg, NULL);
+    if (!m) return;
+    int R = 4096, steps = quick ? 2 : 4;
+    RayBatch rb;
+    make_rays(c, &rb, R, 1);
+    StepStats st;
+    double best = 1e30;
+    long samples = 0;
+    for (int s = 1; s <= steps + 1; s++) {
+        clx_finish(c);
+        double t0 = cn_now();
+        if (m->train_step(m, &rb, s, 1e-2, &st)) break;
+        double dt = cn_now() - t0;
+        if (s > 1 && dt < best) { best = dt; samples = st.samples; }
+    }
+    char note[96];
+    snprintf(note, sizeof note, "fresh model, %d rays, %ld samples (2^18 budget): %.2f Msample/s", R, samples,
+             samples / best / 1e6);
+    row(b, "ngp train step", best * 1e3, "ms", note);
+    free_rays(c, &rb);
+    /* render: a fresh model's density is everywhere, the worst case for marching */
+    int Rr = quick ? 1 << 14 : 1 << 16;
+    make_rays(c, &rb, Rr, 0);
+    RenderOut out;
+    memset(&out, 0, sizeof out);
+    out.rgb = clx_alloc(c, (size_t)Rr * 12); out.depth = clx_alloc(c, (size_t)Rr * 4);
+    out.acc = clx_alloc(c, (size_t)Rr * 4); out.disp = clx_alloc(c, (size_t)Rr * 4);
+    double t;
+    BEST(m->render(m, &rb, &out), 1, t);
+    snprintf(note, sizeof note, "fresh model (no empty space yet: the slowest case), %d rays", Rr);
+    row(b, "ngp render", Rr / t / 1e3, "krays/s", note);
+    clx_free(c, out.rgb); clx_free(c, out.depth); clx_free(c, out.acc); clx_free(c, out.disp);
+    free_rays(c, &rb);
+    model_destroy(m);
+}
+
+int ngp_bench_rows(Clx *c, int quick, NgpBenchRow *rows, int max) {
+    Bench b = {rows, 0, max};
+    stage_rows(c, &b, quick);
+    model_rows(c, &b, quick);
+    if (b.n == 0) return cn_err(CN_ERUNTIME, "ngp bench: no row could be measured on '%s'", c->name), -1;
+    return b.n;
+}
