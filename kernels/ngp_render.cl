@@ -97,3 +97,58 @@ __kernel void ngp_adam(const uint n, __global float *restrict p, __global float 
     p[i] -= lr * (mi * c1) / (sqrt(vi * c2) + eps);
     g[i] = 0.0f;
 }
+
+// ---------------------------------------------------------------------------
+// rendering in rounds (one pass: the full network on each round's samples)
+/* Ray r = alive[i] adds its round samples [offs[i], offs[i+1]) while its transmittance
+ * T[r] >= thresh and live[r] < cap: colour (acc_rgb, 3 per ray), depth, opacity. It
+ * stops at the first refused sample, or when it ran out of steps (kpos[r] == K_END);
+ * flag[i] = 1 for rays still marching. */
+__kernel void composite_round(const uint n, __global const uint *restrict alive, __global const uint *restrict offs,
+                              const uint ld, __global const float *restrict raw, __global const float *restrict rgb,
+                              __global const float *restrict samp_s, const float dt, __global const float *restrict d,
+                              const float thresh, const uint cap, __global const uint *restrict kpos,
+                              __global float *restrict T, __global uint *restrict live,
+                              __global float *restrict acc_rgb, __global float *restrict acc_d,
+                              __global float *restrict acc_a, __global uint *restrict flag) {
+    uint i = get_global_id(0);
+    if (i >= n) return;
+    uint r = alive[i];
+    float dl = sqrt(d[3 * r] * d[3 * r] + d[3 * r + 1] * d[3 * r + 1] + d[3 * r + 2] * d[3 * r + 2]);
+    float t = T[r], D = acc_d[r], A = acc_a[r];
+    float3 C = (float3)(acc_rgb[3 * r], acc_rgb[3 * r + 1], acc_rgb[3 * r + 2]);
+    uint nl = live[r], done = 0;
+    for (uint q = offs[i]; q < offs[i + 1]; q++) {
+        if (t < thresh || nl >= cap) { done = 1; break; }
+        float sigma = exp(fmin(raw[q], 80.0f));
+        float a = 1.0f - exp(-sigma * dt);
+        float w = t * a;
+        C += w * (float3)(rgb[q], rgb[ld + q], rgb[2 * ld + q]);
+        D += w * (samp_s[q] / dl);
+        A += w;
+        t *= 1.0f - a;
+        nl++;
+    }
+    if (kpos[r] == 0xffffffffu || t < thresh || nl >= cap) done = 1;
+    T[r] = t; acc_d[r] = D; acc_a[r] = A; live[r] = nl;
+    acc_rgb[3 * r] = C.x; acc_rgb[3 * r + 1] = C.y; acc_rgb[3 * r + 2] = C.z;
+    flag[i] = done ? 0u : 1u;
+}
+
+/* Rays ray_base + r, r < R: the outputs from the accumulators, background added. */
+__kernel void render_finish(const uint R, const uint ray_base, __global const float *restrict T,
+                            __global const float *restrict acc_rgb, __global const float *restrict acc_d,
+                            __global const float *restrict acc_a, const float4 bg, __global float *restrict out_rgb,
+                            __global float *restrict out_depth, __global float *restrict out_acc,
+                            __global float *restrict out_disp) {
+    uint r = get_global_id(0);
+    if (r >= R) return;
+    uint ray = ray_base + r;
+    float t = T[ray], D = acc_d[ray], A = acc_a[ray];
+    out_rgb[3 * ray] = acc_rgb[3 * ray] + t * bg.x;
+    out_rgb[3 * ray + 1] = acc_rgb[3 * ray + 1] + t * bg.y;
+    out_rgb[3 * ray + 2] = acc_rgb[3 * ray + 2] + t * bg.z;
+    out_depth[ray] = D;
+    out_acc[ray] = A;
+    out_disp[ray] = 1.0f / fmax(1e-10f, D / fmax(A, 1e-10f));
+}

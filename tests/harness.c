@@ -15,7 +15,9 @@ static Clx g_cl;
 static int g_cl_open;
 
 static void close_cl(void) {
-    if (g_cl_open) clx_close(&g_cl);
+    /* Under Oclgrind, releasing at exit runs after Oclgrind has freed its own
+     * per-thread state (writes to freed memory, an abort): leave it to the OS. */
+    if (g_cl_open && !g_cl.is_oclgrind) clx_close(&g_cl);
 }
 
 Clx *th_cl(void) {

@@ -18,6 +18,8 @@
 #include "train/config.h"
 #include "util/util.h"
 
+#define STEPS 200
+
 static Scene g_scene;
 static int g_loaded;
 
@@ -52,7 +54,7 @@ static void small_hyper(NgpHyper *h) {
     h->occ_warmup = 64;
 }
 
-static Model *make_model(const Scene *s, int seed) {
+static Model *make_model_ex(const Scene *s, int seed, int two_pass) {
     NerfConfig cfg;
     nerf_config_defaults(&cfg);
     snprintf(cfg.model, sizeof cfg.model, "ngp");
@@ -61,13 +63,17 @@ static Model *make_model(const Scene *s, int seed) {
     cfg.adam_beta1 = 0.9; cfg.adam_beta2 = 0.99; cfg.adam_eps = 1e-15;
     NgpHyper h;
     small_hyper(&h);
+    h.render_two_pass = two_pass;
     Model *m = ngp_model_create_ex(th_cl(), &cfg, s, &h);
     if (!m) { cn_report(); fail_msg("ngp_model_create_ex failed"); }
     return m;
 }
 
-/* PSNR of the model's render of camera cam against its image. */
-static double view_psnr(Model *m, const Scene *s, int cam, float *acc_min, float *acc_max) {
+static Model *make_model(const Scene *s, int seed) { return make_model_ex(s, seed, 0); }
+
+/* PSNR of the model's render of camera cam against its image; rgb_out (may be NULL)
+ * gets the render. */
+static double view_psnr_rgb(Model *m, const Scene *s, int cam, float *acc_min, float *acc_max, float *rgb_out) {
     Clx *c = th_cl();
     const Camera *cm = &s->cams[cam];
     int n = cm->w * cm->h;
@@ -99,10 +105,15 @@ static double view_psnr(Model *m, const Scene *s, int cam, float *acc_min, float
         if (acc[i] > *acc_max) *acc_max = acc[i];
         assert_true(isfinite(depth[i]) && depth[i] >= 0);
     }
+    if (rgb_out) memcpy(rgb_out, rgb, (size_t)n * 12);
     clx_free(c, out.rgb); clx_free(c, out.depth); clx_free(c, out.acc); clx_free(c, out.disp);
     batcher_free(&bt);
     free(ids); free(rgb); free(acc); free(depth);
     return -10.0 * log10(se / (3.0 * n));
+}
+
+static double view_psnr(Model *m, const Scene *s, int cam, float *acc_min, float *acc_max) {
+    return view_psnr_rgb(m, s, cam, acc_min, acc_max, NULL);
 }
 
 static int first_test_camera(const Scene *s) {
@@ -180,14 +191,24 @@ static void test_learns(void **state) {
     int cam = first_test_camera(s);
     float amin, amax;
     double p0 = view_psnr(m, s, cam, &amin, &amax), sec = 0;
-    float losses[300];
-    train(m, s, 300, losses, &sec);
+    float losses[STEPS];
+    train(m, s, STEPS, losses, &sec);
     double p1 = view_psnr(m, s, cam, &amin, &amax);
-    print_message("ngp on synth 40x40: test view PSNR %.2f -> %.2f dB after 300 steps (%.1f s, train loss %.4f -> %.4f), "
-                  "opacity %.2f..%.2f\n", p0, p1, sec, losses[0], losses[299], amin, amax);
+    print_message("ngp on synth 40x40: test view PSNR %.2f -> %.2f dB after %d steps (%.1f s, train loss %.4f -> %.4f), "
+                  "opacity %.2f..%.2f\n", p0, p1, STEPS, sec, losses[0], losses[STEPS - 1], amin, amax);
     assert_true(p1 > p0 + 6.0);
-    assert_true(losses[299] < 0.5f * losses[0]);
+    assert_true(losses[STEPS - 1] < 0.5f * losses[0]);
     assert_true(amin >= -1e-4f && amax <= 1.0f + 1e-4f && amax > 0.5f);
+    /* rendering in rounds (one pass) and as training marches (two passes) agree */
+    Model *m2 = make_model_ex(s, 3, 1);
+    clx_copy(th_cl(), m2->params, m->params, m->nparams * sizeof(float));
+    int n = s->cams[cam].w * s->cams[cam].h;
+    float *a = malloc((size_t)n * 12), *b = malloc((size_t)n * 12);
+    view_psnr_rgb(m, s, cam, &amin, &amax, a);
+    view_psnr_rgb(m2, s, cam, &amin, &amax, b);
+    assert_true(th_allclose("render rounds vs two passes", a, b, (size_t)n * 3, 2e-3, 0));
+    free(a); free(b);
+    model_destroy(m2);
     model_destroy(m);
 }
 

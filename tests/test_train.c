@@ -10,6 +10,8 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include <jansson.h>
+
 #include "harness.h"
 #include "util/util.h"
 
@@ -99,6 +101,24 @@ static void test_psnr_rises(void **state) {
     assert_true(cn_file_exists(path));
     snprintf(path, sizeof path, "%s/config.txt", run);
     assert_true(cn_file_exists(path));
+    /* issue 5: rendering the trained scene reproduces its ground-truth depth. Tolerance:
+     * mean absolute relative depth error <= 0.10 over the test views (measured 0.045
+     * after these 300 steps at 32x32; the 2-layer model blurs object edges). */
+    char args[1600];
+    snprintf(args, sizeof args, "eval --run %s --every 1 --json %s/eval_rise.json", run, th_tmpdir());
+    int erc = th_run_cli(args, out, sizeof out);
+    if (erc) fail_msg("eval failed (%d): %s", erc, out);
+    snprintf(path, sizeof path, "%s/eval_rise.json", th_tmpdir());
+    json_error_t je;
+    json_t *root = json_load_file(path, 0, &je);
+    assert_non_null(root);
+    json_t *mean = json_object_get(root, "mean");
+    double absrel = json_number_value(json_object_get(mean, "depth_absrel"));
+    double tpsnr = json_number_value(json_object_get(mean, "psnr"));
+    print_message("test views: PSNR %.2f dB, depth abs rel %.4f\n", tpsnr, absrel);
+    assert_true(json_is_number(json_object_get(mean, "depth_absrel")));
+    assert_true(absrel <= 0.10);
+    json_decref(root);
 }
 
 static void test_deterministic(void **state) {

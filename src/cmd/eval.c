@@ -9,6 +9,8 @@
 #include "../cli/opt.h"
 #include "../eval/eval.h"
 #include "../eval/lpips.h"
+#include "../render/render.h"
+#include "../train/train.h"
 #include "../scene/scene.h"
 #include "../util/util.h"
 #include "cmd.h"
@@ -17,7 +19,7 @@ typedef struct {
     char pred[OPT_STRLEN], gt[OPT_STRLEN], split[OPT_STRLEN], json[OPT_STRLEN], csv[OPT_STRLEN];
     char lpips_net[OPT_STRLEN], lpips_weights[OPT_STRLEN], device[OPT_STRLEN], run[OPT_STRLEN], data[OPT_STRLEN];
     char dataset_type[OPT_STRLEN];
-    int every, white_bkgd, downscale, test_every, quiet;
+    int every, white_bkgd, downscale, test_every, quiet, rerender;
 } EvalCli;
 
 static const OptDef eval_defs[] = {
@@ -33,6 +35,7 @@ static const OptDef eval_defs[] = {
           ", ~/.cache/clnerf/lpips_NET.safetensors, /usr/share/clnerf/lpips_NET.safetensors"),
     OPT_S(EvalCli, device, "device", "auto", "OpenCL device: auto, cpu, gpu, accelerator, P:D or part of a name"),
     OPT_S(EvalCli, run, "run", "", "score a run's renders (RUN/render_SPLIT) and write RUN/" EVAL_JSON),
+    OPT_B(EvalCli, rerender, "rerender", "false", "with --run: render the split again even if RUN/render_SPLIT exists"),
     OPT_S(EvalCli, data, "data", "", "with --run: the scene directory to use instead of the run's datadir"),
     OPT_S(EvalCli, dataset_type, "dataset_type", "auto", "auto, blender, klevr or transforms"),
     OPT_B(EvalCli, white_bkgd, "white_bkgd", "true", "composite RGBA ground truth (and RGBA predictions) onto white, else black"),
@@ -97,6 +100,23 @@ static int finish(int rc, EvalResult *r) {
     return rc;
 }
 
+/* eval --run: render the split first when RUN/render_SPLIT does not exist yet (or
+ * --rerender), with the same --every, as `clnerf render --run RUN` would. */
+static int ensure_renders(int split) {
+    char dir[2 * OPT_STRLEN + 32], sub[64];
+    snprintf(sub, sizeof sub, EVAL_RENDER_DIR, split_names[split]);
+    cn_path_join(dir, sizeof dir, g_o.run, sub);
+    if (cn_is_dir(dir) && !g_o.rerender) return 0;
+    printf("rendering the %s views of %s into %s\n", split_names[split], g_o.run, dir);
+    Run run;
+    int rc = run_open(&run, g_o.run, g_o.data, g_o.device, 1 << split);
+    if (rc) return rc;
+    RenderSettings rs = {split_names[split], g_o.every, 0, 4096, 0, 0};
+    rc = render_views(&run, &run.scene, dir, 1, &rs);
+    run_close(&run);
+    return rc;
+}
+
 int cmd_eval(int argc, char **argv) {
     for (int i = 0; i < argc; i++) {
         if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) { help_eval(stdout); return 0; }
@@ -128,7 +148,8 @@ int cmd_eval(int argc, char **argv) {
     EvalResult r;
     memset(&r, 0, sizeof r);
     if (g_o.run[0]) {
-        rc = eval_run(&c, g_o.run, g_o.data, split, &eo, &r);
+        rc = ensure_renders(split);
+        if (!rc) rc = eval_run(&c, g_o.run, g_o.data, split, &eo, &r);
         if (!rc) printf("wrote %s/%s\n", g_o.run, EVAL_JSON);
     } else {
         SceneOpts so;

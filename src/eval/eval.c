@@ -3,12 +3,14 @@
 #define _POSIX_C_SOURCE 200809L
 #include "eval.h"
 
+#include "../train/checkpoint.h"
+#include "../train/train.h"
+
 #include <jansson.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
-#include <unistd.h>
 
 #include "../img/image.h"
 #include "../util/util.h"
@@ -267,7 +269,8 @@ void eval_print(FILE *f, const EvalResult *r) {
     for (int i = 0; i < r->n; i++)
         if ((int)strlen(r->img[i].name) > wname) wname = (int)strlen(r->img[i].name);
     char lh[32];
-    snprintf(lh, sizeof lh, "LPIPS(%s)", r->lpips_net);
+    if (strcmp(r->lpips_net, "none")) snprintf(lh, sizeof lh, "LPIPS(%s)", r->lpips_net);
+    else snprintf(lh, sizeof lh, "LPIPS");
     fprintf(f, "%-*s %10s %8s %11s", wname, "view", "PSNR", "SSIM", lh);
     if (depth) fprintf(f, " %11s %9s", "depth RMSE", "AbsRel");
     fprintf(f, "\n");
@@ -433,29 +436,20 @@ static const char *kv_get(const Kv *kv, const char *key) {
     return NULL;
 }
 
-static int kv_bool(const char *v) {
-    return v && (!strcasecmp(v, "true") || !strcmp(v, "1") || !strcasecmp(v, "yes") || !strcasecmp(v, "on"));
-}
-
 int eval_run(Clx *c, const char *run, const char *data, int split, const EvalOpts *o, EvalResult *r) {
     memset(r, 0, sizeof *r);
     int rc = eval_check_run(run);
     if (rc) return rc;
     char path[2048], pred[2048], sub[64];
-    Kv kv;
-    if ((rc = kv_read(cn_path_join(path, sizeof path, run, EVAL_CONFIG), &kv)) != 0) return rc;
-    const char *datadir = data && *data ? data : kv_get(&kv, "datadir");
-    if (!datadir || !*datadir) {
-        kv_free(&kv);
-        return cn_err(CN_EINPUT, "%s: datadir: missing (or pass --data DIR)", path);
-    }
+    /* the run's effective config, read by the same table that wrote it */
+    NerfConfig cfg;
+    nerf_config_defaults(&cfg);
+    if ((rc = ckpt_read_config(run, &cfg)) != 0) return rc;
+    const char *datadir = data && *data ? data : cfg.datadir;
+    if (!datadir || !*datadir)
+        return cn_err(CN_EINPUT, "%s/%s: datadir: missing (or pass --data DIR)", run, EVAL_CONFIG);
     SceneOpts so;
-    scene_opts_default(&so);
-    const char *dt = kv_get(&kv, "dataset_type"), *wb = kv_get(&kv, "white_bkgd"), *ds = kv_get(&kv, "downscale");
-    if (dt && *dt && strcmp(dt, "auto")) so.dataset_type = dt;
-    if (wb) so.white_bkgd = kv_bool(wb);
-    if (ds) so.downscale = atoi(ds) > 0 ? atoi(ds) : 1;
-    if (kv_bool(kv_get(&kv, "half_res")) && so.downscale == 1) so.downscale = 2;
+    scene_opts_from_config(&so, &cfg);
     so.splits_mask = 1 << split;
     snprintf(sub, sizeof sub, EVAL_RENDER_DIR, split_names[split]);
     cn_path_join(pred, sizeof pred, run, sub);
@@ -465,7 +459,6 @@ int eval_run(Clx *c, const char *run, const char *data, int split, const EvalOpt
         rc = cn_err(CN_EINPUT, "%s: no renders of the %s split (make them with: clnerf render --run %s --split %s)", pred,
                     split_names[split], run, split_names[split]);
     if (!rc) rc = scene_load(&s, datadir, &so);
-    kv_free(&kv);
     if (!rc) rc = eval_score_dir(c, &s, split, pred, o, r);
     if (!rc) rc = eval_write_json(cn_path_join(path, sizeof path, run, EVAL_JSON), r);
     scene_free(&s);

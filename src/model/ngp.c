@@ -38,7 +38,7 @@ typedef struct NgpImpl {
     int occ_synced;
     /* per ray, indexed by the ray's index in its batch */
     int rcap;
-    cl_mem iota, kpos, T, live, kstop, flag, alive[2], cnt, offs, ray_err;
+    cl_mem iota, kpos, T, live, kstop, flag, alive[2], cnt, offs, ray_err, acc_rgb, acc_d, acc_a;
     uint32_t *h_live, *h_offs;
     /* per sample: capacity scap, leading dimension ld */
     size_t scap;
@@ -81,7 +81,7 @@ static void fill_u32(Clx *c, cl_mem m, size_t first, size_t n, uint32_t v) {
 
 static void free_rays(Clx *c, NgpImpl *I) {
     cl_mem *r[] = {&I->iota, &I->kpos, &I->T, &I->live, &I->kstop, &I->flag, &I->alive[0], &I->alive[1],
-                   &I->cnt, &I->offs, &I->ray_err};
+                   &I->cnt, &I->offs, &I->ray_err, &I->acc_rgb, &I->acc_d, &I->acc_a};
     for (size_t i = 0; i < sizeof r / sizeof *r; i++) { clx_free(c, *r[i]); *r[i] = NULL; }
     free(I->h_live); free(I->h_offs);
     I->h_live = I->h_offs = NULL;
@@ -99,6 +99,7 @@ static void ensure_rays(Clx *c, NgpImpl *I, int R) {
     I->kpos = zalloc(c, b); I->T = zalloc(c, b); I->live = zalloc(c, b); I->kstop = zalloc(c, b);
     I->flag = zalloc(c, b); I->alive[0] = zalloc(c, b); I->alive[1] = zalloc(c, b);
     I->cnt = zalloc(c, b1); I->offs = zalloc(c, b1); I->ray_err = zalloc(c, b);
+    I->acc_rgb = zalloc(c, 3 * b); I->acc_d = zalloc(c, b); I->acc_a = zalloc(c, b);
     I->h_live = cn_malloc(b);
     I->h_offs = cn_malloc(b1);
     I->rcap = cap;
@@ -343,35 +344,85 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
     return 0;
 }
 
-static void ngp_render(Model *m, const RayBatch *b, RenderOut *out) {
+/* Rendering of rays [r0, r1) in rounds: each alive ray marches a few occupied steps,
+ * all of them go through the whole network, and the rays absorb them in order until
+ * their transmittance falls below t_thresh (one pass: nothing is evaluated twice). */
+static void render_rounds(Model *m, const RayBatch *b, int r0, int r1, RenderOut *out) {
     NgpImpl *I = m->impl;
     Clx *c = m->c;
+    int n = r1 - r0, cur = 0, na = n;
+    float one = 1.0f;
+    uint32_t one_bits;
+    memcpy(&one_bits, &one, 4);
+    fill_u32(c, I->kpos, (size_t)r0, (size_t)n, 0);
+    fill_u32(c, I->T, (size_t)r0, (size_t)n, one_bits);
+    fill_u32(c, I->live, (size_t)r0, (size_t)n, 0);
+    fill_u32(c, I->acc_rgb, 3 * (size_t)r0, 3 * (size_t)n, 0);
+    fill_u32(c, I->acc_d, (size_t)r0, (size_t)n, 0);
+    fill_u32(c, I->acc_a, (size_t)r0, (size_t)n, 0);
+    clx_copy_region(c, I->alive[0], 0, I->iota, (size_t)r0 * 4, (size_t)n * 4);
+    NgpMarch mp = march_args(m, b, 0, 0);
+    while (na > 0) {
+        int K = I->h.round_budget / na;
+        if (K < I->h.kmin) K = I->h.kmin;
+        if (K > I->h.kmax) K = I->h.kmax;
+        ngp_march(&I->o, &mp, na, I->alive[cur], 0, I->kpos, NULL, K, 0, I->cnt, NULL, NULL, NULL, NULL, 0);
+        ngp_scan(&I->o, na, I->cnt, I->offs);
+        uint32_t M = ngp_scan_total(&I->o, na, I->offs);
+        ensure_samples(c, I, M, 0);
+        ngp_march(&I->o, &mp, na, I->alive[cur], 0, I->kpos, NULL, K, 1, I->offs, I->s_ray, I->s_k, I->s_s, I->x01,
+                  I->ld);
+        if (M) forward(m, (int)M, 0, b->vd);
+        ngp_composite_round(&I->o, na, I->alive[cur], I->offs, I->ld, I->cin, I->rgb, I->s_s, I->dt, b->d,
+                            I->h.t_thresh, I->h.max_samples, I->kpos, I->T, I->live, I->acc_rgb, I->acc_d, I->acc_a,
+                            I->flag);
+        ngp_scan(&I->o, na, I->flag, I->cnt);
+        int next = (int)ngp_scan_total(&I->o, na, I->cnt);
+        ngp_compact(&I->o, na, I->flag, I->cnt, I->alive[cur], I->alive[1 - cur]);
+        cur = 1 - cur;
+        na = next;
+    }
+    ngp_render_finish(&I->o, n, r0, I->T, I->acc_rgb, I->acc_d, I->acc_a, I->bg, out->rgb, out->depth, out->acc,
+                      out->disp);
+}
+
+/* Rendering as training sees it: pass A (density only) for the stopping steps,
+ * then pass B through the whole network and one compositing kernel. */
+static void render_two_pass(Model *m, const RayBatch *b, int r0, int n, RenderOut *out) {
+    NgpImpl *I = m->impl;
+    Clx *c = m->c;
+    pass_a(m, b, r0, r0 + n, 0, 0);
+    clx_read_at(c, I->live, (size_t)r0 * 4, I->h_live, (size_t)n * 4);
+    /* pass B in groups of rays within the sample budget (at least one ray) */
+    for (int g0 = 0; g0 < n;) {
+        int g1 = g0;
+        uint32_t N = 0;
+        I->h_offs[0] = 0;
+        while (g1 < n && (g1 == g0 || N + I->h_live[g1] <= (uint32_t)I->h.budget)) {
+            N += I->h_live[g1++];
+            I->h_offs[g1 - g0] = N;
+        }
+        clx_write(c, I->offs, I->h_offs, ((size_t)(g1 - g0) + 1) * 4);
+        ensure_samples(c, I, N ? N : 1, 0);
+        pass_b_samples(m, b, r0 + g0, g1 - g0, 0, 0);
+        if (N) forward(m, (int)N, 0, b->vd);
+        ngp_composite_render(&I->o, g1 - g0, r0 + g0, I->offs, I->ld, I->cin, I->rgb, I->s_s, I->dt, b->d, I->bg,
+                             out->rgb, out->depth, out->acc, out->disp);
+        g0 = g1;
+    }
+}
+
+static void ngp_render(Model *m, const RayBatch *b, RenderOut *out) {
+    NgpImpl *I = m->impl;
     int R = b->R;
     if (R <= 0) return;
-    ensure_rays(c, I, R);
+    ensure_rays(m->c, I, R);
     occ_sync(m);
     int chunk = m->cfg.chunk > 0 ? m->cfg.chunk : 32768;
     for (int r0 = 0; r0 < R; r0 += chunk) {
         int n = R - r0 < chunk ? R - r0 : chunk;
-        pass_a(m, b, r0, r0 + n, 0, 0);
-        clx_read_at(c, I->live, (size_t)r0 * 4, I->h_live, (size_t)n * 4);
-        /* pass B in groups of rays within the sample budget (at least one ray) */
-        for (int g0 = 0; g0 < n;) {
-            int g1 = g0;
-            uint32_t N = 0;
-            I->h_offs[0] = 0;
-            while (g1 < n && (g1 == g0 || N + I->h_live[g1] <= (uint32_t)I->h.budget)) {
-                N += I->h_live[g1++];
-                I->h_offs[g1 - g0] = N;
-            }
-            clx_write(c, I->offs, I->h_offs, ((size_t)(g1 - g0) + 1) * 4);
-            ensure_samples(c, I, N ? N : 1, 0);
-            pass_b_samples(m, b, r0 + g0, g1 - g0, 0, 0);
-            if (N) forward(m, (int)N, 0, b->vd);
-            ngp_composite_render(&I->o, g1 - g0, r0 + g0, I->offs, I->ld, I->cin, I->rgb, I->s_s, I->dt, b->d,
-                                 I->bg, out->rgb, out->depth, out->acc, out->disp);
-            g0 = g1;
-        }
+        if (I->h.render_two_pass) render_two_pass(m, b, r0, n, out);
+        else render_rounds(m, b, r0, r0 + n, out);
     }
 }
 

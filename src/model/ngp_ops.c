@@ -423,6 +423,33 @@ void ngp_composite_render(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, c
     clx_run1(o->c, k, (size_t)R, 64);
 }
 
+void ngp_composite_round(NgpOps *o, int n, cl_mem alive, cl_mem offs, int ld, cl_mem raw, cl_mem rgb,
+                         cl_mem samp_s, float dt, cl_mem d, float thresh, int cap, cl_mem kpos, cl_mem T, cl_mem live,
+                         cl_mem acc_rgb, cl_mem acc_d, cl_mem acc_a, cl_mem flag) {
+    if (n <= 0) return;
+    cl_kernel k = KR(comp_round, "composite_round");
+    cl_uint nn = (cl_uint)n, l = (cl_uint)ld, cp = (cl_uint)cap;
+    int i = 0;
+    CLX_ARG(k, i++, nn); CLX_ARG(k, i++, alive); CLX_ARG(k, i++, offs); CLX_ARG(k, i++, l); CLX_ARG(k, i++, raw);
+    CLX_ARG(k, i++, rgb); CLX_ARG(k, i++, samp_s); CLX_ARG(k, i++, dt); CLX_ARG(k, i++, d); CLX_ARG(k, i++, thresh);
+    CLX_ARG(k, i++, cp); CLX_ARG(k, i++, kpos); CLX_ARG(k, i++, T); CLX_ARG(k, i++, live); CLX_ARG(k, i++, acc_rgb);
+    CLX_ARG(k, i++, acc_d); CLX_ARG(k, i++, acc_a); CLX_ARG(k, i++, flag);
+    clx_run1(o->c, k, (size_t)n, 64);
+}
+
+void ngp_render_finish(NgpOps *o, int R, int ray_base, cl_mem T, cl_mem acc_rgb, cl_mem acc_d, cl_mem acc_a,
+                       const float bg[3], cl_mem rgb_out, cl_mem depth, cl_mem acc, cl_mem disp) {
+    if (R <= 0) return;
+    cl_kernel k = KR(render_finish, "render_finish");
+    cl_uint r = (cl_uint)R, rb = (cl_uint)ray_base;
+    cl_float4 b = {{bg[0], bg[1], bg[2], 0}};
+    int i = 0;
+    CLX_ARG(k, i++, r); CLX_ARG(k, i++, rb); CLX_ARG(k, i++, T); CLX_ARG(k, i++, acc_rgb); CLX_ARG(k, i++, acc_d);
+    CLX_ARG(k, i++, acc_a); CLX_ARG(k, i++, b); CLX_ARG(k, i++, rgb_out); CLX_ARG(k, i++, depth);
+    CLX_ARG(k, i++, acc); CLX_ARG(k, i++, disp);
+    clx_run1(o->c, k, (size_t)R, 64);
+}
+
 void ngp_adam(NgpOps *o, size_t n, cl_mem p, cl_mem g, cl_mem m, cl_mem v, float lr, float b1, float b2, float eps,
               int t) {
     if (!n) return;

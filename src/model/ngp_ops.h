@@ -61,6 +61,7 @@ typedef struct NgpHyper {
     int bwd;           /* NGP_BWD_*: hash-grid backward */
     int vw;            /* samples per work-item in the MLPs: 0 = 16 on a CPU, 1 on a GPU */
     int profile;       /* 1: wait after each phase of a step and time it (ngp_profile) */
+    int render_two_pass; /* 1: render as training marches (density pass, then the network) */
 } NgpHyper;
 
 struct Model;
@@ -103,7 +104,7 @@ typedef struct NgpOps {
     cl_kernel dens_fwd, dens_sigma, dens_bwd, col_fwd, col_bwd, wgrad, wsum;
     cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb;
     cl_kernel occ_points, occ_splat, occ_ema, fsum_blocks, fsum_top, occ_bits, occ_list;
-    cl_kernel comp_train, comp_render, adam;
+    cl_kernel comp_train, comp_render, comp_round, render_finish, adam;
     char hopt[96], mopt[96];      /* build options of hashgrid.cl and tinymlp.cl */
 } NgpOps;
 
@@ -197,6 +198,15 @@ void ngp_composite_train(NgpOps *o, int R, cl_mem offs, int ld, cl_mem raw, cl_m
 void ngp_composite_render(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, cl_mem raw, cl_mem rgb,
                           cl_mem samp_s, float dt, cl_mem d, const float bg[3], cl_mem rgb_out, cl_mem depth,
                           cl_mem acc, cl_mem disp);
+/* One rendering round (kernels/ngp_render.cl composite_round): rays alive[i] add
+ * their round samples to the accumulators (acc_rgb 3 per ray, acc_d, acc_a) while
+ * T >= thresh and live < cap; flag[i] = 1 for rays still marching. */
+void ngp_composite_round(NgpOps *o, int n, cl_mem alive, cl_mem offs, int ld, cl_mem raw, cl_mem rgb,
+                         cl_mem samp_s, float dt, cl_mem d, float thresh, int cap, cl_mem kpos, cl_mem T, cl_mem live,
+                         cl_mem acc_rgb, cl_mem acc_d, cl_mem acc_a, cl_mem flag);
+/* Rays ray_base.. ray_base+R-1: outputs from the accumulators with the background. */
+void ngp_render_finish(NgpOps *o, int R, int ray_base, cl_mem T, cl_mem acc_rgb, cl_mem acc_d, cl_mem acc_a,
+                       const float bg[3], cl_mem rgb_out, cl_mem depth, cl_mem acc, cl_mem disp);
 void ngp_adam(NgpOps *o, size_t n, cl_mem p, cl_mem g, cl_mem m, cl_mem v, float lr, float b1, float b2, float eps,
               int t);
 
