@@ -40,7 +40,7 @@ static int replay_dir(const char *dir, FuzzFn fn) {
         names[n++] = strdup(e->d_name);
     }
     closedir(d);
-    qsort(names, (size_t)n, sizeof *names, cmp_str);
+    if (n > 1) qsort(names, (size_t)n, sizeof *names, cmp_str);
     int done = 0;
     for (int i = 0; i < n; i++) {
         char path[1024];

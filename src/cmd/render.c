@@ -88,6 +88,10 @@ static int read_rays_json(const char *path, float **o, float **d, float **nr, fl
     }
 out:
     json_decref(root);
+    if (rc) { /* the caller frees nothing on failure */
+        free(*o); free(*d); free(*nr); free(*fr);
+        *o = *d = *nr = *fr = NULL;
+    }
     return rc;
 }
 
