@@ -339,7 +339,13 @@ static void test_repeat_bit_identical(void **state) {
     size_t sizes[4] = {L.ny, L.ng, L.ndx1, L.ndx2};
     cl_mem bufs[4] = {Y, G, dx1, dx2};
     for (int rep = 0; rep < 2; rep++) {
-        for (int j = 0; j < 4; j++) clx_fill0(c, bufs[j], sizes[j] * 4);
+        /* zeros written, not filled: Oclgrind 21.10 keeps filled memory "uninitialised"
+         * even after a kernel overwrites it */
+        for (int j = 0; j < 4; j++) {
+            float *zero = cn_calloc(sizes[j], sizeof(float));
+            clx_write(c, bufs[j], zero, sizes[j] * sizeof(float));
+            free(zero);
+        }
         mlp_fwd(c, cs.N, layer_in(&L, x1, x2), dp(P, L.ow), dp(P, L.ob), cs.M, dp(Y, L.oy), L.ldy, 1);
         mlp_bwd_weights(c, cs.N, dp(dY, L.oy), L.ldy, dp(Y, L.oy), cs.M, layer_in(&L, x1, x2), dp(G, L.odw),
                         dp(G, L.odb), 0);

@@ -93,7 +93,6 @@ void bench_time_pair(Bench *b, void (*fa)(void *arg), void *a, void (*fb)(void *
     double t1[64], t2[64];
     int n = b->reps < 64 ? b->reps : 64;
     for (int i = 0; i < n; i++) {
-        nanosleep(&ts, NULL);
         double t0 = cn_now();
         fa(a);
         clx_finish(b->c);

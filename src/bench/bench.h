@@ -43,8 +43,8 @@ const BenchRow *bench_find(const Bench *b, const char *name);
  * waited for (clFinish) inside each timed run. */
 double bench_time(Bench *b, void (*fn)(void *arg), void *arg);
 /* The same for two functions timed alternately (a, b, a, b, ...), so that both see
- * the same load: each timed run follows a pause of pause_ms (OpenBLAS's threads spin
- * for about 0.1 s after a call before they sleep). */
+ * the same load; each run of b follows a pause of pause_ms (when a is OpenBLAS: its
+ * threads spin for about 0.1 s after a call before they sleep). */
 void bench_time_pair(Bench *b, void (*fa)(void *arg), void *a, void (*fb)(void *arg), void *bb, double *ta,
                      double *tb, int pause_ms);
 /* Device buffer of n floats filled with seeded values in [lo, hi). */

@@ -165,8 +165,8 @@ void mlp_release(Clx *c) {
 static cl_mem scratch(Clx *c, cl_mem *m, size_t *have, size_t bytes) {
     if (bytes > *have) {
         clx_free(c, *m);
-        /* written, not filled: Oclgrind does not count a fill as initialising the
-         * partial tiles that the compiler's speculated loads touch */
+        /* initialised (the compiler may speculate loads of partial tiles not yet
+         * written) with a write: Oclgrind 21.10 keeps filled memory "uninitialised" */
         void *zero = cn_calloc(1, bytes);
         *m = clx_alloc_copy(c, zero, bytes);
         free(zero);
@@ -281,11 +281,15 @@ void mlp_bwd_weights(Clx *c, int N, DevPtr dY, int ldy, DevPtr Y, int M, MlpIn i
     check_extent("X1", N, in.ld1, in.x1);
     if (k2) check_extent("X2", N, in.ld2, in.x2);
     int mask = Y.buf != NULL, narrow = M < t->vw;
-    /* chunks of t->chunk samples, smaller when N is small so that every compute unit
-     * gets about 4 (a function of N and the device only: the sums stay reproducible) */
-    int per_cu = (int)((N + 4 * (int)c->compute_units - 1) / (4 * (int)c->compute_units));
-    int chunk = (per_cu + t->nb - 1) / t->nb * t->nb;
-    if (chunk > t->chunk) chunk = t->chunk;
+    /* chunks of t->chunk samples; on the CPU (a work-item per chunk) smaller when N is
+     * small, so that every compute unit gets about 4 (a function of N and the device
+     * only: the sums stay reproducible) */
+    int chunk = t->chunk;
+    if (t->stage) {
+        int per_cu = (int)((N + 4 * (int)c->compute_units - 1) / (4 * (int)c->compute_units));
+        per_cu = (per_cu + t->nb - 1) / t->nb * t->nb;
+        if (per_cu < chunk) chunk = per_cu;
+    }
     size_t tcw = (size_t)t->nv * t->vw, nmt = (M + tcw - 1) / tcw, nch = ((size_t)N + chunk - 1) / chunk;
     size_t part_floats = nch * (narrow ? (size_t)M : nmt * tcw) * (K + 1);
     if ((double)part_floats >= (double)INT_MAX)

@@ -176,10 +176,11 @@ static void occ_update(Model *m, int step) {
         ngp_occ_list(&I->o, I->nwords, I->bits, I->woffs, I->list);
         clx_copy_region(c, I->nocc, 0, I->woffs, (size_t)I->nwords * 4, 4);
     }
-    /* warm-up: every cell once; then ncell/4 uniform and ncell/4 occupied picks */
+    /* warm-up: every cell once; then ncell/occ_div uniform and as many occupied picks
+     * (instant-ngp: occ_div 4; larger is cheaper on a CPU) */
     int parts = warm ? 1 : 2, chunk = 0;
     for (int part = 0; part < parts; part++) {
-        int total = warm ? I->ncell : I->ncell / 4, mode = warm ? 0 : 1 + part;
+        int total = warm ? I->ncell : I->ncell / I->h.occ_div, mode = warm ? 0 : 1 + part;
         for (int base = 0; base < total; base += OCC_CHUNK, chunk++) {
             int n = total - base < OCC_CHUNK ? total - base : OCC_CHUNK;
             ngp_occ_points(&I->o, n, mode, (uint32_t)base, seed, stream + 2u * (uint32_t)chunk, I->G, I->list,
@@ -467,6 +468,7 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
         cn_err(CN_EINPUT, "ngp: occupancy grid = %d must be a power of two in 8..512", h.grid);
         return NULL;
     }
+    if (h.occ_div < 1) h.occ_div = 1;
     if (h.steps < 8 || h.max_samples < 1 || h.budget < 1 || h.round_budget < 1 || h.kmin < 1 || h.kmax < h.kmin ||
         h.chunk_a < 1) {
         cn_err(CN_EINPUT, "ngp: marching settings (steps %d, max_samples %d, budget %d, rounds %d/%d..%d) are out of range",

@@ -52,6 +52,7 @@ void ngp_hyper_default(NgpHyper *h) {
     h->chunk_a = 4096;
     h->occ_every = 16;
     h->occ_warmup = 256;
+    h->occ_div = 16;
     h->occ_decay = 0.95f;
     h->occ_thresh = 0.01f;
     h->t_thresh = 1e-4f;

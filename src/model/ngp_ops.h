@@ -56,6 +56,7 @@ typedef struct NgpHyper {
     int kmin, kmax;    /* steps per ray and round */
     int chunk_a;       /* rays per density-only marching chunk when training */
     int occ_every, occ_warmup; /* update interval; steps that sample every cell */
+    int occ_div;       /* after the warm-up: ncell/occ_div uniform + as many occupied-cell picks */
     float occ_decay, occ_thresh;
     float t_thresh;    /* a ray stops when its transmittance falls below this */
     int bwd;           /* NGP_BWD_*: hash-grid backward */
