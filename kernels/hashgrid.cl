@@ -38,14 +38,15 @@ inline uint hg_corner_index(uint4 lv, uint cx, uint cy, uint cz) {
 inline float hg_clamp01(float v) { return fmin(fmax(v, 0.0f), 1.0f); }
 
 // ---------------------------------------------------------------------------
-// forward: enc[(2l+f)*ld + n]. No bounds check: the host launches a multiple of 64
-// work-items <= ld, and rows past the sample count hold finite (stale) points, so the
-// body is straight-line code that PoCL vectorises across work-items (gathers).
-__kernel void hash_fwd(const uint ld, __global const float *restrict x01,
+// forward: enc[(2l+f)*ld + n] for rows n = base + i. No bounds check: the host
+// launches a multiple of 64 work-items with base + that <= ld, and rows past the sample
+// count hold finite (stale) points, so the body is straight-line code that PoCL
+// vectorises across work-items (gathers).
+__kernel void hash_fwd(const uint ld, const uint base, __global const float *restrict x01,
                        __global const float *restrict table, const uint toff,
                        __global const uint4 *restrict lvl, __global const float *restrict lscale,
                        __global float *restrict enc) {
-    uint n = get_global_id(0);
+    uint n = base + get_global_id(0);
     float px = hg_clamp01(x01[n]), py = hg_clamp01(x01[ld + n]), pz = hg_clamp01(x01[2 * ld + n]);
     __global const float *tab = table + toff;
 #pragma unroll

@@ -254,17 +254,20 @@ __kernel void mlp_dx(__global const float *dy, const uint dyoff, const int ldy,
 // Partial tiles: part[((ch*nmt + mt)*(K+1) + k)*TCW + v*VW + lane] holds row k (K: the
 // bias) of m-tile mt, vector v, as computed (lane j is column vec_start(mt*TCW, v, M) + j).
 
-/* acc += X[n0 + q, rows] * B(q) for q < len; B(q)[v] = BVAL(q, v). */
-#define DW_LOOP(BVAL)                                                                       \
+/* acc += A(q, i) * B(q)[v] for q < len; A(q, i) = AVAL(q, i), B(q)[v] = BVAL(q, v). */
+#define DW_LOOP(AVAL, BVAL)                                                                 \
     for (int q = 0; q < len; q++) {                                                         \
-        const __global float *xr = xp + (n0 + q) * ldp;                                     \
         VECF bv[MLP_NV];                                                                    \
         UNROLL for (int v = 0; v < MLP_NV; v++) bv[v] = BVAL(q, v);                         \
         UNROLL for (int i = 0; i < MLP_TR; i++) {                                           \
-            VECF a = (VECF)(xr[ko[i]]);                                                     \
+            VECF a = (VECF)(AVAL(q, i));                                                    \
             UNROLL for (int v = 0; v < MLP_NV; v++) acc[i][v] = fma(a, bv[v], acc[i][v]);   \
         }                                                                                   \
     }
+
+/* X[n0 + q, k-tile rows] read in place, or from the packed block (CPU) */
+#define DW_X_INLINE(q, i) xp[(n0 + (q)) * ldp + ko[i]]
+#define DW_X_PACKED(q, i) xt[(q) * MLP_TR + (i)]
 
 /* dZ vector v of sample n (columns s[v]; narrow rows: lanes past M are 0) */
 inline VECF dz_vec(const __global float *dy, const __global float *yv, int ldy, int n, int s, int M, int mask) {
@@ -282,12 +285,15 @@ inline VECF dz_vec(const __global float *dy, const __global float *yv, int ldy, 
 /* Global (G0, G1, nch): a work-item takes the k-tiles t = gid0, gid0 + G0, ... of the
  * nk1 + nk2 row tiles of X1 and X2 and the m-tiles gid1, gid1 + G1, ... over samples
  * [gid2*chunk, +chunk) (CPU: G0 = G1 = 1, so X is read once per chunk); the
- * work-items with gid0 = 0 also sum dZ for the bias. */
+ * work-items with gid0 = 0 also sum dZ for the bias.
+ * MLP_STAGE: each block of NB samples of X is first packed k-tile by k-tile into
+ * pack + gid2 * (nk1+nk2)*NB*TR ([t][q][i]): the tile loop then reads it in order
+ * (X rows of a power-of-two length would otherwise collide in the L1 sets). */
 __kernel void mlp_dw(__global const float *dy, const uint dyoff, const int ldy,
                      __global const float *yv, const uint yvoff, const int mask,
                      __global const float *x1, const uint x1off, const int ld1, const int k1,
                      __global const float *x2, const uint x2off, const int ld2, const int k2,
-                     __global float *part, const int N, const int M, const int chunk) {
+                     __global float *part, __global float *pack, const int N, const int M, const int chunk) {
     const int ch = get_global_id(2), nmt = (M + TCW - 1) / TCW, K = k1 + k2;
     if (ch * chunk >= N) return;
     dy += dyoff; yv += yvoff;
@@ -296,8 +302,17 @@ __kernel void mlp_dw(__global const float *dy, const uint dyoff, const int ldy,
     const int bias = get_global_id(0) == 0;
 #if MLP_STAGE
     VECF stg[MLP_NB][MLP_NV];
+    __global float *xpack = pack + ch * (nk1 + nk2) * MLP_NB * MLP_TR;
     for (int n0 = nbeg; n0 < nend; n0 += MLP_NB) {
         const int len = min(MLP_NB, nend - n0);
+        for (int q = 0; q < len; q++) { /* each X row read in order */
+            const __global float *r1 = x1 + x1off + (n0 + q) * ld1, *r2 = x2 + x2off + (n0 + q) * ld2;
+            for (int t = 0; t < nk1; t++)
+                UNROLL for (int i = 0; i < MLP_TR; i++) xpack[(t * MLP_NB + q) * MLP_TR + i] = r1[min(t * MLP_TR + i, k1 - 1)];
+            for (int t = 0; t < nk2; t++)
+                UNROLL for (int i = 0; i < MLP_TR; i++)
+                    xpack[((nk1 + t) * MLP_NB + q) * MLP_TR + i] = r2[min(t * MLP_TR + i, k2 - 1)];
+        }
 #else
     {
         const int n0 = nbeg, len = nend - nbeg;
@@ -331,13 +346,16 @@ __kernel void mlp_dw(__global const float *dy, const uint dyoff, const int ldy,
                 const int ldp = second ? ld2 : ld1, kbase = second ? k1 : 0;
                 int ko[MLP_TR];
                 UNROLL for (int i = 0; i < MLP_TR; i++) ko[i] = min(r0 + i, Kp - 1);
+#if MLP_STAGE
+                const __global float *xt = xpack + t * MLP_NB * MLP_TR;
+#endif
                 VECF acc[MLP_TR][MLP_NV];
                 UNROLL for (int i = 0; i < MLP_TR; i++) UNROLL for (int v = 0; v < MLP_NV; v++)
                     acc[i][v] = (n0 > nbeg && r0 + i < Kp) ? VLOAD(0, pt + (kbase + r0 + i) * TCW + v * MLP_VW) : VZERO;
 #if MLP_STAGE
-                DW_LOOP(DW_STAGED)
+                DW_LOOP(DW_X_PACKED, DW_STAGED)
 #else
-                DW_LOOP(DW_INLINE)
+                DW_LOOP(DW_X_INLINE, DW_INLINE)
 #endif
                 UNROLL for (int i = 0; i < MLP_TR; i++)
                     if (r0 + i < Kp)
@@ -407,11 +425,11 @@ __kernel void mlp_dw_reduce_narrow(__global const float *part, const int nch, co
 }
 
 /* dW[m*K + k] (+)= sum over chunks of the partial tiles, in chunk order; row k = K is
- * the bias db[m]. Global (K+1, M). */
+ * the bias db[m]. Global (M, K+1): consecutive work-items read consecutive slots. */
 __kernel void mlp_dw_reduce(__global const float *part, const int nch, const int K, const int M,
                             __global float *dw, const uint dwoff, __global float *db, const uint dboff,
                             const int accumulate) {
-    const int k = get_global_id(0), m = get_global_id(1);
+    const int m = get_global_id(0), k = get_global_id(1);
     if (k > K || m >= M) return;
     const int nmt = (M + TCW - 1) / TCW, mt = m / TCW, v = (m - mt * TCW) / MLP_VW;
     const int slot = v * MLP_VW + m - vec_start(mt * TCW, v, M);

@@ -116,14 +116,16 @@ inline uint march_skip(const MarchRay *m, float3 u, float s, uint k, uint G, flo
  * with k < kstop[r] (no bound when !use_kstop). write == 0: cnt[i] = the count.
  * write == 1: sample offs[i] + e gets ray r, its k, s and unit-cube point (x01 rows
  * 0..2, leading dim ld); kpos[r] (use_kpos) becomes the step after the last sample
- * emitted, or K_END when the ray left the box (or reached kstop). */
+ * emitted, or K_END when the ray left the box (or reached kstop).
+ * write == 2 (slots): as 1 at slot_base + i*maxemit + e, cnt[i] = the count, and the
+ * slots left over get the cube's centre (so that every slot holds a valid point). */
 __kernel void march(const uint n, __global const uint *restrict alive, const uint use_alive, const uint ray_base,
                     __global const float *restrict o, __global const float *restrict d,
                     __global const float *restrict near, __global const float *restrict far, const float4 bmin,
                     const float4 bmax, const uint G, __global const uint *restrict bits, const float dt,
                     const uint seed, const uint stream, const uint jitter, __global uint *restrict kpos,
                     const uint use_kpos, __global const uint *restrict kstop, const uint use_kstop,
-                    const uint maxemit, const uint write, __global uint *restrict cnt,
+                    const uint maxemit, const uint write, const uint slot_base, __global uint *restrict cnt,
                     __global uint *restrict samp_ray, __global uint *restrict samp_k,
                     __global float *restrict samp_s, __global float *restrict x01, const uint ld) {
     uint i = get_global_id(0);
@@ -132,7 +134,7 @@ __kernel void march(const uint n, __global const uint *restrict alive, const uin
     MarchRay m = march_ray(r, o, d, near, far, bmin, bmax, seed, stream, jitter);
     uint k = use_kpos ? kpos[r] : 0u;
     uint kend = use_kstop ? kstop[r] : K_END;
-    uint e = 0, base = write ? cnt[i] : 0u;
+    uint e = 0, base = write == 1 ? cnt[i] : write == 2 ? slot_base + i * maxemit : 0u;
     while (e < maxemit) {
         if (k >= kend) { k = K_END; break; }
         float s = m.s0 + ((float)k + m.j) * dt;
@@ -156,18 +158,28 @@ __kernel void march(const uint n, __global const uint *restrict alive, const uin
     }
     if (write) {
         if (use_kpos) kpos[r] = k;
-    } else {
-        cnt[i] = e;
     }
+    if (write != 1) cnt[i] = e;
+    if (write == 2)
+        for (uint q = base + e; q < base + maxemit; q++) {
+            samp_ray[q] = r;
+            samp_k[q] = K_END;
+            samp_s[q] = 0.0f;
+            x01[q] = 0.5f; x01[ld + q] = 0.5f; x01[2 * ld + q] = 0.5f;
+        }
 }
 
 /* After a density-only round: ray r = alive[i] absorbs its samples [offs[i], offs[i+1])
+ * (slot > 0: [slot_base + i*slot, + offs[i]), offs holding the counts; then with
+ * write_j, samp_j of each of the ray's slots = the sample's index in its ray when it
+ * was taken, else K_END)
  * (raw log-density raw[q]) into T[r] while T >= thresh and live[r] < cap; the first
  * sample it refuses sets kstop[r] = that sample's k and ends the ray; a ray that ran
  * out of steps ends with kstop = K_END, one that reached the limit with kstop = kpos.
  * flag[i] = 1 for rays still marching. */
 __kernel void march_absorb(const uint n, __global const uint *restrict alive, __global const uint *restrict offs,
-                           __global const uint *restrict samp_k, __global const float *restrict raw,
+                           const uint slot, const uint slot_base, __global const uint *restrict samp_k,
+                           __global const float *restrict raw, const uint write_j, __global uint *restrict samp_j,
                            const float dt, const float thresh, const uint cap,
                            __global const uint *restrict kpos, __global float *restrict T,
                            __global uint *restrict live, __global uint *restrict kstop,
@@ -177,12 +189,16 @@ __kernel void march_absorb(const uint n, __global const uint *restrict alive, __
     uint r = alive[i];
     float t = T[r];
     uint nl = live[r], done = 0, ks = K_END;
-    for (uint q = offs[i]; q < offs[i + 1]; q++) {
+    uint q0 = slot ? slot_base + i * slot : offs[i], q1 = slot ? q0 + offs[i] : offs[i + 1], q = q0;
+    for (; q < q1; q++) {
         if (t < thresh || nl >= cap) { ks = samp_k[q]; done = 1; break; }
         float sigma = exp(fmin(raw[q], 80.0f));
         t *= exp(-sigma * dt);
+        if (write_j) samp_j[q] = nl;
         nl++;
     }
+    if (write_j)
+        for (; q < q0 + slot; q++) samp_j[q] = K_END;
     if (!done) {
         if (kpos[r] == K_END) { done = 1; ks = K_END; }
         else if (t < thresh || nl >= cap) { done = 1; ks = kpos[r]; }
@@ -191,6 +207,45 @@ __kernel void march_absorb(const uint n, __global const uint *restrict alive, __
     live[r] = nl;
     if (done) kstop[r] = ks;
     flag[i] = done ? 0u : 1u;
+}
+
+/* Slots to a dense sample list: slot j of ray i (j < cnt[i]) goes to offs[i] + j;
+ * ray, k, s and the point. Global size (slot, n). */
+__kernel void compact_slots(const uint n, const uint slot, __global const uint *restrict cnt,
+                            __global const uint *restrict offs, __global const uint *restrict ray_in,
+                            __global const uint *restrict k_in, __global const float *restrict s_in,
+                            __global const float *restrict x_in, const uint ld_in, __global uint *restrict ray_out,
+                            __global uint *restrict k_out, __global float *restrict s_out,
+                            __global float *restrict x_out, const uint ld_out) {
+    uint j = get_global_id(0), i = get_global_id(1);
+    if (i >= n || j >= slot || j >= cnt[i]) return;
+    uint q = i * slot + j;
+    uint d = offs[i] + j;
+    ray_out[d] = ray_in[q];
+    k_out[d] = k_in[q];
+    s_out[d] = s_in[q];
+    x_out[d] = x_in[q]; x_out[ld_out + d] = x_in[ld_in + q]; x_out[2 * ld_out + d] = x_in[2 * ld_in + q];
+}
+
+/* The samples that pass A kept (samp_j[q] != K_END, ray_base <= ray < ray_base + nrays)
+ * to their places in the per-ray segments: offs[ray - ray_base] + samp_j[q]; ray, s,
+ * the point and the 2L hash-grid features (rows of leading dim ld_in -> ld_out). */
+__kernel void gather_live(const uint n, const uint ray_base, const uint nrays, const uint nenc,
+                          __global const uint *restrict samp_j,
+                          __global const uint *restrict ray_in, __global const float *restrict s_in,
+                          __global const float *restrict x_in, __global const float *restrict enc_in, const uint ld_in,
+                          __global const uint *restrict offs, __global uint *restrict ray_out,
+                          __global float *restrict s_out, __global float *restrict x_out,
+                          __global float *restrict enc_out, const uint ld_out) {
+    uint q = get_global_id(0);
+    if (q >= n) return;
+    uint j = samp_j[q], r = ray_in[q];
+    if (j == K_END || r < ray_base || r - ray_base >= nrays) return;
+    uint d = offs[r - ray_base] + j;
+    ray_out[d] = r;
+    s_out[d] = s_in[q];
+    for (uint a = 0; a < 3; a++) x_out[a * ld_out + d] = x_in[a * ld_in + q];
+    for (uint f = 0; f < nenc; f++) enc_out[f * ld_out + d] = enc_in[f * ld_in + q];
 }
 
 // ---------------------------------------------------------------------------

@@ -122,13 +122,14 @@ __kernel void dens_fwd(const uint N, const uint ld, __global const float *restri
     for (int o = 0; o < DOUT; o++) VST(y[o], out + o * ld + n);
 }
 
-// the log-density alone (row 0 of the density net's output): marching and the
-// occupancy grid need nothing else
-__kernel void dens_sigma(const uint N, const uint ld, __global const float *restrict enc,
+// the log-density alone (row 0 of the density net's output) of samples base + n,
+// n < N (base a multiple of 16): marching and the occupancy grid need nothing else
+__kernel void dens_sigma(const uint N, const uint base, const uint ld, __global const float *restrict enc,
                          __global const float *restrict P, const uint w0, const uint w1,
                          __global float *restrict out) {
     uint n = get_global_id(0) * VW;
     if (n >= N) return;
+    n += base;
     vf x[DIN], h[HID];
 #pragma unroll
     for (int k = 0; k < DIN; k++) x[k] = VLD(enc + k * ld + n);

@@ -199,16 +199,21 @@ static void test_learns(void **state) {
     assert_true(p1 > p0 + 6.0);
     assert_true(losses[STEPS - 1] < 0.5f * losses[0]);
     assert_true(amin >= -1e-4f && amax <= 1.0f + 1e-4f && amax > 0.5f);
-    /* rendering in rounds (one pass) and as training marches (two passes) agree */
-    Model *m2 = make_model_ex(s, 3, 1);
-    clx_copy(th_cl(), m2->params, m->params, m->nparams * sizeof(float));
+    /* the three renderers agree: kept pass-A samples (the default) and pass A + a second
+     * march, bit for bit; rounds through the whole network within 2e-3 (T is a product
+     * of (1 - alpha) there, of exp(-sigma dt) in pass A) */
     int n = s->cams[cam].w * s->cams[cam].h;
     float *a = malloc((size_t)n * 12), *b = malloc((size_t)n * 12);
     view_psnr_rgb(m, s, cam, &amin, &amax, a);
-    view_psnr_rgb(m2, s, cam, &amin, &amax, b);
-    assert_true(th_allclose("render rounds vs two passes", a, b, (size_t)n * 3, 2e-3, 0));
+    for (int mode = 1; mode <= 2; mode++) {
+        Model *m2 = make_model_ex(s, 3, mode);
+        clx_copy(th_cl(), m2->params, m->params, m->nparams * sizeof(float));
+        view_psnr_rgb(m2, s, cam, &amin, &amax, b);
+        if (mode == 1) assert_memory_equal(a, b, (size_t)n * 12);
+        else assert_true(th_allclose("render rounds vs kept samples", a, b, (size_t)n * 3, 2e-3, 0));
+        model_destroy(m2);
+    }
     free(a); free(b);
-    model_destroy(m2);
     model_destroy(m);
 }
 

@@ -222,6 +222,35 @@ static void test_march(void **state) {
         for (int i = 0; i < n; i++) assert_int_equal(seen[base + i], cnt[i]);
         clx_read(c, bkp, kpos, (size_t)R * 4);
         for (int i = 0; i < n; i++) assert_int_equal(kpos[base + i], NGP_K_END);
+
+        /* slots: 5 per ray from step 0, then compacted: the first 5 samples of each ray */
+        int S = 5, qld = (int)ngp_ld((size_t)n * S);
+        clx_fill0(c, bkp, (size_t)R * 4);
+        cl_mem qr = clx_alloc(c, (size_t)qld * 4), qk = clx_alloc(c, (size_t)qld * 4), qs = clx_alloc(c, (size_t)qld * 4);
+        cl_mem qx = clx_alloc(c, (size_t)qld * 12);
+        clx_fill0(c, qx, (size_t)qld * 12);
+        ngp_march(ops(), &mp, n, bal, 0, bkp, bks, S, 2, bcnt, qr, qk, qs, qx, qld);
+        ngp_scan(ops(), n, bcnt, boff);
+        uint32_t m5 = ngp_scan_total(ops(), n, boff);
+        ngp_compact_slots(ops(), n, S, bcnt, boff, qr, qk, qs, qx, qld, sr, sk, ss, sx, ld);
+        clx_read(c, boff, off, ((size_t)n + 1) * 4);
+        if (m5) { clx_read(c, sr, gr, m5 * 4); clx_read(c, sk, gk, m5 * 4); clx_read(c, ss, gs, m5 * 4); }
+        float *qxh = malloc((size_t)qld * 12);
+        clx_read(c, qx, qxh, (size_t)qld * 12);
+        for (int i = 0; i < n; i++) {
+            uint32_t r = al[i], kn;
+            int e = ref_ngp_march_ray(&rm, r, 0, kstop[r], S, rk, rs, NULL, &kn);
+            assert_int_equal(off[i + 1] - off[i], (uint32_t)e);
+            for (int q = 0; q < e; q++) {
+                assert_int_equal(gr[off[i] + q], r);
+                assert_int_equal(gk[off[i] + q], rk[q]);
+                assert_true(fabsf(gs[off[i] + q] - rs[q]) <= 1e-6f * fabsf(rs[q]));
+            }
+            for (int q = e; q < S; q++) /* unused slots hold the cube's centre */
+                for (int a = 0; a < 3; a++) assert_true(qxh[(size_t)a * qld + (size_t)i * S + q] == 0.5f);
+        }
+        free(qxh);
+        clx_free(c, qr); clx_free(c, qk); clx_free(c, qs); clx_free(c, qx);
         clx_free(c, bks); clx_free(c, bcnt); clx_free(c, boff); clx_free(c, sr); clx_free(c, sk); clx_free(c, ss);
         clx_free(c, sx); clx_free(c, bkp); clx_free(c, bal);
         free(kstop); free(cnt); free(off); free(gr); free(gk); free(gs); free(gx); free(rk); free(rs); free(ru);
@@ -264,7 +293,7 @@ static void test_absorb(void **state) {
     cl_mem bkp = clx_alloc_copy(c, kpos, (size_t)R * 4), bT = clx_alloc_copy(c, T, (size_t)R * 4);
     cl_mem bl = clx_alloc_copy(c, live, (size_t)R * 4), bks = clx_alloc(c, (size_t)R * 4), bfl = clx_alloc(c, (size_t)R * 4);
     clx_fill0(c, bks, (size_t)R * 4);
-    ngp_absorb(ops(), R, ba, bo, bsk, braw, dt, thresh, cap, bkp, bT, bl, bks, bfl);
+    ngp_absorb(ops(), R, ba, bo, 0, bsk, braw, dt, thresh, cap, bkp, bT, bl, bks, bfl);
     float *gT = malloc((size_t)R * 4);
     uint32_t *gl = malloc((size_t)R * 4), *gks = malloc((size_t)R * 4), *gf = malloc((size_t)R * 4);
     clx_read(c, bT, gT, (size_t)R * 4); clx_read(c, bl, gl, (size_t)R * 4);
@@ -285,6 +314,32 @@ static void test_absorb(void **state) {
         assert_int_equal(gf[i], (uint32_t)!done);
         if (done) assert_int_equal(gks[r], ks);
     }
+    /* the same round in slots of 10 per ray (counts instead of offsets): the same results */
+    int S = 10;
+    uint32_t *cnt = malloc((size_t)R * 4), *sk2 = calloc((size_t)R * S, 4), *gl2 = malloc((size_t)R * 4);
+    uint32_t *gks2 = malloc((size_t)R * 4), *gf2 = malloc((size_t)R * 4);
+    float *raw2 = calloc((size_t)R * S, 4), *gT2 = malloc((size_t)R * 4);
+    for (int i = 0; i < R; i++) {
+        cnt[i] = offs[i + 1] - offs[i];
+        for (uint32_t j = 0; j < cnt[i]; j++) {
+            sk2[(size_t)i * S + j] = sk[offs[i] + j];
+            raw2[(size_t)i * S + j] = raw[offs[i] + j];
+        }
+    }
+    cl_mem bc = clx_alloc_copy(c, cnt, (size_t)R * 4), bsk2 = clx_alloc_copy(c, sk2, (size_t)R * S * 4);
+    cl_mem braw2 = clx_alloc_copy(c, raw2, (size_t)R * S * 4);
+    clx_write(c, bT, T, (size_t)R * 4);
+    clx_write(c, bl, live, (size_t)R * 4);
+    clx_fill0(c, bks, (size_t)R * 4);
+    ngp_absorb(ops(), R, ba, bc, S, bsk2, braw2, dt, thresh, cap, bkp, bT, bl, bks, bfl);
+    clx_read(c, bT, gT2, (size_t)R * 4); clx_read(c, bl, gl2, (size_t)R * 4);
+    clx_read(c, bks, gks2, (size_t)R * 4); clx_read(c, bfl, gf2, (size_t)R * 4);
+    assert_memory_equal(gT2, gT, (size_t)R * 4);
+    assert_memory_equal(gl2, gl, (size_t)R * 4);
+    assert_memory_equal(gks2, gks, (size_t)R * 4);
+    assert_memory_equal(gf2, gf, (size_t)R * 4);
+    clx_free(c, bc); clx_free(c, bsk2); clx_free(c, braw2);
+    free(cnt); free(sk2); free(gl2); free(gks2); free(gf2); free(raw2); free(gT2);
     clx_free(c, ba); clx_free(c, bo); clx_free(c, bsk); clx_free(c, braw); clx_free(c, bkp); clx_free(c, bT);
     clx_free(c, bl); clx_free(c, bks); clx_free(c, bfl);
     free(alive); free(offs); free(kpos); free(live); free(T); free(raw); free(sk); free(gT); free(gl); free(gks); free(gf);

@@ -25,7 +25,7 @@ typedef struct Bench {
     Clx *c;
     int quick;            /* --quick: smaller shapes, fewer repeats (under 60 s) */
     int reps;             /* timed runs per figure (the median is kept) */
-    int N;                /* samples per MLP product (65536; quick: 16384) */
+    int N;                /* samples per MLP product (65536; quick: 8192) */
     const char *only;     /* NULL or a group to run alone */
     int quiet;            /* no progress lines on stderr */
     BenchRow *rows;

@@ -167,7 +167,7 @@ void bench_rows_mlp(Bench *b) {
         for (int p = 0; p < 3; p++) { /* fwd first: it leaves Y, the ReLU mask of the backward */
             a.prod = s.prod = p;
             double tb, t;
-            bench_time_pair(b, run_sgemm, &s, run_mlp, &a, &tb, &t, 120);
+            bench_time_pair(b, run_sgemm, &s, run_mlp, &a, &tb, &t, b->quick ? 50 : 120);
             double f = mlp_flops(N, K, M);
             snprintf(name, sizeof name, "sgemm %s %s", a.L->name, prod_names[p]);
             bench_add(b, "blas", name, shape, f / tb * 1e-9, "GFLOP/s", b->sgemm_peak > 0 ? b->sgemm_peak : f / tb * 1e-9,

@@ -24,7 +24,7 @@ static const OptDef bench_opts[] = {
     OPT_S(BenchOpts, json, "json", "", "also write every figure (value, unit, limit, ratio) and the device to this JSON file"),
     OPT_B(BenchOpts, quick, "quick", "false", "smaller shapes and 3 runs per figure (finishes within a minute)"),
     OPT_I(BenchOpts, reps, "reps", "0", 0, 64, "timed runs per figure, the median is reported (0: 5, quick: 3)"),
-    OPT_I(BenchOpts, samples, "samples", "0", 0, 1 << 22, "samples per MLP product (0: 65536, quick: 16384)"),
+    OPT_I(BenchOpts, samples, "samples", "0", 0, 1 << 22, "samples per MLP product (0: 65536, quick: 8192)"),
     OPT_S(BenchOpts, only, "only", "", "run one group: copy, blas, mlp, ops, model, memory (and the limits it needs)"),
     OPT_END,
 };
@@ -84,7 +84,7 @@ int cmd_bench(int argc, char **argv) {
     mlp_tune(&c); /* checks $CLNERF_MLP_OPTS before anything runs */
     Bench b = {.c = &c, .quick = g_o.quick, .only = g_o.only[0] ? g_o.only : NULL};
     b.reps = g_o.reps ? g_o.reps : (b.quick ? 3 : 5);
-    b.N = g_o.samples ? g_o.samples : (b.quick ? 16384 : 65536);
+    b.N = g_o.samples ? g_o.samples : (b.quick ? 8192 : 65536);
     double t0 = cn_now();
     fprintf(stderr, "clnerf bench: %s, %d runs per figure\n", c.name, b.reps);
     bench_run(&b);

@@ -104,8 +104,8 @@ typedef struct MlpState {
     cl_context ctx;
     MlpTune t;
     char opts[256];
-    cl_mem wt, part;
-    size_t wt_bytes, part_bytes;
+    cl_mem wt, part, pack;
+    size_t wt_bytes, part_bytes, pack_bytes;
 } MlpState;
 
 static MlpState g_states[8];
@@ -126,6 +126,7 @@ static MlpState *state_new(Clx *c) {
         s = &g_states[next_evict++ % 8];
         if (s->wt) clReleaseMemObject(s->wt);
         if (s->part) clReleaseMemObject(s->part);
+        if (s->pack) clReleaseMemObject(s->pack);
         memset(s, 0, sizeof *s);
     }
     s->ctx = c->ctx;
@@ -159,6 +160,7 @@ void mlp_release(Clx *c) {
     if (!s) return;
     clx_free(c, s->wt);
     clx_free(c, s->part);
+    clx_free(c, s->pack);
     memset(s, 0, sizeof *s);
 }
 
@@ -303,14 +305,17 @@ void mlp_bwd_weights(Clx *c, int N, DevPtr dY, int ldy, DevPtr Y, int M, MlpIn i
     CLX_ARG(k, 3, yv); CLX_ARG(k, 4, yoff); CLX_ARG(k, 5, mask);
     CLX_ARG(k, 6, in.x1.buf); CLX_ARG(k, 7, in.x1.off); CLX_ARG(k, 8, in.ld1); CLX_ARG(k, 9, in.k1);
     CLX_ARG(k, 10, x2); CLX_ARG(k, 11, x2off); CLX_ARG(k, 12, in.ld2); CLX_ARG(k, 13, k2);
-    CLX_ARG(k, 14, part); CLX_ARG(k, 15, N); CLX_ARG(k, 16, M); CLX_ARG(k, 17, chunk);
+    CLX_ARG(k, 14, part);
     /* one work-item per work-group on the CPU: PoCL runs a group on one thread */
     size_t one[3] = {1, 1, 1};
     if (narrow) { /* heads: a work-item per column tile of X and chunk */
+        CLX_ARG(k, 15, N); CLX_ARG(k, 16, M); CLX_ARG(k, 17, chunk);
         size_t g[2] = {(in.k1 + tcw - 1) / tcw + (k2 + tcw - 1) / tcw, nch};
         clx_run(c, k, 2, g, c->is_cpu ? one : NULL);
     } else { /* CPU: a work-item per chunk loops over the m-tiles and k-tiles */
         size_t nkt = (in.k1 + t->tr - 1) / t->tr + (k2 + t->tr - 1) / t->tr;
+        cl_mem pack = t->stage ? scratch(c, &s->pack, &s->pack_bytes, nch * nkt * t->nb * t->tr * sizeof(float)) : part;
+        CLX_ARG(k, 15, pack); CLX_ARG(k, 16, N); CLX_ARG(k, 17, M); CLX_ARG(k, 18, chunk);
         size_t g[3] = {t->stage ? 1 : nkt, t->stage ? 1 : nmt, nch};
         clx_run(c, k, 3, g, c->is_cpu ? one : NULL);
     }
@@ -320,6 +325,6 @@ void mlp_bwd_weights(Clx *c, int N, DevPtr dY, int ldy, DevPtr Y, int M, MlpIn i
     CLX_ARG(kr, 0, part); CLX_ARG(kr, 1, inch); CLX_ARG(kr, 2, K); CLX_ARG(kr, 3, M);
     CLX_ARG(kr, 4, dW.buf); CLX_ARG(kr, 5, dW.off); CLX_ARG(kr, 6, db.buf); CLX_ARG(kr, 7, db.off);
     CLX_ARG(kr, 8, accumulate);
-    size_t gr[2] = {(size_t)K + 1, (size_t)M}, lr[2] = {16, 4};
+    size_t gr[2] = {narrow ? (size_t)K + 1 : (size_t)M, narrow ? (size_t)M : (size_t)K + 1}, lr[2] = {16, 4};
     clx_run(c, kr, 2, gr, c->is_cpu ? lr : NULL);
 }

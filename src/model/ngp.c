@@ -44,9 +44,18 @@ typedef struct NgpImpl {
     size_t scap;
     int ld;
     cl_mem s_ray, s_k, s_s, cell, x01, enc, cin, hid, h1, h2, rgb, dlogit, dsig, dh1, dh2, dgeo, dhid, denc;
+    /* training pass A's samples, kept for pass B: capacity stcap, leading dim stld, rows used */
+    size_t stcap, st_used;
+    int stld;
+    cl_mem st_ray, st_k, st_s, st_j, st_x, st_enc, st_raw;
+    /* rendering rounds' marching slots (before compaction): capacity qcap, leading dim qld */
+    size_t qcap;
+    int qld;
+    cl_mem q_ray, q_k, q_s, q_x;
     NgpProfile prof;
     double t_mark;
-    double live_per_ray; /* running estimate (pass A chunk sizes) */
+    double live_per_ray; /* running estimates of live samples per ray (pass A chunk sizes) */
+    double live_render;
 } NgpImpl;
 
 const char *const ngp_phase_names[NGP_NT] = {"occupancy update", "pass A (density)", "march", "forward",
@@ -109,6 +118,44 @@ static void free_samples(Clx *c, NgpImpl *I) {
     cl_mem *s[] = {&I->s_ray, &I->s_k, &I->s_s, &I->cell, &I->x01, &I->enc, &I->cin, &I->hid, &I->h1,
                    &I->h2, &I->rgb, &I->dlogit, &I->dsig, &I->dh1, &I->dh2, &I->dgeo, &I->dhid, &I->denc};
     for (size_t i = 0; i < sizeof s / sizeof *s; i++) { clx_free(c, *s[i]); *s[i] = NULL; }
+}
+
+static void free_store(Clx *c, NgpImpl *I) {
+    cl_mem *q[] = {&I->st_ray, &I->st_k, &I->st_s, &I->st_j, &I->st_x, &I->st_enc, &I->st_raw};
+    for (int i = 0; i < 7; i++) { clx_free(c, *q[i]); *q[i] = NULL; }
+    I->stcap = 0;
+}
+
+/* Room for rows [0, need) in the pass-A store, keeping rows [0, st_used). */
+static void store_reserve(Clx *c, NgpImpl *I, size_t need) {
+    if (need <= I->stcap && I->st_ray) return;
+    size_t cap = need < (1 << 16) ? (1 << 16) : need + need / 2, ld = ngp_ld(cap), nenc = (size_t)2 * I->o.g.L;
+    cl_mem *q[] = {&I->st_ray, &I->st_k, &I->st_s, &I->st_j, &I->st_x, &I->st_enc, &I->st_raw};
+    size_t rows[] = {1, 1, 1, 1, 3, nenc, 1}, used = I->st_used, old = (size_t)I->stld;
+    for (int i = 0; i < 7; i++) {
+        cl_mem nw = zalloc(c, rows[i] * ld * 4);
+        if (*q[i] && used)
+            for (size_t r = 0; r < rows[i]; r++) clx_copy_region(c, nw, r * ld * 4, *q[i], r * old * 4, used * 4);
+        clx_free(c, *q[i]);
+        *q[i] = nw;
+    }
+    I->stcap = ngp_pad(cap);
+    I->stld = (int)ld;
+}
+
+static void free_slots(Clx *c, NgpImpl *I) {
+    cl_mem *q[] = {&I->q_ray, &I->q_k, &I->q_s, &I->q_x};
+    for (int i = 0; i < 4; i++) { clx_free(c, *q[i]); *q[i] = NULL; }
+}
+
+/* Marching slots for n samples (rendering rounds). */
+static void ensure_slots(Clx *c, NgpImpl *I, size_t n) {
+    if (n <= I->qcap && I->q_ray) return;
+    free_slots(c, I);
+    size_t cap = n < 4096 ? 4096 : n + n / 8, ld = ngp_ld(cap);
+    I->qcap = ngp_pad(cap);
+    I->qld = (int)ld;
+    I->q_ray = zalloc(c, ld * 4); I->q_k = zalloc(c, ld * 4); I->q_s = zalloc(c, ld * 4); I->q_x = zalloc(c, 3 * ld * 4);
 }
 
 /* Sample arrays for n samples, with the training-only ones (activations and
@@ -197,8 +244,20 @@ static void occ_update(Model *m, int step) {
 // ---------------------------------------------------------------------------
 // pass A: live samples per ray (density only, rounds of a few steps per ray)
 
-/* Rays [r0, r1) of b: live[r] and kstop[r]. Returns the samples evaluated. */
-static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint32_t stream) {
+/* Steps per ray in a round: about round_budget samples in all, more per ray as rays
+ * finish (the last ones take long strides, so there are few rounds). */
+static int round_k(const NgpImpl *I, int na) {
+    int K = I->h.round_budget / (na > 0 ? na : 1);
+    if (K < I->h.kmin) K = I->h.kmin;
+    if (K > I->h.kmax) K = I->h.kmax;
+    return K;
+}
+
+/* Rays [r0, r1) of b: live[r] and kstop[r]. Returns the samples evaluated. With
+ * store, each round's samples (points, hash-grid features, densities and their index
+ * in their ray, or K_END when not taken) are appended to the pass-A store for pass B;
+ * else they are scratch. */
+static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint32_t stream, int store) {
     NgpImpl *I = m->impl;
     Clx *c = m->c;
     int n = r1 - r0, cur = 0;
@@ -214,22 +273,31 @@ static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint
     long evaluated = 0;
     int na = n;
     while (na > 0) {
-        int K = I->h.round_budget / na;
-        if (K < I->h.kmin) K = I->h.kmin;
-        if (K > I->h.kmax) K = I->h.kmax;
-        ngp_march(&I->o, &mp, na, I->alive[cur], 0, I->kpos, NULL, K, 0, I->cnt, NULL, NULL, NULL, NULL, 0);
-        ngp_scan(&I->o, na, I->cnt, I->offs);
-        uint32_t M = ngp_scan_total(&I->o, na, I->offs);
-        ensure_samples(c, I, M, 0);
-        ngp_march(&I->o, &mp, na, I->alive[cur], 0, I->kpos, NULL, K, 1, I->offs, I->s_ray, I->s_k, I->s_s, I->x01,
-                  I->ld);
-        if (M) density_eval(m, (int)M);
-        evaluated += M;
-        ngp_absorb(&I->o, na, I->alive[cur], I->offs, I->s_k, I->cin, I->dt, I->h.t_thresh, I->h.max_samples,
-                   I->kpos, I->T, I->live, I->kstop, I->flag);
-        ngp_scan(&I->o, na, I->flag, I->cnt);
-        int next = (int)ngp_scan_total(&I->o, na, I->cnt);
-        ngp_compact(&I->o, na, I->flag, I->cnt, I->alive[cur], I->alive[1 - cur]);
+        int K = round_k(I, na);
+        size_t M = (size_t)na * K;
+        if (store) {
+            size_t base = ngp_pad(I->st_used);
+            store_reserve(c, I, base + ngp_pad(M));
+            fill_u32(c, I->st_j, I->st_used, base - I->st_used, NGP_K_END); /* the gap is no sample */
+            ngp_march_at(&I->o, &mp, na, I->alive[cur], 0, I->kpos, NULL, K, 2, (int)base, I->cnt, I->st_ray, I->st_k,
+                         I->st_s, I->st_x, I->stld);
+            ngp_hash_fwd_at(&I->o, (int)base, (int)M, I->stld, I->st_x, dp(m->params, 0), I->st_enc);
+            ngp_dens_sigma_at(&I->o, (int)base, (int)M, I->stld, I->st_enc, m->params, &I->w, I->st_raw);
+            ngp_absorb_at(&I->o, na, I->alive[cur], I->cnt, K, (int)base, I->st_k, I->st_raw, I->st_j, I->dt,
+                          I->h.t_thresh, I->h.max_samples, I->kpos, I->T, I->live, I->kstop, I->flag);
+            I->st_used = base + M;
+        } else {
+            ensure_samples(c, I, M, 0);
+            ngp_march(&I->o, &mp, na, I->alive[cur], 0, I->kpos, NULL, K, 2, I->cnt, I->s_ray, I->s_k, I->s_s,
+                      I->x01, I->ld);
+            density_eval(m, (int)M);
+            ngp_absorb(&I->o, na, I->alive[cur], I->cnt, K, I->s_k, I->cin, I->dt, I->h.t_thresh, I->h.max_samples,
+                       I->kpos, I->T, I->live, I->kstop, I->flag);
+        }
+        evaluated += (long)M;
+        ngp_scan(&I->o, na, I->flag, I->offs);
+        int next = (int)ngp_scan_total(&I->o, na, I->offs);
+        ngp_compact(&I->o, na, I->flag, I->offs, I->alive[cur], I->alive[1 - cur]);
         cur = 1 - cur;
         na = next;
     }
@@ -242,6 +310,16 @@ static void pass_b_samples(Model *m, const RayBatch *b, int r0, int n, int jitte
     NgpMarch mp = march_args(m, b, jitter, stream);
     ngp_march(&I->o, &mp, n, NULL, r0, NULL, I->kstop, I->h.max_samples, 1, I->offs, I->s_ray, I->s_k, I->s_s,
               I->x01, I->ld);
+}
+
+/* The forward of N samples whose hash-grid features are in enc (activations kept
+ * when keep). */
+static void forward_from_enc(Model *m, int N, int keep, cl_mem vd) {
+    NgpImpl *I = m->impl;
+    int ld = I->ld;
+    ngp_dens_fwd(&I->o, N, ld, I->enc, m->params, &I->w, keep ? I->hid : NULL, I->cin);
+    ngp_sh_fwd(&I->o, N, ld, I->s_ray, 0, vd, I->cin, NGP_GEO);
+    ngp_col_fwd(&I->o, N, ld, I->cin, m->params, &I->w, keep ? I->h1 : NULL, keep ? I->h2 : NULL, I->rgb);
 }
 
 /* The full forward of N samples (activations kept when keep). */
@@ -275,12 +353,13 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
     /* pass A in chunks until the budget is full; a chunk is about the rays that the
      * budget takes at the last steps' live samples per ray */
     long evaluated = 0, live = 0;
+    I->st_used = 0;
     int done = 0;
     while (done < R && live < I->h.budget) {
         double want = (I->h.budget - live) / (I->live_per_ray > 1 ? I->live_per_ray : 1) * 1.05 + 32;
         int ch = want < I->h.chunk_a ? (int)want : I->h.chunk_a;
         int r1 = done + ch < R ? done + ch : R;
-        evaluated += pass_a(m, b, done, r1, 1, stream);
+        evaluated += pass_a(m, b, done, r1, 1, stream, 1);
         clx_read_at(c, I->live, (size_t)done * 4, I->h_live + done, (size_t)(r1 - done) * 4);
         long lc = 0;
         for (int r = done; r < r1; r++) lc += I->h_live[r];
@@ -300,11 +379,13 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
     mark(c, I, NGP_T_PASSA);
     ensure_samples(c, I, N ? N : 1, 1);
     int ld = I->ld;
-    pass_b_samples(m, b, 0, Rp, 1, stream);
+    /* pass B: the kept samples of the rays within the budget, in per-ray segments */
+    ngp_gather_live(&I->o, (int)I->st_used, 0, Rp, I->st_j, I->st_ray, I->st_s, I->st_x, I->st_enc, I->stld, I->offs,
+                    I->s_ray, I->s_s, I->x01, I->enc, ld);
     mark(c, I, NGP_T_MARCH);
 
-    /* forward, loss, backward */
-    if (N) forward(m, (int)N, 1, b->vd);
+    /* forward (from the kept features), loss, backward */
+    if (N) forward_from_enc(m, (int)N, 1, b->vd);
     mark(c, I, NGP_T_FWD);
     ngp_composite_train(&I->o, Rp, I->offs, ld, I->cin, I->rgb, I->dt, b->target, I->bg, 2.0f / (3.0f * Rp),
                         I->dlogit, I->dsig, I->ray_err);
@@ -364,15 +445,15 @@ static void render_rounds(Model *m, const RayBatch *b, int r0, int r1, RenderOut
     clx_copy_region(c, I->alive[0], 0, I->iota, (size_t)r0 * 4, (size_t)n * 4);
     NgpMarch mp = march_args(m, b, 0, 0);
     while (na > 0) {
-        int K = I->h.round_budget / na;
-        if (K < I->h.kmin) K = I->h.kmin;
-        if (K > I->h.kmax) K = I->h.kmax;
-        ngp_march(&I->o, &mp, na, I->alive[cur], 0, I->kpos, NULL, K, 0, I->cnt, NULL, NULL, NULL, NULL, 0);
+        int K = round_k(I, na);
+        ensure_slots(c, I, (size_t)na * K);
+        ngp_march(&I->o, &mp, na, I->alive[cur], 0, I->kpos, NULL, K, 2, I->cnt, I->q_ray, I->q_k, I->q_s, I->q_x,
+                  I->qld);
         ngp_scan(&I->o, na, I->cnt, I->offs);
         uint32_t M = ngp_scan_total(&I->o, na, I->offs);
         ensure_samples(c, I, M, 0);
-        ngp_march(&I->o, &mp, na, I->alive[cur], 0, I->kpos, NULL, K, 1, I->offs, I->s_ray, I->s_k, I->s_s, I->x01,
-                  I->ld);
+        ngp_compact_slots(&I->o, na, K, I->cnt, I->offs, I->q_ray, I->q_k, I->q_s, I->q_x, I->qld, I->s_ray, I->s_k,
+                          I->s_s, I->x01, I->ld);
         if (M) forward(m, (int)M, 0, b->vd);
         ngp_composite_round(&I->o, na, I->alive[cur], I->offs, I->ld, I->cin, I->rgb, I->s_s, I->dt, b->d,
                             I->h.t_thresh, I->h.max_samples, I->kpos, I->T, I->live, I->acc_rgb, I->acc_d, I->acc_a,
@@ -392,7 +473,7 @@ static void render_rounds(Model *m, const RayBatch *b, int r0, int r1, RenderOut
 static void render_two_pass(Model *m, const RayBatch *b, int r0, int n, RenderOut *out) {
     NgpImpl *I = m->impl;
     Clx *c = m->c;
-    pass_a(m, b, r0, r0 + n, 0, 0);
+    pass_a(m, b, r0, r0 + n, 0, 0, 0);
     clx_read_at(c, I->live, (size_t)r0 * 4, I->h_live, (size_t)n * 4);
     /* pass B in groups of rays within the sample budget (at least one ray) */
     for (int g0 = 0; g0 < n;) {
@@ -413,6 +494,34 @@ static void render_two_pass(Model *m, const RayBatch *b, int r0, int n, RenderOu
     }
 }
 
+/* Rendering as training does it: pass A in rounds (density only, the samples kept),
+ * then the kept samples of the rays through the rest of the network and one
+ * compositing kernel. Chunks of rays are sized so that their samples stay near the
+ * budget. */
+static void render_store(Model *m, const RayBatch *b, int r0, int r1, RenderOut *out) {
+    NgpImpl *I = m->impl;
+    Clx *c = m->c;
+    for (int a = r0; a < r1;) {
+        double want = I->h.budget / (I->live_render > 1 ? I->live_render : 1) + 64;
+        int n = want < r1 - a ? (int)want : r1 - a;
+        I->st_used = 0;
+        pass_a(m, b, a, a + n, 0, 0, 1);
+        clx_read_at(c, I->live, (size_t)a * 4, I->h_live, (size_t)n * 4);
+        uint32_t N = 0;
+        I->h_offs[0] = 0;
+        for (int i = 0; i < n; i++) I->h_offs[i + 1] = N += I->h_live[i];
+        I->live_render = 0.5 * I->live_render + 0.5 * (double)N / n;
+        clx_write(c, I->offs, I->h_offs, ((size_t)n + 1) * 4);
+        ensure_samples(c, I, N ? N : 1, 0);
+        ngp_gather_live(&I->o, (int)I->st_used, a, n, I->st_j, I->st_ray, I->st_s, I->st_x, I->st_enc, I->stld, I->offs,
+                        I->s_ray, I->s_s, I->x01, I->enc, I->ld);
+        if (N) forward_from_enc(m, (int)N, 0, b->vd);
+        ngp_composite_render(&I->o, n, a, I->offs, I->ld, I->cin, I->rgb, I->s_s, I->dt, b->d, I->bg, out->rgb,
+                             out->depth, out->acc, out->disp);
+        a += n;
+    }
+}
+
 static void ngp_render(Model *m, const RayBatch *b, RenderOut *out) {
     NgpImpl *I = m->impl;
     int R = b->R;
@@ -422,8 +531,9 @@ static void ngp_render(Model *m, const RayBatch *b, RenderOut *out) {
     int chunk = m->cfg.chunk > 0 ? m->cfg.chunk : 32768;
     for (int r0 = 0; r0 < R; r0 += chunk) {
         int n = R - r0 < chunk ? R - r0 : chunk;
-        if (I->h.render_two_pass) render_two_pass(m, b, r0, n, out);
-        else render_rounds(m, b, r0, r0 + n, out);
+        if (I->h.render_two_pass == 1) render_two_pass(m, b, r0, n, out);
+        else if (I->h.render_two_pass == 2) render_rounds(m, b, r0, r0 + n, out);
+        else render_store(m, b, r0, r0 + n, out);
     }
 }
 
@@ -433,6 +543,8 @@ static void ngp_destroy(Model *m) {
     Clx *c = m->c;
     free_rays(c, I);
     free_samples(c, I);
+    free_slots(c, I);
+    free_store(c, I);
     cl_mem g[] = {I->occ, I->tmp, I->bits, I->wcnt, I->woffs, I->list, I->nocc, I->fsum_b, I->fsum, I->loss};
     for (size_t i = 0; i < sizeof g / sizeof *g; i++) clx_free(c, g[i]);
     ngp_ops_free(&I->o);
@@ -547,6 +659,7 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
     occ_sync(m);
     I->occ_synced = 0; /* re-read at the first step: a checkpoint may be loaded in between */
     I->live_per_ray = 256;
+    I->live_render = 64;
     return m;
 }
 

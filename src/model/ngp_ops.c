@@ -46,9 +46,9 @@ void ngp_hyper_default(NgpHyper *h) {
     h->steps = 1024;
     h->max_samples = 1024;
     h->budget = 1 << 18;
-    h->round_budget = 1 << 18;
+    h->round_budget = 1 << 16;
     h->kmin = 4;
-    h->kmax = 16;
+    h->kmax = 32;
     h->chunk_a = 4096;
     h->occ_every = 16;
     h->occ_warmup = 256;
@@ -143,14 +143,18 @@ static cl_mem or_dummy(NgpOps *o, cl_mem m) { return m ? m : o->dummy; }
 // ---------------------------------------------------------------------------
 // encodings
 
-void ngp_hash_fwd(NgpOps *o, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc) {
+void ngp_hash_fwd_at(NgpOps *o, int base, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc) {
     if (N <= 0) return;
     cl_kernel k = KH(hash_fwd, "hash_fwd");
-    cl_uint l = (cl_uint)ld;
-    CN_ASSERT(ld % 16 == 0 && ngp_pad((size_t)N) <= (size_t)ld);
-    CLX_ARG(k, 0, l); CLX_ARG(k, 1, x01); CLX_ARG(k, 2, table.buf); CLX_ARG(k, 3, table.off);
-    CLX_ARG(k, 4, o->lvl); CLX_ARG(k, 5, o->lscale); CLX_ARG(k, 6, enc);
+    cl_uint l = (cl_uint)ld, b = (cl_uint)base;
+    CN_ASSERT(ld % 16 == 0 && (size_t)base + ngp_pad((size_t)N) <= (size_t)ld);
+    CLX_ARG(k, 0, l); CLX_ARG(k, 1, b); CLX_ARG(k, 2, x01); CLX_ARG(k, 3, table.buf); CLX_ARG(k, 4, table.off);
+    CLX_ARG(k, 5, o->lvl); CLX_ARG(k, 6, o->lscale); CLX_ARG(k, 7, enc);
     clx_run1(o->c, k, (size_t)N, 64);
+}
+
+void ngp_hash_fwd(NgpOps *o, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc) {
+    ngp_hash_fwd_at(o, 0, N, ld, x01, table, enc);
 }
 
 void ngp_hash_bwd(NgpOps *o, int N, int ld, cl_mem x01, cl_mem denc, DevPtr gtable) {
@@ -202,13 +206,18 @@ void ngp_dens_fwd(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *
     run_vec(o, k, N);
 }
 
-void ngp_dens_sigma(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out) {
+void ngp_dens_sigma_at(NgpOps *o, int base, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out) {
     if (N <= 0) return;
+    CN_ASSERT(base % 16 == 0);
     cl_kernel k = KM(dens_sigma, "dens_sigma");
-    cl_uint n = padded(o, N), l = (cl_uint)ld, w0 = (cl_uint)w->d0, w1 = (cl_uint)w->d1;
-    CLX_ARG(k, 0, n); CLX_ARG(k, 1, l); CLX_ARG(k, 2, enc); CLX_ARG(k, 3, P); CLX_ARG(k, 4, w0); CLX_ARG(k, 5, w1);
-    CLX_ARG(k, 6, out);
+    cl_uint n = padded(o, N), b = (cl_uint)base, l = (cl_uint)ld, w0 = (cl_uint)w->d0, w1 = (cl_uint)w->d1;
+    CLX_ARG(k, 0, n); CLX_ARG(k, 1, b); CLX_ARG(k, 2, l); CLX_ARG(k, 3, enc); CLX_ARG(k, 4, P); CLX_ARG(k, 5, w0);
+    CLX_ARG(k, 6, w1); CLX_ARG(k, 7, out);
     run_vec(o, k, N);
+}
+
+void ngp_dens_sigma(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out) {
+    ngp_dens_sigma_at(o, 0, N, ld, enc, P, w, out);
 }
 
 void ngp_dens_bwd(NgpOps *o, int N, int ld, cl_mem dout, cl_mem hid, cl_mem P, const NgpNet *w, cl_mem dhid,
@@ -302,11 +311,18 @@ void ngp_compact(NgpOps *o, int n, cl_mem flag, cl_mem offs, cl_mem in, cl_mem o
 void ngp_march(NgpOps *o, const NgpMarch *mp, int n, cl_mem alive, int ray_base, cl_mem kpos, cl_mem kstop,
                int maxemit, int write, cl_mem cnt, cl_mem samp_ray, cl_mem samp_k, cl_mem samp_s, cl_mem x01,
                int ld) {
+    ngp_march_at(o, mp, n, alive, ray_base, kpos, kstop, maxemit, write, 0, cnt, samp_ray, samp_k, samp_s, x01, ld);
+}
+
+void ngp_march_at(NgpOps *o, const NgpMarch *mp, int n, cl_mem alive, int ray_base, cl_mem kpos, cl_mem kstop,
+                  int maxemit, int write, int slot_base, cl_mem cnt, cl_mem samp_ray, cl_mem samp_k, cl_mem samp_s,
+                  cl_mem x01, int ld) {
     if (n <= 0) return;
     cl_kernel k = KO(march, "march");
     cl_uint nn = (cl_uint)n, ua = alive != NULL, rb = (cl_uint)ray_base, G = (cl_uint)mp->G;
     cl_uint seed = mp->seed, stream = mp->stream, jit = (cl_uint)mp->jitter;
     cl_uint uk = kpos != NULL, us = kstop != NULL, me = (cl_uint)maxemit, wr = (cl_uint)write, l = (cl_uint)ld;
+    cl_uint sb = (cl_uint)slot_base;
     cl_float4 bmin = {{mp->bmin[0], mp->bmin[1], mp->bmin[2], 0}}, bmax = {{mp->bmax[0], mp->bmax[1], mp->bmax[2], 0}};
     float dt = mp->dt;
     cl_mem a = or_dummy(o, alive), kp = or_dummy(o, kpos), ks = or_dummy(o, kstop);
@@ -318,21 +334,57 @@ void ngp_march(NgpOps *o, const NgpMarch *mp, int n, cl_mem alive, int ray_base,
     CLX_ARG(k, i++, bmin); CLX_ARG(k, i++, bmax); CLX_ARG(k, i++, G); CLX_ARG(k, i++, mp->bits);
     CLX_ARG(k, i++, dt); CLX_ARG(k, i++, seed); CLX_ARG(k, i++, stream); CLX_ARG(k, i++, jit);
     CLX_ARG(k, i++, kp); CLX_ARG(k, i++, uk); CLX_ARG(k, i++, ks); CLX_ARG(k, i++, us);
-    CLX_ARG(k, i++, me); CLX_ARG(k, i++, wr); CLX_ARG(k, i++, cnt);
+    CLX_ARG(k, i++, me); CLX_ARG(k, i++, wr); CLX_ARG(k, i++, sb); CLX_ARG(k, i++, cnt);
     CLX_ARG(k, i++, sr); CLX_ARG(k, i++, sk); CLX_ARG(k, i++, ss); CLX_ARG(k, i++, sx); CLX_ARG(k, i++, l);
     clx_run1(o->c, k, (size_t)n, 64);
 }
 
-void ngp_absorb(NgpOps *o, int n, cl_mem alive, cl_mem offs, cl_mem samp_k, cl_mem raw, float dt, float thresh,
-                int cap, cl_mem kpos, cl_mem T, cl_mem live, cl_mem kstop, cl_mem flag) {
+void ngp_absorb(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, cl_mem samp_k, cl_mem raw, float dt,
+                float thresh, int cap, cl_mem kpos, cl_mem T, cl_mem live, cl_mem kstop, cl_mem flag) {
+    ngp_absorb_at(o, n, alive, offs, slot, 0, samp_k, raw, NULL, dt, thresh, cap, kpos, T, live, kstop, flag);
+}
+
+void ngp_absorb_at(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, int slot_base, cl_mem samp_k, cl_mem raw,
+                   cl_mem samp_j, float dt, float thresh, int cap, cl_mem kpos, cl_mem T, cl_mem live, cl_mem kstop,
+                   cl_mem flag) {
     if (n <= 0) return;
     cl_kernel k = KO(absorb, "march_absorb");
-    cl_uint nn = (cl_uint)n, cp = (cl_uint)cap;
+    cl_uint nn = (cl_uint)n, cp = (cl_uint)cap, sl = (cl_uint)slot, sb = (cl_uint)slot_base, wj = samp_j != NULL;
+    cl_mem sj = or_dummy(o, samp_j);
     int i = 0;
-    CLX_ARG(k, i++, nn); CLX_ARG(k, i++, alive); CLX_ARG(k, i++, offs); CLX_ARG(k, i++, samp_k);
-    CLX_ARG(k, i++, raw); CLX_ARG(k, i++, dt); CLX_ARG(k, i++, thresh); CLX_ARG(k, i++, cp);
+    CLX_ARG(k, i++, nn); CLX_ARG(k, i++, alive); CLX_ARG(k, i++, offs); CLX_ARG(k, i++, sl); CLX_ARG(k, i++, sb);
+    CLX_ARG(k, i++, samp_k); CLX_ARG(k, i++, raw); CLX_ARG(k, i++, wj); CLX_ARG(k, i++, sj); CLX_ARG(k, i++, dt); CLX_ARG(k, i++, thresh); CLX_ARG(k, i++, cp);
     CLX_ARG(k, i++, kpos); CLX_ARG(k, i++, T); CLX_ARG(k, i++, live); CLX_ARG(k, i++, kstop);
     CLX_ARG(k, i++, flag);
+    clx_run1(o->c, k, (size_t)n, 64);
+}
+
+void ngp_compact_slots(NgpOps *o, int n, int slot, cl_mem cnt, cl_mem offs, cl_mem ray_in, cl_mem k_in, cl_mem s_in,
+                       cl_mem x_in, int ld_in, cl_mem ray_out, cl_mem k_out, cl_mem s_out, cl_mem x_out, int ld_out) {
+    if (n <= 0 || slot <= 0) return;
+    cl_kernel k = KO(compact_slots, "compact_slots");
+    cl_uint nn = (cl_uint)n, sl = (cl_uint)slot, li = (cl_uint)ld_in, lo = (cl_uint)ld_out;
+    int i = 0;
+    CLX_ARG(k, i++, nn); CLX_ARG(k, i++, sl); CLX_ARG(k, i++, cnt); CLX_ARG(k, i++, offs); CLX_ARG(k, i++, ray_in);
+    CLX_ARG(k, i++, k_in); CLX_ARG(k, i++, s_in); CLX_ARG(k, i++, x_in); CLX_ARG(k, i++, li);
+    CLX_ARG(k, i++, ray_out); CLX_ARG(k, i++, k_out); CLX_ARG(k, i++, s_out); CLX_ARG(k, i++, x_out);
+    CLX_ARG(k, i++, lo);
+    size_t g[2] = {(size_t)slot, (size_t)n};
+    clx_run(o->c, k, 2, g, NULL);
+}
+
+void ngp_gather_live(NgpOps *o, int n, int ray_base, int nrays, cl_mem samp_j, cl_mem ray_in, cl_mem s_in, cl_mem x_in,
+                     cl_mem enc_in, int ld_in, cl_mem offs, cl_mem ray_out, cl_mem s_out, cl_mem x_out, cl_mem enc_out,
+                     int ld_out) {
+    if (n <= 0) return;
+    cl_kernel k = KO(gather_live, "gather_live");
+    cl_uint nn = (cl_uint)n, rb = (cl_uint)ray_base, nr = (cl_uint)nrays, ne = (cl_uint)(2 * o->g.L);
+    cl_uint li = (cl_uint)ld_in, lo = (cl_uint)ld_out;
+    int i = 0;
+    CLX_ARG(k, i++, nn); CLX_ARG(k, i++, rb); CLX_ARG(k, i++, nr); CLX_ARG(k, i++, ne); CLX_ARG(k, i++, samp_j); CLX_ARG(k, i++, ray_in);
+    CLX_ARG(k, i++, s_in); CLX_ARG(k, i++, x_in); CLX_ARG(k, i++, enc_in); CLX_ARG(k, i++, li); CLX_ARG(k, i++, offs);
+    CLX_ARG(k, i++, ray_out); CLX_ARG(k, i++, s_out); CLX_ARG(k, i++, x_out); CLX_ARG(k, i++, enc_out);
+    CLX_ARG(k, i++, lo);
     clx_run1(o->c, k, (size_t)n, 64);
 }
 

@@ -62,7 +62,8 @@ typedef struct NgpHyper {
     int bwd;           /* NGP_BWD_*: hash-grid backward */
     int vw;            /* samples per work-item in the MLPs: 0 = 16 on a CPU, 1 on a GPU */
     int profile;       /* 1: wait after each phase of a step and time it (ngp_profile) */
-    int render_two_pass; /* 1: render as training marches (density pass, then the network) */
+    int render_two_pass; /* renderer: 0 pass A keeps its samples for the network (default);
+                          * 1 pass A, then a second march; 2 rounds through the whole network */
 } NgpHyper;
 
 struct Model;
@@ -103,7 +104,7 @@ typedef struct NgpOps {
     size_t part_cap;
     cl_kernel hash_fwd, hash_bwd_level, hash_bwd_atomic, hash_fx_flush, sh_fwd;
     cl_kernel dens_fwd, dens_sigma, dens_bwd, col_fwd, col_bwd, wgrad, wsum;
-    cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb;
+    cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb, compact_slots, gather_live;
     cl_kernel occ_points, occ_splat, occ_ema, fsum_blocks, fsum_top, occ_bits, occ_list;
     cl_kernel comp_train, comp_render, comp_round, render_finish, adam;
     char hopt[96], mopt[96];      /* build options of hashgrid.cl and tinymlp.cl */
@@ -125,6 +126,8 @@ static inline size_t ngp_ld(size_t n) { return ngp_pad(n) + 16; }
 // encodings
 /* enc = hash grid of x01 for n < N (table: n_entries x 2 floats). */
 void ngp_hash_fwd(NgpOps *o, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc);
+/* The same for rows base..base+N-1 (base + pad(N) <= ld). */
+void ngp_hash_fwd_at(NgpOps *o, int base, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc);
 /* gtable += d enc / d table applied to denc (2L x ld), for n < N. */
 void ngp_hash_bwd(NgpOps *o, int N, int ld, cl_mem x01, cl_mem denc, DevPtr gtable);
 /* out rows row0..row0+15 = SH(vd[ray]), ray = ray_id[n] (ray_id NULL: ray_base + n). */
@@ -139,6 +142,8 @@ typedef struct NgpNet {
 void ngp_dens_fwd(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem hid, cl_mem out);
 /* out (1 x ld) = the log-density row of ngp_dens_fwd alone. */
 void ngp_dens_sigma(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out);
+/* The same for rows base..base+N-1 (base a multiple of 16). */
+void ngp_dens_sigma_at(NgpOps *o, int base, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out);
 void ngp_dens_bwd(NgpOps *o, int N, int ld, cl_mem dout, cl_mem hid, cl_mem P, const NgpNet *w, cl_mem dhid,
                   cl_mem denc);
 void ngp_col_fwd(NgpOps *o, int N, int ld, cl_mem cin, cl_mem P, const NgpNet *w, cl_mem h1, cl_mem h2,
@@ -173,12 +178,32 @@ typedef struct NgpMarch {
 /* The march kernel (kernels/occgrid.cl): rays alive[i] (NULL: ray_base + i) from
  * kpos (NULL: 0) below kstop (NULL: none), at most maxemit samples each.
  * write 0: cnt[i] = count. write 1: samples at cnt[i] (offsets) into samp_ray, samp_k,
- * samp_s, x01 (ld), kpos updated. */
+ * samp_s, x01 (ld), kpos updated. write 2: the same at slots i*maxemit + e, cnt[i] =
+ * count, unused slots filled with valid points. */
 void ngp_march(NgpOps *o, const NgpMarch *mp, int n, cl_mem alive, int ray_base, cl_mem kpos, cl_mem kstop,
                int maxemit, int write, cl_mem cnt, cl_mem samp_ray, cl_mem samp_k, cl_mem samp_s, cl_mem x01,
                int ld);
-void ngp_absorb(NgpOps *o, int n, cl_mem alive, cl_mem offs, cl_mem samp_k, cl_mem raw, float dt, float thresh,
-                int cap, cl_mem kpos, cl_mem T, cl_mem live, cl_mem kstop, cl_mem flag);
+/* The same with the slots (write 2) starting at row slot_base. */
+void ngp_march_at(NgpOps *o, const NgpMarch *mp, int n, cl_mem alive, int ray_base, cl_mem kpos, cl_mem kstop,
+                  int maxemit, int write, int slot_base, cl_mem cnt, cl_mem samp_ray, cl_mem samp_k, cl_mem samp_s,
+                  cl_mem x01, int ld);
+/* Ray alive[i] absorbs its round samples [offs[i], offs[i+1]) (slot > 0: the
+ * slots [i*slot, i*slot + offs[i]), offs holding counts) into T, live and kstop. */
+void ngp_absorb(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, cl_mem samp_k, cl_mem raw, float dt,
+                float thresh, int cap, cl_mem kpos, cl_mem T, cl_mem live, cl_mem kstop, cl_mem flag);
+/* The slot form at row slot_base, writing samp_j (the index in its ray of each slot's
+ * sample when taken, else NGP_K_END) unless samp_j is NULL. */
+void ngp_absorb_at(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, int slot_base, cl_mem samp_k, cl_mem raw,
+                   cl_mem samp_j, float dt, float thresh, int cap, cl_mem kpos, cl_mem T, cl_mem live, cl_mem kstop,
+                   cl_mem flag);
+/* Rows q < n with samp_j[q] != K_END and ray_base <= ray_in[q] < ray_base + nrays go to
+ * offs[ray - ray_base] + samp_j[q]: ray, s, x01 and the 2L encoding rows. */
+void ngp_gather_live(NgpOps *o, int n, int ray_base, int nrays, cl_mem samp_j, cl_mem ray_in, cl_mem s_in, cl_mem x_in,
+                     cl_mem enc_in, int ld_in, cl_mem offs, cl_mem ray_out, cl_mem s_out, cl_mem x_out, cl_mem enc_out,
+                     int ld_out);
+/* Slot j < cnt[i] of ray i (of n, slot slots each) to offs[i] + j. */
+void ngp_compact_slots(NgpOps *o, int n, int slot, cl_mem cnt, cl_mem offs, cl_mem ray_in, cl_mem k_in, cl_mem s_in,
+                       cl_mem x_in, int ld_in, cl_mem ray_out, cl_mem k_out, cl_mem s_out, cl_mem x_out, int ld_out);
 
 // ---------------------------------------------------------------------------
 // occupancy grid

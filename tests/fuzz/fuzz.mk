@@ -10,6 +10,9 @@
 #        tests/test_fuzz_replay.c)
 #   make fuzz-merge    adds build-fuzz/corpus/<target>/ inputs that reach new
 #        coverage to the committed tests/fuzz/corpus/<target>/
+#   make fuzz-clean    removes build-fuzz/ (binaries, working corpus, logs)
+# tests/fuzz/make_seeds.sh wrote the seed_* inputs; tests/fuzz/known_slow/ holds
+# inputs that are handled but too slow to replay (see its README).
 # The library code is compiled again with instrumentation into build-fuzz/ and
 # archived, so a target links only the parsers it reaches (no OpenCL).
 
@@ -38,7 +41,7 @@ FUZZ_LIBSRC := $(filter src/util/% src/cli/% src/scene/% src/img/% src/train/%,$
 FUZZ_LIBOBJ := $(patsubst %,$(FUZZ_DIR)/%.o,$(basename $(FUZZ_LIBSRC)))
 FUZZ_LIB := $(FUZZ_DIR)/libclnerf-fuzz.a
 
-.PHONY: fuzz fuzz-build fuzz-replay fuzz-merge
+.PHONY: fuzz fuzz-build fuzz-replay fuzz-merge fuzz-clean
 
 $(FUZZ_DIR)/src/%.o: src/%.c
 	@mkdir -p $(dir $@)
@@ -74,15 +77,20 @@ fuzz: fuzz-build
 	if [ -n "$$failed" ]; then echo "fuzz: crashes in:$$failed (inputs in $(FUZZ_DIR)/artifacts/)"; exit 1; fi
 
 fuzz-replay: fuzz-build
-	@set -e; for t in $(FUZZ_ALL); do \
-	  echo "fuzz-replay: $$t"; \
-	  env $(FUZZ_ENV) $(FUZZ_DIR)/$$t $(FUZZ_OPTS) -runs=0 tests/fuzz/corpus/$$t tests/fuzz/regressions/$$t 2>&1 | tail -1; \
-	done
+	@failed=""; for t in $(FUZZ_ALL); do \
+	  env $(FUZZ_ENV) $(FUZZ_DIR)/$$t $(FUZZ_OPTS) -runs=0 tests/fuzz/corpus/$$t tests/fuzz/regressions/$$t \
+	    >$(FUZZ_DIR)/$$t.replay.log 2>&1 || failed="$$failed $$t"; \
+	  echo "fuzz-replay: $$t: $$(grep -E '^Done [0-9]+ runs' $(FUZZ_DIR)/$$t.replay.log | tail -1)"; \
+	done; \
+	if [ -n "$$failed" ]; then echo "fuzz-replay: failures in:$$failed (logs: $(FUZZ_DIR)/<target>.replay.log)"; exit 1; fi
 
 fuzz-merge: fuzz-build
 	@set -e; for t in $(FUZZ_TARGETS); do \
 	  mkdir -p $(FUZZ_DIR)/corpus/$$t tests/fuzz/corpus/$$t; \
 	  $(FUZZ_DIR)/$$t $(FUZZ_OPTS) -merge=1 tests/fuzz/corpus/$$t $(FUZZ_DIR)/corpus/$$t 2>&1 | grep -E 'MERGE-OUTER: [0-9]+ new files' || true; \
 	done
+
+fuzz-clean:
+	rm -rf $(FUZZ_DIR)
 
 -include $(shell find $(FUZZ_DIR) -name '*.d' 2>/dev/null)
