@@ -41,6 +41,7 @@ TEST_BINS := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
 TEST_LIB  := $(patsubst %.c,$(BUILD)/%.o,tests/harness.c $(sort $(wildcard tests/ref/*.c)))
 
 .PHONY: all deps test demo bench clean check-deps tests
+.SECONDARY: $(TEST_LIB)
 all: $(BIN)
 
 # ---------------------------------------------------------------------------

@@ -7,7 +7,7 @@ BUILD=${BUILD:-build}
 cd "$(dirname "$0")/.."
 export CLNERF_BIN=${CLNERF_BIN:-$PWD/clnerf}
 if [ "${SANITIZE:-0}" = 1 ]; then
-  export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0}
+  export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0:verify_asan_link_order=0}
   export LSAN_OPTIONS=suppressions=$PWD/tests/lsan.supp:print_suppressions=0
   export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 fi

@@ -399,11 +399,12 @@ static void test_run_and_table(void **state) {
     snprintf(row, sizeof row, "| N_samples=128 | %.2f | %.3f | - |\n", psnr2, ssim2);
     if (strncmp(out, "| setting | PSNR | SSIM | LPIPS |\n|---|---|---|---|\n| N_samples=64 | inf | ", 71) || !strstr(out, row))
         fail_msg("unexpected table (wanted row %s):\n%s", row, out);
-    /* --run without renders */
+    /* --run without renders renders the split first: this hand-made run's
+     * checkpoint.json is not a real checkpoint, which fails cleanly */
     snprintf(path, sizeof path, "rm -rf '%s/render_test'", r3);
     assert_int_equal(system(path), 0);
     snprintf(args, sizeof args, "eval --run '%s' --quiet", r3);
-    expect_input_error(args, "no renders of the test split");
+    expect_input_error(args, "checkpoint");
 }
 
 int main(void) {

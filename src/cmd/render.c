@@ -57,6 +57,7 @@ void help_render(FILE *f) {
 // --rays FILE.json
 
 static int read_rays_json(const char *path, float **o, float **d, float **nr, float **fr, int *n) {
+    if (!cn_file_exists(path)) return cn_err(CN_EINPUT, "--rays: %s: no such file", path);
     json_error_t je;
     json_t *root = json_load_file(path, 0, &je);
     if (!root) return cn_err(CN_EINPUT, "%s: malformed JSON at line %d column %d: %s", path, je.line, je.column, je.text);
