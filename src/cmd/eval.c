@@ -107,7 +107,7 @@ static int ensure_renders(int split) {
     snprintf(sub, sizeof sub, EVAL_RENDER_DIR, split_names[split]);
     cn_path_join(dir, sizeof dir, g_o.run, sub);
     if (cn_is_dir(dir) && !g_o.rerender) return 0;
-    printf("rendering the %s views of %s into %s\n", split_names[split], g_o.run, dir);
+    if (!g_o.quiet) printf("rendering the %s views of %s into %s\n", split_names[split], g_o.run, dir);
     Run run;
     int rc = run_open(&run, g_o.run, g_o.data, g_o.device, 1 << split);
     if (rc) return rc;
