@@ -17,37 +17,36 @@ __kernel void composite_train(const uint R, __global const uint *restrict offs, 
                               const float dt, __global const float *restrict target, const float4 bg,
                               const float scale, __global float *restrict dlogit, __global float *restrict dsig,
                               __global float *restrict ray_err) {
+    /* scalar code: Oclgrind's uninitialised-value plugin crashes on float3 here */
     uint r = get_global_id(0);
     if (r >= R) return;
     uint q0 = offs[r], q1 = offs[r + 1];
-    float T = 1.0f;
-    float3 C = (float3)(0.0f);
+    float T = 1.0f, C0 = 0.0f, C1 = 0.0f, C2 = 0.0f;
     for (uint q = q0; q < q1; q++) {
         float sigma = exp(fmin(raw[q], 80.0f));
-        float a = 1.0f - exp(-sigma * dt);
-        float3 c = (float3)(rgb[q], rgb[ld + q], rgb[2 * ld + q]);
-        C += (T * a) * c;
+        float a = 1.0f - exp(-sigma * dt), w = T * a;
+        C0 += w * rgb[q];
+        C1 += w * rgb[ld + q];
+        C2 += w * rgb[2 * ld + q];
         T *= 1.0f - a;
     }
-    C += T * bg.xyz;
-    float3 err = C - (float3)(target[3 * r], target[3 * r + 1], target[3 * r + 2]);
-    ray_err[r] = err.x * err.x + err.y * err.y + err.z * err.z;
-    float3 g = scale * err;
-    float3 P = (float3)(0.0f);
+    C0 += T * bg.x; C1 += T * bg.y; C2 += T * bg.z;
+    float e0 = C0 - target[3 * r], e1 = C1 - target[3 * r + 1], e2 = C2 - target[3 * r + 2];
+    ray_err[r] = e0 * e0 + e1 * e1 + e2 * e2;
+    float g0 = scale * e0, g1 = scale * e1, g2 = scale * e2;
+    float P0 = 0.0f, P1 = 0.0f, P2 = 0.0f;
     T = 1.0f;
     for (uint q = q0; q < q1; q++) {
         float rq = raw[q];
         float sigma = exp(fmin(rq, 80.0f));
-        float a = 1.0f - exp(-sigma * dt);
-        float3 c = (float3)(rgb[q], rgb[ld + q], rgb[2 * ld + q]);
-        float w = T * a;
-        P += w * c;
-        float Tn = T * (1.0f - a);
-        float3 dl = w * g * c * (1.0f - c);
-        dlogit[q] = dl.x; dlogit[ld + q] = dl.y; dlogit[2 * ld + q] = dl.z;
-        float3 dc = Tn * c - (C - P);
-        float ds = dt * (g.x * dc.x + g.y * dc.y + g.z * dc.z);
-        dsig[q] = ds * exp(clamp(rq, -15.0f, 15.0f));
+        float a = 1.0f - exp(-sigma * dt), w = T * a, Tn = T * (1.0f - a);
+        float c0 = rgb[q], c1 = rgb[ld + q], c2 = rgb[2 * ld + q];
+        P0 += w * c0; P1 += w * c1; P2 += w * c2;
+        dlogit[q] = w * g0 * c0 * (1.0f - c0);
+        dlogit[ld + q] = w * g1 * c1 * (1.0f - c1);
+        dlogit[2 * ld + q] = w * g2 * c2 * (1.0f - c2);
+        float ds = g0 * (Tn * c0 - (C0 - P0)) + g1 * (Tn * c1 - (C1 - P1)) + g2 * (Tn * c2 - (C2 - P2));
+        dsig[q] = dt * ds * exp(clamp(rq, -15.0f, 15.0f));
         T = Tn;
     }
 }
@@ -63,19 +62,20 @@ __kernel void composite_render(const uint R, const uint ray_base, __global const
     if (r >= R) return;
     uint ray = ray_base + r;
     float dl = sqrt(d[3 * ray] * d[3 * ray] + d[3 * ray + 1] * d[3 * ray + 1] + d[3 * ray + 2] * d[3 * ray + 2]);
-    float T = 1.0f, D = 0.0f, A = 0.0f;
-    float3 C = (float3)(0.0f);
+    float T = 1.0f, D = 0.0f, A = 0.0f, C0 = 0.0f, C1 = 0.0f, C2 = 0.0f;
     for (uint q = offs[r]; q < offs[r + 1]; q++) {
         float sigma = exp(fmin(raw[q], 80.0f));
-        float a = 1.0f - exp(-sigma * dt);
-        float w = T * a;
-        C += w * (float3)(rgb[q], rgb[ld + q], rgb[2 * ld + q]);
+        float a = 1.0f - exp(-sigma * dt), w = T * a;
+        C0 += w * rgb[q];
+        C1 += w * rgb[ld + q];
+        C2 += w * rgb[2 * ld + q];
         D += w * (samp_s[q] / dl);
         A += w;
         T *= 1.0f - a;
     }
-    C += T * bg.xyz;
-    out_rgb[3 * ray] = C.x; out_rgb[3 * ray + 1] = C.y; out_rgb[3 * ray + 2] = C.z;
+    out_rgb[3 * ray] = C0 + T * bg.x;
+    out_rgb[3 * ray + 1] = C1 + T * bg.y;
+    out_rgb[3 * ray + 2] = C2 + T * bg.z;
     out_depth[ray] = D;
     out_acc[ray] = A;
     out_disp[ray] = 1.0f / fmax(1e-10f, D / fmax(A, 1e-10f));
@@ -116,14 +116,16 @@ __kernel void composite_round(const uint n, __global const uint *restrict alive,
     uint r = alive[i];
     float dl = sqrt(d[3 * r] * d[3 * r] + d[3 * r + 1] * d[3 * r + 1] + d[3 * r + 2] * d[3 * r + 2]);
     float t = T[r], D = acc_d[r], A = acc_a[r];
-    float3 C = (float3)(acc_rgb[3 * r], acc_rgb[3 * r + 1], acc_rgb[3 * r + 2]);
+    float C0 = acc_rgb[3 * r], C1 = acc_rgb[3 * r + 1], C2 = acc_rgb[3 * r + 2];
     uint nl = live[r], done = 0;
     for (uint q = offs[i]; q < offs[i + 1]; q++) {
         if (t < thresh || nl >= cap) { done = 1; break; }
         float sigma = exp(fmin(raw[q], 80.0f));
         float a = 1.0f - exp(-sigma * dt);
         float w = t * a;
-        C += w * (float3)(rgb[q], rgb[ld + q], rgb[2 * ld + q]);
+        C0 += w * rgb[q];
+        C1 += w * rgb[ld + q];
+        C2 += w * rgb[2 * ld + q];
         D += w * (samp_s[q] / dl);
         A += w;
         t *= 1.0f - a;
@@ -131,7 +133,7 @@ __kernel void composite_round(const uint n, __global const uint *restrict alive,
     }
     if (kpos[r] == 0xffffffffu || t < thresh || nl >= cap) done = 1;
     T[r] = t; acc_d[r] = D; acc_a[r] = A; live[r] = nl;
-    acc_rgb[3 * r] = C.x; acc_rgb[3 * r + 1] = C.y; acc_rgb[3 * r + 2] = C.z;
+    acc_rgb[3 * r] = C0; acc_rgb[3 * r + 1] = C1; acc_rgb[3 * r + 2] = C2;
     flag[i] = done ? 0u : 1u;
 }
 

@@ -56,6 +56,13 @@ __kernel void scan_final(const uint n, __global const uint *restrict in, __globa
     if (i1 == n) out[n] = s;
 }
 
+// p[first + i] = v for i < n (a kernel rather than clEnqueueFillBuffer, whose
+// fills Oclgrind's uninitialised-value tracking mishandles)
+__kernel void fill_u32(const uint n, const uint v, __global uint *restrict p, const uint first) {
+    uint i = get_global_id(0);
+    if (i < n) p[first + i] = v;
+}
+
 // out[offs[i]] = in[i] where flag[i] (in: NULL-free list; offs from the scan of flag)
 __kernel void compact_u32(const uint n, __global const uint *restrict flag, __global const uint *restrict offs,
                           __global const uint *restrict in, __global uint *restrict out) {

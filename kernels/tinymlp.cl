@@ -41,21 +41,31 @@ typedef int4 vi;
 #define LANES ((int4)(0, 1, 2, 3))
 #define VLD(p) (*(__global const vf *)(p))
 #define VST(v, p) (*(__global vf *)(p) = (v))
-inline float vsum(vf v) { float2 a = v.lo + v.hi; return a.x + a.y; }
+inline float vsum(vf v) { float t[4]; vstore4(v, 0, t); return ((t[0] + t[1]) + t[2]) + t[3]; }
 #elif VW == 8
 typedef float8 vf;
 typedef int8 vi;
 #define LANES ((int8)(0, 1, 2, 3, 4, 5, 6, 7))
 #define VLD(p) (*(__global const vf *)(p))
 #define VST(v, p) (*(__global vf *)(p) = (v))
-inline float vsum(vf v) { float4 a = v.lo + v.hi; float2 b = a.lo + a.hi; return b.x + b.y; }
+inline float vsum(vf v) {
+    float t[8], s = 0.0f;
+    vstore8(v, 0, t);
+    for (int i = 0; i < 8; i++) s += t[i];
+    return s;
+}
 #elif VW == 16
 typedef float16 vf;
 typedef int16 vi;
 #define LANES ((int16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15))
 #define VLD(p) (*(__global const vf *)(p))
 #define VST(v, p) (*(__global vf *)(p) = (v))
-inline float vsum(vf v) { float8 a = v.lo + v.hi; float4 b = a.lo + a.hi; float2 c = b.lo + b.hi; return c.x + c.y; }
+inline float vsum(vf v) { /* lanes in order (swizzles of float16 crash Oclgrind) */
+    float t[16], s = 0.0f;
+    vstore16(v, 0, t);
+    for (int i = 0; i < 16; i++) s += t[i];
+    return s;
+}
 #else
 #error "VW must be 1, 4, 8 or 16"
 #endif

@@ -11,6 +11,13 @@
 #include "ref/ngp_ref.h"
 #include "util/util.h"
 
+/* Zeroes a buffer by a write from the host (Oclgrind mistracks clEnqueueFillBuffer). */
+static void zero_buf(Clx *c, cl_mem m, size_t bytes) {
+    void *z = calloc(bytes ? bytes : 1, 1);
+    clx_write(c, m, z, bytes);
+    free(z);
+}
+
 typedef struct Case {
     NgpGrid g;
     int N, ld;
@@ -79,7 +86,7 @@ static void test_forward(void **state) {
     memcpy(tb + off, t.table, nt * 4);
     cl_mem tab = clx_alloc_copy(c, tb, (nt + off) * 4);
     cl_mem enc = clx_alloc(c, ne * 4);
-    clx_fill0(c, enc, ne * 4);
+    zero_buf(c, enc, ne * 4);
     ngp_hash_fwd(&o, t.N, t.ld, x, dp(tab, off), enc);
     float *got = malloc(ne * 4), *ref = calloc(ne, 4);
     clx_read(c, enc, got, ne * 4);
@@ -111,7 +118,7 @@ static void check_backward(Case *t, int mode, const double *gref) {
     cl_mem gt = clx_alloc(c, (nt + off) * 4);
     float *got = malloc(nt * 4), *again = malloc(nt * 4), *ref = malloc(nt * 4);
     for (int run = 0; run < 2; run++) {
-        clx_fill0(c, gt, (nt + off) * 4);
+        zero_buf(c, gt, (nt + off) * 4);
         ngp_hash_bwd(&o, t->N, t->ld, x, de, dp(gt, off));
         clx_read_at(c, gt, off * 4, run ? again : got, nt * 4);
     }
@@ -135,7 +142,7 @@ static void test_backward(void **state) {
 
     /* finite differences of L = sum denc * enc(table) in double, on entries touched
      * by sample 2 at every level (and one untouched: 0) */
-    double *td = to_d(t.table, nt), *enc = malloc(ne * sizeof(double));
+    double *td = to_d(t.table, nt), *enc = calloc(ne, sizeof(double)); /* padding rows stay 0 */
     double h = 1e-3, worst = 0;
     for (int l = 0; l < t.g.L; l++) {
         size_t i = 2 * (size_t)t.g.off[l] + (size_t)(l % 2);
@@ -171,7 +178,7 @@ static void test_backward_speed(void **state) {
     cl_mem x = clx_alloc_copy(c, t.x01, (size_t)3 * t.ld * 4);
     cl_mem de = clx_alloc_copy(c, t.denc, ne * 4);
     cl_mem gt = clx_alloc(c, nt * 4), enc = clx_alloc(c, ne * 4);
-    clx_fill0(c, gt, nt * 4);
+    zero_buf(c, gt, nt * 4);
     for (int mode = NGP_BWD_OWNER; mode <= NGP_BWD_ATOMIC; mode++) {
         if (mode == NGP_BWD_ATOMIC && !ngp_has_int64_atomics(c)) break;
         NgpOps o;

@@ -12,6 +12,13 @@
 #include "ref/ngp_ref.h"
 #include "util/util.h"
 
+/* Zeroes a buffer by a write from the host (Oclgrind mistracks clEnqueueFillBuffer). */
+static void zero_buf(Clx *c, cl_mem m, size_t bytes) {
+    void *z = calloc(bytes ? bytes : 1, 1);
+    clx_write(c, m, z, bytes);
+    free(z);
+}
+
 static NgpOps *ops(void) {
     static NgpOps o;
     static int ready;
@@ -77,7 +84,7 @@ static void test_composite_train(void **state) {
     cl_mem bo = clx_alloc_copy(c, t.offs, ((size_t)t.R + 1) * 4), braw = clx_alloc_copy(c, t.raw, L * 4);
     cl_mem brgb = clx_alloc_copy(c, t.rgb, L * 12), btg = clx_alloc_copy(c, t.target, (size_t)t.R * 12);
     cl_mem bdl = clx_alloc(c, L * 12), bds = clx_alloc(c, L * 4), berr = clx_alloc(c, (size_t)t.R * 4);
-    clx_fill0(c, bdl, L * 12); clx_fill0(c, bds, L * 4);
+    zero_buf(c, bdl, L * 12); zero_buf(c, bds, L * 4);
     ngp_composite_train(ops(), t.R, bo, t.ld, braw, brgb, dt, btg, bg, scale, bdl, bds, berr);
     float *dl = malloc(L * 12), *ds = malloc(L * 4), *err = malloc((size_t)t.R * 4);
     clx_read(c, bdl, dl, L * 12); clx_read(c, bds, ds, L * 4); clx_read(c, berr, err, (size_t)t.R * 4);
@@ -105,7 +112,8 @@ static void test_composite_train(void **state) {
         }
     }
     assert_true(th_allclose("ray squared error", err, rerr, (size_t)t.R, 1e-6, 1e-4));
-    assert_true(th_allclose("d raw", ds, rds, (size_t)t.M, 1e-8, 2e-3));
+    /* C - P cancels: absolute slack of 1e-7 (the values are up to about 1e-2) */
+    assert_true(th_allclose("d raw", ds, rds, (size_t)t.M, 1e-7, 2e-3));
     assert_true(th_allclose("d logit", gdl, rdl, (size_t)t.M * 3, 1e-8, 1e-3));
 
     /* the reference against central differences of L = sum_k dC_k C_k (double) */
@@ -165,7 +173,7 @@ static void test_composite_render(void **state) {
     cl_mem braw = clx_alloc_copy(c, raw, L * 4), brgb = clx_alloc_copy(c, rgb, L * 12), bs = clx_alloc_copy(c, s, L * 4);
     cl_mem bd = clx_alloc_copy(c, t.d, (size_t)Rall * 12);
     cl_mem out[4];
-    for (int i = 0; i < 4; i++) { out[i] = clx_alloc(c, (size_t)Rall * 12); clx_fill0(c, out[i], (size_t)Rall * 12); }
+    for (int i = 0; i < 4; i++) { out[i] = clx_alloc(c, (size_t)Rall * 12); zero_buf(c, out[i], (size_t)Rall * 12); }
     ngp_composite_render(ops(), R, base, bo, t.ld, braw, brgb, bs, dt, bd, bg, out[0], out[1], out[2], out[3]);
     float *g[4], *ref[4];
     for (int i = 0; i < 4; i++) {

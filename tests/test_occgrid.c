@@ -12,6 +12,13 @@
 #include "ref/ngp_ref.h"
 #include "util/util.h"
 
+/* Zeroes a buffer by a write from the host (Oclgrind mistracks clEnqueueFillBuffer). */
+static void zero_buf(Clx *c, cl_mem m, size_t bytes) {
+    void *z = calloc(bytes ? bytes : 1, 1);
+    clx_write(c, m, z, bytes);
+    free(z);
+}
+
 static NgpOps *ops(void) {
     static NgpOps o;
     static int ready;
@@ -54,7 +61,7 @@ static void test_scan_compact(void **state) {
             uint32_t *ids = malloc((size_t)n * 4);
             for (int i = 0; i < n; i++) ids[i] = (uint32_t)(3 * i + 1);
             cl_mem bid = clx_alloc_copy(c, ids, (size_t)n * 4), bc = clx_alloc(c, (size_t)n * 4);
-            clx_fill0(c, bc, (size_t)n * 4);
+            zero_buf(c, bc, (size_t)n * 4);
             ngp_scan(ops(), n, bf, bofs);
             uint32_t m = ngp_scan_total(ops(), n, bofs);
             ngp_compact(ops(), n, bf, bofs, bid, bc);
@@ -203,8 +210,8 @@ static void test_march(void **state) {
             ngp_march(ops(), &mp, n, bal, 0, bkp, bks, 3, 0, bcnt, NULL, NULL, NULL, NULL, 0);
             ngp_scan(ops(), n, bcnt, boff);
             uint32_t m = ngp_scan_total(ops(), n, boff);
-            if (!m) break;
             ngp_march(ops(), &mp, n, bal, 0, bkp, bks, 3, 1, boff, sr, sk, ss, sx, ld);
+            if (!m) break; /* the write pass above marked the rays that ended */
             clx_read(c, boff, off, ((size_t)n + 1) * 4);
             clx_read(c, sr, gr, m * 4); clx_read(c, sk, gk, m * 4);
             for (int i = 0; i < n; i++) {
@@ -225,10 +232,10 @@ static void test_march(void **state) {
 
         /* slots: 5 per ray from step 0, then compacted: the first 5 samples of each ray */
         int S = 5, qld = (int)ngp_ld((size_t)n * S);
-        clx_fill0(c, bkp, (size_t)R * 4);
+        zero_buf(c, bkp, (size_t)R * 4);
         cl_mem qr = clx_alloc(c, (size_t)qld * 4), qk = clx_alloc(c, (size_t)qld * 4), qs = clx_alloc(c, (size_t)qld * 4);
         cl_mem qx = clx_alloc(c, (size_t)qld * 12);
-        clx_fill0(c, qx, (size_t)qld * 12);
+        zero_buf(c, qx, (size_t)qld * 12);
         ngp_march(ops(), &mp, n, bal, 0, bkp, bks, S, 2, bcnt, qr, qk, qs, qx, qld);
         ngp_scan(ops(), n, bcnt, boff);
         uint32_t m5 = ngp_scan_total(ops(), n, boff);
@@ -292,7 +299,7 @@ static void test_absorb(void **state) {
     cl_mem bsk = clx_alloc_copy(c, sk, ((size_t)M + 1) * 4), braw = clx_alloc_copy(c, raw, ((size_t)M + 1) * 4);
     cl_mem bkp = clx_alloc_copy(c, kpos, (size_t)R * 4), bT = clx_alloc_copy(c, T, (size_t)R * 4);
     cl_mem bl = clx_alloc_copy(c, live, (size_t)R * 4), bks = clx_alloc(c, (size_t)R * 4), bfl = clx_alloc(c, (size_t)R * 4);
-    clx_fill0(c, bks, (size_t)R * 4);
+    zero_buf(c, bks, (size_t)R * 4);
     ngp_absorb(ops(), R, ba, bo, 0, bsk, braw, dt, thresh, cap, bkp, bT, bl, bks, bfl);
     float *gT = malloc((size_t)R * 4);
     uint32_t *gl = malloc((size_t)R * 4), *gks = malloc((size_t)R * 4), *gf = malloc((size_t)R * 4);
@@ -330,7 +337,7 @@ static void test_absorb(void **state) {
     cl_mem braw2 = clx_alloc_copy(c, raw2, (size_t)R * S * 4);
     clx_write(c, bT, T, (size_t)R * 4);
     clx_write(c, bl, live, (size_t)R * 4);
-    clx_fill0(c, bks, (size_t)R * 4);
+    zero_buf(c, bks, (size_t)R * 4);
     ngp_absorb(ops(), R, ba, bc, S, bsk2, braw2, dt, thresh, cap, bkp, bT, bl, bks, bfl);
     clx_read(c, bT, gT2, (size_t)R * 4); clx_read(c, bl, gl2, (size_t)R * 4);
     clx_read(c, bks, gks2, (size_t)R * 4); clx_read(c, bfl, gf2, (size_t)R * 4);
@@ -356,7 +363,7 @@ static void test_occupancy_update(void **state) {
     /* points: every cell (mode 0), then random (mode 1) and occupied-list (mode 2) picks */
     int ld = (int)ngp_ld((size_t)nc);
     cl_mem cell = clx_alloc(c, (size_t)ld * 4), x = clx_alloc(c, (size_t)ld * 12);
-    clx_fill0(c, x, (size_t)ld * 12);
+    zero_buf(c, x, (size_t)ld * 12);
     ngp_occ_points(ops(), nc, 0, 0, 1, 2, G, NULL, NULL, cell, x, ld);
     uint32_t *gc = malloc((size_t)ld * 4);
     float *gx = malloc((size_t)ld * 12);
@@ -383,7 +390,7 @@ static void test_occupancy_update(void **state) {
     for (int i = 0; i < nc; i++) occ[i] = cn_rng_uniform(8, 2, (uint32_t)i) * 0.02f;
     cl_mem bcell = clx_alloc_copy(c, cells, (size_t)n * 4), braw = clx_alloc_copy(c, raw, (size_t)n * 4);
     cl_mem bocc = clx_alloc_copy(c, occ, (size_t)nc * 4), btmp = clx_alloc(c, (size_t)nc * 4);
-    clx_fill0(c, btmp, (size_t)nc * 4);
+    zero_buf(c, btmp, (size_t)nc * 4);
     ngp_occ_splat(ops(), n, bcell, braw, dt, btmp);
     ngp_occ_ema(ops(), nc, bocc, btmp, decay);
     for (int i = 0; i < nc; i++) ref[i] = occ[i] * decay;
@@ -422,7 +429,7 @@ static void test_occupancy_update(void **state) {
     clx_read(c, cell, gc, 1000 < nc ? 4000 : (size_t)nc * 4);
     for (int i = 0; i < (1000 < nc ? 1000 : nc); i++) assert_true((rbits[gc[i] >> 5] >> (gc[i] & 31)) & 1);
     /* an empty grid (sum 0) marks every cell */
-    clx_fill0(c, bocc, (size_t)nc * 4);
+    zero_buf(c, bocc, (size_t)nc * 4);
     ngp_fsum(ops(), nc, bocc, bsum_b, bsum);
     ngp_occ_bits(ops(), nc, bocc, bsum, 0.01f, bbits, bw);
     clx_read(c, bbits, bits, (size_t)nw * 4);

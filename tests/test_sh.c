@@ -11,6 +11,13 @@
 #include "ref/ngp_ref.h"
 #include "util/util.h"
 
+/* Zeroes a buffer by a write from the host (Oclgrind mistracks clEnqueueFillBuffer). */
+static void zero_buf(Clx *c, cl_mem m, size_t bytes) {
+    void *z = calloc(bytes ? bytes : 1, 1);
+    clx_write(c, m, z, bytes);
+    free(z);
+}
+
 static void unit_dirs(float *vd, int R, uint32_t seed) {
     th_fill_uniform(vd, (size_t)R * 3, seed, -1, 1);
     for (int r = 0; r < R; r++) {
@@ -53,7 +60,7 @@ static void test_sh_kernel(void **state) {
     size_t rows = (size_t)row0 + 16;
     cl_mem bvd = clx_alloc_copy(c, vd, (size_t)R * 12), bid = clx_alloc_copy(c, ids, (size_t)N * 4);
     cl_mem out = clx_alloc(c, rows * ld * 4);
-    clx_fill0(c, out, rows * ld * 4);
+    zero_buf(c, out, rows * ld * 4);
     float *got = malloc(rows * ld * 4), *a = malloc((size_t)N * 16 * 4), *b = malloc((size_t)N * 16 * 4);
     for (int mode = 0; mode < 2; mode++) { /* 0: through ray ids; 1: sample n of ray ray_base + n */
         int n_s = mode ? R - 3 : N, base = 3;

@@ -12,6 +12,13 @@
 #include "ref/ngp_ref.h"
 #include "util/util.h"
 
+/* Zeroes a buffer by a write from the host (Oclgrind mistracks clEnqueueFillBuffer). */
+static void zero_buf(Clx *c, cl_mem m, size_t bytes) {
+    void *z = calloc(bytes ? bytes : 1, 1);
+    clx_write(c, m, z, bytes);
+    free(z);
+}
+
 #define H NGP_HID
 
 typedef struct Nets {
@@ -99,8 +106,12 @@ static void check_nets(int vw) {
     cl_mem b_grad = clx_alloc(c, t.np * f);
     cl_mem all[] = {b_hid, b_cin, b_h1, b_h2, b_rgb, b_dh1, b_dh2, b_dgeo, b_dhid, b_denc, b_grad};
     size_t sizes[] = {H * L, 32 * L, H * L, H * L, 3 * L, H * L, H * L, 16 * L, H * L, din * L, t.np};
-    for (int i = 0; i < 11; i++) clx_fill0(c, all[i], sizes[i] * f);
-    clx_write_at(c, b_cin, 16 * L * f, sh, 16 * L * f); /* SH rows 16..31 */
+    for (int i = 0; i < 11; i++) zero_buf(c, all[i], sizes[i] * f);
+    /* SH rows 16..31 (the whole buffer written: Oclgrind mistracks writes at an offset) */
+    float *cin0 = calloc(32 * L, f);
+    memcpy(cin0 + 16 * L, sh, 16 * L * f);
+    clx_write(c, b_cin, cin0, 32 * L * f);
+    free(cin0);
 
     // forward
     ngp_dens_fwd(&o, N, ld, b_enc, P, &t.w, b_hid, b_cin);
@@ -119,7 +130,7 @@ static void check_nets(int vw) {
     float *grad = rd(c, b_grad, t.np);
     /* the log-density alone: row 0 of the density net, bit for bit */
     cl_mem b_sig = clx_alloc(c, L * f);
-    clx_fill0(c, b_sig, L * f);
+    zero_buf(c, b_sig, L * f);
     ngp_dens_sigma(&o, N, ld, b_enc, P, &t.w, b_sig);
     float *sig = rd(c, b_sig, L);
     for (int n = 0; n < N; n++) assert_true(fabsf(sig[n] - cin[n]) <= 1e-6f * (1 + fabsf(cin[n])));
@@ -172,7 +183,7 @@ static void check_nets(int vw) {
     assert_true(close_d("dW color.2", grad + t.w.c2, R_g + t.w.c2, 3 * H, gat, grt));
 
     /* the same weight gradients again: bit for bit */
-    clx_fill0(c, b_grad, t.np * f);
+    zero_buf(c, b_grad, t.np * f);
     ngp_wgrad(&o, N, ld, H, H, b_dh2, b_h1, dp(b_grad, t.w.c1));
     float *again = rd(c, b_grad, t.np);
     assert_memory_equal(again + t.w.c1, grad + t.w.c1, H * H * f);
@@ -252,9 +263,9 @@ static void test_speed(void **state) {
     size_t rows[12] = {32, H, 32, H, H, 3, 3, 1, H, H, 16, H};
     for (int i = 0; i < 12; i++) {
         bufs[i] = clx_alloc(c, rows[i] * L * f);
-        clx_fill0(c, bufs[i], rows[i] * L * f);
+        zero_buf(c, bufs[i], rows[i] * L * f);
     }
-    clx_fill0(c, G, t.np * f);
+    zero_buf(c, G, t.np * f);
     cl_mem enc = bufs[0], hid = bufs[1], cin = bufs[2], h1 = bufs[3], h2 = bufs[4], rgb = bufs[5], dl = bufs[6];
     cl_mem ds = bufs[7], dh1 = bufs[8], dh2 = bufs[9], dgeo = bufs[10], dhid = bufs[11];
     /* best of 3 after a warm-up, wall time and the process's CPU time (the machine

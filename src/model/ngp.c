@@ -78,15 +78,9 @@ static void mark(Clx *c, NgpImpl *I, int p) {
 // ---------------------------------------------------------------------------
 // buffers
 
-static cl_mem zalloc(Clx *c, size_t bytes) {
-    cl_mem m = clx_alloc(c, bytes ? bytes : 4);
-    clx_fill0(c, m, bytes ? bytes : 4);
-    return m;
-}
+static cl_mem zalloc(NgpImpl *I, size_t bytes) { return ngp_zalloc(&I->o, bytes); }
 
-static void fill_u32(Clx *c, cl_mem m, size_t first, size_t n, uint32_t v) {
-    if (n) CL_CHECK(clEnqueueFillBuffer(c->q, m, &v, 4, first * 4, n * 4, 0, NULL, NULL));
-}
+static void fill_u32(NgpImpl *I, cl_mem m, size_t first, size_t n, uint32_t v) { ngp_fill_u32(&I->o, m, first, n, v); }
 
 static void free_rays(Clx *c, NgpImpl *I) {
     cl_mem *r[] = {&I->iota, &I->kpos, &I->T, &I->live, &I->kstop, &I->flag, &I->alive[0], &I->alive[1],
@@ -105,10 +99,10 @@ static void ensure_rays(Clx *c, NgpImpl *I, int R) {
     for (int i = 0; i < cap; i++) io[i] = (uint32_t)i;
     I->iota = clx_alloc_copy(c, io, b);
     free(io);
-    I->kpos = zalloc(c, b); I->T = zalloc(c, b); I->live = zalloc(c, b); I->kstop = zalloc(c, b);
-    I->flag = zalloc(c, b); I->alive[0] = zalloc(c, b); I->alive[1] = zalloc(c, b);
-    I->cnt = zalloc(c, b1); I->offs = zalloc(c, b1); I->ray_err = zalloc(c, b);
-    I->acc_rgb = zalloc(c, 3 * b); I->acc_d = zalloc(c, b); I->acc_a = zalloc(c, b);
+    I->kpos = zalloc(I, b); I->T = zalloc(I, b); I->live = zalloc(I, b); I->kstop = zalloc(I, b);
+    I->flag = zalloc(I, b); I->alive[0] = zalloc(I, b); I->alive[1] = zalloc(I, b);
+    I->cnt = zalloc(I, b1); I->offs = zalloc(I, b1); I->ray_err = zalloc(I, b);
+    I->acc_rgb = zalloc(I, 3 * b); I->acc_d = zalloc(I, b); I->acc_a = zalloc(I, b);
     I->h_live = cn_malloc(b);
     I->h_offs = cn_malloc(b1);
     I->rcap = cap;
@@ -133,7 +127,7 @@ static void store_reserve(Clx *c, NgpImpl *I, size_t need) {
     cl_mem *q[] = {&I->st_ray, &I->st_k, &I->st_s, &I->st_j, &I->st_x, &I->st_enc, &I->st_raw};
     size_t rows[] = {1, 1, 1, 1, 3, nenc, 1}, used = I->st_used, old = (size_t)I->stld;
     for (int i = 0; i < 7; i++) {
-        cl_mem nw = zalloc(c, rows[i] * ld * 4);
+        cl_mem nw = zalloc(I, rows[i] * ld * 4);
         if (*q[i] && used)
             for (size_t r = 0; r < rows[i]; r++) clx_copy_region(c, nw, r * ld * 4, *q[i], r * old * 4, used * 4);
         clx_free(c, *q[i]);
@@ -155,7 +149,7 @@ static void ensure_slots(Clx *c, NgpImpl *I, size_t n) {
     size_t cap = n < 4096 ? 4096 : n + n / 8, ld = ngp_ld(cap);
     I->qcap = ngp_pad(cap);
     I->qld = (int)ld;
-    I->q_ray = zalloc(c, ld * 4); I->q_k = zalloc(c, ld * 4); I->q_s = zalloc(c, ld * 4); I->q_x = zalloc(c, 3 * ld * 4);
+    I->q_ray = zalloc(I, ld * 4); I->q_k = zalloc(I, ld * 4); I->q_s = zalloc(I, ld * 4); I->q_x = zalloc(I, 3 * ld * 4);
 }
 
 /* Sample arrays for n samples, with the training-only ones (activations and
@@ -169,14 +163,14 @@ static void ensure_samples(Clx *c, NgpImpl *I, size_t n, int train) {
     size_t ld = ngp_ld(cap), f = 4, L2 = (size_t)2 * I->o.g.L;
     I->scap = ngp_pad(cap);
     I->ld = (int)ld;
-    I->s_ray = zalloc(c, ld * f); I->s_k = zalloc(c, ld * f); I->s_s = zalloc(c, ld * f); I->cell = zalloc(c, ld * f);
-    I->x01 = zalloc(c, 3 * ld * f); I->enc = zalloc(c, L2 * ld * f); I->cin = zalloc(c, NGP_CIN * ld * f);
-    I->rgb = zalloc(c, 3 * ld * f);
+    I->s_ray = zalloc(I, ld * f); I->s_k = zalloc(I, ld * f); I->s_s = zalloc(I, ld * f); I->cell = zalloc(I, ld * f);
+    I->x01 = zalloc(I, 3 * ld * f); I->enc = zalloc(I, L2 * ld * f); I->cin = zalloc(I, NGP_CIN * ld * f);
+    I->rgb = zalloc(I, 3 * ld * f);
     if (!train) return;
-    I->hid = zalloc(c, NGP_HID * ld * f); I->h1 = zalloc(c, NGP_HID * ld * f); I->h2 = zalloc(c, NGP_HID * ld * f);
-    I->dlogit = zalloc(c, 3 * ld * f); I->dsig = zalloc(c, ld * f);
-    I->dh1 = zalloc(c, NGP_HID * ld * f); I->dh2 = zalloc(c, NGP_HID * ld * f); I->dgeo = zalloc(c, 16 * ld * f);
-    I->dhid = zalloc(c, NGP_HID * ld * f); I->denc = zalloc(c, L2 * ld * f);
+    I->hid = zalloc(I, NGP_HID * ld * f); I->h1 = zalloc(I, NGP_HID * ld * f); I->h2 = zalloc(I, NGP_HID * ld * f);
+    I->dlogit = zalloc(I, 3 * ld * f); I->dsig = zalloc(I, ld * f);
+    I->dh1 = zalloc(I, NGP_HID * ld * f); I->dh2 = zalloc(I, NGP_HID * ld * f); I->dgeo = zalloc(I, 16 * ld * f);
+    I->dhid = zalloc(I, NGP_HID * ld * f); I->denc = zalloc(I, L2 * ld * f);
 }
 
 // ---------------------------------------------------------------------------
@@ -264,10 +258,10 @@ static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint
     float one = 1.0f;
     uint32_t one_bits;
     memcpy(&one_bits, &one, 4);
-    fill_u32(c, I->kpos, (size_t)r0, (size_t)n, 0);
-    fill_u32(c, I->T, (size_t)r0, (size_t)n, one_bits);
-    fill_u32(c, I->live, (size_t)r0, (size_t)n, 0);
-    fill_u32(c, I->kstop, (size_t)r0, (size_t)n, NGP_K_END);
+    fill_u32(I, I->kpos, (size_t)r0, (size_t)n, 0);
+    fill_u32(I, I->T, (size_t)r0, (size_t)n, one_bits);
+    fill_u32(I, I->live, (size_t)r0, (size_t)n, 0);
+    fill_u32(I, I->kstop, (size_t)r0, (size_t)n, NGP_K_END);
     clx_copy_region(c, I->alive[0], 0, I->iota, (size_t)r0 * 4, (size_t)n * 4);
     NgpMarch mp = march_args(m, b, jitter, stream);
     long evaluated = 0;
@@ -278,7 +272,7 @@ static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint
         if (store) {
             size_t base = ngp_pad(I->st_used);
             store_reserve(c, I, base + ngp_pad(M));
-            fill_u32(c, I->st_j, I->st_used, base - I->st_used, NGP_K_END); /* the gap is no sample */
+            fill_u32(I, I->st_j, I->st_used, base - I->st_used, NGP_K_END); /* the gap is no sample */
             ngp_march_at(&I->o, &mp, na, I->alive[cur], 0, I->kpos, NULL, K, 2, (int)base, I->cnt, I->st_ray, I->st_k,
                          I->st_s, I->st_x, I->stld);
             ngp_hash_fwd_at(&I->o, (int)base, (int)M, I->stld, I->st_x, dp(m->params, 0), I->st_enc);
@@ -436,12 +430,12 @@ static void render_rounds(Model *m, const RayBatch *b, int r0, int r1, RenderOut
     float one = 1.0f;
     uint32_t one_bits;
     memcpy(&one_bits, &one, 4);
-    fill_u32(c, I->kpos, (size_t)r0, (size_t)n, 0);
-    fill_u32(c, I->T, (size_t)r0, (size_t)n, one_bits);
-    fill_u32(c, I->live, (size_t)r0, (size_t)n, 0);
-    fill_u32(c, I->acc_rgb, 3 * (size_t)r0, 3 * (size_t)n, 0);
-    fill_u32(c, I->acc_d, (size_t)r0, (size_t)n, 0);
-    fill_u32(c, I->acc_a, (size_t)r0, (size_t)n, 0);
+    fill_u32(I, I->kpos, (size_t)r0, (size_t)n, 0);
+    fill_u32(I, I->T, (size_t)r0, (size_t)n, one_bits);
+    fill_u32(I, I->live, (size_t)r0, (size_t)n, 0);
+    fill_u32(I, I->acc_rgb, 3 * (size_t)r0, 3 * (size_t)n, 0);
+    fill_u32(I, I->acc_d, (size_t)r0, (size_t)n, 0);
+    fill_u32(I, I->acc_a, (size_t)r0, (size_t)n, 0);
     clx_copy_region(c, I->alive[0], 0, I->iota, (size_t)r0 * 4, (size_t)n * 4);
     NgpMarch mp = march_args(m, b, 0, 0);
     while (na > 0) {
@@ -646,16 +640,16 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
     for (int a = 0; a < 3; a++) I->bg[a] = cfg->white_bkgd ? 1.0f : 0.0f;
 
     size_t nc = (size_t)I->ncell;
-    I->occ = zalloc(c, nc * 4);
-    I->tmp = zalloc(c, nc * 4);
-    I->bits = zalloc(c, (size_t)I->nwords * 4);
-    I->wcnt = zalloc(c, (size_t)I->nwords * 4);
-    I->woffs = zalloc(c, ((size_t)I->nwords + 1) * 4);
-    I->list = zalloc(c, nc * 4);
-    I->nocc = zalloc(c, 4);
-    I->fsum_b = zalloc(c, (nc / 256 + 1) * 4);
-    I->fsum = zalloc(c, 4);
-    I->loss = zalloc(c, 4);
+    I->occ = zalloc(I, nc * 4);
+    I->tmp = zalloc(I, nc * 4);
+    I->bits = zalloc(I, (size_t)I->nwords * 4);
+    I->wcnt = zalloc(I, (size_t)I->nwords * 4);
+    I->woffs = zalloc(I, ((size_t)I->nwords + 1) * 4);
+    I->list = zalloc(I, nc * 4);
+    I->nocc = zalloc(I, 4);
+    I->fsum_b = zalloc(I, (nc / 256 + 1) * 4);
+    I->fsum = zalloc(I, 4);
+    I->loss = zalloc(I, 4);
     occ_sync(m);
     I->occ_synced = 0; /* re-read at the first step: a checkpoint may be loaded in between */
     I->live_per_ray = 256;

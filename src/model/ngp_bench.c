@@ -105,8 +105,8 @@ static void stage_rows(Clx *c, Bench *b, int quick) {
     for (size_t i = 0; i < nt; i++) tab[i] = (2 * cn_rng_uniform(4, 0, (uint32_t)i) - 1) * 1e-4f;
     cl_mem bx = clx_alloc_copy(c, x, 3 * L * 4), bt = clx_alloc_copy(c, tab, nt * 4), bg = clx_alloc(c, nt * 4);
     cl_mem enc = clx_alloc(c, 32 * L * 4);
-    clx_fill0(c, bg, nt * 4);
-    clx_fill0(c, enc, 32 * L * 4);
+    ngp_fill_u32(&o, bg, 0, nt, 0);
+    ngp_fill_u32(&o, enc, 0, 32 * L, 0);
     double t;
     char note[96];
     BEST(ngp_hash_fwd(&o, N, ld, bx, dp(bt, 0), enc), reps, t);
@@ -132,12 +132,12 @@ static void stage_rows(Clx *c, Bench *b, int quick) {
     for (size_t i = 0; i < np; i++) p[i] = (2 * cn_rng_uniform(5, 0, (uint32_t)i) - 1) * 0.2f;
     cl_mem P = clx_alloc_copy(c, p, np * 4), G = clx_alloc(c, np * 4);
     free(p);
-    clx_fill0(c, G, np * 4);
+    ngp_fill_u32(&o, G, 0, np, 0);
     size_t rows[] = {64, 32, 64, 64, 3, 3, 1, 64, 64, 16, 64, 32};
     cl_mem a[12];
     for (int i = 0; i < 12; i++) {
         a[i] = clx_alloc(c, rows[i] * L * 4);
-        clx_fill0(c, a[i], rows[i] * L * 4);
+        ngp_fill_u32(&o, a[i], 0, rows[i] * L, 0);
     }
     cl_mem hid = a[0], cin = a[1], h1 = a[2], h2 = a[3], rgb = a[4], dl = a[5], ds = a[6], dh1 = a[7], dh2 = a[8];
     cl_mem dgeo = a[9], dhid = a[10], denc = a[11];

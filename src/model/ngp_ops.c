@@ -46,9 +46,9 @@ void ngp_hyper_default(NgpHyper *h) {
     h->steps = 1024;
     h->max_samples = 1024;
     h->budget = 1 << 18;
-    h->round_budget = 1 << 16;
+    h->round_budget = 1 << 15;
     h->kmin = 4;
-    h->kmax = 32;
+    h->kmax = 16;
     h->chunk_a = 4096;
     h->occ_every = 16;
     h->occ_warmup = 256;
@@ -98,13 +98,8 @@ int ngp_ops_init(NgpOps *o, Clx *c, const NgpGrid *g, int bwd, int vw) {
     }
     o->lvl = clx_alloc_copy(c, lv, (size_t)g->L * 4 * sizeof(uint32_t));
     o->lscale = clx_alloc_copy(c, g->scale, (size_t)g->L * sizeof(float));
-    o->dummy = clx_alloc(c, 64);
-    clx_fill0(c, o->dummy, 64);
-    if (bwd == NGP_BWD_ATOMIC) {
-        size_t bytes = g->n_entries * 2 * sizeof(int64_t);
-        o->fx = clx_alloc(c, bytes);
-        clx_fill0(c, o->fx, bytes);
-    }
+    o->dummy = ngp_zalloc(o, 64);
+    if (bwd == NGP_BWD_ATOMIC) o->fx = ngp_zalloc(o, g->n_entries * 2 * sizeof(int64_t));
     return 0;
 }
 
@@ -130,15 +125,29 @@ static cl_kernel kget(NgpOps *o, cl_kernel *slot, const char *file, const char *
 #define KR(f, name) kget(o, &o->f, "ngp_render.cl", name)
 
 /* Grows a scratch buffer to at least `bytes` (contents not kept, zero-filled). */
-static void scratch(Clx *c, cl_mem *m, size_t *cap, size_t bytes) {
+static void scratch(NgpOps *o, cl_mem *m, size_t *cap, size_t bytes) {
     if (*m && *cap >= bytes) return;
-    clx_free(c, *m);
-    *cap = bytes < 256 ? 256 : bytes;
-    *m = clx_alloc(c, *cap);
-    clx_fill0(c, *m, *cap);
+    clx_free(o->c, *m);
+    *cap = bytes < 256 ? 256 : (bytes + 3) / 4 * 4;
+    *m = ngp_zalloc(o, *cap);
 }
 
 static cl_mem or_dummy(NgpOps *o, cl_mem m) { return m ? m : o->dummy; }
+
+void ngp_fill_u32(NgpOps *o, cl_mem m, size_t first, size_t n, uint32_t v) {
+    if (!n) return;
+    cl_kernel k = KO(fill_u32, "fill_u32");
+    cl_uint nn = (cl_uint)n, f = (cl_uint)first;
+    CLX_ARG(k, 0, nn); CLX_ARG(k, 1, v); CLX_ARG(k, 2, m); CLX_ARG(k, 3, f);
+    clx_run1(o->c, k, n, 64);
+}
+
+cl_mem ngp_zalloc(NgpOps *o, size_t bytes) {
+    if (bytes < 4) bytes = 4;
+    cl_mem m = clx_alloc(o->c, bytes);
+    ngp_fill_u32(o, m, 0, bytes / 4, 0);
+    return m;
+}
 
 // ---------------------------------------------------------------------------
 // encodings
@@ -259,7 +268,7 @@ void ngp_wgrad(NgpOps *o, int N, int ld, int M, int K, cl_mem A, cl_mem B, DevPt
     Clx *c = o->c;
     cl_uint n = padded(o, N), nr = (cl_uint)N, l = (cl_uint)ld, m = (cl_uint)M, kk = (cl_uint)K, ch = NGP_WCHUNK;
     cl_uint nch = (n + ch - 1) / ch, mk = m * kk;
-    scratch(c, &o->part, &o->part_cap, (size_t)nch * mk * sizeof(float));
+    scratch(o, &o->part, &o->part_cap, (size_t)nch * mk * sizeof(float));
     cl_kernel k = KM(wgrad, "wgrad");
     CLX_ARG(k, 0, n); CLX_ARG(k, 1, nr); CLX_ARG(k, 2, l); CLX_ARG(k, 3, m); CLX_ARG(k, 4, kk); CLX_ARG(k, 5, A);
     CLX_ARG(k, 6, B); CLX_ARG(k, 7, ch); CLX_ARG(k, 8, o->part);
@@ -279,16 +288,16 @@ void ngp_scan(NgpOps *o, int n, cl_mem in, cl_mem out) {
     Clx *c = o->c;
     cl_uint nn = (cl_uint)n, nb = (cl_uint)((n + SCAN_B - 1) / SCAN_B);
     if (nb == 0) nb = 1;
-    scratch(c, &o->scan_b, &o->scan_b_cap, ((size_t)nb + 1) * sizeof(uint32_t));
+    scratch(o, &o->scan_b, &o->scan_b_cap, ((size_t)nb + 1) * sizeof(uint32_t));
     cl_kernel k = KO(scan_blocks, "scan_blocks");
     CLX_ARG(k, 0, nn); CLX_ARG(k, 1, in); CLX_ARG(k, 2, o->scan_b);
-    clx_run1(c, k, nb, 0);
+    clx_run1(c, k, nb, 1);
     k = KO(scan_top, "scan_top");
     CLX_ARG(k, 0, nb); CLX_ARG(k, 1, o->scan_b);
     clx_run1(c, k, 1, 0);
     k = KO(scan_final, "scan_final");
     CLX_ARG(k, 0, nn); CLX_ARG(k, 1, in); CLX_ARG(k, 2, o->scan_b); CLX_ARG(k, 3, out);
-    clx_run1(c, k, nb, 0);
+    clx_run1(c, k, nb, 1);
 }
 
 uint32_t ngp_scan_total(NgpOps *o, int n, cl_mem out) {

@@ -104,7 +104,7 @@ typedef struct NgpOps {
     size_t part_cap;
     cl_kernel hash_fwd, hash_bwd_level, hash_bwd_atomic, hash_fx_flush, sh_fwd;
     cl_kernel dens_fwd, dens_sigma, dens_bwd, col_fwd, col_bwd, wgrad, wsum;
-    cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb, compact_slots, gather_live;
+    cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb, compact_slots, gather_live, fill_u32;
     cl_kernel occ_points, occ_splat, occ_ema, fsum_blocks, fsum_top, occ_bits, occ_list;
     cl_kernel comp_train, comp_render, comp_round, render_finish, adam;
     char hopt[96], mopt[96];      /* build options of hashgrid.cl and tinymlp.cl */
@@ -115,6 +115,10 @@ typedef struct NgpOps {
  * Returns 0, or CN_EINPUT (atomic backward asked for without int64 atomics). */
 int ngp_ops_init(NgpOps *o, Clx *c, const NgpGrid *g, int bwd, int vw);
 void ngp_ops_free(NgpOps *o);
+/* m[first .. first+n) = v as uint32 (a kernel: Oclgrind mistracks clEnqueueFillBuffer);
+ * ngp_zalloc: a zero-filled buffer. */
+void ngp_fill_u32(NgpOps *o, cl_mem m, size_t first, size_t n, uint32_t v);
+cl_mem ngp_zalloc(NgpOps *o, size_t bytes);
 /* Whether the device has cl_khr_int64_base_atomics. */
 int ngp_has_int64_atomics(Clx *c);
 static inline size_t ngp_pad(size_t n) { return (n + NGP_PAD - 1) / NGP_PAD * NGP_PAD; }
