@@ -402,6 +402,14 @@ void clx_read(Clx *c, cl_mem m, void *host, size_t bytes) { clx_read_at(c, m, 0,
 
 void clx_fill0(Clx *c, cl_mem m, size_t bytes) {
     if (!bytes) return;
+    if (c->is_oclgrind) {
+        /* Oclgrind 21.10 leaves clEnqueueFillBuffer's bytes marked uninitialised in its
+         * shadow memory (false reports on the first read): write zeros from the host. */
+        void *z = cn_calloc(1, bytes);
+        clx_write(c, m, z, bytes);
+        free(z);
+        return;
+    }
     cl_uint zero = 0;
     if (bytes % 4 == 0) {
         CL_CHECK(clEnqueueFillBuffer(c->q, m, &zero, 4, 0, bytes, 0, NULL, NULL));
