@@ -4,15 +4,19 @@
  *
  * A training step, all on the device (only sample counts and the loss come back):
  *  1. every occ_every steps, the occupancy grid update (every cell while warming up,
- *     then a quarter of the cells at random plus a quarter of the occupied ones);
- *  2. pass A (density only): rays march in rounds of a few occupied steps, absorb
- *     them into their transmittance, and stop below t_thresh: each ray's live sample
- *     count and stopping step. Rays go in chunks until the sample budget is full;
- *     the rays past it are left out of this step (instant-ngp's batch sizing);
- *  3. pass B: the live samples again, compacted (prefix sums), through the full
- *     network with activations kept; volume rendering, MSE and its gradient; the
- *     backward of both nets, the hash grid's scatter-add, and Adam.
- * Rendering is passes A and B without jitter and without the backward.
+ *     then ncell/occ_div cells at random plus as many picks among the occupied ones);
+ *  2. pass A (density only): rays march in rounds of a few occupied steps (slots of K
+ *     per ray), get their hash-grid features and log-density, and absorb them into
+ *     their transmittance until it falls below t_thresh. Every sample is kept in the
+ *     pass-A store with its index in its ray (or "not taken"). Rays go in chunks until
+ *     the sample budget is full; the rays past it are left out of this step
+ *     (instant-ngp's batch sizing);
+ *  3. pass B: the taken samples are gathered into per-ray segments (prefix sums: no
+ *     second march, no second hash lookup) and go through the rest of the network
+ *     with activations kept; volume rendering, MSE and its gradient; the backward of
+ *     both nets, the hash grid's scatter-add, and Adam.
+ * Rendering is the same without jitter and without the backward (two other renderers,
+ * NgpHyper.render_two_pass, serve as cross-checks).
  *
  * Parameter buffer: [hash table | 5 weight matrices | occupancy grid]; the first two
  * are trained; "state.occupancy" is only kept there so that checkpoints carry it (the
@@ -238,20 +242,31 @@ static void occ_update(Model *m, int step) {
 // ---------------------------------------------------------------------------
 // pass A: live samples per ray (density only, rounds of a few steps per ray)
 
-/* Steps per ray in a round: about round_budget samples in all, more per ray as rays
- * finish (the last ones take long strides, so there are few rounds). */
-static int round_k(const NgpImpl *I, int na) {
-    int K = I->h.round_budget / (na > 0 ? na : 1);
+/* Steps per ray in a round: about budget samples in all, more per ray as rays finish
+ * (the last ones take long strides, so there are few rounds). */
+static int round_k(const NgpImpl *I, long budget, int na) {
+    long K = budget / (na > 0 ? na : 1);
     if (K < I->h.kmin) K = I->h.kmin;
     if (K > I->h.kmax) K = I->h.kmax;
-    return K;
+    return (int)K;
+}
+
+/* The samples of a chunk's rounds: n rays times about half the live samples per ray
+ * (so most rays finish in two or three rounds, with little overshoot), at most
+ * round_budget. */
+static long round_budget(const NgpImpl *I, int n, double live_per_ray) {
+    double k = 0.5 * live_per_ray;
+    if (k < I->h.kmin) k = I->h.kmin;
+    double b = k * n;
+    return b < I->h.round_budget ? (long)b : (long)I->h.round_budget;
 }
 
 /* Rays [r0, r1) of b: live[r] and kstop[r]. Returns the samples evaluated. With
  * store, each round's samples (points, hash-grid features, densities and their index
  * in their ray, or K_END when not taken) are appended to the pass-A store for pass B;
  * else they are scratch. */
-static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint32_t stream, int store) {
+static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint32_t stream, int store,
+                   double live_per_ray) {
     NgpImpl *I = m->impl;
     Clx *c = m->c;
     int n = r1 - r0, cur = 0;
@@ -264,10 +279,10 @@ static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint
     fill_u32(I, I->kstop, (size_t)r0, (size_t)n, NGP_K_END);
     clx_copy_region(c, I->alive[0], 0, I->iota, (size_t)r0 * 4, (size_t)n * 4);
     NgpMarch mp = march_args(m, b, jitter, stream);
-    long evaluated = 0;
+    long evaluated = 0, rb = round_budget(I, n, live_per_ray);
     int na = n;
     while (na > 0) {
-        int K = round_k(I, na);
+        int K = round_k(I, rb, na);
         size_t M = (size_t)na * K;
         if (store) {
             size_t base = ngp_pad(I->st_used);
@@ -353,7 +368,7 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
         double want = (I->h.budget - live) / (I->live_per_ray > 1 ? I->live_per_ray : 1) * 1.05 + 32;
         int ch = want < I->h.chunk_a ? (int)want : I->h.chunk_a;
         int r1 = done + ch < R ? done + ch : R;
-        evaluated += pass_a(m, b, done, r1, 1, stream, 1);
+        evaluated += pass_a(m, b, done, r1, 1, stream, 1, I->live_per_ray);
         clx_read_at(c, I->live, (size_t)done * 4, I->h_live + done, (size_t)(r1 - done) * 4);
         long lc = 0;
         for (int r = done; r < r1; r++) lc += I->h_live[r];
@@ -438,8 +453,9 @@ static void render_rounds(Model *m, const RayBatch *b, int r0, int r1, RenderOut
     fill_u32(I, I->acc_a, (size_t)r0, (size_t)n, 0);
     clx_copy_region(c, I->alive[0], 0, I->iota, (size_t)r0 * 4, (size_t)n * 4);
     NgpMarch mp = march_args(m, b, 0, 0);
+    long rb = round_budget(I, n, I->live_render);
     while (na > 0) {
-        int K = round_k(I, na);
+        int K = round_k(I, rb, na);
         ensure_slots(c, I, (size_t)na * K);
         ngp_march(&I->o, &mp, na, I->alive[cur], 0, I->kpos, NULL, K, 2, I->cnt, I->q_ray, I->q_k, I->q_s, I->q_x,
                   I->qld);
@@ -467,7 +483,7 @@ static void render_rounds(Model *m, const RayBatch *b, int r0, int r1, RenderOut
 static void render_two_pass(Model *m, const RayBatch *b, int r0, int n, RenderOut *out) {
     NgpImpl *I = m->impl;
     Clx *c = m->c;
-    pass_a(m, b, r0, r0 + n, 0, 0, 0);
+    pass_a(m, b, r0, r0 + n, 0, 0, 0, I->live_render);
     clx_read_at(c, I->live, (size_t)r0 * 4, I->h_live, (size_t)n * 4);
     /* pass B in groups of rays within the sample budget (at least one ray) */
     for (int g0 = 0; g0 < n;) {
@@ -499,7 +515,7 @@ static void render_store(Model *m, const RayBatch *b, int r0, int r1, RenderOut 
         double want = I->h.budget / (I->live_render > 1 ? I->live_render : 1) + 64;
         int n = want < r1 - a ? (int)want : r1 - a;
         I->st_used = 0;
-        pass_a(m, b, a, a + n, 0, 0, 1);
+        pass_a(m, b, a, a + n, 0, 0, 1, I->live_render);
         clx_read_at(c, I->live, (size_t)a * 4, I->h_live, (size_t)n * 4);
         uint32_t N = 0;
         I->h_offs[0] = 0;

@@ -46,7 +46,7 @@ void ngp_hyper_default(NgpHyper *h) {
     h->steps = 1024;
     h->max_samples = 1024;
     h->budget = 1 << 18;
-    h->round_budget = 1 << 15;
+    h->round_budget = 1 << 17;
     h->kmin = 4;
     h->kmax = 16;
     h->chunk_a = 4096;

@@ -78,21 +78,9 @@ static int load_depth(Camera *c, int factor) {
     char *dot = strrchr(p, '.'), *slash = strrchr(p, '/');
     if (dot && (!slash || dot > slash)) *dot = 0;
     strcat(p, "_depth.exr");
-    if (!cn_file_exists(p)) return 0;
-    Image im, sm;
-    int rc = img_read(p, &im);
-    if (rc) return rc;
-    if (im.w != c->w * factor || im.h != c->h * factor) {
-        rc = cn_err(CN_EINPUT, "%s: depth is %dx%d, the image is %dx%d", p, im.w, im.h, c->w * factor, c->h * factor);
-        img_free(&im);
-        return rc;
-    }
-    if (factor > 1) {
-        rc = img_downscale(&im, factor, &sm);
-        img_free(&im);
-        if (rc) return rc;
-        im = sm;
-    }
+    Image im;
+    int rc = scene_read_depth(p, c, factor, &im);
+    if (rc) return rc == 1 ? 0 : rc;
     c->depth = cn_malloc(sizeof(float) * (size_t)c->w * c->h);
     for (size_t i = 0; i < (size_t)c->w * c->h; i++) c->depth[i] = im.px[i * im.c];
     img_free(&im);

@@ -160,21 +160,9 @@ static int load_depth(const Scene *s, Camera *c, const char *dir, int factor) {
     char rel[64], p[2048];
     snprintf(rel, sizeof rel, "depth_%05d.tiff", c->frame);
     cn_path_join(p, sizeof p, dir, rel);
-    if (!cn_file_exists(p)) return 0;
-    Image im, sm;
-    int rc = img_read(p, &im);
-    if (rc) return rc;
-    if (im.w != c->w * factor || im.h != c->h * factor) {
-        rc = cn_err(CN_EINPUT, "%s: depth is %dx%d, the image is %dx%d", p, im.w, im.h, c->w * factor, c->h * factor);
-        img_free(&im);
-        return rc;
-    }
-    if (factor > 1) {
-        rc = img_downscale(&im, factor, &sm);
-        img_free(&im);
-        if (rc) return rc;
-        im = sm;
-    }
+    Image im;
+    int rc = scene_read_depth(p, c, factor, &im);
+    if (rc) return rc == 1 ? 0 : rc;
     c->depth = cn_malloc(sizeof(float) * (size_t)c->w * c->h);
     const double *M = c->c2w_orig;
     for (int y = 0; y < c->h; y++)

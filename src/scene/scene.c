@@ -315,3 +315,23 @@ void scene_pack_cameras(const Scene *s, float *out) {
         memcpy(r + 27, s->box_max, sizeof s->box_max);
     }
 }
+
+int scene_read_depth(const char *path, const Camera *c, int factor, Image *out) {
+    if (!cn_file_exists(path)) return 1;
+    Image im, sm;
+    int rc = img_read(path, &im);
+    if (rc) return rc;
+    if (im.w != c->w * factor || im.h != c->h * factor) {
+        rc = cn_err(CN_EINPUT, "%s: depth is %dx%d, the image is %dx%d", path, im.w, im.h, c->w * factor, c->h * factor);
+        img_free(&im);
+        return rc;
+    }
+    if (factor > 1) {
+        rc = img_downscale(&im, factor, &sm);
+        img_free(&im);
+        if (rc) return rc;
+        im = sm;
+    }
+    *out = im;
+    return 0;
+}

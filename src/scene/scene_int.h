@@ -7,6 +7,7 @@
 
 #include <jansson.h>
 
+#include "../img/image.h"
 #include "scene.h"
 
 // --- JSON ----------------------------------------------------------------------
@@ -42,5 +43,9 @@ void scene_box_bounds(const float o[3], const float bmin[3], const float bmax[3]
 int scene_finish(Scene *s, const SceneOpts *o, int use_alpha);
 /* Should the images of split `split` be decoded? */
 int scene_wants_images(const SceneOpts *o, int split);
+/* Reads a depth image for camera c (file at full resolution, then box-averaged by
+ * factor): 1 when the file is absent (nothing read), 0 with *out filled (c->w x c->h),
+ * or CN_EINPUT naming the file. */
+int scene_read_depth(const char *path, const Camera *c, int factor, Image *out);
 
 #endif
