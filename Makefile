@@ -13,6 +13,8 @@ DEB_PACKAGES := build-essential pkg-config pocl-opencl-icd ocl-icd-opencl-dev op
 CC  ?= cc
 CXX ?= c++
 SANITIZE ?= 0
+# The Oclgrind pass runs with `make test`; the sanitizer run skips it unless NO_OCLGRIND=0.
+NO_OCLGRIND ?= $(SANITIZE)
 ifeq ($(SANITIZE),1)
 BUILD := build-san
 SANFLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
@@ -94,7 +96,7 @@ tests: $(BIN) $(TEST_BINS)
 
 test: deps
 	$(MAKE) tests
-	BUILD=$(BUILD) CLNERF_BIN=$(abspath $(BIN)) SANITIZE=$(SANITIZE) bash tests/run.sh
+	BUILD=$(BUILD) CLNERF_BIN=$(abspath $(BIN)) SANITIZE=$(SANITIZE) NO_OCLGRIND=$(NO_OCLGRIND) bash tests/run.sh
 
 demo: deps
 	$(MAKE) $(BIN)
