@@ -83,13 +83,16 @@ __kernel void composite_render(const uint R, const uint ray_base, __global const
 
 // ---------------------------------------------------------------------------
 // Adam (bias-corrected, PyTorch's form) over n parameters; zeroes g.
-// c1 = 1/(1 - b1^t), c2 = 1/(1 - b2^t).
-__kernel void ngp_adam(const uint n, __global float *restrict p, __global float *restrict g,
+// c1 = 1/(1 - b1^t), c2 = 1/(1 - b2^t). Parameters i < nsparse (the hash table) are
+// left alone, moments included, when their gradient is exactly 0 (tiny-cuda-nn's Adam
+// does the same for encoding parameters: a step only touches the entries it used).
+__kernel void ngp_adam(const uint n, const uint nsparse, __global float *restrict p, __global float *restrict g,
                        __global float *restrict m, __global float *restrict v, const float lr, const float b1,
                        const float b2, const float eps, const float c1, const float c2) {
     uint i = get_global_id(0);
     if (i >= n) return;
     float gi = g[i];
+    if (i < nsparse && gi == 0.0f) return;
     float mi = b1 * m[i] + (1.0f - b1) * gi;
     float vi = b2 * v[i] + (1.0f - b2) * gi * gi;
     m[i] = mi;

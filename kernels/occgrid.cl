@@ -261,7 +261,8 @@ __kernel void gather_live(const uint n, const uint ray_base, const uint nrays, c
  * occupied list (list[0..*nocc), uniform when empty). Writes cell[i] and a
  * uniformly jittered point of it into x01 (3 x ld). */
 __kernel void occ_points(const uint n, const uint mode, const uint base, const uint seed, const uint stream,
-                         const uint G, const uint lg, __global const uint *restrict list, __global const uint *restrict nocc,
+                         const uint G, const uint lg, __global const uint *restrict list,
+                         __global const uint *restrict nocc,
                          __global uint *restrict cell, __global float *restrict x01, const uint ld) {
     uint i = get_global_id(0);
     if (i >= n) return;

@@ -250,7 +250,8 @@ __kernel void col_bwd(const uint N, const uint nreal, const uint ld, __global co
 // (chunk c = samples [c*chunk, min(N, (c+1)*chunk)), chunk a multiple of VW; N a
 // multiple of VW; A's samples >= nreal count as zero). Global size (ceil(K/4),
 // ceil(M/4), chunks); a work-item owns a 4 x 4 tile.
-__kernel void wgrad(const uint N, const uint nreal, const uint ld, const uint M, const uint K, __global const float *restrict A,
+__kernel void wgrad(const uint N, const uint nreal, const uint ld, const uint M, const uint K,
+                    __global const float *restrict A,
                     __global const float *restrict B, const uint chunk, __global float *restrict part) {
     uint k0 = get_global_id(0) * 4, m0 = get_global_id(1) * 4, c = get_global_id(2);
     if (k0 >= K || m0 >= M) return;

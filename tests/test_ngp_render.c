@@ -214,10 +214,10 @@ static void test_adam(void **state) {
            bv = clx_alloc_copy(c, v, n * 4);
     for (int t = 1; t <= 3; t++) {
         th_fill_uniform(g, n, 10 + (uint32_t)t, -1e-3f, 1e-3f);
-        for (size_t i = 0; i < n; i += 97) g[i] = 0; /* untouched entries */
+        for (size_t i = 0; i < n; i += 97) g[i] = 0; /* untouched entries: skipped below n/2 */
         clx_write(c, bg, g, n * 4);
-        ngp_adam(ops(), n, bp, bg, bm, bv, 1e-2f, 0.9f, 0.99f, 1e-15f, t);
-        ref_ngp_adam(n, p, g, m, v, 1e-2f, 0.9f, 0.99f, 1e-15f, t);
+        ngp_adam(ops(), n, n / 2, bp, bg, bm, bv, 1e-2f, 0.9f, 0.99f, 1e-15f, t);
+        ref_ngp_adam(n, n / 2, p, g, m, v, 1e-2f, 0.9f, 0.99f, 1e-15f, t);
     }
     float *gp = malloc(n * 4), *gg = malloc(n * 4);
     clx_read(c, bp, gp, n * 4);

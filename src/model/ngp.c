@@ -153,7 +153,8 @@ static void ensure_slots(Clx *c, NgpImpl *I, size_t n) {
     size_t cap = n < 4096 ? 4096 : n + n / 8, ld = ngp_ld(cap);
     I->qcap = ngp_pad(cap);
     I->qld = (int)ld;
-    I->q_ray = zalloc(I, ld * 4); I->q_k = zalloc(I, ld * 4); I->q_s = zalloc(I, ld * 4); I->q_x = zalloc(I, 3 * ld * 4);
+    I->q_ray = zalloc(I, ld * 4); I->q_k = zalloc(I, ld * 4); I->q_s = zalloc(I, ld * 4);
+    I->q_x = zalloc(I, 3 * ld * 4);
 }
 
 /* Sample arrays for n samples, with the training-only ones (activations and
@@ -415,8 +416,8 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
         mark(c, I, NGP_T_HASHBWD);
     }
     m->adam_t++;
-    ngp_adam(&I->o, I->n_train, m->params, m->grads, m->adam_m, m->adam_v, (float)lr, (float)m->cfg.adam_beta1,
-             (float)m->cfg.adam_beta2, (float)m->cfg.adam_eps, m->adam_t);
+    ngp_adam(&I->o, I->n_train, m->tensors[0].n, m->params, m->grads, m->adam_m, m->adam_v, (float)lr,
+             (float)m->cfg.adam_beta1, (float)m->cfg.adam_beta2, (float)m->cfg.adam_eps, m->adam_t);
     float sum = 0;
     clx_read(c, I->loss, &sum, 4);
     mark(c, I, NGP_T_ADAM);
@@ -428,7 +429,8 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
         st->mse = sum / (3.0f * Rp);
         st->loss = st->mse;
         st->samples = (long)N + evaluated;
-        double fw = 2.0 * (NGP_HID * 2.0 * I->o.g.L + 16 * NGP_HID + NGP_HID * NGP_CIN + NGP_HID * NGP_HID + 3 * NGP_HID);
+        double fw = 2.0 * (NGP_HID * 2.0 * I->o.g.L + 16 * NGP_HID + NGP_HID * NGP_CIN + NGP_HID * NGP_HID +
+                           3 * NGP_HID);
         st->flops = 3.0 * fw * N + 2.0 * (NGP_HID * 2.0 * I->o.g.L + 16 * NGP_HID) * evaluated;
     }
     if (!isfinite(sum)) return cn_err(CN_ERUNTIME, "ngp: the loss is not finite at step %d (lower lrate?)", step);
@@ -593,7 +595,8 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
     if (h.occ_div < 1) h.occ_div = 1;
     if (h.steps < 8 || h.max_samples < 1 || h.budget < 1 || h.round_budget < 1 || h.kmin < 1 || h.kmax < h.kmin ||
         h.chunk_a < 1) {
-        cn_err(CN_EINPUT, "ngp: marching settings (steps %d, max_samples %d, budget %d, rounds %d/%d..%d) are out of range",
+        cn_err(CN_EINPUT,
+               "ngp: marching settings (steps %d, max_samples %d, budget %d, rounds %d/%d..%d) are out of range",
                h.steps, h.max_samples, h.budget, h.round_budget, h.kmin, h.kmax);
         return NULL;
     }

@@ -362,7 +362,8 @@ void ngp_absorb_at(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, int sl
     cl_mem sj = or_dummy(o, samp_j);
     int i = 0;
     CLX_ARG(k, i++, nn); CLX_ARG(k, i++, alive); CLX_ARG(k, i++, offs); CLX_ARG(k, i++, sl); CLX_ARG(k, i++, sb);
-    CLX_ARG(k, i++, samp_k); CLX_ARG(k, i++, raw); CLX_ARG(k, i++, wj); CLX_ARG(k, i++, sj); CLX_ARG(k, i++, dt); CLX_ARG(k, i++, thresh); CLX_ARG(k, i++, cp);
+    CLX_ARG(k, i++, samp_k); CLX_ARG(k, i++, raw); CLX_ARG(k, i++, wj); CLX_ARG(k, i++, sj); CLX_ARG(k, i++, dt);
+    CLX_ARG(k, i++, thresh); CLX_ARG(k, i++, cp);
     CLX_ARG(k, i++, kpos); CLX_ARG(k, i++, T); CLX_ARG(k, i++, live); CLX_ARG(k, i++, kstop);
     CLX_ARG(k, i++, flag);
     clx_run1(o->c, k, (size_t)n, 64);
@@ -390,7 +391,8 @@ void ngp_gather_live(NgpOps *o, int n, int ray_base, int nrays, cl_mem samp_j, c
     cl_uint nn = (cl_uint)n, rb = (cl_uint)ray_base, nr = (cl_uint)nrays, ne = (cl_uint)(2 * o->g.L);
     cl_uint li = (cl_uint)ld_in, lo = (cl_uint)ld_out;
     int i = 0;
-    CLX_ARG(k, i++, nn); CLX_ARG(k, i++, rb); CLX_ARG(k, i++, nr); CLX_ARG(k, i++, ne); CLX_ARG(k, i++, samp_j); CLX_ARG(k, i++, ray_in);
+    CLX_ARG(k, i++, nn); CLX_ARG(k, i++, rb); CLX_ARG(k, i++, nr); CLX_ARG(k, i++, ne); CLX_ARG(k, i++, samp_j);
+    CLX_ARG(k, i++, ray_in);
     CLX_ARG(k, i++, s_in); CLX_ARG(k, i++, x_in); CLX_ARG(k, i++, enc_in); CLX_ARG(k, i++, li); CLX_ARG(k, i++, offs);
     CLX_ARG(k, i++, ray_out); CLX_ARG(k, i++, s_out); CLX_ARG(k, i++, x_out); CLX_ARG(k, i++, enc_out);
     CLX_ARG(k, i++, lo);
@@ -512,15 +514,16 @@ void ngp_render_finish(NgpOps *o, int R, int ray_base, cl_mem T, cl_mem acc_rgb,
     clx_run1(o->c, k, (size_t)R, 64);
 }
 
-void ngp_adam(NgpOps *o, size_t n, cl_mem p, cl_mem g, cl_mem m, cl_mem v, float lr, float b1, float b2, float eps,
-              int t) {
+void ngp_adam(NgpOps *o, size_t n, size_t nsparse, cl_mem p, cl_mem g, cl_mem m, cl_mem v, float lr, float b1,
+              float b2, float eps, int t) {
     if (!n) return;
     cl_kernel k = KR(adam, "ngp_adam");
-    cl_uint nn = (cl_uint)n;
+    cl_uint nn = (cl_uint)n, ns = (cl_uint)nsparse;
     float c1 = (float)(1.0 / (1.0 - pow(b1, t))), c2 = (float)(1.0 / (1.0 - pow(b2, t)));
     int i = 0;
-    CLX_ARG(k, i++, nn); CLX_ARG(k, i++, p); CLX_ARG(k, i++, g); CLX_ARG(k, i++, m); CLX_ARG(k, i++, v);
-    CLX_ARG(k, i++, lr); CLX_ARG(k, i++, b1); CLX_ARG(k, i++, b2); CLX_ARG(k, i++, eps); CLX_ARG(k, i++, c1);
+    CLX_ARG(k, i++, nn); CLX_ARG(k, i++, ns); CLX_ARG(k, i++, p); CLX_ARG(k, i++, g); CLX_ARG(k, i++, m);
+    CLX_ARG(k, i++, v); CLX_ARG(k, i++, lr); CLX_ARG(k, i++, b1); CLX_ARG(k, i++, b2); CLX_ARG(k, i++, eps);
+    CLX_ARG(k, i++, c1);
     CLX_ARG(k, i++, c2);
     clx_run1(o->c, k, n, 64);
 }

@@ -237,8 +237,10 @@ void ngp_composite_round(NgpOps *o, int n, cl_mem alive, cl_mem offs, int ld, cl
 /* Rays ray_base.. ray_base+R-1: outputs from the accumulators with the background. */
 void ngp_render_finish(NgpOps *o, int R, int ray_base, cl_mem T, cl_mem acc_rgb, cl_mem acc_d, cl_mem acc_a,
                        const float bg[3], cl_mem rgb_out, cl_mem depth, cl_mem acc, cl_mem disp);
-void ngp_adam(NgpOps *o, size_t n, cl_mem p, cl_mem g, cl_mem m, cl_mem v, float lr, float b1, float b2, float eps,
-              int t);
+/* Adam over n parameters (t >= 1; zeroes g); the first nsparse (the hash table) are
+ * skipped, moments included, where their gradient is exactly 0. */
+void ngp_adam(NgpOps *o, size_t n, size_t nsparse, cl_mem p, cl_mem g, cl_mem m, cl_mem v, float lr, float b1,
+              float b2, float eps, int t);
 
 // ---------------------------------------------------------------------------
 // bench rows (for `clnerf bench`): throughput of each stage and of whole steps

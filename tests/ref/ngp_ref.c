@@ -293,9 +293,11 @@ void ref_ngp_occ_bits(int ncell, const float *occ, float thresh, uint32_t *bits)
 // ---------------------------------------------------------------------------
 // Adam
 
-void ref_ngp_adam(size_t n, float *p, float *g, float *m, float *v, float lr, float b1, float b2, float eps, int t) {
+void ref_ngp_adam(size_t n, size_t nsparse, float *p, float *g, float *m, float *v, float lr, float b1, float b2,
+                  float eps, int t) {
     double c1 = 1.0 / (1.0 - pow(b1, t)), c2 = 1.0 / (1.0 - pow(b2, t));
     for (size_t i = 0; i < n; i++) {
+        if (i < nsparse && g[i] == 0) continue;
         m[i] = b1 * m[i] + (1 - b1) * g[i];
         v[i] = b2 * v[i] + (1 - b2) * g[i] * g[i];
         p[i] -= (float)(lr * (m[i] * c1) / (sqrt(v[i] * c2) + eps));

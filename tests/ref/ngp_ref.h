@@ -61,7 +61,8 @@ void ref_ngp_composite_render(int n, const double *raw, const double *rgb, const
 void ref_ngp_occ_bits(int ncell, const float *occ, float thresh, uint32_t *bits);
 
 // ---------------------------------------------------------------------------
-// Adam as PyTorch's
-void ref_ngp_adam(size_t n, float *p, float *g, float *m, float *v, float lr, float b1, float b2, float eps, int t);
+// Adam as PyTorch's; entries i < nsparse with a zero gradient are skipped
+void ref_ngp_adam(size_t n, size_t nsparse, float *p, float *g, float *m, float *v, float lr, float b1, float b2,
+                  float eps, int t);
 
 #endif
