@@ -213,6 +213,25 @@ static void test_learns(void **state) {
         else assert_true(th_allclose("render rounds vs kept samples", a, b, (size_t)n * 3, 2e-3, 0));
         model_destroy(m2);
     }
+    /* only rgb wanted (depth, acc and disp NULL, as train's --test-views asks): the
+     * same pixels, and no write through the missing buffers */
+    {
+        Clx *c = th_cl();
+        Batcher bt;
+        batcher_init(&bt, c, s, n, 0, -1);
+        uint32_t *ids = malloc((size_t)n * 8);
+        assert_int_equal(rays_camera_ids(s, cam, 0, n, ids), n);
+        batcher_make(&bt, ids, n);
+        RenderOut out;
+        memset(&out, 0, sizeof out);
+        out.rgb = clx_alloc(c, (size_t)n * 12);
+        m->render(m, &bt.b, &out);
+        clx_read(c, out.rgb, b, (size_t)n * 12);
+        assert_memory_equal(a, b, (size_t)n * 12);
+        clx_free(c, out.rgb);
+        free(ids);
+        batcher_free(&bt);
+    }
     free(a); free(b);
     model_destroy(m);
 }

@@ -55,7 +55,8 @@ typedef struct Model {
     /* One training step on a batch: forward, loss, backward, Adam with lr. */
     int (*train_step)(struct Model *m, const RayBatch *b, int step, double lr, StepStats *st);
     /* Eval-mode render (no perturb, no noise, deterministic pdf), chunked by cfg.chunk;
-     * out buffers are allocated by the caller with R (or R*3) floats. */
+     * out buffers are allocated by the caller with R (or R*3) floats; rgb is required,
+     * the others may be NULL (not wanted). */
     void (*render)(struct Model *m, const RayBatch *b, RenderOut *out);
     /* Optional: per-step scene-dependent state (occupancy grid...) saved with checkpoints
      * as extra tensors: the model lists them in tensors with names starting "state.". */

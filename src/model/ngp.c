@@ -43,6 +43,7 @@ typedef struct NgpImpl {
     /* per ray, indexed by the ray's index in its batch */
     int rcap;
     cl_mem iota, kpos, T, live, kstop, flag, alive[2], cnt, offs, ray_err, acc_rgb, acc_d, acc_a;
+    cl_mem sc_depth, sc_acc, sc_disp; /* stand-ins for the render outputs a caller leaves NULL */
     uint32_t *h_live, *h_offs;
     /* per sample: capacity scap, leading dimension ld */
     size_t scap;
@@ -88,7 +89,8 @@ static void fill_u32(NgpImpl *I, cl_mem m, size_t first, size_t n, uint32_t v) {
 
 static void free_rays(Clx *c, NgpImpl *I) {
     cl_mem *r[] = {&I->iota, &I->kpos, &I->T, &I->live, &I->kstop, &I->flag, &I->alive[0], &I->alive[1],
-                   &I->cnt, &I->offs, &I->ray_err, &I->acc_rgb, &I->acc_d, &I->acc_a};
+                   &I->cnt, &I->offs, &I->ray_err, &I->acc_rgb, &I->acc_d, &I->acc_a,
+                   &I->sc_depth, &I->sc_acc, &I->sc_disp};
     for (size_t i = 0; i < sizeof r / sizeof *r; i++) { clx_free(c, *r[i]); *r[i] = NULL; }
     free(I->h_live); free(I->h_offs);
     I->h_live = I->h_offs = NULL;
@@ -107,6 +109,7 @@ static void ensure_rays(Clx *c, NgpImpl *I, int R) {
     I->flag = zalloc(I, b); I->alive[0] = zalloc(I, b); I->alive[1] = zalloc(I, b);
     I->cnt = zalloc(I, b1); I->offs = zalloc(I, b1); I->ray_err = zalloc(I, b);
     I->acc_rgb = zalloc(I, 3 * b); I->acc_d = zalloc(I, b); I->acc_a = zalloc(I, b);
+    I->sc_depth = zalloc(I, b); I->sc_acc = zalloc(I, b); I->sc_disp = zalloc(I, b);
     I->h_live = cn_malloc(b);
     I->h_offs = cn_malloc(b1);
     I->rcap = cap;
@@ -534,11 +537,15 @@ static void render_store(Model *m, const RayBatch *b, int r0, int r1, RenderOut 
     }
 }
 
-static void ngp_render(Model *m, const RayBatch *b, RenderOut *out) {
+static void ngp_render(Model *m, const RayBatch *b, RenderOut *out_in) {
     NgpImpl *I = m->impl;
     int R = b->R;
     if (R <= 0) return;
     ensure_rays(m->c, I, R);
+    RenderOut o = *out_in, *out = &o; /* the outputs the caller does not want go to scratch */
+    if (!o.depth) o.depth = I->sc_depth;
+    if (!o.acc) o.acc = I->sc_acc;
+    if (!o.disp) o.disp = I->sc_disp;
     occ_sync(m);
     int chunk = m->cfg.chunk > 0 ? m->cfg.chunk : 32768;
     for (int r0 = 0; r0 < R; r0 += chunk) {
