@@ -144,7 +144,7 @@ static void test_lego_config_runs_unchanged(void **state) {
 static void test_every_shipped_config_validates(void **state) {
     (void)state;
     const char *names[] = {"blender_lego", "lego_400", "lego_400_ngp", "klevr_exp1", "klevr_exp2",
-                           "klevr_exp3", "klevr_exp4", "demo"};
+                           "klevr_exp3", "klevr_exp4", "demo", "demo_vanilla"};
     for (size_t i = 0; i < sizeof names / sizeof names[0]; i++) {
         char path[256];
         snprintf(path, sizeof path, "configs/%s.txt", names[i]);

@@ -152,9 +152,9 @@ static void test_tensors(void **state) {
     (void)state;
     Model *m = make_model(scene(), 1);
     const char *names[] = {"hash_grid.table", "density_net.0.weight", "density_net.1.weight", "color_net.0.weight",
-                           "color_net.1.weight", "color_net.2.weight", "state.occupancy"};
+                           "color_net.1.weight", "color_net.2.weight", "state.occupancy", "state.live_per_ray"};
     size_t total = 0;
-    for (int i = 0; i < 7; i++) {
+    for (int i = 0; i < 8; i++) {
         const ModelTensor *t = model_tensor(m, names[i]);
         assert_non_null(t);
         assert_int_equal(t->off, total);

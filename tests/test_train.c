@@ -228,8 +228,53 @@ static void test_init_weights_iters0(void **state) {
     assert_non_null(strstr(out, "network_fn"));
 }
 
+/* --test-every: test PSNR points during training in RUN/test.csv (seconds rising,
+ * finite PSNR, one view each), the curve PNG, and a resume that keeps the points. */
+static int test_csv_rows(const char *run, double *sec, double *psnr, int cap) {
+    char path[800];
+    snprintf(path, sizeof path, "%s/test.csv", run);
+    size_t len;
+    char *text = slurp(path, &len), *save = NULL;
+    if (!text) return -1;
+    text[len] = 0;
+    int n = 0;
+    long st;
+    for (char *l = strtok_r(text, "\n", &save); l && n < cap; l = strtok_r(NULL, "\n", &save)) {
+        int nv = 0;
+        if (sscanf(l, "%lf,%ld,%lf,%d", &sec[n], &st, &psnr[n], &nv) != 4) continue; /* the header */
+        assert_int_equal(nv, 1);
+        n++;
+    }
+    free(text);
+    return n;
+}
+
+static void test_test_every(void **state) {
+    (void)state;
+    char run[700], path[800];
+    snprintf(run, sizeof run, "%s/testevery", th_tmpdir());
+    /* a mark every millisecond: a point before every step after the first */
+    assert_int_equal(train(run, "--iters 4 --test-every 0.001 --test-views 1"), 0);
+    assert_non_null(strstr(out, "test PSNR over 1 views"));
+    double sec[64], psnr[64];
+    int n = test_csv_rows(run, sec, psnr, 64);
+    if (n < 4) fail_msg("test.csv has %d points after 4 steps:\n%s", n, out);
+    for (int i = 0; i < n; i++) {
+        assert_true(isfinite(psnr[i]) && psnr[i] > 0);
+        if (i) assert_true(sec[i] >= sec[i - 1]);
+    }
+    snprintf(path, sizeof path, "%s/test_curve.png", run);
+    assert_true(cn_file_exists(path));
+    assert_int_equal(train(run, "--iters 6 --test-every 0.001 --test-views 1 --resume"), 0);
+    double sec2[64], psnr2[64];
+    int n2 = test_csv_rows(run, sec2, psnr2, 64);
+    assert_true(n2 > n);
+    for (int i = 0; i < n; i++) assert_true(sec2[i] == sec[i] && psnr2[i] == psnr[i]);
+}
+
 int main(void) {
     const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_test_every),
         cmocka_unit_test(test_psnr_rises),
         cmocka_unit_test(test_deterministic),
         cmocka_unit_test(test_resume_equals_uninterrupted),

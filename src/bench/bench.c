@@ -131,12 +131,14 @@ void bench_run(Bench *b) {
         {"ops", bench_rows_ops},
         {"model", bench_hook_train_step},
         {"model", bench_hook_render},
-        {"model", bench_hook_fast_mode},
+        {"fast", bench_hook_fast_mode},
         {"memory", bench_rows_memory},
     };
     for (size_t i = 0; i < sizeof items / sizeof items[0]; i++) {
         if (!items[i].fn) continue; /* a hook nobody defined */
-        if (b->only && strcmp(b->only, items[i].group)) continue;
+        /* --only GROUP still measures the limits (copy, blas) that its rows use */
+        int limit = i < 2;
+        if (b->only && !limit && strcmp(b->only, items[i].group)) continue;
         items[i].fn(b);
     }
 }

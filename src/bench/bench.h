@@ -14,7 +14,7 @@
 typedef struct BenchRow {
     char group[24];       /* "blas", "mlp", "ops", "model", "memory", ... */
     char name[80];        /* unique: "mlp 63->256 fwd" */
-    char shape[48];       /* e.g. "N=65536 K=63 M=256" */
+    char shape[96];       /* e.g. "N=65536 K=63 M=256", or a note on the inputs */
     double value;
     char unit[16];        /* "GFLOP/s", "GB/s", "rays/s", "MiB" */
     double limit;         /* the figure value is compared with (same unit) */

@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "../model/model.h"
+#include "../model/ngp_ops.h"
 #include "../util/util.h"
 #include "bench.h"
 
@@ -135,4 +136,30 @@ void bench_hook_render(Bench *b) {
     clx_free(c, a.out.rgb); clx_free(c, a.out.depth); clx_free(c, a.out.acc); clx_free(c, a.out.disp);
     free_rays(c, &rb);
     model_destroy(m);
+}
+
+/* The fast mode's rows (src/model/ngp_bench.c measures them): each compared with the
+ * copy kernel's bandwidth at its streamed bytes, or with OpenBLAS's sgemm peak at its
+ * model FLOPs. */
+void bench_hook_fast_mode(Bench *b) {
+    NgpBenchRow rows[16];
+    int n = ngp_bench_rows(b->c, b->quick, rows, 16);
+    if (n < 0) cn_die_last(CN_ERUNTIME);
+    for (int i = 0; i < n; i++) {
+        const NgpBenchRow *r = &rows[i];
+        double limit = 0;
+        const char *what = "";
+        if (r->bytes > 0) {
+            limit = b->copy_gbs * 1e9 / r->bytes / r->scale;
+            what = "copy kernel at its streamed bytes";
+        } else if (r->flops > 0 && r->is_time) {
+            limit = r->flops / (b->sgemm_peak * 1e9) * r->scale;
+            what = "time at OpenBLAS sgemm peak";
+        } else if (r->flops > 0) {
+            limit = b->sgemm_peak * 1e9 / r->flops / r->scale;
+            what = "OpenBLAS sgemm 2048^3 at its FLOPs";
+        }
+        if (!(limit > 0)) continue; /* no limit to compare with: not a bench row */
+        bench_add(b, "fast", r->name, r->note, r->value, r->unit, limit, what);
+    }
 }

@@ -25,7 +25,7 @@ static const OptDef bench_opts[] = {
     OPT_B(BenchOpts, quick, "quick", "false", "smaller shapes and 3 runs per figure (finishes within a minute)"),
     OPT_I(BenchOpts, reps, "reps", "0", 0, 64, "timed runs per figure, the median is reported (0: 5, quick: 3)"),
     OPT_I(BenchOpts, samples, "samples", "0", 0, 1 << 22, "samples per MLP product (0: 65536, quick: 8192)"),
-    OPT_S(BenchOpts, only, "only", "", "run one group: copy, blas, mlp, ops, model, memory (and the limits it needs)"),
+    OPT_S(BenchOpts, only, "only", "", "run one group: copy, blas, mlp, ops, model, fast, memory (with the copy and blas limits)"),
     OPT_END,
 };
 
@@ -63,7 +63,7 @@ static void reexec_without_openblas_env(int argc, char **argv) {
     free(args);
 }
 
-static const char *const known_groups[] = {"copy", "blas", "mlp", "ops", "model", "memory", NULL};
+static const char *const known_groups[] = {"copy", "blas", "mlp", "ops", "model", "fast", "memory", NULL};
 
 int cmd_bench(int argc, char **argv) {
     opt_defaults(groups, 1);
@@ -72,7 +72,7 @@ int cmd_bench(int argc, char **argv) {
         int ok = 0;
         for (int i = 0; known_groups[i]; i++) ok |= !strcmp(known_groups[i], g_o.only);
         if (!ok) {
-            cn_err(CN_EINPUT, "--only '%s': expected copy, blas, mlp, ops, model or memory", g_o.only);
+            cn_err(CN_EINPUT, "--only '%s': expected copy, blas, mlp, ops, model, fast or memory", g_o.only);
             cn_report();
             return CN_EINPUT;
         }

@@ -18,10 +18,12 @@
  * Rendering is the same without jitter and without the backward (two other renderers,
  * NgpHyper.render_two_pass, serve as cross-checks).
  *
- * Parameter buffer: [hash table | 5 weight matrices | occupancy grid]; the first two
- * are trained; "state.occupancy" is only kept there so that checkpoints carry it (the
- * grid works on its own copy, rebuilt from the parameter buffer when rendering and at
- * the first step). */
+ * Parameter buffer: [hash table | 5 weight matrices | occupancy grid | live samples
+ * per ray]; the first two are trained; "state.occupancy" and "state.live_per_ray" (the
+ * running estimate that sizes pass A's chunks, hence which rays fit the budget) are
+ * only kept there so that checkpoints carry them and a resumed run equals an
+ * uninterrupted one (the grid works on its own copy, rebuilt from the parameter
+ * buffer when rendering and at the first step). */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -34,7 +36,7 @@ typedef struct NgpImpl {
     NgpHyper h;
     NgpOps o;
     NgpNet w;
-    size_t n_train, occ_off;
+    size_t n_train, occ_off, lpr_off;
     float bmin[3], bmax[3], dt, bg[3];
     int G, ncell, nwords;
     /* occupancy grid */
@@ -193,6 +195,9 @@ static void occ_bits_rebuild(NgpImpl *I) {
 static void occ_sync(Model *m) {
     NgpImpl *I = m->impl;
     clx_copy_region(m->c, I->occ, 0, m->params, I->occ_off * 4, (size_t)I->ncell * 4);
+    float lpr;
+    clx_read_at(m->c, m->params, I->lpr_off * 4, &lpr, 4);
+    I->live_per_ray = isfinite(lpr) && lpr >= 0 ? lpr : 256;
     occ_bits_rebuild(I);
     I->occ_synced = 1;
 }
@@ -377,7 +382,7 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
         long lc = 0;
         for (int r = done; r < r1; r++) lc += I->h_live[r];
         live += lc;
-        I->live_per_ray = 0.5 * I->live_per_ray + 0.5 * (double)lc / (r1 - done);
+        I->live_per_ray = (float)(0.5 * I->live_per_ray + 0.5 * (double)lc / (r1 - done)); /* as checkpointed */
         done = r1;
     }
     /* the rays that fit the budget (at least one) */
@@ -418,6 +423,8 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
         ngp_hash_bwd(&I->o, n, ld, I->x01, I->denc, dp(m->grads, 0));
         mark(c, I, NGP_T_HASHBWD);
     }
+    float lpr = (float)I->live_per_ray;
+    clx_write_at(c, m->params, I->lpr_off * 4, &lpr, 4);
     m->adam_t++;
     ngp_adam(&I->o, I->n_train, m->tensors[0].n, m->params, m->grads, m->adam_m, m->adam_v, (float)lr,
              (float)m->cfg.adam_beta1, (float)m->cfg.adam_beta2, (float)m->cfg.adam_eps, m->adam_t);
@@ -520,7 +527,7 @@ static void render_store(Model *m, const RayBatch *b, int r0, int r1, RenderOut 
         double want = I->h.budget / (I->live_render > 1 ? I->live_render : 1) + 64;
         int n = want < r1 - a ? (int)want : r1 - a;
         I->st_used = 0;
-        pass_a(m, b, a, a + n, 0, 0, 1, I->live_render);
+        I->prof.samples_a += pass_a(m, b, a, a + n, 0, 0, 1, I->live_render);
         clx_read_at(c, I->live, (size_t)a * 4, I->h_live, (size_t)n * 4);
         uint32_t N = 0;
         I->h_offs[0] = 0;
@@ -530,6 +537,7 @@ static void render_store(Model *m, const RayBatch *b, int r0, int r1, RenderOut 
         ensure_samples(c, I, N ? N : 1, 0);
         ngp_gather_live(&I->o, (int)I->st_used, a, n, I->st_j, I->st_ray, I->st_s, I->st_x, I->st_enc, I->stld, I->offs,
                         I->s_ray, I->s_s, I->x01, I->enc, I->ld);
+        I->prof.samples_b += N;
         if (N) forward_from_enc(m, (int)N, 0, b->vd);
         ngp_composite_render(&I->o, n, a, I->offs, I->ld, I->cin, I->rgb, I->s_s, I->dt, b->d, I->bg, out->rgb,
                              out->depth, out->acc, out->disp);
@@ -546,6 +554,8 @@ static void ngp_render(Model *m, const RayBatch *b, RenderOut *out_in) {
     if (!o.depth) o.depth = I->sc_depth;
     if (!o.acc) o.acc = I->sc_acc;
     if (!o.disp) o.disp = I->sc_disp;
+    I->prof.samples_a = I->prof.samples_b = 0;
+    I->prof.rays = R;
     occ_sync(m);
     int chunk = m->cfg.chunk > 0 ? m->cfg.chunk : 32768;
     for (int r0 = 0; r0 < R; r0 += chunk) {
@@ -640,6 +650,8 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
     I->nwords = I->ncell / 32;
     add_tensor(m, "state.occupancy", 3, h.grid, h.grid, h.grid);
     I->occ_off = m->tensors[6].off;
+    add_tensor(m, "state.live_per_ray", 1, 1, 0, 0);
+    I->lpr_off = m->tensors[7].off;
     I->w.d0 = m->tensors[1].off; I->w.d1 = m->tensors[2].off;
     I->w.c0 = m->tensors[3].off; I->w.c1 = m->tensors[4].off; I->w.c2 = m->tensors[5].off;
     model_alloc_params(m);
@@ -650,6 +662,7 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
     for (size_t i = 0; i < m->tensors[0].n; i++) p[i] = (2.0f * cn_rng_uniform(seed, 101, (uint32_t)i) - 1.0f) * 1e-4f;
     for (int t = 1; t <= 5; t++)
         xavier(p + m->tensors[t].off, m->tensors[t].shape[0], m->tensors[t].shape[1], seed, 101 + (uint32_t)t);
+    p[I->lpr_off] = 256;
     clx_write(c, m->params, p, m->nparams * sizeof(float));
     free(p);
 
@@ -678,7 +691,6 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
     I->loss = zalloc(I, 4);
     occ_sync(m);
     I->occ_synced = 0; /* re-read at the first step: a checkpoint may be loaded in between */
-    I->live_per_ray = 256;
     I->live_render = 64;
     return m;
 }

@@ -16,13 +16,20 @@ typedef struct Bench {
     int n, max;
 } Bench;
 
-static void row(Bench *b, const char *name, double value, const char *unit, const char *note) {
-    if (b->n >= b->max) return;
+/* A rate row: items/s shown in unit (items/s / scale); bytes and flops per item. */
+static NgpBenchRow *row(Bench *b, const char *name, double per_s, double scale, const char *unit, double bytes,
+                        double flops, const char *note) {
+    if (b->n >= b->max) return NULL;
     NgpBenchRow *r = &b->rows[b->n++];
+    memset(r, 0, sizeof *r);
     snprintf(r->name, sizeof r->name, "%s", name);
-    r->value = value;
+    r->value = per_s / scale;
+    r->scale = scale;
+    r->bytes = bytes;
+    r->flops = flops;
     snprintf(r->unit, sizeof r->unit, "%s", unit);
     snprintf(r->note, sizeof r->note, "%s", note);
+    return r;
 }
 
 /* Points along random rays through the unit cube (as marching makes them). */
@@ -109,16 +116,18 @@ static void stage_rows(Clx *c, Bench *b, int quick) {
     ngp_fill_u32(&o, enc, 0, 32 * L, 0);
     double t;
     char note[96];
+    /* streamed bytes per sample: the point (12) and its 32 features (128); the table
+     * reads and writes are gathers on top of these */
     BEST(ngp_hash_fwd(&o, N, ld, bx, dp(bt, 0), enc), reps, t);
-    row(b, "ngp hash encode fwd", N / t / 1e6, "Msample/s", "16 levels x 8 corners, 2^19 table, points along rays");
+    row(b, "ngp hash encode fwd", N / t, 1e6, "Msample/s", 140, 0, "16 levels x 8 corners, 2^19 table, points along rays");
     BEST(ngp_hash_bwd(&o, N, ld, bx, enc, dp(bg, 0)), reps, t);
     snprintf(note, sizeof note, "level ownership: %.0f M adds/s (no float atomics)", N * 16.0 * 16 / t / 1e6);
-    row(b, "ngp hash encode bwd", N / t / 1e6, "Msample/s", note);
+    row(b, "ngp hash encode bwd", N / t, 1e6, "Msample/s", 140, 0, note);
     ngp_ops_free(&o);
     if (ngp_has_int64_atomics(c) && !ngp_ops_init(&o, c, &g, NGP_BWD_ATOMIC, 0)) {
         BEST(ngp_hash_bwd(&o, N, ld, bx, enc, dp(bg, 0)), quick ? 1 : 2, t);
         snprintf(note, sizeof note, "int64 fixed-point atom_add: %.0f M adds/s", N * 16.0 * 16 / t / 1e6);
-        row(b, "ngp hash encode bwd (atomic)", N / t / 1e6, "Msample/s", note);
+        row(b, "ngp hash encode bwd (atomic)", N / t, 1e6, "Msample/s", 140, 0, note);
         ngp_ops_free(&o);
     }
     free(x); free(tab);
@@ -144,7 +153,7 @@ static void stage_rows(Clx *c, Bench *b, int quick) {
     double fw = 2.0 * (64 * 32 + 16 * 64 + 64 * 32 + 64 * 64 + 3 * 64);
     BEST((ngp_dens_fwd(&o, N, ld, enc, P, &w, hid, cin), ngp_col_fwd(&o, N, ld, cin, P, &w, h1, h2, rgb)), reps, t);
     snprintf(note, sizeof note, "density 32-64-16 + colour 32-64-64-3: %.1f GFLOP/s", fw * N / t / 1e9);
-    row(b, "ngp MLP fwd", N / t / 1e6, "Msample/s", note);
+    row(b, "ngp MLP fwd", N / t, 1e6, "Msample/s", 0, fw, note);
     BEST((ngp_col_bwd(&o, N, ld, dl, ds, h1, h2, P, &w, dh1, dh2, dgeo),
           ngp_dens_bwd(&o, N, ld, dgeo, hid, P, &w, dhid, denc),
           ngp_wgrad(&o, N, ld, 64, 32, dhid, enc, dp(G, w.d0)), ngp_wgrad(&o, N, ld, 16, 64, dgeo, hid, dp(G, w.d1)),
@@ -152,9 +161,48 @@ static void stage_rows(Clx *c, Bench *b, int quick) {
           ngp_wgrad(&o, N, ld, 3, 64, dl, h2, dp(G, w.c2))),
          reps, t);
     snprintf(note, sizeof note, "input + weight gradients (fixed-order sums): %.1f GFLOP/s", 2 * fw * N / t / 1e9);
-    row(b, "ngp MLP bwd", N / t / 1e6, "Msample/s", note);
+    row(b, "ngp MLP bwd", N / t, 1e6, "Msample/s", 0, 2 * fw, note);
     for (int i = 0; i < 12; i++) clx_free(c, a[i]);
     clx_free(c, P); clx_free(c, G); clx_free(c, enc);
+
+    /* marching: one round of 16 steps per ray (as pass A's) through a 128^3 grid
+     * whose occupied cells are a ball of radius 0.3 in the unit cube */
+    int R = quick ? 1 << 13 : 1 << 15, K = 16, Gr = 128;
+    RayBatch rb;
+    make_rays(c, &rb, R, 0);
+    size_t nw = (size_t)Gr * Gr * Gr / 32, nq = (size_t)R * K, ldq = ngp_ld(nq);
+    uint32_t *bits = cn_calloc(nw, 4);
+    for (int z = 0; z < Gr; z++)
+        for (int y = 0; y < Gr; y++)
+            for (int xx = 0; xx < Gr; xx++) {
+                float u = (xx + 0.5f) / Gr - 0.5f, v = (y + 0.5f) / Gr - 0.5f, wz = (z + 0.5f) / Gr - 0.5f;
+                if (u * u + v * v + wz * wz >= 0.09f) continue;
+                uint32_t ci = ((uint32_t)z * Gr + (uint32_t)y) * Gr + (uint32_t)xx; /* as cell_of() */
+                bits[ci >> 5] |= 1u << (ci & 31u);
+            }
+    NgpMarch mp;
+    memset(&mp, 0, sizeof mp);
+    mp.o = rb.o; mp.d = rb.d; mp.near = rb.near; mp.far = rb.far;
+    for (int ax = 0; ax < 3; ax++) { mp.bmin[ax] = -1.5f; mp.bmax[ax] = 1.5f; }
+    mp.G = Gr;
+    mp.bits = clx_alloc_copy(c, bits, nw * 4);
+    mp.dt = (float)(sqrt(27.0) / 1024);
+    mp.seed = 1;
+    mp.jitter = 1;
+    cl_mem cnt = clx_alloc(c, ((size_t)R + 1) * 4), qr = clx_alloc(c, ldq * 4), qk = clx_alloc(c, ldq * 4);
+    cl_mem qs = clx_alloc(c, ldq * 4), qx = clx_alloc(c, 3 * ldq * 4);
+    BEST(ngp_march(&o, &mp, R, NULL, 0, NULL, NULL, K, 2, cnt, qr, qk, qs, qx, (int)ldq), reps, t);
+    uint32_t *hc = cn_malloc((size_t)R * 4);
+    clx_read(c, cnt, hc, (size_t)R * 4);
+    double emitted = 0;
+    for (int i = 0; i < R; i++) emitted += hc[i];
+    snprintf(note, sizeof note, "%d rays x %d steps, ball of occupied cells in 128^3: %.1f samples/ray", R, K,
+             emitted / R);
+    /* written per sample: ray, step, t and the point (24 bytes) */
+    row(b, "ngp march", emitted / t, 1e6, "Msample/s", 24, 0, note);
+    free(bits); free(hc);
+    clx_free(c, mp.bits); clx_free(c, cnt); clx_free(c, qr); clx_free(c, qk); clx_free(c, qs); clx_free(c, qx);
+    free_rays(c, &rb);
     ngp_ops_free(&o);
 }
 
@@ -182,7 +230,10 @@ static void model_rows(Clx *c, Bench *b, int quick) {
     char note[96];
     snprintf(note, sizeof note, "fresh model, %d rays, %ld samples (2^18 budget): %.2f Msample/s", R, samples,
              samples / best / 1e6);
-    row(b, "ngp train step", best * 1e3, "ms", note);
+    NgpBenchRow *r = row(b, "ngp train step time", 1 / best, 1, "s", 0, st.flops, note);
+    if (r) { r->value = best; r->is_time = 1; }
+    snprintf(note, sizeof note, "%d rays per step (%.0f samples/ray)", R, (double)samples / R);
+    row(b, "ngp train rays/s", R / best, 1, "rays/s", 0, st.flops / R, note);
     free_rays(c, &rb);
     /* render: a fresh model's density is everywhere, the worst case for marching */
     int Rr = quick ? 1 << 14 : 1 << 16;
@@ -193,8 +244,12 @@ static void model_rows(Clx *c, Bench *b, int quick) {
     out.acc = clx_alloc(c, (size_t)Rr * 4); out.disp = clx_alloc(c, (size_t)Rr * 4);
     double t;
     BEST(m->render(m, &rb, &out), 1, t);
-    snprintf(note, sizeof note, "fresh model (no empty space yet: the slowest case), %d rays", Rr);
-    row(b, "ngp render", Rr / t / 1e3, "krays/s", note);
+    const NgpProfile *pf = ngp_profile(m);
+    double fd = 2.0 * (NGP_HID * 32.0 + 16 * NGP_HID), fc = 2.0 * (NGP_HID * 32.0 + NGP_HID * NGP_HID + 3 * NGP_HID);
+    double fr = (fd * (double)pf->samples_a + (fd + fc) * (double)pf->samples_b) / Rr; /* pass B: density again */
+    snprintf(note, sizeof note, "fresh model (no empty space yet: the slowest case), %d rays, %.0f samples/ray", Rr,
+             (double)(pf->samples_a + pf->samples_b) / Rr);
+    row(b, "ngp render rays/s", Rr / t, 1, "rays/s", 0, fr, note);
     clx_free(c, out.rgb); clx_free(c, out.depth); clx_free(c, out.acc); clx_free(c, out.disp);
     free_rays(c, &rb);
     model_destroy(m);

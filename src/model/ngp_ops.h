@@ -70,7 +70,8 @@ struct Model;
 struct NerfConfig;
 struct Scene;
 
-/* Phase times of the last train_step (seconds; with NgpHyper.profile) and its sizes. */
+/* Phase times of the last train_step (seconds; with NgpHyper.profile) and its sizes;
+ * after a render (default renderer), its sample counts. */
 enum { NGP_T_OCC, NGP_T_PASSA, NGP_T_MARCH, NGP_T_FWD, NGP_T_LOSS, NGP_T_BWD, NGP_T_WGRAD, NGP_T_HASHBWD,
        NGP_T_ADAM, NGP_NT };
 typedef struct NgpProfile {
@@ -246,12 +247,16 @@ void ngp_adam(NgpOps *o, size_t n, size_t nsparse, cl_mem p, cl_mem g, cl_mem m,
 // bench rows (for `clnerf bench`): throughput of each stage and of whole steps
 typedef struct NgpBenchRow {
     char name[48];
-    double value;
+    double value;      /* in unit: a rate (per second, scaled by scale) or, with is_time, seconds x scale */
     char unit[16];
     char note[96];
+    double scale;      /* value = items/s / scale (Msample/s: 1e6), or s * scale (ms: 1e3) */
+    double bytes, flops; /* streamed bytes and model FLOPs per item (0: not that kind of limit) */
+    int is_time;
 } NgpBenchRow;
 /* Fills up to max rows on the device c (quick: smaller sizes, about 10 s on this
- * 2-core CPU; else about 60 s); returns the row count, or -1 with a recorded error. */
+ * 2-core CPU; else about 60 s); returns the row count, or -1 with a recorded error.
+ * The caller turns bytes / flops per item into limits (copy bandwidth, sgemm peak). */
 int ngp_bench_rows(Clx *c, int quick, NgpBenchRow *rows, int max);
 
 #endif

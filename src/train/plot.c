@@ -277,15 +277,28 @@ static void panel(Canvas *c, Panel *p, const long *step, const double *v, int n,
 // ---------------------------------------------------------------------------
 // the plot
 
+/* Layout of the panels (pixels): title band, x-axis label band, bottom margin, left
+ * (y labels) and right margins. */
+enum { top = 44, xlab = 36, bottom = 32, left = 110, right = 28 };
+
+static Canvas blank(int w, int h) {
+    Canvas c = {w, h, cn_malloc((size_t)w * (size_t)h * 3 * sizeof(float))};
+    fill(&c, 0, 0, w - 1, h - 1, WHITE);
+    return c;
+}
+
+static long max_x(const long *x, int n) {
+    long m = 1;
+    for (int i = 0; i < n; i++)
+        if (x[i] > m) m = x[i];
+    return m;
+}
+
 float *plot_render(const long *step, const double *loss, const double *psnr, int n, int w, int h) {
     if (w < 320) w = 320;
     if (h < 240) h = 240;
-    Canvas c = {w, h, cn_malloc((size_t)w * (size_t)h * 3 * sizeof(float))};
-    fill(&c, 0, 0, w - 1, h - 1, WHITE);
-    long xmax = 1;
-    for (int i = 0; i < n; i++)
-        if (step[i] > xmax) xmax = step[i];
-    const int top = 44, xlab = 36, bottom = 32, left = 110, right = 28;
+    Canvas c = blank(w, h);
+    long xmax = max_x(step, n);
     int ph = (h - 2 * top - 2 * xlab - bottom) / 2;
     Panel a = {left, top, w - left - right, ph, 0, (double)xmax, 0, 1, 1, 1};
     Panel b = a;
@@ -295,6 +308,24 @@ float *plot_render(const long *step, const double *loss, const double *psnr, int
     panel(&c, &b, step, psnr, n, "TRAIN PSNR (dB)", (Rgb){0.96f, 0.78f, 0.70f}, (Rgb){0.80f, 0.22f, 0.08f});
     text(&c, b.x0 + b.pw / 2 - text_w("STEP") / 2, h - bottom + 2, "STEP", BLACK);
     return c.px;
+}
+
+int plot_series(const char *png, const long *x, const double *y, int n, const char *title, const char *xlabel) {
+    int w = PLOT_W, h = PLOT_H / 2;
+    Canvas c = blank(w, h);
+    long xmax = max_x(x, n);
+    Panel p = {left, top, w - left - right, h - top - xlab - bottom, 0, (double)xmax, 0, 1, 0, 1};
+    Rgb ink = {0.80f, 0.22f, 0.08f};
+    panel(&c, &p, x, y, n, title, (Rgb){0.96f, 0.78f, 0.70f}, ink);
+    for (int i = 0; i < n; i++) { /* a 5x5 marker at each point */
+        if (!isfinite(y[i])) continue;
+        int cx = px_x(&p, (double)x[i]), cy = px_y(&p, y[i]);
+        fill(&c, cx - 2 < p.x0 ? p.x0 : cx - 2, cy - 2, cx + 2, cy + 2, ink);
+    }
+    text(&c, p.x0 + p.pw / 2 - text_w(xlabel) / 2, h - bottom + 2, xlabel, BLACK);
+    int rc = img_write_png(png, w, h, 3, c.px);
+    free(c.px);
+    return rc;
 }
 
 int plot_curves(const char *png, const long *step, const double *loss, const double *psnr, int n, int w, int h) {

@@ -19,6 +19,9 @@ int plot_curves(const char *png, const long *step, const double *loss, const dou
 void plot_text(float *px, int w, int h, int x, int y, const char *s, const float rgb[3]);
 /* Width in pixels of plot_text's rendering of s. */
 int plot_text_width(const char *s);
+/* One panel of y against x (markers at the points, joined), with a title and an
+ * x-axis label, at PLOT_W x PLOT_H/2 (the test PSNR against training time). */
+int plot_series(const char *png, const long *x, const double *y, int n, const char *title, const char *xlabel);
 /* Plots a training log (progress.h's CSV) into png at PLOT_W x PLOT_H. */
 int plot_log(const char *csv, const char *png);
 

@@ -30,6 +30,9 @@ const OptDef train_cli_defs[] = {
     OPT_F(TO, time_limit, "time-limit", "0", 0, 1e9, "stop after this many seconds of training (0: no limit)"),
     OPT_B(TO, resume, "resume", "false", "continue the run in --out from its newest checkpoint"),
     OPT_I(TO, test_views, "test-views", "0", 0, 100000, "at the end, render this many test views and print their PSNR"),
+    OPT_F(TO, test_every, "test-every", "0", 0, 1e9,
+          "also every this many seconds of training (eval time not counted): test PSNR of --test-views views "
+          "(25 if unset) into RUN/test.csv and RUN/test_curve.png"),
     OPT_END,
 };
 
@@ -127,6 +130,80 @@ static int resolve_data(const TrainOpts *o, const NerfConfig *cfg, char *dir, si
 static double test_psnr(Model *m, Batcher *bt, const Scene *s, int nviews, int *counted);
 
 // ----------------------------------------------------------------------------
+// test PSNR during training (--test-every): RUN/test.csv "seconds,step,test_psnr,views"
+// (rewritten atomically at each point) and RUN/test_curve.png
+
+#define TESTLOG_MAX 4096
+
+typedef struct TestLog {
+    double every, next;   /* seconds of training between points; the next mark */
+    int views;
+    const Scene *s;
+    Batcher bt;
+    char csv[2 * OPT_STRLEN + 32], png[2 * OPT_STRLEN + 32];
+    int n;
+    double sec[TESTLOG_MAX], psnr[TESTLOG_MAX];
+    long step[TESTLOG_MAX];
+    int nviews[TESTLOG_MAX];
+} TestLog;
+
+static int testlog_write(FILE *f, void *arg) {
+    const TestLog *t = arg;
+    fprintf(f, "seconds,step,test_psnr,views\n");
+    for (int i = 0; i < t->n; i++) fprintf(f, "%.3f,%ld,%.4f,%d\n", t->sec[i], t->step[i], t->psnr[i], t->nviews[i]);
+    return ferror(f) ? -1 : 0;
+}
+
+/* every = 0 (nothing to do) unless --test-every and a test split; on resume, the
+ * points already in RUN/test.csv are kept. */
+static void testlog_open(TestLog *t, const char *run, const TrainOpts *o, Clx *c, const Scene *s, double trained_s,
+                         int resumed) {
+    memset(t, 0, sizeof *t);
+    if (!(o->test_every > 0) || s->count[SPLIT_TEST] == 0) return;
+    t->every = o->test_every;
+    t->views = o->test_views > 0 ? o->test_views : 25;
+    t->s = s;
+    t->next = (floor(trained_s / t->every + 1e-9) + 1) * t->every;
+    snprintf(t->csv, sizeof t->csv, "%s/test.csv", run);
+    snprintf(t->png, sizeof t->png, "%s/test_curve.png", run);
+    batcher_init(&t->bt, c, s, 4096, 0, SPLIT_TEST);
+    if (!resumed) return;
+    FILE *f = fopen(t->csv, "r");
+    if (!f) return;
+    char line[256];
+    while (t->n < TESTLOG_MAX && fgets(line, sizeof line, f)) {
+        double sec, p;
+        long st;
+        int nv;
+        if (sscanf(line, "%lf,%ld,%lf,%d", &sec, &st, &p, &nv) == 4 && sec <= trained_s + 0.01) {
+            t->sec[t->n] = sec; t->step[t->n] = st; t->psnr[t->n] = p; t->nviews[t->n] = nv;
+            t->n++;
+        }
+    }
+    fclose(f);
+}
+
+/* Scores the test views now (at sec seconds of training), records and reports it. */
+static void testlog_point(TestLog *t, Model *m, long step, double sec, Progress *pg) {
+    int counted = 0;
+    double p = test_psnr(m, &t->bt, t->s, t->views, &counted);
+    if (pg) progress_note(pg, "test PSNR over %d views at %.0f s (step %ld): %.2f dB", counted, sec, step, p);
+    else printf("test PSNR over %d views: %.2f dB (at %.0f s of training, step %ld)\n", counted, p, sec, step);
+    while (t->next <= sec + 1e-9) t->next += t->every;
+    if (t->n == TESTLOG_MAX) return;
+    t->sec[t->n] = sec; t->step[t->n] = step; t->psnr[t->n] = p; t->nviews[t->n] = counted;
+    t->n++;
+    if (cn_write_atomic_fn(t->csv, testlog_write, t) != 0) { cn_report(); return; }
+    long xs[TESTLOG_MAX];
+    for (int i = 0; i < t->n; i++) xs[i] = lround(t->sec[i]);
+    if (plot_series(t->png, xs, t->psnr, t->n, "TEST PSNR (dB)", "SECONDS OF TRAINING") != 0) cn_report();
+}
+
+static void testlog_close(TestLog *t) {
+    if (t->every > 0) batcher_free(&t->bt);
+}
+
+// ----------------------------------------------------------------------------
 // the loop
 
 int train_main(TrainOpts *o, NerfConfig *cfg) {
@@ -190,6 +267,8 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
     {
         RaySampler rs;
         if ((rc = rays_sampler_init(&rs, &scene, SPLIT_TRAIN)) != 0) goto fail;
+        static TestLog tl; /* 112 KB: not on the stack; every = 0 until testlog_open */
+        memset(&tl, 0, sizeof tl);
         Batcher bt;
         batcher_init(&bt, &cl, &scene, cfg->N_rand, 1, SPLIT_TRAIN);
         uint32_t *ids = cn_malloc((size_t)cfg->N_rand * 2 * sizeof(uint32_t));
@@ -202,10 +281,16 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
         progress_init(&pg, stdout, start, iters, o->time_limit, cfg->i_print, cfg->N_rand);
         signal(SIGINT, on_signal);
         signal(SIGTERM, on_signal);
-        double loop_t0 = cn_now(), last_loss = NAN, last_psnr = NAN;
+        double loop_t0 = cn_now(), last_loss = NAN, last_psnr = NAN, eval_s = 0;
         long step = start, last_ckpt = start;
+        testlog_open(&tl, run, o, &cl, &scene, trained_s, o->resume && have_ckpt);
         while (step < iters && !g_stop) {
-            if (o->time_limit > 0 && cn_now() - loop_t0 >= o->time_limit) break;
+            if (o->time_limit > 0 && cn_now() - loop_t0 - eval_s >= o->time_limit) break;
+            if (tl.every > 0 && trained_s + (cn_now() - loop_t0 - eval_s) >= tl.next) {
+                double te = cn_now();
+                testlog_point(&tl, m, step, tl.next, &pg);
+                eval_s += cn_now() - te;
+            }
             long i = step; /* 0-based, as nerf-pytorch's loop index */
             double lr = lr_schedule(cfg->lrate, cfg->lrate_decay, (int)i);
             rays_sample_ids(&rs, (uint32_t)cfg->seed, (int)i, cfg->N_rand, cfg->no_batching, cfg->precrop_iters,
@@ -225,7 +310,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
             double psnr = st.mse > 0 ? -10.0 * log10(st.mse) : INFINITY;
             last_loss = st.loss;
             last_psnr = psnr;
-            double elapsed = trained_s + (cn_now() - loop_t0);
+            double elapsed = trained_s + (cn_now() - loop_t0 - eval_s);
             csvlog_append(&log, step, st.loss, psnr, lr, elapsed);
             progress_update(&pg, step, st.loss, psnr, lr);
             if (cfg->i_weights > 0 && step % cfg->i_weights == 0 && step < iters) {
@@ -236,7 +321,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
             }
         }
         progress_end(&pg);
-        double elapsed = trained_s + (cn_now() - loop_t0);
+        double elapsed = trained_s + (cn_now() - loop_t0 - eval_s);
         csvlog_close(&log);
         if ((rc = save_model(run, m, step, elapsed, last_loss, last_psnr)) != 0) { cn_report(); goto loop_end; }
         plot_log(csv, png);
@@ -247,7 +332,9 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
             printf("interrupted by signal %d at step %ld: checkpoint saved; continue with --resume\n", (int)g_stop, step);
             rc = CN_ERUNTIME;
         }
-        if (!g_stop && o->test_views > 0 && scene.count[SPLIT_TEST] > 0) {
+        if (!g_stop && tl.every > 0) {
+            testlog_point(&tl, m, step, elapsed, NULL);
+        } else if (!g_stop && o->test_views > 0 && scene.count[SPLIT_TEST] > 0) {
             batcher_free(&bt);
             batcher_init(&bt, &cl, &scene, cfg->chunk < 4096 ? cfg->chunk : 4096, 0, SPLIT_TEST);
             int counted = 0;
@@ -255,6 +342,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
             printf("test PSNR over %d views: %.2f dB\n", counted, p);
         }
     loop_end:
+        testlog_close(&tl);
         free(ids);
         batcher_free(&bt);
         rays_sampler_free(&rs);

@@ -16,6 +16,8 @@ typedef struct TrainOpts {
     double time_limit;    /* seconds of training in this invocation (0: none) */
     int resume;
     int test_views;       /* at the end: render this many test views and print their PSNR (0: none) */
+    double test_every;    /* also every this many seconds of training (eval time excluded): test PSNR
+                           * into RUN/test.csv and RUN/test_curve.png (0: none) */
     int skip_update;      /* tests: compute gradients but do not apply them */
 } TrainOpts;
 
