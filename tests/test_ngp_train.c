@@ -71,17 +71,24 @@ static Model *make_model_ex(const Scene *s, int seed, int two_pass) {
 
 static Model *make_model(const Scene *s, int seed) { return make_model_ex(s, seed, 0); }
 
+/* A batch (bt, initialised here) of every ray of camera cam; returns their count. */
+static int camera_batch(const Scene *s, int cam, Batcher *bt) {
+    int n = s->cams[cam].w * s->cams[cam].h;
+    batcher_init(bt, th_cl(), s, n, 0, -1);
+    uint32_t *ids = malloc((size_t)n * 8);
+    assert_int_equal(rays_camera_ids(s, cam, 0, n, ids), n);
+    batcher_make(bt, ids, n);
+    free(ids);
+    return n;
+}
+
 /* PSNR of the model's render of camera cam against its image; rgb_out (may be NULL)
  * gets the render. */
 static double view_psnr_rgb(Model *m, const Scene *s, int cam, float *acc_min, float *acc_max, float *rgb_out) {
     Clx *c = th_cl();
     const Camera *cm = &s->cams[cam];
-    int n = cm->w * cm->h;
     Batcher bt;
-    batcher_init(&bt, c, s, n, 0, -1);
-    uint32_t *ids = malloc((size_t)n * 8);
-    assert_int_equal(rays_camera_ids(s, cam, 0, n, ids), n);
-    batcher_make(&bt, ids, n);
+    int n = camera_batch(s, cam, &bt);
     RenderOut out;
     memset(&out, 0, sizeof out);
     out.rgb = clx_alloc(c, (size_t)n * 12);
@@ -108,7 +115,7 @@ static double view_psnr_rgb(Model *m, const Scene *s, int cam, float *acc_min, f
     if (rgb_out) memcpy(rgb_out, rgb, (size_t)n * 12);
     clx_free(c, out.rgb); clx_free(c, out.depth); clx_free(c, out.acc); clx_free(c, out.disp);
     batcher_free(&bt);
-    free(ids); free(rgb); free(acc); free(depth);
+    free(rgb); free(acc); free(depth);
     return -10.0 * log10(se / (3.0 * n));
 }
 
@@ -218,10 +225,7 @@ static void test_learns(void **state) {
     {
         Clx *c = th_cl();
         Batcher bt;
-        batcher_init(&bt, c, s, n, 0, -1);
-        uint32_t *ids = malloc((size_t)n * 8);
-        assert_int_equal(rays_camera_ids(s, cam, 0, n, ids), n);
-        batcher_make(&bt, ids, n);
+        camera_batch(s, cam, &bt);
         RenderOut out;
         memset(&out, 0, sizeof out);
         out.rgb = clx_alloc(c, (size_t)n * 12);
@@ -229,7 +233,6 @@ static void test_learns(void **state) {
         clx_read(c, out.rgb, b, (size_t)n * 12);
         assert_memory_equal(a, b, (size_t)n * 12);
         clx_free(c, out.rgb);
-        free(ids);
         batcher_free(&bt);
     }
     free(a); free(b);

@@ -191,15 +191,17 @@ static int normalise_pose(const Scene *s, Camera *c) {
     return 0;
 }
 
-/* Decodes one camera's image: full size check, area downscale of all channels
- * (RGBA before compositing), then RGB (+ alpha). */
-static int load_pixels(const Scene *s, Camera *c, int factor, int use_alpha) {
+/* Reads path, checks it is the camera's size times factor (else CN_EINPUT with
+ * what_fmt: "<what> is %dx%d, ... %dx%d", the file's then the expected size) and
+ * box-downscales it by factor. */
+static int read_scaled(const char *path, const Camera *c, int factor, const char *what_fmt, Image *out) {
     Image im, sm;
-    int rc = img_read(c->file, &im);
+    int rc = img_read(path, &im);
     if (rc) return rc;
     if (im.w != c->w * factor || im.h != c->h * factor) {
-        rc = cn_err(CN_EINPUT, "%s: image is %dx%d, the cameras say %dx%d", c->file, im.w, im.h, c->w * factor,
-                    c->h * factor);
+        char what[160];
+        snprintf(what, sizeof what, what_fmt, im.w, im.h, c->w * factor, c->h * factor);
+        rc = cn_err(CN_EINPUT, "%s: %s", path, what);
         img_free(&im);
         return rc;
     }
@@ -209,6 +211,16 @@ static int load_pixels(const Scene *s, Camera *c, int factor, int use_alpha) {
         if (rc) return rc;
         im = sm;
     }
+    *out = im;
+    return 0;
+}
+
+/* Decodes one camera's image: full size check, area downscale of all channels
+ * (RGBA before compositing), then RGB (+ alpha). */
+static int load_pixels(const Scene *s, Camera *c, int factor, int use_alpha) {
+    Image im;
+    int rc = read_scaled(c->file, c, factor, "image is %dx%d, the cameras say %dx%d", &im);
+    if (rc) return rc;
     size_t n = (size_t)c->w * c->h;
     int ch = im.c, grey = ch < 3, ac = ch == 2 ? 1 : ch >= 4 ? 3 : -1;
     c->rgb = cn_malloc(n * 3 * sizeof(float));
@@ -318,20 +330,5 @@ void scene_pack_cameras(const Scene *s, float *out) {
 
 int scene_read_depth(const char *path, const Camera *c, int factor, Image *out) {
     if (!cn_file_exists(path)) return 1;
-    Image im, sm;
-    int rc = img_read(path, &im);
-    if (rc) return rc;
-    if (im.w != c->w * factor || im.h != c->h * factor) {
-        rc = cn_err(CN_EINPUT, "%s: depth is %dx%d, the image is %dx%d", path, im.w, im.h, c->w * factor, c->h * factor);
-        img_free(&im);
-        return rc;
-    }
-    if (factor > 1) {
-        rc = img_downscale(&im, factor, &sm);
-        img_free(&im);
-        if (rc) return rc;
-        im = sm;
-    }
-    *out = im;
-    return 0;
+    return read_scaled(path, c, factor, "depth is %dx%d, the image is %dx%d", out);
 }
