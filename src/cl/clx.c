@@ -208,6 +208,7 @@ int clx_open(Clx *c, const char *spec) {
     clGetDeviceInfo(chosen, CL_DEVICE_LOCAL_MEM_SIZE, sizeof c->local_mem, &c->local_mem, NULL);
     clGetDeviceInfo(chosen, CL_DEVICE_MAX_WORK_GROUP_SIZE, sizeof c->max_wg, &c->max_wg, NULL);
     clGetDeviceInfo(chosen, CL_DEVICE_MAX_COMPUTE_UNITS, sizeof c->compute_units, &c->compute_units, NULL);
+    clGetDeviceInfo(chosen, CL_DEVICE_NATIVE_VECTOR_WIDTH_FLOAT, sizeof c->native_vec_float, &c->native_vec_float, NULL);
     c->is_cpu = (c->type & CL_DEVICE_TYPE_CPU) != 0;
     c->is_oclgrind = ci_contains(c->platform_name, "oclgrind");
 

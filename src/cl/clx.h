@@ -32,6 +32,7 @@ typedef struct Clx {
     cl_ulong global_mem, max_alloc, local_mem;
     size_t max_wg;
     cl_uint compute_units;
+    cl_uint native_vec_float; /* CL_DEVICE_NATIVE_VECTOR_WIDTH_FLOAT: 16 on AVX-512 PoCL, 8 on AVX2 */
     int is_cpu, is_oclgrind;
     ClxProg progs[64];
     int nprogs;

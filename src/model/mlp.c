@@ -30,8 +30,10 @@ static int *tune_field(MlpTune *t, int i) { return (int *)((char *)t + tune_defs
 
 MlpTune mlp_tune_default(const Clx *c) {
     MlpTune t;
-    if (c->is_cpu) /* AVX-512 PoCL: 6 x 64 register tiles, dZ staged, one work-item per row block */
+    if (c->is_cpu && c->native_vec_float >= 16) /* AVX-512 PoCL (32 registers): 6 x 64 tiles, dZ staged */
         t = (MlpTune){.vw = 16, .tr = 6, .nv = 4, .stage = 1, .pb = 256, .nb = 64, .lr = 16, .chunk = 4096};
+    else if (c->is_cpu) /* AVX2 and narrower (16 registers): 6 x 16 tiles; the AVX-512 tile spills here (0.42x) */
+        t = (MlpTune){.vw = 8, .tr = 6, .nv = 2, .stage = 1, .pb = 256, .nb = 64, .lr = 16, .chunk = 4096};
     else /* GPUs: small tiles, one tile per work-item, many chunks for parallelism */
         t = (MlpTune){.vw = 4, .tr = 4, .nv = 2, .stage = 0, .pb = 256, .nb = 64, .lr = 64, .chunk = 512};
     return t;
