@@ -112,6 +112,17 @@ int th_run_cli(const char *args, char *out, size_t outsz) {
     return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + (WIFSIGNALED(st) ? WTERMSIG(st) : 0);
 }
 
+int th_run_clif(char *out, size_t outsz, const char *fmt, ...) {
+    char args[4096];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(args, sizeof args, fmt, ap);
+    va_end(ap);
+    int rc = th_run_cli(args, out, outsz);
+    if (rc && !getenv("CLNERF_TEST_VERBOSE")) print_message("clnerf %s\n%s\n", args, out ? out : "");
+    return rc;
+}
+
 static char g_tmp[512];
 
 static void rm_tmp(void) {

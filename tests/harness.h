@@ -42,6 +42,9 @@ int th_is_ci(void);
 /* Runs the clnerf binary ($CLNERF_BIN, default ./clnerf) with a shell-quoted
  * argument string, capturing stdout+stderr into out (may be NULL). Returns the exit code. */
 int th_run_cli(const char *args, char *out, size_t outsz);
+/* th_run_cli with printf-style arguments; prints the command and its output when it
+ * exits non-zero (or with $CLNERF_TEST_VERBOSE). */
+int th_run_clif(char *out, size_t outsz, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
 /* A fresh temporary directory (removed at exit). */
 const char *th_tmpdir(void);
 

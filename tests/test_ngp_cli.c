@@ -22,17 +22,7 @@ static char dir_k[600], dir_b[600], dir_t[600];
 #define NGP "--model ngp --N_rand 1024 --lrate 1e-2 --adam_beta1 0.9 --adam_beta2 0.99 --adam_eps 1e-15 " \
             "--white_bkgd true --use_viewdirs true --i_print 1000 --i_weights 100000"
 
-static int run(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
-static int run(const char *fmt, ...) {
-    char args[4096];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(args, sizeof args, fmt, ap);
-    va_end(ap);
-    int rc = th_run_cli(args, out, sizeof out);
-    if (getenv("CLNERF_TEST_VERBOSE") || rc) print_message("clnerf %s\n%s\n", args, out);
-    return rc;
-}
+#define run(...) th_run_clif(out, sizeof out, __VA_ARGS__)
 
 /* transforms.json (instant-ngp / nerfstudio) holding the Blender scene's train and test
  * frames, with camera_angle_x, w and h, and file paths with their extension; no split

@@ -18,17 +18,7 @@
 static char out[1 << 16];
 static char klevr_dir[600];
 
-static int run(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
-static int run(const char *fmt, ...) {
-    char args[4096];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(args, sizeof args, fmt, ap);
-    va_end(ap);
-    int rc = th_run_cli(args, out, sizeof out);
-    if (getenv("CLNERF_TEST_VERBOSE") || rc) print_message("clnerf %s\n%s\n", args, out);
-    return rc;
-}
+#define run(...) th_run_clif(out, sizeof out, __VA_ARGS__)
 
 /* The value of "key = value" in a config file, or "" (static buffer). */
 static const char *config_value(const char *path, const char *key) {
