@@ -19,6 +19,16 @@ run_one() { # name, log, command...
   local t0=$SECONDS
   "$@" >"$log" 2>&1
   local rc=$?
+  # LeakSanitizer's stop-the-world tracer itself sometimes segfaults at process exit
+  # ("Tracer caught signal 11", google/sanitizers#1353): a crash of the checker, not a
+  # leak report. Such a run proves nothing either way, so it is run once more.
+  if [ $rc -ne 0 ] && grep -q 'LeakSanitizer has encountered a fatal error' "$log" \
+     && ! grep -q 'ERROR: LeakSanitizer: detected memory leaks' "$log"; then
+    echo "note $name: LeakSanitizer's tracer crashed at exit (not a leak report); running it again"
+    mv "$log" "$log.lsan-tracer-crash"
+    "$@" >"$log" 2>&1
+    rc=$?
+  fi
   local p f s
   p=$(grep -oE '\[  PASSED  \] [0-9]+' "$log" | grep -oE '[0-9]+$' | tail -1)
   f=$(grep -oE '\[  FAILED  \] [0-9]+' "$log" | grep -oE '[0-9]+$' | tail -1)
