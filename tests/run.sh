@@ -7,7 +7,13 @@ BUILD=${BUILD:-build}
 cd "$(dirname "$0")/.."
 export CLNERF_BIN=${CLNERF_BIN:-$PWD/clnerf}
 if [ "${SANITIZE:-0}" = 1 ]; then
-  export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0:verify_asan_link_order=0}
+  # intercept_tls_get_addr=0: with this gcc/glibc, LSan's record of a thread's dynamic
+  # TLS blocks (those of dlopen'd libraries: PoCL's kernel objects, LLVM) can hold a
+  # bogus range ("DTLS 37 at 0x2913-0x800003a15" with LSAN_OPTIONS=verbosity=1), and
+  # its tracer then segfaults scanning it at exit, every time, in e.g. `clnerf train
+  # --model ngp --iters 0` on the KLEVR synth scene. Off, LSan still scans static TLS,
+  # stacks, globals and the heap.
+  export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0:verify_asan_link_order=0:intercept_tls_get_addr=0}
   export LSAN_OPTIONS=suppressions=$PWD/tests/lsan.supp:print_suppressions=0
   export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 fi
@@ -20,8 +26,9 @@ run_one() { # name, log, command...
   "$@" >"$log" 2>&1
   local rc=$?
   # LeakSanitizer's stop-the-world tracer itself sometimes segfaults at process exit
-  # ("Tracer caught signal 11", google/sanitizers#1353): a crash of the checker, not a
-  # leak report. Such a run proves nothing either way, so it is run once more.
+  # ("Tracer caught signal 11", google/sanitizers#1353) for reasons other than the one
+  # above: a crash of the checker, not a leak report. Such a run proves nothing either
+  # way, so it is run once more.
   if [ $rc -ne 0 ] && grep -q 'LeakSanitizer has encountered a fatal error' "$log" \
      && ! grep -q 'ERROR: LeakSanitizer: detected memory leaks' "$log"; then
     echo "note $name: LeakSanitizer's tracer crashed at exit (not a leak report); running it again"
