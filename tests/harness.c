@@ -7,6 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "util/util.h"
@@ -131,6 +132,11 @@ static void rm_tmp(void) {
         snprintf(cmd, sizeof cmd, "rm -rf '%s'", g_tmp);
         if (system(cmd) != 0) { /* best effort */ }
     }
+}
+
+void th_next_second(void) {
+    time_t t0 = time(NULL);
+    while (time(NULL) == t0) usleep(20000);
 }
 
 const char *th_tmpdir(void) {

@@ -180,6 +180,42 @@ static void test_atomic_leaves_no_temp(void **state) {
     assert_int_equal(img_write_png(tmp_path("c2.png"), 2, 2, 2, px), CN_ERUNTIME);
 }
 
+/* Issue 13: OpenImageIO stamped TIFF and EXR files with the current second, so the
+ * same pixels written a second apart differed in a byte. Every writer's bytes must
+ * depend on the pixels alone. */
+static void test_writes_are_timeless(void **state) {
+    (void)state;
+    float px[4 * 4 * 4];
+    th_fill_uniform(px, sizeof px / sizeof *px, 13, 0, 1);
+    const char *exts[] = {"png", "exr", "tiff", "tif"};
+    char a[2200], b[2200];
+    for (size_t e = 0; e < sizeof exts / sizeof *exts; e++) {
+        snprintf(a, sizeof a, "%s/timeless_a.%s", th_tmpdir(), exts[e]);
+        snprintf(b, sizeof b, "%s/timeless_b.%s", th_tmpdir(), exts[e]);
+        int png = !strcmp(exts[e], "png");
+        assert_int_equal(png ? img_write_png(a, 4, 4, 4, px) : img_write_float(a, 4, 4, 4, px), 0);
+        th_next_second();
+        assert_int_equal(png ? img_write_png(b, 4, 4, 4, px) : img_write_float(b, 4, 4, 4, px), 0);
+        size_t na, nb;
+        char *x = cn_read_file(a, &na), *y = cn_read_file(b, &nb);
+        assert_non_null(x);
+        assert_non_null(y);
+        if (na != nb || memcmp(x, y, na) != 0) {
+            size_t i = 0;
+            while (i < na && i < nb && x[i] == y[i]) i++;
+            fail_msg("%s: written a second apart, the files differ (sizes %zu, %zu; first at byte %zu)", exts[e], na, nb, i);
+        }
+        free(x);
+        free(y);
+        /* and what was written still reads back */
+        Image im;
+        assert_int_equal(img_read(a, &im), 0);
+        assert_int_equal(im.w, 4);
+        if (!png) assert_true(th_allclose(exts[e], im.px, px, 64, 0, 0));
+        img_free(&im);
+    }
+}
+
 static void test_read_errors(void **state) {
     (void)state;
     Image im;
@@ -233,6 +269,7 @@ int main(void) {
         cmocka_unit_test(test_jpeg_read),
         cmocka_unit_test(test_downscale_exact),
         cmocka_unit_test(test_atomic_leaves_no_temp),
+        cmocka_unit_test(test_writes_are_timeless),
         cmocka_unit_test(test_read_errors),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

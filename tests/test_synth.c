@@ -5,6 +5,7 @@
  * KLEVR metadata.json, determinism, and the cached default scene. */
 #define _POSIX_C_SOURCE 200809L
 #include <jansson.h>
+#include <dirent.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -328,24 +329,59 @@ static char *slurp(const char *dir, const char *name, size_t *n) {
     return s;
 }
 
+/* Every file under dir a equals the file of the same name under dir b, byte for byte.
+ * Returns the number of files compared. */
+static int same_tree(const char *a, const char *b) {
+    int n = 0;
+    DIR *d = opendir(a);
+    assert_non_null(d);
+    struct dirent *e;
+    while ((e = readdir(d)) != NULL) {
+        if (e->d_name[0] == '.') continue;
+        char pa[2048], pb[2048];
+        cn_path_join(pa, sizeof pa, a, e->d_name);
+        cn_path_join(pb, sizeof pb, b, e->d_name);
+        if (cn_is_dir(pa)) { n += same_tree(pa, pb); continue; }
+        size_t na, nb2;
+        char *x = slurp(a, e->d_name, &na), *y = slurp(b, e->d_name, &nb2);
+        if (na != nb2 || memcmp(x, y, na) != 0) {
+            size_t i = 0;
+            while (i < na && i < nb2 && x[i] == y[i]) i++;
+            fail_msg("%s differs from %s (sizes %zu, %zu; first difference at byte %zu)", pb, pa, na, nb2, i);
+        }
+        free(x); free(y);
+        n++;
+    }
+    closedir(d);
+    return n;
+}
+
+/* Issue 13: the same seed gives the same bytes in every file, also when the runs are
+ * seconds apart (OpenImageIO used to stamp TIFF/EXR files with the time of writing,
+ * which made this fail whenever two runs straddled a second, as they often do when the
+ * machine is busy or the test runs under Oclgrind). */
 static void test_deterministic(void **state) {
     (void)state;
     char a[1024], b[1024], c[1024];
-    make_synth("det_a", "klevr", 16, 4, 9, NULL, a, sizeof a);
-    make_synth("det_b", "klevr", 16, 4, 9, NULL, b, sizeof b);
-    make_synth("det_c", "klevr", 16, 4, 10, NULL, c, sizeof c);
-    const char *files[] = {"metadata.json", "rgba_00001.png", "depth_00002.tiff"};
-    for (int i = 0; i < 3; i++) {
-        size_t na, nb;
-        char *x = slurp(a, files[i], &na), *y = slurp(b, files[i], &nb);
-        assert_int_equal(na, nb);
-        assert_memory_equal(x, y, na);
-        free(x); free(y);
+    const char *fmts[] = {"klevr", "blender"};
+    for (int f = 0; f < 2; f++) {
+        char na_[32], nb_[32], nc_[32];
+        snprintf(na_, sizeof na_, "det_a_%s", fmts[f]);
+        snprintf(nb_, sizeof nb_, "det_b_%s", fmts[f]);
+        snprintf(nc_, sizeof nc_, "det_c_%s", fmts[f]);
+        make_synth(na_, fmts[f], 16, 4, 9, NULL, a, sizeof a);
+        th_next_second();
+        make_synth(nb_, fmts[f], 16, 4, 9, NULL, b, sizeof b);
+        int n = same_tree(a, b);
+        assert_true(n >= (f == 0 ? 1 + 3 * 4 : 2 + 2 * 4)); /* metadata + png, depth, seg per view */
+        assert_int_equal(same_tree(b, a), n); /* and b holds no other files */
+        make_synth(nc_, fmts[f], 16, 4, 10, NULL, c, sizeof c);
+        const char *meta = f == 0 ? "metadata.json" : "transforms_train.json";
+        size_t na, nc;
+        char *x = slurp(a, meta, &na), *z = slurp(c, meta, &nc);
+        assert_true(na != nc || memcmp(x, z, na) != 0);
+        free(x); free(z);
     }
-    size_t na, nc;
-    char *x = slurp(a, "metadata.json", &na), *z = slurp(c, "metadata.json", &nc);
-    assert_true(na != nc || memcmp(x, z, na) != 0);
-    free(x); free(z);
 }
 
 static void test_default_scene_cached(void **state) {

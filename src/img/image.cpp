@@ -1,7 +1,8 @@
 /* image.cpp - the thin C++ shim over OpenImageIO behind image.h: float reads of
  * PNG (8/16-bit), JPEG, EXR and TIFF, header probes, atomic 8-bit PNG and float
  * EXR/TIFF writes (temp name with the same extension, then rename), and the exact
- * area-filter downscale. Alpha is kept unassociated (as stored in PNGs). */
+ * area-filter downscale. Alpha is kept unassociated (as stored in PNGs). Written files
+ * hold no timestamp: the same pixels give the same bytes. */
 #include <OpenImageIO/imageio.h>
 
 #include <fcntl.h>
@@ -144,6 +145,12 @@ static void set_channels(ImageSpec &sp, int c) {
         for (int i = 0; i < c; i++) sp.channelnames.push_back(i < 4 ? rgba[i] : "C" + std::to_string(i));
     if (c == 4) sp.alpha_channel = 3;
     sp.attribute("oiio:UnassociatedAlpha", 1); // values are written as given
+    // No wall-clock time in the file: OpenImageIO stamps TIFF (DateTime tag) and EXR
+    // (capDate) with the current second unless DateTime is given, so the same pixels
+    // written a second apart differed in one byte (issue 13: test_synth's "same seed,
+    // same bytes" failed whenever two writes straddled a second). An empty DateTime
+    // makes every file a function of its pixels alone.
+    sp.attribute("DateTime", "");
 }
 
 static int write_atomic(const char *path, int w, int h, int c, TypeDesc fmt, const void *data) {
