@@ -217,7 +217,7 @@ static void test_cross_field_checks(void **state) {
         {"adam_beta1 = 1", "'adam_beta1'"},
         {"adam_eps = 0", "'adam_eps'"},
         {"model = tensorf", "'model'"},
-        {"dataset_type = colmap", "'dataset_type'"},
+        {"dataset_type = phototourism", "'dataset_type'"},
         {"precrop_iters = 10\nprecrop_frac = 0", "'precrop_frac'"},
         {"expname = a/b", "'expname'"},
         {"i_embed = -1", "'i_embed'"},

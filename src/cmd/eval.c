@@ -19,7 +19,7 @@ typedef struct {
     char pred[OPT_STRLEN], gt[OPT_STRLEN], split[OPT_STRLEN], json[OPT_STRLEN], csv[OPT_STRLEN];
     char lpips_net[OPT_STRLEN], lpips_weights[OPT_STRLEN], device[OPT_STRLEN], run[OPT_STRLEN], data[OPT_STRLEN];
     char dataset_type[OPT_STRLEN];
-    int every, white_bkgd, downscale, test_every, quiet, rerender;
+    int every, white_bkgd, downscale, test_every, quiet, rerender, partial;
 } EvalCli;
 
 static const OptDef eval_defs[] = {
@@ -42,6 +42,8 @@ static const OptDef eval_defs[] = {
     OPT_I(EvalCli, downscale, "downscale", "1", 1, 64, "integer area-filter factor of the ground truth"),
     OPT_I(EvalCli, test_every, "test_every", "8", 0, 1000000, "transforms.json without splits: every Nth frame is a test view"),
     OPT_B(EvalCli, quiet, "quiet", "false", "no progress line per view"),
+    OPT_B(EvalCli, partial, "partial", "false", "score the views that have a ground-truth image and leave out the others "
+          "(without it, a missing ground-truth image is an error)"),
     OPT_END,
 };
 
@@ -109,7 +111,8 @@ static int ensure_renders(int split) {
     if (cn_is_dir(dir) && !g_o.rerender) return 0;
     if (!g_o.quiet) printf("rendering the %s views of %s into %s\n", split_names[split], g_o.run, dir);
     Run run;
-    int rc = run_open(&run, g_o.run, g_o.data, g_o.device, 1 << split);
+    RunSource src = {g_o.data, NULL, split, 0};
+    int rc = run_open(&run, g_o.run, &src, g_o.device, 1 << split);
     if (rc) return rc;
     RenderSettings rs = {split_names[split], g_o.every, 0, 4096, 0, 0};
     rc = render_views(&run, &run.scene, dir, 1, &rs);
@@ -140,6 +143,7 @@ int cmd_eval(int argc, char **argv) {
     eval_opts_default(&eo);
     eo.every = g_o.every;
     eo.progress = !g_o.quiet;
+    eo.partial = g_o.partial;
     snprintf(eo.lpips_net, sizeof eo.lpips_net, "%.15s", g_o.lpips_net);
     eo.lpips_net_given = opt_was_set(groups, 1, "lpips-net");
     snprintf(eo.lpips_weights, sizeof eo.lpips_weights, "%s", g_o.lpips_weights);
@@ -159,6 +163,7 @@ int cmd_eval(int argc, char **argv) {
         so.downscale = g_o.downscale;
         so.test_every = g_o.test_every;
         so.splits_mask = 1 << split;
+        so.images_optional = 1; /* absent ground truth is reported by eval_score_dir */
         Scene s;
         memset(&s, 0, sizeof s);
         rc = scene_load(&s, g_o.gt, &so);

@@ -101,6 +101,11 @@ static json_t *cameras_json(const Scene *s) {
     json_object_set_new(root, "dir", json_string(s->dir));
     json_object_set_new(root, "normalization",
                         json_pack("{s:o, s:o}", "scale", vec3(s->norm_scale), "offset", vec3(s->norm_offset)));
+    /* what `clnerf render --poses FILE` needs to place these cameras without the dataset */
+    json_object_set_new(root, "box", json_pack("{s:o, s:o}", "min", vec3(s->box_min), "max", vec3(s->box_max)));
+    json_object_set_new(root, "bounds", json_integer(s->bounds));
+    json_object_set_new(root, "near", json_real(s->near));
+    json_object_set_new(root, "far", json_real(s->far));
     for (int i = 0; i < s->ncam; i++) {
         const Camera *c = &s->cams[i];
         json_t *m = json_array();

@@ -18,7 +18,8 @@
 typedef struct RenderOpts {
     char run[OPT_STRLEN], split[OPT_STRLEN], out[OPT_STRLEN], path[OPT_STRLEN], device[OPT_STRLEN];
     char data[OPT_STRLEN], depth_kind[OPT_STRLEN], colormap[OPT_STRLEN], rays[OPT_STRLEN], json[OPT_STRLEN];
-    int every, frames, chunk, max_views;
+    char poses[OPT_STRLEN];
+    int every, frames, chunk, max_views, downscale;
 } RenderOpts;
 
 #define RO RenderOpts
@@ -34,7 +35,10 @@ static const OptDef render_defs[] = {
     OPT_S(RO, colormap, "colormap", "turbo", "colour map of the depth PNG: turbo or viridis"),
     OPT_S(RO, rays, "rays", "", "render the rays of this JSON file (rays_o, rays_d, near, far) instead of views"),
     OPT_S(RO, json, "json", "", "with --rays: write per-ray rgb, depth, disp, acc (fine and coarse) to this JSON file"),
-    OPT_S(RO, data, "data", "", "scene directory (default: the run's datadir)"),
+    OPT_S(RO, data, "data", "", "scene directory (default: the run's datadir); its images may be absent (poses alone)"),
+    OPT_S(RO, poses, "poses", "", "render the --split cameras of this pose file: a KLEVR metadata.json, a transforms*.json, "
+          "or the JSON of clnerf info --cameras (no images needed)"),
+    OPT_I(RO, downscale, "downscale", "0", 0, 64, "render at the pose file's size divided by this (0: the run's downscale)"),
     OPT_I(RO, chunk, "chunk", "4096", 1, 1 << 24, "rays per device batch"),
     OPT_S(RO, device, "device", "auto", "OpenCL device: auto, cpu, gpu, accelerator, P:D, N or part of a name"),
     OPT_END,
@@ -46,10 +50,14 @@ static const OptGroup groups[] = {{"render options", render_defs, &g_o}};
 void help_render(FILE *f) {
     opt_help(f,
              "usage: clnerf render --run RUN [--split test|val|train] [--every K] [--out DIR]\n"
-             "                     [--path orbit|spiral --frames N] [--rays FILE.json --json OUT.json]\n"
+             "                     [--data DIR | --poses FILE] [--path orbit|spiral --frames N]\n"
+             "                     [--rays FILE.json --json OUT.json]\n"
              "Per view: NAME.png (RGB, named like the ground truth), NAME_depth.exr (float), NAME_depth.png\n"
              "(colour-mapped with a near/far bar), NAME_opacity.png, NAME_sheet.png (ground truth | render |\n"
-             "|error| | depth). A path also gives video.mp4 when ffmpeg is installed.",
+             "|error| | depth; render | depth where the ground truth is absent). A path also gives video.mp4 when\n"
+             "ffmpeg is installed. Novel views from poses alone: --data DIR holding only the pose file\n"
+             "(metadata.json, transforms_test.json, ...) or --poses FILE; the poses are placed in the run's\n"
+             "training world (RUN/scene.json), whatever box the pose file states.",
              groups, 1);
 }
 
@@ -160,9 +168,21 @@ int cmd_render(int argc, char **argv) {
     }
     Run r;
     int with_gt = !g_o.path[0] && !g_o.rays[0];
-    int mask = 0;
-    for (int k = 0; k < NSPLIT; k++) if (with_gt && !strcmp(g_o.split, split_names[k])) mask = 1 << k;
-    int rc = run_open(&r, g_o.run, g_o.data, g_o.device, mask);
+    int mask = 0, split = -1;
+    for (int k = 0; k < NSPLIT; k++) if (!strcmp(g_o.split, split_names[k])) split = k;
+    if (with_gt && split >= 0) mask = 1 << split;
+    if (g_o.poses[0] && g_o.data[0]) {
+        cn_err(CN_EINPUT, "command line: give --data DIR or --poses FILE, not both");
+        cn_report();
+        return CN_EINPUT;
+    }
+    if (g_o.poses[0] && split < 0) {
+        cn_err(CN_EINPUT, "--split: unknown split '%s' (test, val or train)", g_o.split);
+        cn_report();
+        return CN_EINPUT;
+    }
+    RunSource src = {g_o.data, g_o.poses[0] ? g_o.poses : NULL, split, g_o.downscale};
+    int rc = run_open(&r, g_o.run, &src, g_o.device, mask);
     if (rc) { cn_report(); return rc; }
     char outdir[2 * OPT_STRLEN + 16] = "";
     RenderSettings rs = {g_o.split, g_o.every, g_o.max_views, g_o.chunk, !strcmp(g_o.depth_kind, "z"),

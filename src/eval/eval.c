@@ -222,6 +222,30 @@ int eval_score_dir(Clx *c, const Scene *s, int split, const char *pred_dir, cons
         free(idx);
         return cn_err(CN_EINPUT, "%s: the scene has no %s views", s->dir, r->split);
     }
+    /* views rendered from poses alone have no ground truth to score against */
+    int nogt = 0;
+    const char *first = "";
+    for (int v = 0; v < n; v++)
+        if (s->cams[idx[v]].no_image && !nogt++) first = s->cams[idx[v]].file;
+    if (nogt && !o->partial) {
+        rc = cn_err(CN_EINPUT, "%s: %d of the %d %s views have no ground-truth image (first: %s); score the others with --partial",
+                    s->dir, nogt, n, r->split, first);
+        goto out;
+    }
+    if (nogt) {
+        int m = 0;
+        for (int v = 0; v < n; v++)
+            if (!s->cams[idx[v]].no_image) idx[m++] = idx[v];
+        if (m == 0) {
+            rc = cn_err(CN_EINPUT, "%s: none of the %d %s views has a ground-truth image (first absent: %s)", s->dir, n,
+                        r->split, first);
+            goto out;
+        }
+        if (o->progress)
+            fprintf(stderr, "eval: scoring %d of the %d %s views (--partial: %d have no ground truth)\n", m, n, r->split, nogt);
+        n = m;
+        r->n_no_gt = nogt;
+    }
     if ((rc = check_inputs(s, idx, n, pred_dir, r->split)) != 0) goto out;
     for (int v = 0; v < n; v++) {
         const Camera *cm = &s->cams[idx[v]];
@@ -286,6 +310,7 @@ void eval_print(FILE *f, const EvalResult *r) {
     }
     fprintf(f, "%d %s views of %s scored against %s in %.1f s", r->n, r->split, r->pred_dir, r->gt_dir, r->seconds);
     if (r->every > 1) fprintf(f, " (every %d)", r->every);
+    if (r->n_no_gt) fprintf(f, "; %d views without ground truth left out (--partial)", r->n_no_gt);
     fprintf(f, "\n");
     if (r->lpips_skipped[0]) fprintf(f, "LPIPS skipped: %s\n", r->lpips_skipped);
     else fprintf(f, "LPIPS %s weights: %s\n", r->lpips_net, r->lpips_weights);
@@ -323,6 +348,7 @@ int eval_write_json(const char *path, const EvalResult *r) {
     json_object_set_new(j, "split", json_string(r->split));
     json_object_set_new(j, "count", json_integer(r->n));
     json_object_set_new(j, "every", json_integer(r->every));
+    json_object_set_new(j, "no_ground_truth", json_integer(r->n_no_gt));
     json_object_set_new(j, "pred", json_string(r->pred_dir));
     json_object_set_new(j, "gt", json_string(r->gt_dir));
     json_object_set_new(j, "lpips_net", json_string(r->lpips_net));
@@ -451,6 +477,7 @@ int eval_run(Clx *c, const char *run, const char *data, int split, const EvalOpt
     SceneOpts so;
     scene_opts_from_config(&so, &cfg);
     so.splits_mask = 1 << split;
+    so.images_optional = 1; /* absent ground truth is reported by eval_score_dir */
     snprintf(sub, sizeof sub, EVAL_RENDER_DIR, split_names[split]);
     cn_path_join(pred, sizeof pred, run, sub);
     Scene s;

@@ -40,6 +40,7 @@ typedef struct EvalOpts {
     int lpips_net_given;     /* 0: a --lpips-weights file's own net is used */
     char lpips_weights[1024];/* the weights file; "" = lpips_find_weights() */
     int progress;            /* a progress line per image on stderr */
+    int partial;             /* score only the views whose ground truth exists (else a missing one is an error) */
 } EvalOpts;
 
 typedef struct EvalImage {
@@ -53,6 +54,7 @@ typedef struct EvalResult {
     char split[16];
     char pred_dir[1024], gt_dir[1024];
     int every, n;
+    int n_no_gt;             /* views left out for want of a ground-truth image (EvalOpts.partial) */
     EvalImage *img;
     double mean_psnr, mean_ssim, mean_lpips;          /* mean_lpips NAN when skipped */
     double mean_depth_rmse, mean_depth_absrel;        /* over the n_depth images with depth */

@@ -10,6 +10,7 @@
 #include "../img/image.h"
 #include "../scene/rays.h"
 #include "../train/plot.h"
+#include "../train/progress.h"
 #include "../train/train.h"
 #include "../util/util.h"
 
@@ -282,13 +283,25 @@ int render_views(Run *r, const Scene *s, const char *outdir, int with_gt, const 
     for (int i = 0; i < s->ncam; i++) if (!with_gt || s->cams[i].split == split) total++;
     int want = (total + o->every - 1) / o->every;
     if (o->max_views > 0 && want > o->max_views) want = o->max_views;
+    int nogt = 0;
+    for (int i = 0, kk = 0, d = 0; with_gt && i < s->ncam && d < want; i++) {
+        if (s->cams[i].split != split || kk++ % o->every) continue;
+        d++;
+        nogt += s->cams[i].no_image;
+    }
+    if (nogt)
+        printf("%d of the %d %s views have no ground-truth image: rendering them from their poses alone\n", nogt, want,
+               o->split);
     double t0 = cn_now();
     for (int i = 0; i < s->ncam && done < want; i++) {
         const Camera *cm = &s->cams[i];
         if (with_gt && cm->split != split) continue;
         if (k++ % o->every) continue;
-        char label[160], stem[128], path[2 * OPT_STRLEN + 200];
-        snprintf(label, sizeof label, "view %d/%d %s", done + 1, want, cm->name);
+        char label[200], stem[128], path[2 * OPT_STRLEN + 200], eta[32];
+        /* ETA from the mean time per view so far */
+        double el = cn_now() - t0;
+        progress_hms(done ? el / done * (want - done) : -1, eta, sizeof eta);
+        snprintf(label, sizeof label, "view %d/%d %s (ETA %s)", done + 1, want, cm->name, eta);
         View v;
         double tv = cn_now();
         render_view(r->model, &bt, s, i, &v, bar, label);
@@ -312,13 +325,16 @@ int render_views(Run *r, const Scene *s, const char *outdir, int with_gt, const 
         snprintf(fname, sizeof fname, "%s_depth.png", stem);
         if (!rc) rc = img_write_png(cn_path_join(path, sizeof path, outdir, fname), w, dh, 3, dpic);
         snprintf(fname, sizeof fname, "%s_sheet.png", stem);
+        /* no ground-truth panel for a view rendered from its pose alone */
         if (!rc) rc = write_sheet(cn_path_join(path, sizeof path, outdir, fname), with_gt ? cm->rgb : NULL, v.rgb, dpic, w, h, dh);
         free(dpic);
         view_free(&v);
         if (rc) break;
         done++;
         if (isatty(1)) printf("\r");
-        printf("rendered %s (%dx%d) in %.2f s -> %s\n", cm->name, w, h, took, outdir);
+        el = cn_now() - t0;
+        printf("rendered %d/%d %s (%dx%d) in %.2f s, ETA %s -> %s\n", done, want, cm->name, w, h, took,
+               progress_hms(el / done * (want - done), eta, sizeof eta), outdir);
     }
     batcher_free(&bt);
     if (!rc) printf("%d views in %.1f s written to %s\n", done, cn_now() - t0, outdir);

@@ -21,7 +21,32 @@ static int has_ext(const char *p) {
     return dot && dot != b && strlen(dot) >= 2 && strlen(dot) <= 5;
 }
 
-static int load_frame(Scene *s, const char *dir, const char *path, json_t *fr, int split, int idx, double angle) {
+/* The size of a view whose image is absent (rendering from poses): w/h of the frame or
+ * the file when given, else the run's training images'. */
+static int pose_size(Camera *c, const json_t *root, const json_t *fr, const SceneOpts *o, const char *path, int idx) {
+    double w = 0, h = 0;
+    char ctx[32];
+    snprintf(ctx, sizeof ctx, "frames[%d]", idx);
+    const json_t *src = json_object_get(fr, "w") ? fr : root;
+    int a = sj_num(src, "w", &w, 0, path, src == fr ? ctx : ""), b = sj_num(src, "h", &h, 0, path, src == fr ? ctx : "");
+    if (a > 1 || b > 1) return CN_EINPUT;
+    if (a == 0 && b == 0) {
+        if (w != floor(w) || h != floor(h) || w < 1 || h < 1 || w > 16384 || h > 16384)
+            return cn_err(CN_EINPUT, "%s: %s w/h: %gx%g is not an image size in 1..16384", path, src == fr ? ctx : "", w, h);
+        c->w = (int)w;
+        c->h = (int)h;
+        return 0;
+    }
+    if (o->frame && o->frame->width > 0) {
+        c->w = o->frame->width;
+        c->h = o->frame->height;
+        return 0;
+    }
+    return cn_err(CN_EINPUT, "%s: %s: the image %s is absent and the file gives no w/h for its size", path, ctx, c->file);
+}
+
+static int load_frame(Scene *s, const char *dir, const char *path, const json_t *root, json_t *fr, int split, int idx,
+                      double angle, const SceneOpts *o) {
     char field[96];
     if (!json_is_object(fr)) return cn_err(CN_EINPUT, "%s: frames[%d]: expected an object", path, idx);
     json_t *fp = json_object_get(fr, "file_path");
@@ -35,7 +60,8 @@ static int load_frame(Scene *s, const char *dir, const char *path, json_t *fr, i
     snprintf(field, sizeof field, "frames[%d].transform_matrix", idx);
     int rc = sj_mat4(json_object_get(fr, "transform_matrix"), c->c2w_orig, path, field);
     if (!rc) rc = scene_check_pose(c->c2w_orig, path, field);
-    if (!rc) rc = img_probe(c->file, &c->w, &c->h, NULL);
+    if (!rc) rc = o->images_optional && !cn_file_exists(c->file) ? pose_size(c, root, fr, o, path, idx)
+                                                                 : img_probe(c->file, &c->w, &c->h, NULL);
     if (rc) return rc;
     double focal = 0.5 * c->w / tan(0.5 * angle);
     c->fx = c->fy = (float)focal;
@@ -46,11 +72,8 @@ static int load_frame(Scene *s, const char *dir, const char *path, json_t *fr, i
     return 0;
 }
 
-static int load_split(Scene *s, const char *dir, int split) {
-    char name[64], path[2048];
-    snprintf(name, sizeof name, "transforms_%s.json", split_names[split]);
-    cn_path_join(path, sizeof path, dir, name);
-    if (split != SPLIT_TRAIN && !cn_file_exists(path)) return 0; /* val and test are optional */
+/* One split file at path: every frame to `split`. */
+static int load_split_file(Scene *s, const char *dir, const char *path, int split, const SceneOpts *o) {
     json_t *j = sj_load(path);
     if (!j) return CN_EINPUT;
     double angle = 0;
@@ -62,9 +85,18 @@ static int load_split(Scene *s, const char *dir, int split) {
     if (!rc && json_array_size(frames) == 0)
         rc = cn_err(CN_EINPUT, "%s: frames: the %s split is empty", path, split_names[split]);
     for (size_t i = 0; !rc && i < json_array_size(frames); i++)
-        rc = load_frame(s, dir, path, json_array_get(frames, i), split, (int)i, angle);
+        rc = load_frame(s, dir, path, j, json_array_get(frames, i), split, (int)i, angle, o);
     json_decref(j);
     return rc;
+}
+
+static int load_split(Scene *s, const char *dir, int split, const SceneOpts *o) {
+    char name[64], path[2048];
+    snprintf(name, sizeof name, "transforms_%s.json", split_names[split]);
+    cn_path_join(path, sizeof path, dir, name);
+    /* val and test are optional; train too when rendering from poses */
+    if ((split != SPLIT_TRAIN || o->images_optional) && !cn_file_exists(path)) return 0;
+    return load_split_file(s, dir, path, split, o);
 }
 
 // --- depth -------------------------------------------------------------------------
@@ -88,10 +120,13 @@ static int load_depth(Camera *c, int factor) {
 }
 
 // --- the loader --------------------------------------------------------------------
-int scene_load_blender(Scene *s, const char *dir, const SceneOpts *o) {
+/* file: one split file (a pose file, every frame to `split`), or NULL for the
+ * transforms_{train,val,test}.json of dir. */
+int blender_load(Scene *s, const char *dir, const char *file, int split, const SceneOpts *o) {
     memset(s, 0, sizeof *s);
     snprintf(s->format, sizeof s->format, "blender");
     snprintf(s->dir, sizeof s->dir, "%s", dir);
+    snprintf(s->source, sizeof s->source, "%s", file ? file : dir);
     s->white_bkgd = o->white_bkgd;
     s->pixel_offset = 0;
     s->normalize_dirs = 0;
@@ -105,11 +140,17 @@ int scene_load_blender(Scene *s, const char *dir, const SceneOpts *o) {
         s->norm_offset[k] = 0.0f;
     }
     s->aabb_scale = 1.0f;
+    s->bounds = SCENE_BOUNDS_FIXED;
     int rc = 0;
-    for (int sp = 0; sp < NSPLIT && !rc; sp++) rc = load_split(s, dir, sp);
+    if (file) rc = load_split_file(s, dir, file, split, o);
+    for (int sp = 0; !file && sp < NSPLIT && !rc; sp++) rc = load_split(s, dir, sp, o);
+    if (!rc && s->ncam == 0) rc = cn_err(CN_EINPUT, "%s: no transforms_{train,val,test}.json with frames", dir);
     if (!rc) rc = scene_finish(s, o, 1);
     for (int i = 0; !rc && i < s->ncam; i++)
-        if (scene_wants_images(o, s->cams[i].split)) rc = load_depth(&s->cams[i], o->downscale > 1 ? o->downscale : 1);
+        if (scene_wants_images(o, s->cams[i].split) && !s->cams[i].no_image)
+            rc = load_depth(&s->cams[i], o->downscale > 1 ? o->downscale : 1);
     if (rc) scene_free(s);
     return rc;
 }
+
+int scene_load_blender(Scene *s, const char *dir, const SceneOpts *o) { return blender_load(s, dir, NULL, 0, o); }

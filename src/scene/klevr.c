@@ -112,8 +112,32 @@ static void image_file(Camera *c, const char *dir, int id) {
     scene_set_file(c, dir, rel);
 }
 
-static int read_splits(Scene *s, const json_t *j, const char *dir, const char *path, const KlevrMeta *km) {
+/* One camera of frame id. */
+static int add_frame(Scene *s, const json_t *cam, const char *dir, const char *path, const KlevrMeta *km, int split,
+                     int id) {
+    Camera *c = scene_add_camera(s, split, id);
+    image_file(c, dir, id);
+    c->w = km->w;
+    c->h = km->h;
+    c->fx = c->fy = (float)km->focal;
+    c->cx = 0.5f * (float)km->w;
+    c->cy = 0.5f * (float)km->h;
+    return frame_pose(cam, id, c->c2w_orig, path);
+}
+
+/* Cameras by split_ids. poses_only (rendering from poses): a missing split is left
+ * out, and without split_ids every frame is a test view. */
+static int read_splits(Scene *s, const json_t *j, const char *dir, const char *path, const KlevrMeta *km,
+                       int poses_only) {
     json_t *sp = json_object_get(j, "split_ids");
+    json_t *cam = json_object_get(j, "camera");
+    if (!sp && poses_only) {
+        for (int id = 0; id < km->n; id++) {
+            int rc = add_frame(s, cam, dir, path, km, SPLIT_TEST, id);
+            if (rc) return rc;
+        }
+        return 0;
+    }
     if (!json_is_object(sp)) return cn_err(CN_EINPUT, "%s: split_ids: missing or not an object", path);
     const char *key;
     json_t *v;
@@ -122,10 +146,9 @@ static int read_splits(Scene *s, const json_t *j, const char *dir, const char *p
         for (int k = 0; k < NSPLIT; k++) known |= !strcmp(key, split_names[k]);
         if (!known) return cn_err(CN_EINPUT, "%s: split_ids.%s: unknown split (train, val, test)", path, key);
     }
-    json_t *cam = json_object_get(j, "camera");
     for (int split = 0; split < NSPLIT; split++) {
         json_t *ids = json_object_get(sp, split_names[split]);
-        if (!ids && split == SPLIT_VAL) continue;
+        if (!ids && (split == SPLIT_VAL || poses_only)) continue;
         if (!json_is_array(ids)) return cn_err(CN_EINPUT, "%s: split_ids.%s: missing or not an array", path, split_names[split]);
         if (json_array_size(ids) == 0) return cn_err(CN_EINPUT, "%s: split_ids.%s: the split is empty", path, split_names[split]);
         for (size_t i = 0; i < json_array_size(ids); i++) {
@@ -136,14 +159,7 @@ static int read_splits(Scene *s, const json_t *j, const char *dir, const char *p
             if (id < 0 || id >= km->n)
                 return cn_err(CN_EINPUT, "%s: split_ids.%s[%zu]: frame id %lld is outside the frame list 0..%d", path,
                               split_names[split], i, (long long)id, km->n - 1);
-            Camera *c = scene_add_camera(s, split, (int)id);
-            image_file(c, dir, (int)id);
-            c->w = km->w;
-            c->h = km->h;
-            c->fx = c->fy = (float)km->focal;
-            c->cx = 0.5f * (float)km->w;
-            c->cy = 0.5f * (float)km->h;
-            int rc = frame_pose(cam, (int)id, c->c2w_orig, path);
+            int rc = add_frame(s, cam, dir, path, km, split, (int)id);
             if (rc) return rc;
         }
     }
@@ -182,37 +198,33 @@ static int load_depth(const Scene *s, Camera *c, const char *dir, int factor) {
 }
 
 // --- the loader ------------------------------------------------------------------------
-int scene_load_klevr(Scene *s, const char *dir, const SceneOpts *o) {
+int klevr_load(Scene *s, const char *dir, const char *path, const SceneOpts *o) {
     memset(s, 0, sizeof *s);
     snprintf(s->format, sizeof s->format, "klevr");
     snprintf(s->dir, sizeof s->dir, "%s", dir);
+    snprintf(s->source, sizeof s->source, "%s", path);
     s->white_bkgd = o->white_bkgd;
     s->pixel_offset = 1;
     s->normalize_dirs = 1;
     s->ray_box = 1;
     s->aabb_scale = 1.0f;
-    char path[2048];
-    cn_path_join(path, sizeof path, dir, "metadata.json");
     json_t *j = sj_load(path);
     if (!j) return CN_EINPUT;
     KlevrMeta km = {0, 0, 0, 0};
     int rc = read_meta(s, j, path, &km);
-    if (!rc) rc = read_splits(s, j, dir, path, &km);
+    if (!rc) rc = read_splits(s, j, dir, path, &km, o->images_optional);
     json_decref(j);
     /* per camera: bounds of the normalised box seen from its centre (rays get theirs by slab) */
-    s->near = INFINITY;
-    s->far = 0;
-    for (int i = 0; !rc && i < s->ncam; i++) {
-        Camera *c = &s->cams[i];
-        float org[3];
-        for (int k = 0; k < 3; k++) org[k] = (float)(s->norm_scale[k] * c->c2w_orig[k * 4 + 3] + s->norm_offset[k]);
-        scene_box_bounds(org, s->box_min, s->box_max, 1e-10f, &c->near, &c->far);
-        if (c->near < s->near) s->near = c->near;
-        if (c->far > s->far) s->far = c->far;
-    }
+    s->bounds = SCENE_BOUNDS_RAYBOX;
     if (!rc) rc = scene_finish(s, o, 0);
     for (int i = 0; !rc && i < s->ncam; i++)
-        if (scene_wants_images(o, s->cams[i].split)) rc = load_depth(s, &s->cams[i], dir, o->downscale);
+        if (scene_wants_images(o, s->cams[i].split) && !s->cams[i].no_image)
+            rc = load_depth(s, &s->cams[i], dir, o->downscale);
     if (rc) scene_free(s);
     return rc;
+}
+
+int scene_load_klevr(Scene *s, const char *dir, const SceneOpts *o) {
+    char path[2048];
+    return klevr_load(s, dir, cn_path_join(path, sizeof path, dir, "metadata.json"), o);
 }

@@ -9,6 +9,7 @@
 
 #include "../img/image.h"
 #include "../util/util.h"
+#include "colmap.h"
 #include "scene.h"
 #include "scene_int.h"
 
@@ -239,11 +240,105 @@ static int load_pixels(const Scene *s, Camera *c, int factor, int use_alpha) {
     return 0;
 }
 
+void scene_camera_bounds(Scene *s) {
+    if (s->bounds == SCENE_BOUNDS_FIXED) {
+        for (int i = 0; i < s->ncam; i++) {
+            s->cams[i].near = s->near;
+            s->cams[i].far = s->far;
+        }
+        return;
+    }
+    if (s->bounds == SCENE_BOUNDS_CAMERA) { /* the loader's own per camera: only the scene's min/max */
+        s->near = INFINITY;
+        s->far = 0;
+        for (int i = 0; i < s->ncam; i++) {
+            s->near = fminf(s->near, s->cams[i].near);
+            s->far = fmaxf(s->far, s->cams[i].far);
+        }
+        return;
+    }
+    double diag = 0;
+    for (int k = 0; k < 3; k++) diag += (s->box_max[k] - s->box_min[k]) * (s->box_max[k] - s->box_min[k]);
+    float nmin = (float)(1e-3 * sqrt(diag));
+    for (int i = 0; i < s->ncam; i++) {
+        Camera *c = &s->cams[i];
+        float org[3];
+        for (int k = 0; k < 3; k++) org[k] = (float)(s->norm_scale[k] * c->c2w_orig[k * 4 + 3] + s->norm_offset[k]);
+        if (s->bounds == SCENE_BOUNDS_RAYBOX) {
+            /* the box seen from the camera's centre (each ray gets its own by slab) */
+            scene_box_bounds(org, s->box_min, s->box_max, 1e-10f, &c->near, &c->far);
+        } else {
+            /* near bounds the camera-z of every ray: the distance to the box times the
+             * cosine of the widest pixel angle (at least 1e-3 of the box diagonal) */
+            scene_box_bounds(org, s->box_min, s->box_max, nmin, &c->near, &c->far);
+            double tx = fmax(c->cx, c->w - c->cx) / c->fx, ty = fmax(c->cy, c->h - c->cy) / c->fy;
+            float nz = (float)(c->near / sqrt(1 + tx * tx + ty * ty));
+            c->near = nz > nmin ? nz : nmin;
+        }
+    }
+    s->near = INFINITY;
+    s->far = 0;
+    for (int i = 0; i < s->ncam; i++) {
+        s->near = fminf(s->near, s->cams[i].near);
+        s->far = fmaxf(s->far, s->cams[i].far);
+    }
+}
+
+/* The box in the dataset's own world: (box - offset) / scale per axis. */
+static void box_in_dataset(const float *scale, const float *offset, const float *bmin, const float *bmax, double *lo,
+                           double *hi) {
+    for (int k = 0; k < 3; k++) {
+        lo[k] = ((double)bmin[k] - offset[k]) / scale[k];
+        hi[k] = ((double)bmax[k] - offset[k]) / scale[k];
+    }
+}
+
+static int differs(float a, float b) { return fabsf(a - b) > 1e-6f * (1.0f + fabsf(b)); }
+
+/* Poses for a run: its normalisation, box, bounds and ray conventions replace the
+ * file's, with a note when they differ. */
+static void adopt_frame(Scene *s, const SceneFrame *f) {
+    int d = 0;
+    for (int k = 0; k < 3; k++)
+        d |= differs(s->norm_scale[k], f->norm_scale[k]) | differs(s->norm_offset[k], f->norm_offset[k]) |
+             differs(s->box_min[k], f->box_min[k]) | differs(s->box_max[k], f->box_max[k]);
+    if (d && s->bounds != SCENE_BOUNDS_FIXED) {
+        double a0[3], a1[3], b0[3], b1[3];
+        box_in_dataset(s->norm_scale, s->norm_offset, s->box_min, s->box_max, a0, a1);
+        box_in_dataset(f->norm_scale, f->norm_offset, f->box_min, f->box_max, b0, b1);
+        fprintf(stderr,
+                "clnerf: note: %s: its scene box [%g %g %g]..[%g %g %g] differs from the run's training scene "
+                "[%g %g %g]..[%g %g %g]; using the run's\n",
+                s->source[0] ? s->source : s->dir, a0[0], a0[1], a0[2], a1[0], a1[1], a1[2], b0[0], b0[1], b0[2], b1[0], b1[1], b1[2]);
+    }
+    if (f->format[0] && strcmp(s->format, f->format))
+        fprintf(stderr, "clnerf: note: %s: %s poses for a run trained on a %s scene: using the run's world and ray conventions\n",
+                s->source[0] ? s->source : s->dir, s->format, f->format);
+    memcpy(s->norm_scale, f->norm_scale, sizeof s->norm_scale);
+    memcpy(s->norm_offset, f->norm_offset, sizeof s->norm_offset);
+    memcpy(s->box_min, f->box_min, sizeof s->box_min);
+    memcpy(s->box_max, f->box_max, sizeof s->box_max);
+    s->bounds = f->bounds;
+    s->near = f->near;
+    s->far = f->far;
+    s->pixel_offset = f->pixel_offset;
+    s->normalize_dirs = f->normalize_dirs;
+    s->ray_box = f->ray_box;
+}
+
 int scene_finish(Scene *s, const SceneOpts *o, int use_alpha) {
     if (s->ncam == 0) return cn_err(CN_EINPUT, "%s: no cameras found", s->dir);
     memset(s->count, 0, sizeof s->count);
     for (int i = 0; i < s->ncam; i++) s->count[s->cams[i].split]++;
-    if (s->count[SPLIT_TRAIN] == 0) return cn_err(CN_EINPUT, "%s: the train split is empty", s->dir);
+    if (s->count[SPLIT_TRAIN] == 0 && !o->images_optional) return cn_err(CN_EINPUT, "%s: the train split is empty", s->dir);
+    if (o->frame) adopt_frame(s, o->frame);
+    scene_camera_bounds(s);
+    s->nmissing = 0;
+    for (int i = 0; i < s->ncam; i++) {
+        Camera *c = &s->cams[i];
+        c->no_image = o->images_optional && !cn_file_exists(c->file);
+        s->nmissing += c->no_image;
+    }
     int rc = check_sizes(s);
     if (rc) return rc;
     int f = o->downscale;
@@ -262,7 +357,8 @@ int scene_finish(Scene *s, const SceneOpts *o, int use_alpha) {
         if ((rc = normalise_pose(s, c)) != 0) return rc;
     }
     for (int i = 0; i < s->ncam; i++)
-        if (scene_wants_images(o, s->cams[i].split) && (rc = load_pixels(s, &s->cams[i], f, use_alpha)) != 0)
+        if (scene_wants_images(o, s->cams[i].split) && !s->cams[i].no_image &&
+            (rc = load_pixels(s, &s->cams[i], f, use_alpha)) != 0)
             return rc;
     return 0;
 }
@@ -279,6 +375,10 @@ const char *scene_detect(const char *dir) {
     if (has_file(dir, "transforms.json")) return "transforms";
     if (has_file(dir, "transforms_train.json")) return "blender";
     if (has_file(dir, "metadata.json")) return "klevr";
+    char md[2048];
+    if (colmap_model_dir(dir, md, sizeof md)) return "colmap";
+    /* poses alone: a Blender test (or val) split without its train file */
+    if (has_file(dir, "transforms_test.json") || has_file(dir, "transforms_val.json")) return "blender";
     return NULL;
 }
 
@@ -292,13 +392,14 @@ int scene_load(Scene *s, const char *dir, const SceneOpts *o) {
         if (!t)
             return cn_err(CN_EINPUT,
                           "%s: no dataset found (expected transforms_train.json for Blender, metadata.json for "
-                          "KLEVR, or transforms.json)",
+                          "KLEVR, transforms.json, or sparse/0/cameras.bin|txt for COLMAP)",
                           dir);
     }
     if (!strcmp(t, "blender")) return scene_load_blender(s, dir, o);
     if (!strcmp(t, "klevr")) return scene_load_klevr(s, dir, o);
     if (!strcmp(t, "transforms")) return scene_load_transforms(s, dir, o);
-    return cn_err(CN_EINPUT, "dataset_type: unknown '%s' (auto, blender, klevr, transforms)", t);
+    if (!strcmp(t, "colmap")) return scene_load_colmap(s, dir, o);
+    return cn_err(CN_EINPUT, "dataset_type: unknown '%s' (auto, blender, klevr, transforms, colmap)", t);
 }
 
 void scene_free(Scene *s) {

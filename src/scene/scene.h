@@ -22,11 +22,35 @@ typedef struct Camera {
     float *rgb;              /* h*w*3 in [0,1], composited per white_bkgd (NULL until loaded) */
     float *alpha;            /* h*w or NULL */
     float *depth;            /* h*w distance along the (normalised-world) ray, or NULL */
+    int no_image;            /* 1: the image file is absent (SceneOpts.images_optional): poses only */
 } Camera;
+
+/* How a scene's per-camera near/far follow from its box (scene_camera_bounds). */
+enum {
+    SCENE_BOUNDS_FIXED = 0,  /* every camera gets the scene's near/far */
+    SCENE_BOUNDS_RAYBOX = 1, /* KLEVR: per ray by slab with the box; per camera from its centre */
+    SCENE_BOUNDS_BOX = 2,    /* transforms.json with a box: per camera, its distance to the box */
+    SCENE_BOUNDS_CAMERA = 3, /* COLMAP: each camera's own, from the loader (the points it sees) */
+};
+
+/* A run's world: how its training scene maps the dataset's world into clnerf's, and
+ * the ray conventions the model was trained with. Poses rendered for a run (a pose
+ * file, a split without images) take these instead of their own file's, so that they
+ * land where training put them (scene_frame_of, SceneOpts.frame; RUN/scene.json). */
+typedef struct SceneFrame {
+    char format[16];
+    float norm_scale[3], norm_offset[3];
+    float box_min[3], box_max[3];  /* normalised world */
+    float near, far;
+    int bounds;                    /* SCENE_BOUNDS_* */
+    int pixel_offset, normalize_dirs, ray_box;
+    int width, height;             /* the training images at full resolution */
+} SceneFrame;
 
 typedef struct Scene {
     char format[16];         /* "blender", "klevr", "transforms" */
     char dir[1024];
+    char source[1024];       /* the pose file read (metadata.json, transforms*.json) or dir */
     int ncam;
     Camera *cams;
     int count[NSPLIT];
@@ -40,6 +64,8 @@ typedef struct Scene {
     /* world_norm = world_orig * norm_scale + norm_offset, per axis */
     float norm_scale[3], norm_offset[3];
     float aabb_scale;        /* transforms.json aabb_scale (1 when absent) */
+    int bounds;              /* SCENE_BOUNDS_* */
+    int nmissing;            /* cameras with no_image set */
 } Scene;
 
 typedef struct SceneOpts {
@@ -49,6 +75,13 @@ typedef struct SceneOpts {
     int load_images;          /* 0: cameras only (info without decoding pixels) */
     int splits_mask;          /* bit per split to load images for; 0 = all */
     int test_every;           /* transforms.json without split: every Nth frame to test (8) */
+    /* Rendering from poses: an absent image file is not an error (the camera gets
+     * no_image, its size from the file's metadata, else frame->width/height), splits
+     * may be missing (an empty train split too), and Blender's transforms_train.json is
+     * optional. */
+    int images_optional;
+    const SceneFrame *frame;  /* non-NULL: use this normalisation, box, bounds and ray
+                                 conventions instead of the file's (a note when they differ) */
 } SceneOpts;
 
 void scene_opts_default(SceneOpts *o);
@@ -57,6 +90,19 @@ int scene_load(Scene *s, const char *dir, const SceneOpts *o);
 void scene_free(Scene *s);
 /* Format detected from the files present: "blender", "klevr", "transforms" or NULL. */
 const char *scene_detect(const char *dir);
+/* Loads the cameras of one pose file (a KLEVR metadata.json, a Blender or nerfstudio
+ * transforms*.json, or the JSON of `clnerf info --cameras`): the frames of `split`
+ * where the file assigns splits, else every frame, all as that split. Images beside
+ * the file are loaded when present (o->images_optional is implied). */
+int scene_load_poses(Scene *s, const char *file, int split, const SceneOpts *o);
+
+/* The frame of a loaded scene (its normalisation, box, bounds and conventions; the
+ * size of its first camera times downscale). */
+void scene_frame_of(const Scene *s, int downscale, SceneFrame *f);
+/* RUN/scene.json: write (atomically) and read a frame. read: 1 when the file is absent,
+ * 0 when read, CN_EINPUT naming the file and field when malformed. */
+int scene_frame_write(const char *path, const SceneFrame *f);
+int scene_frame_read(const char *path, SceneFrame *f);
 
 /* Per-format loaders (scene_load dispatches). */
 int scene_load_blender(Scene *s, const char *dir, const SceneOpts *o);

@@ -35,12 +35,22 @@ int scene_check_pose(const double c2w[16], const char *file, const char *field);
 void scene_box_bounds(const float o[3], const float bmin[3], const float bmax[3], float near_min,
                       float *near, float *far);
 
-/* Shared end of every loader: consistent sizes, --downscale (divisible sizes,
+/* Shared end of every loader: o->frame adopted (the run's world), per-camera bounds
+ * (scene_camera_bounds), no_image marks (o->images_optional), consistent sizes, --downscale (divisible sizes,
  * fx fy cx cy divided), normalised c2w from c2w_orig and norm_scale/offset, split
  * counts (an empty train split is an error), and the images when o->load_images.
  * use_alpha: composite RGBA onto white/black per s->white_bkgd (Blender, transforms);
  * 0: RGB as stored (KLEVR). Alpha is kept in Camera.alpha either way. */
 int scene_finish(Scene *s, const SceneOpts *o, int use_alpha);
+/* Per-camera near/far from s->bounds (SCENE_BOUNDS_*), the box and the normalisation;
+ * s->near/far become their min/max (FIXED: every camera gets s->near/far). */
+void scene_camera_bounds(Scene *s);
+/* The loaders behind scene_load and scene_load_poses: dir holds the images, path/file
+ * the pose file (NULL: the format's usual files in dir); `split` is where the frames
+ * of a single file go when it assigns none. */
+int klevr_load(Scene *s, const char *dir, const char *path, const SceneOpts *o);
+int blender_load(Scene *s, const char *dir, const char *file, int split, const SceneOpts *o);
+int transforms_load(Scene *s, const char *dir, const char *file, int split, const SceneOpts *o);
 /* Should the images of split `split` be decoded? */
 int scene_wants_images(const SceneOpts *o, int split);
 /* Reads a depth image for camera c (file at full resolution, then box-averaged by

@@ -45,7 +45,7 @@ static int read_intr(const json_t *obj, Intr *in, const char *file, const char *
     return 0;
 }
 
-static int set_intrinsics(Camera *c, const Intr *in, const char *file, const char *ctx) {
+static int set_intrinsics(Camera *c, const Intr *in, const char *file, const char *ctx, const SceneOpts *o) {
     if (in->has[I_W] && in->has[I_H]) {
         if (in->v[I_W] != floor(in->v[I_W]) || in->v[I_H] != floor(in->v[I_H]) || in->v[I_W] < 1 ||
             in->v[I_H] < 1 || in->v[I_W] > 16384 || in->v[I_H] > 16384)
@@ -53,6 +53,13 @@ static int set_intrinsics(Camera *c, const Intr *in, const char *file, const cha
                           in->v[I_H]);
         c->w = (int)in->v[I_W];
         c->h = (int)in->v[I_H];
+    } else if (o->images_optional && !cn_file_exists(c->file)) {
+        /* poses alone: the run's training image size */
+        if (!o->frame || o->frame->width < 1)
+            return cn_err(CN_EINPUT, "%s: %s: the image %s is absent and the file gives no w/h for its size", file, ctx,
+                          c->file);
+        c->w = o->frame->width;
+        c->h = o->frame->height;
     } else {
         int rc = img_probe(c->file, &c->w, &c->h, NULL);
         if (rc) return rc;
@@ -95,7 +102,7 @@ static void resolve_file(Camera *c, const char *dir, const char *fp) {
 }
 
 static int add_frame(Scene *s, const char *dir, const char *file, const json_t *fr, int idx, int split,
-                     const Intr *glob) {
+                     const Intr *glob, const SceneOpts *o) {
     char ctx[64], field[96];
     snprintf(ctx, sizeof ctx, "frames[%d]", idx);
     json_t *fp = json_object_get(fr, "file_path");
@@ -108,7 +115,7 @@ static int add_frame(Scene *s, const char *dir, const char *file, const json_t *
     if (!rc) rc = scene_check_pose(c->c2w_orig, file, field);
     Intr in = *glob;
     if (!rc) rc = read_intr(fr, &in, file, ctx);
-    if (!rc) rc = set_intrinsics(c, &in, file, ctx);
+    if (!rc) rc = set_intrinsics(c, &in, file, ctx, o);
     return rc;
 }
 
@@ -202,19 +209,6 @@ static int read_bounds(Scene *s, const json_t *j, const char *file, int *kind) {
     return 0;
 }
 
-static void box_bounds(Scene *s) {
-    double diag = 0;
-    for (int k = 0; k < 3; k++) diag += (s->box_max[k] - s->box_min[k]) * (s->box_max[k] - s->box_min[k]);
-    for (int i = 0; i < s->ncam; i++) {
-        Camera *c = &s->cams[i];
-        float o[3] = {(float)c->c2w_orig[3], (float)c->c2w_orig[7], (float)c->c2w_orig[11]};
-        scene_box_bounds(o, s->box_min, s->box_max, (float)(1e-3 * sqrt(diag)), &c->near, &c->far);
-        double tx = fmax(c->cx, c->w - c->cx) / c->fx, ty = fmax(c->cy, c->h - c->cy) / c->fy;
-        float nz = (float)(c->near / sqrt(1 + tx * tx + ty * ty));
-        c->near = nz > 1e-3f * (float)sqrt(diag) ? nz : 1e-3f * (float)sqrt(diag);
-    }
-}
-
 // --- one file ----------------------------------------------------------------------------
 /* split >= 0: every frame to that split; -1: lists, or every test_every-th frame. */
 static int load_file(Scene *s, const char *dir, const char *file, int split, const SceneOpts *o, int *bounds) {
@@ -237,7 +231,7 @@ static int load_file(Scene *s, const char *dir, const char *file, int split, con
         if (sp < 0) continue;
         json_t *fr = json_array_get(frames, i);
         if (!json_is_object(fr)) rc = cn_err(CN_EINPUT, "%s: frames[%zu]: expected an object", file, i);
-        else rc = add_frame(s, dir, file, fr, (int)i, sp, &glob);
+        else rc = add_frame(s, dir, file, fr, (int)i, sp, &glob, o);
     }
     if (!rc && *bounds == 0) rc = read_bounds(s, j, file, bounds);
     free(split_of);
@@ -246,10 +240,13 @@ static int load_file(Scene *s, const char *dir, const char *file, int split, con
 }
 
 // --- the loader ----------------------------------------------------------------------------
-int scene_load_transforms(Scene *s, const char *dir, const SceneOpts *o) {
+/* file: one file (a pose file: every frame to `split`, unless it lists splits), or
+ * NULL for dir's transforms.json (else its transforms_{train,val,test}.json). */
+int transforms_load(Scene *s, const char *dir, const char *file, int split, const SceneOpts *o) {
     memset(s, 0, sizeof *s);
     snprintf(s->format, sizeof s->format, "transforms");
     snprintf(s->dir, sizeof s->dir, "%s", dir);
+    snprintf(s->source, sizeof s->source, "%s", file ? file : dir);
     s->white_bkgd = o->white_bkgd;
     s->pixel_offset = 1;
     s->normalize_dirs = 0;
@@ -266,35 +263,29 @@ int scene_load_transforms(Scene *s, const char *dir, const SceneOpts *o) {
     char path[2048];
     int rc = 0, bounds = 0;
     cn_path_join(path, sizeof path, dir, "transforms.json");
-    if (cn_file_exists(path)) {
+    if (file) {
+        json_t *j = sj_load(file);
+        int lists = j && (json_object_get(j, "train_filenames") || json_object_get(j, "val_filenames") ||
+                          json_object_get(j, "test_filenames"));
+        json_decref(j);
+        rc = j ? load_file(s, dir, file, lists ? -1 : split, o, &bounds) : CN_EINPUT;
+    } else if (cn_file_exists(path)) {
         rc = load_file(s, dir, path, -1, o, &bounds);
     } else {
         for (int sp = 0; sp < NSPLIT && !rc; sp++) {
             char name[64];
             snprintf(name, sizeof name, "transforms_%s.json", split_names[sp]);
             cn_path_join(path, sizeof path, dir, name);
-            if (sp == SPLIT_TRAIN && !cn_file_exists(path))
+            if (sp == SPLIT_TRAIN && !cn_file_exists(path) && !o->images_optional)
                 rc = cn_err(CN_EINPUT, "%s: neither transforms.json nor transforms_train.json is present", dir);
             else if (cn_file_exists(path))
                 rc = load_file(s, dir, path, sp, o, &bounds);
         }
     }
-    if (!rc) {
-        if (bounds == 2) {
-            box_bounds(s);
-            s->near = INFINITY;
-            s->far = 0;
-            for (int i = 0; i < s->ncam; i++) {
-                s->near = fminf(s->near, s->cams[i].near);
-                s->far = fmaxf(s->far, s->cams[i].far);
-            }
-        } else
-            for (int i = 0; i < s->ncam; i++) {
-                s->cams[i].near = s->near;
-                s->cams[i].far = s->far;
-            }
-    }
+    s->bounds = bounds == 2 ? SCENE_BOUNDS_BOX : SCENE_BOUNDS_FIXED;
     if (!rc) rc = scene_finish(s, o, 1);
     if (rc) scene_free(s);
     return rc;
 }
+
+int scene_load_transforms(Scene *s, const char *dir, const SceneOpts *o) { return transforms_load(s, dir, NULL, 0, o); }

@@ -18,7 +18,7 @@ const OptDef nerf_config_defs[] = {
     OPT_S(NC, expname, "expname", "", "experiment name: the run directory is basedir/expname"),
     OPT_S(NC, basedir, "basedir", "./logs/", "where run directories (checkpoints, logs) are stored"),
     OPT_S(NC, datadir, "datadir", "./data/llff/fern", "input data directory"),
-    OPT_S(NC, dataset_type, "dataset_type", "llff", "blender, klevr, transforms or auto (llff, deepvoxels: nerf-pytorch only)"),
+    OPT_S(NC, dataset_type, "dataset_type", "llff", "blender, klevr, transforms, colmap or auto (llff, deepvoxels: nerf-pytorch only)"),
     /* network */
     OPT_I(NC, netdepth, "netdepth", "8", 1, 64, "layers in the coarse network's trunk"),
     OPT_I(NC, netwidth, "netwidth", "256", 1, 4096, "channels per layer (coarse network)"),
@@ -116,14 +116,14 @@ static int check_skips(const IntList *s, int depth, const char *depthkey, const 
 
 int nerf_config_validate(const NerfConfig *c, const char *where) {
     static const char *const models[] = {"nerf", "ngp", NULL};
-    static const char *const datasets[] = {"auto", "blender", "klevr", "transforms", "llff", "deepvoxels", NULL};
+    static const char *const datasets[] = {"auto", "blender", "klevr", "transforms", "colmap", "llff", "deepvoxels", NULL};
     if (!where) where = "config";
     if (strchr(c->expname, '/') || !strcmp(c->expname, ".."))
         return cn_err(CN_EINPUT, "%s: 'expname' = '%s' must be a plain name (no '/')", where, c->expname);
     if (!one_of(c->model, models))
         return cn_err(CN_EINPUT, "%s: 'model' = '%s' is not one of nerf, ngp", where, c->model);
     if (!one_of(c->dataset_type, datasets))
-        return cn_err(CN_EINPUT, "%s: 'dataset_type' = '%s' is not one of blender, klevr, transforms, auto, llff, deepvoxels",
+        return cn_err(CN_EINPUT, "%s: 'dataset_type' = '%s' is not one of blender, klevr, transforms, colmap, auto, llff, deepvoxels",
                       where, c->dataset_type);
     if (c->i_embed != 0)
         return cn_err(CN_EINPUT, "%s: 'i_embed' = %d: clnerf implements 0 (positional encoding) only; model = ngp selects the hash grid",

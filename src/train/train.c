@@ -44,7 +44,7 @@ void scene_opts_from_config(SceneOpts *so, const NerfConfig *cfg) {
     so->white_bkgd = cfg->white_bkgd;
     so->downscale = cfg->downscale > 1 ? cfg->downscale : (cfg->half_res ? 2 : 1);
     if (!strcmp(cfg->dataset_type, "blender") || !strcmp(cfg->dataset_type, "klevr") ||
-        !strcmp(cfg->dataset_type, "transforms"))
+        !strcmp(cfg->dataset_type, "transforms") || !strcmp(cfg->dataset_type, "colmap"))
         so->dataset_type = cfg->dataset_type;
     else
         so->dataset_type = "auto";
@@ -258,6 +258,12 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
     long iters = o->iters >= 0 ? o->iters : cfg->N_iters;
     if ((rc = cn_mkdirs(run)) != 0) goto fail;
     if ((rc = ckpt_write_config(run, cfg)) != 0) goto fail;
+    {   /* the world render puts poses in (clnerf render --poses, a split without images) */
+        SceneFrame fr;
+        char path[2 * OPT_STRLEN + 32];
+        scene_frame_of(&scene, so.downscale, &fr);
+        if ((rc = scene_frame_write(cn_path_join(path, sizeof path, run, RUN_SCENE_JSON), &fr)) != 0) goto fail;
+    }
     if (start >= iters) {
         printf("the checkpoint is at step %ld, at or beyond --iters %ld: nothing to train\n", start, iters);
         if (!have_ckpt && (rc = save_model(run, m, start, trained_s, NAN, NAN)) != 0) goto fail;
@@ -405,7 +411,25 @@ static double test_psnr(Model *m, Batcher *bt, const Scene *s, int nviews, int *
 // ----------------------------------------------------------------------------
 // runs for render / eval
 
-int run_open(Run *r, const char *dir, const char *data, const char *device, int images_mask) {
+/* The run's world: RUN/scene.json, else (runs from before it) the frame of its
+ * datadir's cameras. 0 when found, 1 when neither is there, else an error. */
+static int run_frame(const char *dir, const NerfConfig *cfg, SceneFrame *f) {
+    char path[OPT_STRLEN + 32];
+    int rc = scene_frame_read(cn_path_join(path, sizeof path, dir, RUN_SCENE_JSON), f);
+    if (rc != 1) return rc;
+    if (!cfg->datadir[0] || !cn_is_dir(cfg->datadir)) return 1;
+    SceneOpts so;
+    scene_opts_from_config(&so, cfg);
+    so.load_images = 0;
+    so.images_optional = 1;
+    Scene ts;
+    if (scene_load(&ts, cfg->datadir, &so) != 0) { cn_errclear(); return 1; }
+    scene_frame_of(&ts, so.downscale, f);
+    scene_free(&ts);
+    return 0;
+}
+
+int run_open(Run *r, const char *dir, const RunSource *src, const char *device, int images_mask) {
     memset(r, 0, sizeof *r);
     snprintf(r->dir, sizeof r->dir, "%s", dir);
     if (!cn_is_dir(dir)) return cn_err(CN_EINPUT, "%s: no such run directory", dir);
@@ -413,12 +437,23 @@ int run_open(Run *r, const char *dir, const char *data, const char *device, int 
     nerf_config_defaults(&r->cfg);
     int rc = ckpt_read_config(dir, &r->cfg);
     if (rc) return rc;
-    const char *sd = data && data[0] ? data : r->cfg.datadir;
+    RunSource none = {NULL, NULL, SPLIT_TEST, 0};
+    if (!src) src = &none;
+    const char *sd = src->data && src->data[0] ? src->data : r->cfg.datadir;
+    SceneFrame fr;
+    if ((rc = run_frame(dir, &r->cfg, &fr)) > 1) return rc;
+    if (rc == 1 && (src->poses || strcmp(sd, r->cfg.datadir)))
+        fprintf(stderr, "clnerf: note: %s has no %s and its datadir %s is not here: the poses keep their own file's world\n",
+                dir, RUN_SCENE_JSON, r->cfg.datadir);
     SceneOpts so;
     scene_opts_from_config(&so, &r->cfg);
     so.load_images = images_mask != 0;
     so.splits_mask = images_mask > 0 ? images_mask : 0;
-    if ((rc = scene_load(&r->scene, sd, &so)) != 0) return rc;
+    so.images_optional = 1;
+    so.frame = rc == 0 ? &fr : NULL;
+    if (src->downscale > 0) so.downscale = src->downscale;
+    rc = src->poses ? scene_load_poses(&r->scene, src->poses, src->split, &so) : scene_load(&r->scene, sd, &so);
+    if (rc) return rc;
     if ((rc = clx_open(&r->cl, device)) != 0) { scene_free(&r->scene); return rc; }
     r->model = model_create(&r->cl, &r->cfg, &r->scene);
     if (!r->model) { clx_close(&r->cl); scene_free(&r->scene); return CN_EINPUT; }

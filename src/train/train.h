@@ -38,9 +38,21 @@ struct Run {
     int step;
 };
 
-/* data: override the scene directory ("" = the run's datadir); images_mask: load the
- * pixels of these splits (bit 1<<SPLIT_*; -1 all; 0 cameras only). */
-int run_open(Run *r, const char *dir, const char *data, const char *device, int images_mask);
+/* Where a run's views come from. Their world (normalisation, box, bounds, ray
+ * conventions) is always the run's training scene's: RUN/scene.json, or for runs
+ * older than that file the cameras of the run's datadir. Absent images are fine
+ * (rendering from poses: Camera.no_image). */
+typedef struct RunSource {
+    const char *data;  /* scene directory; NULL or "": the run's datadir */
+    const char *poses; /* a pose file instead of a directory (scene_load_poses), or NULL */
+    int split;         /* with poses: the split taken from the file */
+    int downscale;     /* 0: the run's */
+} RunSource;
+#define RUN_SCENE_JSON "scene.json"
+
+/* images_mask: load the pixels of these splits (bit 1<<SPLIT_*; -1 all; 0 cameras only).
+ * src may be NULL (the run's own scene). */
+int run_open(Run *r, const char *dir, const RunSource *src, const char *device, int images_mask);
 void run_close(Run *r);
 
 /* The scene options a config implies (white_bkgd, downscale / half_res, dataset_type). */
