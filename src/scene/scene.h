@@ -23,7 +23,11 @@ typedef struct Camera {
     float *alpha;            /* h*w or NULL */
     float *depth;            /* h*w distance along the (normalised-world) ray, or NULL */
     int no_image;            /* 1: the image file is absent (SceneOpts.images_optional): poses only */
+    int dist_model;          /* lens distortion: CAM_DIST_NONE, CAM_DIST_OPENCV, CAM_DIST_FISHEYE */
+    float dist[8];           /* OPENCV: k1 k2 k3 k4 p1 p2 (k4 unused: 0); FISHEYE: k1 k2 k3 k4 */
 } Camera;
+
+enum { CAM_DIST_NONE = 0, CAM_DIST_OPENCV = 1, CAM_DIST_FISHEYE = 2 };
 
 /* How a scene's per-camera near/far follow from its box (scene_camera_bounds). */
 enum {
@@ -66,6 +70,10 @@ typedef struct Scene {
     float aabb_scale;        /* transforms.json aabb_scale (1 when absent) */
     int bounds;              /* SCENE_BOUNDS_* */
     int nmissing;            /* cameras with no_image set */
+    /* LLFF forward-facing scenes: rays in normalised device coordinates (nerf-pytorch
+     * ndc_rays with near plane ndc_near, focal and size of the first camera) */
+    int ndc;
+    float ndc_near;
 } Scene;
 
 typedef struct SceneOpts {

@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# bench/klevr_poses.sh - the seed report's task timed end to end on this machine: the
+# 200 test poses of the real KLEVR metadata.json (../shared/data/klevr, 256x256, no
+# images) rendered from a fast-mode run, as one command, `clnerf render --data DIR`
+# with DIR holding only metadata.json. The run is trained on clnerf's synth scene
+# rendered at the real poses (KLEVR images are not available), so the renders can also
+# be scored against the synth's own test images.
+#   SECONDS_TRAIN (default 180)  fast-mode training time
+#   SIZE (default 256)           synth image size (the metadata's own is 256)
+#   OUT (default runs/klevr_poses)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BIN=${CLNERF_BIN:-./clnerf}
+META=${META:-../shared/data/klevr/metadata.json}
+OUT=${OUT:-runs/klevr_poses}
+SECONDS_TRAIN=${SECONDS_TRAIN:-180}
+SIZE=${SIZE:-256}
+[ -f "$META" ] || { echo "bench/klevr_poses.sh: $META not found" >&2; exit 2; }
+mkdir -p "$OUT"
+if [ ! -f "$OUT/synth/metadata.json" ]; then
+  "$BIN" synth --out "$OUT/synth" --cameras "$META" --size "$SIZE" --supersample 2
+fi
+rm -rf "$OUT/run" "$OUT/poses" "$OUT/render"
+"$BIN" train --config configs/demo.txt --data "$OUT/synth" --out "$OUT/run" --time-limit "$SECONDS_TRAIN" \
+  --N_iters 1000000 --i_weights 1000000
+mkdir -p "$OUT/poses"
+cp "$META" "$OUT/poses/metadata.json"   # the poses alone
+t0=$(date +%s.%N)
+"$BIN" render --run "$OUT/run" --data "$OUT/poses" --split test --out "$OUT/render"
+t1=$(date +%s.%N)
+n=$(ls "$OUT/render" | grep -cE '^rgba_[0-9]+\.png$')
+echo "klevr_poses: $n test views at ${SIZE}x${SIZE} rendered from the poses alone in $(echo "$t1 - $t0" | bc) s (wall, with start-up)"
+# the synth scene has images at those poses: score the renders against them
+"$BIN" eval --pred "$OUT/render" --gt "$OUT/synth" --split test --quiet --json "$OUT/eval.json" | tail -4
