@@ -3,7 +3,7 @@
  * model, several cameras, tiny PNGs; poses back to 1e-9, intrinsics, the split by
  * NAME, near/far from the points, .bin == .txt, the model folder layouts, --downscale,
  * the ray convention (a point on a pixel's ray projects with COLMAP's intrinsics and
- * pose onto that pixel's centre), the distortion warning, and bad input: every prefix
+ * pose, intrinsics and lens onto that pixel's centre), the lens of each model, and bad input: every prefix
  * of each .bin file, unknown or unsupported models, dangling ids, bad quaternions,
  * absurd counts, malformed text lines, missing images.
  * TH_NO_OCLGRIND (no kernels). */
@@ -146,14 +146,39 @@ static const TCam *tcam(const TModel *m, int id) {
     return NULL;
 }
 
+/* COLMAP's distortion of normalised (x, y) by camera c (colmap src/base/camera_models.h:
+ * SIMPLE_RADIAL, RADIAL, OPENCV radial-tangential; OPENCV_FISHEYE on theta = atan(r)). */
+static void distort(const TCam *c, double x, double y, double *xd, double *yd) {
+    double k1 = 0, k2 = 0, p1 = 0, p2 = 0, r2 = x * x + y * y;
+    *xd = x;
+    *yd = y;
+    if (c->model == 5) {
+        double r = sqrt(r2), th = atan(r), t2 = th * th;
+        if (r < 1e-15) return;
+        double td = th * (1 + c->p[4] * t2 + c->p[5] * t2 * t2 + c->p[6] * t2 * t2 * t2 + c->p[7] * t2 * t2 * t2 * t2);
+        *xd = x * td / r;
+        *yd = y * td / r;
+        return;
+    }
+    if (c->model == 2) k1 = c->p[3];
+    else if (c->model == 3) { k1 = c->p[3]; k2 = c->p[4]; }
+    else if (c->model == 4) { k1 = c->p[4]; k2 = c->p[5]; p1 = c->p[6]; p2 = c->p[7]; }
+    else return;
+    double rad = k1 * r2 + k2 * r2 * r2;
+    *xd = x + x * rad + 2 * p1 * x * y + p2 * (r2 + 2 * x * x);
+    *yd = y + y * rad + 2 * p2 * x * y + p1 * (r2 + 2 * y * y);
+}
+
 /* COLMAP projection of world point X by image im: (u, v) pixels and camera-z. */
 static void project(const TModel *m, const TImg *im, const double X[3], double *u, double *v, double *z) {
     double c[3];
     for (int r = 0; r < 3; r++) c[r] = im->R[r * 3] * X[0] + im->R[r * 3 + 1] * X[1] + im->R[r * 3 + 2] * X[2] + im->t[r];
-    double fx, fy, cx, cy;
-    pinhole(tcam(m, im->cam), &fx, &fy, &cx, &cy);
-    *u = fx * c[0] / c[2] + cx;
-    *v = fy * c[1] / c[2] + cy;
+    double fx, fy, cx, cy, xd, yd;
+    const TCam *tc = tcam(m, im->cam);
+    pinhole(tc, &fx, &fy, &cx, &cy);
+    distort(tc, c[0] / c[2], c[1] / c[2], &xd, &yd);
+    *u = fx * xd + cx;
+    *v = fy * yd + cy;
     *z = c[2];
 }
 
@@ -209,7 +234,7 @@ static TModel *make_model(int nimg, const int *cmodels, int ncm) {
         {14.5, 8.1, 5.9, 0.01},
         {13.5, 7.9, 6.1, 0.02, -0.003},
         {14.2, 14.8, 8.2, 5.8, 0.03, -0.01, 0.001, -0.002},
-        {12.5, 12.0, 7.7, 6.3, 0.0, 0.0, 0.0, 0.0},
+        {12.5, 12.0, 7.7, 6.3, 0.02, -0.005, 0.001, 0.0},
     };
     for (int k = 0; k < ncm; k++) add_cam(m, 10 + 3 * k, cmodels[k], P[cmodels[k]]);
     m->nimg = nimg;
@@ -748,11 +773,13 @@ static void test_near_far(void **state) {
 
 // --- rays ------------------------------------------------------------------------------------------
 /* A point on a pixel's ray (the project's rays, tests/ref/rays_ref.c) projects with COLMAP's
- * pose and intrinsics onto that pixel's centre (x + 0.5, y + 0.5), at camera-z = t. */
+ * pose, intrinsics and distortion (every supported model) onto that pixel's centre
+ * (x + 0.5, y + 0.5), at camera-z = t (a fisheye's unit directions: t times the
+ * direction's camera z). */
 static void test_rays(void **state) {
     (void)state;
-    static const int mods[4] = {1, 0, 2, 4};
-    TModel *m = make_model(12, mods, 4);
+    static const int mods[6] = {1, 0, 2, 4, 3, 5};
+    TModel *m = make_model(12, mods, 6);
     char dir[2048];
     sub_dir("rays", dir, sizeof dir);
     write_model(m, dir, "sparse/0", 1, 0);
@@ -769,12 +796,15 @@ static void test_rays(void **state) {
             float ro[3], rd[3], vd[3], nr, fr;
             ref_rays_gen(cams, ids, 1, ro, rd, vd, &nr, &fr);
             assert_true(nr == s.cams[i].near && fr == s.cams[i].far);
+            const double *R = m->imgs[i].R;
+            double zc = R[6] * rd[0] + R[7] * rd[1] + R[8] * rd[2]; /* the direction's camera z */
+            if (s.cams[i].dist_model != CAM_DIST_FISHEYE) assert_true(fabs(zc - 1) < 1e-5);
             for (double t = 1.5; t < 6; t += 2) {
                 double X[3] = {ro[0] + t * rd[0], ro[1] + t * rd[1], ro[2] + t * rd[2]}, u, v, z;
                 project(m, &m->imgs[i], X, &u, &v, &z);
                 double e = fmax(fabs(u - (px[k][0] + 0.5)), fabs(v - (px[k][1] + 0.5)));
                 if (e > worst) worst = e;
-                if (e > 1e-3 || fabs(z - t) > 1e-5)
+                if (e > 1e-3 || fabs(z - t * zc) > 1e-5)
                     fail_msg("camera %d pixel (%d, %d) t %g: projects to (%.5f, %.5f) at z %.6f", i, px[k][0],
                              px[k][1], t, u, v, z);
             }
@@ -843,46 +873,86 @@ static int load_capture(const char *dir, char *buf, size_t n) {
     return rc;
 }
 
-static int count_lines(const char *s) {
-    int k = 0;
-    for (; *s; s++) k += *s == '\n';
-    return k;
-}
-
-static void test_distortion_warning(void **state) {
+/* The lens of every model into Camera.dist_model/dist (SIMPLE_RADIAL k and RADIAL k1 k2
+ * as OPENCV k1 k2, OPENCV k1 k2 p1 p2, OPENCV_FISHEYE k1..k4; zero coefficients: none,
+ * but a fisheye stays one), and no warning on stderr any more. */
+static void test_distortion_lens(void **state) {
     (void)state;
     char dir[2048], err[4096];
-    static const int pin[2] = {0, 1}, dist[4] = {1, 2, 4, 3}, fish[1] = {5};
+    static const int pin[2] = {0, 1}, dist[5] = {1, 2, 4, 3, 5};
     TModel *m = make_model(8, pin, 2);
     sub_dir("warn_none", dir, sizeof dir);
     write_model(m, dir, "sparse/0", 1, 0);
     assert_int_equal(load_capture(dir, err, sizeof err), 0);
     assert_string_equal(err, "");
     free(m);
-    m = make_model(8, dist, 4); /* three distorted cameras: one line */
-    sub_dir("warn_dist", dir, sizeof dir);
-    write_model(m, dir, "sparse/0", 0, 0);
-    assert_int_equal(load_capture(dir, err, sizeof err), 0);
-    assert_int_equal(count_lines(err), 1);
-    char want[2300];
-    snprintf(want, sizeof want,
-             "clnerf: warning: %s: COLMAP camera model SIMPLE_RADIAL has lens distortion, which is not applied yet "
-             "(rays use the pinhole part)\n", dir);
-    assert_string_equal(err, want);
-    /* zero distortion: no warning */
+    m = make_model(10, dist, 5);
+    for (int txt = 0; txt < 2; txt++) {
+        sub_dir(txt ? "lens_txt" : "lens_bin", dir, sizeof dir);
+        write_model(m, dir, "sparse/0", !txt, 0);
+        assert_int_equal(load_capture(dir, err, sizeof err), 0);
+        assert_string_equal(err, "");
+        SceneOpts o = opts(0);
+        Scene s;
+        load_ok(&s, dir, &o);
+        for (int i = 0; i < s.ncam; i++) {
+            const TImg *im = NULL;
+            for (int k = 0; k < m->nimg; k++)
+                if (!strcmp(m->imgs[k].name, s.cams[i].name)) im = &m->imgs[k];
+            assert_non_null(im);
+            const TCam *tc = tcam(m, im->cam);
+            const float *d = s.cams[i].dist;
+            switch (tc->model) {
+            case 1:
+                assert_int_equal(s.cams[i].dist_model, CAM_DIST_NONE);
+                for (int k = 0; k < 8; k++) assert_true(d[k] == 0);
+                break;
+            case 2:
+                assert_int_equal(s.cams[i].dist_model, CAM_DIST_OPENCV);
+                assert_true(d[0] == (float)tc->p[3] && d[1] == 0 && d[4] == 0 && d[5] == 0);
+                break;
+            case 3:
+                assert_int_equal(s.cams[i].dist_model, CAM_DIST_OPENCV);
+                assert_true(d[0] == (float)tc->p[3] && d[1] == (float)tc->p[4] && d[2] == 0 && d[4] == 0);
+                break;
+            case 4:
+                assert_int_equal(s.cams[i].dist_model, CAM_DIST_OPENCV);
+                assert_true(d[0] == (float)tc->p[4] && d[1] == (float)tc->p[5] && d[2] == 0 && d[3] == 0 &&
+                            d[4] == (float)tc->p[6] && d[5] == (float)tc->p[7]);
+                break;
+            case 5:
+                assert_int_equal(s.cams[i].dist_model, CAM_DIST_FISHEYE);
+                for (int k = 0; k < 4; k++) assert_true(d[k] == (float)tc->p[4 + k]);
+                assert_true(d[4] == 0 && d[5] == 0);
+                break;
+            default: fail();
+            }
+        }
+        scene_free(&s);
+    }
+    /* zero coefficients: no lens, except the fisheye (an equidistant projection) */
     m->cams[1].p[3] = 0;
     m->cams[2].p[4] = m->cams[2].p[5] = m->cams[2].p[6] = m->cams[2].p[7] = 0;
     m->cams[3].p[3] = m->cams[3].p[4] = 0;
+    m->cams[4].p[4] = m->cams[4].p[5] = m->cams[4].p[6] = m->cams[4].p[7] = 0;
     write_model(m, dir, "sparse/0", 0, 0);
-    assert_int_equal(load_capture(dir, err, sizeof err), 0);
-    assert_string_equal(err, "");
-    free(m);
-    m = make_model(8, fish, 1); /* a fisheye is no pinhole even with k = 0 */
-    sub_dir("warn_fish", dir, sizeof dir);
-    write_model(m, dir, "sparse/0", 1, 0);
-    assert_int_equal(load_capture(dir, err, sizeof err), 0);
-    assert_int_equal(count_lines(err), 1);
-    assert_non_null(strstr(err, "OPENCV_FISHEYE"));
+    SceneOpts o = opts(0);
+    Scene s;
+    load_ok(&s, dir, &o);
+    int nfish = 0;
+    for (int i = 0; i < s.ncam; i++) {
+        nfish += s.cams[i].dist_model == CAM_DIST_FISHEYE;
+        assert_true(s.cams[i].dist_model == CAM_DIST_NONE || s.cams[i].dist_model == CAM_DIST_FISHEYE);
+        for (int k = 0; k < 8; k++) assert_true(s.cams[i].dist[k] == 0);
+    }
+    assert_int_equal(nfish, 2); /* images 4 and 9 use the fisheye camera */
+    scene_free(&s);
+    /* a lens that does not invert over the image: one line naming the cameras file */
+    m->cams[2].p[4] = -2.0; /* OPENCV k1 = -2: the radius folds back inside the image */
+    write_model(m, dir, "sparse/0", 0, 0);
+    char want[2300];
+    snprintf(want, sizeof want, "%s/sparse/0/cameras.txt: k1..: the lens distortion cannot be inverted", dir);
+    load_bad(dir, 0, want, "OPENCV k1 -2");
     free(m);
 }
 
@@ -1187,7 +1257,7 @@ int main(void) {
         cmocka_unit_test(test_near_far),
         cmocka_unit_test(test_rays),
         cmocka_unit_test(test_model_dir),
-        cmocka_unit_test(test_distortion_warning),
+        cmocka_unit_test(test_distortion_lens),
         cmocka_unit_test(test_truncated_bin),
         cmocka_unit_test(test_bad_bin),
         cmocka_unit_test(test_bad_model),

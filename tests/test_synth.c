@@ -1,7 +1,9 @@
 /* test_synth.c - the procedural scene end to end with the loaders and the rays kernel:
  * the tracer's primitives, written depth = traced hit distance of every pixel's kernel
  * ray after scene_load (KLEVR and Blender: loader and ray conventions together), the
- * same rays from both formats of one scene, rendering at the poses of the shared
+ * same rays from both formats of one scene, --format transforms with and without a lens
+ * (--distortion, --fisheye: the undistorted rays hit where the distorted render's depth
+ * says; read as a pinhole they miss), rendering at the poses of the shared
  * KLEVR metadata.json, determinism, and the cached default scene. */
 #define _POSIX_C_SOURCE 200809L
 #include <jansson.h>
@@ -21,11 +23,16 @@
 // ---------------------------------------------------------------------------
 // Helpers
 
+/* The lens of the next make_synth (--distortion / --fisheye values, "" for none). */
+static const char *g_distortion = "", *g_fisheye = "";
+
 /* Writes a synth dataset (1 sample per pixel) into th_tmpdir()/name = dir; returns dir. */
 static const char *make_synth(const char *name, const char *format, int size, int views, int seed,
                               const char *cameras, char *dir, size_t n) {
     SynthOpts o;
     synth_opts_default(&o);
+    snprintf(o.distortion, sizeof o.distortion, "%s", g_distortion);
+    snprintf(o.fisheye, sizeof o.fisheye, "%s", g_fisheye);
     snprintf(dir, n, "%s/%s", th_tmpdir(), name);
     snprintf(o.out, sizeof o.out, "%s", dir);
     snprintf(o.format, sizeof o.format, "%s", format);
@@ -81,8 +88,9 @@ static double box_diag(const SynthScene *sc) {
 
 /* Every pixel's kernel ray, taken back to the dataset's world, hits the analytic scene
  * at the distance written in the depth file (and in Camera.depth when loaded). Pixels
- * whose float ray grazes a silhouette may flip object: at most 1 % of them. */
-static void check_depth(const Scene *s, const SynthScene *sc, const char *what) {
+ * whose float ray grazes a silhouette may flip object: at most 1 % of them (max_bad_frac;
+ * a negative value asks for at least that fraction off instead). */
+static void check_depth_frac(const Scene *s, const SynthScene *sc, const char *what, double max_bad_frac) {
     AllRays r;
     all_rays(s, &r);
     double tol = 1e-3 * box_diag(sc), worst = 0;
@@ -126,9 +134,12 @@ static void check_depth(const Scene *s, const SynthScene *sc, const char *what) 
     print_message("%s: %d rays, %d hit the scene, %d off by more than %.2g (silhouettes), worst of the rest %.3g\n",
                   what, r.n, hits, bad, tol, worst);
     assert_true(hits > r.n / 20);
-    assert_true(bad <= r.n / 100);
+    if (max_bad_frac >= 0) assert_true(bad <= r.n * max_bad_frac);
+    else assert_true(bad >= r.n * -max_bad_frac);
     all_rays_free(&r);
 }
+
+static void check_depth(const Scene *s, const SynthScene *sc, const char *what) { check_depth_frac(s, sc, what, 0.01); }
 
 // ---------------------------------------------------------------------------
 // Tracer
@@ -200,6 +211,63 @@ static void test_depth_matches_trace(void **state) {
         check_depth(&s, &sc, fmts[f]);
         scene_free(&s);
     }
+}
+
+/* --format transforms, without and through a lens (--distortion, --fisheye): the loaded
+ * scene's kernel rays, undistorted, hit the scene where the tracer's distorted render put
+ * its depth; the same files with the lens dropped (pinhole rays) miss by far. */
+static void test_transforms_lens(void **state) {
+    (void)state;
+    int size = th_small() ? 16 : 40, views = th_small() ? 3 : 5;
+    SynthScene sc;
+    synth_scene_default(&sc, 4);
+    static const char *const lens[3][3] = {{"plain", "", ""}, {"opencv", "-0.3,0.08,0.004,-0.003", ""},
+                                           {"fisheye", "", "0.05,-0.02,0.004,-0.001"}};
+    for (int l = 0; l < 3; l++) {
+        char dir[1024], name[32];
+        snprintf(name, sizeof name, "tf_%s", lens[l][0]);
+        g_distortion = lens[l][1];
+        g_fisheye = lens[l][2];
+        make_synth(name, "transforms", size, views, 4, NULL, dir, sizeof dir);
+        g_distortion = g_fisheye = "";
+        Scene s;
+        load(&s, dir, 1);
+        assert_string_equal(s.format, "transforms");
+        assert_int_equal(s.ncam, views);
+        assert_int_equal(s.cams[0].dist_model, l == 0 ? CAM_DIST_NONE : l == 1 ? CAM_DIST_OPENCV : CAM_DIST_FISHEYE);
+        if (l == 1) assert_true(s.cams[0].dist[0] == -0.3f && s.cams[0].dist[1] == 0.08f && s.cams[0].dist[4] == 0.004f &&
+                                s.cams[0].dist[5] == -0.003f);
+        if (l == 2) assert_true(s.cams[0].dist[0] == 0.05f && s.cams[0].dist[3] == -0.001f);
+        assert_int_equal(s.count[SPLIT_TRAIN] + s.count[SPLIT_VAL] + s.count[SPLIT_TEST], views);
+        assert_true(s.count[SPLIT_TEST] >= 1);
+        check_depth(&s, &sc, lens[l][0]);
+        if (l) {
+            for (int i = 0; i < s.ncam; i++) s.cams[i].dist_model = CAM_DIST_NONE;
+            char what[64];
+            snprintf(what, sizeof what, "%s read as a pinhole", lens[l][0]);
+            check_depth_frac(&s, &sc, what, -0.02);
+        }
+        scene_free(&s);
+    }
+    /* bad lens options */
+    SynthOpts o;
+    synth_opts_default(&o);
+    o.quiet = 1;
+    snprintf(o.out, sizeof o.out, "%s/tf_bad", th_tmpdir());
+    snprintf(o.distortion, sizeof o.distortion, "-0.1,0,0");
+    assert_int_equal(synth_generate(&o), CN_EINPUT);
+    assert_non_null(strstr(cn_errmsg(), "--distortion: needs --format transforms"));
+    snprintf(o.format, sizeof o.format, "transforms");
+    assert_int_equal(synth_generate(&o), CN_EINPUT);
+    assert_non_null(strstr(cn_errmsg(), "synth: --distortion: '-0.1,0,0' is not k1,k2,p1,p2"));
+    snprintf(o.distortion, sizeof o.distortion, "-3,0,0,0");
+    assert_int_equal(synth_generate(&o), CN_EINPUT);
+    assert_non_null(strstr(cn_errmsg(), "synth: --distortion: k1..: the lens distortion cannot be inverted"));
+    snprintf(o.fisheye, sizeof o.fisheye, "0,0,0,0");
+    assert_int_equal(synth_generate(&o), CN_EINPUT);
+    assert_non_null(strstr(cn_errmsg(), "give one lens"));
+    assert_false(cn_is_dir(o.out));
+    cn_errclear();
 }
 
 static void test_formats_same_rays(void **state) {
@@ -444,6 +512,7 @@ int main(void) {
         cmocka_unit_test(test_trace_primitives),
         cmocka_unit_test(test_depth_matches_trace),
         cmocka_unit_test(test_formats_same_rays),
+        cmocka_unit_test(test_transforms_lens),
         cmocka_unit_test(test_klevr_cameras_file),
         cmocka_unit_test(test_deterministic),
         cmocka_unit_test(test_default_scene_cached),

@@ -1,13 +1,16 @@
 /* info.c - `clnerf info`: loads a dataset's cameras (without decoding images unless
- * --images) and prints its format, split counts, resolution, intrinsics, bounds,
- * normalisation and the extent of the camera positions; --cameras writes every
- * camera as JSON (atomically). */
+ * --images) and prints its format, split counts, resolution, intrinsics, lens
+ * distortion, bounds, normalisation and the extent of the camera positions; --cameras
+ * writes every camera as JSON (atomically; a distorted camera with camera_model and
+ * k1.. as transforms.json names them). */
 #include <jansson.h>
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "../cli/opt.h"
+#include "../scene/distort.h"
 #include "../scene/scene.h"
 #include "../util/util.h"
 #include "cmd.h"
@@ -87,6 +90,18 @@ static void print_info(const Scene *s) {
                    s->norm_offset[1] == 0 && s->norm_offset[2] == 0 ? " (none)" : "");
     printf("rays           pixel_offset %d, normalize_dirs %d, ray_box %d, white_bkgd %d\n", s->pixel_offset,
            s->normalize_dirs, s->ray_box, s->white_bkgd);
+    /* the lens: the first camera's, and how many distinct ones there are */
+    char desc[256];
+    int nlens = 1;
+    for (int i = 1; i < s->ncam; i++) {
+        int dup = 0;
+        for (int j = 0; j < i && !dup; j++)
+            dup = s->cams[i].dist_model == s->cams[j].dist_model && !memcmp(s->cams[i].dist, s->cams[j].dist, sizeof c0->dist);
+        nlens += !dup;
+    }
+    if (nlens == 1 && c0->dist_model == CAM_DIST_NONE) printf("lens           pinhole (no distortion)\n");
+    else if (nlens == 1) printf("lens           %s\n", dist_describe(c0->dist_model, c0->dist, desc, sizeof desc));
+    else printf("lens           %d distinct; the first camera's: %s\n", nlens, dist_describe(c0->dist_model, c0->dist, desc, sizeof desc));
     if (strcmp(s->format, "transforms") == 0) printf("aabb_scale     %g\n", s->aabb_scale);
     printf("positions      x [%.4f, %.4f]  y [%.4f, %.4f]  z [%.4f, %.4f] (dataset world)\n", pmin[0], pmax[0],
            pmin[1], pmax[1], pmin[2], pmax[2]);
@@ -112,11 +127,19 @@ static json_t *cameras_json(const Scene *s) {
         for (int r = 0; r < 4; r++)
             json_array_append_new(m, json_pack("[ffff]", c->c2w_orig[r * 4], c->c2w_orig[r * 4 + 1],
                                                c->c2w_orig[r * 4 + 2], c->c2w_orig[r * 4 + 3]));
-        json_array_append_new(cams, json_pack("{s:s, s:i, s:s, s:s, s:i, s:i, s:f, s:f, s:f, s:f, s:o, s:f, s:f}",
-                                              "split", split_names[c->split], "frame", c->frame, "file", c->file,
-                                              "name", c->name, "width", c->w, "height", c->h, "fx", (double)c->fx,
-                                              "fy", (double)c->fy, "cx", (double)c->cx, "cy", (double)c->cy, "c2w",
-                                              m, "near", (double)c->near, "far", (double)c->far));
+        json_t *cj = json_pack("{s:s, s:i, s:s, s:s, s:i, s:i, s:f, s:f, s:f, s:f, s:o, s:f, s:f}",
+                               "split", split_names[c->split], "frame", c->frame, "file", c->file,
+                               "name", c->name, "width", c->w, "height", c->h, "fx", (double)c->fx,
+                               "fy", (double)c->fy, "cx", (double)c->cx, "cy", (double)c->cy, "c2w",
+                               m, "near", (double)c->near, "far", (double)c->far);
+        /* the lens as transforms.json names it (only where there is one) */
+        if (c->dist_model != CAM_DIST_NONE) {
+            json_object_set_new(cj, "camera_model", json_string(dist_model_name(c->dist_model)));
+            static const char *const ko[6] = {"k1", "k2", "k3", "k4", "p1", "p2"};
+            for (int k = 0; k < (c->dist_model == CAM_DIST_FISHEYE ? 4 : 6); k++)
+                json_object_set_new(cj, ko[k], json_real(dist_short(c->dist[k])));
+        }
+        json_array_append_new(cams, cj);
     }
     json_object_set_new(root, "cameras", cams);
     return root;

@@ -1,5 +1,6 @@
-/* synth.c - `clnerf synth`: writes the built-in procedural scene as a KLEVR or
- * Blender dataset (src/scene/synth.h). */
+/* synth.c - `clnerf synth`: writes the built-in procedural scene as a KLEVR, Blender
+ * or nerfstudio transforms.json dataset, the last optionally through a lens
+ * (src/scene/synth.h). */
 #include <string.h>
 
 #include "../cli/opt.h"
@@ -11,14 +12,17 @@ static SynthOpts g_o;
 static const OptGroup groups[] = {{"options", synth_opt_defs, &g_o}};
 
 void help_synth(FILE *f) {
-    opt_help(f, "usage: clnerf synth --out DIR [--format klevr|blender] [--size N] [--views N] [--seed N]\n"
-                "                    [--cameras METADATA.json]\n"
+    opt_help(f, "usage: clnerf synth --out DIR [--format klevr|blender|transforms] [--size N] [--views N] [--seed N]\n"
+                "                    [--cameras METADATA.json] [--distortion k1,k2,p1,p2 | --fisheye k1,k2,k3,k4]\n"
                 "Renders clnerf's procedural scene (spheres, boxes, a cylinder on a textured floor, specular\n"
                 "highlights, shadows) with an analytic ray tracer and writes it laid out as the real datasets:\n"
                 "  klevr:   metadata.json, rgba_%05d.png, depth_%05d.tiff (float distance along the ray),\n"
                 "           segmentation_%05d.png; rays through pixel centres (+0.5)\n"
                 "  blender: transforms_{train,val,test}.json, SPLIT/r_N.png (RGBA, transparent background),\n"
                 "           SPLIT/r_N_depth.exr (float distance along the ray); rays as nerf-pytorch (no +0.5)\n"
+                "  transforms: transforms.json (nerfstudio: fl_x.. w h, camera_model, k1.., aabb, split lists),\n"
+                "           images/r_N.png (RGBA), images/r_N_depth.exr; rays through pixel centres (+0.5);\n"
+                "           --distortion / --fisheye render through that lens (each pixel's ray undistorted)\n"
                 "Default cameras: an orbit of radius 4 around the scene (box [-1.5,1.5]^2 x [-0.6,0.8]).",
              groups, 1);
 }

@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include "../img/image.h"
+#include "../scene/distort.h"
 #include "../scene/rays.h"
 #include "../train/plot.h"
 #include "../train/progress.h"
@@ -59,7 +60,15 @@ void render_view(Model *m, Batcher *bt, const Scene *s, int cam, View *v, void (
             float dnorm = sqrtf(dh[3 * i] * dh[3 * i] + dh[3 * i + 1] * dh[3 * i + 1] + dh[3 * i + 2] * dh[3 * i + 2]);
             float dist = v->depth[p] * dnorm;
             v->depth[p] = dist;
-            v->zdepth[p] = dist / sqrtf(dx * dx + dy * dy + 1.0f);
+            if (cm->dist_model != CAM_DIST_NONE) {
+                /* the undistorted ray's cosine to the axis (as kernels/rays.cl undistorts) */
+                double dc[3];
+                dist_direction(cm->dist_model, cm->dist, dx, dy, dc);
+                double cs = -dc[2] / sqrt(dc[0] * dc[0] + dc[1] * dc[1] + dc[2] * dc[2]);
+                v->zdepth[p] = (float)(dist * cs);
+            } else {
+                v->zdepth[p] = dist / sqrtf(dx * dx + dy * dy + 1.0f);
+            }
         }
         if (progress) progress((double)(start + n) / (double)np, arg);
     }

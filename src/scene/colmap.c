@@ -4,9 +4,11 @@
  * - Model folder: DIR/sparse/0, DIR/colmap/sparse/0 or DIR/sparse (colmap_model_dir);
  *   images in DIR/images/NAME (--downscale area-filters them in scene_finish).
  * - Camera models SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV,
- *   OPENCV_FISHEYE (ids 0..5), one camera per image by its CAMERA_ID. Only the pinhole
- *   part (fx fy cx cy) is used: a camera with non-zero distortion (or a fisheye one)
- *   gets one warning per load.
+ *   OPENCV_FISHEYE (ids 0..5), one camera per image by its CAMERA_ID. The lens goes to
+ *   Camera.dist_model/dist: SIMPLE_RADIAL (k) and RADIAL (k1 k2) as OPENCV k1 k2,
+ *   OPENCV (k1 k2 p1 p2) as is, all of them CAM_DIST_NONE when the coefficients are 0;
+ *   OPENCV_FISHEYE (k1 k2 k3 k4) is CAM_DIST_FISHEYE even with k = 0 (rays undistort:
+ *   kernels/rays.cl; scene_finish checks the inverse over the image).
  * - Pose: COLMAP's world-to-camera (Hamilton qw qx qy qz, t), so c2w = inv([R|t]) with
  *   columns 1 and 2 negated (OpenCV -> OpenGL axes). The world is not normalised.
  *   Pixel centres at +0.5, camera-z = 1 directions, no ray box.
@@ -794,6 +796,30 @@ static int bounds(Scene *s, const Model *m, const double *rot, const double *tra
 }
 
 // --- the scene -------------------------------------------------------------------------------------
+/* The lens of COLMAP camera cm on c (see the header). */
+static int set_lens(Camera *c, const CmCam *cm, const char *file) {
+    const CmModel *md = &models[cm->model];
+    memset(c->dist, 0, sizeof c->dist);
+    c->dist_model = CAM_DIST_NONE;
+    double k[6] = {0, 0, 0, 0, 0, 0}; /* OPENCV k1 k2 k3 k4 p1 p2, FISHEYE k1..k4 */
+    const double *p = cm->p + md->dist0;
+    if (!strcmp(md->name, "SIMPLE_RADIAL")) k[0] = p[0];
+    else if (!strcmp(md->name, "RADIAL")) { k[0] = p[0]; k[1] = p[1]; }
+    else if (!strcmp(md->name, "OPENCV")) { k[0] = p[0]; k[1] = p[1]; k[4] = p[2]; k[5] = p[3]; }
+    else if (md->fisheye) for (int i = 0; i < 4; i++) k[i] = p[i];
+    int any = md->fisheye;
+    for (int i = 0; i < 6; i++) {
+        if (fabs(k[i]) > 1e30)
+            return cn_err(CN_EINPUT, "%s: camera %lld: the distortion PARAMS are beyond single precision", file,
+                          (long long)cm->id);
+        any |= k[i] != 0;
+    }
+    if (!any) return 0;
+    c->dist_model = md->fisheye ? CAM_DIST_FISHEYE : CAM_DIST_OPENCV;
+    for (int i = 0; i < 6; i++) c->dist[i] = (float)k[i];
+    return 0;
+}
+
 /* The cameras of the model, sorted by NAME, with their bounds. (A missing image file is
  * scene_finish's error: "PATH: image file not found".) */
 static int build(Scene *s, Model *m, const char *dir, const SceneOpts *o) {
@@ -803,7 +829,6 @@ static int build(Scene *s, Model *m, const char *dir, const SceneOpts *o) {
     char imgdir[2048];
     cn_path_join(imgdir, sizeof imgdir, dir, "images");
     double *rot = cn_malloc(sizeof(double) * 9 * m->nimg), *trans = cn_malloc(sizeof(double) * 3 * m->nimg);
-    const char *distorted = NULL;
     for (size_t i = 0; !rc && i < m->nimg; i++) {
         CmImg *im = &m->imgs[i];
         char field[96];
@@ -832,20 +857,13 @@ static int build(Scene *s, Model *m, const char *dir, const SceneOpts *o) {
         c->fy = (float)(md->single_f ? cm->p[0] : cm->p[1]);
         c->cx = (float)cm->p[md->single_f ? 1 : 2];
         c->cy = (float)cm->p[md->single_f ? 2 : 3];
-        int dist = md->fisheye;
-        for (int k = md->dist0; k < md->np; k++) dist |= cm->p[k] != 0;
-        if (dist && !distorted) distorted = md->name;
+        if ((rc = set_lens(c, cm, m->fcam))) break;
         if ((rc = img_rotation(im, m->fimg, rot + 9 * i))) break;
         memcpy(trans + 3 * i, im->t, sizeof im->t);
         colmap_c2w(rot + 9 * i, im->t, c->c2w_orig);
         rc = scene_check_pose(c->c2w_orig, m->fimg, field);
     }
     if (!rc) rc = bounds(s, m, rot, trans);
-    if (!rc && distorted)
-        fprintf(stderr,
-                "clnerf: warning: %s: COLMAP camera model %s has lens distortion, which is not applied yet (rays "
-                "use the pinhole part)\n",
-                dir, distorted);
     free(rot);
     free(trans);
     return rc;

@@ -129,6 +129,30 @@ static int info_conventions(Scene *s, const char *path) {
     return 0;
 }
 
+/* The lens of a camera in the file (as `clnerf info --cameras` writes it: camera_model
+ * and k1 k2 k3 k4 p1 p2 as transforms.json names them; none without camera_model). */
+static int info_lens(Camera *c, const json_t *cj, const char *path, const char *ctx) {
+    json_t *m = json_object_get(cj, "camera_model");
+    c->dist_model = CAM_DIST_NONE;
+    memset(c->dist, 0, sizeof c->dist);
+    if (!m) return 0;
+    const char *name = json_is_string(m) ? json_string_value(m) : "";
+    if (!strcmp(name, "OPENCV")) c->dist_model = CAM_DIST_OPENCV;
+    else if (!strcmp(name, "OPENCV_FISHEYE")) c->dist_model = CAM_DIST_FISHEYE;
+    else if (strcmp(name, "PINHOLE"))
+        return cn_err(CN_EINPUT, "%s: %s.camera_model: expected PINHOLE, OPENCV or OPENCV_FISHEYE", path, ctx);
+    static const char *const keys[6] = {"k1", "k2", "k3", "k4", "p1", "p2"};
+    int nk = c->dist_model == CAM_DIST_FISHEYE ? 4 : c->dist_model == CAM_DIST_OPENCV ? 6 : 0;
+    for (int k = 0; k < nk; k++) {
+        double v = 0;
+        int rc = sj_num(cj, keys[k], &v, 0, path, ctx);
+        if (rc > 1) return rc;
+        if (fabs(v) > 1e30) return cn_err(CN_EINPUT, "%s: %s.%s: %g is beyond single precision", path, ctx, keys[k], v);
+        c->dist[k] = (float)v;
+    }
+    return 0;
+}
+
 static int info_camera(Scene *s, const json_t *cj, int idx, int split, const char *dir, const char *path) {
     char ctx[48], field[96];
     snprintf(ctx, sizeof ctx, "cameras[%d]", idx);
@@ -152,8 +176,10 @@ static int info_camera(Scene *s, const json_t *cj, int idx, int split, const cha
     c->fy = (float)v[3];
     c->cx = (float)v[4];
     c->cy = (float)v[5];
+    int rc = info_lens(c, cj, path, ctx);
+    if (rc) return rc;
     snprintf(field, sizeof field, "%s.c2w", ctx);
-    int rc = sj_mat4(json_object_get(cj, "c2w"), c->c2w_orig, path, field);
+    rc = sj_mat4(json_object_get(cj, "c2w"), c->c2w_orig, path, field);
     if (!rc) rc = scene_check_pose(c->c2w_orig, path, field);
     double nr, fr;
     if (!rc && sj_num(cj, "near", &nr, 0, path, ctx) == 0 && sj_num(cj, "far", &fr, 0, path, ctx) == 0 &&

@@ -33,6 +33,12 @@ void rays_generate(Clx *c, cl_mem cams, cl_mem ids, int n, cl_mem o, cl_mem d, c
     CLX_ARG(k, 3, o); CLX_ARG(k, 4, d); CLX_ARG(k, 5, vd);
     CLX_ARG(k, 6, near); CLX_ARG(k, 7, far);
     clx_run1(c, k, (size_t)n, 64);
+    /* NDC (LLFF): in place, for the rays of cameras whose record has [30] set; the
+     * others are left alone, so one launch serves every scene */
+    cl_kernel kn = clx_kernel(c, "ndc.cl", "rays_ndc", opts);
+    CLX_ARG(kn, 0, cams); CLX_ARG(kn, 1, ids); CLX_ARG(kn, 2, nn);
+    CLX_ARG(kn, 3, o); CLX_ARG(kn, 4, d); CLX_ARG(kn, 5, near); CLX_ARG(kn, 6, far);
+    clx_run1(c, kn, (size_t)n, 64);
 }
 
 // ---------------------------------------------------------------------------

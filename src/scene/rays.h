@@ -14,7 +14,9 @@
 // Device side
 /* A device buffer with scene_pack_cameras(s): ncam*CAM_FLOATS floats. */
 cl_mem rays_upload_cameras(Clx *c, const Scene *s);
-/* For ids[0..n) (n x uint2): o, d, vd (n x 3 floats), near, far (n floats). Queued, no wait. */
+/* For ids[0..n) (n x uint2): o, d, vd (n x 3 floats), near, far (n floats). Queued, no wait.
+ * Rays of NDC cameras (record slot [30], LLFF) are then moved to NDC (kernels/ndc.cl):
+ * o, d in NDC, near 0, far 1, vd the world view direction. */
 void rays_generate(Clx *c, cl_mem cams, cl_mem ids, int n, cl_mem o, cl_mem d, cl_mem vd,
                    cl_mem near, cl_mem far);
 

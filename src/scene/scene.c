@@ -10,6 +10,8 @@
 #include "../img/image.h"
 #include "../util/util.h"
 #include "colmap.h"
+#include "llff.h"
+#include "distort.h"
 #include "scene.h"
 #include "scene_int.h"
 
@@ -273,6 +275,12 @@ void scene_camera_bounds(Scene *s) {
             scene_box_bounds(org, s->box_min, s->box_max, nmin, &c->near, &c->far);
             double tx = fmax(c->cx, c->w - c->cx) / c->fx, ty = fmax(c->cy, c->h - c->cy) / c->fy;
             float nz = (float)(c->near / sqrt(1 + tx * tx + ty * ty));
+            if (c->dist_model != CAM_DIST_NONE) {
+                /* a lens: the widest ray of the image border, undistorted (a little margin
+                 * for the sampling); a lens that does not invert fails in scene_finish */
+                double dc = dist_min_cos(c, s->pixel_offset ? 0.5 : 0.0);
+                if (dc > -1) nz = (float)(dc > 0 ? c->near * 0.99 * dc : 0);
+            }
             c->near = nz > nmin ? nz : nmin;
         }
     }
@@ -356,6 +364,7 @@ int scene_finish(Scene *s, const SceneOpts *o, int use_alpha) {
         c->cy /= (float)f;
         if ((rc = normalise_pose(s, c)) != 0) return rc;
     }
+    if ((rc = dist_check_scene(s)) != 0) return rc;
     for (int i = 0; i < s->ncam; i++)
         if (scene_wants_images(o, s->cams[i].split) && !s->cams[i].no_image &&
             (rc = load_pixels(s, &s->cams[i], f, use_alpha)) != 0)
@@ -375,6 +384,7 @@ const char *scene_detect(const char *dir) {
     if (has_file(dir, "transforms.json")) return "transforms";
     if (has_file(dir, "transforms_train.json")) return "blender";
     if (has_file(dir, "metadata.json")) return "klevr";
+    if (has_file(dir, "poses_bounds.npy")) return "llff"; /* before COLMAP: LLFF captures ship sparse/0 too */
     char md[2048];
     if (colmap_model_dir(dir, md, sizeof md)) return "colmap";
     /* poses alone: a Blender test (or val) split without its train file */
@@ -392,14 +402,15 @@ int scene_load(Scene *s, const char *dir, const SceneOpts *o) {
         if (!t)
             return cn_err(CN_EINPUT,
                           "%s: no dataset found (expected transforms_train.json for Blender, metadata.json for "
-                          "KLEVR, transforms.json, or sparse/0/cameras.bin|txt for COLMAP)",
+                          "KLEVR, transforms.json, poses_bounds.npy for LLFF, or sparse/0/cameras.bin|txt for COLMAP)",
                           dir);
     }
     if (!strcmp(t, "blender")) return scene_load_blender(s, dir, o);
     if (!strcmp(t, "klevr")) return scene_load_klevr(s, dir, o);
     if (!strcmp(t, "transforms")) return scene_load_transforms(s, dir, o);
     if (!strcmp(t, "colmap")) return scene_load_colmap(s, dir, o);
-    return cn_err(CN_EINPUT, "dataset_type: unknown '%s' (auto, blender, klevr, transforms, colmap)", t);
+    if (!strcmp(t, "llff")) return scene_load_llff(s, dir, o);
+    return cn_err(CN_EINPUT, "dataset_type: unknown '%s' (auto, blender, klevr, transforms, colmap, llff)", t);
 }
 
 void scene_free(Scene *s) {
@@ -426,6 +437,9 @@ void scene_pack_cameras(const Scene *s, float *out) {
         r[20] = (float)s->pixel_offset; r[21] = (float)s->normalize_dirs; r[22] = (float)s->ray_box;
         memcpy(r + 24, s->box_min, sizeof s->box_min);
         memcpy(r + 27, s->box_max, sizeof s->box_max);
+        r[30] = s->ndc ? 1.0f : 0.0f; r[31] = s->ndc ? s->ndc_near : 0.0f; /* kernels/ndc.cl */
+        r[32] = (float)c->dist_model;
+        memcpy(r + 33, c->dist, sizeof c->dist);
     }
 }
 

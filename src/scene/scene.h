@@ -88,6 +88,7 @@ typedef struct SceneOpts {
      * may be missing (an empty train split too), and Blender's transforms_train.json is
      * optional. */
     int images_optional;
+    int no_ndc;               /* LLFF: world rays (near 0.9 min bound, far max bound) instead of NDC */
     const SceneFrame *frame;  /* non-NULL: use this normalisation, box, bounds and ray
                                  conventions instead of the file's (a note when they differ) */
 } SceneOpts;
@@ -120,8 +121,9 @@ int scene_load_transforms(Scene *s, const char *dir, const SceneOpts *o);
 /* Packed per-camera record consumed by kernels/rays.cl (CAM_FLOATS floats each):
  * [0..3] fx fy cx cy, [4..15] c2w 3x4, [16] near [17] far [18] w [19] h,
  * [20] pixel_offset [21] normalize_dirs [22] ray_box [23] unused,
- * and the scene box in [24..29] (min xyz, max xyz), [30..31] unused. */
-#define CAM_FLOATS 32
+ * the scene box in [24..29] (min xyz, max xyz), [30] ndc [31] ndc_near (kernels/ndc.cl),
+ * [32] dist_model (CAM_DIST_*), [33..40] dist[0..7], [41..47] unused. */
+#define CAM_FLOATS 48
 void scene_pack_cameras(const Scene *s, float *out /* ncam*CAM_FLOATS */);
 
 #endif

@@ -15,6 +15,7 @@
 
 #include "../img/image.h"
 #include "../util/util.h"
+#include "distort.h"
 #include "scene.h"
 
 #define PI 3.14159265358979323846
@@ -505,10 +506,13 @@ done:
 // ---------------------------------------------------------------------------
 // Rendering
 
-/* World ray through image point (px, py) of view v (unnormalised, camera z = -1). */
+/* World ray through image point (px, py) of view v (unnormalised, camera z = -1; with a
+ * lens, the undistorted direction: kernels/rays.cl's in double). */
 static void pixel_ray(const SynthCams *cm, int v, double px, double py, double *o, double *d) {
     const double *M = cm->c2w + 16 * v;
     double dc[3] = {(px - cm->cx) / cm->fx, -(py - cm->cy) / cm->fy, -1};
+    if (cm->dist_model != CAM_DIST_NONE)
+        dist_direction(cm->dist_model, cm->dist, (px - cm->cx) / cm->fx, (py - cm->cy) / cm->fy, dc);
     for (int r = 0; r < 3; r++) {
         d[r] = M[4 * r] * dc[0] + M[4 * r + 1] * dc[1] + M[4 * r + 2] * dc[2];
         o[r] = M[4 * r + 3];
@@ -633,8 +637,52 @@ static int write_blender_meta(const SynthCams *cm, const char *dir) {
     return 0;
 }
 
-/* Renders and writes every view's images. */
-static int write_views(const SynthScene *sc, const SynthCams *cm, const char *dir, int blender, int ss) {
+/* nerfstudio transforms.json: one intrinsic and lens for all frames, split lists. */
+static int write_transforms_meta(const SynthCams *cm, const char *dir) {
+    json_t *root = json_object(), *frames = json_array(), *lists[NSPLIT];
+    json_object_set_new(root, "camera_model", json_string(dist_model_name(cm->dist_model)));
+    json_object_set_new(root, "fl_x", json_real(cm->fx));
+    json_object_set_new(root, "fl_y", json_real(cm->fy));
+    json_object_set_new(root, "cx", json_real(cm->cx));
+    json_object_set_new(root, "cy", json_real(cm->cy));
+    json_object_set_new(root, "w", json_integer(cm->w));
+    json_object_set_new(root, "h", json_integer(cm->h));
+    static const char *const kn[6] = {"k1", "k2", "k3", "k4", "p1", "p2"};
+    static const int ocv[4] = {0, 1, 4, 5}; /* k1 k2 p1 p2 */
+    for (int i = 0; i < 4 && cm->dist_model != CAM_DIST_NONE; i++) {
+        int k = cm->dist_model == CAM_DIST_OPENCV ? ocv[i] : i;
+        json_object_set_new(root, kn[k], json_real(dist_short(cm->dist[k]))); /* reads back as the same float */
+    }
+    json_t *aabb = json_array();
+    json_array_append_new(aabb, jarr(cm->box_min, 3));
+    json_array_append_new(aabb, jarr(cm->box_max, 3));
+    json_object_set_new(root, "aabb", aabb);
+    for (int s = 0; s < NSPLIT; s++) lists[s] = json_array();
+    for (int v = 0; v < cm->n; v++) {
+        json_t *f = json_object();
+        char fp[64];
+        snprintf(fp, sizeof fp, "images/r_%d.png", v);
+        json_object_set_new(f, "file_path", json_string(fp));
+        json_object_set_new(f, "transform_matrix", jmat(cm->c2w + 16 * v, 4, 4));
+        json_array_append_new(frames, f);
+        json_array_append_new(lists[cm->split[v]], json_string(fp));
+    }
+    json_object_set_new(root, "frames", frames);
+    for (int s = 0; s < NSPLIT; s++) {
+        char key[32];
+        snprintf(key, sizeof key, "%s_filenames", split_names[s]);
+        if (json_array_size(lists[s])) json_object_set_new(root, key, lists[s]); /* an empty list is an error */
+        else json_decref(lists[s]);
+    }
+    char path[2048];
+    int rc = write_json(cn_path_join(path, sizeof path, dir, "transforms.json"), root);
+    json_decref(root);
+    return rc;
+}
+
+/* Renders and writes every view's images (fmt 0 klevr, 1 blender, 2 transforms). */
+static int write_views(const SynthScene *sc, const SynthCams *cm, const char *dir, int fmt, int ss) {
+    int blender = fmt == 1;
     size_t np = (size_t)cm->w * cm->h;
     float *rgba = cn_malloc(np * 4 * sizeof(float)), *depth = cn_malloc(np * sizeof(float)), *seg = cn_malloc(np * sizeof(float));
     int rc = 0;
@@ -642,8 +690,13 @@ static int write_views(const SynthScene *sc, const SynthCams *cm, const char *di
     for (int s = 0; s < NSPLIT && !rc; s++)
         for (int i = 0; i < cm->nsplit[s] && !rc; i++) {
             int v = cm->ids[s][i];
-            synth_render_view(sc, cm, v, blender ? 0.0 : 0.5, ss, !blender, rgba, depth, blender ? NULL : seg);
-            if (blender) {
+            synth_render_view(sc, cm, v, blender ? 0.0 : 0.5, ss, fmt == 0, rgba, depth, fmt ? NULL : seg);
+            if (fmt == 2) {
+                snprintf(name, sizeof name, "images/r_%d.png", v);
+                rc = img_write_png(cn_path_join(path, sizeof path, dir, name), cm->w, cm->h, 4, rgba);
+                snprintf(name, sizeof name, "images/r_%d_depth.exr", v);
+                if (!rc) rc = img_write_float(cn_path_join(path, sizeof path, dir, name), cm->w, cm->h, 1, depth);
+            } else if (blender) {
                 snprintf(name, sizeof name, "%s/r_%d.png", split_names[s], i);
                 rc = img_write_png(cn_path_join(path, sizeof path, dir, name), cm->w, cm->h, 4, rgba);
                 snprintf(name, sizeof name, "%s/r_%d_depth.exr", split_names[s], i);
@@ -666,7 +719,9 @@ static int write_views(const SynthScene *sc, const SynthCams *cm, const char *di
 
 const OptDef synth_opt_defs[] = {
     OPT_S(SynthOpts, out, "out", "", "output directory (required)"),
-    OPT_S(SynthOpts, format, "format", "klevr", "dataset layout: klevr or blender"),
+    OPT_S(SynthOpts, format, "format", "klevr", "dataset layout: klevr, blender or transforms (nerfstudio transforms.json)"),
+    OPT_S(SynthOpts, distortion, "distortion", "", "OPENCV lens k1,k2,p1,p2: renders distorted images (needs --format transforms)"),
+    OPT_S(SynthOpts, fisheye, "fisheye", "", "OPENCV_FISHEYE lens k1,k2,k3,k4: renders fisheye images (needs --format transforms)"),
     OPT_I(SynthOpts, size, "size", "64", 8, 4096, "image width and height in pixels (with --cameras: width, intrinsics scaled; default the file's)"),
     OPT_I(SynthOpts, views, "views", "100", 3, 100000, "number of views, split 70/10/20 % train/val/test (with --cameras: the first N frames; default all)"),
     OPT_I(SynthOpts, seed, "seed", "0", 0, 2147483647, "seed for object placement, colours, camera orbit and splits"),
@@ -682,11 +737,61 @@ void synth_opts_default(SynthOpts *o) {
     opt_defaults(&g, 1);
 }
 
+/* "a,b,c,d" into k[4]. */
+static int parse4(const char *s, double k[4], const char *opt, const char *names) {
+    char *end;
+    const char *p = s;
+    for (int i = 0; i < 4; i++) {
+        k[i] = strtod(p, &end);
+        if (end == p || !isfinite(k[i]) || fabs(k[i]) > 1e30 || (i < 3 ? *end != ',' : *end != 0))
+            return cn_err(CN_EINPUT, "synth: --%s: '%s' is not %s (4 numbers separated by commas)", opt, s, names);
+        p = end + 1;
+    }
+    return 0;
+}
+
+/* The lens of o on cm, checked as a loader would check it. */
+static int synth_lens(const SynthOpts *o, SynthCams *cm, int fmt) {
+    double k[4];
+    const char *opt = o->distortion[0] ? "distortion" : "fisheye";
+    if (!o->distortion[0] && !o->fisheye[0]) return 0;
+    if (o->distortion[0] && o->fisheye[0]) return cn_err(CN_EINPUT, "synth: --distortion and --fisheye: give one lens");
+    if (fmt != 2)
+        return cn_err(CN_EINPUT, "synth: --%s: needs --format transforms (KLEVR and Blender files carry no lens)", opt);
+    int rc = o->distortion[0] ? parse4(o->distortion, k, opt, "k1,k2,p1,p2") : parse4(o->fisheye, k, opt, "k1,k2,k3,k4");
+    if (rc) return rc;
+    memset(cm->dist, 0, sizeof cm->dist);
+    if (o->distortion[0]) {
+        cm->dist_model = CAM_DIST_OPENCV;
+        cm->dist[0] = (float)k[0]; cm->dist[1] = (float)k[1]; cm->dist[4] = (float)k[2]; cm->dist[5] = (float)k[3];
+        if (k[0] == 0 && k[1] == 0 && k[2] == 0 && k[3] == 0) cm->dist_model = CAM_DIST_NONE;
+    } else {
+        cm->dist_model = CAM_DIST_FISHEYE;
+        for (int i = 0; i < 4; i++) cm->dist[i] = (float)k[i];
+    }
+    /* the loaders' check, on a scene of this one camera */
+    Scene s;
+    Camera c;
+    memset(&s, 0, sizeof s);
+    memset(&c, 0, sizeof c);
+    c.w = cm->w; c.h = cm->h;
+    c.fx = (float)cm->fx; c.fy = (float)cm->fy; c.cx = (float)cm->cx; c.cy = (float)cm->cy;
+    c.dist_model = cm->dist_model;
+    memcpy(c.dist, cm->dist, sizeof c.dist);
+    snprintf(c.file, sizeof c.file, "synth: --%s", opt);
+    snprintf(s.format, sizeof s.format, "transforms");
+    s.ncam = 1;
+    s.cams = &c;
+    s.pixel_offset = 1;
+    return dist_check_scene(&s);
+}
+
 int synth_generate(const SynthOpts *o) {
     if (!o->out[0]) return cn_err(CN_EINPUT, "synth: --out: an output directory is required");
-    int blender = !strcmp(o->format, "blender");
-    if (!blender && strcmp(o->format, "klevr"))
-        return cn_err(CN_EINPUT, "synth: --format: '%s' is not klevr or blender", o->format);
+    int blender = !strcmp(o->format, "blender"), transforms = !strcmp(o->format, "transforms");
+    int fmt = blender ? 1 : transforms ? 2 : 0;
+    if (!blender && !transforms && strcmp(o->format, "klevr"))
+        return cn_err(CN_EINPUT, "synth: --format: '%s' is not klevr, blender or transforms", o->format);
     double t0 = cn_now();
     SynthScene sc;
     SynthCams cm;
@@ -699,6 +804,7 @@ int synth_generate(const SynthOpts *o) {
         rc = synth_cameras_orbit(&cm, &sc, o->size, o->views, (uint32_t)o->seed);
     }
     if (rc) return rc;
+    if ((rc = synth_lens(o, &cm, fmt)) != 0) goto done;
     for (int s = 0; s < NSPLIT; s += 2)
         if (cm.nsplit[s] == 0) {
             rc = cn_err(CN_EINPUT, "synth: --views %d: no %s frame among the first %d of %s", o->views,
@@ -709,12 +815,20 @@ int synth_generate(const SynthOpts *o) {
     if ((rc = cn_mkdirs(o->out)) != 0) goto done;
     for (int s = 0; blender && s < NSPLIT; s++)
         if ((rc = cn_mkdirs(cn_path_join(sub, sizeof sub, o->out, split_names[s]))) != 0) goto done;
-    if ((rc = write_views(&sc, &cm, o->out, blender, o->supersample)) != 0) goto done;
+    if (transforms && (rc = cn_mkdirs(cn_path_join(sub, sizeof sub, o->out, "images"))) != 0) goto done;
+    if ((rc = write_views(&sc, &cm, o->out, fmt, o->supersample)) != 0) goto done;
     /* metadata last: a directory with its metadata is complete */
-    rc = blender ? write_blender_meta(&cm, o->out) : write_klevr_meta(&sc, &cm, o->out, (uint32_t)o->seed);
-    if (!rc && !o->quiet)
-        printf("synth: %d views (%d train, %d val, %d test) of %dx%d, %s format, in %s (%.2f s)\n", cm.n,
-               cm.nsplit[0], cm.nsplit[1], cm.nsplit[2], cm.w, cm.h, blender ? "blender" : "klevr", o->out, cn_now() - t0);
+    rc = blender ? write_blender_meta(&cm, o->out) : transforms ? write_transforms_meta(&cm, o->out)
+                                                                 : write_klevr_meta(&sc, &cm, o->out, (uint32_t)o->seed);
+    if (!rc && !o->quiet) {
+        char lens[200] = "";
+        if (cm.dist_model != CAM_DIST_NONE) {
+            char d[160];
+            snprintf(lens, sizeof lens, ", lens %s", dist_describe(cm.dist_model, cm.dist, d, sizeof d));
+        }
+        printf("synth: %d views (%d train, %d val, %d test) of %dx%d, %s format%s, in %s (%.2f s)\n", cm.n,
+               cm.nsplit[0], cm.nsplit[1], cm.nsplit[2], cm.w, cm.h, o->format, lens, o->out, cn_now() - t0);
+    }
 done:
     synth_cameras_free(&cm);
     return rc;

@@ -2,7 +2,8 @@
  * floor disc, with fine checker/stripe textures (so positional encoding matters),
  * Blinn-Phong highlights (so view dependence matters), a directional light with
  * shadows, rendered by an analytic ray tracer on the host with exact per-pixel
- * depth, and written as a KLEVR or a Blender dataset laid out as the real ones.
+ * depth, and written as a KLEVR, a Blender or a nerfstudio transforms.json dataset
+ * laid out as the real ones (transforms.json also with a lens: --distortion, --fisheye).
  *
  * Geometry lives in canonical units (floor at z = -0.5, radius 1.4, inside the box
  * [-1.5, 1.5]^2 x [-0.6, 0.8]); the world is canonical * scale + offset (scale 1,
@@ -52,6 +53,8 @@ typedef struct SynthCams {
     int nsplit[3];
     int *ids[3];                 /* frame ids per split, in file order */
     double box_min[3], box_max[3]; /* the scene box written to KLEVR metadata */
+    int dist_model;              /* lens: CAM_DIST_* (src/scene/scene.h); the tracer casts each */
+    float dist[8];               /* pixel's ray through its undistortion (src/scene/distort.c) */
 } SynthCams;
 
 // ---------------------------------------------------------------------------
@@ -94,7 +97,9 @@ void synth_render_view(const SynthScene *sc, const SynthCams *cm, int v, double 
 // Datasets
 typedef struct SynthOpts {
     char out[OPT_STRLEN];
-    char format[OPT_STRLEN];   /* "klevr" or "blender" */
+    char format[OPT_STRLEN];   /* "klevr", "blender" or "transforms" */
+    char distortion[OPT_STRLEN]; /* "k1,k2,p1,p2" (OPENCV) or "" */
+    char fisheye[OPT_STRLEN];    /* "k1,k2,k3,k4" (OPENCV_FISHEYE) or "" */
     char cameras[OPT_STRLEN];  /* KLEVR metadata.json to take cameras from, or "" */
     int size, views, seed, supersample;
     int quiet;
@@ -108,7 +113,11 @@ void synth_opts_default(SynthOpts *o);
  * the file's width and all its frames. KLEVR: metadata.json, rgba_%05d.png,
  * depth_%05d.tiff, segmentation_%05d.png (pixel centres at +0.5). Blender:
  * transforms_{train,val,test}.json, SPLIT/r_N.png (RGBA), SPLIT/r_N_depth.exr
- * (float distance along the ray; pixel centres at +0, as nerf-pytorch's rays). */
+ * (float distance along the ray; pixel centres at +0, as nerf-pytorch's rays).
+ * transforms: transforms.json (fl_x fl_y cx cy w h, camera_model and its k1.. p1..,
+ * aabb = the scene box, frames with file_path and transform_matrix, and
+ * train/val/test_filenames), images/r_N.png (RGBA) and images/r_N_depth.exr (pixel
+ * centres at +0.5). A lens (--distortion, --fisheye) needs this format. */
 int synth_generate(const SynthOpts *o);
 
 /* The default scene (KLEVR, 64 px, 100 views, seed 0), generated once under

@@ -2,7 +2,14 @@
  * Intrinsics fl_x fl_y cx cy w h, globally or per frame (a frame's value wins);
  * without fl_x, camera_angle_x (and camera_angle_y) give the focal; fy defaults to
  * fx, cx/cy to the image centre, w/h to the image's own size (probed). Lens
- * distortion (k1.., p1..) is ignored. frames[].file_path is relative to the json's
+ * distortion, globally or per frame too (a frame's value wins, field by field):
+ * k1 k2 k3 k4 p1 p2 and "camera_model" (OPENCV, OPENCV_FISHEYE, PINHOLE; nerfstudio's
+ * SIMPLE_PINHOLE, SIMPLE_RADIAL, RADIAL are perspective as PINHOLE; anything else is an
+ * error naming the field) or instant-ngp's "is_fisheye": a fisheye gets
+ * CAM_DIST_FISHEYE with k1..k4 (p1/p2 must be 0), a perspective camera CAM_DIST_OPENCV
+ * with k1 k2 k3 k4 p1 p2 (as nerfstudio, the coefficients apply whatever its
+ * camera_model says), CAM_DIST_NONE when they are all 0; rays undistort them
+ * (kernels/rays.cl, src/scene/distort.c). frames[].file_path is relative to the json's
  * directory, with or without an extension (.png, .jpg, .jpeg, .exr tried in turn).
  * Splits: "train_filenames" / "val_filenames" / "test_filenames" lists (frames in no
  * list are unused); else, when there is no transforms.json, the Blender-style files
@@ -28,12 +35,22 @@
 #include "scene_int.h"
 
 // --- intrinsics -------------------------------------------------------------------
-enum { I_FX, I_FY, I_CX, I_CY, I_W, I_H, I_AX, I_AY, NI };
-static const char *const intr_keys[NI] = {"fl_x", "fl_y", "cx", "cy", "w", "h", "camera_angle_x", "camera_angle_y"};
+enum { I_FX, I_FY, I_CX, I_CY, I_W, I_H, I_AX, I_AY, I_K1, I_K2, I_K3, I_K4, I_P1, I_P2, NI };
+static const char *const intr_keys[NI] = {"fl_x", "fl_y", "cx", "cy", "w", "h", "camera_angle_x", "camera_angle_y",
+                                          "k1", "k2", "k3", "k4", "p1", "p2"};
+
+/* camera_model values: 0 perspective (pinhole + OPENCV distortion), 1 fisheye */
+static const struct { const char *name; int fisheye; } cam_models[] = {
+    {"PINHOLE", 0}, {"OPENCV", 0}, {"OPENCV_FISHEYE", 1}, {"SIMPLE_PINHOLE", 0}, {"SIMPLE_RADIAL", 0}, {"RADIAL", 0},
+};
 
 typedef struct {
     double v[NI];
     int has[NI];
+    int model;       /* index into cam_models, -1 when not given */
+    int is_fisheye;  /* instant-ngp's flag: -1 not given, 0, 1 */
+    char where_model[80], where_fish[80]; /* the field that set them ("camera_model", "frames[3].is_fisheye") */
+    char where_k[6][80];                  /* the same for k1 k2 k3 k4 p1 p2 */
 } Intr;
 
 static int read_intr(const json_t *obj, Intr *in, const char *file, const char *ctx) {
@@ -42,6 +59,68 @@ static int read_intr(const json_t *obj, Intr *in, const char *file, const char *
         if (rc == 0) in->has[k] = 1;
         else if (rc != 1) return rc;
     }
+    const char *dot = ctx && *ctx ? "." : "";
+    for (int k = I_K1; k <= I_P2; k++) {
+        if (!in->has[k] || json_object_get(obj, intr_keys[k]) == NULL) continue;
+        snprintf(in->where_k[k - I_K1], sizeof in->where_k[0], "%s%s%s", ctx, dot, intr_keys[k]);
+        if (fabs(in->v[k]) > 1e30)
+            return cn_err(CN_EINPUT, "%s: %s: %g is beyond single precision", file, in->where_k[k - I_K1], in->v[k]);
+    }
+    json_t *m = json_object_get(obj, "camera_model");
+    if (m) {
+        if (!json_is_string(m)) return cn_err(CN_EINPUT, "%s: %s%scamera_model: expected a string", file, ctx, dot);
+        int hit = -1;
+        for (int k = 0; k < (int)(sizeof cam_models / sizeof *cam_models); k++)
+            if (!strcmp(json_string_value(m), cam_models[k].name)) hit = k;
+        if (hit < 0)
+            return cn_err(CN_EINPUT, "%s: %s%scamera_model: '%.60s' is not supported (OPENCV, OPENCV_FISHEYE, PINHOLE)", file,
+                          ctx, dot, json_string_value(m));
+        in->model = hit;
+        snprintf(in->where_model, sizeof in->where_model, "%s%scamera_model", ctx, dot);
+    }
+    json_t *f = json_object_get(obj, "is_fisheye");
+    if (f) {
+        if (json_is_boolean(f)) in->is_fisheye = json_is_true(f);
+        else if (json_is_integer(f) && (json_integer_value(f) == 0 || json_integer_value(f) == 1))
+            in->is_fisheye = (int)json_integer_value(f);
+        else return cn_err(CN_EINPUT, "%s: %s%sis_fisheye: expected true or false", file, ctx, dot);
+        snprintf(in->where_fish, sizeof in->where_fish, "%s%sis_fisheye", ctx, dot);
+    }
+    return 0;
+}
+
+static void intr_init(Intr *in) {
+    memset(in, 0, sizeof *in);
+    in->model = -1;
+    in->is_fisheye = -1;
+}
+
+/* The lens of a camera from its (merged) fields. */
+static int set_lens(Camera *c, const Intr *in, const char *file) {
+    int fish_model = in->model >= 0 && cam_models[in->model].fisheye;
+    if (in->is_fisheye == 1 && in->model >= 0 && !fish_model)
+        return cn_err(CN_EINPUT, "%s: %s: is_fisheye is true but camera_model is %s", file, in->where_fish,
+                      cam_models[in->model].name);
+    if (in->is_fisheye == 0 && fish_model)
+        return cn_err(CN_EINPUT, "%s: %s: is_fisheye is false but camera_model is OPENCV_FISHEYE", file, in->where_fish);
+    double k[6];
+    for (int i = 0; i < 6; i++) k[i] = in->has[I_K1 + i] ? in->v[I_K1 + i] : 0.0;
+    memset(c->dist, 0, sizeof c->dist);
+    if (fish_model || in->is_fisheye == 1) {
+        if (k[4] != 0 || k[5] != 0)
+            return cn_err(CN_EINPUT, "%s: %s: %g: a fisheye camera (OPENCV_FISHEYE) has no tangential terms (p1, p2)",
+                          file, in->where_k[k[4] != 0 ? 4 : 5], k[k[4] != 0 ? 4 : 5]);
+        c->dist_model = CAM_DIST_FISHEYE; /* an equidistant projection even with k = 0 */
+        for (int i = 0; i < 4; i++) c->dist[i] = (float)k[i];
+        return 0;
+    }
+    int any = 0;
+    for (int i = 0; i < 6; i++) {
+        c->dist[i] = (float)k[i];
+        any |= k[i] != 0;
+    }
+    c->dist_model = any ? CAM_DIST_OPENCV : CAM_DIST_NONE;
+    if (!any) memset(c->dist, 0, sizeof c->dist);
     return 0;
 }
 
@@ -116,6 +195,7 @@ static int add_frame(Scene *s, const char *dir, const char *file, const json_t *
     Intr in = *glob;
     if (!rc) rc = read_intr(fr, &in, file, ctx);
     if (!rc) rc = set_intrinsics(c, &in, file, ctx, o);
+    if (!rc) rc = set_lens(c, &in, file);
     return rc;
 }
 
@@ -215,7 +295,7 @@ static int load_file(Scene *s, const char *dir, const char *file, int split, con
     json_t *j = sj_load(file);
     if (!j) return CN_EINPUT;
     Intr glob;
-    memset(&glob, 0, sizeof glob);
+    intr_init(&glob);
     int rc = read_intr(j, &glob, file, "");
     json_t *frames = json_object_get(j, "frames");
     if (!rc && !json_is_array(frames)) rc = cn_err(CN_EINPUT, "%s: frames: missing or not an array", file);

@@ -18,7 +18,7 @@ const OptDef nerf_config_defs[] = {
     OPT_S(NC, expname, "expname", "", "experiment name: the run directory is basedir/expname"),
     OPT_S(NC, basedir, "basedir", "./logs/", "where run directories (checkpoints, logs) are stored"),
     OPT_S(NC, datadir, "datadir", "./data/llff/fern", "input data directory"),
-    OPT_S(NC, dataset_type, "dataset_type", "llff", "blender, klevr, transforms, colmap or auto (llff, deepvoxels: nerf-pytorch only)"),
+    OPT_S(NC, dataset_type, "dataset_type", "llff", "blender, klevr, transforms, colmap, llff (its poses_bounds.npy is detected anyway) or auto (deepvoxels: nerf-pytorch only)"),
     /* network */
     OPT_I(NC, netdepth, "netdepth", "8", 1, 64, "layers in the coarse network's trunk"),
     OPT_I(NC, netwidth, "netwidth", "256", 1, 4096, "channels per layer (coarse network)"),
@@ -125,6 +125,9 @@ int nerf_config_validate(const NerfConfig *c, const char *where) {
     if (!one_of(c->dataset_type, datasets))
         return cn_err(CN_EINPUT, "%s: 'dataset_type' = '%s' is not one of blender, klevr, transforms, colmap, auto, llff, deepvoxels",
                       where, c->dataset_type);
+    if (c->spherify)
+        return cn_err(CN_EINPUT, "%s: 'spherify' = True: not supported yet (LLFF scenes load forward-facing, with NDC "
+                      "unless no_ndc)", where);
     if (c->i_embed != 0)
         return cn_err(CN_EINPUT, "%s: 'i_embed' = %d: clnerf implements 0 (positional encoding) only; model = ngp selects the hash grid",
                       where, c->i_embed);

@@ -46,8 +46,16 @@ void scene_opts_from_config(SceneOpts *so, const NerfConfig *cfg) {
     if (!strcmp(cfg->dataset_type, "blender") || !strcmp(cfg->dataset_type, "klevr") ||
         !strcmp(cfg->dataset_type, "transforms") || !strcmp(cfg->dataset_type, "colmap"))
         so->dataset_type = cfg->dataset_type;
-    else
+    else /* auto, and nerf-pytorch's default "llff" (detected by its poses_bounds.npy) */
         so->dataset_type = "auto";
+    /* an LLFF scene takes nerf-pytorch's llff keys: factor (images_K) unless downscale or
+     * half_res says otherwise, llffhold, no_ndc */
+    const char *fmt = strcmp(so->dataset_type, "auto") ? so->dataset_type : scene_detect(cfg->datadir);
+    if (fmt && !strcmp(fmt, "llff")) {
+        if (cfg->downscale <= 1 && !cfg->half_res) so->downscale = cfg->factor;
+        so->test_every = cfg->llffhold;
+        so->no_ndc = cfg->no_ndc;
+    }
 }
 
 // ----------------------------------------------------------------------------

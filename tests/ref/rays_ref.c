@@ -1,10 +1,52 @@
-/* rays_ref.c - plain-C reference of kernels/rays.cl (same operation order). */
+/* rays_ref.c - plain-C reference of kernels/rays.cl (same operation order, float,
+ * the lens undistortion's Newton iterations included). */
 #include "rays_ref.h"
 
 #include <math.h>
 #include <stddef.h>
 
 #include "scene/scene.h"
+
+static void undistort_opencv(const float *k, float xd, float yd, float *xo, float *yo) {
+    float k1 = k[0], k2 = k[1], k3 = k[2], k4 = k[3], p1 = k[4], p2 = k[5];
+    float x = xd, y = yd;
+    for (int it = 0; it < 20; it++) {
+        float r = x * x + y * y;
+        float d = 1.0f + r * (k1 + r * (k2 + r * (k3 + r * k4)));
+        float fx = d * x + 2.0f * p1 * x * y + p2 * (r + 2.0f * x * x) - xd;
+        float fy = d * y + 2.0f * p2 * x * y + p1 * (r + 2.0f * y * y) - yd;
+        float d_r = k1 + r * (2.0f * k2 + r * (3.0f * k3 + r * 4.0f * k4));
+        float d_x = 2.0f * x * d_r, d_y = 2.0f * y * d_r;
+        float fx_x = d + d_x * x + 2.0f * p1 * y + 6.0f * p2 * x;
+        float fx_y = d_x * y + 2.0f * p1 * x + 2.0f * p2 * y;
+        float fy_x = d_y * x + 2.0f * p2 * y + 2.0f * p1 * x;
+        float fy_y = d + d_y * y + 2.0f * p2 * x + 6.0f * p1 * y;
+        float den = fy_x * fx_y - fx_x * fy_y;
+        int ok = fabsf(den) > 1e-6f;
+        float sx = ok ? (fx * fy_y - fy * fx_y) / den : 0.0f;
+        float sy = ok ? (fy * fx_x - fx * fy_x) / den : 0.0f;
+        x = x + sx;
+        y = y + sy;
+        if (!(sx * sx + sy * sy >= 1e-10f)) break;
+    }
+    if (!(isfinite(x) && isfinite(y))) { x = xd; y = yd; }
+    *xo = x;
+    *yo = y;
+}
+
+static float undistort_fisheye(const float *k, float td) {
+    float k1 = k[0], k2 = k[1], k3 = k[2], k4 = k[3];
+    float th = td;
+    for (int it = 0; it < 20; it++) {
+        float t2 = th * th;
+        float f = th * (1.0f + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4)))) - td;
+        float fp = 1.0f + t2 * (3.0f * k1 + t2 * (5.0f * k2 + t2 * (7.0f * k3 + t2 * 9.0f * k4)));
+        float st = fabsf(fp) > 1e-6f ? f / fp : 0.0f;
+        th = th - st;
+        if (!(st * st >= 1e-10f)) break;
+    }
+    return isfinite(th) ? th : td;
+}
 
 void ref_rays_gen(const float *cams, const uint32_t *ids, int n, float *o, float *d, float *vd,
                   float *near, float *far) {
@@ -14,6 +56,22 @@ void ref_rays_gen(const float *cams, const uint32_t *ids, int n, float *o, float
         float x = (float)(pix % w), y = (float)(pix / w);
         float off = cam[20] != 0.0f ? 0.5f : 0.0f;
         float dc[3] = {(x + off - cam[2]) / cam[0], -((y + off - cam[3]) / cam[1]), -1.0f};
+        if (cam[32] != 0.0f) {
+            float xd = dc[0], yd = (y + off - cam[3]) / cam[1];
+            if (cam[32] == 2.0f) {
+                float rd = sqrtf(xd * xd + yd * yd);
+                float th = undistort_fisheye(cam + 33, rd);
+                float sc = rd > 1e-12f ? sinf(th) / rd : 1.0f;
+                dc[0] = sc * xd;
+                dc[1] = -(sc * yd);
+                dc[2] = -cosf(th);
+            } else {
+                float ux, uy;
+                undistort_opencv(cam + 33, xd, yd, &ux, &uy);
+                dc[0] = ux;
+                dc[1] = -uy;
+            }
+        }
         const float *m = cam + 4;
         float dd[3], v[3];
         for (int r = 0; r < 3; r++) {
