@@ -6,9 +6,11 @@
 #   make demo       install, build, train + render + eval on the built-in scene
 #   make bench      clnerf bench
 
-# The one list of Debian packages the project needs (build, tests, benchmark reference).
+# The one list of Debian packages the project needs (build, tests, benchmark reference;
+# colmap and ffmpeg for `clnerf prepare`).
 DEB_PACKAGES := build-essential pkg-config pocl-opencl-icd ocl-icd-opencl-dev opencl-headers \
-                libopenimageio-dev libjansson-dev libopenblas-dev oclgrind libcmocka-dev clang
+                libopenimageio-dev libjansson-dev libopenblas-dev oclgrind libcmocka-dev clang \
+                colmap ffmpeg
 
 CC  ?= cc
 CXX ?= c++
@@ -108,7 +110,7 @@ bench: $(BIN)
 clean:
 	rm -rf build build-san clnerf
 
--include $(shell find build build-san -name '*.d' 2>/dev/null)
+-include $(shell find $(BUILD) -name '*.d' 2>/dev/null)
 
 # fuzzing (libFuzzer, clang): targets and rules in tests/fuzz/fuzz.mk
 -include tests/fuzz/fuzz.mk

@@ -11,6 +11,7 @@ static const Command commands[] = {
     {"bench", "kernel and end-to-end throughput against this machine's limits", cmd_bench, help_bench},
     {"info", "describe a scene directory (format, splits, cameras)", cmd_info, help_info},
     {"synth", "write the built-in procedural scene with exact depth", cmd_synth, help_synth},
+    {"prepare", "photos or a video to a scene: cameras by COLMAP, frames by ffmpeg", cmd_prepare, help_prepare},
     {"devices", "list the OpenCL platforms and devices", cmd_devices, help_devices},
 };
 #define NCMD (int)(sizeof commands / sizeof commands[0])

@@ -22,6 +22,7 @@ DECLARE_CMD(eval)
 DECLARE_CMD(bench)
 DECLARE_CMD(info)
 DECLARE_CMD(synth)
+DECLARE_CMD(prepare)
 DECLARE_CMD(devices)
 #undef DECLARE_CMD
 
