@@ -134,6 +134,15 @@ static void rm_tmp(void) {
     }
 }
 
+int th_sh(const char *fmt, ...) {
+    char cmd[8192];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(cmd, sizeof cmd, fmt, ap);
+    va_end(ap);
+    return system(cmd);
+}
+
 void th_next_second(void) {
     time_t t0 = time(NULL);
     while (time(NULL) == t0) usleep(20000);

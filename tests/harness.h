@@ -45,6 +45,8 @@ int th_run_cli(const char *args, char *out, size_t outsz);
 /* th_run_cli with printf-style arguments; prints the command and its output when it
  * exits non-zero (or with $CLNERF_TEST_VERBOSE). */
 int th_run_clif(char *out, size_t outsz, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
+/* system() of a printf-formatted shell command; returns its exit status as system() does. */
+int th_sh(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 /* Sleeps until the wall clock's second changes: a file written before and one written
  * after must still be equal byte for byte when nothing in them depends on the time. */
 void th_next_second(void);

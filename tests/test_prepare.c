@@ -32,15 +32,7 @@ static int have_colmap, have_ffmpeg;
 
 #define run(...) th_run_clif(out, sizeof out, __VA_ARGS__)
 
-static int sh(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
-static int sh(const char *fmt, ...) {
-    char cmd[4096];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(cmd, sizeof cmd, fmt, ap);
-    va_end(ap);
-    return system(cmd);
-}
+#define sh th_sh
 
 static int setup(void **state) {
     (void)state;

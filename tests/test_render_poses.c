@@ -31,15 +31,7 @@ static char syn_k[700], syn_b[700], run_k[700], run_kv[700], run_b[700], meta_sh
              "--N_importance 0 --N_rand 256 --i_print 1000"
 #define NGP "--model ngp --N_rand 512 --i_print 1000"
 
-static int sh(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
-static int sh(const char *fmt, ...) {
-    char cmd[4096];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(cmd, sizeof cmd, fmt, ap);
-    va_end(ap);
-    return system(cmd);
-}
+#define sh th_sh
 
 static int setup(void **state) {
     (void)state;

@@ -219,7 +219,7 @@ static const BadCase cases[] = {
     {"no recognised format", n_noformat, "", 0, 1, NULL, {"no dataset found", NULL}, ""},
     {"a file, not a directory", n_noformat, "README.txt", 0, 1, NULL, {"README.txt: is a file, not a dataset directory", NULL}, ""},
     {"no such directory", n_nothing, "no/such/dir", 0, 1, NULL, {"no/such/dir: no such directory", NULL}, NULL},
-    {"unknown dataset_type", n_noformat, "", 0, 1, "colmap", {"dataset_type: unknown 'colmap'", NULL}, NULL},
+    {"unknown dataset_type", n_noformat, "", 0, 1, "phototourism", {"dataset_type: unknown 'phototourism'", NULL}, NULL},
 };
 #define NCASES ((int)(sizeof cases / sizeof *cases))
 

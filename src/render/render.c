@@ -344,6 +344,7 @@ int render_views(Run *r, const Scene *s, const char *outdir, int with_gt, const 
         el = cn_now() - t0;
         printf("rendered %d/%d %s (%dx%d) in %.2f s, ETA %s -> %s\n", done, want, cm->name, w, h, took,
                progress_hms(el / done * (want - done), eta, sizeof eta), outdir);
+        fflush(stdout); /* the line now, also into a pipe or a log file */
     }
     batcher_free(&bt);
     if (!rc) printf("%d views in %.1f s written to %s\n", done, cn_now() - t0, outdir);

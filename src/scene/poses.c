@@ -119,12 +119,16 @@ static int info_conventions(Scene *s, const char *path) {
     if (!strcmp(s->format, "klevr")) {
         s->pixel_offset = 1; s->normalize_dirs = 1; s->ray_box = 1; s->bounds = SCENE_BOUNDS_RAYBOX;
         for (int k = 0; k < 3; k++) { s->box_min[k] = -1; s->box_max[k] = 1; }
+    } else if (!strcmp(s->format, "colmap")) { /* per-camera bounds as written */
+        s->pixel_offset = 1; s->normalize_dirs = 0; s->ray_box = 0; s->bounds = SCENE_BOUNDS_CAMERA;
+        for (int k = 0; k < 3; k++) { s->box_min[k] = -1.5f; s->box_max[k] = 1.5f; }
     } else if (!strcmp(s->format, "blender") || !strcmp(s->format, "transforms")) {
         s->pixel_offset = !strcmp(s->format, "transforms"); s->normalize_dirs = 0; s->ray_box = 0;
         s->bounds = SCENE_BOUNDS_FIXED;
         for (int k = 0; k < 3; k++) { s->box_min[k] = -1.5f; s->box_max[k] = 1.5f; }
     } else {
-        return cn_err(CN_EINPUT, "%s: format: '%s' is not klevr, blender or transforms", path, s->format);
+        return cn_err(CN_EINPUT, "%s: format: '%s' is not klevr, blender, transforms or colmap (an LLFF scene's "
+                      "NDC cameras cannot be read back from this file)", path, s->format);
     }
     return 0;
 }
