@@ -123,24 +123,7 @@ static int load_depth(Camera *c, int factor) {
 /* file: one split file (a pose file, every frame to `split`), or NULL for the
  * transforms_{train,val,test}.json of dir. */
 int blender_load(Scene *s, const char *dir, const char *file, int split, const SceneOpts *o) {
-    memset(s, 0, sizeof *s);
-    snprintf(s->format, sizeof s->format, "blender");
-    snprintf(s->dir, sizeof s->dir, "%s", dir);
-    snprintf(s->source, sizeof s->source, "%s", file ? file : dir);
-    s->white_bkgd = o->white_bkgd;
-    s->pixel_offset = 0;
-    s->normalize_dirs = 0;
-    s->ray_box = 0;
-    s->near = 2.0f;
-    s->far = 6.0f;
-    for (int k = 0; k < 3; k++) {
-        s->box_min[k] = -1.5f;
-        s->box_max[k] = 1.5f;
-        s->norm_scale[k] = 1.0f;
-        s->norm_offset[k] = 0.0f;
-    }
-    s->aabb_scale = 1.0f;
-    s->bounds = SCENE_BOUNDS_FIXED;
+    scene_init(s, "blender", dir, file, o, 0, 0, 0); /* near 2, far 6, box [-1.5, 1.5]^3 */
     int rc = 0;
     if (file) rc = load_split_file(s, dir, file, split, o);
     for (int sp = 0; !file && sp < NSPLIT && !rc; sp++) rc = load_split(s, dir, sp, o);

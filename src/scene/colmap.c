@@ -885,19 +885,7 @@ const char *colmap_model_dir(const char *dir, char *out, size_t n) {
 }
 
 int scene_load_colmap(Scene *s, const char *dir, const SceneOpts *o) {
-    memset(s, 0, sizeof *s);
-    snprintf(s->format, sizeof s->format, "colmap");
-    snprintf(s->dir, sizeof s->dir, "%s", dir);
-    snprintf(s->source, sizeof s->source, "%s", dir);
-    s->white_bkgd = o->white_bkgd;
-    s->pixel_offset = 1;
-    s->normalize_dirs = 0;
-    s->ray_box = 0;
-    s->aabb_scale = 1.0f;
-    for (int k = 0; k < 3; k++) {
-        s->norm_scale[k] = 1.0f;
-        s->norm_offset[k] = 0.0f;
-    }
+    scene_init(s, "colmap", dir, NULL, o, 1, 0, 0); /* the box and bounds come from the points */
     char md[2048];
     if (!colmap_model_dir(dir, md, sizeof md))
         return cn_err(CN_EINPUT,

@@ -199,15 +199,7 @@ static int load_depth(const Scene *s, Camera *c, const char *dir, int factor) {
 
 // --- the loader ------------------------------------------------------------------------
 int klevr_load(Scene *s, const char *dir, const char *path, const SceneOpts *o) {
-    memset(s, 0, sizeof *s);
-    snprintf(s->format, sizeof s->format, "klevr");
-    snprintf(s->dir, sizeof s->dir, "%s", dir);
-    snprintf(s->source, sizeof s->source, "%s", path);
-    s->white_bkgd = o->white_bkgd;
-    s->pixel_offset = 1;
-    s->normalize_dirs = 1;
-    s->ray_box = 1;
-    s->aabb_scale = 1.0f;
+    scene_init(s, "klevr", dir, path, o, 1, 1, 1); /* read_meta sets the box mapping */
     json_t *j = sj_load(path);
     if (!j) return CN_EINPUT;
     KlevrMeta km = {0, 0, 0, 0};

@@ -454,20 +454,10 @@ static int convert_poses(const double *v, int n, const char *path, double *P, do
 
 // --- the scene ---------------------------------------------------------------------------
 int scene_load_llff(Scene *s, const char *dir, const SceneOpts *o) {
-    memset(s, 0, sizeof *s);
-    snprintf(s->format, sizeof s->format, "llff");
-    snprintf(s->dir, sizeof s->dir, "%s", dir);
     char npy[2048];
     cn_path_join(npy, sizeof npy, dir, "poses_bounds.npy");
-    cn_path_join(s->source, sizeof s->source, dir, "poses_bounds.npy");
-    s->white_bkgd = o->white_bkgd;
-    s->pixel_offset = 0;
-    s->normalize_dirs = 0;
-    s->ray_box = 0;
-    s->aabb_scale = 1.0f;
-    for (int k = 0; k < 3; k++) {
-        s->norm_scale[k] = 1.0f;
-        s->norm_offset[k] = 0.0f;
+    scene_init(s, "llff", dir, npy, o, 0, 0, 0);
+    for (int k = 0; k < 3; k++) { /* the NDC cube */
         s->box_min[k] = -1.0f;
         s->box_max[k] = 1.0f;
     }

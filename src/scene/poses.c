@@ -195,20 +195,12 @@ static int info_camera(Scene *s, const json_t *cj, int idx, int split, const cha
 }
 
 static int load_info_file(Scene *s, const json_t *j, const char *dir, const char *path, int split, const SceneOpts *o) {
-    memset(s, 0, sizeof *s);
-    snprintf(s->dir, sizeof s->dir, "%s", dir);
-    snprintf(s->source, sizeof s->source, "%s", path);
     json_t *fmt = json_object_get(j, "format");
+    scene_init(s, json_is_string(fmt) ? json_string_value(fmt) : "", dir, path, o, 0, 0, 0);
     if (!json_is_string(fmt)) return cn_err(CN_EINPUT, "%s: format: missing or not a string", path);
-    snprintf(s->format, sizeof s->format, "%s", json_string_value(fmt));
-    s->white_bkgd = o->white_bkgd;
-    s->aabb_scale = 1.0f;
-    s->near = 2.0f;
-    s->far = 6.0f;
     int rc = info_conventions(s, path);
     if (rc) return rc;
     json_t *nm = json_object_get(j, "normalization");
-    for (int k = 0; k < 3; k++) { s->norm_scale[k] = 1; s->norm_offset[k] = 0; }
     if (nm) {
         if ((rc = fvec3(nm, "scale", s->norm_scale, path)) || (rc = fvec3(nm, "offset", s->norm_offset, path)))
             return rc;

@@ -96,6 +96,29 @@ int sj_mat4(const json_t *v, double out[16], const char *file, const char *field
     return 0;
 }
 
+// --- the scene -------------------------------------------------------------------
+void scene_init(Scene *s, const char *format, const char *dir, const char *source, const SceneOpts *o,
+                int pixel_offset, int normalize_dirs, int ray_box) {
+    memset(s, 0, sizeof *s);
+    snprintf(s->format, sizeof s->format, "%s", format);
+    snprintf(s->dir, sizeof s->dir, "%s", dir);
+    snprintf(s->source, sizeof s->source, "%s", source ? source : dir);
+    s->white_bkgd = o->white_bkgd;
+    s->pixel_offset = pixel_offset;
+    s->normalize_dirs = normalize_dirs;
+    s->ray_box = ray_box;
+    s->aabb_scale = 1.0f;
+    s->bounds = SCENE_BOUNDS_FIXED;
+    s->near = 2.0f;
+    s->far = 6.0f;
+    for (int k = 0; k < 3; k++) {
+        s->box_min[k] = -1.5f;
+        s->box_max[k] = 1.5f;
+        s->norm_scale[k] = 1.0f;
+        s->norm_offset[k] = 0.0f;
+    }
+}
+
 // --- cameras -------------------------------------------------------------------
 Camera *scene_add_camera(Scene *s, int split, int frame) {
     s->cams = cn_realloc(s->cams, sizeof(Camera) * (size_t)(s->ncam + 1));

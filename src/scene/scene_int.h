@@ -22,6 +22,14 @@ int sj_vec(const json_t *v, double *out, int n, const char *file, const char *fi
 /* v as a 4x4 (row-major) or 3x4 matrix of finite numbers; a 3x4 gets [0 0 0 1]. */
 int sj_mat4(const json_t *v, double out[16], const char *file, const char *field);
 
+// --- the scene -------------------------------------------------------------------
+/* Zeroes s and sets what every loader starts from: format, dir, source (the file read,
+ * or dir), white_bkgd from o, the ray conventions given, no world normalisation,
+ * aabb_scale 1, and nerf-pytorch's Blender defaults near 2, far 6, box [-1.5, 1.5]^3
+ * (SCENE_BOUNDS_FIXED), which a loader overrides where its format says otherwise. */
+void scene_init(Scene *s, const char *format, const char *dir, const char *source, const SceneOpts *o,
+                int pixel_offset, int normalize_dirs, int ray_box);
+
 // --- cameras -------------------------------------------------------------------
 /* Appends a zeroed camera (split and frame set) and returns it. */
 Camera *scene_add_camera(Scene *s, int split, int frame);

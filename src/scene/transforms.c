@@ -323,23 +323,7 @@ static int load_file(Scene *s, const char *dir, const char *file, int split, con
 /* file: one file (a pose file: every frame to `split`, unless it lists splits), or
  * NULL for dir's transforms.json (else its transforms_{train,val,test}.json). */
 int transforms_load(Scene *s, const char *dir, const char *file, int split, const SceneOpts *o) {
-    memset(s, 0, sizeof *s);
-    snprintf(s->format, sizeof s->format, "transforms");
-    snprintf(s->dir, sizeof s->dir, "%s", dir);
-    snprintf(s->source, sizeof s->source, "%s", file ? file : dir);
-    s->white_bkgd = o->white_bkgd;
-    s->pixel_offset = 1;
-    s->normalize_dirs = 0;
-    s->ray_box = 0;
-    s->near = 2.0f;
-    s->far = 6.0f;
-    s->aabb_scale = 1.0f;
-    for (int k = 0; k < 3; k++) {
-        s->box_min[k] = -1.5f;
-        s->box_max[k] = 1.5f;
-        s->norm_scale[k] = 1.0f;
-        s->norm_offset[k] = 0.0f;
-    }
+    scene_init(s, "transforms", dir, file, o, 1, 0, 0); /* read_bounds may replace the defaults */
     char path[2048];
     int rc = 0, bounds = 0;
     cn_path_join(path, sizeof path, dir, "transforms.json");
