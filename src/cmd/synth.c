@@ -12,7 +12,8 @@ static SynthOpts g_o;
 static const OptGroup groups[] = {{"options", synth_opt_defs, &g_o}};
 
 void help_synth(FILE *f) {
-    opt_help(f, "usage: clnerf synth --out DIR [--format klevr|blender|transforms] [--size N] [--views N] [--seed N]\n"
+    opt_help(f, "usage: clnerf synth --out DIR [--format klevr|blender|transforms] [--scene objects|unbounded]\n"
+                "                    [--size N] [--views N] [--seed N]\n"
                 "                    [--cameras METADATA.json] [--distortion k1,k2,p1,p2 | --fisheye k1,k2,k3,k4]\n"
                 "Renders clnerf's procedural scene (spheres, boxes, a cylinder on a textured floor, specular\n"
                 "highlights, shadows) with an analytic ray tracer and writes it laid out as the real datasets:\n"
@@ -23,6 +24,9 @@ void help_synth(FILE *f) {
                 "  transforms: transforms.json (nerfstudio: fl_x.. w h, camera_model, k1.., aabb, split lists),\n"
                 "           images/r_N.png (RGBA), images/r_N_depth.exr; rays through pixel centres (+0.5);\n"
                 "           --distortion / --fisheye render through that lens (each pixel's ray undistorted)\n"
+                "  --scene unbounded: the objects inside a distant textured background sphere (radius 20, about 14x\n"
+                "           the objects' radius 1.4; unlit, exact depth), opaque RGB images; transforms.json gets\n"
+                "           aabb_scale 16 and the objects' box as aabb (the box the loader uses)\n"
                 "Default cameras: an orbit of radius 4 around the scene (box [-1.5,1.5]^2 x [-0.6,0.8]).",
              groups, 1);
 }
@@ -35,6 +39,7 @@ int cmd_synth(int argc, char **argv) {
         if (!opt_was_set(groups, 1, "size")) g_o.size = 0;
         if (!opt_was_set(groups, 1, "views")) g_o.views = 0;
     }
+    if (!strcmp(g_o.scene, "unbounded") && !opt_was_set(groups, 1, "format")) snprintf(g_o.format, sizeof g_o.format, "transforms");
     int rc = synth_generate(&g_o);
     if (rc) cn_report();
     return rc;

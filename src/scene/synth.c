@@ -96,6 +96,19 @@ void synth_scene_default(SynthScene *sc, uint32_t seed) {
     memcpy(sc->box_max, canon_max, sizeof sc->box_max);
 }
 
+void synth_scene_unbounded(SynthScene *sc, uint32_t seed) {
+    synth_scene_default(sc, seed);
+    /* sky-blue and sand checker, 48 x 24 cells in longitude/latitude (about 2.6 units, 10
+     * pixels of a 64 px view), with stripes at 144 per turn: detail the model must learn */
+    static const float sky[3] = {0.35f, 0.55f, 0.85f}, sand[3] = {0.90f, 0.78f, 0.55f};
+    SynthObj *o = &sc->obj[sc->nobj++];
+    *o = make_obj("", SYN_BACKGROUND, 0, 0, -0.15, SYNTH_BG_RADIUS, 0, 0, 0, sky, sand, 48, 144, 0, 1);
+    for (int k = 0; k < 3; k++) { /* the seed tints it as the objects */
+        o->col0[k] = (float)clampd(o->col0[k] + 0.05 * urand(seed, 104, (uint32_t)k), 0, 1);
+        o->col1[k] = (float)clampd(o->col1[k] + 0.05 * urand(seed, 104, (uint32_t)(3 + k)), 0, 1);
+    }
+}
+
 void synth_scene_fit(SynthScene *sc, const double bmin[3], const double bmax[3]) {
     double s = INFINITY;
     for (int k = 0; k < 3; k++) s = fmin(s, (bmax[k] - bmin[k]) / (canon_max[k] - canon_min[k]));
@@ -202,18 +215,22 @@ static double hit_floor(const SynthObj *ob, const double *o, const double *d, do
 
 static double hit_obj(const SynthObj *ob, const double *o, const double *d, double tmin, double *n, double *lp) {
     switch (ob->kind) {
-    case SYN_SPHERE: return hit_sphere(ob, o, d, tmin, n, lp);
+    case SYN_SPHERE:
+    case SYN_BACKGROUND: return hit_sphere(ob, o, d, tmin, n, lp);
     case SYN_BOX: return hit_box(ob, o, d, tmin, n, lp);
     case SYN_CYLINDER: return hit_cylinder(ob, o, d, tmin, n, lp);
     default: return hit_floor(ob, o, d, tmin, n, lp);
     }
 }
 
-/* Nearest hit of a canonical ray; obj, n, lp of that hit. */
-static double trace_canon(const SynthScene *sc, const double *o, const double *d, int *obj, double *n, double *lp) {
+/* Nearest hit of a canonical ray; obj, n, lp of that hit. no_bg: the background is
+ * transparent (shadow rays). */
+static double trace_canon_bg(const SynthScene *sc, const double *o, const double *d, int *obj, double *n, double *lp,
+                             int no_bg) {
     double best = INFINITY, tn[3], tlp[3];
     *obj = -1;
     for (int i = 0; i < sc->nobj; i++) {
+        if (no_bg && sc->obj[i].kind == SYN_BACKGROUND) continue;
         double t = hit_obj(&sc->obj[i], o, d, 1e-12, tn, tlp);
         if (t < best) {
             best = t;
@@ -223,6 +240,10 @@ static double trace_canon(const SynthScene *sc, const double *o, const double *d
         }
     }
     return best;
+}
+
+static double trace_canon(const SynthScene *sc, const double *o, const double *d, int *obj, double *n, double *lp) {
+    return trace_canon_bg(sc, o, d, obj, n, lp, 0);
 }
 
 static void to_canon(const SynthScene *sc, const double *o, const double *d, double *oc, double *dc) {
@@ -250,6 +271,11 @@ static double stripes(double u) { return 0.5 + 0.5 * sin(2 * PI * u); }
 /* Texture mix value in [0, 1] at local point lp of object ob. */
 static double texture(const SynthObj *ob, const double *lp) {
     switch (ob->kind) {
+    case SYN_BACKGROUND: {
+        double r = ob->size[0];
+        double lon = atan2(lp[1], lp[0]) / (2 * PI) + 0.5, lat = asin(clampd(lp[2] / r, -1, 1)) / PI + 0.5;
+        return 0.65 * checker(lon * ob->f0, lat * ob->f0 * 0.5, 0) + 0.35 * stripes(lon * ob->f1 + lat * ob->f1 * 0.25);
+    }
     case SYN_SPHERE: {
         double r = ob->size[0];
         double lon = atan2(lp[1], lp[0]) / (2 * PI) + 0.5, lat = asin(clampd(lp[2] / r, -1, 1)) / PI + 0.5;
@@ -276,6 +302,12 @@ int synth_shade(const SynthScene *sc, const double o[3], const double d[3], floa
     double t = trace_canon(sc, oc, dc, &k, n, lp);
     if (k < 0) return 0;
     const SynthObj *ob = &sc->obj[k];
+    if (ob->kind == SYN_BACKGROUND) { /* unlit: the texture, darker towards the bottom */
+        double m = texture(ob, lp), lat = clampd(lp[2] / ob->size[0], -1, 1);
+        for (int i = 0; i < 3; i++)
+            rgb[i] = (float)clampd((ob->col0[i] * (1 - m) + ob->col1[i] * m) * (0.8 + 0.2 * lat), 0, 1);
+        return 1;
+    }
     double p[3], v[3] = {-dc[0], -dc[1], -dc[2]};
     norm3(v);
     for (int i = 0; i < 3; i++) p[i] = oc[i] + t * dc[i];
@@ -284,7 +316,7 @@ int synth_shade(const SynthScene *sc, const double o[3], const double d[3], floa
         double so[3], sn[3], slp[3];
         int sk;
         for (int i = 0; i < 3; i++) so[i] = p[i] + 1e-6 * n[i];
-        vis = trace_canon(sc, so, sc->light, &sk, sn, slp) == INFINITY ? 1 : 0;
+        vis = trace_canon_bg(sc, so, sc->light, &sk, sn, slp, 1) == INFINITY ? 1 : 0;
     }
     double m = texture(ob, lp), h[3] = {sc->light[0] + v[0], sc->light[1] + v[1], sc->light[2] + v[2]};
     norm3(h);
@@ -638,7 +670,7 @@ static int write_blender_meta(const SynthCams *cm, const char *dir) {
 }
 
 /* nerfstudio transforms.json: one intrinsic and lens for all frames, split lists. */
-static int write_transforms_meta(const SynthCams *cm, const char *dir) {
+static int write_transforms_meta(const SynthCams *cm, const char *dir, int unbounded) {
     json_t *root = json_object(), *frames = json_array(), *lists[NSPLIT];
     json_object_set_new(root, "camera_model", json_string(dist_model_name(cm->dist_model)));
     json_object_set_new(root, "fl_x", json_real(cm->fx));
@@ -657,6 +689,7 @@ static int write_transforms_meta(const SynthCams *cm, const char *dir) {
     json_array_append_new(aabb, jarr(cm->box_min, 3));
     json_array_append_new(aabb, jarr(cm->box_max, 3));
     json_object_set_new(root, "aabb", aabb);
+    if (unbounded) json_object_set_new(root, "aabb_scale", json_integer(16));
     for (int s = 0; s < NSPLIT; s++) lists[s] = json_array();
     for (int v = 0; v < cm->n; v++) {
         json_t *f = json_object();
@@ -681,8 +714,8 @@ static int write_transforms_meta(const SynthCams *cm, const char *dir) {
 }
 
 /* Renders and writes every view's images (fmt 0 klevr, 1 blender, 2 transforms). */
-static int write_views(const SynthScene *sc, const SynthCams *cm, const char *dir, int fmt, int ss) {
-    int blender = fmt == 1;
+static int write_views(const SynthScene *sc, const SynthCams *cm, const char *dir, int fmt, int ss, int rgb_only) {
+    int blender = fmt == 1, nch = rgb_only ? 3 : 4;
     size_t np = (size_t)cm->w * cm->h;
     float *rgba = cn_malloc(np * 4 * sizeof(float)), *depth = cn_malloc(np * sizeof(float)), *seg = cn_malloc(np * sizeof(float));
     int rc = 0;
@@ -693,7 +726,9 @@ static int write_views(const SynthScene *sc, const SynthCams *cm, const char *di
             synth_render_view(sc, cm, v, blender ? 0.0 : 0.5, ss, fmt == 0, rgba, depth, fmt ? NULL : seg);
             if (fmt == 2) {
                 snprintf(name, sizeof name, "images/r_%d.png", v);
-                rc = img_write_png(cn_path_join(path, sizeof path, dir, name), cm->w, cm->h, 4, rgba);
+                if (rgb_only)
+                    for (size_t i = 0; i < np; i++) memmove(rgba + 3 * i, rgba + 4 * i, 3 * sizeof(float));
+                rc = img_write_png(cn_path_join(path, sizeof path, dir, name), cm->w, cm->h, nch, rgba);
                 snprintf(name, sizeof name, "images/r_%d_depth.exr", v);
                 if (!rc) rc = img_write_float(cn_path_join(path, sizeof path, dir, name), cm->w, cm->h, 1, depth);
             } else if (blender) {
@@ -720,6 +755,8 @@ static int write_views(const SynthScene *sc, const SynthCams *cm, const char *di
 const OptDef synth_opt_defs[] = {
     OPT_S(SynthOpts, out, "out", "", "output directory (required)"),
     OPT_S(SynthOpts, format, "format", "klevr", "dataset layout: klevr, blender or transforms (nerfstudio transforms.json)"),
+    OPT_S(SynthOpts, scene, "scene", "objects", "objects (on a floor, empty background) or unbounded (plus a distant textured "
+          "background sphere: opaque RGB images, aabb_scale 16; default format transforms)"),
     OPT_S(SynthOpts, distortion, "distortion", "", "OPENCV lens k1,k2,p1,p2: renders distorted images (needs --format transforms)"),
     OPT_S(SynthOpts, fisheye, "fisheye", "", "OPENCV_FISHEYE lens k1,k2,k3,k4: renders fisheye images (needs --format transforms)"),
     OPT_I(SynthOpts, size, "size", "64", 8, 4096, "image width and height in pixels (with --cameras: width, intrinsics scaled; default the file's)"),
@@ -793,9 +830,15 @@ int synth_generate(const SynthOpts *o) {
     if (!blender && !transforms && strcmp(o->format, "klevr"))
         return cn_err(CN_EINPUT, "synth: --format: '%s' is not klevr, blender or transforms", o->format);
     double t0 = cn_now();
+    int unbounded = !strcmp(o->scene, "unbounded");
+    if (!unbounded && strcmp(o->scene, "objects"))
+        return cn_err(CN_EINPUT, "synth: --scene: '%s' is not objects or unbounded", o->scene);
+    if (unbounded && !transforms)
+        return cn_err(CN_EINPUT, "synth: --scene unbounded: needs --format transforms (KLEVR and Blender scenes are bounded)");
     SynthScene sc;
     SynthCams cm;
-    synth_scene_default(&sc, (uint32_t)o->seed);
+    if (unbounded) synth_scene_unbounded(&sc, (uint32_t)o->seed);
+    else synth_scene_default(&sc, (uint32_t)o->seed);
     int rc;
     if (o->cameras[0]) {
         rc = synth_cameras_klevr(&cm, o->cameras, o->size, o->views);
@@ -816,9 +859,9 @@ int synth_generate(const SynthOpts *o) {
     for (int s = 0; blender && s < NSPLIT; s++)
         if ((rc = cn_mkdirs(cn_path_join(sub, sizeof sub, o->out, split_names[s]))) != 0) goto done;
     if (transforms && (rc = cn_mkdirs(cn_path_join(sub, sizeof sub, o->out, "images"))) != 0) goto done;
-    if ((rc = write_views(&sc, &cm, o->out, fmt, o->supersample)) != 0) goto done;
+    if ((rc = write_views(&sc, &cm, o->out, fmt, o->supersample, unbounded)) != 0) goto done;
     /* metadata last: a directory with its metadata is complete */
-    rc = blender ? write_blender_meta(&cm, o->out) : transforms ? write_transforms_meta(&cm, o->out)
+    rc = blender ? write_blender_meta(&cm, o->out) : transforms ? write_transforms_meta(&cm, o->out, unbounded)
                                                                  : write_klevr_meta(&sc, &cm, o->out, (uint32_t)o->seed);
     if (!rc && !o->quiet) {
         char lens[200] = "";
@@ -826,8 +869,9 @@ int synth_generate(const SynthOpts *o) {
             char d[160];
             snprintf(lens, sizeof lens, ", lens %s", dist_describe(cm.dist_model, cm.dist, d, sizeof d));
         }
-        printf("synth: %d views (%d train, %d val, %d test) of %dx%d, %s format%s, in %s (%.2f s)\n", cm.n,
-               cm.nsplit[0], cm.nsplit[1], cm.nsplit[2], cm.w, cm.h, o->format, lens, o->out, cn_now() - t0);
+        printf("synth: %d views (%d train, %d val, %d test) of %dx%d, %s format%s%s, in %s (%.2f s)\n", cm.n,
+               cm.nsplit[0], cm.nsplit[1], cm.nsplit[2], cm.w, cm.h, o->format, unbounded ? ", unbounded scene" : "",
+               lens, o->out, cn_now() - t0);
     }
 done:
     synth_cameras_free(&cm);

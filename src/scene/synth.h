@@ -19,7 +19,12 @@
 #define SYNTH_VERSION "synth-1" /* bump when the scene or the renderer changes (cache key) */
 #define SYNTH_MAXOBJ 8
 
-enum { SYN_FLOOR = 0, SYN_SPHERE = 1, SYN_BOX = 2, SYN_CYLINDER = 3 };
+enum { SYN_FLOOR = 0, SYN_SPHERE = 1, SYN_BOX = 2, SYN_CYLINDER = 3, SYN_BACKGROUND = 4 };
+
+/* The unbounded scene's background: a textured sphere seen from inside, centred on the
+ * orbit's target (0, 0, -0.15), radius SYNTH_BG_RADIUS canonical units (about 14x the
+ * floor's radius 1.4), unlit (its texture as is: no light, casts and takes no shadow). */
+#define SYNTH_BG_RADIUS 20.0
 
 typedef struct SynthObj {
     char name[32];         /* segmentation label ("" for the floor: label 0) */
@@ -61,6 +66,9 @@ typedef struct SynthCams {
 // Scene and tracer
 /* The default scene; the seed moves objects by up to 0.06 and tints their colours. */
 void synth_scene_default(SynthScene *sc, uint32_t seed);
+/* The default scene plus the distant textured background (SYN_BACKGROUND): every
+ * ray hits something; the scene box stays the objects' box. */
+void synth_scene_unbounded(SynthScene *sc, uint32_t seed);
 /* Uniform scale + offset that puts the canonical box inside [bmin, bmax]: centred in
  * x and y, resting on bmin's z; the scene box becomes [bmin, bmax]. */
 void synth_scene_fit(SynthScene *sc, const double bmin[3], const double bmax[3]);
@@ -101,6 +109,7 @@ typedef struct SynthOpts {
     char distortion[OPT_STRLEN]; /* "k1,k2,p1,p2" (OPENCV) or "" */
     char fisheye[OPT_STRLEN];    /* "k1,k2,k3,k4" (OPENCV_FISHEYE) or "" */
     char cameras[OPT_STRLEN];  /* KLEVR metadata.json to take cameras from, or "" */
+    char scene[OPT_STRLEN];    /* "objects" (the default scene) or "unbounded" (plus the background) */
     int size, views, seed, supersample;
     int quiet;
 } SynthOpts;
@@ -119,6 +128,9 @@ void synth_opts_default(SynthOpts *o);
  * train/val/test_filenames), images/r_N.png (RGBA) and images/r_N_depth.exr (pixel
  * centres at +0.5). A lens (--distortion, --fisheye) needs this format. */
 int synth_generate(const SynthOpts *o);
+/* --scene unbounded: synth_scene_unbounded; transforms.json gets "aabb_scale" 16 (instant-ngp's
+ * box around the background) beside "aabb" (the objects' box, which the loader uses) and
+ * the images are RGB (opaque: every pixel sees the background). */
 
 /* The default scene (KLEVR, 64 px, 100 views, seed 0), generated once under
  * $XDG_CACHE_HOME/clnerf or $HOME/.cache/clnerf, keyed by SYNTH_VERSION; its path into dir. */
