@@ -4,6 +4,7 @@
 #include "synth.h"
 
 #include <errno.h>
+#include <stdarg.h>
 #include <ftw.h>
 #include <jansson.h>
 #include <math.h>
@@ -439,6 +440,63 @@ int synth_cameras_orbit(SynthCams *cm, const SynthScene *sc, int size, int views
     return 0;
 }
 
+/* Test views as a loader that takes every k-th view by index (LLFF's llffhold, COLMAP's
+ * every 8th image by name) sees them; the rest train. */
+static void cams_split_every(SynthCams *cm, int k) {
+    memset(cm->nsplit, 0, sizeof cm->nsplit);
+    for (int v = 0; v < cm->n; v++) {
+        int s = v % k == 0 ? SPLIT_TEST : SPLIT_TRAIN;
+        cm->split[v] = s;
+        cm->ids[s][cm->nsplit[s]++] = v;
+    }
+}
+
+int synth_cameras_forward(SynthCams *cm, const SynthScene *sc, int size, int views, uint32_t seed) {
+    memset(cm, 0, sizeof *cm);
+    if (size < 8 || views < 3) return cn_err(CN_EINPUT, "synth: --size must be >= 8 and --views >= 3");
+    cams_alloc(cm, views);
+    cm->w = size;
+    cm->h = (int)lround(0.75 * size);
+    cm->fx = cm->fy = 0.5 * size / tan(0.5 * 50.0 * PI / 180.0);
+    cm->cx = 0.5 * cm->w;
+    cm->cy = 0.5 * cm->h;
+    cm->focal_length = 35.0;
+    cm->sensor_width = cm->focal_length * size / cm->fx;
+    memcpy(cm->box_min, sc->box_min, sizeof cm->box_min);
+    memcpy(cm->box_max, sc->box_max, sizeof cm->box_max);
+    /* canonical: the patch's centre 4 units from the target, 20 degrees up, due -y */
+    const double target[3] = {0, 0, -0.15}, up[3] = {0, 0, 1}, el = 20.0 * PI / 180;
+    double c0[3] = {target[0], target[1] - 4 * cos(el), target[2] + 4 * sin(el)};
+    double f0[3] = {target[0] - c0[0], target[1] - c0[1], target[2] - c0[2]}, r0[3], u0[3];
+    norm3(f0);
+    cross3(f0, up, r0);
+    norm3(r0);
+    cross3(r0, f0, u0);
+    int nx = (int)ceil(sqrt(views * 1.6)), ny = (views + nx - 1) / nx;
+    for (int v = 0; v < views; v++) {
+        int ix = v % nx, iy = v / nx;
+        double a = (nx > 1 ? (double)ix / (nx - 1) - 0.5 : 0) * 1.2 + 0.05 * urand(seed, 211, (uint32_t)v);
+        double b = (ny > 1 ? (double)iy / (ny - 1) - 0.5 : 0) * 0.7 + 0.05 * urand(seed, 212, (uint32_t)v);
+        double *p = cm->pos + 3 * v, tgt[3];
+        for (int k = 0; k < 3; k++) {
+            double pc = c0[k] + a * r0[k] + b * u0[k];
+            p[k] = pc * sc->scale + sc->offset[k];
+            /* each looks at the target moved by up to 0.12: roughly the same way */
+            tgt[k] = (target[k] + 0.12 * urand(seed, 213 + (uint32_t)k, (uint32_t)v)) * sc->scale + sc->offset[k];
+        }
+        double f[3] = {tgt[0] - p[0], tgt[1] - p[1], tgt[2] - p[2]}, x[3], y[3], R[9];
+        norm3(f);
+        cross3(f, up, x);
+        norm3(x);
+        cross3(x, f, y);
+        for (int r = 0; r < 3; r++) { R[3 * r] = x[r]; R[3 * r + 1] = y[r]; R[3 * r + 2] = -f[r]; }
+        rot_to_quat(R, cm->quat + 4 * v);
+        cams_pose(cm, v);
+    }
+    cams_split_every(cm, 8);
+    return 0;
+}
+
 // ---------------------------------------------------------------------------
 // KLEVR metadata as a camera source
 
@@ -750,15 +808,353 @@ static int write_views(const SynthScene *sc, const SynthCams *cm, const char *di
 }
 
 // ---------------------------------------------------------------------------
+// Capture layouts: LLFF (poses_bounds.npy) and COLMAP (a sparse model)
+
+typedef struct {
+    unsigned char *b;
+    size_t n, cap;
+} Buf;
+
+static void put(Buf *b, const void *p, size_t n) {
+    if (b->n + n > b->cap) {
+        b->cap = (b->n + n) * 2 + 256;
+        b->b = cn_realloc(b->b, b->cap);
+    }
+    memcpy(b->b + b->n, p, n);
+    b->n += n;
+}
+static void put_le(Buf *b, uint64_t v, int bytes) {
+    unsigned char t[8];
+    for (int i = 0; i < bytes; i++) t[i] = (unsigned char)(v >> (8 * i));
+    put(b, t, (size_t)bytes);
+}
+static void put_f64(Buf *b, double d) {
+    uint64_t u;
+    memcpy(&u, &d, 8);
+    put_le(b, u, 8);
+}
+static void putf(Buf *b, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static void putf(Buf *b, const char *fmt, ...) {
+    char tmp[512];
+    va_list ap;
+    va_start(ap, fmt);
+    int k = vsnprintf(tmp, sizeof tmp, fmt, ap);
+    va_end(ap);
+    put(b, tmp, (size_t)(k < (int)sizeof tmp ? k : (int)sizeof tmp - 1));
+}
+
+static int write_buf(const char *dir, const char *name, Buf *b) {
+    char path[2048];
+    int rc = cn_write_atomic(cn_path_join(path, sizeof path, dir, name), b->b, b->n);
+    b->n = 0;
+    return rc;
+}
+
+/* Camera-z depth of view v's pixel ray through (px, py) whose hit lies `dist` along the
+ * ray (as synth_render_view writes depth): dist / |d| with camera-z of d = 1. */
+static double z_of_dist(const SynthCams *cm, double px, double py, double dist) {
+    double x = (px - cm->cx) / cm->fx, y = (py - cm->cy) / cm->fy, d[3] = {x, -y, -1};
+    if (cm->dist_model != CAM_DIST_NONE) dist_direction(cm->dist_model, cm->dist, x, y, d);
+    return dist * -d[2] / sqrt(dot3(d, d));
+}
+
+/* One view's colour (rgb, 3 channels) and distance depth at camera cm; off is the pixel
+ * centre convention. */
+static void render_rgb(const SynthScene *sc, const SynthCams *cm, int v, double off, int ss, float *rgb, float *depth) {
+    size_t np = (size_t)cm->w * cm->h;
+    float *rgba = cn_malloc(np * 4 * sizeof(float));
+    synth_render_view(sc, cm, v, off, ss, 0, rgba, depth, NULL);
+    for (size_t i = 0; i < np; i++) memcpy(rgb + 3 * i, rgba + 4 * i, 3 * sizeof(float));
+    free(rgba);
+}
+
+static void view_name(char *buf, size_t n, int v) { snprintf(buf, n, "img_%04d.png", v); }
+
+/* LLFF: images/ (full size), images_K/ for K = 2, 4, 8 dividing the size (rendered at
+ * that size with focal / K: the loader's cameras exactly), depth/NAME.exr (distance
+ * along the ray) and poses_bounds.npy: per view the 3x5 [c2w | (H, W, focal)] with
+ * rotation columns [down, right, back] (= [-y, x, z] of the OpenGL c2w), then near and
+ * far = the least and greatest camera-z depth of the view's full-size pixel rays. */
+static int write_llff(const SynthScene *sc, const SynthCams *cm, const char *dir, int ss) {
+    size_t np = (size_t)cm->w * cm->h;
+    float *rgb = cn_malloc(np * 3 * sizeof(float)), *depth = cn_malloc(np * sizeof(float));
+    double *rows = cn_calloc((size_t)cm->n * 17, sizeof(double));
+    char path[2048], name[64], sub[128];
+    int rc = 0;
+    static const int factors[3] = {2, 4, 8};
+    for (int v = 0; v < cm->n && !rc; v++) {
+        render_rgb(sc, cm, v, 0.0, ss, rgb, depth);
+        view_name(name, sizeof name, v);
+        snprintf(sub, sizeof sub, "images/%s", name);
+        rc = img_write_png(cn_path_join(path, sizeof path, dir, sub), cm->w, cm->h, 3, rgb);
+        snprintf(sub, sizeof sub, "depth/%.*s.exr", (int)strlen(name) - 4, name);
+        if (!rc) rc = img_write_float(cn_path_join(path, sizeof path, dir, sub), cm->w, cm->h, 1, depth);
+        double zn = INFINITY, zf = 0;
+        for (int y = 0; y < cm->h; y++)
+            for (int x = 0; x < cm->w; x++) {
+                float d = depth[(size_t)y * cm->w + x];
+                if (!(d > 0)) continue;
+                double z = z_of_dist(cm, x, y, d);
+                zn = fmin(zn, z);
+                zf = fmax(zf, z);
+            }
+        if (!rc && !(zn > 0 && zf >= zn))
+            rc = cn_err(CN_EINPUT, "synth: --format llff: view %d sees nothing of the scene (no depth bounds)", v);
+        double *row = rows + (size_t)v * 17;
+        const double *M = cm->c2w + 16 * v;
+        const double hwf[3] = {cm->h, cm->w, cm->fx};
+        for (int r = 0; r < 3; r++) {
+            row[5 * r + 0] = -M[4 * r + 1];
+            row[5 * r + 1] = M[4 * r + 0];
+            row[5 * r + 2] = M[4 * r + 2];
+            row[5 * r + 3] = M[4 * r + 3];
+            row[5 * r + 4] = hwf[r];
+        }
+        row[15] = zn;
+        row[16] = zf;
+        for (int f = 0; f < 3 && !rc; f++) {
+            int K = factors[f];
+            if (cm->w % K || cm->h % K || cm->w / K < 4 || cm->h / K < 4) continue;
+            SynthCams small = *cm;
+            small.w = cm->w / K;
+            small.h = cm->h / K;
+            small.fx = cm->fx / K;
+            small.fy = cm->fy / K;
+            small.cx = 0.5 * small.w;
+            small.cy = 0.5 * small.h;
+            size_t ns = (size_t)small.w * small.h;
+            float *srgb = cn_malloc(ns * 3 * sizeof(float)), *sd = cn_malloc(ns * sizeof(float));
+            render_rgb(sc, &small, v, 0.0, ss, srgb, sd);
+            snprintf(sub, sizeof sub, "images_%d", K);
+            if (v == 0) rc = cn_mkdirs(cn_path_join(path, sizeof path, dir, sub));
+            snprintf(sub, sizeof sub, "images_%d/%s", K, name);
+            if (!rc) rc = img_write_png(cn_path_join(path, sizeof path, dir, sub), small.w, small.h, 3, srgb);
+            free(srgb);
+            free(sd);
+        }
+    }
+    if (!rc) { /* .npy 1.0: magic, version, header length, a dict padded to 64 bytes, '\n' */
+        Buf b = {0, 0, 0};
+        char hdr[128];
+        int hl = snprintf(hdr, sizeof hdr, "{'descr': '<f8', 'fortran_order': False, 'shape': (%d, 17), }", cm->n);
+        int total = 10 + hl + 1, pad = (64 - total % 64) % 64;
+        put(&b, "\x93NUMPY\x01\x00", 8);
+        put_le(&b, (uint64_t)(hl + pad + 1), 2);
+        put(&b, hdr, (size_t)hl);
+        for (int i = 0; i < pad; i++) put(&b, " ", 1);
+        put(&b, "\n", 1);
+        for (size_t i = 0; i < (size_t)cm->n * 17; i++) put_f64(&b, rows[i]);
+        rc = write_buf(dir, "poses_bounds.npy", &b);
+        free(b.b);
+    }
+    free(rgb);
+    free(depth);
+    free(rows);
+    return rc;
+}
+
+/* A 3-D point of the COLMAP model and its track (image index, 2-D point index). */
+typedef struct {
+    double x[3];
+    unsigned char rgb[3];
+    int nt, cap;
+    int *timg, *tidx;
+} SynPt;
+
+typedef struct {
+    int n, cap;
+    double *xy;     /* 2 per point */
+    long long *pid; /* POINT3D_ID */
+} SynObs;
+
+/* COLMAP world-to-camera (OpenCV axes) of view v: R (row-major) and t. */
+static void w2c_of(const SynthCams *cm, int v, double R[9], double t[3]) {
+    const double *M = cm->c2w + 16 * v;
+    for (int r = 0; r < 3; r++)
+        for (int k = 0; k < 3; k++) R[3 * r + k] = M[4 * k + r] * (r == 0 ? 1 : -1); /* (Rgl diag(1,-1,-1))^T */
+    for (int r = 0; r < 3; r++) t[r] = -(R[3 * r] * M[3] + R[3 * r + 1] * M[7] + R[3 * r + 2] * M[11]);
+}
+
+/* Pixel (u, v) (COLMAP's continuous coordinates: centres at +0.5) of world point X in
+ * view w, when it is in front, inside the image and not hidden by the scene. */
+static int sees(const SynthScene *sc, const SynthCams *cm, int w, const double X[3], double *u, double *v) {
+    const double *M = cm->c2w + 16 * w;
+    double rel[3] = {X[0] - M[3], X[1] - M[7], X[2] - M[11]}, dc[3], xd, yd;
+    for (int k = 0; k < 3; k++) dc[k] = M[k] * rel[0] + M[4 + k] * rel[1] + M[8 + k] * rel[2];
+    if (dist_project(cm->dist_model, cm->dist, dc, &xd, &yd)) return 0;
+    if (cm->dist_model != CAM_DIST_FISHEYE && !(dc[2] < 0)) return 0;
+    *u = cm->fx * xd + cm->cx;
+    *v = cm->fy * yd + cm->cy;
+    if (!(*u >= 0 && *u < cm->w && *v >= 0 && *v < cm->h)) return 0;
+    int obj;
+    double o[3] = {M[3], M[7], M[11]}, t = synth_trace(sc, o, rel, &obj);
+    return obj >= 0 && t > 1 - 1e-6;
+}
+
+/* COLMAP: images/NAME (RGB, pixel centres at +0.5), depth/NAME.exr, and sparse/0/ with
+ * cameras, images and points3D in both .bin and .txt (the loader reads .bin first): one
+ * camera (PINHOLE, or OPENCV / OPENCV_FISHEYE with the lens), each view's pose as
+ * world-to-camera, and points3D = surface points under a grid of each view's pixels
+ * (about 300 a view, coloured as rendered), each tracked by every view that sees it
+ * unoccluded (projected through the lens), with those 2-D observations in images. */
+static int write_colmap(const SynthScene *sc, const SynthCams *cm, const char *dir, int ss) {
+    size_t np = (size_t)cm->w * cm->h;
+    float *rgb = cn_malloc(np * 3 * sizeof(float)), *depth = cn_malloc(np * sizeof(float));
+    SynPt *pts = NULL;
+    int npts = 0, cpts = 0, rc = 0;
+    SynObs *obs = cn_calloc((size_t)cm->n, sizeof(SynObs));
+    char path[2048], name[64], sub[128];
+    int stride = (int)ceil(sqrt((double)np / 300.0));
+    if (stride < 1) stride = 1;
+    for (int v = 0; v < cm->n && !rc; v++) {
+        render_rgb(sc, cm, v, 0.5, ss, rgb, depth);
+        view_name(name, sizeof name, v);
+        snprintf(sub, sizeof sub, "images/%s", name);
+        rc = img_write_png(cn_path_join(path, sizeof path, dir, sub), cm->w, cm->h, 3, rgb);
+        snprintf(sub, sizeof sub, "depth/%.*s.exr", (int)strlen(name) - 4, name);
+        if (!rc) rc = img_write_float(cn_path_join(path, sizeof path, dir, sub), cm->w, cm->h, 1, depth);
+        for (int y = stride / 2; y < cm->h && !rc; y += stride)
+            for (int x = stride / 2; x < cm->w; x += stride) {
+                int obj;
+                double o[3], d[3];
+                pixel_ray(cm, v, x + 0.5, y + 0.5, o, d);
+                double t = synth_trace(sc, o, d, &obj);
+                if (obj < 0) continue;
+                if (npts == cpts) {
+                    cpts = cpts * 2 + 256;
+                    pts = cn_realloc(pts, (size_t)cpts * sizeof *pts);
+                }
+                SynPt *P = &pts[npts];
+                memset(P, 0, sizeof *P);
+                for (int k = 0; k < 3; k++) {
+                    P->x[k] = o[k] + t * d[k];
+                    float c = rgb[3 * ((size_t)y * cm->w + x) + k];
+                    P->rgb[k] = (unsigned char)lround(clampd(c, 0, 1) * 255);
+                }
+                for (int w = 0; w < cm->n; w++) {
+                    double u, vv;
+                    if (!sees(sc, cm, w, P->x, &u, &vv)) continue;
+                    SynObs *ob = &obs[w];
+                    if (ob->n == ob->cap) {
+                        ob->cap = ob->cap * 2 + 64;
+                        ob->xy = cn_realloc(ob->xy, (size_t)ob->cap * 2 * sizeof(double));
+                        ob->pid = cn_realloc(ob->pid, (size_t)ob->cap * sizeof(long long));
+                    }
+                    ob->xy[2 * ob->n] = u;
+                    ob->xy[2 * ob->n + 1] = vv;
+                    ob->pid[ob->n] = npts + 1;
+                    if (P->nt == P->cap) {
+                        P->cap = P->cap * 2 + 8;
+                        P->timg = cn_realloc(P->timg, (size_t)P->cap * sizeof(int));
+                        P->tidx = cn_realloc(P->tidx, (size_t)P->cap * sizeof(int));
+                    }
+                    P->timg[P->nt] = w + 1;
+                    P->tidx[P->nt] = ob->n;
+                    P->nt++;
+                    ob->n++;
+                }
+                if (P->nt == 0) { free(P->timg); free(P->tidx); continue; } /* grazing: seen by none */
+                npts++;
+            }
+    }
+    char md[2048];
+    cn_path_join(md, sizeof md, dir, "sparse/0");
+    if (!rc) rc = cn_mkdirs(md);
+    if (!rc) {
+        Buf b = {0, 0, 0};
+        /* images */
+        put_le(&b, (uint64_t)cm->n, 8);
+        Buf t = {0, 0, 0};
+        putf(&t, "# Image list with two lines of data per image:\n#   IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME\n"
+                 "#   POINTS2D[] as (X, Y, POINT3D_ID)\n# Number of images: %d\n", cm->n);
+        for (int v = 0; v < cm->n; v++) {
+            double R[9], tv[3], q[4];
+            w2c_of(cm, v, R, tv);
+            rot_to_quat(R, q);
+            view_name(name, sizeof name, v);
+            put_le(&b, (uint64_t)(v + 1), 4);
+            for (int k = 0; k < 4; k++) put_f64(&b, q[k]);
+            for (int k = 0; k < 3; k++) put_f64(&b, tv[k]);
+            put_le(&b, 1, 4);
+            put(&b, name, strlen(name) + 1);
+            put_le(&b, (uint64_t)obs[v].n, 8);
+            putf(&t, "%d %.17g %.17g %.17g %.17g %.17g %.17g %.17g 1 %s\n", v + 1, q[0], q[1], q[2], q[3], tv[0], tv[1],
+                 tv[2], name);
+            for (int k = 0; k < obs[v].n; k++) {
+                put_f64(&b, obs[v].xy[2 * k]);
+                put_f64(&b, obs[v].xy[2 * k + 1]);
+                put_le(&b, (uint64_t)obs[v].pid[k], 8);
+                putf(&t, "%s%.17g %.17g %lld", k ? " " : "", obs[v].xy[2 * k], obs[v].xy[2 * k + 1], obs[v].pid[k]);
+            }
+            putf(&t, "\n");
+        }
+        if (!rc) rc = write_buf(md, "images.bin", &b);
+        if (!rc) rc = write_buf(md, "images.txt", &t);
+        /* points3D */
+        put_le(&b, (uint64_t)npts, 8);
+        putf(&t, "# 3D point list with one line of data per point:\n"
+                 "#   POINT3D_ID, X, Y, Z, R, G, B, ERROR, TRACK[] as (IMAGE_ID, POINT2D_IDX)\n# Number of points: %d\n", npts);
+        for (int p = 0; p < npts; p++) {
+            const SynPt *P = &pts[p];
+            put_le(&b, (uint64_t)(p + 1), 8);
+            for (int k = 0; k < 3; k++) put_f64(&b, P->x[k]);
+            put(&b, P->rgb, 3);
+            put_f64(&b, 0.0); /* exact points: no reprojection error */
+            put_le(&b, (uint64_t)P->nt, 8);
+            putf(&t, "%d %.17g %.17g %.17g %d %d %d 0", p + 1, P->x[0], P->x[1], P->x[2], P->rgb[0], P->rgb[1], P->rgb[2]);
+            for (int k = 0; k < P->nt; k++) {
+                put_le(&b, (uint32_t)P->timg[k], 4);
+                put_le(&b, (uint32_t)P->tidx[k], 4);
+                putf(&t, " %d %d", P->timg[k], P->tidx[k]);
+            }
+            putf(&t, "\n");
+        }
+        if (!rc) rc = write_buf(md, "points3D.bin", &b);
+        if (!rc) rc = write_buf(md, "points3D.txt", &t);
+        /* cameras last: the loader finds a model by its cameras file */
+        int model = cm->dist_model == CAM_DIST_OPENCV ? 4 : cm->dist_model == CAM_DIST_FISHEYE ? 5 : 1;
+        double par[8] = {cm->fx, cm->fy, cm->cx, cm->cy, 0, 0, 0, 0};
+        int npar = model == 1 ? 4 : 8;
+        if (model == 4) { par[4] = dist_short(cm->dist[0]); par[5] = dist_short(cm->dist[1]); par[6] = dist_short(cm->dist[4]); par[7] = dist_short(cm->dist[5]); }
+        if (model == 5)
+            for (int k = 0; k < 4; k++) par[4 + k] = dist_short(cm->dist[k]);
+        put_le(&b, 1, 8);
+        put_le(&b, 1, 4);
+        put_le(&b, (uint64_t)model, 4);
+        put_le(&b, (uint64_t)cm->w, 8);
+        put_le(&b, (uint64_t)cm->h, 8);
+        for (int k = 0; k < npar; k++) put_f64(&b, par[k]);
+        if (!rc) rc = write_buf(md, "cameras.bin", &b);
+        putf(&b, "# Camera list with one line of data per camera:\n#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n"
+                 "# Number of cameras: 1\n1 %s %d %d", dist_model_name(cm->dist_model), cm->w, cm->h);
+        for (int k = 0; k < npar; k++) putf(&b, " %.17g", par[k]);
+        putf(&b, "\n");
+        if (!rc) rc = write_buf(md, "cameras.txt", &b);
+        free(b.b);
+        free(t.b);
+    }
+    for (int p = 0; p < npts; p++) { free(pts[p].timg); free(pts[p].tidx); }
+    for (int v = 0; v < cm->n; v++) { free(obs[v].xy); free(obs[v].pid); }
+    free(pts);
+    free(obs);
+    free(rgb);
+    free(depth);
+    return rc;
+}
+
+// ---------------------------------------------------------------------------
 // Options and the whole dataset
 
 const OptDef synth_opt_defs[] = {
     OPT_S(SynthOpts, out, "out", "", "output directory (required)"),
-    OPT_S(SynthOpts, format, "format", "klevr", "dataset layout: klevr, blender or transforms (nerfstudio transforms.json)"),
+    OPT_S(SynthOpts, format, "format", "klevr", "dataset layout: klevr, blender, transforms (nerfstudio transforms.json), "
+          "llff (poses_bounds.npy, images_K) or colmap (a sparse model)"),
+    OPT_S(SynthOpts, rig, "rig", "", "cameras: orbit (360 degrees around the scene) or forward (forward-facing, as an LLFF "
+          "capture); default forward for llff, orbit otherwise"),
     OPT_S(SynthOpts, scene, "scene", "objects", "objects (on a floor, empty background) or unbounded (plus a distant textured "
           "background sphere: opaque RGB images, aabb_scale 16; default format transforms)"),
-    OPT_S(SynthOpts, distortion, "distortion", "", "OPENCV lens k1,k2,p1,p2: renders distorted images (needs --format transforms)"),
-    OPT_S(SynthOpts, fisheye, "fisheye", "", "OPENCV_FISHEYE lens k1,k2,k3,k4: renders fisheye images (needs --format transforms)"),
+    OPT_S(SynthOpts, distortion, "distortion", "", "OPENCV lens k1,k2,p1,p2: renders distorted images (--format transforms or colmap)"),
+    OPT_S(SynthOpts, fisheye, "fisheye", "", "OPENCV_FISHEYE lens k1,k2,k3,k4: renders fisheye images (--format transforms or colmap)"),
     OPT_I(SynthOpts, size, "size", "64", 8, 4096, "image width and height in pixels (with --cameras: width, intrinsics scaled; default the file's)"),
     OPT_I(SynthOpts, views, "views", "100", 3, 100000, "number of views, split 70/10/20 % train/val/test (with --cameras: the first N frames; default all)"),
     OPT_I(SynthOpts, seed, "seed", "0", 0, 2147483647, "seed for object placement, colours, camera orbit and splits"),
@@ -793,8 +1189,8 @@ static int synth_lens(const SynthOpts *o, SynthCams *cm, int fmt) {
     const char *opt = o->distortion[0] ? "distortion" : "fisheye";
     if (!o->distortion[0] && !o->fisheye[0]) return 0;
     if (o->distortion[0] && o->fisheye[0]) return cn_err(CN_EINPUT, "synth: --distortion and --fisheye: give one lens");
-    if (fmt != 2)
-        return cn_err(CN_EINPUT, "synth: --%s: needs --format transforms (KLEVR and Blender files carry no lens)", opt);
+    if (fmt != 2 && fmt != 4)
+        return cn_err(CN_EINPUT, "synth: --%s: needs --format transforms or colmap (KLEVR, Blender and LLFF files carry no lens)", opt);
     int rc = o->distortion[0] ? parse4(o->distortion, k, opt, "k1,k2,p1,p2") : parse4(o->fisheye, k, opt, "k1,k2,k3,k4");
     if (rc) return rc;
     memset(cm->dist, 0, sizeof cm->dist);
@@ -825,16 +1221,28 @@ static int synth_lens(const SynthOpts *o, SynthCams *cm, int fmt) {
 
 int synth_generate(const SynthOpts *o) {
     if (!o->out[0]) return cn_err(CN_EINPUT, "synth: --out: an output directory is required");
-    int blender = !strcmp(o->format, "blender"), transforms = !strcmp(o->format, "transforms");
-    int fmt = blender ? 1 : transforms ? 2 : 0;
-    if (!blender && !transforms && strcmp(o->format, "klevr"))
-        return cn_err(CN_EINPUT, "synth: --format: '%s' is not klevr, blender or transforms", o->format);
+    static const char *const fmts[5] = {"klevr", "blender", "transforms", "llff", "colmap"};
+    int fmt = -1;
+    for (int k = 0; k < 5; k++)
+        if (!strcmp(o->format, fmts[k])) fmt = k;
+    if (fmt < 0) return cn_err(CN_EINPUT, "synth: --format: '%s' is not klevr, blender, transforms, llff or colmap", o->format);
+    int blender = fmt == 1, transforms = fmt == 2, llff = fmt == 3, colmap = fmt == 4;
     double t0 = cn_now();
     int unbounded = !strcmp(o->scene, "unbounded");
     if (!unbounded && strcmp(o->scene, "objects"))
         return cn_err(CN_EINPUT, "synth: --scene: '%s' is not objects or unbounded", o->scene);
-    if (unbounded && !transforms)
-        return cn_err(CN_EINPUT, "synth: --scene unbounded: needs --format transforms (KLEVR and Blender scenes are bounded)");
+    if (unbounded && fmt < 2)
+        return cn_err(CN_EINPUT, "synth: --scene unbounded: needs --format transforms, llff or colmap (KLEVR and Blender "
+                      "scenes are bounded)");
+    int forward = llff;
+    if (o->rig[0] && strcmp(o->rig, "orbit") && strcmp(o->rig, "forward"))
+        return cn_err(CN_EINPUT, "synth: --rig: '%s' is not orbit or forward", o->rig);
+    if (o->rig[0]) forward = !strcmp(o->rig, "forward");
+    if (llff && !forward)
+        return cn_err(CN_EINPUT, "synth: --rig orbit: an LLFF scene is forward-facing (load_llff recentres on the average "
+                      "pose): use --rig forward or another --format");
+    if (o->cameras[0] && (o->rig[0] || llff || colmap))
+        return cn_err(CN_EINPUT, "synth: --cameras: takes the file's poses; not with --rig or --format %s", o->format);
     SynthScene sc;
     SynthCams cm;
     if (unbounded) synth_scene_unbounded(&sc, (uint32_t)o->seed);
@@ -843,10 +1251,13 @@ int synth_generate(const SynthOpts *o) {
     if (o->cameras[0]) {
         rc = synth_cameras_klevr(&cm, o->cameras, o->size, o->views);
         if (!rc) synth_scene_fit(&sc, cm.box_min, cm.box_max);
+    } else if (forward) {
+        rc = synth_cameras_forward(&cm, &sc, o->size, o->views, (uint32_t)o->seed);
     } else {
         rc = synth_cameras_orbit(&cm, &sc, o->size, o->views, (uint32_t)o->seed);
     }
     if (rc) return rc;
+    if (colmap) cams_split_every(&cm, 8); /* the COLMAP loader's split: every 8th image by name */
     if ((rc = synth_lens(o, &cm, fmt)) != 0) goto done;
     for (int s = 0; s < NSPLIT; s += 2)
         if (cm.nsplit[s] == 0) {
@@ -858,11 +1269,14 @@ int synth_generate(const SynthOpts *o) {
     if ((rc = cn_mkdirs(o->out)) != 0) goto done;
     for (int s = 0; blender && s < NSPLIT; s++)
         if ((rc = cn_mkdirs(cn_path_join(sub, sizeof sub, o->out, split_names[s]))) != 0) goto done;
-    if (transforms && (rc = cn_mkdirs(cn_path_join(sub, sizeof sub, o->out, "images"))) != 0) goto done;
-    if ((rc = write_views(&sc, &cm, o->out, fmt, o->supersample, unbounded)) != 0) goto done;
+    if ((transforms || llff || colmap) && (rc = cn_mkdirs(cn_path_join(sub, sizeof sub, o->out, "images"))) != 0) goto done;
+    if ((llff || colmap) && (rc = cn_mkdirs(cn_path_join(sub, sizeof sub, o->out, "depth"))) != 0) goto done;
     /* metadata last: a directory with its metadata is complete */
-    rc = blender ? write_blender_meta(&cm, o->out) : transforms ? write_transforms_meta(&cm, o->out, unbounded)
-                                                                 : write_klevr_meta(&sc, &cm, o->out, (uint32_t)o->seed);
+    if (llff) rc = write_llff(&sc, &cm, o->out, o->supersample);
+    else if (colmap) rc = write_colmap(&sc, &cm, o->out, o->supersample);
+    else if ((rc = write_views(&sc, &cm, o->out, fmt, o->supersample, unbounded)) == 0)
+        rc = blender ? write_blender_meta(&cm, o->out) : transforms ? write_transforms_meta(&cm, o->out, unbounded)
+                                                                     : write_klevr_meta(&sc, &cm, o->out, (uint32_t)o->seed);
     if (!rc && !o->quiet) {
         char lens[200] = "";
         if (cm.dist_model != CAM_DIST_NONE) {

@@ -87,6 +87,11 @@ int synth_shade(const SynthScene *sc, const double o[3], const double d[3], floa
  * field of view 45 degrees; split 70/10/20 % (at least one val and one test view)
  * by a seeded shuffle. */
 int synth_cameras_orbit(SynthCams *cm, const SynthScene *sc, int size, int views, uint32_t seed);
+/* A forward-facing set (an LLFF capture): n views of size x round(0.75 size), horizontal
+ * field of view 50 degrees, their centres on a jittered grid over a 1.2 x 0.7 patch of
+ * the plane 4 units from (0, 0, -0.15) at 20 degrees elevation (facing +y), each looking
+ * at that point moved by up to 0.12; view i % 8 == 0 to test (llffhold), the rest train. */
+int synth_cameras_forward(SynthCams *cm, const SynthScene *sc, int size, int views, uint32_t seed);
 /* The poses, intrinsics, split ids and scene box of a KLEVR metadata.json. size > 0
  * rescales the width to size (height and focal in proportion); views > 0 keeps
  * frames 0..views-1 only. CN_EINPUT naming the file and field on bad input. */
@@ -105,11 +110,12 @@ void synth_render_view(const SynthScene *sc, const SynthCams *cm, int v, double 
 // Datasets
 typedef struct SynthOpts {
     char out[OPT_STRLEN];
-    char format[OPT_STRLEN];   /* "klevr", "blender" or "transforms" */
+    char format[OPT_STRLEN];   /* "klevr", "blender", "transforms", "llff" or "colmap" */
     char distortion[OPT_STRLEN]; /* "k1,k2,p1,p2" (OPENCV) or "" */
     char fisheye[OPT_STRLEN];    /* "k1,k2,k3,k4" (OPENCV_FISHEYE) or "" */
     char cameras[OPT_STRLEN];  /* KLEVR metadata.json to take cameras from, or "" */
     char scene[OPT_STRLEN];    /* "objects" (the default scene) or "unbounded" (plus the background) */
+    char rig[OPT_STRLEN];      /* "orbit", "forward" or "" (the format's: forward for llff) */
     int size, views, seed, supersample;
     int quiet;
 } SynthOpts;
@@ -126,7 +132,14 @@ void synth_opts_default(SynthOpts *o);
  * transforms: transforms.json (fl_x fl_y cx cy w h, camera_model and its k1.. p1..,
  * aabb = the scene box, frames with file_path and transform_matrix, and
  * train/val/test_filenames), images/r_N.png (RGBA) and images/r_N_depth.exr (pixel
- * centres at +0.5). A lens (--distortion, --fisheye) needs this format. */
+ * centres at +0.5). llff: poses_bounds.npy (N x 17 float64: LLFF's [down, right, back |
+ * t | H W focal] rows, then near and far = the least and greatest exact camera-z depth of
+ * the view), images/img_NNNN.png (RGB, no pixel offset), images_K/ for K = 2, 4, 8 dividing
+ * the size (rendered at that size), depth/img_NNNN.exr. colmap: sparse/0/{cameras,images,
+ * points3D}.{bin,txt} (points3D: surface points under a pixel grid of every view, tracked
+ * by the views that see them), images/img_NNNN.png (RGB, pixel centres at +0.5),
+ * depth/img_NNNN.exr. llff and colmap take view i % 8 == 0 to test, as their loaders. A
+ * lens (--distortion, --fisheye) needs transforms or colmap. */
 int synth_generate(const SynthOpts *o);
 /* --scene unbounded: synth_scene_unbounded; transforms.json gets "aabb_scale" 16 (instant-ngp's
  * box around the background) beside "aabb" (the objects' box, which the loader uses) and
