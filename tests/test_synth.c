@@ -497,7 +497,7 @@ static void test_bad_inputs(void **state) {
     assert_int_equal(synth_generate(&o), CN_EINPUT);
     assert_non_null(strstr(cn_errmsg(), "no_such.json"));
     o.cameras[0] = 0;
-    snprintf(o.format, sizeof o.format, "colmap");
+    snprintf(o.format, sizeof o.format, "nerfies"); /* not a format synth writes */
     assert_int_equal(synth_generate(&o), CN_EINPUT);
     assert_non_null(strstr(cn_errmsg(), "--format"));
     assert_false(cn_is_dir(dir));
