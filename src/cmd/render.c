@@ -29,8 +29,9 @@ static const OptDef render_defs[] = {
     OPT_I(RO, every, "every", "1", 1, 1e6, "render every K-th view of the split"),
     OPT_I(RO, max_views, "max-views", "0", 0, 1e6, "render at most this many views (0: all)"),
     OPT_S(RO, out, "out", "", "output directory (default RUN/render_SPLIT or RUN/path_KIND)"),
-    OPT_S(RO, path, "path", "", "render a camera path instead of a split: orbit or spiral"),
-    OPT_I(RO, frames, "frames", "60", 1, 100000, "frames of the camera path"),
+    OPT_S(RO, path, "path", "", "render a camera path instead of a split: orbit, spiral, or a camera path file "
+          "(FILE.json, clnerf-camera-path)"),
+    OPT_I(RO, frames, "frames", "60", 1, 100000, "frames of a built-in path, or of a path file's keyframes interpolated"),
     OPT_S(RO, depth_kind, "depth-kind", "distance", "depth written to the EXR: distance (along the ray) or z (camera z-depth)"),
     OPT_S(RO, colormap, "colormap", "turbo", "colour map of the depth PNG: turbo or viridis"),
     OPT_S(RO, rays, "rays", "", "render the rays of this JSON file (rays_o, rays_d, near, far) instead of views"),
@@ -50,14 +51,21 @@ static const OptGroup groups[] = {{"render options", render_defs, &g_o}};
 void help_render(FILE *f) {
     opt_help(f,
              "usage: clnerf render --run RUN [--split test|val|train] [--every K] [--out DIR]\n"
-             "                     [--data DIR | --poses FILE] [--path orbit|spiral --frames N]\n"
+             "                     [--data DIR | --poses FILE] [--path orbit|spiral|FILE.json --frames N]\n"
              "                     [--rays FILE.json --json OUT.json]\n"
              "Per view: NAME.png (RGB, named like the ground truth), NAME_depth.exr (float), NAME_depth.png\n"
              "(colour-mapped with a near/far bar), NAME_opacity.png, NAME_sheet.png (ground truth | render |\n"
              "|error| | depth; render | depth where the ground truth is absent). A path also gives video.mp4 when\n"
              "ffmpeg is installed. Novel views from poses alone: --data DIR holding only the pose file\n"
              "(metadata.json, transforms_test.json, ...) or --poses FILE; the poses are placed in the run's\n"
-             "training world (RUN/scene.json), whatever box the pose file states.",
+             "training world (RUN/scene.json), whatever box the pose file states.\n"
+             "Paths: orbit (Blender, KLEVR: a circle at the cameras' mean height and radius around the box\n"
+             "centre; captures: around the centre of attention, perpendicular to the mean camera up, radius and\n"
+             "height following the cameras), spiral (LLFF: nerf-pytorch's render_poses; others: a rising orbit),\n"
+             "or FILE.json: {\"format\": \"clnerf-camera-path\", \"version\": 1, \"keyframes\": true|false,\n"
+             "\"frames\": [{\"c2w\": 4x4 in the dataset's world (OpenGL axes), \"w\", \"h\", \"fl_x\", \"fl_y\",\n"
+             "\"cx\", \"cy\"}, ...]} (keyframes: --frames frames through them, Catmull-Rom positions, slerp\n"
+             "rotations; else the frames as given). Every path also writes its frames as OUT/camera_path.json.",
              groups, 1);
 }
 
@@ -196,16 +204,35 @@ int cmd_render(int argc, char **argv) {
         rc = render_rays(&r);
     } else if (g_o.path[0]) {
         Scene ps;
-        rc = render_path_scene(&r.scene, g_o.path, g_o.frames, &ps);
+        int builtin = !strcmp(g_o.path, "orbit") || !strcmp(g_o.path, "spiral");
+        char kind[OPT_STRLEN];
+        if (builtin) {
+            snprintf(kind, sizeof kind, "%s", g_o.path);
+            rc = render_path_scene(&r.scene, g_o.path, g_o.frames, &ps);
+        } else if (!cn_file_exists(g_o.path)) {
+            rc = cn_err(CN_EINPUT, "--path: '%s' is not orbit, spiral or an existing camera path file", g_o.path);
+        } else {
+            /* RUN/path_STEM for FILE/STEM.json */
+            const char *base = strrchr(g_o.path, '/');
+            snprintf(kind, sizeof kind, "%s", base ? base + 1 : g_o.path);
+            char *dot = strrchr(kind, '.');
+            if (dot && dot != kind) *dot = 0;
+            rc = render_path_file(&r.scene, g_o.path, g_o.frames, &ps);
+        }
         if (!rc) {
             if (g_o.out[0]) snprintf(outdir, sizeof outdir, "%s", g_o.out);
-            else snprintf(outdir, sizeof outdir, "%s/path_%s", g_o.run, g_o.path);
-            rc = render_views(&r, &ps, outdir, 0, &rs);
+            else snprintf(outdir, sizeof outdir, "%s/path_%s", g_o.run, kind);
+            char cpath[sizeof outdir + 32];
+            snprintf(cpath, sizeof cpath, "%s/camera_path.json", outdir);
+            /* the frames first, so that a user can edit them while the views render */
+            if ((rc = cn_mkdirs(outdir)) == 0 && (rc = render_path_write(&ps, cpath)) == 0)
+                printf("camera path: %s (%d frames)\n", cpath, ps.ncam);
+            if (!rc) rc = render_views(&r, &ps, outdir, 0, &rs);
             free(ps.cams);
             if (!rc && system("command -v ffmpeg >/dev/null 2>&1") == 0) {
                 char cmd[6 * OPT_STRLEN];
                 snprintf(cmd, sizeof cmd,
-                         "ffmpeg -loglevel error -y -framerate 24 -i '%s/path_%%04d.png' -pix_fmt yuv420p '%s/video.mp4'",
+                         "ffmpeg -loglevel error -y -framerate 24 -i '%s/path_%%04d.png' -vf 'pad=ceil(iw/2)*2:ceil(ih/2)*2' -pix_fmt yuv420p '%s/video.mp4'",
                          outdir, outdir);
                 if (system(cmd) == 0) printf("video: %s/video.mp4\n", outdir);
                 else fprintf(stderr, "clnerf: warning: ffmpeg failed; the PNG frames are in %s\n", outdir);

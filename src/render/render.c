@@ -2,6 +2,7 @@
 #include "render.h"
 
 #define _POSIX_C_SOURCE 200809L
+#include <jansson.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -10,6 +11,7 @@
 #include "../img/image.h"
 #include "../scene/distort.h"
 #include "../scene/rays.h"
+#include "../scene/scene_int.h" /* scene_camera_bounds, scene_check_pose, sj_*: path cameras as loaded ones */
 #include "../train/plot.h"
 #include "../train/progress.h"
 #include "../train/train.h"
@@ -196,18 +198,85 @@ int write_sheet(const char *path, const float *gt, const float *rgb, const float
 // ----------------------------------------------------------------------------
 // camera paths
 
-int render_path_scene(const Scene *s, const char *kind, int n, Scene *out) {
-    int spiral = !strcmp(kind, "spiral");
-    if (!spiral && strcmp(kind, "orbit")) return cn_err(CN_EINPUT, "--path: unknown path '%s' (use orbit or spiral)", kind);
-    if (n < 1) return cn_err(CN_EINPUT, "--frames: needs at least 1 frame, got %d", n);
-    if (s->ncam < 1) return cn_err(CN_EINPUT, "%s: no cameras to place a path around", s->dir);
-    /* centre of the scene box; mean radius and height of the cameras around it */
-    float ctr[3], rad = 0, hz = 0;
-    for (int k = 0; k < 3; k++) ctr[k] = 0.5f * (s->box_min[k] + s->box_max[k]);
-    const Camera *ref = &s->cams[0];
-    for (int i = 0; i < s->ncam; i++) {
-        if (s->cams[i].split == SPLIT_TEST) { ref = &s->cams[i]; break; }
+// ----------------------------------------------------------------------------
+// camera paths
+
+static double d3dot(const double *a, const double *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+static void d3norm(double *a) {
+    double n = sqrt(d3dot(a, a));
+    if (n > 0) { a[0] /= n; a[1] /= n; a[2] /= n; }
+}
+static void d3cross(const double *a, const double *b, double *o) {
+    double r[3] = {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+    memcpy(o, r, sizeof r);
+}
+
+/* out: s's settings (world, conventions, NDC) with n cameras, each a copy of ref without
+ * pixels, split test, named path_NNNN.png. */
+static void path_alloc(const Scene *s, const Camera *ref, int n, Scene *out) {
+    *out = *s;
+    out->cams = cn_calloc((size_t)n, sizeof(Camera));
+    out->ncam = n;
+    out->nmissing = n;
+    memset(out->count, 0, sizeof out->count);
+    out->count[SPLIT_TEST] = n;
+    for (int i = 0; i < n; i++) {
+        Camera *cm = &out->cams[i];
+        *cm = *ref;
+        cm->rgb = cm->alpha = cm->depth = NULL;
+        cm->no_image = 1;
+        cm->split = SPLIT_TEST;
+        cm->frame = i;
+        cm->file[0] = 0;
+        snprintf(cm->name, sizeof cm->name, "path_%04d.png", i);
     }
+}
+
+/* Camera c at the run's-world pose M (3x4 row-major, OpenGL axes); c2w_orig is the
+ * dataset-world pose: the per-axis normalisation undone. */
+static void path_pose(const Scene *s, Camera *c, const double *M) {
+    for (int i = 0; i < 12; i++) c->c2w[i] = (float)M[i];
+    memset(c->c2w_orig, 0, sizeof c->c2w_orig);
+    for (int r = 0; r < 3; r++) {
+        for (int k = 0; k < 3; k++) c->c2w_orig[4 * r + k] = c->c2w[4 * r + k] / s->norm_scale[r];
+        c->c2w_orig[4 * r + 3] = (c->c2w[4 * r + 3] - s->norm_offset[r]) / s->norm_scale[r];
+    }
+    c->c2w_orig[15] = 1;
+}
+
+/* The pose at pos looking at target with world up `up` (OpenGL: x right, y up, -z forward). */
+static void look_at(const double *pos, const double *target, const double *up, double *M) {
+    double f[3] = {target[0] - pos[0], target[1] - pos[1], target[2] - pos[2]}, x[3], y[3];
+    d3norm(f);
+    d3cross(f, up, x);
+    if (d3dot(x, x) < 1e-12) { /* looking along up: any right */
+        double alt[3] = {up[1], up[2], up[0]};
+        d3cross(f, alt, x);
+    }
+    d3norm(x);
+    d3cross(x, f, y);
+    for (int r = 0; r < 3; r++) {
+        M[4 * r] = x[r];
+        M[4 * r + 1] = y[r];
+        M[4 * r + 2] = -f[r];
+        M[4 * r + 3] = pos[r];
+    }
+}
+
+/* Per-camera bounds of a path (a COLMAP run's per-camera bounds become the box's). */
+static void path_bounds(Scene *out) {
+    int b = out->bounds;
+    if (b == SCENE_BOUNDS_CAMERA) out->bounds = SCENE_BOUNDS_BOX;
+    scene_camera_bounds(out);
+    out->bounds = b;
+}
+
+/* Blender, KLEVR: a circle at the mean camera height and radius around the box centre,
+ * world up +z (spiral: rising from half to 1.5 times the mean height). */
+static void path_box_orbit(const Scene *s, int spiral, Scene *out) {
+    float ctr[3], rad = 0, hz = 0;
+    int n = out->ncam;
+    for (int k = 0; k < 3; k++) ctr[k] = 0.5f * (s->box_min[k] + s->box_max[k]);
     for (int i = 0; i < s->ncam; i++) {
         const float *M = s->cams[i].c2w;
         float dx = M[3] - ctr[0], dy = M[7] - ctr[1], dz = M[11] - ctr[2];
@@ -216,46 +285,460 @@ int render_path_scene(const Scene *s, const char *kind, int n, Scene *out) {
     }
     rad /= (float)s->ncam;
     hz /= (float)s->ncam;
-    *out = *s;
-    out->cams = cn_calloc((size_t)n, sizeof(Camera));
-    out->ncam = n;
-    memset(out->count, 0, sizeof out->count);
-    out->count[SPLIT_TEST] = n;
     for (int i = 0; i < n; i++) {
-        Camera *cm = &out->cams[i];
-        *cm = *ref;
-        cm->rgb = cm->alpha = cm->depth = NULL;
-        cm->split = SPLIT_TEST;
-        cm->frame = i;
-        snprintf(cm->name, sizeof cm->name, "path_%04d.png", i);
         float th = 2.0f * (float)M_PI * (float)i / (float)n;
         float z = spiral ? hz * (0.5f + (float)i / (float)(n > 1 ? n - 1 : 1)) : hz;
-        float pos[3] = {ctr[0] + rad * cosf(th), ctr[1] + rad * sinf(th), ctr[2] + z};
-        /* OpenGL camera: looks down -z, y up; world up is +z */
-        float fwd[3] = {ctr[0] - pos[0], ctr[1] - pos[1], ctr[2] - pos[2]};
-        float fl = sqrtf(fwd[0] * fwd[0] + fwd[1] * fwd[1] + fwd[2] * fwd[2]);
-        for (int k = 0; k < 3; k++) fwd[k] /= fl;
-        float up[3] = {0, 0, 1};
-        float right[3] = {fwd[1] * up[2] - fwd[2] * up[1], fwd[2] * up[0] - fwd[0] * up[2], fwd[0] * up[1] - fwd[1] * up[0]};
-        float rl = sqrtf(right[0] * right[0] + right[1] * right[1] + right[2] * right[2]);
-        if (rl < 1e-6f) { right[0] = 1; right[1] = 0; right[2] = 0; rl = 1; }
-        for (int k = 0; k < 3; k++) right[k] /= rl;
-        float cup[3] = {right[1] * fwd[2] - right[2] * fwd[1], right[2] * fwd[0] - right[0] * fwd[2], right[0] * fwd[1] - right[1] * fwd[0]};
-        for (int r = 0; r < 3; r++) {
-            cm->c2w[4 * r + 0] = right[r];
-            cm->c2w[4 * r + 1] = cup[r];
-            cm->c2w[4 * r + 2] = -fwd[r];
-            cm->c2w[4 * r + 3] = pos[r];
-        }
-        /* the dataset-world pose: undo the per-axis normalisation */
-        memset(cm->c2w_orig, 0, sizeof cm->c2w_orig);
-        for (int r = 0; r < 3; r++) {
-            for (int k = 0; k < 3; k++) cm->c2w_orig[4 * r + k] = cm->c2w[4 * r + k] / s->norm_scale[r];
-            cm->c2w_orig[4 * r + 3] = (cm->c2w[4 * r + 3] - s->norm_offset[r]) / s->norm_scale[r];
-        }
-        cm->c2w_orig[15] = 1;
+        double pos[3] = {ctr[0] + rad * cosf(th), ctr[1] + rad * sinf(th), ctr[2] + z};
+        double tgt[3] = {ctr[0], ctr[1], ctr[2]}, up[3] = {0, 0, 1}, M[12];
+        look_at(pos, tgt, up, M);
+        path_pose(s, &out->cams[i], M);
     }
+}
+
+/* numpy.percentile(v, q) (linear) of v[0..n), sorting v. */
+static int cmp_double(const void *a, const void *b) {
+    double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+static double percentile(double *v, int n, double q) {
+    qsort(v, (size_t)n, sizeof *v, cmp_double);
+    double pos = q / 100.0 * (n - 1);
+    int lo = (int)floor(pos), hi = lo + 1 < n ? lo + 1 : lo;
+    return v[lo] + (pos - lo) * (v[hi] - v[lo]);
+}
+
+/* nerf-pytorch's viewmatrix(z, up, pos): [normalize(up x z'), z' x x, z' = normalize(z), pos]. */
+static void viewmatrix(const double *z, const double *up, const double *pos, double *M) {
+    double v2[3] = {z[0], z[1], z[2]}, v0[3], v1[3];
+    d3norm(v2);
+    d3cross(up, v2, v0);
+    d3norm(v0);
+    d3cross(v2, v0, v1);
+    d3norm(v1);
+    for (int r = 0; r < 3; r++) {
+        M[4 * r] = v0[r];
+        M[4 * r + 1] = v1[r];
+        M[4 * r + 2] = v2[r];
+        M[4 * r + 3] = pos[r];
+    }
+}
+
+/* LLFF: nerf-pytorch load_llff_data's render_poses (spherify off): c2w = poses_avg of
+ * every camera, up = normalize(sum of y axes), close_depth = 0.9 min(bds) (the scene's
+ * near), inf_depth = 5 max(bds) (5 x far), focal = 1 / (0.25 / close + 0.75 / inf),
+ * rads = the 90th percentile of |t| per axis, then render_path_spiral with zrate 0.5
+ * and N_rots 2 over n frames. In the loader's world (recentred, bd_factor-scaled). */
+static void path_llff_spiral(const Scene *s, Scene *out) {
+    int nc = s->ncam, n = out->ncam;
+    double ctr[3] = {0, 0, 0}, zs[3] = {0, 0, 0}, ys[3] = {0, 0, 0}, A[12], rads[3];
+    double *t = cn_malloc(sizeof(double) * (size_t)nc);
+    for (int i = 0; i < nc; i++) {
+        const double *P = s->cams[i].c2w_orig;
+        for (int r = 0; r < 3; r++) {
+            ctr[r] += P[4 * r + 3] / nc;
+            zs[r] += P[4 * r + 2];
+            ys[r] += P[4 * r + 1];
+        }
+    }
+    viewmatrix(zs, ys, ctr, A);
+    double up[3] = {ys[0], ys[1], ys[2]};
+    d3norm(up);
+    for (int k = 0; k < 3; k++) {
+        for (int i = 0; i < nc; i++) t[i] = fabs(s->cams[i].c2w_orig[4 * k + 3]);
+        rads[k] = percentile(t, nc, 90);
+    }
+    free(t);
+    double close = s->near, inf = 5.0 * s->far, dt = 0.75, focal = 1.0 / ((1.0 - dt) / close + dt / inf);
+    const double zrate = 0.5, rots = 2;
+    for (int i = 0; i < n; i++) {
+        double th = 2.0 * M_PI * rots * i / n; /* np.linspace(0, 2 pi rots, N + 1)[:-1] */
+        double v[4] = {cos(th) * rads[0], -sin(th) * rads[1], -sin(th * zrate) * rads[2], 1}, c[3], f[3], z[3], M[12];
+        double fv[4] = {0, 0, -focal, 1};
+        for (int r = 0; r < 3; r++) {
+            c[r] = f[r] = 0;
+            for (int k = 0; k < 4; k++) {
+                c[r] += A[4 * r + k] * v[k];
+                f[r] += A[4 * r + k] * fv[k];
+            }
+            z[r] = c[r] - f[r];
+        }
+        viewmatrix(z, up, c, M);
+        /* the dataset world of an LLFF scene is the loader's: c2w = c2w_orig (norm 1, 0) */
+        double W[12];
+        for (int r = 0; r < 3; r++)
+            for (int k = 0; k < 4; k++) W[4 * r + k] = s->norm_scale[r] * M[4 * r + k] + (k == 3 ? s->norm_offset[r] : 0);
+        path_pose(s, &out->cams[i], W);
+    }
+}
+
+/* Solves the k x k system A x = b in place (partial pivoting); 0 when singular. */
+static int solve(double *A, double *b, int k) {
+    for (int c = 0; c < k; c++) {
+        int p = c;
+        for (int r = c + 1; r < k; r++)
+            if (fabs(A[r * k + c]) > fabs(A[p * k + c])) p = r;
+        if (fabs(A[p * k + c]) < 1e-12) return 0;
+        for (int j = 0; j < k; j++) { double tmp = A[c * k + j]; A[c * k + j] = A[p * k + j]; A[p * k + j] = tmp; }
+        double tb = b[c]; b[c] = b[p]; b[p] = tb;
+        for (int r = 0; r < k; r++) {
+            if (r == c) continue;
+            double f = A[r * k + c] / A[c * k + c];
+            for (int j = c; j < k; j++) A[r * k + j] -= f * A[c * k + j];
+            b[r] -= f * b[c];
+        }
+    }
+    for (int c = 0; c < k; c++) b[c] /= A[c * k + c];
+    return 1;
+}
+
+/* Fourier terms 1, cos a, sin a, cos 2a, sin 2a (the first m of them). */
+static void fourier(double a, int m, double *f) {
+    double all[5] = {1, cos(a), sin(a), cos(2 * a), sin(2 * a)};
+    memcpy(f, all, sizeof(double) * (size_t)m);
+}
+
+void render_path_orbit_frame(const Scene *s, PathOrbit *po) {
+    int nc = s->ncam;
+    memset(po, 0, sizeof *po);
+    /* the mean camera up */
+    for (int i = 0; i < nc; i++)
+        for (int r = 0; r < 3; r++) po->up[r] += s->cams[i].c2w[4 * r + 1];
+    d3norm(po->up);
+    /* the centre of attention: the point nearest every optical axis (least squares) */
+    double A[9] = {0}, b[3] = {0}, mean[3] = {0};
+    for (int i = 0; i < nc; i++) {
+        const float *M = s->cams[i].c2w;
+        double d[3] = {-M[2], -M[6], -M[10]}, o[3] = {M[3], M[7], M[11]};
+        d3norm(d);
+        for (int r = 0; r < 3; r++) {
+            mean[r] += o[r] / nc;
+            for (int k = 0; k < 3; k++) {
+                double p = (r == k) - d[r] * d[k];
+                A[3 * r + k] += p;
+                b[r] += p * o[k];
+            }
+        }
+    }
+    double spread = 0;
+    for (int i = 0; i < nc; i++) {
+        const float *M = s->cams[i].c2w;
+        double dx = M[3] - mean[0], dy = M[7] - mean[1], dz = M[11] - mean[2];
+        spread += sqrt(dx * dx + dy * dy + dz * dz) / nc;
+    }
+    double A0[9];
+    memcpy(A0, A, sizeof A0);
+    int ok = solve(A0, b, 3);
+    double cd[3] = {b[0] - mean[0], b[1] - mean[1], b[2] - mean[2]};
+    if (!ok || !(sqrt(d3dot(cd, cd)) < 10 * spread + 1e-9)) /* parallel axes: the box centre */
+        for (int k = 0; k < 3; k++) b[k] = 0.5 * (s->box_min[k] + s->box_max[k]);
+    memcpy(po->centre, b, sizeof po->centre);
+    /* the plane perpendicular to up: angle 0 at the first camera */
+    const float *M0 = s->cams[0].c2w;
+    double rel0[3] = {M0[3] - b[0], M0[7] - b[1], M0[11] - b[2]};
+    double h0 = d3dot(rel0, po->up);
+    for (int k = 0; k < 3; k++) po->e1[k] = rel0[k] - h0 * po->up[k];
+    if (d3dot(po->e1, po->e1) < 1e-12) { double alt[3] = {po->up[1], po->up[2], po->up[0]}; d3cross(po->up, alt, po->e1); }
+    d3norm(po->e1);
+    d3cross(po->up, po->e1, po->e2);
+    /* radius and height as smooth functions of the angle: Fourier series (order 2 with
+     * 12 or more cameras, 1 with 6 or more, else constant) fitted by ridge least squares */
+    int m = nc >= 12 ? 5 : nc >= 6 ? 3 : 1;
+    double N[25] = {0}, br[5] = {0}, bh[5] = {0}, f[5];
+    for (int i = 0; i < nc; i++) {
+        const float *M = s->cams[i].c2w;
+        double rel[3] = {M[3] - b[0], M[7] - b[1], M[11] - b[2]};
+        double h = d3dot(rel, po->up), x = d3dot(rel, po->e1), y = d3dot(rel, po->e2);
+        double a = atan2(y, x), rho = sqrt(x * x + y * y);
+        fourier(a, m, f);
+        for (int r = 0; r < m; r++) {
+            br[r] += f[r] * rho;
+            bh[r] += f[r] * h;
+            for (int k = 0; k < m; k++) N[r * m + k] += f[r] * f[k];
+        }
+    }
+    for (int r = 1; r < m; r++) N[r * m + r] += 0.05 * nc; /* ridge: gaps in the angles stay smooth */
+    double N2[25];
+    memcpy(N2, N, sizeof N2);
+    if (!solve(N, br, m) || !solve(N2, bh, m)) { m = 1; br[0] = 1; bh[0] = 0; }
+    po->nterms = m;
+    memcpy(po->rho, br, sizeof po->rho);
+    memcpy(po->height, bh, sizeof po->height);
+    double mr = 0;
+    for (int i = 0; i < nc; i++) {
+        const float *M = s->cams[i].c2w;
+        double rel[3] = {M[3] - b[0], M[7] - b[1], M[11] - b[2]}, h = d3dot(rel, po->up);
+        for (int k = 0; k < 3; k++) rel[k] -= h * po->up[k];
+        mr += sqrt(d3dot(rel, rel)) / nc;
+    }
+    po->min_rho = 0.25 * mr;
+}
+
+/* 360 captures (transforms.json, COLMAP): an orbit around the centre of attention in the
+ * plane perpendicular to the mean camera up, its radius and height following the
+ * cameras' (render_path_orbit_frame), looking at the centre. */
+static void path_capture_orbit(const Scene *s, Scene *out) {
+    PathOrbit po;
+    render_path_orbit_frame(s, &po);
+    for (int i = 0; i < out->ncam; i++) {
+        double a = 2.0 * M_PI * i / out->ncam, f[5], rho = 0, h = 0, pos[3], M[12];
+        fourier(a, po.nterms, f);
+        for (int k = 0; k < po.nterms; k++) { rho += po.rho[k] * f[k]; h += po.height[k] * f[k]; }
+        if (rho < po.min_rho) rho = po.min_rho;
+        for (int r = 0; r < 3; r++) pos[r] = po.centre[r] + rho * (cos(a) * po.e1[r] + sin(a) * po.e2[r]) + h * po.up[r];
+        look_at(pos, po.centre, po.up, M);
+        path_pose(s, &out->cams[i], M);
+    }
+}
+
+int render_path_scene(const Scene *s, const char *kind, int n, Scene *out) {
+    int spiral = !strcmp(kind, "spiral");
+    memset(out, 0, sizeof *out);
+    if (!spiral && strcmp(kind, "orbit")) return cn_err(CN_EINPUT, "--path: unknown path '%s' (use orbit or spiral)", kind);
+    if (n < 1) return cn_err(CN_EINPUT, "--frames: needs at least 1 frame, got %d", n);
+    if (s->ncam < 1) return cn_err(CN_EINPUT, "%s: no cameras to place a path around", s->dir);
+    const Camera *ref = &s->cams[0];
+    for (int i = 0; i < s->ncam; i++) {
+        if (s->cams[i].split == SPLIT_TEST) { ref = &s->cams[i]; break; }
+    }
+    path_alloc(s, ref, n, out);
+    for (int i = 0; i < n; i++) { /* paths are pinhole views */
+        out->cams[i].dist_model = CAM_DIST_NONE;
+        memset(out->cams[i].dist, 0, sizeof out->cams[i].dist);
+    }
+    int box = !strcmp(s->format, "blender") || !strcmp(s->format, "klevr");
+    if (spiral && !strcmp(s->format, "llff")) path_llff_spiral(s, out);
+    else if (box || spiral) path_box_orbit(s, spiral, out);
+    else path_capture_orbit(s, out);
+    path_bounds(out);
     return 0;
+}
+
+// ----------------------------------------------------------------------------
+// camera path files ({"format": "clnerf-camera-path", "version": 1, ...})
+
+typedef struct {
+    double c2w[16];
+    double fx, fy, cx, cy;
+    int w, h;
+} PathKey;
+
+static int key_read(const json_t *f, int i, const char *file, PathKey *k) {
+    char ctx[48], field[64];
+    snprintf(ctx, sizeof ctx, "frames[%d]", i);
+    if (!json_is_object(f)) return cn_err(CN_EINPUT, "%s: %s: expected an object", file, ctx);
+    snprintf(field, sizeof field, "%s.c2w", ctx);
+    int rc = sj_mat4(json_object_get(f, "c2w"), k->c2w, file, field);
+    if (!rc) rc = scene_check_pose(k->c2w, file, field);
+    if (rc) return rc;
+    static const char *const keys[6] = {"w", "h", "fl_x", "fl_y", "cx", "cy"};
+    double v[6];
+    for (int q = 0; q < 6; q++)
+        if ((rc = sj_num(f, keys[q], &v[q], 1, file, ctx)) != 0) return rc;
+    for (int q = 0; q < 2; q++)
+        if (v[q] != floor(v[q]) || v[q] < 1 || v[q] > 16384)
+            return cn_err(CN_EINPUT, "%s: %s.%s: %g is not an image size in 1..16384", file, ctx, keys[q], v[q]);
+    for (int q = 2; q < 4; q++)
+        if (!(v[q] > 0) || v[q] > 1e7) return cn_err(CN_EINPUT, "%s: %s.%s: %g is not a focal length in pixels", file, ctx, keys[q], v[q]);
+    for (int q = 4; q < 6; q++)
+        if (fabs(v[q]) > 1e7) return cn_err(CN_EINPUT, "%s: %s.%s: %g is not a principal point in pixels", file, ctx, keys[q], v[q]);
+    k->w = (int)v[0];
+    k->h = (int)v[1];
+    k->fx = v[2];
+    k->fy = v[3];
+    k->cx = v[4];
+    k->cy = v[5];
+    return 0;
+}
+
+/* Unit quaternion (w, x, y, z) of the rotation part of a row-major 4x4. */
+static void mat_to_quat(const double *M, double *q) {
+    double R[9] = {M[0], M[1], M[2], M[4], M[5], M[6], M[8], M[9], M[10]}, tr = R[0] + R[4] + R[8];
+    if (tr > 0) {
+        double s = 2 * sqrt(tr + 1);
+        q[0] = 0.25 * s; q[1] = (R[7] - R[5]) / s; q[2] = (R[2] - R[6]) / s; q[3] = (R[3] - R[1]) / s;
+    } else if (R[0] > R[4] && R[0] > R[8]) {
+        double s = 2 * sqrt(1 + R[0] - R[4] - R[8]);
+        q[0] = (R[7] - R[5]) / s; q[1] = 0.25 * s; q[2] = (R[1] + R[3]) / s; q[3] = (R[2] + R[6]) / s;
+    } else if (R[4] > R[8]) {
+        double s = 2 * sqrt(1 + R[4] - R[0] - R[8]);
+        q[0] = (R[2] - R[6]) / s; q[1] = (R[1] + R[3]) / s; q[2] = 0.25 * s; q[3] = (R[5] + R[7]) / s;
+    } else {
+        double s = 2 * sqrt(1 + R[8] - R[0] - R[4]);
+        q[0] = (R[3] - R[1]) / s; q[1] = (R[2] + R[6]) / s; q[2] = (R[5] + R[7]) / s; q[3] = 0.25 * s;
+    }
+    double n = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    for (int k = 0; k < 4; k++) q[k] /= n;
+}
+
+static void quat_to_mat(const double *q, double *M) {
+    double w = q[0], x = q[1], y = q[2], z = q[3];
+    double R[9] = {1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+                   2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+                   2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)};
+    for (int r = 0; r < 3; r++)
+        for (int k = 0; k < 3; k++) M[4 * r + k] = R[3 * r + k];
+}
+
+void render_slerp(const double *a, const double *b0, double u, double *out) {
+    double b[4] = {b0[0], b0[1], b0[2], b0[3]}, d = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3];
+    if (d < 0) { /* the short way round */
+        d = -d;
+        for (int k = 0; k < 4; k++) b[k] = -b[k];
+    }
+    double wa, wb;
+    if (d > 0.9995) { wa = 1 - u; wb = u; }
+    else {
+        double th = acos(d), st = sin(th);
+        wa = sin((1 - u) * th) / st;
+        wb = sin(u * th) / st;
+    }
+    double n = 0;
+    for (int k = 0; k < 4; k++) { out[k] = wa * a[k] + wb * b[k]; n += out[k] * out[k]; }
+    n = sqrt(n);
+    for (int k = 0; k < 4; k++) out[k] /= n;
+}
+
+void render_catmull_rom(const double *p0, const double *p1, const double *p2, const double *p3, double u, double *out) {
+    double u2 = u * u, u3 = u2 * u;
+    for (int k = 0; k < 3; k++)
+        out[k] = 0.5 * (2 * p1[k] + (-p0[k] + p2[k]) * u + (2 * p0[k] - 5 * p1[k] + 4 * p2[k] - p3[k]) * u2 +
+                        (-p0[k] + 3 * p1[k] - 3 * p2[k] + p3[k]) * u3);
+}
+
+/* Keyframe j's position, the ends reflected (P[-1] = 2 P[0] - P[1]). */
+static void key_pos(const PathKey *k, int nk, int j, double *p) {
+    if (j < 0 || j >= nk) {
+        int e = j < 0 ? 0 : nk - 1, in = j < 0 ? 1 : nk - 2;
+        if (in < 0 || in >= nk) in = e;
+        for (int r = 0; r < 3; r++) p[r] = 2 * k[e].c2w[4 * r + 3] - k[in].c2w[4 * r + 3];
+        return;
+    }
+    for (int r = 0; r < 3; r++) p[r] = k[j].c2w[4 * r + 3];
+}
+
+int render_path_file(const Scene *s, const char *file, int n, Scene *out) {
+    memset(out, 0, sizeof *out);
+    if (s->ncam < 1) return cn_err(CN_EINPUT, "%s: the run's scene has no cameras", s->dir);
+    if (cn_is_dir(file)) return cn_err(CN_EINPUT, "--path: %s is a directory, not a camera path file", file);
+    json_t *j = sj_load(file);
+    if (!j) return CN_EINPUT;
+    int rc = 0, nk = 0;
+    PathKey *keys = NULL;
+    json_t *fmt = json_object_get(j, "format"), *ver = json_object_get(j, "version"), *kf = json_object_get(j, "keyframes");
+    json_t *frames = json_object_get(j, "frames");
+    if (!json_is_object(j)) rc = cn_err(CN_EINPUT, "%s: expected a JSON object (a clnerf-camera-path file)", file);
+    else if (!json_is_string(fmt) || strcmp(json_string_value(fmt), "clnerf-camera-path"))
+        rc = cn_err(CN_EINPUT, "%s: format: expected \"clnerf-camera-path\"", file);
+    else if (!json_is_integer(ver) || json_integer_value(ver) != 1)
+        rc = cn_err(CN_EINPUT, "%s: version: expected 1 (the version this clnerf reads)", file);
+    else if (!json_is_boolean(kf)) rc = cn_err(CN_EINPUT, "%s: keyframes: expected true or false", file);
+    else if (!json_is_array(frames) || json_array_size(frames) == 0)
+        rc = cn_err(CN_EINPUT, "%s: frames: missing, empty or not an array", file);
+    else if (json_array_size(frames) > 100000) rc = cn_err(CN_EINPUT, "%s: frames: more than 100000", file);
+    if (!rc) {
+        nk = (int)json_array_size(frames);
+        keys = cn_calloc((size_t)nk, sizeof *keys);
+        for (int i = 0; i < nk && !rc; i++) {
+            rc = key_read(json_array_get(frames, (size_t)i), i, file, &keys[i]);
+            if (!rc && (keys[i].w != keys[0].w || keys[i].h != keys[0].h))
+                rc = cn_err(CN_EINPUT, "%s: frames[%d].w/h: %dx%d differs from frames[0]'s %dx%d (a path renders at one size)",
+                            file, i, keys[i].w, keys[i].h, keys[0].w, keys[0].h);
+        }
+    }
+    int interp = !rc && json_is_true(kf);
+    json_decref(j);
+    if (rc) { free(keys); return rc; }
+    if (interp && n < 1) { free(keys); return cn_err(CN_EINPUT, "--frames: needs at least 1 frame, got %d", n); }
+    int nf = interp ? n : nk;
+    path_alloc(s, &s->cams[0], nf, out);
+    for (int i = 0; i < nf; i++) {
+        PathKey k;
+        if (!interp) {
+            k = keys[i];
+        } else {
+            /* frame i at keyframe parameter i (nk - 1) / (nf - 1): positions Catmull-Rom,
+             * rotations slerp, intrinsics linear */
+            double t = nf > 1 ? (double)i * (nk - 1) / (nf - 1) : 0;
+            int a = nk > 1 ? (int)floor(t) : 0;
+            if (a > nk - 2) a = nk > 1 ? nk - 2 : 0;
+            double u = nk > 1 ? t - a : 0;
+            int b = nk > 1 ? a + 1 : 0;
+            k = keys[a];
+            double p0[3], p1[3], p2[3], p3[3], p[3], qa[4], qb[4], q[4];
+            key_pos(keys, nk, a - 1, p0);
+            key_pos(keys, nk, a, p1);
+            key_pos(keys, nk, b, p2);
+            key_pos(keys, nk, b + 1, p3);
+            if (nk > 1) render_catmull_rom(p0, p1, p2, p3, u, p);
+            else memcpy(p, p1, sizeof p);
+            mat_to_quat(keys[a].c2w, qa);
+            mat_to_quat(keys[b].c2w, qb);
+            render_slerp(qa, qb, u, q);
+            quat_to_mat(q, k.c2w);
+            for (int r = 0; r < 3; r++) k.c2w[4 * r + 3] = p[r];
+            k.fx = (1 - u) * keys[a].fx + u * keys[b].fx;
+            k.fy = (1 - u) * keys[a].fy + u * keys[b].fy;
+            k.cx = (1 - u) * keys[a].cx + u * keys[b].cx;
+            k.cy = (1 - u) * keys[a].cy + u * keys[b].cy;
+        }
+        Camera *c = &out->cams[i];
+        c->w = k.w;
+        c->h = k.h;
+        c->fx = (float)k.fx;
+        c->fy = (float)k.fy;
+        c->cx = (float)k.cx;
+        c->cy = (float)k.cy;
+        c->dist_model = CAM_DIST_NONE;
+        memset(c->dist, 0, sizeof c->dist);
+        /* the dataset's world into the run's, as scene_finish normalises a pose */
+        memcpy(c->c2w_orig, k.c2w, sizeof c->c2w_orig);
+        for (int r = 0; r < 3; r++) {
+            for (int q = 0; q < 3; q++) c->c2w[4 * r + q] = (float)(s->norm_scale[r] * k.c2w[4 * r + q]);
+            c->c2w[4 * r + 3] = (float)(s->norm_scale[r] * k.c2w[4 * r + 3] + s->norm_offset[r]);
+        }
+        for (int q = 0; q < 12; q++)
+            if (!isfinite(c->c2w[q])) {
+                free(keys);
+                scene_free(out);
+                return cn_err(CN_EINPUT, "%s: frames[%d].c2w: not finite in the run's world", file, interp ? 0 : i);
+            }
+    }
+    free(keys);
+    path_bounds(out);
+    return 0;
+}
+
+static int dump_path(FILE *f, void *arg) {
+    if (json_dumpf((json_t *)arg, f, JSON_INDENT(1) | JSON_REAL_PRECISION(17))) return CN_ERUNTIME;
+    return fputc('\n', f) == EOF ? CN_ERUNTIME : 0;
+}
+
+int render_path_write(const Scene *ps, const char *path) {
+    json_t *root = json_object(), *frames = json_array();
+    json_object_set_new(root, "format", json_string("clnerf-camera-path"));
+    json_object_set_new(root, "version", json_integer(1));
+    json_object_set_new(root, "keyframes", json_false());
+    for (int i = 0; i < ps->ncam; i++) {
+        const Camera *c = &ps->cams[i];
+        json_t *f = json_object(), *m = json_array();
+        for (int r = 0; r < 4; r++) {
+            json_t *row = json_array();
+            for (int k = 0; k < 4; k++) json_array_append_new(row, json_real(c->c2w_orig[4 * r + k]));
+            json_array_append_new(m, row);
+        }
+        json_object_set_new(f, "c2w", m);
+        json_object_set_new(f, "w", json_integer(c->w));
+        json_object_set_new(f, "h", json_integer(c->h));
+        json_object_set_new(f, "fl_x", json_real(c->fx));
+        json_object_set_new(f, "fl_y", json_real(c->fy));
+        json_object_set_new(f, "cx", json_real(c->cx));
+        json_object_set_new(f, "cy", json_real(c->cy));
+        json_array_append_new(frames, f);
+    }
+    json_object_set_new(root, "frames", frames);
+    int rc = cn_write_atomic_fn(path, dump_path, root);
+    json_decref(root);
+    return rc;
 }
 
 // ----------------------------------------------------------------------------

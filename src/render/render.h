@@ -38,11 +38,41 @@ float *depth_picture(const float *depth, const float *acc, int w, int h, float n
 int write_sheet(const char *path, const float *gt, const float *rgb, const float *depth_rgb, int w, int h,
                 int depth_h);
 
-/* A camera path around the scene: orbit (a circle at the mean camera elevation and
- * radius, looking at the scene centre) or spiral (a rising circle), n frames, with
- * the intrinsics of the first test (else train) camera. Returns a scene holding only
- * those cameras (split SPLIT_TEST). */
+/* A built-in camera path, n frames, with the intrinsics of the first test (else train)
+ * camera, pinhole; returns a scene holding only those cameras (split SPLIT_TEST, named
+ * path_NNNN.png) in s's world and conventions (NDC too), bounds per camera as loaded:
+ * - orbit, Blender and KLEVR: a circle at the mean camera height and radius around the
+ *   box centre, world up +z; other formats (transforms.json, COLMAP captures): around the
+ *   centre of attention (the point nearest every optical axis), in the plane perpendicular
+ *   to the mean camera up, radius and height following the cameras' (render_path_orbit_frame);
+ * - spiral, LLFF: nerf-pytorch's render_poses (render_path_spiral of poses_avg, focus
+ *   depth from the bounds, radii the 90th percentile of |t|, N_rots 2, zrate 0.5);
+ *   other formats: the box orbit rising from half to 1.5 times the mean height. */
 int render_path_scene(const Scene *s, const char *kind, int n, Scene *out);
+
+/* The orbit of a 360 capture: centre, mean camera up, the plane's axes (e1 towards the
+ * first camera) and Fourier coefficients (1, cos, sin, cos 2a, sin 2a; nterms of them)
+ * of the radius and height (along up) as functions of the angle a, fitted to the cameras. */
+typedef struct PathOrbit {
+    double centre[3], up[3], e1[3], e2[3];
+    int nterms;
+    double rho[5], height[5], min_rho;
+} PathOrbit;
+void render_path_orbit_frame(const Scene *s, PathOrbit *po);
+
+/* A camera path file {"format": "clnerf-camera-path", "version": 1, "keyframes": B,
+ * "frames": [{"c2w": 4x4 (dataset world, OpenGL axes), "w", "h", "fl_x", "fl_y", "cx",
+ * "cy"}, ...]} as the scene of its views in s's world (its normalisation applied, as a
+ * loader does). keyframes true: n frames interpolated through them (positions uniform
+ * Catmull-Rom with reflected ends, rotations slerp, intrinsics linear); false: the
+ * frames as given. Every frame at one size. CN_EINPUT naming the file and field. */
+int render_path_file(const Scene *s, const char *file, int n, Scene *out);
+/* Writes the cameras of a path scene as such a file (keyframes false, c2w_orig), atomically. */
+int render_path_write(const Scene *ps, const char *path);
+/* The interpolants, for tests: slerp of unit quaternions (w, x, y, z) at u in [0, 1] (the
+ * short way); uniform Catmull-Rom between p1 and p2 at u. */
+void render_slerp(const double *a, const double *b, double u, double *out);
+void render_catmull_rom(const double *p0, const double *p1, const double *p2, const double *p3, double u, double *out);
 
 /* What render_views writes (see `clnerf render --help`). */
 typedef struct RenderSettings {
