@@ -448,6 +448,29 @@ static void test_cli(void **state) {
     snprintf(b, sizeof b, "%s/cl_llff_again", t);
     assert_int_equal(th_run_clif(g_out, sizeof g_out, "render --run %s/cl_llff_run --path %s --out %s", t, cp, b), 0);
     assert_int_equal(same_pngs(a, b), 4 * 4); /* view, depth, opacity, sheet */
+    /* the LLFF run from poses alone (NDC as trained): info --cameras, then --poses renders
+     * the test views as --split test with the images does */
+    snprintf(cp, sizeof cp, "%s/cl_llff_cams.json", t);
+    assert_int_equal(th_run_clif(g_out, sizeof g_out, "info --data %s/cl_llff --cameras %s", t, cp), 0);
+    assert_int_equal(th_run_clif(g_out, sizeof g_out, "render --run %s/cl_llff_run --split test", t), 0);
+    snprintf(b, sizeof b, "%s/cl_llff_poses", t);
+    assert_int_equal(th_run_clif(g_out, sizeof g_out, "render --run %s/cl_llff_run --poses %s --split test --out %s", t, cp, b), 0);
+    for (int v = 0; v < 9; v += 8) {
+        char pa[1400], pb[1400];
+        Image ia, ib;
+        snprintf(pa, sizeof pa, "%s/cl_llff_run/render_test/img_%04d.png", t, v);
+        snprintf(pb, sizeof pb, "%s/img_%04d.png", b, v);
+        assert_int_equal(img_read(pa, &ia), 0);
+        assert_int_equal(img_read(pb, &ib), 0);
+        assert_int_equal(ia.w, ib.w);
+        assert_int_equal(ia.h, ib.h);
+        double e = 0;
+        for (int k = 0; k < ia.w * ia.h * 3; k++) e = fmax(e, fabs(ia.px[k] - ib.px[k]));
+        print_message("llff test view %d: poses alone vs with images: max difference %.4f\n", v, e);
+        assert_true(e <= 2.0 / 255);
+        img_free(&ia);
+        img_free(&ib);
+    }
     /* orbit of a 360 capture, video when ffmpeg is here */
     assert_int_equal(th_run_clif(g_out, sizeof g_out, "synth --format transforms --out %s/cl_tr --size 16 --views 12 --supersample 1 --quiet", t), 0);
     assert_int_equal(th_run_clif(g_out, sizeof g_out, "train --data %s/cl_tr --out %s/cl_tr_run --iters 2 " TINY, t, t), 0);

@@ -126,9 +126,11 @@ static int info_conventions(Scene *s, const char *path) {
         s->pixel_offset = !strcmp(s->format, "transforms"); s->normalize_dirs = 0; s->ray_box = 0;
         s->bounds = SCENE_BOUNDS_FIXED;
         for (int k = 0; k < 3; k++) { s->box_min[k] = -1.5f; s->box_max[k] = 1.5f; }
+    } else if (!strcmp(s->format, "llff")) { /* load_llff's recentred world; NDC set by scene_load_poses */
+        s->pixel_offset = 0; s->normalize_dirs = 0; s->ray_box = 0; s->bounds = SCENE_BOUNDS_FIXED;
+        for (int k = 0; k < 3; k++) { s->box_min[k] = -1; s->box_max[k] = 1; }
     } else {
-        return cn_err(CN_EINPUT, "%s: format: '%s' is not klevr, blender, transforms or colmap (an LLFF scene's "
-                      "NDC cameras cannot be read back from this file)", path, s->format);
+        return cn_err(CN_EINPUT, "%s: format: '%s' is not klevr, blender, transforms, colmap or llff", path, s->format);
     }
     return 0;
 }
@@ -289,6 +291,13 @@ int scene_load_poses(Scene *s, const char *file, int split, const SceneOpts *o) 
     if (rc) return rc; /* the loaders free what they built */
     if (!assigns)
         for (int i = 0; i < s->ncam; i++) s->cams[i].split = split;
+    /* a run trained on an LLFF scene in NDC (its RUN/scene.json's format, else the file's;
+     * no_ndc from the run's config): these poses get the same NDC rays, as llff.c sets them */
+    int llff = o->frame ? !strcmp(o->frame->format, "llff") : !strcmp(s->format, "llff");
+    if (llff && !o->no_ndc) {
+        s->ndc = 1;
+        s->ndc_near = 1.0f;
+    }
     keep_split(s, split);
     if (s->ncam == 0) {
         scene_free(s);
