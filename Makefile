@@ -7,10 +7,11 @@
 #   make bench      clnerf bench
 
 # The one list of Debian packages the project needs (build, tests, benchmark reference;
-# colmap and ffmpeg for `clnerf prepare`).
+# colmap and ffmpeg for `clnerf prepare`; libmicrohttpd for `clnerf view`, and chromium,
+# its driver, python3-selenium and curl for the viewer's tests).
 DEB_PACKAGES := build-essential pkg-config pocl-opencl-icd ocl-icd-opencl-dev opencl-headers \
                 libopenimageio-dev libjansson-dev libopenblas-dev oclgrind libcmocka-dev clang \
-                colmap ffmpeg
+                colmap ffmpeg libmicrohttpd-dev chromium chromium-driver python3-selenium curl
 
 CC  ?= cc
 CXX ?= c++
@@ -31,13 +32,14 @@ OPT ?= -O2
 WARN := -Wall -Wextra
 CFLAGS += -std=c11 $(OPT) -g $(WARN) -D_DEFAULT_SOURCE -MMD -MP $(SANFLAGS)
 CXXFLAGS += -std=c++17 $(OPT) -g $(WARN) -MMD -MP $(SANFLAGS)
-LDLIBS := -lOpenCL -ljansson -lOpenImageIO -lOpenImageIO_Util -lopenblas -lstdc++ -lm -lpthread
+LDLIBS := -lOpenCL -ljansson -lmicrohttpd -lOpenImageIO -lOpenImageIO_Util -lopenblas -lstdc++ -lm -lpthread
 LDFLAGS += $(SANFLAGS)
 
 SRC_C   := $(shell find src -name '*.c' | sort)
 SRC_CXX := $(shell find src -name '*.cpp' | sort)
 KERNELS := kernels/common.clh $(sort $(wildcard kernels/*.cl))
-OBJ     := $(SRC_C:%.c=$(BUILD)/%.o) $(SRC_CXX:%.cpp=$(BUILD)/%.o) $(BUILD)/kernels_embed.o
+WEB     := $(sort $(wildcard web/*.html web/*.js web/*.css))
+OBJ     := $(SRC_C:%.c=$(BUILD)/%.o) $(SRC_CXX:%.cpp=$(BUILD)/%.o) $(BUILD)/kernels_embed.o $(BUILD)/web_embed.o
 LIBOBJ  := $(filter-out $(BUILD)/src/main.o,$(OBJ))
 
 TEST_SRC  := $(sort $(wildcard tests/test_*.c))
@@ -81,6 +83,15 @@ $(BUILD)/kernels_embed.c: $(BUILD)/tools/embed $(KERNELS)
 	$(BUILD)/tools/embed $@ $(KERNELS)
 
 $(BUILD)/kernels_embed.o: $(BUILD)/kernels_embed.c
+	$(CC) $(CFLAGS) -w -c -o $@ $<
+
+# the viewer's page (web/) embedded the same way, as clnerf_embedded_webs[] (src/view/server.c)
+$(BUILD)/web_embed.c: $(BUILD)/tools/embed $(WEB)
+	$(BUILD)/tools/embed $@.tmp $(WEB)
+	sed -e 's/clnerf_embedded_kernel/clnerf_embedded_web/g' -e 's/EmbeddedKernel/EmbeddedWebFile/g' \
+	    -e 's|from kernels/|from web/|' $@.tmp >$@ && rm -f $@.tmp
+
+$(BUILD)/web_embed.o: $(BUILD)/web_embed.c
 	$(CC) $(CFLAGS) -w -c -o $@ $<
 
 # ---------------------------------------------------------------------------

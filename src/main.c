@@ -12,6 +12,7 @@ static const Command commands[] = {
     {"info", "describe a scene directory (format, splits, cameras)", cmd_info, help_info},
     {"synth", "write the built-in procedural scene with exact depth", cmd_synth, help_synth},
     {"prepare", "photos or a video to a scene: cameras by COLMAP, frames by ffmpeg", cmd_prepare, help_prepare},
+    {"view", "the live viewer in the browser: orbit a trained run, its cameras, depth", cmd_view, help_view},
     {"devices", "list the OpenCL platforms and devices", cmd_devices, help_devices},
 };
 #define NCMD (int)(sizeof commands / sizeof commands[0])

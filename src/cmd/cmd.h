@@ -24,6 +24,7 @@ DECLARE_CMD(info)
 DECLARE_CMD(synth)
 DECLARE_CMD(prepare)
 DECLARE_CMD(devices)
+DECLARE_CMD(view)
 #undef DECLARE_CMD
 
 /* Shared handling of opt_parse_argv's result: -1 (help) prints help and returns 0. */

@@ -327,6 +327,10 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
             double elapsed = trained_s + (cn_now() - loop_t0 - eval_s);
             csvlog_append(&log, step, st.loss, psnr, lr, elapsed);
             progress_update(&pg, step, st.loss, psnr, lr);
+            if (o->step_hook) {
+                TrainHookInfo hi = {m, &scene, step, iters, st.loss, psnr, elapsed, 0};
+                o->step_hook(o->hook_arg, &hi);
+            }
             if (cfg->i_weights > 0 && step % cfg->i_weights == 0 && step < iters) {
                 if ((rc = save_model(run, m, step, elapsed, st.loss, psnr)) != 0) { cn_report(); csvlog_close(&log); goto loop_end; }
                 last_ckpt = step;
@@ -356,6 +360,10 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
             printf("test PSNR over %d views: %.2f dB\n", counted, p);
         }
     loop_end:
+        if (o->step_hook) {
+            TrainHookInfo hi = {m, &scene, 0, iters, NAN, NAN, 0, 1};
+            o->step_hook(o->hook_arg, &hi);
+        }
         testlog_close(&tl);
         free(ids);
         batcher_free(&bt);

@@ -9,6 +9,16 @@
 #include "../scene/scene.h"
 #include "config.h"
 
+/* What a step hook sees (TrainOpts.step_hook): the model and scene being trained, and
+ * the step just taken. */
+typedef struct TrainHookInfo {
+    Model *m;
+    const Scene *scene;
+    long step, iters;
+    double loss, psnr, seconds;
+    int final;            /* 1: the last call, after training, before the model is freed */
+} TrainHookInfo;
+
 typedef struct TrainOpts {
     char data[OPT_STRLEN], out[OPT_STRLEN], config[OPT_STRLEN], device[OPT_STRLEN];
     char init_weights[OPT_STRLEN];
@@ -19,6 +29,10 @@ typedef struct TrainOpts {
     double test_every;    /* also every this many seconds of training (eval time excluded): test PSNR
                            * into RUN/test.csv and RUN/test_curve.png (0: none) */
     int skip_update;      /* tests: compute gradients but do not apply them */
+    /* Optional, on the training thread: after every step, and once at the end (the live
+     * viewer, src/view/live.c). NULL: none. */
+    void (*step_hook)(void *arg, const TrainHookInfo *info);
+    void *hook_arg;
 } TrainOpts;
 
 extern const OptDef train_cli_defs[];

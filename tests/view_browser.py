@@ -1,0 +1,333 @@
+#!/usr/bin/python3
+"""view_browser.py - the live viewer in a real browser (headless Chromium driven by
+Debian's python3-selenium): starts `clnerf view` on a trained run, opens its page,
+drags to orbit, and checks that new frames arrive, that the shown image changes, that
+it equals `clnerf render` of the camera the page reports (PSNR >= 40 dB), that depth
+and opacity modes and a click on a camera frustum (its ground truth beside the render)
+work, and that keyframes save as a camera path. Keeps screenshots in --out.
+
+  python3 tests/view_browser.py --bin CLNERF --run RUN --out DIR [--measure N]
+
+--measure N also makes N separate camera moves, each followed by a rest, and prints
+the first-frame and refine latencies the page measured (JSON on the last line).
+Exit status: 0 passed, 1 a check failed, 77 a dependency is missing (the caller decides
+whether that is a skip)."""
+import argparse
+import base64
+import json
+import math
+import os
+import re
+import shutil
+import signal
+import struct
+import subprocess
+import sys
+import time
+import zlib
+
+
+def fail(msg):
+    print("FAIL: " + msg, flush=True)
+    sys.exit(1)
+
+
+def note(msg):
+    print(msg, flush=True)
+
+
+# --- a minimal PNG reader (8-bit RGB/RGBA/grey, not interlaced): no PIL needed ----------
+def read_png(path):
+    data = open(path, "rb").read()
+    if data[:8] != b"\x89PNG\r\n\x1a\n":
+        raise ValueError(path + ": not a PNG")
+    pos, idat, w = 8, b"", 0
+    while pos < len(data):
+        n, kind = struct.unpack(">I4s", data[pos:pos + 8])
+        body = data[pos + 8:pos + 8 + n]
+        pos += 12 + n
+        if kind == b"IHDR":
+            w, h, depth, ctype, _, _, interlace = struct.unpack(">IIBBBBB", body)
+            if depth != 8 or interlace or ctype not in (0, 2, 6):
+                raise ValueError(path + ": unsupported PNG (depth %d, type %d)" % (depth, ctype))
+            ch = {0: 1, 2: 3, 6: 4}[ctype]
+        elif kind == b"IDAT":
+            idat += body
+        elif kind == b"IEND":
+            break
+    raw = zlib.decompress(idat)
+    stride = w * ch
+    out = bytearray(h * stride)
+    prev = bytearray(stride)
+    for y in range(h):
+        f = raw[y * (stride + 1)]
+        line = bytearray(raw[y * (stride + 1) + 1:(y + 1) * (stride + 1)])
+        for i in range(stride):
+            a = line[i - ch] if i >= ch else 0
+            b = prev[i]
+            c = prev[i - ch] if i >= ch else 0
+            if f == 1:
+                line[i] = (line[i] + a) & 255
+            elif f == 2:
+                line[i] = (line[i] + b) & 255
+            elif f == 3:
+                line[i] = (line[i] + (a + b) // 2) & 255
+            elif f == 4:
+                p = a + b - c
+                pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
+                line[i] = (line[i] + (a if pa <= pb and pa <= pc else b if pb <= pc else c)) & 255
+        out[y * stride:(y + 1) * stride] = line
+        prev = line
+    rgb = bytearray(w * h * 3)
+    for i in range(w * h):
+        px = out[i * ch:(i + 1) * ch]
+        rgb[3 * i:3 * i + 3] = px[:3] if ch >= 3 else bytes([px[0]] * 3)
+    return w, h, bytes(rgb)
+
+
+def psnr(a, b):
+    if len(a) != len(b):
+        raise ValueError("sizes differ: %d vs %d bytes" % (len(a), len(b)))
+    se = sum((x - y) * (x - y) for x, y in zip(a, b))
+    mse = se / (len(a) * 255.0 * 255.0)
+    return float("inf") if mse == 0 else -10 * math.log10(mse)
+
+
+def mean_abs(a, b):
+    return sum(abs(x - y) for x, y in zip(a, b)) / max(1, len(a))
+
+
+# --- the viewer process ------------------------------------------------------------------
+def start_view(binary, run, log):
+    f = open(log, "w")
+    p = subprocess.Popen([binary, "view", "--run", run, "--port", "0"], stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True, bufsize=1)
+    url, t0 = None, time.time()
+    while time.time() - t0 < 120:
+        line = p.stdout.readline()
+        if not line:
+            break
+        f.write(line)
+        f.flush()
+        m = re.match(r"view: (http://\S+)", line)
+        if m:
+            url = m.group(1)
+        if line.startswith("view: ready"):
+            return p, url, f
+    p.kill()
+    fail("clnerf view did not get ready (log: %s)" % log)
+
+
+def wait_for(driver, script, timeout, what):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        v = driver.execute_script("return " + script)
+        if v:
+            return v
+        time.sleep(0.05)
+    fail("timed out after %.0f s waiting for %s (page state: %s)" % (
+        timeout, what, json.dumps(driver.execute_script("return window.clnerfView || null"))[:600]))
+
+
+def pixels(driver):
+    p = driver.execute_script("return window.clnerfView.pixels()")
+    return p["w"], p["h"], base64.b64decode(p["b64"])
+
+
+def drag(driver, el, dx, dy, steps=6):
+    from selenium.webdriver.common.action_chains import ActionChains
+    a = ActionChains(driver, duration=20).move_to_element(el).click_and_hold()
+    for _ in range(steps):
+        a = a.move_by_offset(dx // steps, dy // steps)
+    a.release().perform()
+
+
+def render_reference(binary, run, cam, fmt, workdir):
+    """`clnerf render --poses` of the camera the page reports; returns its RGB bytes."""
+    c = cam
+    c2w = c["c2w"]
+    poses = {"format": fmt, "cameras": [{"name": "view_cam.png", "split": "test", "frame": 0,
+                                         "width": c["w"], "height": c["h"], "fx": c["fl_x"], "fy": c["fl_y"],
+                                         "cx": c["cx"], "cy": c["cy"], "c2w": c2w}]}
+    pf = os.path.join(workdir, "view_cam.json")
+    with open(pf, "w") as f:
+        json.dump(poses, f)
+    out = os.path.join(workdir, "render_ref")
+    shutil.rmtree(out, ignore_errors=True)
+    r = subprocess.run([binary, "render", "--run", run, "--poses", pf, "--split", "test", "--out", out],
+                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    if r.returncode != 0:
+        fail("clnerf render --poses failed (%d):\n%s" % (r.returncode, r.stdout))
+    w, h, rgb = read_png(os.path.join(out, "view_cam.png"))
+    if (w, h) != (c["w"], c["h"]):
+        fail("render is %dx%d, the page's frame %dx%d" % (w, h, c["w"], c["h"]))
+    return rgb
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--bin", required=True)
+    ap.add_argument("--run", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--measure", type=int, default=0)
+    ap.add_argument("--quick", action="store_true", help="only the measurement (no checks of modes, clicks, paths)")
+    a = ap.parse_args()
+    os.makedirs(a.out, exist_ok=True)
+    try:
+        from selenium import webdriver
+        from selenium.webdriver.chrome.options import Options
+        from selenium.webdriver.chrome.service import Service
+    except ImportError as e:
+        print("MISSING: python3-selenium (%s)" % e)
+        sys.exit(77)
+    chromium = shutil.which("chromium") or "/usr/bin/chromium"
+    driver_bin = shutil.which("chromedriver") or "/usr/bin/chromedriver"
+    if not os.path.exists(chromium) or not os.path.exists(driver_bin):
+        print("MISSING: chromium and chromium-driver (Debian packages)")
+        sys.exit(77)
+
+    view, url, vlog = start_view(a.bin, a.run, os.path.join(a.out, "view_server.log"))
+    driver = None
+    try:
+        o = Options()
+        o.binary_location = chromium
+        for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+                    "--window-size=1280,800", "--force-device-scale-factor=1"):
+            o.add_argument(arg)
+        driver = webdriver.Chrome(service=Service(driver_bin), options=o)
+        driver.set_script_timeout(60)
+        t0 = time.time()
+        driver.get(url)
+        wait_for(driver, "window.clnerfView && window.clnerfView.ready", 60, "the page to load /api/info")
+        wait_for(driver, "window.clnerfView.idle()", 90, "the first full frame")
+        note("page loaded and showed its first full frame in %.1f s: %s" % (
+            time.time() - t0, json.dumps(driver.execute_script("return window.clnerfView.last"))[:300]))
+        driver.save_screenshot(os.path.join(a.out, "view_browser_start.png"))
+        w0, h0, px0 = pixels(driver)
+        frames0 = driver.execute_script("return window.clnerfView.frames")
+        overlay = driver.find_element("id", "overlay")
+
+        # drag to orbit: new frames (a quick one, then the refined one), a different image
+        drag(driver, overlay, 120, 30)
+        wait_for(driver, "window.clnerfView.idle() && window.clnerfView.frames > %d" % frames0, 90,
+                 "frames after the drag")
+        st = driver.execute_script("return window.clnerfView")
+        if st["previews"] < 1:
+            fail("no quick (reduced-resolution) frame arrived after the drag")
+        last = st["last"]
+        if not (last["kind"] == "full" and last["current"]):
+            fail("the last frame is not the refined frame of the current camera: %s" % json.dumps(last))
+        w1, h1, px1 = pixels(driver)
+        if (w1, h1) != (w0, h0):
+            fail("the refined frame is %dx%d, the first %dx%d" % (w1, h1, w0, h0))
+        change = mean_abs(px0, px1)
+        note("after the drag: %d frames (%d quick), the image changed by %.2f (mean |difference| of 0..255)" % (
+            st["frames"], st["previews"], change))
+        if change < 0.5:
+            fail("the shown image hardly changed after orbiting (mean |difference| %.3f)" % change)
+        driver.save_screenshot(os.path.join(a.out, "view_browser.png"))
+
+        # the frame equals clnerf render of the same camera
+        info = json.loads(driver.execute_script("return JSON.stringify(window.clnerfView.info)"))
+        ref = render_reference(a.bin, a.run, last["camera"], info.get("format") or "klevr", a.out)
+        p = psnr(px1, ref)
+        note("the shown frame against clnerf render --poses of its camera: PSNR %s dB" % (
+            "inf" if p == float("inf") else "%.2f" % p))
+        if p < 40:
+            fail("the viewer's frame differs from clnerf render of the same camera: PSNR %.2f dB < 40" % p)
+
+        if not a.quick:
+            # depth and opacity modes
+            for mode in ("depth", "opacity"):
+                n = driver.execute_script("return window.clnerfView.frames")
+                driver.execute_script("var s = document.getElementById('mode'); s.value = '%s';"
+                                      "s.dispatchEvent(new Event('change'));" % mode)
+                wait_for(driver, "window.clnerfView.idle() && window.clnerfView.frames > %d && "
+                                 "window.clnerfView.last.mode == '%s'" % (n, mode), 90, mode + " frames")
+                _, _, pm = pixels(driver)
+                if mean_abs(pm, px1) < 0.5:
+                    fail("the %s frame looks like the RGB frame" % mode)
+                if mode == "depth" and driver.find_element("id", "depthbar").get_attribute("hidden"):
+                    fail("the depth range bar is hidden in depth mode")
+                driver.save_screenshot(os.path.join(a.out, "view_browser_%s.png" % mode))
+                note("%s mode: frame shown" % mode)
+            driver.execute_script("var s = document.getElementById('mode'); s.value = 'rgb';"
+                                  "s.dispatchEvent(new Event('change'));")
+            wait_for(driver, "window.clnerfView.idle() && window.clnerfView.last.mode == 'rgb'", 90, "rgb again")
+
+            # a click on a camera frustum jumps to it and shows its ground truth (zoomed out to see them)
+            driver.execute_script("window.clnerfView.zoom(2.5)")
+            wait_for(driver, "window.clnerfView.idle()", 90, "the zoomed-out frame")
+            target = driver.execute_script(
+                "var v = window.clnerfView; return v.cameraOnScreen ? v.cameraOnScreen() : null")
+            if not target:
+                fail("no camera frustum is on screen to click")
+            from selenium.webdriver.common.action_chains import ActionChains
+            r = overlay.rect
+            ActionChains(driver).move_to_element_with_offset(
+                overlay, int(target["x"] - r["width"] / 2), int(target["y"] - r["height"] / 2)).click().perform()
+            wait_for(driver, "window.clnerfView.selected == %d && window.clnerfView.gtShown == %d" % (
+                target["i"], target["i"]), 60, "camera %d's ground truth" % target["i"])
+            wait_for(driver, "window.clnerfView.idle()", 90, "the frame of the clicked camera")
+            driver.save_screenshot(os.path.join(a.out, "view_browser_camera.png"))
+            note("clicked camera %d (%s): jumped to it, its ground truth shown" % (target["i"], target["name"]))
+
+            # keyframes -> a camera path in RUN/paths/
+            driver.find_element("id", "addkey").click()
+            drag(driver, overlay, -80, 0)
+            wait_for(driver, "window.clnerfView.idle()", 90, "frames after the second drag")
+            driver.find_element("id", "addkey").click()
+            driver.execute_script("document.getElementById('pathname').value = 'browser_test'")
+            driver.find_element("id", "savepath").click()
+            pf = os.path.join(a.run, "paths", "browser_test.json")
+            t0 = time.time()
+            while not os.path.exists(pf) and time.time() - t0 < 30:
+                time.sleep(0.1)
+            if not os.path.exists(pf):
+                fail("the camera path was not saved to %s (page says: %s)" % (
+                    pf, driver.find_element("id", "pathmsg").text))
+            path = json.load(open(pf))
+            if path.get("format") != "clnerf-camera-path" or path.get("version") != 1 or path.get("keyframes") is not True \
+                    or len(path.get("frames", [])) != 2 or len(path["frames"][0]["c2w"]) != 4:
+                fail("the saved camera path is not as agreed: %s" % json.dumps(path)[:400])
+            note("2 keyframes saved as %s" % pf)
+
+        if a.measure:
+            first, refine = [], []
+            for k in range(a.measure):
+                driver.execute_script("window.clnerfView.firstFrameMs = []; window.clnerfView.refineMs = [];")
+                drag(driver, overlay, 60 if k % 2 == 0 else -60, 10 if k % 3 == 0 else -10, steps=3)
+                wait_for(driver, "window.clnerfView.idle() && window.clnerfView.refineMs.length > 0", 120,
+                         "the refined frame of move %d" % k)
+                v = driver.execute_script("return window.clnerfView")
+                first += v["firstFrameMs"][:1]
+                refine += v["refineMs"][:1]
+            v = driver.execute_script("return window.clnerfView")
+            med = lambda x: sorted(x)[len(x) // 2] if x else None
+            res = {"moves": a.measure, "first_frame_ms": first, "refine_ms": refine,
+                   "first_frame_ms_median": med(first), "refine_ms_median": med(refine),
+                   "preview_render_ms_median": med(v["previewRenderMs"]),
+                   "full_render_ms_median": med(v["fullRenderMs"]),
+                   "preview_sizes": sorted(set(v["previewSizes"])), "full_size": [v["last"]["w"], v["last"]["h"]]}
+            note("MEASURE " + json.dumps(res))
+        note("PASS")
+    finally:
+        if driver:
+            try:
+                driver.quit()
+            except Exception:
+                pass
+        view.send_signal(signal.SIGTERM)
+        try:
+            rest, _ = view.communicate(timeout=30)
+            vlog.write(rest or "")
+        except subprocess.TimeoutExpired:
+            view.kill()
+            fail("clnerf view did not stop on SIGTERM within 30 s")
+        vlog.close()
+        if view.returncode != 0:
+            fail("clnerf view exited with %d on SIGTERM" % view.returncode)
+
+
+if __name__ == "__main__":
+    main()
