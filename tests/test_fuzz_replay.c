@@ -19,6 +19,7 @@
 #include "fuzz/fuzz_scene_blender.c"
 #include "fuzz/fuzz_scene_klevr.c"
 #include "fuzz/fuzz_scene_transforms.c"
+#include "fuzz/fuzz_view_request.c"
 
 typedef int (*FuzzFn)(const uint8_t *d, size_t n);
 
@@ -80,6 +81,7 @@ REPLAY_TEST(fuzz_config)
 REPLAY_TEST(fuzz_safetensors)
 REPLAY_TEST(fuzz_checkpoint)
 REPLAY_TEST(fuzz_image)
+REPLAY_TEST(fuzz_view_request)
 
 int main(void) {
     const struct CMUnitTest tests[] = {
@@ -90,6 +92,7 @@ int main(void) {
         cmocka_unit_test(test_fuzz_safetensors),
         cmocka_unit_test(test_fuzz_checkpoint),
         cmocka_unit_test(test_fuzz_image),
+        cmocka_unit_test(test_fuzz_view_request),
     };
     return cmocka_run_group_tests_name("fuzz_replay", tests, NULL, NULL);
 }

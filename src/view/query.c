@@ -173,10 +173,11 @@ int vw_check_camera(const VwCamera *c, const char *what, char *err, size_t errsz
         if (fabs(m[r * 4 + 3]) >= 1e6) return fail(400, err, errsz, "%s: c2w's position is beyond 1e6", what);
     if (c->w < 1 || c->h < 1 || c->w > VW_SIDE_MAX || c->h > VW_SIDE_MAX)
         return fail(400, err, errsz, "%s: size %dx%d is outside 1..%d per side", what, c->w, c->h, VW_SIDE_MAX);
-    if (!(c->fx > 0 && c->fx < 1e7) || !(c->fy > 0 && c->fy < 1e7))
-        return fail(400, err, errsz, "%s: focal lengths must be in (0, 1e7) pixels", what);
-    if (!(fabs(c->cx) < 1e7) || !(fabs(c->cy) < 1e7))
-        return fail(400, err, errsz, "%s: the principal point must be finite and within 1e7 pixels", what);
+    const double f[2] = {c->fx, c->fy}, p[2] = {c->cx, c->cy};
+    for (int k = 0; k < 2; k++) {
+        if (!(f[k] > 0 && f[k] < 1e7)) return fail(400, err, errsz, "%s: fl_%c = %g must be in (0, 1e7) pixels", what, "xy"[k], f[k]);
+        if (!(fabs(p[k]) < 1e7)) return fail(400, err, errsz, "%s: c%c = %g must be within 1e7 pixels", what, "xy"[k], p[k]);
+    }
     return 0;
 }
 

@@ -70,4 +70,17 @@ if command -v oiiotool >/dev/null; then
   { printf '\x00'; cat $tmp/rgba16.png; } >$C/fuzz_image/seed_png16
 fi
 rm -rf "$tmp"
+
+# --- the viewer's requests (fuzz_view_request: a request target, then a body) -------------
+V=$C/fuzz_view_request
+mkdir -p $V
+VM='1,0,0,0,0,0.6,-0.8,-3.2,0,0.8,0.6,2.4,0,0,0,1'
+VP='{"format": "clnerf-camera-path", "version": 1, "keyframes": true, "frames": [{"c2w": [[1,0,0,0],[0,0.6,-0.8,-3.2],[0,0.8,0.6,2.4],[0,0,0,1]], "w": 64, "h": 48, "fl_x": 50, "fl_y": 50, "cx": 32, "cy": 24}, {"c2w": [[1,0,0,0.5],[0,1,0,0],[0,0,1,4],[0,0,0,1]], "w": 64, "h": 48, "fl_x": 50, "fl_y": 50, "cx": 32, "cy": 24}]}'
+printf '/api/frame?c2w=%s&w=400&h=400&fl_x=555.5&fl_y=555.5&cx=200&cy=200&mode=depth&scale=0&client=abc123&seq=7\n' "$VM" >$V/seed_frame
+printf '/api/frame?c2w=%s&w=64&h=48&fl_x=5e1&fl_y=50&cx=32&cy=24&mode=rgb&scale=4&client=k&seq=0&token=00ff\n%s\n' "$VM" "$VP" >$V/seed_frame_path
+printf '/api/path?name=my_path-1\n{"format": "clnerf-camera-path", "version": 1, "keyframes": false, "frames": [{"c2w": [[1,0,0,0],[0,1,0,0],[0,0,1,4]], "w": 8, "h": 8, "fl_x": 8, "fl_y": 8, "cx": 4, "cy": 4}]}' >$V/seed_path
+printf '/%%2e%%2e/%%2e%%2e/etc/passwd?a=%%zz&b=+x+&&c=%%41\n' >$V/seed_traversal
+printf '/api/frame?c2w=1,0,0,0,0,1,0,0,0,0,1,4&w=4097&h=1&fl_x=-1&fl_y=nan&cx=inf&cy=1e400&mode=x&mode=y\n{"frames": [1, 2]}' >$V/seed_bad
+printf '/api/gt?cam=3&token=abcdef0123456789abcdef0123456789\n' >$V/seed_gt
+printf '/?token=%%00\n[' >$V/seed_nul
 echo "seeds written under $C"
