@@ -358,7 +358,7 @@ static void test_path_file_bad(void **state) {
         {"\"format\": \"clnerf-camera-path\", \"version\": 1, \"keyframes\": false", "G, S", "frames[1].c2w"},
         {"\"format\": \"clnerf-camera-path\", \"version\": 1, \"keyframes\": false", "G, W0", "frames[1].w"},
         {"\"format\": \"clnerf-camera-path\", \"version\": 1, \"keyframes\": false", "G, NF", "frames[1].fl_x"},
-        {"\"format\": \"clnerf-camera-path\", \"version\": 1, \"keyframes\": true", "G, BIG", "frames[1].w/h"},
+        {"\"format\": \"clnerf-camera-path\", \"version\": 1, \"keyframes\": true", "G, NEG", "frames[1].fl_x"},
     };
     char path[1200], text[4096], fr[2048];
     snprintf(path, sizeof path, "%s/bad_path.json", th_tmpdir());
@@ -372,9 +372,9 @@ static void test_path_file_bad(void **state) {
             else if (!strncmp(t, "NF", 2)) {
                 snprintf(fr + at, sizeof fr - at, "{\"c2w\": [[1,0,0,0],[0,1,0,0],[0,0,1,3],[0,0,0,1]], \"w\": 8, \"h\": 6, \"fl_y\": 9, \"cx\": 4, \"cy\": 3}");
                 t++;
-            } else if (!strncmp(t, "BIG", 3)) {
+            } else if (!strncmp(t, "NEG", 3)) {
                 snprintf(fr + at, sizeof fr - at, "%s", good);
-                memcpy(strstr(fr + at, "\"w\": 8"), "\"w\": 9", 6);
+                memcpy(strstr(fr + at, "\"fl_x\": 9"), "\"fl_x\":-9", 9);
                 t += 2;
             } else if (*t == ',' || *t == ' ') { fr[at] = *t; fr[at + 1] = 0; }
         }
@@ -385,6 +385,17 @@ static void test_path_file_bad(void **state) {
             fail_msg("case %zu: rc %d, message '%s' (wanted '%s')", c, rc, cn_errmsg(), cases[c].want);
         cn_errclear();
     }
+    /* a frame of another size is scaled to frames[0]'s */
+    char big[600];
+    snprintf(big, sizeof big, "%s", good);
+    memcpy(strstr(big, "\"w\": 8, \"h\": 6"), "\"w\":16, \"h\":12", 14);
+    snprintf(text, sizeof text, "{\"format\": \"clnerf-camera-path\", \"version\": 1, \"keyframes\": false, \"frames\": [%s, %s]}", good, big);
+    write_file(path, text);
+    assert_int_equal(render_path_file(&s, path, 10, &ps), 0);
+    assert_int_equal(ps.cams[1].w, 8);
+    assert_int_equal(ps.cams[1].h, 6);
+    assert_true(fabsf(ps.cams[1].fx - 4.5f) < 1e-6f && fabsf(ps.cams[1].cy - 1.5f) < 1e-6f);
+    free(ps.cams);
     write_file(path, "{\"format\": \"clnerf-camera-path\", ");
     assert_int_equal(render_path_file(&s, path, 10, &ps), CN_EINPUT);
     assert_non_null(strstr(cn_errmsg(), "bad_path.json"));

@@ -640,10 +640,22 @@ int render_path_file(const Scene *s, const char *file, int n, Scene *out) {
         keys = cn_calloc((size_t)nk, sizeof *keys);
         for (int i = 0; i < nk && !rc; i++) {
             rc = key_read(json_array_get(frames, (size_t)i), i, file, &keys[i]);
-            if (!rc && (keys[i].w != keys[0].w || keys[i].h != keys[0].h))
-                rc = cn_err(CN_EINPUT, "%s: frames[%d].w/h: %dx%d differs from frames[0]'s %dx%d (a path renders at one size)",
-                            file, i, keys[i].w, keys[i].h, keys[0].w, keys[0].h);
         }
+        /* one size for the whole path (a video): frames of another size (a browser window
+         * resized between keyframes) are scaled to frames[0]'s, intrinsics per axis */
+        int resized = 0;
+        for (int i = 1; i < nk && !rc; i++) {
+            PathKey *k = &keys[i];
+            if (k->w == keys[0].w && k->h == keys[0].h) continue;
+            double sx = (double)keys[0].w / k->w, sy = (double)keys[0].h / k->h;
+            k->fx *= sx; k->cx *= sx; k->fy *= sy; k->cy *= sy;
+            k->w = keys[0].w;
+            k->h = keys[0].h;
+            resized++;
+        }
+        if (resized)
+            fprintf(stderr, "clnerf: note: %s: %d frames are not frames[0]'s size %dx%d: rendered at that size (intrinsics scaled)\n",
+                    file, resized, keys[0].w, keys[0].h);
     }
     int interp = !rc && json_is_true(kf);
     json_decref(j);

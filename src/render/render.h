@@ -65,7 +65,8 @@ void render_path_orbit_frame(const Scene *s, PathOrbit *po);
  * "cy"}, ...]} as the scene of its views in s's world (its normalisation applied, as a
  * loader does). keyframes true: n frames interpolated through them (positions uniform
  * Catmull-Rom with reflected ends, rotations slerp, intrinsics linear); false: the
- * frames as given. Every frame at one size. CN_EINPUT naming the file and field. */
+ * frames as given. Every frame renders at frames[0]'s size (others' intrinsics scaled per
+ * axis, with a note). CN_EINPUT naming the file and field. */
 int render_path_file(const Scene *s, const char *file, int n, Scene *out);
 /* Writes the cameras of a path scene as such a file (keyframes false, c2w_orig), atomically. */
 int render_path_write(const Scene *ps, const char *path);
