@@ -142,25 +142,22 @@ def drag(driver, el, dx, dy, steps=6):
     a.release().perform()
 
 
-def render_reference(binary, run, cam, fmt, workdir):
-    """`clnerf render --poses` of the camera the page reports; returns its RGB bytes."""
-    c = cam
-    c2w = c["c2w"]
-    poses = {"format": fmt, "cameras": [{"name": "view_cam.png", "split": "test", "frame": 0,
-                                         "width": c["w"], "height": c["h"], "fx": c["fl_x"], "fy": c["fl_y"],
-                                         "cx": c["cx"], "cy": c["cy"], "c2w": c2w}]}
-    pf = os.path.join(workdir, "view_cam.json")
+def render_reference(binary, run, cam, workdir):
+    """`clnerf render --path` of a one-frame camera path (the agreed clnerf-camera-path
+    format, "keyframes": false) holding the camera the page reports; its RGB bytes."""
+    path = {"format": "clnerf-camera-path", "version": 1, "keyframes": False, "frames": [cam]}
+    pf = os.path.join(workdir, "view_cam_path.json")
     with open(pf, "w") as f:
-        json.dump(poses, f)
+        json.dump(path, f)
     out = os.path.join(workdir, "render_ref")
     shutil.rmtree(out, ignore_errors=True)
-    r = subprocess.run([binary, "render", "--run", run, "--poses", pf, "--split", "test", "--out", out],
+    r = subprocess.run([binary, "render", "--run", run, "--path", pf, "--out", out],
                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     if r.returncode != 0:
-        fail("clnerf render --poses failed (%d):\n%s" % (r.returncode, r.stdout))
-    w, h, rgb = read_png(os.path.join(out, "view_cam.png"))
-    if (w, h) != (c["w"], c["h"]):
-        fail("render is %dx%d, the page's frame %dx%d" % (w, h, c["w"], c["h"]))
+        fail("clnerf render --path failed (%d):\n%s" % (r.returncode, r.stdout))
+    w, h, rgb = read_png(os.path.join(out, "path_0000.png"))
+    if (w, h) != (cam["w"], cam["h"]):
+        fail("render is %dx%d, the page's frame %dx%d" % (w, h, cam["w"], cam["h"]))
     return rgb
 
 
@@ -228,10 +225,9 @@ def main():
         driver.save_screenshot(os.path.join(a.out, "view_browser.png"))
 
         # the frame equals clnerf render of the same camera
-        info = json.loads(driver.execute_script("return JSON.stringify(window.clnerfView.info)"))
-        ref = render_reference(a.bin, a.run, last["camera"], info.get("format") or "klevr", a.out)
+        ref = render_reference(a.bin, a.run, last["camera"], a.out)
         p = psnr(px1, ref)
-        note("the shown frame against clnerf render --poses of its camera: PSNR %s dB" % (
+        note("the shown frame against clnerf render --path of its camera: PSNR %s dB" % (
             "inf" if p == float("inf") else "%.2f" % p))
         if p < 40:
             fail("the viewer's frame differs from clnerf render of the same camera: PSNR %.2f dB < 40" % p)
@@ -291,6 +287,15 @@ def main():
                     or len(path.get("frames", [])) != 2 or len(path["frames"][0]["c2w"]) != 4:
                 fail("the saved camera path is not as agreed: %s" % json.dumps(path)[:400])
             note("2 keyframes saved as %s" % pf)
+            out = os.path.join(a.out, "render_keyframes")
+            shutil.rmtree(out, ignore_errors=True)
+            r = subprocess.run([a.bin, "render", "--run", a.run, "--path", pf, "--frames", "4", "--out", out],
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            frames = sorted(f for f in os.listdir(out) if re.match(r"path_\d{4}\.png$", f)) if r.returncode == 0 else []
+            if r.returncode != 0 or len(frames) != 4:
+                fail("clnerf render --path of the saved keyframes: exit %d, %d frames:\n%s" % (
+                    r.returncode, len(frames), r.stdout[-2000:]))
+            note("clnerf render --path of the saved keyframes: 4 frames")
 
         if a.measure:
             first, refine = [], []

@@ -34,6 +34,7 @@ void vw_live_hook(void *arg, const TrainHookInfo *hi) {
     VwLive *lv = arg;
     double now = cn_now();
     if (hi->final) {
+        vw_server_end_work(lv->srv, "training has ended: view the run with clnerf view --run RUN");
         if (lv->ready) vw_engine_free(&lv->e);
         lv->ready = 0;
         return;

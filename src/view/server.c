@@ -68,7 +68,8 @@ struct VwServer {
     char token[33];       /* "" when none is needed */
     pthread_mutex_t mu;
     pthread_cond_t work_cv, done_cv;
-    int stopping;
+    int stopping;         /* no more work is taken: requests get 503 with stop_msg */
+    char stop_msg[160];
     Job *q[VW_QUEUE_MAX];
     int nq;
     Job *cur;             /* the job the owner works on */
@@ -122,8 +123,8 @@ static int job_run(VwServer *s, Job *j, char *msg, size_t msgsz) {
     pthread_mutex_lock(&s->mu);
     s->last_page = mono_now();
     if (s->stopping || !s->info) {
+        snprintf(msg, msgsz, "%s", s->stopping ? s->stop_msg : "the viewer is starting (no model yet)");
         pthread_mutex_unlock(&s->mu);
-        snprintf(msg, msgsz, s->stopping ? "the viewer is stopping" : "the viewer is starting (no model yet)");
         return 503;
     }
     if (j->kind == JOB_FRAME) { /* a page's newer camera drops its older requests */
@@ -169,8 +170,9 @@ static int job_run(VwServer *s, Job *j, char *msg, size_t msgsz) {
     if (j->state == JS_RUNNING) j->cancel = 1;
     if (j->state == JS_DONE) rc = 0;
     else if (j->state == JS_FAILED) { rc = j->status; snprintf(msg, msgsz, "%s", j->msg); }
+    else if (s->stopping) { rc = 503; snprintf(msg, msgsz, "%s", s->stop_msg); }
     else if (j->state == JS_DROPPED) { rc = 409; snprintf(msg, msgsz, "superseded by a newer request of this page"); }
-    else { rc = 503; snprintf(msg, msgsz, s->stopping ? "the viewer is stopping" : "timed out waiting for the renderer"); }
+    else { rc = 503; snprintf(msg, msgsz, "timed out waiting for the renderer"); }
     pthread_mutex_unlock(&s->mu);
     return rc;
 }
@@ -1011,9 +1013,9 @@ int vw_server_start(VwServer **out, const VwServerOpts *o) {
     return 0;
 }
 
-void vw_server_stop(VwServer *s) {
-    if (!s) return;
-    pthread_mutex_lock(&s->mu);
+/* With s->mu held: no more work; queued jobs and the one in progress are dropped. */
+static void end_work_locked(VwServer *s, const char *why) {
+    if (!s->stopping) snprintf(s->stop_msg, sizeof s->stop_msg, "%s", why);
     s->stopping = 1;
     while (s->nq > 0) {
         Job *j = s->q[--s->nq];
@@ -1026,6 +1028,18 @@ void vw_server_stop(VwServer *s) {
     }
     pthread_cond_broadcast(&s->done_cv);
     pthread_cond_broadcast(&s->work_cv);
+}
+
+void vw_server_end_work(VwServer *s, const char *why) {
+    pthread_mutex_lock(&s->mu);
+    end_work_locked(s, why);
+    pthread_mutex_unlock(&s->mu);
+}
+
+void vw_server_stop(VwServer *s) {
+    if (!s) return;
+    pthread_mutex_lock(&s->mu);
+    end_work_locked(s, "the viewer is stopping");
     pthread_mutex_unlock(&s->mu);
     MHD_stop_daemon(s->d);
     free(s->info);

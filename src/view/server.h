@@ -69,6 +69,10 @@ int vw_server_wait(VwServer *s, double timeout_s);
  * page asked for another since) are dropped at the next slice. */
 double vw_server_service(VwServer *s, VwEngine *e, double budget_s, int max_slice);
 
+/* No more work (the model is going away): queued and new requests get 503 saying why;
+ * the page and /api/stats are still served until vw_server_stop. */
+void vw_server_end_work(VwServer *s, const char *why);
+
 /* What the owner thread did: frames rendered, seconds spent in vw_server_service. */
 void vw_server_counts(VwServer *s, long *frames, long *dropped, double *seconds);
 
