@@ -3,10 +3,11 @@
  *
  * Per sample q: raw[q] = log-density (sigma = exp(raw), gradient through
  * exp(clamp(raw, -15, 15)) as trunc_exp), rgb rows 0..2 of a 3 x ld array
- * (sigmoid already applied), constant step dt:
- *   alpha = 1 - exp(-sigma dt), w = T alpha, T *= 1 - alpha,
+ * (sigmoid already applied), step length dt_q = max(dt, cone * s_q) (s_q the sample's
+ * distance; cone = 0: the constant dt; kernels/occgrid.cl's exponential stepping):
+ *   alpha = 1 - exp(-sigma dt_q), w = T alpha, T *= 1 - alpha,
  *   C = sum w c + T_end bg, depth = sum w s/|d|, acc = sum w, disp = 1/max(1e-10, depth/acc).
- * Backward (instant-ngp): dC/dsigma_q = dt (T_{q+1} c_q - (C - sum_{i<=q} w_i c_i)). */
+ * Backward (instant-ngp): dC/dsigma_q = dt_q (T_{q+1} c_q - (C - sum_{i<=q} w_i c_i)). */
 
 // ---------------------------------------------------------------------------
 // training: per ray the squared error over 3 channels (ray_err), and given
@@ -14,7 +15,8 @@
 // gradients dlogit (3 x ld, dL/d rgb logit) and dsig (dL/d raw).
 __kernel void composite_train(const uint R, __global const uint *restrict offs, const uint ld,
                               __global const float *restrict raw, __global const float *restrict rgb,
-                              const float dt, __global const float *restrict target, const float4 bg,
+                              __global const float *restrict samp_s, const float dt, const float cone,
+                              __global const float *restrict target, const float4 bg,
                               const float scale, __global float *restrict dlogit, __global float *restrict dsig,
                               __global float *restrict ray_err) {
     /* scalar code: Oclgrind's uninitialised-value plugin crashes on float3 here */
@@ -24,7 +26,8 @@ __kernel void composite_train(const uint R, __global const uint *restrict offs, 
     float T = 1.0f, C0 = 0.0f, C1 = 0.0f, C2 = 0.0f;
     for (uint q = q0; q < q1; q++) {
         float sigma = exp(fmin(raw[q], 80.0f));
-        float a = 1.0f - exp(-sigma * dt), w = T * a;
+        float dq = fmax(dt, cone * samp_s[q]);
+        float a = 1.0f - exp(-sigma * dq), w = T * a;
         C0 += w * rgb[q];
         C1 += w * rgb[ld + q];
         C2 += w * rgb[2 * ld + q];
@@ -39,14 +42,15 @@ __kernel void composite_train(const uint R, __global const uint *restrict offs, 
     for (uint q = q0; q < q1; q++) {
         float rq = raw[q];
         float sigma = exp(fmin(rq, 80.0f));
-        float a = 1.0f - exp(-sigma * dt), w = T * a, Tn = T * (1.0f - a);
+        float dq = fmax(dt, cone * samp_s[q]);
+        float a = 1.0f - exp(-sigma * dq), w = T * a, Tn = T * (1.0f - a);
         float c0 = rgb[q], c1 = rgb[ld + q], c2 = rgb[2 * ld + q];
         P0 += w * c0; P1 += w * c1; P2 += w * c2;
         dlogit[q] = w * g0 * c0 * (1.0f - c0);
         dlogit[ld + q] = w * g1 * c1 * (1.0f - c1);
         dlogit[2 * ld + q] = w * g2 * c2 * (1.0f - c2);
         float ds = g0 * (Tn * c0 - (C0 - P0)) + g1 * (Tn * c1 - (C1 - P1)) + g2 * (Tn * c2 - (C2 - P2));
-        dsig[q] = dt * ds * exp(clamp(rq, -15.0f, 15.0f));
+        dsig[q] = dq * ds * exp(clamp(rq, -15.0f, 15.0f));
         T = Tn;
     }
 }
@@ -55,7 +59,7 @@ __kernel void composite_train(const uint R, __global const uint *restrict offs, 
 __kernel void composite_render(const uint R, const uint ray_base, __global const uint *restrict offs,
                                const uint ld, __global const float *restrict raw,
                                __global const float *restrict rgb, __global const float *restrict samp_s,
-                               const float dt, __global const float *restrict d, const float4 bg,
+                               const float dt, const float cone, __global const float *restrict d, const float4 bg,
                                __global float *restrict out_rgb, __global float *restrict out_depth,
                                __global float *restrict out_acc, __global float *restrict out_disp) {
     uint r = get_global_id(0);
@@ -65,7 +69,8 @@ __kernel void composite_render(const uint R, const uint ray_base, __global const
     float T = 1.0f, D = 0.0f, A = 0.0f, C0 = 0.0f, C1 = 0.0f, C2 = 0.0f;
     for (uint q = offs[r]; q < offs[r + 1]; q++) {
         float sigma = exp(fmin(raw[q], 80.0f));
-        float a = 1.0f - exp(-sigma * dt), w = T * a;
+        float dq = fmax(dt, cone * samp_s[q]);
+        float a = 1.0f - exp(-sigma * dq), w = T * a;
         C0 += w * rgb[q];
         C1 += w * rgb[ld + q];
         C2 += w * rgb[2 * ld + q];
@@ -109,8 +114,8 @@ __kernel void ngp_adam(const uint n, const uint nsparse, __global float *restric
  * flag[i] = 1 for rays still marching. */
 __kernel void composite_round(const uint n, __global const uint *restrict alive, __global const uint *restrict offs,
                               const uint ld, __global const float *restrict raw, __global const float *restrict rgb,
-                              __global const float *restrict samp_s, const float dt, __global const float *restrict d,
-                              const float thresh, const uint cap, __global const uint *restrict kpos,
+                              __global const float *restrict samp_s, const float dt, const float cone,
+                              __global const float *restrict d, const float thresh, const uint cap, __global const uint *restrict kpos,
                               __global float *restrict T, __global uint *restrict live,
                               __global float *restrict acc_rgb, __global float *restrict acc_d,
                               __global float *restrict acc_a, __global uint *restrict flag) {
@@ -124,7 +129,8 @@ __kernel void composite_round(const uint n, __global const uint *restrict alive,
     for (uint q = offs[i]; q < offs[i + 1]; q++) {
         if (t < thresh || nl >= cap) { done = 1; break; }
         float sigma = exp(fmin(raw[q], 80.0f));
-        float a = 1.0f - exp(-sigma * dt);
+        float dq = fmax(dt, cone * samp_s[q]);
+        float a = 1.0f - exp(-sigma * dq);
         float w = t * a;
         C0 += w * rgb[q];
         C1 += w * rgb[ld + q];

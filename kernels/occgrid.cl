@@ -13,7 +13,18 @@
  * [s0, s1] = [near|d|, far|d|] clipped to the box along dn = d/|d|; step k sits at
  * s = s0 + (k + j)*dt, j the ray's jitter (U[0,1) when training, 0.5 otherwise).
  * Occupied steps become samples; an empty cell is left in one jump. Samples
- * (sorted by ray, then k) carry their ray, k, s and the point in the unit cube. */
+ * (sorted by ray, then k) carry their ray, k, s and the point in the unit cube.
+ *
+ * Unbounded scenes (contract = 1, nerfacto's scene contraction with the L-inf norm):
+ * the box is the inner region; y = 2u - 1 in [-1, 1]^3 inside it, and outside
+ * y -> (2 - 1/|y|) y/|y| (|y| = max |y_a|), so all of space maps into [-2, 2]^3 and
+ * the unit cube of the grids is x = (y + 2)/4 (the box is its middle half). The
+ * range is [near|d|, max(far|d|, far_min)], not clipped to the box. Exponential stepping (cone = ln(1 + c)
+ * > 0, c instant-ngp's cone_angle): a step is max(dt, cone*s) long, i.e. uniform up
+ * to s_b = max(s0, dt/cone), then geometric: s(u) = s_b exp((u - k_b) cone) for
+ * u = k + j > k_b = (s_b - s0)/dt. The compositing kernels take the same step length
+ * max(dt, cone*s) per sample (cone = 0: the constant dt). In the inner region an
+ * empty cell is left in one jump, outside it one step at a time. */
 #pragma OPENCL FP_CONTRACT OFF
 
 #ifndef SCAN_B
@@ -74,12 +85,14 @@ __kernel void compact_u32(const uint n, __global const uint *restrict flag, __gl
 // ---------------------------------------------------------------------------
 // marching
 typedef struct MarchRay {
-    float3 u0, du;   /* unit-cube point at s = 0 and its change per unit s */
+    float3 u0, du;   /* box-unit point at s = 0 and its change per unit s */
     float s0, s1, j; /* distance range and jitter */
+    float sb, kb;    /* exponential stepping: where it starts (distance, step) */
 } MarchRay;
 
 inline MarchRay march_ray(uint r, __global const float *o, __global const float *d, __global const float *near,
-                          __global const float *far, float4 bmin, float4 bmax, uint seed, uint stream, uint jitter) {
+                          __global const float *far, float4 bmin, float4 bmax, uint seed, uint stream, uint jitter,
+                          uint contract, float dt, float cone, float far_min) {
     MarchRay m;
     float3 ro = (float3)(o[3 * r], o[3 * r + 1], o[3 * r + 2]);
     float3 rd = (float3)(d[3 * r], d[3 * r + 1], d[3 * r + 2]);
@@ -90,12 +103,31 @@ inline MarchRay march_ray(uint r, __global const float *o, __global const float 
     float3 ta = (lo - ro) / dn, tb = (hi - ro) / dn; /* +-inf on a zero component */
     float3 tmin = fmin(ta, tb), tmax = fmax(ta, tb);
     float s_in = fmax(fmax(tmin.x, tmin.y), tmin.z), s_out = fmin(fmin(tmax.x, tmax.y), tmax.z);
-    m.s0 = fmax(near[r] * len, s_in);
-    m.s1 = fmin(far[r] * len, s_out);
+    m.s0 = contract ? near[r] * len : fmax(near[r] * len, s_in);
+    m.s1 = contract ? fmax(far[r] * len, far_min) : fmin(far[r] * len, s_out);
     m.u0 = (ro - lo) * inv;
     m.du = dn * inv;
     m.j = jitter ? cn_rng_uniform(seed, stream, r) : 0.5f;
+    m.sb = cone > 0.0f ? fmax(m.s0, dt / cone) : INFINITY;
+    m.kb = cone > 0.0f ? (m.sb - m.s0) / dt : INFINITY;
     return m;
+}
+
+/* The distance of step position u = k + j, and the step position of a distance. */
+inline float march_s(const MarchRay *m, float u, float dt, float cone) {
+    return u <= m->kb ? m->s0 + u * dt : m->sb * exp((u - m->kb) * cone);
+}
+inline float march_u(const MarchRay *m, float s, float dt, float cone) {
+    return s <= m->sb ? (s - m->s0) / dt : m->kb + log(s / m->sb) / cone;
+}
+
+/* The grids' unit-cube point of box-unit point u (contract: scene contraction). */
+inline float3 march_x(float3 u, uint contract) {
+    if (!contract) return u;
+    float3 y = 2.0f * u - 1.0f;
+    float n = fmax(fmax(fabs(y.x), fabs(y.y)), fabs(y.z));
+    if (n > 1.0f) y *= (2.0f - 1.0f / n) / n;
+    return (y + 2.0f) * 0.25f;
 }
 
 inline uint cell_of(float3 u, uint G) {
@@ -105,15 +137,21 @@ inline uint cell_of(float3 u, uint G) {
     return cx + cy * G + cz * G * G;
 }
 
-/* The first step index after k whose point lies outside the cell containing u. */
-inline uint march_skip(const MarchRay *m, float3 u, float s, uint k, uint G, float dt) {
+/* The first step index after k whose point lies outside the cell containing x (the
+ * grids' point of box-unit point u at distance s). Contracted: cells of the inner
+ * region (x in [1/4, 3/4), where u = 2x - 1/2) are left in one jump, others by one step. */
+inline uint march_skip(const MarchRay *m, float3 u, float3 x, float s, uint k, uint G, float dt, float cone,
+                       uint contract) {
+    if (contract && !(x.x >= 0.25f && x.x < 0.75f && x.y >= 0.25f && x.y < 0.75f && x.z >= 0.25f && x.z < 0.75f))
+        return k + 1;
     float g = (float)G;
-    float3 c = floor(clamp(u, 0.0f, 1.0f) * g);
+    float3 c = floor(clamp(x, 0.0f, 1.0f) * g);
     float3 nb = (float3)(m->du.x > 0.0f ? c.x + 1.0f : c.x, m->du.y > 0.0f ? c.y + 1.0f : c.y,
                          m->du.z > 0.0f ? c.z + 1.0f : c.z) / g;
+    if (contract) nb = 2.0f * nb - 0.5f;
     float3 t = (nb - u) / m->du; /* distance to each face ahead (inf where du = 0) */
     float se = s + fmin(fmin(t.x, t.y), t.z);
-    float kf = ceil((se - m->s0) / dt - m->j);
+    float kf = ceil(march_u(m, se, dt, cone) - m->j);
     uint kn = kf < 4.0e9f ? (uint)fmax(kf, 0.0f) : K_END;
     return max(k + 1, kn);
 }
@@ -130,6 +168,7 @@ __kernel void march(const uint n, __global const uint *restrict alive, const uin
                     __global const float *restrict o, __global const float *restrict d,
                     __global const float *restrict near, __global const float *restrict far, const float4 bmin,
                     const float4 bmax, const uint G, __global const uint *restrict bits, const float dt,
+                    const float cone, const uint contract, const float far_min,
                     const uint seed, const uint stream, const uint jitter, __global uint *restrict kpos,
                     const uint use_kpos, __global const uint *restrict kstop, const uint use_kstop,
                     const uint maxemit, const uint write, const uint slot_base, __global uint *restrict cnt,
@@ -138,29 +177,29 @@ __kernel void march(const uint n, __global const uint *restrict alive, const uin
     uint i = get_global_id(0);
     if (i >= n) return;
     uint r = use_alive ? alive[i] : ray_base + i;
-    MarchRay m = march_ray(r, o, d, near, far, bmin, bmax, seed, stream, jitter);
+    MarchRay m = march_ray(r, o, d, near, far, bmin, bmax, seed, stream, jitter, contract, dt, cone, far_min);
     uint k = use_kpos ? kpos[r] : 0u;
     uint kend = use_kstop ? kstop[r] : K_END;
     uint e = 0, base = write == 1 ? cnt[i] : write == 2 ? slot_base + i * maxemit : 0u;
     while (e < maxemit) {
         if (k >= kend) { k = K_END; break; }
-        float s = m.s0 + ((float)k + m.j) * dt;
+        float s = march_s(&m, (float)k + m.j, dt, cone);
         if (!(s < m.s1)) { k = K_END; break; }
-        float3 u = m.u0 + s * m.du;
-        uint ci = cell_of(u, G);
+        float3 u = m.u0 + s * m.du, x = march_x(u, contract);
+        uint ci = cell_of(x, G);
         if ((bits[ci >> 5] >> (ci & 31u)) & 1u) {
             if (write) {
                 uint q = base + e;
                 samp_ray[q] = r;
                 samp_k[q] = k;
                 samp_s[q] = s;
-                float3 uc = clamp(u, 0.0f, 1.0f);
+                float3 uc = clamp(x, 0.0f, 1.0f);
                 x01[q] = uc.x; x01[ld + q] = uc.y; x01[2 * ld + q] = uc.z;
             }
             e++;
             k++;
         } else {
-            k = march_skip(&m, u, s, k, G, dt);
+            k = march_skip(&m, u, x, s, k, G, dt, cone, contract);
         }
     }
     if (write) {
@@ -187,7 +226,8 @@ __kernel void march(const uint n, __global const uint *restrict alive, const uin
 __kernel void march_absorb(const uint n, __global const uint *restrict alive, __global const uint *restrict offs,
                            const uint slot, const uint slot_base, __global const uint *restrict samp_k,
                            __global const float *restrict raw, const uint write_j, __global uint *restrict samp_j,
-                           const float dt, const float thresh, const uint cap,
+                           __global const float *restrict samp_s, const float dt, const float cone,
+                           const float thresh, const uint cap,
                            __global const uint *restrict kpos, __global float *restrict T,
                            __global uint *restrict live, __global uint *restrict kstop,
                            __global uint *restrict flag) {
@@ -200,7 +240,7 @@ __kernel void march_absorb(const uint n, __global const uint *restrict alive, __
     for (; q < q1; q++) {
         if (t < thresh || nl >= cap) { ks = samp_k[q]; done = 1; break; }
         float sigma = exp(fmin(raw[q], 80.0f));
-        t *= exp(-sigma * dt);
+        t *= exp(-sigma * fmax(dt, cone * samp_s[q]));
         if (write_j) samp_j[q] = nl;
         nl++;
     }
@@ -257,7 +297,7 @@ __kernel void gather_live(const uint n, const uint ray_base, const uint nrays, c
 
 // ---------------------------------------------------------------------------
 // occupancy grid update
-/* G = 2^lg. mode 0: cell base + i; 1: a uniformly random cell; 2: a random cell of the
+/* G = 2^lg. mode 0: cell (base + i) mod G^3; 1: a uniformly random cell; 2: a random cell of the
  * occupied list (list[0..*nocc), uniform when empty). Writes cell[i] and a
  * uniformly jittered point of it into x01 (3 x ld). */
 __kernel void occ_points(const uint n, const uint mode, const uint base, const uint seed, const uint stream,
@@ -267,7 +307,7 @@ __kernel void occ_points(const uint n, const uint mode, const uint base, const u
     uint i = get_global_id(0);
     if (i >= n) return;
     uint ncell = G * G * G, c;
-    if (mode == 0) c = base + i;
+    if (mode == 0) c = (base + i) & (ncell - 1u); /* ncell is a power of two */
     else {
         uint u = cn_rng_u32(seed, stream, i);
         uint m = mode == 2 ? nocc[0] : 0u;
@@ -281,21 +321,30 @@ __kernel void occ_points(const uint n, const uint mode, const uint base, const u
     x01[2 * ld + i] = ((float)cz + cn_rng_uniform(seed, stream + 1u, 3 * i + 2)) / g;
 }
 
-// tmp[cell[i]] = max(tmp, exp(raw[i]) * dt) (as float bits: the values are >= 0)
+// tmp[cell[i]] = max(tmp, 1 + bits of exp(raw[i]) * dt) (float bits order as the
+// values, which are >= 0, do; 0 stays "no new value")
 __kernel void occ_splat(const uint n, __global const uint *restrict cell, __global const float *restrict raw,
                         const float dt, __global uint *tmp) {
     uint i = get_global_id(0);
     if (i >= n) return;
-    float v = exp(fmin(raw[i], 80.0f)) * dt;
+    float v = fmin(exp(fmin(raw[i], 80.0f)) * dt, 1e30f);
     if (!(v >= 0.0f)) v = 0.0f;
-    atomic_max(tmp + cell[i], as_uint(v));
+    atomic_max(tmp + cell[i], as_uint(v) + 1u);
 }
 
-// occ = max(decay*occ, tmp); tmp = 0
+// a new value v: occ = max(decay*occ, v), or v for a cell never measured (occ < 0);
+// none: occ = decay*occ (unmeasured cells stay so); tmp = 0
 __kernel void occ_ema(const uint n, __global float *restrict occ, __global uint *restrict tmp, const float decay) {
     uint i = get_global_id(0);
     if (i >= n) return;
-    occ[i] = fmax(occ[i] * decay, as_float(tmp[i]));
+    uint t = tmp[i];
+    float o = occ[i];
+    if (t) {
+        float v = as_float(t - 1u);
+        occ[i] = o < 0.0f ? v : fmax(o * decay, v);
+    } else {
+        occ[i] = o < 0.0f ? o : o * decay;
+    }
     tmp[i] = 0u;
 }
 
@@ -316,8 +365,10 @@ __kernel void fsum_top(const uint nb, __global const float *restrict bsum, __glo
     out[0] = s;
 }
 
-// bits of cells 32w..32w+31: occ > min(thresh, sum[0] * inv_n), or all set while the
-// grid is still empty (sum[0] == 0: before the first update); cnt[w] = popcount
+// bits of cells 32w..32w+31: occ > min(thresh, sum[0] * inv_n) or never measured
+// (occ < 0: a fresh grid, and those a large grid's warm-up has not reached yet), or
+// all set while the grid is empty (sum[0] == 0: checkpoints before the unmeasured
+// mark); cnt[w] = popcount
 __kernel void occ_bits(const uint nwords, __global const float *restrict occ, __global const float *restrict sum,
                        const float inv_n, const float thresh, __global uint *restrict bits,
                        __global uint *restrict cnt) {
@@ -326,7 +377,7 @@ __kernel void occ_bits(const uint nwords, __global const float *restrict occ, __
     float t = fmin(thresh, sum[0] * inv_n);
     uint b = 0;
     for (uint k = 0; k < 32; k++)
-        if (occ[32 * w + k] > t) b |= 1u << k;
+        if (occ[32 * w + k] > t || occ[32 * w + k] < 0.0f) b |= 1u << k;
     if (sum[0] == 0.0f) b = 0xffffffffu;
     bits[w] = b;
     cnt[w] = popcount(b);

@@ -109,7 +109,17 @@ static void test_defaults_are_nerf_pytorch(void **state) {
         for (const OptDef *e = nerf_config_defs; e < d; e++)
             if (e->off == d->off) fail_msg("'%s' and '%s' share a field", e->name, d->name);
     }
-    assert_int_equal(n, 51);
+    assert_int_equal(n, 53);
+    /* the fast mode's unbounded-scene keys: resolved from the scene unless set */
+    assert_string_equal(cfg.unbounded, "auto");
+    assert_true(cfg.cone_angle == -1);
+    snprintf(cfg.unbounded, sizeof cfg.unbounded, "maybe");
+    assert_int_equal(nerf_config_validate(&cfg, "t.txt"), CN_EINPUT);
+    cn_errclear();
+    snprintf(cfg.unbounded, sizeof cfg.unbounded, "True");
+    cfg.cone_angle = -0.5;
+    assert_int_equal(nerf_config_validate(&cfg, "t.txt"), CN_EINPUT);
+    cn_errclear();
 }
 
 static void test_lego_config_runs_unchanged(void **state) {

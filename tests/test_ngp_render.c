@@ -74,26 +74,34 @@ static void ray_inputs(const Seg *t, int r, double *raw, double *rgb) {
     }
 }
 
-static void test_composite_train(void **state) {
-    (void)state;
+/* Sample steps as the kernels take them: max(dt, cone * s). */
+static void ray_steps(const Seg *t, int r, float dt, float cone, double *dts) {
+    for (uint32_t q = t->offs[r]; q < t->offs[r + 1]; q++) dts[q - t->offs[r]] = fmaxf(dt, cone * t->s[q]);
+}
+
+/* cone = 0: constant steps; cone > 0: exponential stepping (steps max(dt, cone s)) */
+static void composite_train_case(float cone) {
     Clx *c = th_cl();
     Seg t;
     seg_make(&t, th_small() ? 12 : 400, 3);
     float dt = 0.02f, bg[3] = {1, 1, 1}, scale = 2.0f / (3.0f * t.R);
+    NgpStep st = {dt, cone};
     size_t L = (size_t)t.ld;
+    cl_mem bs = clx_alloc_copy(c, t.s, L * 4);
     cl_mem bo = clx_alloc_copy(c, t.offs, ((size_t)t.R + 1) * 4), braw = clx_alloc_copy(c, t.raw, L * 4);
     cl_mem brgb = clx_alloc_copy(c, t.rgb, L * 12), btg = clx_alloc_copy(c, t.target, (size_t)t.R * 12);
     cl_mem bdl = clx_alloc(c, L * 12), bds = clx_alloc(c, L * 4), berr = clx_alloc(c, (size_t)t.R * 4);
     zero_buf(c, bdl, L * 12); zero_buf(c, bds, L * 4);
-    ngp_composite_train(ops(), t.R, bo, t.ld, braw, brgb, dt, btg, bg, scale, bdl, bds, berr);
+    ngp_composite_train(ops(), t.R, bo, t.ld, braw, brgb, bs, st, btg, bg, scale, bdl, bds, berr);
     float *dl = malloc(L * 12), *ds = malloc(L * 4), *err = malloc((size_t)t.R * 4);
     clx_read(c, bdl, dl, L * 12); clx_read(c, bds, ds, L * 4); clx_read(c, berr, err, (size_t)t.R * 4);
     float *rdl = calloc(L * 3, 4), *rds = calloc(L, 4), *rerr = malloc((size_t)t.R * 4), *gdl = calloc(L * 3, 4);
-    double raw[40], rgb[120], C[3], dC[3], draw[40], dlog[120], bgd[3] = {1, 1, 1};
+    double raw[40], rgb[120], C[3], dC[3], draw[40], dlog[120], bgd[3] = {1, 1, 1}, dts[40];
     for (int r = 0; r < t.R; r++) {
         int n = (int)(t.offs[r + 1] - t.offs[r]);
         ray_inputs(&t, r, raw, rgb);
-        ref_ngp_composite(n, raw, rgb, dt, bgd, C, NULL, NULL, NULL);
+        ray_steps(&t, r, dt, cone, dts);
+        ref_ngp_composite(n, raw, rgb, dts, bgd, C, NULL, NULL, NULL);
         double e2 = 0;
         for (int k = 0; k < 3; k++) {
             double e = C[k] - t.target[3 * r + k];
@@ -101,7 +109,7 @@ static void test_composite_train(void **state) {
             dC[k] = scale * e;
         }
         rerr[r] = (float)e2;
-        ref_ngp_composite(n, raw, rgb, dt, bgd, C, dC, draw, dlog);
+        ref_ngp_composite(n, raw, rgb, dts, bgd, C, dC, draw, dlog);
         for (int i = 0; i < n; i++) {
             uint32_t q = t.offs[r] + (uint32_t)i;
             rds[q] = (float)draw[i];
@@ -121,12 +129,13 @@ static void test_composite_train(void **state) {
     for (int r = 0; r < t.R && r < 6; r++) {
         int n = (int)(t.offs[r + 1] - t.offs[r]);
         ray_inputs(&t, r, raw, rgb);
+        ray_steps(&t, r, dt, cone, dts);
         for (int k = 0; k < 3; k++) dC[k] = 0.3 + 0.2 * k;
-        ref_ngp_composite(n, raw, rgb, dt, bgd, C, dC, draw, dlog);
+        ref_ngp_composite(n, raw, rgb, dts, bgd, C, dC, draw, dlog);
         for (int i = 0; i < n; i++) {
             double h = 1e-5, Cp[3], Cm[3], keep = raw[i];
-            raw[i] = keep + h; ref_ngp_composite(n, raw, rgb, dt, bgd, Cp, NULL, NULL, NULL);
-            raw[i] = keep - h; ref_ngp_composite(n, raw, rgb, dt, bgd, Cm, NULL, NULL, NULL);
+            raw[i] = keep + h; ref_ngp_composite(n, raw, rgb, dts, bgd, Cp, NULL, NULL, NULL);
+            raw[i] = keep - h; ref_ngp_composite(n, raw, rgb, dts, bgd, Cm, NULL, NULL, NULL);
             raw[i] = keep;
             double fd = 0;
             for (int k = 0; k < 3; k++) fd += dC[k] * (Cp[k] - Cm[k]) / (2 * h);
@@ -136,28 +145,40 @@ static void test_composite_train(void **state) {
             /* colour: dC/dc_i = w_i; dlogit = w_i dC c (1 - c) */
             for (int k = 0; k < 3; k++) {
                 double kc = rgb[3 * i + k];
-                rgb[3 * i + k] = kc + h; ref_ngp_composite(n, raw, rgb, dt, bgd, Cp, NULL, NULL, NULL);
-                rgb[3 * i + k] = kc - h; ref_ngp_composite(n, raw, rgb, dt, bgd, Cm, NULL, NULL, NULL);
+                rgb[3 * i + k] = kc + h; ref_ngp_composite(n, raw, rgb, dts, bgd, Cp, NULL, NULL, NULL);
+                rgb[3 * i + k] = kc - h; ref_ngp_composite(n, raw, rgb, dts, bgd, Cm, NULL, NULL, NULL);
                 rgb[3 * i + k] = kc;
                 double fdc = dC[k] * (Cp[k] - Cm[k]) / (2 * h) * kc * (1 - kc);
                 assert_true(fabs(fdc - dlog[3 * i + k]) <= 1e-9 + 1e-6 * fabs(fdc));
             }
         }
     }
-    print_message("composite reference vs finite differences: worst |d| %.3g\n", worst);
+    print_message("composite (cone %g) reference vs finite differences: worst |d| %.3g\n", cone, worst);
+    clx_free(c, bs);
     clx_free(c, bo); clx_free(c, braw); clx_free(c, brgb); clx_free(c, btg); clx_free(c, bdl); clx_free(c, bds);
     clx_free(c, berr);
     free(dl); free(ds); free(err); free(rdl); free(rds); free(rerr); free(gdl);
     seg_free(&t);
 }
 
-static void test_composite_render(void **state) {
+static void test_composite_train(void **state) {
     (void)state;
+    composite_train_case(0.0f);
+}
+
+/* exponential stepping: the steps of these samples (s in 2..2.4) are cone * s = 0.04.. */
+static void test_composite_train_cone(void **state) {
+    (void)state;
+    composite_train_case(0.02f);
+}
+
+static void composite_render_case(float cone) {
     Clx *c = th_cl();
     Seg t;
     seg_make(&t, th_small() ? 12 : 400, 4);
     int base = 2, R = t.R - base, Rall = t.R; /* rays base.. of the batch; offsets relative */
     float dt = 0.02f, bg[3] = {0, 0, 0};
+    NgpStep st = {dt, cone};
     size_t L = (size_t)t.ld;
     /* offsets of rays base.. relative to the first */
     uint32_t *offs = malloc(((size_t)R + 1) * 4);
@@ -174,21 +195,22 @@ static void test_composite_render(void **state) {
     cl_mem bd = clx_alloc_copy(c, t.d, (size_t)Rall * 12);
     cl_mem out[4];
     for (int i = 0; i < 4; i++) { out[i] = clx_alloc(c, (size_t)Rall * 12); zero_buf(c, out[i], (size_t)Rall * 12); }
-    ngp_composite_render(ops(), R, base, bo, t.ld, braw, brgb, bs, dt, bd, bg, out[0], out[1], out[2], out[3]);
+    ngp_composite_render(ops(), R, base, bo, t.ld, braw, brgb, bs, st, bd, bg, out[0], out[1], out[2], out[3]);
     float *g[4], *ref[4];
     for (int i = 0; i < 4; i++) {
         g[i] = malloc((size_t)Rall * 12);
         ref[i] = calloc((size_t)Rall * 3, 4);
         clx_read(c, out[i], g[i], (size_t)Rall * 12);
     }
-    double rr[40], rc[120], ss[40], C[3], D, A, bgd[3] = {0, 0, 0};
+    double rr[40], rc[120], ss[40], dts[40], C[3], D, A, bgd[3] = {0, 0, 0};
     for (int r = base; r < Rall; r++) {
         int n = (int)(t.offs[r + 1] - t.offs[r]);
         ray_inputs(&t, r, rr, rc);
         for (int i = 0; i < n; i++) ss[i] = t.s[t.offs[r] + (uint32_t)i];
+        ray_steps(&t, r, dt, cone, dts);
         double dl = sqrt((double)t.d[3 * r] * t.d[3 * r] + (double)t.d[3 * r + 1] * t.d[3 * r + 1] +
                          (double)t.d[3 * r + 2] * t.d[3 * r + 2]);
-        ref_ngp_composite_render(n, rr, rc, ss, dt, dl, bgd, C, &D, &A);
+        ref_ngp_composite_render(n, rr, rc, ss, dts, dl, bgd, C, &D, &A);
         for (int k = 0; k < 3; k++) ref[0][3 * r + k] = (float)C[k];
         ref[1][r] = (float)D;
         ref[2][r] = (float)A;
@@ -202,6 +224,16 @@ static void test_composite_render(void **state) {
     clx_free(c, bo); clx_free(c, braw); clx_free(c, brgb); clx_free(c, bs); clx_free(c, bd);
     free(offs); free(raw); free(rgb); free(s);
     seg_free(&t);
+}
+
+static void test_composite_render(void **state) {
+    (void)state;
+    composite_render_case(0.0f);
+}
+
+static void test_composite_render_cone(void **state) {
+    (void)state;
+    composite_render_case(0.02f);
 }
 
 static void test_adam(void **state) {
@@ -237,7 +269,9 @@ static int teardown(void **state) {
 int main(void) {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_composite_train),
+        cmocka_unit_test(test_composite_train_cone),
         cmocka_unit_test(test_composite_render),
+        cmocka_unit_test(test_composite_render_cone),
         cmocka_unit_test(test_adam),
     };
     return cmocka_run_group_tests_name("ngp_render", tests, NULL, teardown);

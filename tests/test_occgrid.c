@@ -137,7 +137,8 @@ static NgpMarch margs(const Rays *t, int jitter) {
     NgpMarch m;
     m.o = t->bo; m.d = t->bd; m.near = t->bn; m.far = t->bf;
     for (int a = 0; a < 3; a++) { m.bmin[a] = -1.5f; m.bmax[a] = 1.5f; }
-    m.G = t->G; m.bits = t->bbits; m.dt = sqrtf(27.0f) / 256; m.seed = 3; m.stream = 11; m.jitter = jitter;
+    m.G = t->G; m.bits = t->bbits; m.st.dt = sqrtf(27.0f) / 256; m.st.cone = 0; m.contract = 0;
+    m.seed = 3; m.stream = 11; m.jitter = jitter;
     return m;
 }
 
@@ -145,7 +146,8 @@ static RefMarch rargs(const Rays *t, int jitter) {
     RefMarch m;
     m.o = t->o; m.d = t->d; m.near = t->near; m.far = t->far;
     for (int a = 0; a < 3; a++) { m.bmin[a] = -1.5f; m.bmax[a] = 1.5f; }
-    m.G = t->G; m.bits = t->bits; m.dt = sqrtf(27.0f) / 256; m.seed = 3; m.stream = 11; m.jitter = jitter;
+    m.G = t->G; m.bits = t->bits; m.dt = sqrtf(27.0f) / 256; m.cone = 0; m.contract = 0;
+    m.seed = 3; m.stream = 11; m.jitter = jitter;
     return m;
 }
 
@@ -266,14 +268,146 @@ static void test_march(void **state) {
     rays_free(&t);
 }
 
+
+/* Unbounded scenes: scene contraction outside the box [-1, 1]^3 and exponential
+ * stepping, against the reference. The reference's expf/logf and the device's exp/log
+ * may differ in the last bit, which can move a step across a cell face: at least 98%
+ * of the rays must give the same steps (in practice all or nearly all), and those the
+ * same distances and points. Rounds from saved step positions give exactly the
+ * single pass's samples. */
+static void test_march_unbounded(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    int R = th_small() ? 40 : 1500, G = th_small() ? 16 : 64, cap = 4000;
+    float *o = malloc((size_t)R * 12), *d = malloc((size_t)R * 12), *nr = malloc((size_t)R * 4), *fr = malloc((size_t)R * 4);
+    for (int r = 0; r < R; r++) {
+        float rad = r % 5 == 0 ? 0.5f : 3.0f; /* some rays start inside the box */
+        float th = 6.2831853f * cn_rng_uniform(21, 0, (uint32_t)r), z = 2 * cn_rng_uniform(21, 1, (uint32_t)r) - 1;
+        float rr = sqrtf(1 - z * z);
+        float p[3] = {rad * rr * cosf(th), rad * rr * sinf(th), rad * z}, dd[3], l = 0;
+        for (int a = 0; a < 3; a++) { dd[a] = 0.6f * (2 * cn_rng_uniform(21, 2 + a, (uint32_t)r) - 1) - p[a]; l += dd[a] * dd[a]; }
+        l = sqrtf(l);
+        float len = 0.5f + cn_rng_uniform(21, 9, (uint32_t)r);
+        for (int a = 0; a < 3; a++) { o[3 * r + a] = p[a]; d[3 * r + a] = dd[a] / l * len; }
+        if (r % 7 == 0) d[3 * r + 1] = 0;
+        nr[r] = 0.05f / len;
+        fr[r] = (r % 3 ? 200.0f : 400.0f) / len;
+    }
+    int nc = G * G * G;
+    uint32_t *bits = calloc((size_t)nc / 32, 4);
+    for (int i = 0; i < nc; i++) {
+        float x[3] = {((i % G) + 0.5f) / G - 0.5f, ((i / G) % G + 0.5f) / G - 0.5f, (i / (G * G) + 0.5f) / G - 0.5f};
+        float m = fmaxf(fmaxf(fabsf(x[0]), fabsf(x[1])), fabsf(x[2]));
+        int on = x[0] * x[0] + x[1] * x[1] + x[2] * x[2] < 0.15f * 0.15f || m > 0.45f ||
+                 cn_rng_uniform(22, 0, (uint32_t)i) < 0.03f;
+        if (on) bits[i >> 5] |= 1u << (i & 31);
+    }
+    cl_mem bo = clx_alloc_copy(c, o, (size_t)R * 12), bd = clx_alloc_copy(c, d, (size_t)R * 12);
+    cl_mem bn = clx_alloc_copy(c, nr, (size_t)R * 4), bf = clx_alloc_copy(c, fr, (size_t)R * 4);
+    cl_mem bb = clx_alloc_copy(c, bits, (size_t)nc / 8);
+    float dt = 2.0f * sqrtf(3.0f) / 256, cone = log1pf(1.0f / 64);
+    NgpMarch mp;
+    memset(&mp, 0, sizeof mp);
+    mp.o = bo; mp.d = bd; mp.near = bn; mp.far = bf;
+    for (int a = 0; a < 3; a++) { mp.bmin[a] = -1; mp.bmax[a] = 1; }
+    mp.G = G; mp.bits = bb; mp.st.dt = dt; mp.st.cone = cone; mp.contract = 1; mp.seed = 4; mp.stream = 2; mp.jitter = 1;
+    mp.far_min = 300; /* beyond the rays' far for most of them */
+    RefMarch rm;
+    memset(&rm, 0, sizeof rm);
+    rm.o = o; rm.d = d; rm.near = nr; rm.far = fr;
+    for (int a = 0; a < 3; a++) { rm.bmin[a] = -1; rm.bmax[a] = 1; }
+    rm.G = G; rm.bits = bits; rm.dt = dt; rm.cone = cone; rm.contract = 1; rm.seed = 4; rm.stream = 2; rm.jitter = 1;
+    rm.far_min = 300;
+    cl_mem bcnt = clx_alloc(c, ((size_t)R + 1) * 4), boff = clx_alloc(c, ((size_t)R + 1) * 4);
+    ngp_march(ops(), &mp, R, NULL, 0, NULL, NULL, cap, 0, bcnt, NULL, NULL, NULL, NULL, 0);
+    ngp_scan(ops(), R, bcnt, boff);
+    uint32_t M = ngp_scan_total(ops(), R, boff);
+    int ld = (int)ngp_ld(M ? M : 1);
+    cl_mem sr = clx_alloc(c, (size_t)ld * 4), sk = clx_alloc(c, (size_t)ld * 4), ss = clx_alloc(c, (size_t)ld * 4);
+    cl_mem sx = clx_alloc(c, (size_t)ld * 12);
+    ngp_march(ops(), &mp, R, NULL, 0, NULL, NULL, cap, 1, boff, sr, sk, ss, sx, ld);
+    uint32_t *off = malloc(((size_t)R + 1) * 4), *gk = malloc((size_t)ld * 4), *gr = malloc((size_t)ld * 4);
+    float *gs = malloc((size_t)ld * 4), *gx = malloc((size_t)ld * 12);
+    clx_read(c, boff, off, ((size_t)R + 1) * 4);
+    assert_true(M > 0);
+    clx_read(c, sk, gk, M * 4); clx_read(c, sr, gr, M * 4); clx_read(c, ss, gs, M * 4); clx_read(c, sx, gx, (size_t)ld * 12);
+    uint32_t *rk = malloc((size_t)cap * 4);
+    float *rs = malloc((size_t)cap * 4), *ru = malloc((size_t)cap * 12);
+    int same = 0;
+    long outer = 0, geometric = 0;
+    for (int r = 0; r < R; r++) {
+        uint32_t kn;
+        int e = ref_ngp_march_ray(&rm, (uint32_t)r, 0, NGP_K_END, cap, rk, rs, ru, &kn);
+        int n = (int)(off[r + 1] - off[r]), eq = n == e;
+        for (int q = 0; eq && q < e; q++) eq = gk[off[r] + q] == rk[q];
+        same += eq;
+        for (int q = 0; q < n; q++) {
+            uint32_t j = off[r] + (uint32_t)q;
+            assert_int_equal(gr[j], (uint32_t)r);
+            int out = 0;
+            for (int a = 0; a < 3; a++) {
+                float x = gx[(size_t)a * ld + j];
+                assert_true(x >= 0.0f && x <= 1.0f);
+                out |= !(x >= 0.25f && x < 0.75f);
+                if (eq) assert_true(fabsf(x - ru[3 * q + a]) <= 1e-5f);
+            }
+            outer += out;
+            if (eq) assert_true(fabsf(gs[j] - rs[q]) <= 1e-5f * fabsf(rs[q]));
+            if (q > 0) {
+                assert_true(gs[j] > gs[j - 1]);
+                if (gk[j] == gk[j - 1] + 1) { /* one step: max(dt, cone s) long */
+                    float step = gs[j] - gs[j - 1], want = fmaxf(dt, (expf(cone) - 1.0f) * gs[j - 1]);
+                    assert_true(fabsf(step - want) <= 0.02f * want + 1e-5f);
+                    geometric += step > 1.5f * dt;
+                }
+            }
+        }
+    }
+    print_message("unbounded march: %d of %d rays step as the reference; %u samples, %ld outside the box, %ld "
+                  "geometric steps\n", same, R, M, outer, geometric);
+    assert_true(same >= R - R / 50);
+    assert_true(outer > 0 && geometric > 0);
+    /* in rounds of at most 3 samples from saved positions: exactly the single pass */
+    uint32_t *kpos = calloc((size_t)R, 4), *seen = calloc((size_t)R, 4), *al = malloc((size_t)R * 4);
+    for (int i = 0; i < R; i++) al[i] = (uint32_t)i;
+    cl_mem bkp = clx_alloc_copy(c, kpos, (size_t)R * 4), bal = clx_alloc_copy(c, al, (size_t)R * 4);
+    cl_mem tr = clx_alloc(c, (size_t)ld * 4), tk = clx_alloc(c, (size_t)ld * 4), ts = clx_alloc(c, (size_t)ld * 4);
+    cl_mem tx = clx_alloc(c, (size_t)ld * 12);
+    uint32_t *o2 = malloc(((size_t)R + 1) * 4), *k2 = malloc((size_t)ld * 4);
+    float *s2 = malloc((size_t)ld * 4);
+    for (int round = 0; round <= cap; round++) {
+        ngp_march(ops(), &mp, R, bal, 0, bkp, NULL, 3, 0, bcnt, NULL, NULL, NULL, NULL, 0);
+        ngp_scan(ops(), R, bcnt, boff);
+        uint32_t m = ngp_scan_total(ops(), R, boff);
+        ngp_march(ops(), &mp, R, bal, 0, bkp, NULL, 3, 1, boff, tr, tk, ts, tx, ld);
+        if (!m) break;
+        clx_read(c, boff, o2, ((size_t)R + 1) * 4);
+        clx_read(c, tk, k2, m * 4); clx_read(c, ts, s2, m * 4);
+        for (int r = 0; r < R; r++)
+            for (uint32_t j = o2[r]; j < o2[r + 1]; j++) {
+                assert_true(seen[r] < off[r + 1] - off[r]);
+                assert_int_equal(k2[j], gk[off[r] + seen[r]]);
+                assert_true(s2[j] == gs[off[r] + seen[r]]);
+                seen[r]++;
+            }
+    }
+    for (int r = 0; r < R; r++) assert_int_equal(seen[r], off[r + 1] - off[r]);
+    clx_free(c, bo); clx_free(c, bd); clx_free(c, bn); clx_free(c, bf); clx_free(c, bb); clx_free(c, bcnt);
+    clx_free(c, boff); clx_free(c, sr); clx_free(c, sk); clx_free(c, ss); clx_free(c, sx); clx_free(c, bkp);
+    clx_free(c, bal); clx_free(c, tr); clx_free(c, tk); clx_free(c, ts); clx_free(c, tx);
+    free(o); free(d); free(nr); free(fr); free(bits); free(off); free(gk); free(gr); free(gs); free(gx); free(rk);
+    free(rs); free(ru); free(kpos); free(seen); free(al); free(o2); free(k2); free(s2);
+}
+
 // ---------------------------------------------------------------------------
 // absorption
 
-static void test_absorb(void **state) {
-    (void)state;
+/* cone > 0: exponential stepping, sample q's step max(dt, cone * s_q) */
+static void absorb_case(float cone) {
     Clx *c = th_cl();
     int R = th_small() ? 20 : 500, cap = 12;
     float dt = 0.01f, thresh = 1e-4f;
+    NgpStep st = {dt, cone};
     /* two alive rays lists entries per ray; sample counts 0..9 per ray this round */
     uint32_t *alive = malloc((size_t)R * 4), *offs = malloc(((size_t)R + 1) * 4), *kpos = malloc((size_t)R * 4);
     uint32_t *live = malloc((size_t)R * 4);
@@ -291,16 +425,19 @@ static void test_absorb(void **state) {
     int M = (int)offs[R];
     float *raw = malloc(((size_t)M + 1) * 4);
     uint32_t *sk = malloc(((size_t)M + 1) * 4);
+    float *ssv = malloc(((size_t)M + 1) * 4);
     for (int q = 0; q < M; q++) {
         raw[q] = 8.0f * cn_rng_uniform(7, 1, (uint32_t)q) - 2.0f;
         sk[q] = 10 + (uint32_t)q;
+        ssv[q] = 4.0f * cn_rng_uniform(7, 2, (uint32_t)q); /* cone 0.005: steps from dt to 2 dt */
     }
+    cl_mem bss = clx_alloc_copy(c, ssv, ((size_t)M + 1) * 4);
     cl_mem ba = clx_alloc_copy(c, alive, (size_t)R * 4), bo = clx_alloc_copy(c, offs, ((size_t)R + 1) * 4);
     cl_mem bsk = clx_alloc_copy(c, sk, ((size_t)M + 1) * 4), braw = clx_alloc_copy(c, raw, ((size_t)M + 1) * 4);
     cl_mem bkp = clx_alloc_copy(c, kpos, (size_t)R * 4), bT = clx_alloc_copy(c, T, (size_t)R * 4);
     cl_mem bl = clx_alloc_copy(c, live, (size_t)R * 4), bks = clx_alloc(c, (size_t)R * 4), bfl = clx_alloc(c, (size_t)R * 4);
     zero_buf(c, bks, (size_t)R * 4);
-    ngp_absorb(ops(), R, ba, bo, 0, bsk, braw, dt, thresh, cap, bkp, bT, bl, bks, bfl);
+    ngp_absorb(ops(), R, ba, bo, 0, bsk, bss, braw, st, thresh, cap, bkp, bT, bl, bks, bfl);
     float *gT = malloc((size_t)R * 4);
     uint32_t *gl = malloc((size_t)R * 4), *gks = malloc((size_t)R * 4), *gf = malloc((size_t)R * 4);
     clx_read(c, bT, gT, (size_t)R * 4); clx_read(c, bl, gl, (size_t)R * 4);
@@ -311,7 +448,7 @@ static void test_absorb(void **state) {
         int done = 0;
         for (uint32_t q = offs[i]; q < offs[i + 1]; q++) {
             if (t < thresh || nl >= (uint32_t)cap) { ks = sk[q]; done = 1; break; }
-            t *= exp(-exp(raw[q]) * dt);
+            t *= exp(-exp(raw[q]) * fmaxf(dt, cone * ssv[q]));
             nl++;
         }
         if (!done && kpos[r] == NGP_K_END) { done = 1; ks = NGP_K_END; }
@@ -325,31 +462,43 @@ static void test_absorb(void **state) {
     int S = 10;
     uint32_t *cnt = malloc((size_t)R * 4), *sk2 = calloc((size_t)R * S, 4), *gl2 = malloc((size_t)R * 4);
     uint32_t *gks2 = malloc((size_t)R * 4), *gf2 = malloc((size_t)R * 4);
-    float *raw2 = calloc((size_t)R * S, 4), *gT2 = malloc((size_t)R * 4);
+    float *raw2 = calloc((size_t)R * S, 4), *gT2 = malloc((size_t)R * 4), *ss2 = calloc((size_t)R * S, 4);
     for (int i = 0; i < R; i++) {
         cnt[i] = offs[i + 1] - offs[i];
         for (uint32_t j = 0; j < cnt[i]; j++) {
             sk2[(size_t)i * S + j] = sk[offs[i] + j];
             raw2[(size_t)i * S + j] = raw[offs[i] + j];
+            ss2[(size_t)i * S + j] = ssv[offs[i] + j];
         }
     }
+    cl_mem bss2 = clx_alloc_copy(c, ss2, (size_t)R * S * 4);
     cl_mem bc = clx_alloc_copy(c, cnt, (size_t)R * 4), bsk2 = clx_alloc_copy(c, sk2, (size_t)R * S * 4);
     cl_mem braw2 = clx_alloc_copy(c, raw2, (size_t)R * S * 4);
     clx_write(c, bT, T, (size_t)R * 4);
     clx_write(c, bl, live, (size_t)R * 4);
     zero_buf(c, bks, (size_t)R * 4);
-    ngp_absorb(ops(), R, ba, bc, S, bsk2, braw2, dt, thresh, cap, bkp, bT, bl, bks, bfl);
+    ngp_absorb(ops(), R, ba, bc, S, bsk2, bss2, braw2, st, thresh, cap, bkp, bT, bl, bks, bfl);
     clx_read(c, bT, gT2, (size_t)R * 4); clx_read(c, bl, gl2, (size_t)R * 4);
     clx_read(c, bks, gks2, (size_t)R * 4); clx_read(c, bfl, gf2, (size_t)R * 4);
     assert_memory_equal(gT2, gT, (size_t)R * 4);
     assert_memory_equal(gl2, gl, (size_t)R * 4);
     assert_memory_equal(gks2, gks, (size_t)R * 4);
     assert_memory_equal(gf2, gf, (size_t)R * 4);
-    clx_free(c, bc); clx_free(c, bsk2); clx_free(c, braw2);
-    free(cnt); free(sk2); free(gl2); free(gks2); free(gf2); free(raw2); free(gT2);
+    clx_free(c, bc); clx_free(c, bsk2); clx_free(c, braw2); clx_free(c, bss2); clx_free(c, bss);
+    free(cnt); free(sk2); free(gl2); free(gks2); free(gf2); free(raw2); free(gT2); free(ss2); free(ssv);
     clx_free(c, ba); clx_free(c, bo); clx_free(c, bsk); clx_free(c, braw); clx_free(c, bkp); clx_free(c, bT);
     clx_free(c, bl); clx_free(c, bks); clx_free(c, bfl);
     free(alive); free(offs); free(kpos); free(live); free(T); free(raw); free(sk); free(gT); free(gl); free(gks); free(gf);
+}
+
+static void test_absorb(void **state) {
+    (void)state;
+    absorb_case(0.0f);
+}
+
+static void test_absorb_cone(void **state) {
+    (void)state;
+    absorb_case(0.005f);
 }
 
 // ---------------------------------------------------------------------------
@@ -382,18 +531,20 @@ static void test_occupancy_update(void **state) {
     float *raw = malloc((size_t)n * 4);
     uint32_t *cells = malloc((size_t)n * 4);
     for (int i = 0; i < n; i++) {
-        cells[i] = i < nc ? (uint32_t)i : cn_rng_u32(8, 0, (uint32_t)i) % (uint32_t)nc;
+        cells[i] = i < nc && i % 13 != 0 ? (uint32_t)i : cn_rng_u32(8, 0, (uint32_t)i) % (uint32_t)nc;
         float u = cn_rng_uniform(8, 1, (uint32_t)i);
         raw[i] = u < 0.7f ? -8.0f + u : 6.0f * u; /* mostly empty */
     }
     float *occ = malloc((size_t)nc * 4), *ref = malloc((size_t)nc * 4);
-    for (int i = 0; i < nc; i++) occ[i] = cn_rng_uniform(8, 2, (uint32_t)i) * 0.02f;
+    for (int i = 0; i < nc; i++) occ[i] = i % 11 == 0 ? -1.0f : cn_rng_uniform(8, 2, (uint32_t)i) * 0.02f; /* -1: never measured */
     cl_mem bcell = clx_alloc_copy(c, cells, (size_t)n * 4), braw = clx_alloc_copy(c, raw, (size_t)n * 4);
     cl_mem bocc = clx_alloc_copy(c, occ, (size_t)nc * 4), btmp = clx_alloc(c, (size_t)nc * 4);
     zero_buf(c, btmp, (size_t)nc * 4);
     ngp_occ_splat(ops(), n, bcell, braw, dt, btmp);
     ngp_occ_ema(ops(), nc, bocc, btmp, decay);
-    for (int i = 0; i < nc; i++) ref[i] = occ[i] * decay;
+    /* measured cells: max(decay occ, new values); unmeasured ones take their first
+     * value, or stay unmeasured */
+    for (int i = 0; i < nc; i++) ref[i] = occ[i] < 0 ? -1.0f : occ[i] * decay;
     for (int i = 0; i < n; i++) {
         float v = expf(raw[i]) * dt;
         if (v > ref[cells[i]]) ref[cells[i]] = v;
@@ -450,7 +601,9 @@ int main(void) {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_scan_compact),
         cmocka_unit_test(test_march),
+        cmocka_unit_test(test_march_unbounded),
         cmocka_unit_test(test_absorb),
+        cmocka_unit_test(test_absorb_cone),
         cmocka_unit_test(test_occupancy_update),
     };
     return cmocka_run_group_tests_name("occgrid", tests, NULL, teardown);

@@ -37,7 +37,10 @@ typedef struct NgpImpl {
     NgpOps o;
     NgpNet w;
     size_t n_train, occ_off, lpr_off;
-    float bmin[3], bmax[3], dt, bg[3];
+    float bmin[3], bmax[3], bg[3];
+    NgpStep st;        /* step length: max(dt, cone * s) */
+    int contract;      /* unbounded: scene contraction outside the box [bmin, bmax] */
+    float far_min;     /* unbounded: rays march at least this far */
     int G, ncell, nwords;
     /* occupancy grid */
     cl_mem occ, tmp, bits, wcnt, woffs, list, nocc, fsum_b, fsum, loss;
@@ -81,6 +84,7 @@ static void mark(Clx *c, NgpImpl *I, int p) {
 }
 
 #define OCC_CHUNK (1 << 18)
+#define OCC_WARM_MAX (1 << 21) /* cells per warm-up update at most (a 128^3 grid: all) */
 
 // ---------------------------------------------------------------------------
 // buffers
@@ -207,7 +211,7 @@ static NgpMarch march_args(const Model *m, const RayBatch *b, int jitter, uint32
     NgpMarch mp;
     mp.o = b->o; mp.d = b->d; mp.near = b->near; mp.far = b->far;
     for (int a = 0; a < 3; a++) { mp.bmin[a] = I->bmin[a]; mp.bmax[a] = I->bmax[a]; }
-    mp.G = I->G; mp.bits = I->bits; mp.dt = I->dt;
+    mp.G = I->G; mp.bits = I->bits; mp.st = I->st; mp.contract = I->contract; mp.far_min = I->far_min;
     mp.seed = (uint32_t)m->cfg.seed; mp.stream = stream; mp.jitter = jitter;
     return mp;
 }
@@ -230,17 +234,20 @@ static void occ_update(Model *m, int step) {
         ngp_occ_list(&I->o, I->nwords, I->bits, I->woffs, I->list);
         clx_copy_region(c, I->nocc, 0, I->woffs, (size_t)I->nwords * 4, 4);
     }
-    /* warm-up: every cell once; then ncell/occ_div uniform and as many occupied picks
-     * (instant-ngp: occ_div 4; larger is cheaper on a CPU) */
-    int parts = warm ? 1 : 2, chunk = 0;
+    /* warm-up: every cell once (grids above OCC_WARM_MAX cells: that many in turn); then
+     * ncell/occ_div uniform and as many occupied picks (instant-ngp: occ_div 4; larger is
+     * cheaper on a CPU) */
+    int parts = warm ? 1 : 2, chunk = 0, wtot = I->ncell < OCC_WARM_MAX ? I->ncell : OCC_WARM_MAX;
+    uint32_t wbase = (uint32_t)(((long)(step / (I->h.occ_every > 0 ? I->h.occ_every : 1)) * wtot) % I->ncell);
     for (int part = 0; part < parts; part++) {
-        int total = warm ? I->ncell : I->ncell / I->h.occ_div, mode = warm ? 0 : 1 + part;
+        int total = warm ? wtot : I->ncell / I->h.occ_div, mode = warm ? 0 : 1 + part;
         for (int base = 0; base < total; base += OCC_CHUNK, chunk++) {
             int n = total - base < OCC_CHUNK ? total - base : OCC_CHUNK;
-            ngp_occ_points(&I->o, n, mode, (uint32_t)base, seed, stream + 2u * (uint32_t)chunk, I->G, I->list,
+            uint32_t first = warm ? wbase + (uint32_t)base : (uint32_t)base; /* mode 0 wraps around the grid */
+            ngp_occ_points(&I->o, n, mode, first, seed, stream + 2u * (uint32_t)chunk, I->G, I->list,
                            I->nocc, I->cell, I->x01, I->ld);
             density_eval(m, n);
-            ngp_occ_splat(&I->o, n, I->cell, I->cin, I->dt, I->tmp);
+            ngp_occ_splat(&I->o, n, I->cell, I->cin, I->st.dt, I->tmp);
         }
     }
     ngp_occ_ema(&I->o, I->ncell, I->occ, I->tmp, I->h.occ_decay);
@@ -301,16 +308,16 @@ static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint
                          I->st_s, I->st_x, I->stld);
             ngp_hash_fwd_at(&I->o, (int)base, (int)M, I->stld, I->st_x, dp(m->params, 0), I->st_enc);
             ngp_dens_sigma_at(&I->o, (int)base, (int)M, I->stld, I->st_enc, m->params, &I->w, I->st_raw);
-            ngp_absorb_at(&I->o, na, I->alive[cur], I->cnt, K, (int)base, I->st_k, I->st_raw, I->st_j, I->dt,
-                          I->h.t_thresh, I->h.max_samples, I->kpos, I->T, I->live, I->kstop, I->flag);
+            ngp_absorb_at(&I->o, na, I->alive[cur], I->cnt, K, (int)base, I->st_k, I->st_s, I->st_raw, I->st_j,
+                          I->st, I->h.t_thresh, I->h.max_samples, I->kpos, I->T, I->live, I->kstop, I->flag);
             I->st_used = base + M;
         } else {
             ensure_samples(c, I, M, 0);
             ngp_march(&I->o, &mp, na, I->alive[cur], 0, I->kpos, NULL, K, 2, I->cnt, I->s_ray, I->s_k, I->s_s,
                       I->x01, I->ld);
             density_eval(m, (int)M);
-            ngp_absorb(&I->o, na, I->alive[cur], I->cnt, K, I->s_k, I->cin, I->dt, I->h.t_thresh, I->h.max_samples,
-                       I->kpos, I->T, I->live, I->kstop, I->flag);
+            ngp_absorb(&I->o, na, I->alive[cur], I->cnt, K, I->s_k, I->s_s, I->cin, I->st, I->h.t_thresh,
+                       I->h.max_samples, I->kpos, I->T, I->live, I->kstop, I->flag);
         }
         evaluated += (long)M;
         ngp_scan(&I->o, na, I->flag, I->offs);
@@ -405,7 +412,7 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
     /* forward (from the kept features), loss, backward */
     if (N) forward_from_enc(m, (int)N, 1, b->vd);
     mark(c, I, NGP_T_FWD);
-    ngp_composite_train(&I->o, Rp, I->offs, ld, I->cin, I->rgb, I->dt, b->target, I->bg, 2.0f / (3.0f * Rp),
+    ngp_composite_train(&I->o, Rp, I->offs, ld, I->cin, I->rgb, I->s_s, I->st, b->target, I->bg, 2.0f / (3.0f * Rp),
                         I->dlogit, I->dsig, I->ray_err);
     ngp_fsum(&I->o, Rp, I->ray_err, I->fsum_b, I->loss);
     mark(c, I, NGP_T_LOSS);
@@ -477,7 +484,7 @@ static void render_rounds(Model *m, const RayBatch *b, int r0, int r1, RenderOut
         ngp_compact_slots(&I->o, na, K, I->cnt, I->offs, I->q_ray, I->q_k, I->q_s, I->q_x, I->qld, I->s_ray, I->s_k,
                           I->s_s, I->x01, I->ld);
         if (M) forward(m, (int)M, 0, b->vd);
-        ngp_composite_round(&I->o, na, I->alive[cur], I->offs, I->ld, I->cin, I->rgb, I->s_s, I->dt, b->d,
+        ngp_composite_round(&I->o, na, I->alive[cur], I->offs, I->ld, I->cin, I->rgb, I->s_s, I->st, b->d,
                             I->h.t_thresh, I->h.max_samples, I->kpos, I->T, I->live, I->acc_rgb, I->acc_d, I->acc_a,
                             I->flag);
         ngp_scan(&I->o, na, I->flag, I->cnt);
@@ -510,7 +517,7 @@ static void render_two_pass(Model *m, const RayBatch *b, int r0, int n, RenderOu
         ensure_samples(c, I, N ? N : 1, 0);
         pass_b_samples(m, b, r0 + g0, g1 - g0, 0, 0);
         if (N) forward(m, (int)N, 0, b->vd);
-        ngp_composite_render(&I->o, g1 - g0, r0 + g0, I->offs, I->ld, I->cin, I->rgb, I->s_s, I->dt, b->d, I->bg,
+        ngp_composite_render(&I->o, g1 - g0, r0 + g0, I->offs, I->ld, I->cin, I->rgb, I->s_s, I->st, b->d, I->bg,
                              out->rgb, out->depth, out->acc, out->disp);
         g0 = g1;
     }
@@ -539,7 +546,7 @@ static void render_store(Model *m, const RayBatch *b, int r0, int r1, RenderOut 
                         I->s_ray, I->s_s, I->x01, I->enc, I->ld);
         I->prof.samples_b += N;
         if (N) forward_from_enc(m, (int)N, 0, b->vd);
-        ngp_composite_render(&I->o, n, a, I->offs, I->ld, I->cin, I->rgb, I->s_s, I->dt, b->d, I->bg, out->rgb,
+        ngp_composite_render(&I->o, n, a, I->offs, I->ld, I->cin, I->rgb, I->s_s, I->st, b->d, I->bg, out->rgb,
                              out->depth, out->acc, out->disp);
         a += n;
     }
@@ -601,15 +608,37 @@ static void xavier(float *w, int out, int in, uint32_t seed, uint32_t stream) {
     for (int i = 0; i < out * in; i++) w[i] = (2.0f * cn_rng_uniform(seed, stream, (uint32_t)i) - 1.0f) * a;
 }
 
+int ngp_unbounded(const NerfConfig *cfg, const Scene *s) {
+    const char *v = cfg->unbounded;
+    if (!strcmp(v, "True") || !strcmp(v, "true") || !strcmp(v, "1")) return 1;
+    if (strcmp(v, "auto")) return 0;
+    if (!s) return 0;
+    if (s->aabb_scale > 1 || !strcmp(s->format, "colmap")) return 1;
+    if (!strcmp(s->format, "llff")) return !s->ndc;
+    if (!strcmp(s->format, "transforms")) { /* photos (no alpha) are captures; RGBA renders are objects */
+        for (int i = 0; i < s->ncam; i++)
+            if (s->cams[i].alpha) return 0;
+        for (int i = 0; i < s->ncam; i++)
+            if (s->cams[i].rgb) return 1;
+    }
+    return 0;
+}
+
 Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const NgpHyper *hp) {
     NgpHyper h = *hp;
     float aabb = s && s->aabb_scale > 0 ? s->aabb_scale : 1.0f;
-    if (h.nmax <= 0) h.nmax = (int)(2048 * aabb);
+    /* unbounded: the grids cover the contracted space, whose middle half is the scene box
+     * (grown to hold the cameras): twice the finest resolution, at least 8192 */
+    if (h.nmax <= 0) h.nmax = h.contract ? (int)fmaxf(8192.0f, 4096 * aabb) : (int)(2048 * aabb);
     if (h.grid < 8 || (h.grid & (h.grid - 1)) || h.grid > 512) {
         cn_err(CN_EINPUT, "ngp: occupancy grid = %d must be a power of two in 8..512", h.grid);
         return NULL;
     }
     if (h.occ_div < 1) h.occ_div = 1;
+    if (h.contract && h.grid == 128) { /* the scene box keeps 128 cells a side; updates as many cells */
+        h.grid = 256;
+        h.occ_div *= 8;
+    }
     if (h.steps < 8 || h.max_samples < 1 || h.budget < 1 || h.round_budget < 1 || h.kmin < 1 || h.kmax < h.kmin ||
         h.chunk_a < 1) {
         cn_err(CN_EINPUT,
@@ -656,17 +685,20 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
     I->w.c0 = m->tensors[3].off; I->w.c1 = m->tensors[4].off; I->w.c2 = m->tensors[5].off;
     model_alloc_params(m);
 
-    /* init: table U(-1e-4, 1e-4), Xavier weights, empty grid (all cells occupied) */
+    /* init: table U(-1e-4, 1e-4), Xavier weights, a grid of unmeasured cells (occupied) */
     uint32_t seed = (uint32_t)cfg->seed;
     float *p = cn_calloc(m->nparams, sizeof(float));
     for (size_t i = 0; i < m->tensors[0].n; i++) p[i] = (2.0f * cn_rng_uniform(seed, 101, (uint32_t)i) - 1.0f) * 1e-4f;
     for (int t = 1; t <= 5; t++)
         xavier(p + m->tensors[t].off, m->tensors[t].shape[0], m->tensors[t].shape[1], seed, 101 + (uint32_t)t);
     p[I->lpr_off] = 256;
+    for (int i = 0; i < I->ncell; i++) p[I->occ_off + (size_t)i] = -1.0f; /* never measured: occupied */
     clx_write(c, m->params, p, m->nparams * sizeof(float));
     free(p);
 
-    /* scene box, step, background */
+    /* scene box (unbounded: the inner region; instant-ngp's aabb_scale box holds the
+     * cameras, and cameras outside it would see their near space at the contracted
+     * region's coarse resolution), step, background */
     float lo = -1.5f, hi = 1.5f;
     for (int a = 0; a < 3; a++) {
         I->bmin[a] = s ? s->box_min[a] : lo;
@@ -675,7 +707,11 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
     }
     double diag = 0;
     for (int a = 0; a < 3; a++) diag += (double)(I->bmax[a] - I->bmin[a]) * (I->bmax[a] - I->bmin[a]);
-    I->dt = (float)(sqrt(diag) / h.steps);
+    I->contract = h.contract;
+    I->far_min = h.contract ? (float)(128 * sqrt(diag)) : 0.0f; /* the contracted grid's last cells */
+    I->st.dt = (float)(sqrt(diag) / h.steps);
+    double cone = h.cone_angle >= 0 ? h.cone_angle : (h.contract ? 1.0 / 256 : 0.0);
+    I->st.cone = (float)log1p(cone);
     for (int a = 0; a < 3; a++) I->bg[a] = cfg->white_bkgd ? 1.0f : 0.0f;
 
     size_t nc = (size_t)I->ncell;
@@ -698,5 +734,7 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
 Model *ngp_model_create(Clx *c, const NerfConfig *cfg, const Scene *s) {
     NgpHyper h;
     ngp_hyper_default(&h);
+    h.contract = ngp_unbounded(cfg, s);
+    h.cone_angle = (float)cfg->cone_angle;
     return ngp_model_create_ex(c, cfg, s, &h);
 }

@@ -186,7 +186,9 @@ static void stage_rows(Clx *c, Bench *b, int quick) {
     for (int ax = 0; ax < 3; ax++) { mp.bmin[ax] = -1.5f; mp.bmax[ax] = 1.5f; }
     mp.G = Gr;
     mp.bits = clx_alloc_copy(c, bits, nw * 4);
-    mp.dt = (float)(sqrt(27.0) / 1024);
+    mp.st.dt = (float)(sqrt(27.0) / 1024);
+    mp.st.cone = 0;
+    mp.contract = 0;
     mp.seed = 1;
     mp.jitter = 1;
     cl_mem cnt = clx_alloc(c, ((size_t)R + 1) * 4), qr = clx_alloc(c, ldq * 4), qk = clx_alloc(c, ldq * 4);

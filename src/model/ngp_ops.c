@@ -56,6 +56,7 @@ void ngp_hyper_default(NgpHyper *h) {
     h->occ_decay = 0.95f;
     h->occ_thresh = 0.01f;
     h->t_thresh = 1e-4f;
+    h->cone_angle = -1;
     h->bwd = NGP_BWD_AUTO;
     h->vw = 0;
 }
@@ -333,7 +334,8 @@ void ngp_march_at(NgpOps *o, const NgpMarch *mp, int n, cl_mem alive, int ray_ba
     cl_uint uk = kpos != NULL, us = kstop != NULL, me = (cl_uint)maxemit, wr = (cl_uint)write, l = (cl_uint)ld;
     cl_uint sb = (cl_uint)slot_base;
     cl_float4 bmin = {{mp->bmin[0], mp->bmin[1], mp->bmin[2], 0}}, bmax = {{mp->bmax[0], mp->bmax[1], mp->bmax[2], 0}};
-    float dt = mp->dt;
+    float dt = mp->st.dt, cone = mp->st.cone;
+    cl_uint ct = (cl_uint)mp->contract;
     cl_mem a = or_dummy(o, alive), kp = or_dummy(o, kpos), ks = or_dummy(o, kstop);
     cl_mem sr = or_dummy(o, write ? samp_ray : NULL), sk = or_dummy(o, write ? samp_k : NULL);
     cl_mem ss = or_dummy(o, write ? samp_s : NULL), sx = or_dummy(o, write ? x01 : NULL);
@@ -341,28 +343,30 @@ void ngp_march_at(NgpOps *o, const NgpMarch *mp, int n, cl_mem alive, int ray_ba
     CLX_ARG(k, i++, nn); CLX_ARG(k, i++, a); CLX_ARG(k, i++, ua); CLX_ARG(k, i++, rb);
     CLX_ARG(k, i++, mp->o); CLX_ARG(k, i++, mp->d); CLX_ARG(k, i++, mp->near); CLX_ARG(k, i++, mp->far);
     CLX_ARG(k, i++, bmin); CLX_ARG(k, i++, bmax); CLX_ARG(k, i++, G); CLX_ARG(k, i++, mp->bits);
-    CLX_ARG(k, i++, dt); CLX_ARG(k, i++, seed); CLX_ARG(k, i++, stream); CLX_ARG(k, i++, jit);
+    CLX_ARG(k, i++, dt); CLX_ARG(k, i++, cone); CLX_ARG(k, i++, ct); CLX_ARG(k, i++, mp->far_min);
+    CLX_ARG(k, i++, seed); CLX_ARG(k, i++, stream); CLX_ARG(k, i++, jit);
     CLX_ARG(k, i++, kp); CLX_ARG(k, i++, uk); CLX_ARG(k, i++, ks); CLX_ARG(k, i++, us);
     CLX_ARG(k, i++, me); CLX_ARG(k, i++, wr); CLX_ARG(k, i++, sb); CLX_ARG(k, i++, cnt);
     CLX_ARG(k, i++, sr); CLX_ARG(k, i++, sk); CLX_ARG(k, i++, ss); CLX_ARG(k, i++, sx); CLX_ARG(k, i++, l);
     clx_run1(o->c, k, (size_t)n, 64);
 }
 
-void ngp_absorb(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, cl_mem samp_k, cl_mem raw, float dt,
-                float thresh, int cap, cl_mem kpos, cl_mem T, cl_mem live, cl_mem kstop, cl_mem flag) {
-    ngp_absorb_at(o, n, alive, offs, slot, 0, samp_k, raw, NULL, dt, thresh, cap, kpos, T, live, kstop, flag);
+void ngp_absorb(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, cl_mem samp_k, cl_mem samp_s, cl_mem raw,
+                NgpStep st, float thresh, int cap, cl_mem kpos, cl_mem T, cl_mem live, cl_mem kstop, cl_mem flag) {
+    ngp_absorb_at(o, n, alive, offs, slot, 0, samp_k, samp_s, raw, NULL, st, thresh, cap, kpos, T, live, kstop, flag);
 }
 
-void ngp_absorb_at(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, int slot_base, cl_mem samp_k, cl_mem raw,
-                   cl_mem samp_j, float dt, float thresh, int cap, cl_mem kpos, cl_mem T, cl_mem live, cl_mem kstop,
-                   cl_mem flag) {
+void ngp_absorb_at(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, int slot_base, cl_mem samp_k,
+                   cl_mem samp_s, cl_mem raw, cl_mem samp_j, NgpStep st, float thresh, int cap, cl_mem kpos, cl_mem T,
+                   cl_mem live, cl_mem kstop, cl_mem flag) {
     if (n <= 0) return;
     cl_kernel k = KO(absorb, "march_absorb");
     cl_uint nn = (cl_uint)n, cp = (cl_uint)cap, sl = (cl_uint)slot, sb = (cl_uint)slot_base, wj = samp_j != NULL;
     cl_mem sj = or_dummy(o, samp_j);
     int i = 0;
     CLX_ARG(k, i++, nn); CLX_ARG(k, i++, alive); CLX_ARG(k, i++, offs); CLX_ARG(k, i++, sl); CLX_ARG(k, i++, sb);
-    CLX_ARG(k, i++, samp_k); CLX_ARG(k, i++, raw); CLX_ARG(k, i++, wj); CLX_ARG(k, i++, sj); CLX_ARG(k, i++, dt);
+    CLX_ARG(k, i++, samp_k); CLX_ARG(k, i++, raw); CLX_ARG(k, i++, wj); CLX_ARG(k, i++, sj);
+    CLX_ARG(k, i++, samp_s); CLX_ARG(k, i++, st.dt); CLX_ARG(k, i++, st.cone);
     CLX_ARG(k, i++, thresh); CLX_ARG(k, i++, cp);
     CLX_ARG(k, i++, kpos); CLX_ARG(k, i++, T); CLX_ARG(k, i++, live); CLX_ARG(k, i++, kstop);
     CLX_ARG(k, i++, flag);
@@ -460,21 +464,22 @@ void ngp_occ_list(NgpOps *o, int nwords, cl_mem bits, cl_mem woffs, cl_mem list)
 // ---------------------------------------------------------------------------
 // rendering, loss, Adam
 
-void ngp_composite_train(NgpOps *o, int R, cl_mem offs, int ld, cl_mem raw, cl_mem rgb, float dt, cl_mem target,
-                         const float bg[3], float scale, cl_mem dlogit, cl_mem dsig, cl_mem ray_err) {
+void ngp_composite_train(NgpOps *o, int R, cl_mem offs, int ld, cl_mem raw, cl_mem rgb, cl_mem samp_s, NgpStep st,
+                         cl_mem target, const float bg[3], float scale, cl_mem dlogit, cl_mem dsig, cl_mem ray_err) {
     if (R <= 0) return;
     cl_kernel k = KR(comp_train, "composite_train");
     cl_uint r = (cl_uint)R, l = (cl_uint)ld;
     cl_float4 b = {{bg[0], bg[1], bg[2], 0}};
     int i = 0;
     CLX_ARG(k, i++, r); CLX_ARG(k, i++, offs); CLX_ARG(k, i++, l); CLX_ARG(k, i++, raw); CLX_ARG(k, i++, rgb);
-    CLX_ARG(k, i++, dt); CLX_ARG(k, i++, target); CLX_ARG(k, i++, b); CLX_ARG(k, i++, scale);
+    CLX_ARG(k, i++, samp_s); CLX_ARG(k, i++, st.dt); CLX_ARG(k, i++, st.cone);
+    CLX_ARG(k, i++, target); CLX_ARG(k, i++, b); CLX_ARG(k, i++, scale);
     CLX_ARG(k, i++, dlogit); CLX_ARG(k, i++, dsig); CLX_ARG(k, i++, ray_err);
     clx_run1(o->c, k, (size_t)R, 64);
 }
 
 void ngp_composite_render(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, cl_mem raw, cl_mem rgb,
-                          cl_mem samp_s, float dt, cl_mem d, const float bg[3], cl_mem rgb_out, cl_mem depth,
+                          cl_mem samp_s, NgpStep st, cl_mem d, const float bg[3], cl_mem rgb_out, cl_mem depth,
                           cl_mem acc, cl_mem disp) {
     if (R <= 0) return;
     cl_kernel k = KR(comp_render, "composite_render");
@@ -482,20 +487,22 @@ void ngp_composite_render(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, c
     cl_float4 b = {{bg[0], bg[1], bg[2], 0}};
     int i = 0;
     CLX_ARG(k, i++, r); CLX_ARG(k, i++, rb); CLX_ARG(k, i++, offs); CLX_ARG(k, i++, l); CLX_ARG(k, i++, raw);
-    CLX_ARG(k, i++, rgb); CLX_ARG(k, i++, samp_s); CLX_ARG(k, i++, dt); CLX_ARG(k, i++, d); CLX_ARG(k, i++, b);
+    CLX_ARG(k, i++, rgb); CLX_ARG(k, i++, samp_s); CLX_ARG(k, i++, st.dt); CLX_ARG(k, i++, st.cone);
+    CLX_ARG(k, i++, d); CLX_ARG(k, i++, b);
     CLX_ARG(k, i++, rgb_out); CLX_ARG(k, i++, depth); CLX_ARG(k, i++, acc); CLX_ARG(k, i++, disp);
     clx_run1(o->c, k, (size_t)R, 64);
 }
 
 void ngp_composite_round(NgpOps *o, int n, cl_mem alive, cl_mem offs, int ld, cl_mem raw, cl_mem rgb,
-                         cl_mem samp_s, float dt, cl_mem d, float thresh, int cap, cl_mem kpos, cl_mem T, cl_mem live,
-                         cl_mem acc_rgb, cl_mem acc_d, cl_mem acc_a, cl_mem flag) {
+                         cl_mem samp_s, NgpStep st, cl_mem d, float thresh, int cap, cl_mem kpos, cl_mem T,
+                         cl_mem live, cl_mem acc_rgb, cl_mem acc_d, cl_mem acc_a, cl_mem flag) {
     if (n <= 0) return;
     cl_kernel k = KR(comp_round, "composite_round");
     cl_uint nn = (cl_uint)n, l = (cl_uint)ld, cp = (cl_uint)cap;
     int i = 0;
     CLX_ARG(k, i++, nn); CLX_ARG(k, i++, alive); CLX_ARG(k, i++, offs); CLX_ARG(k, i++, l); CLX_ARG(k, i++, raw);
-    CLX_ARG(k, i++, rgb); CLX_ARG(k, i++, samp_s); CLX_ARG(k, i++, dt); CLX_ARG(k, i++, d); CLX_ARG(k, i++, thresh);
+    CLX_ARG(k, i++, rgb); CLX_ARG(k, i++, samp_s); CLX_ARG(k, i++, st.dt); CLX_ARG(k, i++, st.cone);
+    CLX_ARG(k, i++, d); CLX_ARG(k, i++, thresh);
     CLX_ARG(k, i++, cp); CLX_ARG(k, i++, kpos); CLX_ARG(k, i++, T); CLX_ARG(k, i++, live); CLX_ARG(k, i++, acc_rgb);
     CLX_ARG(k, i++, acc_d); CLX_ARG(k, i++, acc_a); CLX_ARG(k, i++, flag);
     clx_run1(o->c, k, (size_t)n, 64);

@@ -64,6 +64,8 @@ typedef struct NgpHyper {
     int profile;       /* 1: wait after each phase of a step and time it (ngp_profile) */
     int render_two_pass; /* renderer: 0 pass A keeps its samples for the network (default);
                           * 1 pass A, then a second march; 2 rounds through the whole network */
+    int contract;      /* 1: unbounded scene (contraction outside the inner box; config 'unbounded') */
+    float cone_angle;  /* steps max(dt, cone_angle * s); -1: 1/256 when contract, else 0 */
 } NgpHyper;
 
 struct Model;
@@ -88,6 +90,9 @@ void ngp_hyper_default(NgpHyper *h);
 /* The model with explicit hyper-parameters (ngp_model_create uses the defaults);
  * NULL with a recorded error (CN_EINPUT) when one is out of range. */
 struct Model *ngp_model_create_ex(Clx *c, const struct NerfConfig *cfg, const struct Scene *s, const NgpHyper *h);
+/* Whether the fast mode treats s as unbounded: cfg's 'unbounded' (auto: aabb_scale > 1,
+ * a COLMAP scene, LLFF without NDC, or a transforms.json of images without alpha). */
+int ngp_unbounded(const struct NerfConfig *cfg, const struct Scene *s);
 
 // ---------------------------------------------------------------------------
 // kernels and their scratch
@@ -171,12 +176,20 @@ void ngp_compact(NgpOps *o, int n, cl_mem flag, cl_mem offs, cl_mem in, cl_mem o
 
 // ---------------------------------------------------------------------------
 // marching
+/* The step length of a sample at distance s: max(dt, cone*s) (kernels/occgrid.cl). */
+typedef struct NgpStep {
+    float dt;                 /* the uniform step */
+    float cone;               /* ln(1 + cone_angle); 0: every step dt */
+} NgpStep;
+
 typedef struct NgpMarch {
     cl_mem o, d, near, far;   /* the batch's rays */
-    float bmin[3], bmax[3];   /* scene box */
+    float bmin[3], bmax[3];   /* scene box (contract: the inner region) */
     int G;                    /* grid resolution */
     cl_mem bits;              /* occupancy bitfield */
-    float dt;
+    NgpStep st;
+    int contract;             /* 1: unbounded (scene contraction outside the box) */
+    float far_min;            /* contract: rays go at least this far (distance) */
     uint32_t seed, stream;
     int jitter;               /* 1: U[0,1) per ray, 0: 0.5 */
 } NgpMarch;
@@ -194,13 +207,13 @@ void ngp_march_at(NgpOps *o, const NgpMarch *mp, int n, cl_mem alive, int ray_ba
                   cl_mem x01, int ld);
 /* Ray alive[i] absorbs its round samples [offs[i], offs[i+1]) (slot > 0: the
  * slots [i*slot, i*slot + offs[i]), offs holding counts) into T, live and kstop. */
-void ngp_absorb(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, cl_mem samp_k, cl_mem raw, float dt,
-                float thresh, int cap, cl_mem kpos, cl_mem T, cl_mem live, cl_mem kstop, cl_mem flag);
+void ngp_absorb(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, cl_mem samp_k, cl_mem samp_s, cl_mem raw,
+                NgpStep st, float thresh, int cap, cl_mem kpos, cl_mem T, cl_mem live, cl_mem kstop, cl_mem flag);
 /* The slot form at row slot_base, writing samp_j (the index in its ray of each slot's
  * sample when taken, else NGP_K_END) unless samp_j is NULL. */
-void ngp_absorb_at(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, int slot_base, cl_mem samp_k, cl_mem raw,
-                   cl_mem samp_j, float dt, float thresh, int cap, cl_mem kpos, cl_mem T, cl_mem live, cl_mem kstop,
-                   cl_mem flag);
+void ngp_absorb_at(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, int slot_base, cl_mem samp_k,
+                   cl_mem samp_s, cl_mem raw, cl_mem samp_j, NgpStep st, float thresh, int cap, cl_mem kpos, cl_mem T,
+                   cl_mem live, cl_mem kstop, cl_mem flag);
 /* Rows q < n with samp_j[q] != K_END and ray_base <= ray_in[q] < ray_base + nrays go to
  * offs[ray - ray_base] + samp_j[q]: ray, s, x01 and the 2L encoding rows. */
 void ngp_gather_live(NgpOps *o, int n, int ray_base, int nrays, cl_mem samp_j, cl_mem ray_in, cl_mem s_in, cl_mem x_in,
@@ -224,17 +237,17 @@ void ngp_occ_list(NgpOps *o, int nwords, cl_mem bits, cl_mem woffs, cl_mem list)
 
 // ---------------------------------------------------------------------------
 // rendering, loss, Adam
-void ngp_composite_train(NgpOps *o, int R, cl_mem offs, int ld, cl_mem raw, cl_mem rgb, float dt, cl_mem target,
-                         const float bg[3], float scale, cl_mem dlogit, cl_mem dsig, cl_mem ray_err);
+void ngp_composite_train(NgpOps *o, int R, cl_mem offs, int ld, cl_mem raw, cl_mem rgb, cl_mem samp_s, NgpStep st,
+                         cl_mem target, const float bg[3], float scale, cl_mem dlogit, cl_mem dsig, cl_mem ray_err);
 void ngp_composite_render(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, cl_mem raw, cl_mem rgb,
-                          cl_mem samp_s, float dt, cl_mem d, const float bg[3], cl_mem rgb_out, cl_mem depth,
+                          cl_mem samp_s, NgpStep st, cl_mem d, const float bg[3], cl_mem rgb_out, cl_mem depth,
                           cl_mem acc, cl_mem disp);
 /* One rendering round (kernels/ngp_render.cl composite_round): rays alive[i] add
  * their round samples to the accumulators (acc_rgb 3 per ray, acc_d, acc_a) while
  * T >= thresh and live < cap; flag[i] = 1 for rays still marching. */
 void ngp_composite_round(NgpOps *o, int n, cl_mem alive, cl_mem offs, int ld, cl_mem raw, cl_mem rgb,
-                         cl_mem samp_s, float dt, cl_mem d, float thresh, int cap, cl_mem kpos, cl_mem T, cl_mem live,
-                         cl_mem acc_rgb, cl_mem acc_d, cl_mem acc_a, cl_mem flag);
+                         cl_mem samp_s, NgpStep st, cl_mem d, float thresh, int cap, cl_mem kpos, cl_mem T,
+                         cl_mem live, cl_mem acc_rgb, cl_mem acc_d, cl_mem acc_a, cl_mem flag);
 /* Rays ray_base.. ray_base+R-1: outputs from the accumulators with the background. */
 void ngp_render_finish(NgpOps *o, int R, int ray_base, cl_mem T, cl_mem acc_rgb, cl_mem acc_d, cl_mem acc_a,
                        const float bg[3], cl_mem rgb_out, cl_mem depth, cl_mem acc, cl_mem disp);

@@ -25,6 +25,7 @@ void scene_frame_of(const Scene *s, int downscale, SceneFrame *f) {
     f->pixel_offset = s->pixel_offset;
     f->normalize_dirs = s->normalize_dirs;
     f->ray_box = s->ray_box;
+    f->aabb_scale = s->aabb_scale > 0 ? s->aabb_scale : 1.0f;
     int k = downscale > 1 ? downscale : 1;
     if (s->ncam > 0) {
         f->width = s->cams[0].w * k;
@@ -58,6 +59,7 @@ int scene_frame_write(const char *path, const SceneFrame *f) {
     json_object_set_new(j, "ray_box", json_integer(f->ray_box));
     json_object_set_new(j, "width", json_integer(f->width));
     json_object_set_new(j, "height", json_integer(f->height));
+    json_object_set_new(j, "aabb_scale", json_real(f->aabb_scale > 0 ? f->aabb_scale : 1.0));
     int rc = cn_write_atomic_fn(path, dump, j);
     json_decref(j);
     return rc;
@@ -98,7 +100,10 @@ int scene_frame_read(const char *path, SceneFrame *f) {
     if (!rc) rc = flag(j, "ray_box", 0, 1, &f->ray_box, path);
     if (!rc) rc = flag(j, "width", 0, 16384, &f->width, path);
     if (!rc) rc = flag(j, "height", 0, 16384, &f->height, path);
-    double nr = 0, fr = 0;
+    double nr = 0, fr = 0, ab = 1;
+    if (!rc && sj_num(j, "aabb_scale", &ab, 0, path, "") > 1) rc = CN_EINPUT; /* optional: older runs lack it */
+    if (!rc && !(ab > 0 && isfinite(ab))) rc = cn_err(CN_EINPUT, "%s: aabb_scale: %g must be positive", path, ab);
+    f->aabb_scale = (float)ab;
     if (!rc) rc = sj_num(j, "near", &nr, 1, path, "");
     if (!rc) rc = sj_num(j, "far", &fr, 1, path, "");
     for (int k = 0; !rc && k < 3; k++) {

@@ -315,6 +315,28 @@ void scene_camera_bounds(Scene *s) {
     }
 }
 
+int scene_box_fit_cameras(Scene *s) {
+    float lo[3], hi[3];
+    memcpy(lo, s->box_min, sizeof lo);
+    memcpy(hi, s->box_max, sizeof hi);
+    for (int i = 0; i < s->ncam; i++)
+        for (int k = 0; k < 3; k++) {
+            float p = s->cams[i].c2w[4 * k + 3];
+            lo[k] = fminf(lo[k], p);
+            hi[k] = fmaxf(hi[k], p);
+        }
+    int grew = 0;
+    for (int k = 0; k < 3; k++) {
+        if (lo[k] == s->box_min[k] && hi[k] == s->box_max[k]) continue;
+        float pad = 0.05f * (hi[k] - lo[k]);
+        s->box_min[k] = lo[k] < s->box_min[k] ? lo[k] - pad : s->box_min[k];
+        s->box_max[k] = hi[k] > s->box_max[k] ? hi[k] + pad : s->box_max[k];
+        grew = 1;
+    }
+    if (grew) scene_camera_bounds(s);
+    return grew;
+}
+
 /* The box in the dataset's own world: (box - offset) / scale per axis. */
 static void box_in_dataset(const float *scale, const float *offset, const float *bmin, const float *bmax, double *lo,
                            double *hi) {
@@ -355,6 +377,7 @@ static void adopt_frame(Scene *s, const SceneFrame *f) {
     s->pixel_offset = f->pixel_offset;
     s->normalize_dirs = f->normalize_dirs;
     s->ray_box = f->ray_box;
+    if (f->aabb_scale > 0) s->aabb_scale = f->aabb_scale;
 }
 
 int scene_finish(Scene *s, const SceneOpts *o, int use_alpha) {

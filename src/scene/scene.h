@@ -49,6 +49,7 @@ typedef struct SceneFrame {
     int bounds;                    /* SCENE_BOUNDS_* */
     int pixel_offset, normalize_dirs, ray_box;
     int width, height;             /* the training images at full resolution */
+    float aabb_scale;              /* instant-ngp's aabb_scale (1 when absent): the fast mode's inner box */
 } SceneFrame;
 
 typedef struct Scene {
@@ -96,6 +97,10 @@ typedef struct SceneOpts {
 void scene_opts_default(SceneOpts *o);
 /* Loads DIR. Returns 0, or CN_EINPUT with a one-line error naming the file and field. */
 int scene_load(Scene *s, const char *dir, const SceneOpts *o);
+/* Grows the box to hold every camera centre (5% margin) and recomputes the cameras'
+ * near/far: the fast mode's unbounded scenes contract the space outside the box, and
+ * a camera there would see its near space coarsely. Returns 1 when the box grew. */
+int scene_box_fit_cameras(Scene *s);
 void scene_free(Scene *s);
 /* Format detected from the files present: "blender", "klevr", "transforms" or NULL. */
 const char *scene_detect(const char *dir);

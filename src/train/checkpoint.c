@@ -59,6 +59,8 @@ int ckpt_read_config(const char *dir, NerfConfig *cfg) {
     char p[PATHN];
     OptGroup g;
     nerf_config_defaults(cfg);
+    /* runs from before the key trained bounded; newer ones hold the resolved value */
+    snprintf(cfg->unbounded, sizeof cfg->unbounded, "False");
     nerf_config_group(cfg, &g);
     return opt_parse_file(&g, 1, cn_path_join(p, sizeof p, dir, CKPT_CONFIG));
 }

@@ -67,6 +67,8 @@ const OptDef nerf_config_defs[] = {
     OPT_I(NC, llffhold, "llffhold", "8", 0, 1000000, "LLFF: every Nth image is a test image"),
     /* model */
     OPT_S(NC, model, "model", "nerf", "nerf (vanilla MLP) or ngp (fast mode: hash grid)"),
+    OPT_S(NC, unbounded, "unbounded", "auto", "fast mode: True contracts the space outside the scene box (nerfacto's scene contraction) so backgrounds are learned; auto: True for captures (aabb_scale > 1, COLMAP, LLFF without NDC, photos without alpha)"),
+    OPT_F(NC, cone_angle, "cone_angle", "-1", -1, 1, "fast mode: steps grow as max(dt, cone_angle * distance) (instant-ngp's cone_angle); -1: 1/256 when unbounded, else 0"),
     /* logging */
     OPT_I(NC, i_print, "i_print", "100", 0, BIG, "steps between printed lines (and log flushes; 0: never)"),
     OPT_I(NC, i_img, "i_img", "500", 0, BIG, "steps between validation image renders (0: never)"),
@@ -122,6 +124,11 @@ int nerf_config_validate(const NerfConfig *c, const char *where) {
         return cn_err(CN_EINPUT, "%s: 'expname' = '%s' must be a plain name (no '/')", where, c->expname);
     if (!one_of(c->model, models))
         return cn_err(CN_EINPUT, "%s: 'model' = '%s' is not one of nerf, ngp", where, c->model);
+    static const char *const tf[] = {"auto", "True", "False", "true", "false", "1", "0", NULL};
+    if (!one_of(c->unbounded, tf))
+        return cn_err(CN_EINPUT, "%s: 'unbounded' = '%s' is not one of auto, True, False", where, c->unbounded);
+    if (!(c->cone_angle == -1 || c->cone_angle >= 0))
+        return cn_err(CN_EINPUT, "%s: 'cone_angle' = %g must be -1 (auto) or >= 0", where, c->cone_angle);
     if (!one_of(c->dataset_type, datasets))
         return cn_err(CN_EINPUT, "%s: 'dataset_type' = '%s' is not one of blender, klevr, transforms, colmap, auto, llff, deepvoxels",
                       where, c->dataset_type);

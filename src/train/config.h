@@ -32,6 +32,8 @@ typedef struct NerfConfig {
     IntList skips;            /* not a nerf-pytorch flag (it hard-codes [4]); the seed varies it */
     /* clnerf keys */
     char model[OPT_STRLEN];   /* "nerf" (vanilla) or "ngp" (fast mode) */
+    char unbounded[OPT_STRLEN]; /* fast mode: "auto", "True" or "False" (scene contraction) */
+    double cone_angle;        /* fast mode: exponential stepping; -1 auto */
     int N_iters;              /* nerf-pytorch's hard-coded 200000 + 1 as a key */
     int downscale;            /* integer area-filter factor (half_res is downscale 2) */
     double adam_beta1, adam_beta2, adam_eps;

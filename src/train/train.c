@@ -13,6 +13,7 @@
 #include "../scene/rays.h"
 #include "../scene/synth.h"
 #include "../util/util.h"
+#include "../model/ngp_ops.h"
 #include "../model/ops.h"
 #include "batch.h"
 #include "checkpoint.h"
@@ -245,6 +246,17 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
            scene.count[SPLIT_TRAIN], scene.count[SPLIT_VAL], scene.count[SPLIT_TEST], scene.cams[0].w,
            scene.cams[0].h, cn_now() - t0);
 
+    if (!strcmp(cfg->model, "ngp")) { /* resolved once, so the run's config.txt says what was trained */
+        int ub = ngp_unbounded(cfg, &scene);
+        snprintf(cfg->unbounded, sizeof cfg->unbounded, "%s", ub ? "True" : "False");
+        if (ub) {
+            int grew = scene_box_fit_cameras(&scene);
+            printf("unbounded scene: the space outside the box [%g %g %g]..[%g %g %g]%s is contracted "
+                   "(unbounded = True, cone_angle %s)\n", scene.box_min[0], scene.box_min[1], scene.box_min[2],
+                   scene.box_max[0], scene.box_max[1], scene.box_max[2], grew ? " (grown to hold the cameras)" : "",
+                   cfg->cone_angle < 0 ? "1/256" : "as set");
+        }
+    }
     Clx cl;
     if ((rc = clx_open(&cl, o->device)) != 0) { cn_report(); scene_free(&scene); return rc; }
     printf("device %d:%d %s (%s)\n", cl.pidx, cl.didx, cl.name, cl.platform_name);

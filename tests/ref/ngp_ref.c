@@ -154,7 +154,7 @@ void ref_ngp_col_bwd(const double *x, const double *dlogit, const double *h1, co
 // ---------------------------------------------------------------------------
 // marching (the kernel's float operations in the same order)
 
-typedef struct { float u0[3], du[3], s0, s1, j; } MRay;
+typedef struct { float u0[3], du[3], s0, s1, j, sb, kb; } MRay;
 
 static MRay mray(const RefMarch *m, uint32_t r) {
     MRay q;
@@ -172,10 +172,33 @@ static MRay mray(const RefMarch *m, uint32_t r) {
         q.u0[a] = (ro[a] - m->bmin[a]) * inv;
         q.du[a] = dn[a] * inv;
     }
-    q.s0 = fmaxf(m->near[r] * len, smin);
-    q.s1 = fminf(m->far[r] * len, smax);
+    q.s0 = m->contract ? m->near[r] * len : fmaxf(m->near[r] * len, smin);
+    q.s1 = m->contract ? fmaxf(m->far[r] * len, m->far_min) : fminf(m->far[r] * len, smax);
     q.j = m->jitter ? cn_rng_uniform(m->seed, m->stream, r) : 0.5f;
+    q.sb = m->cone > 0 ? fmaxf(q.s0, m->dt / m->cone) : INFINITY;
+    q.kb = m->cone > 0 ? (q.sb - q.s0) / m->dt : INFINITY;
     return q;
+}
+
+/* step position u = k + j -> distance, and back (uniform, then geometric) */
+static float step_s(const MRay *q, float u, const RefMarch *m) {
+    return u <= q->kb ? q->s0 + u * m->dt : q->sb * expf((u - q->kb) * m->cone);
+}
+static float step_u(const MRay *q, float s, const RefMarch *m) {
+    return s <= q->sb ? (s - q->s0) / m->dt : q->kb + logf(s / q->sb) / m->cone;
+}
+
+/* nerfacto's L-inf contraction of box-unit point u to the grids' unit cube */
+static void contract_x(const float *u, int contract, float *x) {
+    float y[3], n = 0;
+    for (int a = 0; a < 3; a++) {
+        if (!contract) { x[a] = u[a]; continue; }
+        y[a] = 2.0f * u[a] - 1.0f;
+        n = fmaxf(n, fabsf(y[a]));
+    }
+    if (!contract) return;
+    float f = n > 1.0f ? (2.0f - 1.0f / n) / n : 1.0f;
+    for (int a = 0; a < 3; a++) x[a] = (y[a] * f + 2.0f) * 0.25f;
 }
 
 static uint32_t cell_of(const float *u, int G) {
@@ -188,15 +211,19 @@ static uint32_t cell_of(const float *u, int G) {
     return c[0] + c[1] * (uint32_t)G + c[2] * (uint32_t)G * (uint32_t)G;
 }
 
-static uint32_t skip(const MRay *q, const float *u, float s, uint32_t k, int G, float dt) {
-    float g = (float)G, t[3];
+static uint32_t skip(const MRay *q, const float *u, const float *x, float s, uint32_t k, const RefMarch *m) {
+    if (m->contract)
+        for (int a = 0; a < 3; a++)
+            if (!(x[a] >= 0.25f && x[a] < 0.75f)) return k + 1; /* outside the inner box: one step */
+    float g = (float)m->G, t[3];
     for (int a = 0; a < 3; a++) {
-        float c = floorf(fminf(fmaxf(u[a], 0.0f), 1.0f) * g);
+        float c = floorf(fminf(fmaxf(x[a], 0.0f), 1.0f) * g);
         float nb = (q->du[a] > 0.0f ? c + 1.0f : c) / g;
+        if (m->contract) nb = 2.0f * nb - 0.5f;
         t[a] = (nb - u[a]) / q->du[a];
     }
     float se = s + fminf(fminf(t[0], t[1]), t[2]);
-    float kf = ceilf((se - q->s0) / dt - q->j);
+    float kf = ceilf(step_u(q, se, m) - q->j);
     uint32_t kn = kf < 4.0e9f ? (uint32_t)fmaxf(kf, 0.0f) : NGP_K_END;
     return kn > k + 1 ? kn : k + 1;
 }
@@ -208,20 +235,21 @@ int ref_ngp_march_ray(const RefMarch *m, uint32_t r, uint32_t k0, uint32_t kstop
     int e = 0;
     while (e < maxemit) {
         if (k >= kstop) { k = NGP_K_END; break; }
-        float s = q.s0 + ((float)k + q.j) * m->dt;
+        float s = step_s(&q, (float)k + q.j, m);
         if (!(s < q.s1)) { k = NGP_K_END; break; }
-        float u[3];
+        float u[3], x[3];
         for (int a = 0; a < 3; a++) u[a] = q.u0[a] + s * q.du[a];
-        uint32_t ci = cell_of(u, m->G);
+        contract_x(u, m->contract, x);
+        uint32_t ci = cell_of(x, m->G);
         if ((m->bits[ci >> 5] >> (ci & 31u)) & 1u) {
             if (ks) ks[e] = k;
             if (ss) ss[e] = s;
             if (u01)
-                for (int a = 0; a < 3; a++) u01[3 * e + a] = fminf(fmaxf(u[a], 0.0f), 1.0f);
+                for (int a = 0; a < 3; a++) u01[3 * e + a] = fminf(fmaxf(x[a], 0.0f), 1.0f);
             e++;
             k++;
         } else {
-            k = skip(&q, u, s, k, m->G, m->dt);
+            k = skip(&q, u, x, s, k, m);
         }
     }
     if (knext) *knext = k;
@@ -231,11 +259,11 @@ int ref_ngp_march_ray(const RefMarch *m, uint32_t r, uint32_t k0, uint32_t kstop
 // ---------------------------------------------------------------------------
 // volume rendering
 
-void ref_ngp_composite(int n, const double *raw, const double *rgb, double dt, const double bg[3], double *C,
+void ref_ngp_composite(int n, const double *raw, const double *rgb, const double *dts, const double bg[3], double *C,
                    const double *dC, double *draw, double *dlogit) {
     double T = 1, acc[3] = {0, 0, 0};
     for (int i = 0; i < n; i++) {
-        double a = 1 - exp(-exp(raw[i]) * dt);
+        double a = 1 - exp(-exp(raw[i]) * dts[i]);
         for (int c = 0; c < 3; c++) acc[c] += T * a * rgb[3 * i + c];
         T *= 1 - a;
     }
@@ -244,23 +272,23 @@ void ref_ngp_composite(int n, const double *raw, const double *rgb, double dt, c
     double P[3] = {0, 0, 0};
     T = 1;
     for (int i = 0; i < n; i++) {
-        double sig = exp(raw[i]), a = 1 - exp(-sig * dt), w = T * a, Tn = T * (1 - a), ds = 0;
+        double sig = exp(raw[i]), a = 1 - exp(-sig * dts[i]), w = T * a, Tn = T * (1 - a), ds = 0;
         for (int c = 0; c < 3; c++) {
             double col = rgb[3 * i + c];
             P[c] += w * col;
             dlogit[3 * i + c] = w * dC[c] * col * (1 - col);
             ds += dC[c] * (Tn * col - (C[c] - P[c]));
         }
-        draw[i] = dt * ds * sig;
+        draw[i] = dts[i] * ds * sig;
         T = Tn;
     }
 }
 
-void ref_ngp_composite_render(int n, const double *raw, const double *rgb, const double *s, double dt, double dlen,
-                          const double bg[3], double *C, double *depth, double *acc) {
+void ref_ngp_composite_render(int n, const double *raw, const double *rgb, const double *s, const double *dts,
+                          double dlen, const double bg[3], double *C, double *depth, double *acc) {
     double T = 1, D = 0, A = 0, c3[3] = {0, 0, 0};
     for (int i = 0; i < n; i++) {
-        double a = 1 - exp(-exp(raw[i]) * dt), w = T * a;
+        double a = 1 - exp(-exp(raw[i]) * dts[i]), w = T * a;
         for (int c = 0; c < 3; c++) c3[c] += w * rgb[3 * i + c];
         D += w * s[i] / dlen;
         A += w;
@@ -285,7 +313,7 @@ void ref_ngp_occ_bits(int ncell, const float *occ, float thresh, uint32_t *bits)
     for (int w = 0; w < ncell / 32; w++) {
         uint32_t v = 0;
         for (int k = 0; k < 32; k++)
-            if (occ[32 * w + k] > t) v |= 1u << k;
+            if (occ[32 * w + k] > t || occ[32 * w + k] < 0.0f) v |= 1u << k;
         bits[w] = total == 0.0f ? 0xffffffffu : v;
     }
 }

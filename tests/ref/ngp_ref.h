@@ -39,7 +39,9 @@ typedef struct RefMarch {
     float bmin[3], bmax[3];
     int G;
     const uint32_t *bits;
-    float dt;
+    float dt, cone;  /* steps max(dt, cone * s) (cone = ln(1 + cone_angle)) */
+    int contract;    /* scene contraction outside the box */
+    float far_min;   /* contract: rays go at least this far */
     uint32_t seed, stream;
     int jitter;
 } RefMarch;
@@ -50,11 +52,12 @@ int ref_ngp_march_ray(const RefMarch *m, uint32_t r, uint32_t k0, uint32_t kstop
 
 // ---------------------------------------------------------------------------
 // volume rendering of one ray: raw (n), rgb (n x 3, after the sigmoid)
-/* C (3) and, when dC (3) is given, draw (n) = dL/draw and dlogit (n x 3) for dL/dC = dC. */
-void ref_ngp_composite(int n, const double *raw, const double *rgb, double dt, const double bg[3], double *C,
+/* Sample i's step is dts[i] (the kernels' max(dt, cone * s_i)).
+ * C (3) and, when dC (3) is given, draw (n) = dL/draw and dlogit (n x 3) for dL/dC = dC. */
+void ref_ngp_composite(int n, const double *raw, const double *rgb, const double *dts, const double bg[3], double *C,
                    const double *dC, double *draw, double *dlogit);
-void ref_ngp_composite_render(int n, const double *raw, const double *rgb, const double *s, double dt, double dlen,
-                          const double bg[3], double *C, double *depth, double *acc);
+void ref_ngp_composite_render(int n, const double *raw, const double *rgb, const double *s, const double *dts,
+                          double dlen, const double bg[3], double *C, double *depth, double *acc);
 
 // ---------------------------------------------------------------------------
 // occupancy grid: occ = max(decay*occ, new); bits from occ > min(thresh, mean)
