@@ -8,10 +8,11 @@
 
 # The one list of Debian packages the project needs (build, tests, benchmark reference;
 # colmap and ffmpeg for `clnerf prepare`; libmicrohttpd for `clnerf view`, and chromium,
-# its driver, python3-selenium and curl for the viewer's tests).
+# its driver, python3-selenium and curl for the viewer's tests; Open MPI for `mpirun -n K clnerf ...`).
 DEB_PACKAGES := build-essential pkg-config pocl-opencl-icd ocl-icd-opencl-dev opencl-headers \
                 libopenimageio-dev libjansson-dev libopenblas-dev oclgrind libcmocka-dev clang \
-                colmap ffmpeg libmicrohttpd-dev chromium chromium-driver python3-selenium curl
+                colmap ffmpeg libmicrohttpd-dev chromium chromium-driver python3-selenium curl \
+                openmpi-bin libopenmpi-dev
 
 CC  ?= cc
 CXX ?= c++
@@ -34,6 +35,15 @@ CFLAGS += -std=c11 $(OPT) -g $(WARN) -D_DEFAULT_SOURCE -MMD -MP $(SANFLAGS)
 CXXFLAGS += -std=c++17 $(OPT) -g $(WARN) -MMD -MP $(SANFLAGS)
 LDLIBS := -lOpenCL -ljansson -lmicrohttpd -lOpenImageIO -lOpenImageIO_Util -lopenblas -lstdc++ -lm -lpthread
 LDFLAGS += $(SANFLAGS)
+
+# MPI (src/mpi/par.c): in the default build, so that CI and every binary can run under
+# mpirun; MPI starts only when a launcher started the process. `make MPI=0` builds without
+# (par.c is then one rank) where Open MPI is not installed.
+MPI ?= 1
+ifeq ($(MPI),1)
+CFLAGS += -DCLNERF_MPI $(shell pkg-config --cflags ompi-c 2>/dev/null)
+LDLIBS += $(shell pkg-config --libs ompi-c 2>/dev/null || echo -lmpi)
+endif
 
 SRC_C   := $(shell find src -name '*.c' | sort)
 SRC_CXX := $(shell find src -name '*.cpp' | sort)

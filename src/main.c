@@ -3,6 +3,7 @@
 #include <string.h>
 
 #include "cmd/cmd.h"
+#include "mpi/par.h"
 
 static const Command commands[] = {
     {"train", "train a NeRF (vanilla or --model ngp) on a scene", cmd_train, help_train},
@@ -46,7 +47,15 @@ int main(int argc, char **argv) {
         return 0;
     }
     for (int i = 0; i < NCMD; i++)
-        if (!strcmp(argv[1], commands[i].name)) return commands[i].run(argc - 2, argv + 2);
+        if (!strcmp(argv[1], commands[i].name)) {
+            /* under mpirun: MPI for train, render and eval (src/mpi/par.h) */
+            if (par_init(&argc, &argv) != 0) return 1;
+            int rc = commands[i].run(argc - 2, argv + 2);
+            /* a rank that fails alone would leave the others waiting: end the job */
+            if (rc != 0 && par_size() > 1) par_abort(rc);
+            par_finalize();
+            return rc;
+        }
     fprintf(stderr, "clnerf: error: unknown command '%s'\n", argv[1]);
     usage(stderr, 0);
     return 2;

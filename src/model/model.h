@@ -51,6 +51,15 @@ typedef struct Model {
     cl_mem params, grads, adam_m, adam_v;
     int adam_t;            /* Adam steps taken */
     int skip_update;       /* tests and bench: train_step leaves the gradients in grads, no Adam */
+    /* Data parallel (src/mpi): the batch given to train_step is rays [shard_base, shard_base + R)
+     * of a step's shard_total (0: the batch is the whole step's), so that the loss is a mean
+     * over shard_total rays and random numbers follow the rays' places in the whole batch.
+     * A batch may only be split at multiples of shard_unit (0: not at all), which the model
+     * sets (vanilla: its chunk of rays, each of which draws its own random numbers). */
+    int shard_unit, shard_base, shard_total;
+    /* What train_step does last unless skip_update: Adam with lr on grads (then zeroed).
+     * NULL: the model cannot be updated apart from train_step. */
+    void (*update)(struct Model *m, double lr);
     void *impl;
     /* One training step on a batch: forward, loss, backward, Adam with lr. */
     int (*train_step)(struct Model *m, const RayBatch *b, int step, double lr, StepStats *st);

@@ -329,6 +329,13 @@ static void load_chunk(Model *m, const RayBatch *b, int r0, int R) {
     if (b->target) clx_copy_region(c, nf->target, 0, b->target, (size_t)r0 * 3 * f, (size_t)R * 3 * f);
 }
 
+static void nerf_update(Model *m, double lr) {
+    const NerfConfig *cfg = &m->cfg;
+    m->adam_t++;
+    op_adam(m->c, m->nparams, m->params, m->grads, m->adam_m, m->adam_v, (float)lr, (float)cfg->adam_beta1,
+            (float)cfg->adam_beta2, (float)cfg->adam_eps, m->adam_t);
+}
+
 static int nerf_train_step(Model *m, const RayBatch *b, int step, double lr, StepStats *stats) {
     Nerf *nf = m->impl;
     const NerfConfig *cfg = &m->cfg;
@@ -338,9 +345,10 @@ static int nerf_train_step(Model *m, const RayBatch *b, int step, double lr, Ste
     int fine = nf->NI > 0;
     for (int r0 = 0; r0 < b->R; r0 += nf->chunk_rays) {
         int R = b->R - r0 < nf->chunk_rays ? b->R - r0 : nf->chunk_rays;
-        float scale = (float)R / (float)b->R;
-        /* each chunk draws its own random numbers: fold the chunk index into the seed */
-        p.seed = cn_hash32((cl_uint)cfg->seed ^ (0x85ebca6bU * (cl_uint)(r0 / nf->chunk_rays + 1)));
+        float scale = (float)R / (float)(m->shard_total > 0 ? m->shard_total : b->R);
+        /* each chunk draws its own random numbers: fold the chunk index (in the whole
+         * step's batch, which a data-parallel rank holds a share of) into the seed */
+        p.seed = cn_hash32((cl_uint)cfg->seed ^ (0x85ebca6bU * (cl_uint)((m->shard_base + r0) / nf->chunk_rays + 1)));
         load_chunk(m, b, r0, R);
         chunk_forward(m, R, &p);
         cl_uint st = p.step * OPS_NSTREAM;
@@ -369,11 +377,7 @@ static int nerf_train_step(Model *m, const RayBatch *b, int step, double lr, Ste
         return cn_err(CN_ERUNTIME, "the loss became %s at step %d (lower lrate, or check the data)",
                       isnan(loss) ? "NaN" : "infinite", step);
     }
-    if (!m->skip_update) {
-        m->adam_t++;
-        op_adam(c, m->nparams, m->params, m->grads, m->adam_m, m->adam_v, (float)lr, (float)cfg->adam_beta1,
-            (float)cfg->adam_beta2, (float)cfg->adam_eps, m->adam_t);
-    }
+    if (!m->skip_update) nerf_update(m, lr);
     stats->loss = (float)loss;
     stats->mse = (float)(fine ? mse_f : mse_c);
     stats->mse0 = (float)mse_c;
@@ -476,6 +480,8 @@ Model *nerf_model_create(Clx *c, const NerfConfig *cfg, const Scene *s) {
     if (chunk > cfg->N_rand && cfg->N_rand > 0) chunk = cfg->N_rand;
     if (chunk > cfg->chunk) chunk = cfg->chunk;
     nf->chunk_rays = chunk;
+    m->shard_unit = chunk;
+    m->update = nerf_update;
     size_t R = (size_t)chunk;
     acts_alloc(c, &nf->act[0], &nf->net[0], chunk * nf->Sc, 1);
     if (nf->NI > 0) acts_alloc(c, &nf->act[1], &nf->net[1], chunk * nf->Sf, 1);

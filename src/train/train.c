@@ -10,6 +10,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "../mpi/par.h"
 #include "../scene/rays.h"
 #include "../scene/synth.h"
 #include "../util/util.h"
@@ -139,6 +140,90 @@ static int resolve_data(const TrainOpts *o, const NerfConfig *cfg, char *dir, si
 static double test_psnr(Model *m, Batcher *bt, const Scene *s, int nviews, int *counted);
 
 // ----------------------------------------------------------------------------
+// data parallel (mpirun -n K clnerf train; src/mpi/par.h): every rank draws the whole
+// step's ray ids from the seed, trains its share of them (whole chunks of the model's
+// shard_unit, so every ray keeps its random numbers), the gradients are summed in rank
+// order on rank 0 and sent back, and every rank applies the same Adam step. Rank 0 owns
+// the run directory: config, checkpoints, logs, progress.
+
+/* What every rank must agree on: the effective config (but datadir, which may be
+ * another path on another host) and the scene (cameras, bounds, pixels). */
+static uint64_t config_sum(const NerfConfig *cfg) {
+    NerfConfig c = *cfg;
+    c.datadir[0] = 0;
+    OptGroup g;
+    nerf_config_group(&c, &g);
+    char *text = NULL;
+    size_t len = 0;
+    FILE *f = open_memstream(&text, &len);
+    if (!f) return 0;
+    opt_print(f, &g, 1);
+    fclose(f);
+    uint64_t h = par_hash(PAR_HASH_INIT, text, len);
+    free(text);
+    return h;
+}
+
+static uint64_t scene_sum(const Scene *s) {
+    uint64_t h = par_hash(PAR_HASH_INIT, &s->ncam, sizeof s->ncam);
+    h = par_hash(h, s->box_min, sizeof s->box_min);
+    h = par_hash(h, s->box_max, sizeof s->box_max);
+    for (int i = 0; i < s->ncam; i++) {
+        const Camera *c = &s->cams[i];
+        int iv[4] = {c->split, c->w, c->h, c->dist_model};
+        float fv[4] = {c->fx, c->fy, c->cx, c->cy}, nf[2] = {c->near, c->far};
+        h = par_hash(h, iv, sizeof iv);
+        h = par_hash(h, fv, sizeof fv);
+        h = par_hash(h, c->c2w, sizeof c->c2w);
+        h = par_hash(h, nf, sizeof nf);
+        h = par_hash(h, c->dist, sizeof c->dist);
+        if (c->rgb) h = par_hash(h, c->rgb, (size_t)c->w * c->h * 3 * sizeof(float));
+    }
+    return h;
+}
+
+/* This rank's rays [lo, hi) of a step's N_rand: whole shard_units, shared out in rank order. */
+static void shard_of(const Model *m, int nrand, long *lo, long *hi) {
+    int K = par_size();
+    if (K <= 1) { *lo = 0; *hi = nrand; return; }
+    long unit = m->shard_unit > 0 ? m->shard_unit : nrand, units = (nrand + unit - 1) / unit, a, b;
+    par_share(units, par_rank(), K, &a, &b);
+    *lo = a * unit < nrand ? a * unit : nrand;
+    *hi = b * unit < nrand ? b * unit : nrand;
+}
+
+/* Rank 0's parameters, Adam moments and step count to every rank. */
+static int bcast_model(Model *m) {
+    if (par_size() <= 1) return 0;
+    cl_mem bufs[3] = {m->params, m->adam_m, m->adam_v};
+    float *h = cn_malloc(m->nparams * sizeof(float) + 1);
+    int rc = 0;
+    for (int i = 0; i < 3 && !rc; i++) {
+        if (par_rank() == 0) clx_read(m->c, bufs[i], h, m->nparams * sizeof(float));
+        if ((rc = par_bcast(h, m->nparams * sizeof(float), "the model's start")) == 0 && par_rank() != 0)
+            clx_write(m->c, bufs[i], h, m->nparams * sizeof(float));
+    }
+    free(h);
+    if (!rc) rc = par_bcast(&m->adam_t, sizeof m->adam_t, "the model's start");
+    return rc;
+}
+
+/* After a train_step with skip_update: the gradients summed over the ranks (in rank
+ * order), the stats summed, then the Adam step. */
+static int dp_reduce(Model *m, float *g, StepStats *st, double lr) {
+    size_t bytes = m->nparams * sizeof(float);
+    clx_read(m->c, m->grads, g, bytes);
+    int rc = par_sum_floats(g, m->nparams, "the gradient sum");
+    if (rc) return rc;
+    clx_write(m->c, m->grads, g, bytes);
+    double s[5] = {st->loss, st->mse, st->mse0, st->flops, (double)st->samples};
+    if ((rc = par_sum_doubles(s, 5, "the loss sum")) != 0) return rc;
+    st->loss = (float)s[0]; st->mse = (float)s[1]; st->mse0 = (float)s[2]; st->flops = s[3]; st->samples = (long)s[4];
+    m->update(m, lr);
+    return 0;
+}
+
+// ----------------------------------------------------------------------------
 // test PSNR during training (--test-every): RUN/test.csv "seconds,step,test_psnr,views"
 // (rewritten atomically at each point) and RUN/test_curve.png
 
@@ -221,10 +306,18 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
     char run[2 * OPT_STRLEN + 8];
     if (o->out[0]) snprintf(run, sizeof run, "%s", o->out);
     else snprintf(run, sizeof run, "%s/%s", cfg->basedir, cfg->expname[0] ? cfg->expname : "clnerf");
-    int have_ckpt = ckpt_exists(run);
+    const int K = par_size(), root = par_rank() == 0;
+    int have_ckpt = root ? ckpt_exists(run) : 0; /* rank 0 owns the run directory */
+    if ((rc = par_bcast(&have_ckpt, sizeof have_ckpt, "the start")) != 0) { cn_report(); return rc; }
     if (have_ckpt && !o->resume) {
         cn_err(CN_EINPUT, "%s: already holds a checkpoint: continue it with --resume, or choose another --out", run);
-        cn_report();
+        if (root) cn_report();
+        return CN_EINPUT;
+    }
+    if (K > 1 && strcmp(cfg->model, "nerf")) {
+        cn_err(CN_EINPUT, "mpirun: data-parallel training runs the vanilla model (model = nerf) only so far, not '%s'",
+               cfg->model);
+        if (root) cn_report();
         return CN_EINPUT;
     }
     char data[OPT_STRLEN];
@@ -235,7 +328,22 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
     SceneOpts so;
     scene_opts_from_config(&so, cfg);
     double t0 = cn_now();
-    if ((rc = scene_load(&scene, data, &so)) != 0) { cn_report(); return rc; }
+    rc = scene_load(&scene, data, &so);
+    if (rc) cn_report();
+    if (K > 1 && (rc = par_max_int(rc, "the scene load")) != 0) {
+        if (!cn_errmsg()[0]) fprintf(stderr, "clnerf: rank %d: stopping: another rank could not load the scene\n", par_rank());
+        else scene_free(&scene);
+        return rc;
+    }
+    if (rc) return rc;
+    if (K > 1) { /* every rank must train the same thing */
+        if ((rc = par_check_same(config_sum(cfg), "effective config")) != 0 ||
+            (rc = par_check_same(scene_sum(&scene), "scene (cameras and images)")) != 0) {
+            cn_report();
+            scene_free(&scene);
+            return rc;
+        }
+    }
     if (scene.count[SPLIT_TRAIN] == 0) {
         cn_err(CN_EINPUT, "%s: the scene has no train split", data);
         cn_report();
@@ -260,25 +368,35 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
     Clx cl;
     if ((rc = clx_open(&cl, o->device)) != 0) { cn_report(); scene_free(&scene); return rc; }
     printf("device %d:%d %s (%s)\n", cl.pidx, cl.didx, cl.name, cl.platform_name);
+    if (K > 1) printf("data parallel: %d ranks (rank 0 shown), each on its own device\n", K);
 
     Model *m = model_create(&cl, cfg, &scene);
     if (!m) { cn_report(); clx_close(&cl); scene_free(&scene); return CN_EINPUT; }
     long start = 0;
     double trained_s = 0;
-    if (o->resume && have_ckpt) {
+    if (!root) {
+    } else if (o->resume && have_ckpt) {
         CkptState s;
-        if ((rc = load_model(run, m, &s)) != 0) goto fail;
-        start = s.step;
-        trained_s = s.seconds;
-        printf("resumed %s at step %ld (%.0f s trained)\n", run, start, trained_s);
+        if ((rc = load_model(run, m, &s)) == 0) {
+            start = s.step;
+            trained_s = s.seconds;
+            printf("resumed %s at step %ld (%.0f s trained)\n", run, start, trained_s);
+        }
     } else if (o->init_weights[0]) {
-        if ((rc = model_load_weights(m, o->init_weights)) != 0) goto fail;
-        printf("initial weights from %s\n", o->init_weights);
+        if ((rc = model_load_weights(m, o->init_weights)) == 0) printf("initial weights from %s\n", o->init_weights);
     }
+    if (K > 1) { /* rank 0's start (checkpoint, init weights) to every rank */
+        if (rc) cn_report();
+        if ((rc = par_max_int(rc, "the start")) != 0) goto fail;
+        if ((rc = par_bcast(&start, sizeof start, "the start")) != 0 || (rc = par_bcast(&trained_s, sizeof trained_s, "the start")) != 0 ||
+            (rc = bcast_model(m)) != 0)
+            goto fail;
+    }
+    if (rc) goto fail;
     long iters = o->iters >= 0 ? o->iters : cfg->N_iters;
-    if ((rc = cn_mkdirs(run)) != 0) goto fail;
-    if ((rc = ckpt_write_config(run, cfg)) != 0) goto fail;
-    {   /* the world render puts poses in (clnerf render --poses, a split without images) */
+    if (root && (rc = cn_mkdirs(run)) != 0) goto fail;
+    if (root && (rc = ckpt_write_config(run, cfg)) != 0) goto fail;
+    if (root) {   /* the world render puts poses in (clnerf render --poses, a split without images) */
         SceneFrame fr;
         char path[2 * OPT_STRLEN + 32];
         scene_frame_of(&scene, so.downscale, &fr);
@@ -286,7 +404,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
     }
     if (start >= iters) {
         printf("the checkpoint is at step %ld, at or beyond --iters %ld: nothing to train\n", start, iters);
-        if (!have_ckpt && (rc = save_model(run, m, start, trained_s, NAN, NAN)) != 0) goto fail;
+        if (root && !have_ckpt && (rc = save_model(run, m, start, trained_s, NAN, NAN)) != 0) goto fail;
         goto done;
     }
 
@@ -296,22 +414,45 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
         static TestLog tl; /* 112 KB: not on the stack; every = 0 until testlog_open */
         memset(&tl, 0, sizeof tl);
         Batcher bt;
-        batcher_init(&bt, &cl, &scene, cfg->N_rand, 1, SPLIT_TRAIN);
+        long sh_lo, sh_hi; /* this rank's rays of each step */
+        shard_of(m, cfg->N_rand, &sh_lo, &sh_hi);
+        batcher_init(&bt, &cl, &scene, sh_hi > sh_lo ? (int)(sh_hi - sh_lo) : 1, 1, SPLIT_TRAIN);
         uint32_t *ids = cn_malloc((size_t)cfg->N_rand * 2 * sizeof(uint32_t));
+        float *gsum = NULL;
+        if (K > 1) {
+            m->shard_base = (int)sh_lo;
+            m->shard_total = cfg->N_rand;
+            m->skip_update = 1; /* dp_reduce applies the summed gradients */
+            gsum = cn_malloc(m->nparams * sizeof(float) + 1);
+            if (sh_hi - sh_lo < cfg->N_rand / K)
+                fprintf(stderr, "clnerf: note: rank %d trains %ld of the %d rays of a step (the batch splits into chunks of %d "
+                        "rays: netchunk / samples per ray)\n", par_rank(), sh_hi - sh_lo, cfg->N_rand, m->shard_unit);
+        }
         char csv[2 * OPT_STRLEN + 32], png[2 * OPT_STRLEN + 32];
         snprintf(csv, sizeof csv, "%s/log.csv", run);
         snprintf(png, sizeof png, "%s/curve.png", run);
         CsvLog log;
-        if ((rc = csvlog_open(&log, csv, (o->resume && have_ckpt) ? start : -1)) != 0) { cn_report(); goto loop_end; }
+        memset(&log, 0, sizeof log);
+        if (root && (rc = csvlog_open(&log, csv, (o->resume && have_ckpt) ? start : -1)) != 0) cn_report();
+        if (K > 1 && (rc = par_max_int(rc, "the start")) != 0) goto loop_end;
+        if (rc) goto loop_end;
         Progress pg;
         progress_init(&pg, stdout, start, iters, o->time_limit, cfg->i_print, cfg->N_rand);
         signal(SIGINT, on_signal);
         signal(SIGTERM, on_signal);
         double loop_t0 = cn_now(), last_loss = NAN, last_psnr = NAN, eval_s = 0;
         long step = start, last_ckpt = start;
-        testlog_open(&tl, run, o, &cl, &scene, trained_s, o->resume && have_ckpt);
-        while (step < iters && !g_stop) {
-            if (o->time_limit > 0 && cn_now() - loop_t0 - eval_s >= o->time_limit) break;
+        if (root) testlog_open(&tl, run, o, &cl, &scene, trained_s, o->resume && have_ckpt);
+        while (step < iters) {
+            /* stop on a signal (any rank's) or the time limit (rank 0's clock) */
+            int halt = g_stop ? 1 : 0;
+            if (root && o->time_limit > 0 && cn_now() - loop_t0 - eval_s >= o->time_limit) halt = 2;
+            if (K > 1) {
+                int sig = par_max_int(g_stop ? (int)g_stop : 0, "the step start");
+                if (sig) g_stop = sig;
+                halt = par_max_int(halt, "the step start");
+            }
+            if (g_stop || halt) break;
             if (tl.every > 0 && trained_s + (cn_now() - loop_t0 - eval_s) >= tl.next) {
                 double te = cn_now();
                 testlog_point(&tl, m, step, tl.next, &pg);
@@ -321,10 +462,13 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
             double lr = lr_schedule(cfg->lrate, cfg->lrate_decay, (int)i);
             rays_sample_ids(&rs, (uint32_t)cfg->seed, (int)i, cfg->N_rand, cfg->no_batching, cfg->precrop_iters,
                             (float)cfg->precrop_frac, ids);
-            batcher_make(&bt, ids, cfg->N_rand);
+            if (sh_hi > sh_lo) batcher_make(&bt, ids + 2 * sh_lo, (int)(sh_hi - sh_lo));
+            else bt.b.R = 0;
             StepStats st;
             memset(&st, 0, sizeof st);
-            if (m->train_step(m, &bt.b, (int)i + 1, lr, &st) != 0) {
+            int bad = m->train_step(m, &bt.b, (int)i + 1, lr, &st) != 0;
+            if (K > 1 && !bad) bad = dp_reduce(m, gsum, &st, lr) != 0;
+            if (bad) {
                 rc = CN_ERUNTIME;
                 progress_end(&pg);
                 cn_report();
@@ -337,13 +481,13 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
             last_loss = st.loss;
             last_psnr = psnr;
             double elapsed = trained_s + (cn_now() - loop_t0 - eval_s);
-            csvlog_append(&log, step, st.loss, psnr, lr, elapsed);
+            if (root) csvlog_append(&log, step, st.loss, psnr, lr, elapsed);
             progress_update(&pg, step, st.loss, psnr, lr);
-            if (o->step_hook) {
+            if (o->step_hook && root) {
                 TrainHookInfo hi = {m, &scene, step, iters, st.loss, psnr, elapsed, 0};
                 o->step_hook(o->hook_arg, &hi);
             }
-            if (cfg->i_weights > 0 && step % cfg->i_weights == 0 && step < iters) {
+            if (root && cfg->i_weights > 0 && step % cfg->i_weights == 0 && step < iters) {
                 if ((rc = save_model(run, m, step, elapsed, st.loss, psnr)) != 0) { cn_report(); csvlog_close(&log); goto loop_end; }
                 last_ckpt = step;
                 progress_note(&pg, "checkpoint at step %ld saved in %s", step, run);
@@ -352,7 +496,8 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
         }
         progress_end(&pg);
         double elapsed = trained_s + (cn_now() - loop_t0 - eval_s);
-        csvlog_close(&log);
+        if (root) csvlog_close(&log);
+        if (!root) goto loop_end; /* rank 0 saves, reports and scores for the job */
         if ((rc = save_model(run, m, step, elapsed, last_loss, last_psnr)) != 0) { cn_report(); goto loop_end; }
         plot_log(csv, png);
         double took = cn_now() - loop_t0;
@@ -372,11 +517,13 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
             printf("test PSNR over %d views: %.2f dB\n", counted, p);
         }
     loop_end:
-        if (o->step_hook) {
+        if (o->step_hook && root) {
             TrainHookInfo hi = {m, &scene, 0, iters, NAN, NAN, 0, 1};
             o->step_hook(o->hook_arg, &hi);
         }
-        testlog_close(&tl);
+        if (root) testlog_close(&tl);
+        free(gsum);
+        if (!root && g_stop) rc = CN_ERUNTIME;
         free(ids);
         batcher_free(&bt);
         rays_sampler_free(&rs);
