@@ -14,6 +14,8 @@
 #include "../scene/scene.h"
 #include "../util/util.h"
 #include "cmd.h"
+#include "../mpi/par.h"
+#include "../mpi/views.h"
 
 typedef struct {
     char pred[OPT_STRLEN], gt[OPT_STRLEN], split[OPT_STRLEN], json[OPT_STRLEN], csv[OPT_STRLEN];
@@ -108,14 +110,16 @@ static int ensure_renders(int split) {
     char dir[2 * OPT_STRLEN + 32], sub[64];
     snprintf(sub, sizeof sub, EVAL_RENDER_DIR, split_names[split]);
     cn_path_join(dir, sizeof dir, g_o.run, sub);
-    if (cn_is_dir(dir) && !g_o.rerender) return 0;
+    int have = cn_is_dir(dir) && !g_o.rerender; /* rank 0's view of the run directory decides for the job */
+    if (par_bcast(&have, sizeof have, "the renders' check") != 0) return CN_ERUNTIME;
+    if (have) return 0;
     if (!g_o.quiet) printf("rendering the %s views of %s into %s\n", split_names[split], g_o.run, dir);
     Run run;
     RunSource src = {g_o.data, NULL, split, 0};
     int rc = run_open(&run, g_o.run, &src, g_o.device, 1 << split);
     if (rc) return rc;
     RenderSettings rs = {split_names[split], g_o.every, 0, 4096, 0, 0};
-    rc = render_views(&run, &run.scene, dir, 1, &rs);
+    rc = par_render_views(&run, &run.scene, dir, 1, &rs); /* mpirun: the views shared over the ranks */
     run_close(&run);
     return rc;
 }
@@ -151,6 +155,12 @@ int cmd_eval(int argc, char **argv) {
     if ((rc = clx_open(&c, g_o.device)) != 0) { cn_report(); return rc; }
     EvalResult r;
     memset(&r, 0, sizeof r);
+    if (par_rank() > 0) { /* mpirun: the other ranks help render; rank 0 scores */
+        rc = g_o.run[0] ? ensure_renders(split) : 0;
+        if (rc) cn_report();
+        clx_close(&c);
+        return rc;
+    }
     if (g_o.run[0]) {
         rc = ensure_renders(split);
         if (!rc) rc = eval_run(&c, g_o.run, g_o.data, split, &eo, &r);

@@ -10,6 +10,8 @@
 
 #include "../cli/opt.h"
 #include "../img/image.h"
+#include "../mpi/par.h"
+#include "../mpi/views.h"
 #include "../render/render.h"
 #include "../train/train.h"
 #include "../util/util.h"
@@ -201,7 +203,7 @@ int cmd_render(int argc, char **argv) {
         rc = cn_err(CN_EINPUT, "--colormap: '%s' is not turbo or viridis", g_o.colormap);
     } else
     if (g_o.rays[0]) {
-        rc = render_rays(&r);
+        if (par_rank() == 0) rc = render_rays(&r); /* one small batch: rank 0's */
     } else if (g_o.path[0]) {
         Scene ps;
         int builtin = !strcmp(g_o.path, "orbit") || !strcmp(g_o.path, "spiral");
@@ -225,11 +227,11 @@ int cmd_render(int argc, char **argv) {
             char cpath[sizeof outdir + 32];
             snprintf(cpath, sizeof cpath, "%s/camera_path.json", outdir);
             /* the frames first, so that a user can edit them while the views render */
-            if ((rc = cn_mkdirs(outdir)) == 0 && (rc = render_path_write(&ps, cpath)) == 0)
+            if ((rc = cn_mkdirs(outdir)) == 0 && par_rank() == 0 && (rc = render_path_write(&ps, cpath)) == 0)
                 printf("camera path: %s (%d frames)\n", cpath, ps.ncam);
-            if (!rc) rc = render_views(&r, &ps, outdir, 0, &rs);
+            if (!rc) rc = par_render_views(&r, &ps, outdir, 0, &rs); /* mpirun: the frames shared over the ranks */
             free(ps.cams);
-            if (!rc && system("command -v ffmpeg >/dev/null 2>&1") == 0) {
+            if (!rc && par_rank() == 0 && system("command -v ffmpeg >/dev/null 2>&1") == 0) {
                 char cmd[6 * OPT_STRLEN];
                 snprintf(cmd, sizeof cmd,
                          "ffmpeg -loglevel error -y -framerate 24 -i '%s/path_%%04d.png' -vf 'pad=ceil(iw/2)*2:ceil(ih/2)*2' -pix_fmt yuv420p '%s/video.mp4'",
@@ -241,7 +243,7 @@ int cmd_render(int argc, char **argv) {
     } else {
         if (g_o.out[0]) snprintf(outdir, sizeof outdir, "%s", g_o.out);
         else snprintf(outdir, sizeof outdir, "%s/render_%s", g_o.run, g_o.split);
-        rc = render_views(&r, &r.scene, outdir, 1, &rs);
+        rc = par_render_views(&r, &r.scene, outdir, 1, &rs); /* mpirun: the views shared over the ranks */
     }
     run_close(&r);
     if (rc) cn_report();

@@ -73,6 +73,7 @@ int par_max_int(int v, const char *what) { (void)what; return v; }
 int par_bcast(void *buf, size_t bytes, const char *what) { (void)buf; (void)bytes; (void)what; return 0; }
 int par_barrier(const char *what) { (void)what; return 0; }
 int par_check_same(uint64_t sum, const char *what) { (void)sum; (void)what; return 0; }
+void par_watch(int on) { (void)on; }
 void par_abort(int code) { exit(code); }
 
 #else
@@ -81,7 +82,9 @@ void par_abort(int code) { exit(code); }
 
 static atomic_long g_call_ms;          /* monotonic ms when the current blocking call began (0: none) */
 static const char *volatile g_call_what = "";
-static double g_timeout = 25;
+static double g_timeout = 60;
+static int g_watch = 1;
+void par_watch(int on) { g_watch = on; }
 
 static long now_ms(void) {
     struct timespec ts;
@@ -109,7 +112,7 @@ static void *watchdog(void *arg) {
 
 static void call_begin(const char *what) {
     g_call_what = what ? what : "an MPI call";
-    atomic_store(&g_call_ms, now_ms());
+    atomic_store(&g_call_ms, g_watch ? now_ms() : 0);
 }
 static void call_end(void) { atomic_store(&g_call_ms, 0); }
 
@@ -149,9 +152,7 @@ int par_init(int *argc, char ***argv) {
 void par_finalize(void) {
     if (!g_mpi) return;
     fflush(stdout);
-    call_begin("MPI_Finalize");
-    MPI_Finalize();
-    call_end();
+    MPI_Finalize(); /* not watched: a rank may finish before the others */
     g_mpi = 0;
 }
 

@@ -8,7 +8,9 @@
  * order and sums them left to right, then broadcasts), so results are bit-identical
  * from run to run for a given number of ranks. Blocking calls are watched: when one
  * waits longer than CLNERF_MPI_TIMEOUT seconds (default 25) for the other ranks (a rank
- * died, a connection was lost), the process prints which call and exits 1. */
+ * died, a connection was lost), the process prints which call and exits 1 (Open MPI's
+ * mpirun itself ends the job within seconds when a rank is killed; the watchdog is for
+ * what it does not see). Default 60 s: a rank may legitimately wait for a slower one. */
 #ifndef CLNERF_PAR_H
 #define CLNERF_PAR_H
 
@@ -36,6 +38,9 @@ int par_barrier(const char *what);
  * rank 0's; on a mismatch every rank returns CN_EINPUT and rank 0 reports which ranks
  * differ. */
 int par_check_same(uint64_t sum, const char *what);
+/* Watch the blocking calls that follow (1, the default) or not (0: a wait of unknown
+ * length, such as ranks waiting while rank 0 writes a checkpoint). */
+void par_watch(int on);
 /* Ends the whole job now (after a fatal error on one rank). */
 void par_abort(int code);
 

@@ -447,10 +447,12 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
             /* stop on a signal (any rank's) or the time limit (rank 0's clock) */
             int halt = g_stop ? 1 : 0;
             if (root && o->time_limit > 0 && cn_now() - loop_t0 - eval_s >= o->time_limit) halt = 2;
-            if (K > 1) {
+            if (K > 1) { /* not watched: rank 0 may have been writing a checkpoint or scoring test views */
+                par_watch(0);
                 int sig = par_max_int(g_stop ? (int)g_stop : 0, "the step start");
                 if (sig) g_stop = sig;
                 halt = par_max_int(halt, "the step start");
+                par_watch(1);
             }
             if (g_stop || halt) break;
             if (tl.every > 0 && trained_s + (cn_now() - loop_t0 - eval_s) >= tl.next) {
