@@ -564,6 +564,15 @@ static void ngp_render(Model *m, const RayBatch *b, RenderOut *out_in) {
     I->prof.samples_a = I->prof.samples_b = 0;
     I->prof.rays = R;
     occ_sync(m);
+    /* Early in training the density is a haze the occupancy grid cannot prune yet, and
+     * rays take hundreds of samples (a 270x480 view took a minute): the steps are then
+     * stretched so that a ray takes about render_samples of them, by the training's own
+     * estimate of live samples per ray (in the checkpoint: renders stay reproducible).
+     * A trained model's rays stop within fewer samples and render at the step trained. */
+    NgpStep keep = I->st;
+    if (I->h.render_samples > 0 && I->live_per_ray > I->h.render_samples)
+        I->st.dt = (float)(keep.dt * (I->live_per_ray / I->h.render_samples));
+    I->prof.render_stretch = I->st.dt / keep.dt;
     int chunk = m->cfg.chunk > 0 ? m->cfg.chunk : 32768;
     for (int r0 = 0; r0 < R; r0 += chunk) {
         int n = R - r0 < chunk ? R - r0 : chunk;
@@ -571,6 +580,7 @@ static void ngp_render(Model *m, const RayBatch *b, RenderOut *out_in) {
         else if (I->h.render_two_pass == 2) render_rounds(m, b, r0, r0 + n, out);
         else render_store(m, b, r0, r0 + n, out);
     }
+    I->st = keep;
 }
 
 static void ngp_destroy(Model *m) {
@@ -613,7 +623,11 @@ int ngp_unbounded(const NerfConfig *cfg, const Scene *s) {
     if (!strcmp(v, "True") || !strcmp(v, "true") || !strcmp(v, "1")) return 1;
     if (strcmp(v, "auto")) return 0;
     if (!s) return 0;
-    if (s->aabb_scale > 1 || !strcmp(s->format, "colmap")) return 1;
+    /* instant-ngp's aabb_scale box is the capture's extent by construction (rays end at
+     * its faces there too): bounded, and on the fox it learns faster per step (22.8 vs
+     * 20.5 dB train PSNR at step 151, contracted) */
+    if (s->aabb_scale > 1) return 0;
+    if (!strcmp(s->format, "colmap")) return 1;
     if (!strcmp(s->format, "llff")) return !s->ndc;
     if (!strcmp(s->format, "transforms")) { /* photos (no alpha) are captures; RGBA renders are objects */
         for (int i = 0; i < s->ncam; i++)

@@ -57,6 +57,7 @@ void ngp_hyper_default(NgpHyper *h) {
     h->occ_thresh = 0.01f;
     h->t_thresh = 1e-4f;
     h->cone_angle = -1;
+    h->render_samples = 64;
     h->bwd = NGP_BWD_AUTO;
     h->vw = 0;
 }

@@ -66,6 +66,8 @@ typedef struct NgpHyper {
                           * 1 pass A, then a second march; 2 rounds through the whole network */
     int contract;      /* 1: unbounded scene (contraction outside the inner box; config 'unbounded') */
     float cone_angle;  /* steps max(dt, cone_angle * s); -1: 1/256 when contract, else 0 */
+    int render_samples; /* rendering: steps stretched by max(1, live samples per ray / this),
+                         * the training's estimate (0: never) */
 } NgpHyper;
 
 struct Model;
@@ -80,6 +82,7 @@ typedef struct NgpProfile {
     double t[NGP_NT];
     long samples_a, samples_b; /* pass A (density only) and pass B (full) samples */
     int rays;                  /* rays used (within the budget) */
+    double render_stretch;     /* the last render's step / the trained step (>= 1) */
 } NgpProfile;
 extern const char *const ngp_phase_names[NGP_NT];
 /* The profile of model m (an ngp model) after its last step. */
@@ -90,8 +93,9 @@ void ngp_hyper_default(NgpHyper *h);
 /* The model with explicit hyper-parameters (ngp_model_create uses the defaults);
  * NULL with a recorded error (CN_EINPUT) when one is out of range. */
 struct Model *ngp_model_create_ex(Clx *c, const struct NerfConfig *cfg, const struct Scene *s, const NgpHyper *h);
-/* Whether the fast mode treats s as unbounded: cfg's 'unbounded' (auto: aabb_scale > 1,
- * a COLMAP scene, LLFF without NDC, or a transforms.json of images without alpha). */
+/* Whether the fast mode treats s as unbounded: cfg's 'unbounded' (auto: a COLMAP scene,
+ * LLFF without NDC, or a transforms.json of images without alpha and without instant-ngp's
+ * aabb_scale, whose box already holds the whole capture). */
 int ngp_unbounded(const struct NerfConfig *cfg, const struct Scene *s);
 
 // ---------------------------------------------------------------------------

@@ -67,7 +67,7 @@ const OptDef nerf_config_defs[] = {
     OPT_I(NC, llffhold, "llffhold", "8", 0, 1000000, "LLFF: every Nth image is a test image"),
     /* model */
     OPT_S(NC, model, "model", "nerf", "nerf (vanilla MLP) or ngp (fast mode: hash grid)"),
-    OPT_S(NC, unbounded, "unbounded", "auto", "fast mode: True contracts the space outside the scene box (nerfacto's scene contraction) so backgrounds are learned; auto: True for captures (aabb_scale > 1, COLMAP, LLFF without NDC, photos without alpha)"),
+    OPT_S(NC, unbounded, "unbounded", "auto", "fast mode: True contracts the space outside the scene box (nerfacto's scene contraction) so backgrounds are learned; auto: True for captures without a given extent (COLMAP, LLFF without NDC, photos without alpha unless instant-ngp's aabb_scale box holds them)"),
     OPT_F(NC, cone_angle, "cone_angle", "-1", -1, 1, "fast mode: steps grow as max(dt, cone_angle * distance) (instant-ngp's cone_angle); -1: 1/256 when unbounded, else 0"),
     /* logging */
     OPT_I(NC, i_print, "i_print", "100", 0, BIG, "steps between printed lines (and log flushes; 0: never)"),
