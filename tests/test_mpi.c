@@ -1,0 +1,247 @@
+/* test_mpi.c - `mpirun --oversubscribe -n 2 clnerf ...` (issue 17): data-parallel
+ * training equals the single-rank run (losses to 1e-5 relative over 50 steps; the
+ * weights are reported when bit-identical too), two 2-rank runs are bit-identical, a
+ * distributed render writes the same files as one rank, a rank killed with SIGKILL
+ * ends the job within 30 s with the last checkpoint intact and --resume continues it
+ * (to the single-rank run's weights), and ranks with different configs stop at start
+ * with exit 2. Tiny model on the built-in 64 px scene. Under CI (CI=true) a missing
+ * mpirun is a failure; elsewhere the tests skip saying so.
+ * TH_NO_OCLGRIND (runs the binary in subprocesses). */
+#define _POSIX_C_SOURCE 200809L
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "harness.h"
+#include "util/util.h"
+
+/* 128 rays a step in 2 chunks of 64 (netchunk 2048 / 32 samples per ray): one per rank */
+#define TINY "--N_rand 128 --N_samples 16 --N_importance 16 --netchunk 2048 --netwidth 32 --netdepth 4 " \
+             "--skips [2] --netdepth_fine 4 --netwidth_fine 32 --multires 6 --multires_views 2 --i_print 10 --seed 7"
+#define STEPS 50
+
+static char out[1 << 16];
+static char mpirun[1024]; /* "mpirun --oversubscribe [--allow-run-as-root] -n 2 'BIN'" or "" */
+static const char *bin;
+
+static int setup(void **state) {
+    (void)state;
+    bin = getenv("CLNERF_BIN");
+    if (!bin) bin = "./clnerf";
+    if (th_sh("command -v mpirun >/dev/null 2>&1") != 0) return 0;
+    /* ASan builds: Open MPI's start-up allocations are not this program's leaks */
+    snprintf(mpirun, sizeof mpirun, "ASAN_OPTIONS=${ASAN_OPTIONS:-}:detect_leaks=0 CLNERF_MPI_TIMEOUT=20 "
+             "mpirun --oversubscribe%s -n 2 '%s'", getuid() == 0 ? " --allow-run-as-root" : "", bin);
+    return 0;
+}
+
+#define NEED_MPIRUN()                                                                       \
+    do {                                                                                    \
+        if (!mpirun[0]) {                                                                   \
+            if (th_is_ci()) fail_msg("mpirun is missing (required under CI: apt-get install openmpi-bin)"); \
+            print_message("SKIP: mpirun not found (apt-get install openmpi-bin libopenmpi-dev)\n"); \
+            skip();                                                                         \
+        }                                                                                   \
+    } while (0)
+
+/* Runs a shell command, output into `out`; returns its exit code. */
+static int sh_out(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
+static int sh_out(const char *fmt, ...) {
+    char cmd[8192];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(cmd, sizeof cmd, fmt, ap);
+    va_end(ap);
+    char full[8300];
+    snprintf(full, sizeof full, "(%s) 2>&1", cmd);
+    FILE *p = popen(full, "r");
+    if (!p) return -1;
+    size_t n = fread(out, 1, sizeof out - 1, p);
+    out[n] = 0;
+    int st = pclose(p);
+    return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + (WIFSIGNALED(st) ? WTERMSIG(st) : 0);
+}
+
+/* The losses of RUN/log.csv (step,loss,...), n of them expected. */
+static int read_losses(const char *run, double *loss, int n) {
+    char path[1024], line[256];
+    snprintf(path, sizeof path, "%s/log.csv", run);
+    FILE *f = fopen(path, "r");
+    if (!f) return -1;
+    int k = 0;
+    while (fgets(line, sizeof line, f)) {
+        long st;
+        double l;
+        if (sscanf(line, "%ld,%lf", &st, &l) == 2 && st == k + 1 && k < n) loss[k++] = l;
+    }
+    fclose(f);
+    return k;
+}
+
+static char run1[700], run2[700], run2b[700];
+
+static void train_runs(void) {
+    static int done = 0;
+    if (done) return;
+    done = 1;
+    const char *t = th_tmpdir();
+    snprintf(run1, sizeof run1, "%s/one", t);
+    snprintf(run2, sizeof run2, "%s/two", t);
+    snprintf(run2b, sizeof run2b, "%s/two_again", t);
+    double t0 = cn_now();
+    int rc = th_run_clif(out, sizeof out, "train --out %s --iters %d " TINY, run1, STEPS);
+    assert_int_equal(rc, 0);
+    double t1 = cn_now();
+    rc = sh_out("%s train --out %s --iters %d " TINY, mpirun, run2, STEPS);
+    if (rc) print_message("%s\n", out);
+    assert_int_equal(rc, 0);
+    assert_non_null(strstr(out, "data parallel: 2 ranks"));
+    double t2 = cn_now();
+    rc = sh_out("%s train --out %s --iters %d " TINY, mpirun, run2b, STEPS);
+    if (rc) print_message("%s\n", out);
+    assert_int_equal(rc, 0);
+    print_message("%d steps: 1 rank %.1f s, 2 ranks %.1f s (with start-up)\n", STEPS, t1 - t0, t2 - t1);
+}
+
+static void test_train_equals_one_rank(void **state) {
+    (void)state;
+    NEED_MPIRUN();
+    train_runs();
+    double a[STEPS], b[STEPS], worst = 0;
+    assert_int_equal(read_losses(run1, a, STEPS), STEPS);
+    assert_int_equal(read_losses(run2, b, STEPS), STEPS);
+    for (int i = 0; i < STEPS; i++) {
+        double rel = fabs(a[i] - b[i]) / fabs(a[i]);
+        if (rel > worst) worst = rel;
+        if (rel > 1e-5) fail_msg("step %d: 1 rank loss %.9g, 2 ranks %.9g (relative %.3g > 1e-5)", i + 1, a[i], b[i], rel);
+    }
+    int same = th_sh("cmp -s '%s/weights_%08d.safetensors' '%s/weights_%08d.safetensors'", run1, STEPS, run2, STEPS) == 0;
+    print_message("losses within %.3g relative over %d steps; weights %s\n", worst, STEPS,
+                  same ? "bit-identical" : "differ in the last bits");
+    /* rank 0 alone wrote the run: one log line per step */
+    assert_int_equal(th_sh("test $(grep -c '^[0-9]' '%s/log.csv') -eq %d", run2, STEPS), 0);
+}
+
+static void test_run_to_run_bit_identical(void **state) {
+    (void)state;
+    NEED_MPIRUN();
+    train_runs();
+    assert_int_equal(th_sh("cmp '%s/weights_%08d.safetensors' '%s/weights_%08d.safetensors'", run2, STEPS, run2b, STEPS), 0);
+    assert_int_equal(th_sh("cmp '%s/optimizer_%08d.safetensors' '%s/optimizer_%08d.safetensors'", run2, STEPS, run2b, STEPS), 0);
+    /* the logs too, but for the seconds column */
+    char pa[1024], pb[1024];
+    snprintf(pa, sizeof pa, "%s/log.csv", run2);
+    snprintf(pb, sizeof pb, "%s/log.csv", run2b);
+    size_t la, lb;
+    char *A = cn_read_file(pa, &la), *B = cn_read_file(pb, &lb);
+    assert_non_null(A);
+    assert_non_null(B);
+    char *sa, *sb, *x = strtok_r(A, "\n", &sa), *y = strtok_r(B, "\n", &sb);
+    int lines = 0;
+    for (; x && y; x = strtok_r(NULL, "\n", &sa), y = strtok_r(NULL, "\n", &sb), lines++) {
+        char *ca = strrchr(x, ','), *cb = strrchr(y, ',');
+        if (ca) *ca = 0;
+        if (cb) *cb = 0;
+        if (strcmp(x, y)) fail_msg("log.csv line %d: '%s' vs '%s'", lines + 1, x, y);
+    }
+    assert_true(!x && !y);
+    assert_int_equal(lines, STEPS + 1);
+    free(A);
+    free(B);
+}
+
+static void test_render_equals_one_rank(void **state) {
+    (void)state;
+    NEED_MPIRUN();
+    train_runs();
+    const char *t = th_tmpdir();
+    int rc = th_run_clif(out, sizeof out, "render --run %s --every 4 --out %s/r1", run1, t);
+    assert_int_equal(rc, 0);
+    rc = sh_out("%s render --run %s --every 4 --out %s/r2", mpirun, run1, t);
+    if (rc) print_message("%s\n", out);
+    assert_int_equal(rc, 0);
+    assert_non_null(strstr(out, "5 views rendered by 2 ranks"));
+    assert_int_equal(th_sh("test $(ls '%s/r1' | wc -l) -eq 25 && diff -r '%s/r1' '%s/r2'", t, t, t), 0);
+    /* a camera path: frames shared too, camera_path.json from rank 0 */
+    rc = th_run_clif(out, sizeof out, "render --run %s --path orbit --frames 3 --out %s/p1", run1, t);
+    assert_int_equal(rc, 0);
+    rc = sh_out("%s render --run %s --path orbit --frames 3 --out %s/p2", mpirun, run1, t);
+    if (rc) print_message("%s\n", out);
+    assert_int_equal(rc, 0);
+    assert_int_equal(th_sh("diff -r -x video.mp4 '%s/p1' '%s/p2'", t, t), 0);
+}
+
+static void test_rank_killed(void **state) {
+    (void)state;
+    NEED_MPIRUN();
+    train_runs();
+    const char *t = th_tmpdir();
+    char run[700], script[800];
+    snprintf(run, sizeof run, "%s/killed", t);
+    snprintf(script, sizeof script, "%s/kill.sh", t);
+    FILE *f = fopen(script, "w");
+    assert_non_null(f);
+    /* the job in the background; once a checkpoint past step 0 exists, SIGKILL rank 1;
+     * prints the seconds from the kill to the end of mpirun and its exit code */
+    fprintf(f, "%s train --out '%s' --iters 100000 --i_weights 3 " TINY " > '%s.log' 2>&1 &\n"
+               "MP=$!\n"
+               "for i in $(seq 1 600); do grep -q '\"step\": [1-9]' '%s/checkpoint.json' 2>/dev/null && break; sleep 0.1; done\n"
+               "R1=; for p in $(pgrep -P $MP); do grep -qz '^OMPI_COMM_WORLD_RANK=1$' /proc/$p/environ 2>/dev/null && R1=$p; done\n"
+               "[ -n \"$R1\" ] || { echo 'rank 1 not found'; kill $MP; exit 3; }\n"
+               "t0=$(date +%%s%%N); kill -9 $R1; wait $MP; rc=$?; t1=$(date +%%s%%N)\n"
+               "echo \"ended rc $rc after $(( (t1 - t0) / 1000000 )) ms\"\n",
+            mpirun, run, run, run);
+    fclose(f);
+    int rc = sh_out("bash '%s'", script);
+    print_message("%s", out);
+    assert_int_equal(rc, 0);
+    int jrc = -1, ms = -1;
+    const char *e = strstr(out, "ended rc ");
+    assert_non_null(e);
+    assert_int_equal(sscanf(e, "ended rc %d after %d ms", &jrc, &ms), 2);
+    assert_true(jrc != 0);
+    if (ms > 30000) fail_msg("the job took %d ms after the kill to stop (limit 30 s)", ms);
+    assert_int_equal(th_sh("grep -q 'exited on signal 9' '%s.log'", run), 0); /* a clear message from mpirun */
+    /* the checkpoint is intact: --resume with the same 2 ranks continues to step 50, and
+     * lands on the uninterrupted single-rank run's weights */
+    rc = sh_out("%s train --out '%s' --resume --iters %d", mpirun, run, STEPS);
+    if (rc) print_message("%s\n", out);
+    assert_int_equal(rc, 0);
+    assert_non_null(strstr(out, "resumed"));
+    double a[STEPS], b[STEPS];
+    assert_int_equal(read_losses(run1, a, STEPS), STEPS);
+    assert_int_equal(read_losses(run, b, STEPS), STEPS);
+    for (int i = 0; i < STEPS; i++)
+        if (fabs(a[i] - b[i]) > 1e-5 * fabs(a[i])) fail_msg("step %d after the resume: %.9g vs %.9g", i + 1, b[i], a[i]);
+}
+
+static void test_mismatched_config(void **state) {
+    (void)state;
+    NEED_MPIRUN();
+    const char *t = th_tmpdir();
+    /* MPMD: rank 1 gets another N_rand */
+    char one[1200];
+    snprintf(one, sizeof one, "%s", mpirun);
+    char *n2 = strstr(one, " -n 2 ");
+    assert_non_null(n2);
+    memcpy(n2, " -n 1 ", 6);
+    int rc = sh_out("%s train --out %s/mm --iters 2 " TINY " : -n 1 '%s' train --out %s/mm --iters 2 " TINY " --N_rand 64",
+                    one, t, bin, t);
+    assert_int_equal(rc, 2);
+    assert_non_null(strstr(out, "the effective config of rank 1 differs from rank 0's"));
+}
+
+int main(void) {
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_train_equals_one_rank),
+        cmocka_unit_test(test_run_to_run_bit_identical),
+        cmocka_unit_test(test_render_equals_one_rank),
+        cmocka_unit_test(test_rank_killed),
+        cmocka_unit_test(test_mismatched_config),
+    };
+    return cmocka_run_group_tests(tests, setup, NULL);
+}
