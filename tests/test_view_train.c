@@ -3,7 +3,8 @@
  * rendered with the current weights (their step rises as training goes on) and the live
  * curve; the viewer's rendering stays within its share of the training time (12%,
  * measured by the hook itself and printed at the end); with no page open nothing is
- * rendered. Under CI=true a missing curl is a failure; elsewhere the test skips. */
+ * rendered. Under CI=true a missing curl or python3 is a failure; elsewhere the test skips.
+ * tests/view_train_bench.py measures the slowdown with a real page open (README). */
 #define _POSIX_C_SOURCE 200809L
 #include <signal.h>
 #include <spawn.h>
@@ -124,11 +125,13 @@ static int wait_exit(pid_t pid, double timeout) {
 
 static void test_train_view_live(void **state) {
     (void)state;
-    if (th_sh("command -v curl >/dev/null 2>&1") != 0) {
-        if (th_is_ci()) fail_msg("curl is missing (required under CI)");
-        print_message("SKIP: curl is missing (Debian: apt-get install curl)\n");
-        skip();
-    }
+    const char *need[] = {"curl", "python3"};
+    for (int i = 0; i < 2; i++)
+        if (th_sh("command -v %s >/dev/null 2>&1", need[i]) != 0) {
+            if (th_is_ci()) fail_msg("%s is missing (required under CI)", need[i]);
+            print_message("SKIP: %s is missing (Debian: apt-get install %s)\n", need[i], need[i]);
+            skip();
+        }
     scene();
     char run[800], log[800];
     snprintf(run, sizeof run, "%s/live", th_tmpdir());

@@ -2,7 +2,7 @@
 """view_browser.py - the live viewer in a real browser (headless Chromium driven by
 Debian's python3-selenium): starts `clnerf view` on a trained run, opens its page,
 drags to orbit, and checks that new frames arrive, that the shown image changes, that
-it equals `clnerf render` of the camera the page reports (PSNR >= 40 dB), that depth
+it equals `clnerf render --path` of the camera the page reports (PSNR >= 40 dB), that depth
 and opacity modes and a click on a camera frustum (its ground truth beside the render)
 work, and that keyframes save as a camera path. Keeps screenshots in --out.
 
@@ -168,6 +168,7 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--measure", type=int, default=0)
     ap.add_argument("--quick", action="store_true", help="only the measurement (no checks of modes, clicks, paths)")
+    ap.add_argument("--screenshot", help="at the end, zoom out to show the cameras and save a screenshot here")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
     try:
@@ -315,6 +316,11 @@ def main():
                    "full_render_ms_median": med(v["fullRenderMs"]),
                    "preview_sizes": sorted(set(v["previewSizes"])), "full_size": [v["last"]["w"], v["last"]["h"]]}
             note("MEASURE " + json.dumps(res))
+        if a.screenshot:
+            driver.execute_script("window.clnerfView.zoom(%s)" % os.environ.get("VIEW_SHOT_ZOOM", "1.9"))
+            wait_for(driver, "window.clnerfView.idle()", 300, "the zoomed-out frame")
+            driver.save_screenshot(a.screenshot)
+            note("screenshot: " + a.screenshot)
         note("PASS")
     finally:
         if driver:

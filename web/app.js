@@ -67,7 +67,7 @@
   }
 
   function changed(moved) {
-    if (moved && st.moveT0 === null && st.shownVersion === st.version) st.moveT0 = performance.now();
+    if (moved && st.moveT0 === null && st.shownVersion === st.version) { st.moveT0 = performance.now(); st.moveVersion = st.version + 1; }
     st.version++;
     st.restT0 = null;
     drawOverlay();
@@ -128,8 +128,9 @@
           st.lastPreview = { w: fw, h: fh, ms: rms };
         } else if (kind === 'mid') { pub.mids = (pub.mids || 0) + 1; }
         else { pub.fulls++; pub.fullRenderMs.push(rms); }
+        // the first frame of a moved camera (not necessarily the latest) since the camera left rest
+        if (st.moveT0 !== null && version >= st.moveVersion) { pub.firstFrameMs.push(now - st.moveT0); st.moveT0 = null; }
         if (version === st.version) {
-          if (st.moveT0 !== null) { pub.firstFrameMs.push(now - st.moveT0); st.moveT0 = null; }
           if (kind === 'full' && st.restT0 !== null) { pub.refineMs.push(now - st.restT0); st.restT0 = null; }
           st.shownVersion = version;
           st.shownKind = kind;

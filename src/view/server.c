@@ -87,6 +87,7 @@ struct VwServer {
     const Scene *scene;
     VwFrame frame;        /* the frame of `cur` in progress */
     int frame_live;
+    double preview_px;    /* pixels a preview renders in about preview_s (learnt from the previews) */
     long frames_done, frames_dropped;
     double busy_s;
     double last_test_read;
@@ -210,8 +211,8 @@ int vw_server_wait(VwServer *s, double timeout_s) {
 static int frame_divisor(const VwServer *s, const VwEngine *e, const VwFrameReq *r) {
     if (r->scale > 0) return r->scale;
     double px = (double)r->cam.w * r->cam.h;
-    double target = e->rays_per_s > 0 ? e->rays_per_s * s->o.preview_s : 4096;
-    if (target < 1024) target = 1024;
+    double target = s->preview_px > 0 ? s->preview_px : e->rays_per_s > 0 ? e->rays_per_s * s->o.preview_s : 4096;
+    if (target < 256) target = 256;
     int d = (int)ceil(sqrt(px / target));
     return d < 1 ? 1 : d > VW_SCALE_MAX ? VW_SCALE_MAX : d;
 }
@@ -339,6 +340,12 @@ double vw_server_service(VwServer *s, VwEngine *e, double budget_s, int max_slic
             if (!vw_frame_step(e, &s->frame, slice_rays)) {
                 if (mono_now() - t0 >= budget_s) break;
                 continue;
+            }
+            if (j->req.scale == 0 && s->frame.seconds > 0) { /* aim the next preview at preview_s */
+                double px = (double)s->frame.npx, want = px * s->o.preview_s / s->frame.seconds;
+                double old = s->preview_px > 0 ? s->preview_px : px;
+                want = want < 0.5 * old ? 0.5 * old : want > 2 * old ? 2 * old : want;
+                s->preview_px = 0.5 * old + 0.5 * want;
             }
             j->px = vw_frame_picture(&s->frame, &j->near, &j->far);
             j->pxlen = (size_t)s->frame.npx * 3;
