@@ -54,8 +54,9 @@ typedef struct Model {
     /* Data parallel (src/mpi): the batch given to train_step is rays [shard_base, shard_base + R)
      * of a step's shard_total (0: the batch is the whole step's), so that the loss is a mean
      * over shard_total rays and random numbers follow the rays' places in the whole batch.
-     * A batch may only be split at multiples of shard_unit (0: not at all), which the model
-     * sets (vanilla: its chunk of rays, each of which draws its own random numbers). */
+     * A batch may only be split at multiples of shard_unit (0: anywhere), which the model
+     * sets (vanilla: its chunk of rays, each of which draws its own random numbers; the fast
+     * mode reads neither field: each rank's share is a batch of its own, see src/train/train.c). */
     int shard_unit, shard_base, shard_total;
     /* What train_step does last unless skip_update: Adam with lr on grads (then zeroed).
      * NULL: the model cannot be updated apart from train_step. */

@@ -362,6 +362,14 @@ static void forward(Model *m, int N, int keep, cl_mem vd) {
 
 static uint32_t stream_of(int step) { return (uint32_t)step * 8u + 5u; }
 
+/* Adam on the trained part (hash table + weights); train_step's last act unless skip_update. */
+static void ngp_update(Model *m, double lr) {
+    NgpImpl *I = m->impl;
+    m->adam_t++;
+    ngp_adam(&I->o, I->n_train, m->tensors[0].n, m->params, m->grads, m->adam_m, m->adam_v, (float)lr,
+             (float)m->cfg.adam_beta1, (float)m->cfg.adam_beta2, (float)m->cfg.adam_eps, m->adam_t);
+}
+
 static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, StepStats *st) {
     NgpImpl *I = m->impl;
     Clx *c = m->c;
@@ -432,9 +440,7 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
     }
     float lpr = (float)I->live_per_ray;
     clx_write_at(c, m->params, I->lpr_off * 4, &lpr, 4);
-    m->adam_t++;
-    ngp_adam(&I->o, I->n_train, m->tensors[0].n, m->params, m->grads, m->adam_m, m->adam_v, (float)lr,
-             (float)m->cfg.adam_beta1, (float)m->cfg.adam_beta2, (float)m->cfg.adam_eps, m->adam_t);
+    if (!m->skip_update) ngp_update(m, lr);
     float sum = 0;
     clx_read(c, I->loss, &sum, 4);
     mark(c, I, NGP_T_ADAM);
@@ -675,6 +681,7 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
         return NULL;
     }
     m->train_step = ngp_train_step;
+    m->update = ngp_update;
     m->render = ngp_render;
     m->destroy = ngp_destroy;
 

@@ -69,6 +69,7 @@ int par_init(int *argc, char ***argv) {
 void par_finalize(void) {}
 int par_sum_floats(float *buf, size_t n, const char *what) { (void)buf; (void)n; (void)what; return 0; }
 int par_sum_doubles(double *buf, size_t n, const char *what) { (void)buf; (void)n; (void)what; return 0; }
+int par_sum_sparse(float *buf, size_t n, const char *what) { (void)buf; (void)n; (void)what; return 0; }
 int par_max_int(int v, const char *what) { (void)what; return v; }
 int par_bcast(void *buf, size_t bytes, const char *what) { (void)buf; (void)bytes; (void)what; return 0; }
 int par_barrier(const char *what) { (void)what; return 0; }
@@ -196,6 +197,75 @@ static int sum_typed(void *buf, size_t n, size_t esz, MPI_Datatype ty, const cha
 
 int par_sum_floats(float *buf, size_t n, const char *what) { return sum_typed(buf, n, 4, MPI_FLOAT, what); }
 int par_sum_doubles(double *buf, size_t n, const char *what) { return sum_typed(buf, n, 8, MPI_DOUBLE, what); }
+
+/* The non-zeros of buf as (index, value) pairs: returns their count. */
+static size_t compact(const float *buf, size_t n, uint32_t *idx, float *val) {
+    size_t k = 0;
+    for (size_t i = 0; i < n; i++)
+        if (buf[i] != 0.0f) { idx[k] = (uint32_t)i; val[k] = buf[i]; k++; }
+    return k;
+}
+
+static int send_pairs(const uint32_t *idx, const float *val, size_t k, int to, const char *what) {
+    unsigned long long kk = k;
+    call_begin(what);
+    int rc = check(MPI_Send(&kk, 1, MPI_UNSIGNED_LONG_LONG, to, 18, MPI_COMM_WORLD), what);
+    for (size_t o = 0; !rc && o < k; o += CHUNK) {
+        size_t m = k - o < CHUNK ? k - o : CHUNK;
+        call_begin(what);
+        rc = check(MPI_Send(idx + o, (int)m, MPI_UINT32_T, to, 19, MPI_COMM_WORLD), what);
+        call_begin(what);
+        if (!rc) rc = check(MPI_Send(val + o, (int)m, MPI_FLOAT, to, 20, MPI_COMM_WORLD), what);
+    }
+    g_bytes += 8 + k * 8;
+    return rc;
+}
+
+static int recv_pairs(uint32_t *idx, float *val, size_t cap, size_t *k, int from, const char *what) {
+    unsigned long long kk = 0;
+    call_begin(what);
+    int rc = check(MPI_Recv(&kk, 1, MPI_UNSIGNED_LONG_LONG, from, 18, MPI_COMM_WORLD, MPI_STATUS_IGNORE), what);
+    if (rc) return rc;
+    if (kk > cap) return cn_err(CN_ERUNTIME, "rank %d: %s: rank %d sent %llu entries for %zu", g_rank, what, from, kk, cap);
+    for (size_t o = 0; !rc && o < kk; o += CHUNK) {
+        size_t m = kk - o < CHUNK ? kk - o : CHUNK;
+        call_begin(what);
+        rc = check(MPI_Recv(idx + o, (int)m, MPI_UINT32_T, from, 19, MPI_COMM_WORLD, MPI_STATUS_IGNORE), what);
+        call_begin(what);
+        if (!rc) rc = check(MPI_Recv(val + o, (int)m, MPI_FLOAT, from, 20, MPI_COMM_WORLD, MPI_STATUS_IGNORE), what);
+    }
+    g_bytes += 8 + kk * 8;
+    *k = kk;
+    return rc;
+}
+
+int par_sum_sparse(float *buf, size_t n, const char *what) {
+    if (g_size <= 1) return 0;
+    if (n > UINT32_MAX) return cn_err(CN_ERUNTIME, "%s: %zu entries exceed 32-bit indices", what, n);
+    uint32_t *idx = cn_malloc(n * sizeof *idx + 4);
+    float *val = cn_malloc(n * sizeof *val + 4);
+    size_t k = 0;
+    int rc = 0;
+    if (g_rank == 0) {
+        for (int r = 1; r < g_size && !rc; r++) { /* rank order: ((b0 + b1) + b2) ... as the dense sum */
+            if ((rc = recv_pairs(idx, val, n, &k, r, what)) != 0) break;
+            for (size_t j = 0; j < k; j++) buf[idx[j]] += val[j];
+        }
+        k = compact(buf, n, idx, val);
+        for (int r = 1; r < g_size && !rc; r++) rc = send_pairs(idx, val, k, r, what);
+    } else {
+        k = compact(buf, n, idx, val);
+        rc = send_pairs(idx, val, k, 0, what);
+        if (!rc) rc = recv_pairs(idx, val, n, &k, 0, what);
+        if (!rc) {
+            memset(buf, 0, n * sizeof *buf);
+            for (size_t j = 0; j < k; j++) buf[idx[j]] = val[j];
+        }
+    }
+    free(idx);
+    free(val);
+    return rc;
+}
 
 int par_max_int(int v, const char *what) {
     if (g_size <= 1) return v;

@@ -186,7 +186,7 @@ static uint64_t scene_sum(const Scene *s) {
 static void shard_of(const Model *m, int nrand, long *lo, long *hi) {
     int K = par_size();
     if (K <= 1) { *lo = 0; *hi = nrand; return; }
-    long unit = m->shard_unit > 0 ? m->shard_unit : nrand, units = (nrand + unit - 1) / unit, a, b;
+    long unit = m->shard_unit > 0 ? m->shard_unit : 1, units = (nrand + unit - 1) / unit, a, b;
     par_share(units, par_rank(), K, &a, &b);
     *lo = a * unit < nrand ? a * unit : nrand;
     *hi = b * unit < nrand ? b * unit : nrand;
@@ -209,18 +209,45 @@ static int bcast_model(Model *m) {
 }
 
 /* After a train_step with skip_update: the gradients summed over the ranks (in rank
- * order), the stats summed, then the Adam step. */
+ * order), the stats summed, then the Adam step.
+ * Vanilla: each rank's gradient is already its share of the batch mean (shard_total), the
+ * sum is dense. Fast mode: each rank trained its share of the rays as a batch of its own
+ * (mean over the Rk rays that fit its budget / K), so its gradient is weighted by Rk / sum R
+ * first: the sum is then the gradient of the mean over all the rays trained; the hash
+ * table's gradient is mostly zeros, so only its non-zero entries travel. */
 static int dp_reduce(Model *m, float *g, StepStats *st, double lr) {
     size_t bytes = m->nparams * sizeof(float);
+    int ngp = !strcmp(m->type, "ngp"), rc;
     clx_read(m->c, m->grads, g, bytes);
-    int rc = par_sum_floats(g, m->nparams, "the gradient sum");
-    if (rc) return rc;
+    if (ngp) {
+        double rays = ngp_profile(m)->rays, s[5] = {rays, rays * st->mse, 0, st->flops, (double)st->samples};
+        if ((rc = par_sum_doubles(s, 5, "the loss sum")) != 0) return rc;
+        float w = (float)(rays / s[0]);
+        for (size_t i = 0; i < m->nparams; i++) g[i] *= w;
+        if ((rc = par_sum_sparse(g, m->nparams, "the gradient sum")) != 0) return rc;
+        st->mse = st->loss = (float)(s[1] / s[0]); st->mse0 = 0; st->flops = s[3]; st->samples = (long)s[4];
+    } else {
+        if ((rc = par_sum_floats(g, m->nparams, "the gradient sum")) != 0) return rc;
+        double s[5] = {st->loss, st->mse, st->mse0, st->flops, (double)st->samples};
+        if ((rc = par_sum_doubles(s, 5, "the loss sum")) != 0) return rc;
+        st->loss = (float)s[0]; st->mse = (float)s[1]; st->mse0 = (float)s[2]; st->flops = s[3]; st->samples = (long)s[4];
+    }
     clx_write(m->c, m->grads, g, bytes);
-    double s[5] = {st->loss, st->mse, st->mse0, st->flops, (double)st->samples};
-    if ((rc = par_sum_doubles(s, 5, "the loss sum")) != 0) return rc;
-    st->loss = (float)s[0]; st->mse = (float)s[1]; st->mse0 = (float)s[2]; st->flops = s[3]; st->samples = (long)s[4];
     m->update(m, lr);
     return 0;
+}
+
+/* The model; with K ranks, the fast mode's sample budget is shared out too (budget / K
+ * each), so the job trains about the samples of one rank's step. */
+static Model *dp_model_create(Clx *c, const NerfConfig *cfg, const Scene *s) {
+    int K = par_size();
+    if (K <= 1 || strcmp(cfg->model, "ngp")) return model_create(c, cfg, s);
+    NgpHyper h; /* as ngp_model_create */
+    ngp_hyper_default(&h);
+    h.contract = ngp_unbounded(cfg, s);
+    h.cone_angle = (float)cfg->cone_angle;
+    h.budget = h.budget / K > 1 ? h.budget / K : 1;
+    return ngp_model_create_ex(c, cfg, s, &h);
 }
 
 // ----------------------------------------------------------------------------
@@ -314,12 +341,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
         if (root) cn_report();
         return CN_EINPUT;
     }
-    if (K > 1 && strcmp(cfg->model, "nerf")) {
-        cn_err(CN_EINPUT, "mpirun: data-parallel training runs the vanilla model (model = nerf) only so far, not '%s'",
-               cfg->model);
-        if (root) cn_report();
-        return CN_EINPUT;
-    }
+
     char data[OPT_STRLEN];
     if ((rc = resolve_data(o, cfg, data, sizeof data)) != 0) { cn_report(); return rc; }
     snprintf(cfg->datadir, sizeof cfg->datadir, "%s", data);
@@ -370,8 +392,14 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
     printf("device %d:%d %s (%s)\n", cl.pidx, cl.didx, cl.name, cl.platform_name);
     if (K > 1) printf("data parallel: %d ranks (rank 0 shown), each on its own device\n", K);
 
-    Model *m = model_create(&cl, cfg, &scene);
+    Model *m = dp_model_create(&cl, cfg, &scene);
     if (!m) { cn_report(); clx_close(&cl); scene_free(&scene); return CN_EINPUT; }
+    if (K > 1 && !m->update) {
+        cn_err(CN_EINPUT, "mpirun: the %s model cannot be trained data-parallel (no update hook)", m->type);
+        if (root) cn_report();
+        model_destroy(m); clx_close(&cl); scene_free(&scene);
+        return CN_EINPUT;
+    }
     long start = 0;
     double trained_s = 0;
     if (!root) {
