@@ -168,3 +168,25 @@ __kernel void hash_fx_flush(const uint n, __global long *acc, __global float *re
     }
 }
 #endif
+
+// ---------------------------------------------------------------------------
+// bench: the random-gather limit the hash grid's lookups are compared with. Sample i
+// reads m float2 entries (8 bytes each) of table[0 .. mask] at scattered indices
+// (a 32-bit mix of (i, j)) and writes their sum (j in order, x + y), so that no read
+// can be left out. table holds mask + 1 entries, a power of two.
+inline uint gather_index(uint i, uint j, uint mask) {
+    uint h = i * 0x9E3779B1u ^ (j + 1u) * 0x85EBCA77u;
+    h ^= h >> 15;
+    h *= 0x2C1B3C6Du;
+    h ^= h >> 12;
+    return h & mask;
+}
+
+__kernel void bench_gather(const uint n, const uint m, const uint mask, __global const float2 *restrict table,
+                           __global float *restrict out) {
+    uint i = get_global_id(0);
+    if (i >= n) return;
+    float2 s = (float2)(0.0f, 0.0f);
+    for (uint j = 0; j < m; j++) s += table[gather_index(i, j, mask)];
+    out[i] = s.x + s.y;
+}

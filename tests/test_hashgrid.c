@@ -205,12 +205,53 @@ static void test_backward_speed(void **state) {
     case_free(&t);
 }
 
+
+/* The bench's random-gather kernel against the same sums in C (float, same order). */
+static uint32_t gather_index(uint32_t i, uint32_t j, uint32_t mask) {
+    uint32_t h = i * 0x9E3779B1u ^ (j + 1u) * 0x85EBCA77u;
+    h ^= h >> 15;
+    h *= 0x2C1B3C6Du;
+    h ^= h >> 12;
+    return h & mask;
+}
+
+static void test_bench_gather(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    NgpGrid g;
+    assert_int_equal(ngp_grid_init(&g, 2, 8, 4, 8), 0);
+    NgpOps o;
+    assert_int_equal(ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, 0), 0);
+    int n = th_small() ? 70 : 5000, m = 128;
+    uint32_t size = 1u << 12;
+    float *tab = malloc((size_t)size * 8);
+    th_fill_uniform(tab, (size_t)size * 2, 9, -1, 1);
+    cl_mem bt = clx_alloc_copy(c, tab, (size_t)size * 8), bo = clx_alloc(c, (size_t)n * 4);
+    ngp_bench_gather(&o, n, m, size - 1, bt, bo);
+    float *got = malloc((size_t)n * 4), *ref = malloc((size_t)n * 4);
+    clx_read(c, bo, got, (size_t)n * 4);
+    for (int i = 0; i < n; i++) {
+        float sx = 0, sy = 0;
+        for (int j = 0; j < m; j++) {
+            uint32_t q = gather_index((uint32_t)i, (uint32_t)j, size - 1);
+            sx += tab[2 * q];
+            sy += tab[2 * q + 1];
+        }
+        ref[i] = sx + sy;
+    }
+    assert_true(th_allclose("bench gather sums", got, ref, (size_t)n, 1e-5, 1e-5));
+    clx_free(c, bt); clx_free(c, bo);
+    free(tab); free(got); free(ref);
+    ngp_ops_free(&o);
+}
+
 int main(void) {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_geometry),
         cmocka_unit_test(test_forward),
         cmocka_unit_test(test_backward),
         cmocka_unit_test(test_backward_speed),
+        cmocka_unit_test(test_bench_gather),
     };
     return cmocka_run_group_tests_name("hashgrid", tests, NULL, NULL);
 }

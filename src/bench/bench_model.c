@@ -142,14 +142,20 @@ void bench_hook_render(Bench *b) {
  * copy kernel's bandwidth at its streamed bytes, or with OpenBLAS's sgemm peak at its
  * model FLOPs. */
 void bench_hook_fast_mode(Bench *b) {
-    NgpBenchRow rows[16];
-    int n = ngp_bench_rows(b->c, b->quick, rows, 16);
+    NgpBenchRow rows[20];
+    int n = ngp_bench_rows(b->c, b->quick, rows, 20);
     if (n < 0) cn_die_last(CN_ERUNTIME);
+    double gather = 0; /* random 8-byte gathers/s over a table the size of the whole grid */
+    for (int i = 0; i < n; i++)
+        if (rows[i].gather_limit) gather = rows[i].value * rows[i].scale;
     for (int i = 0; i < n; i++) {
         const NgpBenchRow *r = &rows[i];
         double limit = 0;
         const char *what = "";
-        if (r->bytes > 0) {
+        if (r->gathers > 0 && gather > 0) { /* the hash grid: its lookups are random gathers */
+            limit = gather / r->gathers / r->scale;
+            what = "random 8-byte gathers (whole table)";
+        } else if (r->bytes > 0) {
             limit = b->copy_gbs * 1e9 / r->bytes / r->scale;
             what = "copy kernel at its streamed bytes";
         } else if (r->flops > 0 && r->is_time) {

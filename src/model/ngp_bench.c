@@ -118,16 +118,39 @@ static void stage_rows(Clx *c, Bench *b, int quick) {
     char note[96];
     /* streamed bytes per sample: the point (12) and its 32 features (128); the table
      * reads and writes are gathers on top of these */
+    /* the random-gather limit: as many 8-byte reads per sample as the encoding makes
+     * (16 levels x 8 corners), at scattered indices of one level's table (4 MiB) and of
+     * a table the size of the whole grid's */
+    {
+        const int m = 16 * 8;
+        size_t whole = 1;
+        while (whole * 2 <= g.n_entries) whole *= 2;
+        size_t sizes[2] = {(size_t)1 << 19, whole};
+        cl_mem gout = clx_alloc(c, (size_t)N * 4);
+        for (int k = 0; k < 2; k++) {
+            BEST(ngp_bench_gather(&o, N, m, (uint32_t)(sizes[k] - 1), bt, gout), reps, t);
+            snprintf(note, sizeof note, "%d x 8 B at random of %.0f MiB, %s", m, sizes[k] * 8.0 / (1 << 20),
+                     k ? "the whole grid's size" : "one level's table");
+            NgpBenchRow *r = row(b, k ? "random gather (whole table)" : "random gather (one level)", N * (double)m / t,
+                                 1e6, "Mgather/s", 8, 0, note);
+            if (r) r->gather_limit = k;
+        }
+        clx_free(c, gout);
+    }
     BEST(ngp_hash_fwd(&o, N, ld, bx, dp(bt, 0), enc), reps, t);
-    row(b, "ngp hash encode fwd", N / t, 1e6, "Msample/s", 140, 0, "16 levels x 8 corners, 2^19 table, points along rays");
+    NgpBenchRow *hr = row(b, "ngp hash encode fwd", N / t, 1e6, "Msample/s", 140, 0,
+                          "16 levels x 8 corners, 2^19 table, points along rays");
+    if (hr) hr->gathers = 16 * 8;
     BEST(ngp_hash_bwd(&o, N, ld, bx, enc, dp(bg, 0)), reps, t);
     snprintf(note, sizeof note, "level ownership: %.0f M adds/s (no float atomics)", N * 16.0 * 16 / t / 1e6);
-    row(b, "ngp hash encode bwd", N / t, 1e6, "Msample/s", 140, 0, note);
+    hr = row(b, "ngp hash encode bwd", N / t, 1e6, "Msample/s", 140, 0, note);
+    if (hr) hr->gathers = 16 * 8;
     ngp_ops_free(&o);
     if (ngp_has_int64_atomics(c) && !ngp_ops_init(&o, c, &g, NGP_BWD_ATOMIC, 0)) {
         BEST(ngp_hash_bwd(&o, N, ld, bx, enc, dp(bg, 0)), quick ? 1 : 2, t);
         snprintf(note, sizeof note, "int64 fixed-point atom_add: %.0f M adds/s", N * 16.0 * 16 / t / 1e6);
-        row(b, "ngp hash encode bwd (atomic)", N / t, 1e6, "Msample/s", 140, 0, note);
+        hr = row(b, "ngp hash encode bwd (atomic)", N / t, 1e6, "Msample/s", 140, 0, note);
+        if (hr) hr->gathers = 16 * 8;
         ngp_ops_free(&o);
     }
     free(x); free(tab);

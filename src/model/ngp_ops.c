@@ -462,6 +462,14 @@ void ngp_occ_list(NgpOps *o, int nwords, cl_mem bits, cl_mem woffs, cl_mem list)
     clx_run1(o->c, k, (size_t)nwords, 64);
 }
 
+void ngp_bench_gather(NgpOps *o, int n, int m, uint32_t mask, cl_mem table, cl_mem out) {
+    if (n <= 0) return;
+    cl_kernel k = KH(bench_gather, "bench_gather");
+    cl_uint nn = (cl_uint)n, mm = (cl_uint)m, mk = (cl_uint)mask;
+    CLX_ARG(k, 0, nn); CLX_ARG(k, 1, mm); CLX_ARG(k, 2, mk); CLX_ARG(k, 3, table); CLX_ARG(k, 4, out);
+    clx_run1(o->c, k, (size_t)n, 64);
+}
+
 // ---------------------------------------------------------------------------
 // rendering, loss, Adam
 

@@ -112,7 +112,7 @@ typedef struct NgpOps {
     size_t scan_b_cap;
     cl_mem part;           /* weight-gradient partials */
     size_t part_cap;
-    cl_kernel hash_fwd, hash_bwd_level, hash_bwd_atomic, hash_fx_flush, sh_fwd;
+    cl_kernel hash_fwd, hash_bwd_level, hash_bwd_atomic, hash_fx_flush, sh_fwd, bench_gather;
     cl_kernel dens_fwd, dens_sigma, dens_bwd, col_fwd, col_bwd, wgrad, wsum;
     cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb, compact_slots, gather_live, fill_u32;
     cl_kernel occ_points, occ_splat, occ_ema, fsum_blocks, fsum_top, occ_bits, occ_list;
@@ -260,6 +260,10 @@ void ngp_render_finish(NgpOps *o, int R, int ray_base, cl_mem T, cl_mem acc_rgb,
 void ngp_adam(NgpOps *o, size_t n, size_t nsparse, cl_mem p, cl_mem g, cl_mem m, cl_mem v, float lr, float b1,
               float b2, float eps, int t);
 
+/* bench: out[i] = the sum of m float2 entries of table (mask + 1 of them, a power of
+ * two) at scattered indices (kernels/hashgrid.cl bench_gather), i < n. */
+void ngp_bench_gather(NgpOps *o, int n, int m, uint32_t mask, cl_mem table, cl_mem out);
+
 // ---------------------------------------------------------------------------
 // bench rows (for `clnerf bench`): throughput of each stage and of whole steps
 typedef struct NgpBenchRow {
@@ -269,7 +273,9 @@ typedef struct NgpBenchRow {
     char note[96];
     double scale;      /* value = items/s / scale (Msample/s: 1e6), or s * scale (ms: 1e3) */
     double bytes, flops; /* streamed bytes and model FLOPs per item (0: not that kind of limit) */
+    double gathers;    /* random 8-byte table reads per item: compared with the gather limit */
     int is_time;
+    int gather_limit;  /* 1: this row is the random-gather limit of the whole table (Mgather/s) */
 } NgpBenchRow;
 /* Fills up to max rows on the device c (quick: smaller sizes, about 10 s on this
  * 2-core CPU; else about 60 s); returns the row count, or -1 with a recorded error.
