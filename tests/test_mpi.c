@@ -4,7 +4,7 @@
  * distributed render writes the same files as one rank, a rank killed with SIGKILL
  * ends the job within 30 s with the last checkpoint intact and --resume continues it
  * (to the single-rank run's weights), and ranks with different configs stop at start
- * with exit 2. Tiny model on the built-in 64 px scene. Under CI (CI=true) a missing
+ * with exit 2; two 2-rank fast-mode runs are bit-identical. Tiny model on the built-in 64 px scene. Under CI (CI=true) a missing
  * mpirun is a failure; elsewhere the tests skip saying so.
  * TH_NO_OCLGRIND (runs the binary in subprocesses). */
 #define _POSIX_C_SOURCE 200809L
@@ -219,6 +219,35 @@ static void test_rank_killed(void **state) {
         if (fabs(a[i] - b[i]) > 1e-5 * fabs(a[i])) fail_msg("step %d after the resume: %.9g vs %.9g", i + 1, b[i], a[i]);
 }
 
+/* The fast mode: each rank trains its share of the rays with budget/K samples, so the
+ * run differs from one rank's (other random jitter per ray, other rays left out), but two
+ * 2-rank runs are bit-identical and the loss is the mean over all the rays trained. */
+static void test_ngp_run_to_run(void **state) {
+    (void)state;
+    NEED_MPIRUN();
+    const char *t = th_tmpdir();
+    for (int i = 0; i < 2; i++) {
+        int rc = sh_out("%s train --model ngp --out %s/ngp%d --iters 4 --N_rand 256 --i_print 100 --seed 3", mpirun, t, i);
+        if (rc) print_message("%s\n", out);
+        assert_int_equal(rc, 0);
+        const char *b = strstr(out, "data parallel: 2 ranks, ");
+        assert_non_null(b);
+        print_message("%.*s\n", (int)(strchr(b, '\n') ? strchr(b, '\n') - b : 80), b);
+    }
+    assert_int_equal(th_sh("cmp '%s/ngp0/weights_00000004.safetensors' '%s/ngp1/weights_00000004.safetensors'", t, t), 0);
+    assert_int_equal(th_sh("cmp '%s/ngp0/optimizer_00000004.safetensors' '%s/ngp1/optimizer_00000004.safetensors'", t, t), 0);
+    double a[4], b[4];
+    char r0[800], r1[800];
+    snprintf(r0, sizeof r0, "%s/ngp0", t);
+    snprintf(r1, sizeof r1, "%s/ngp1", t);
+    assert_int_equal(read_losses(r0, a, 4), 4);
+    assert_int_equal(read_losses(r1, b, 4), 4);
+    for (int i = 0; i < 4; i++) {
+        assert_true(a[i] == b[i]);
+        assert_true(a[i] > 0 && a[i] < 1);
+    }
+}
+
 static void test_mismatched_config(void **state) {
     (void)state;
     NEED_MPIRUN();
@@ -241,6 +270,7 @@ int main(void) {
         cmocka_unit_test(test_run_to_run_bit_identical),
         cmocka_unit_test(test_render_equals_one_rank),
         cmocka_unit_test(test_rank_killed),
+        cmocka_unit_test(test_ngp_run_to_run),
         cmocka_unit_test(test_mismatched_config),
     };
     return cmocka_run_group_tests(tests, setup, NULL);

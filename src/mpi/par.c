@@ -206,36 +206,47 @@ static size_t compact(const float *buf, size_t n, uint32_t *idx, float *val) {
     return k;
 }
 
-static int send_pairs(const uint32_t *idx, const float *val, size_t k, int to, const char *what) {
+/* k non-zeros of the n-vector buf as (index, value) pairs, or the dense vector when
+ * that is smaller (more than n/2 non-zeros): the count goes first and says which. */
+static int send_pairs(const float *buf, size_t n, const uint32_t *idx, const float *val, size_t k, int to,
+                      const char *what) {
     unsigned long long kk = k;
+    int dense = k > n / 2;
     call_begin(what);
     int rc = check(MPI_Send(&kk, 1, MPI_UNSIGNED_LONG_LONG, to, 18, MPI_COMM_WORLD), what);
-    for (size_t o = 0; !rc && o < k; o += CHUNK) {
-        size_t m = k - o < CHUNK ? k - o : CHUNK;
+    size_t len = dense ? n : k;
+    for (size_t o = 0; !rc && o < len; o += CHUNK) {
+        size_t m = len - o < CHUNK ? len - o : CHUNK;
         call_begin(what);
+        if (dense) { rc = check(MPI_Send(buf + o, (int)m, MPI_FLOAT, to, 21, MPI_COMM_WORLD), what); continue; }
         rc = check(MPI_Send(idx + o, (int)m, MPI_UINT32_T, to, 19, MPI_COMM_WORLD), what);
         call_begin(what);
         if (!rc) rc = check(MPI_Send(val + o, (int)m, MPI_FLOAT, to, 20, MPI_COMM_WORLD), what);
     }
-    g_bytes += 8 + k * 8;
+    g_bytes += 8 + (dense ? n * 4 : k * 8);
     return rc;
 }
 
-static int recv_pairs(uint32_t *idx, float *val, size_t cap, size_t *k, int from, const char *what) {
+/* The other end: pairs into idx/val (*k of them), or a dense vector into val (*k = n,
+ * *dense = 1). */
+static int recv_pairs(uint32_t *idx, float *val, size_t n, size_t *k, int *dense, int from, const char *what) {
     unsigned long long kk = 0;
     call_begin(what);
     int rc = check(MPI_Recv(&kk, 1, MPI_UNSIGNED_LONG_LONG, from, 18, MPI_COMM_WORLD, MPI_STATUS_IGNORE), what);
     if (rc) return rc;
-    if (kk > cap) return cn_err(CN_ERUNTIME, "rank %d: %s: rank %d sent %llu entries for %zu", g_rank, what, from, kk, cap);
-    for (size_t o = 0; !rc && o < kk; o += CHUNK) {
-        size_t m = kk - o < CHUNK ? kk - o : CHUNK;
+    if (kk > n) return cn_err(CN_ERUNTIME, "rank %d: %s: rank %d sent %llu entries for %zu", g_rank, what, from, kk, n);
+    *dense = kk > n / 2;
+    size_t len = *dense ? n : (size_t)kk;
+    for (size_t o = 0; !rc && o < len; o += CHUNK) {
+        size_t m = len - o < CHUNK ? len - o : CHUNK;
         call_begin(what);
+        if (*dense) { rc = check(MPI_Recv(val + o, (int)m, MPI_FLOAT, from, 21, MPI_COMM_WORLD, MPI_STATUS_IGNORE), what); continue; }
         rc = check(MPI_Recv(idx + o, (int)m, MPI_UINT32_T, from, 19, MPI_COMM_WORLD, MPI_STATUS_IGNORE), what);
         call_begin(what);
         if (!rc) rc = check(MPI_Recv(val + o, (int)m, MPI_FLOAT, from, 20, MPI_COMM_WORLD, MPI_STATUS_IGNORE), what);
     }
-    g_bytes += 8 + kk * 8;
-    *k = kk;
+    g_bytes += 8 + len * (*dense ? 4 : 8);
+    *k = len;
     return rc;
 }
 
@@ -245,19 +256,22 @@ int par_sum_sparse(float *buf, size_t n, const char *what) {
     uint32_t *idx = cn_malloc(n * sizeof *idx + 4);
     float *val = cn_malloc(n * sizeof *val + 4);
     size_t k = 0;
-    int rc = 0;
+    int rc = 0, dense = 0;
     if (g_rank == 0) {
         for (int r = 1; r < g_size && !rc; r++) { /* rank order: ((b0 + b1) + b2) ... as the dense sum */
-            if ((rc = recv_pairs(idx, val, n, &k, r, what)) != 0) break;
-            for (size_t j = 0; j < k; j++) buf[idx[j]] += val[j];
+            if ((rc = recv_pairs(idx, val, n, &k, &dense, r, what)) != 0) break;
+            if (dense) for (size_t j = 0; j < n; j++) buf[j] += val[j];
+            else for (size_t j = 0; j < k; j++) buf[idx[j]] += val[j];
         }
         k = compact(buf, n, idx, val);
-        for (int r = 1; r < g_size && !rc; r++) rc = send_pairs(idx, val, k, r, what);
+        for (int r = 1; r < g_size && !rc; r++) rc = send_pairs(buf, n, idx, val, k, r, what);
     } else {
         k = compact(buf, n, idx, val);
-        rc = send_pairs(idx, val, k, 0, what);
-        if (!rc) rc = recv_pairs(idx, val, n, &k, 0, what);
-        if (!rc) {
+        rc = send_pairs(buf, n, idx, val, k, 0, what);
+        if (!rc) rc = recv_pairs(idx, val, n, &k, &dense, 0, what);
+        if (!rc && dense) {
+            memcpy(buf, val, n * sizeof *buf);
+        } else if (!rc) {
             memset(buf, 0, n * sizeof *buf);
             for (size_t j = 0; j < k; j++) buf[idx[j]] = val[j];
         }

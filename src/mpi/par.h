@@ -30,8 +30,9 @@ int par_built(void);
 int par_sum_floats(float *buf, size_t n, const char *what);
 int par_sum_doubles(double *buf, size_t n, const char *what);
 /* The same sum for a mostly-zero vector: only the non-zero entries travel (index and
- * value, 8 bytes each), rank 0 adds them in rank order into its own vector and sends
- * back the non-zeros of the sum. The result equals par_sum_floats' bit for bit. */
+ * value, 8 bytes each; the dense vector when over half are non-zero), rank 0 adds them in
+ * rank order into its own vector and sends back the non-zeros of the sum. The result
+ * equals par_sum_floats' bit for bit. */
 int par_sum_sparse(float *buf, size_t n, const char *what);
 /* The largest of the ranks' values (every rank gets it; exact, order-free). */
 int par_max_int(int v, const char *what);

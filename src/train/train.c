@@ -470,6 +470,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
         signal(SIGTERM, on_signal);
         double loop_t0 = cn_now(), last_loss = NAN, last_psnr = NAN, eval_s = 0;
         long step = start, last_ckpt = start;
+        uint64_t bytes0 = par_bytes();
         if (root) testlog_open(&tl, run, o, &cl, &scene, trained_s, o->resume && have_ckpt);
         while (step < iters) {
             /* stop on a signal (any rank's) or the time limit (rank 0's clock) */
@@ -533,6 +534,9 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
         double took = cn_now() - loop_t0;
         printf("trained steps %ld..%ld in %.1f s (%.2f it/s), final loss %.5f, train PSNR %.2f dB; run saved in %s\n",
                start, step, took, took > 0 ? (double)(step - start) / took : 0.0, last_loss, last_psnr, run);
+        if (K > 1 && step > start)
+            printf("data parallel: %d ranks, %.3f MB sent + received by rank 0 per step (gradients, losses, step agreement)\n",
+                   K, (double)(par_bytes() - bytes0) / (double)(step - start) / 1e6);
         if (g_stop) {
             printf("interrupted by signal %d at step %ld: checkpoint saved; continue with --resume\n", (int)g_stop, step);
             rc = CN_ERUNTIME;
