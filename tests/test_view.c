@@ -503,7 +503,7 @@ static void test_view_http(void **state) {
     expect(&v, "", q, 200);
     assert_true(atoi(header("X-Frame-W", h, sizeof h)) <= 32);
     expect(&v, "", "/api/gt?cam=0", 200);
-    slurp(g_body, &n);
+    free(slurp(g_body, &n));
     assert_int_equal(n, 32 * 32 * 3);
 
     /* two pages at once: both get their frames */

@@ -30,7 +30,25 @@ static void box_bounds(const float o[3], const float bmin[3], const float bmax[3
     *far = f > *near ? f : *near * 2;
 }
 
-void vw_engine_camera(const Scene *s, const VwCamera *vc, Camera *c) {
+/* The scene box's centre (normalised world) and the cameras' mean distance to it. */
+static void box_centre(const Scene *s, float ctr[3]) {
+    for (int k = 0; k < 3; k++) ctr[k] = 0.5f * (s->box_min[k] + s->box_max[k]);
+}
+
+static float mean_camera_distance(const Scene *s) {
+    float ctr[3];
+    box_centre(s, ctr);
+    double sum = 0;
+    for (int i = 0; i < s->ncam; i++) {
+        const float *m = s->cams[i].c2w;
+        double d2 = 0;
+        for (int k = 0; k < 3; k++) d2 += (m[k * 4 + 3] - ctr[k]) * (m[k * 4 + 3] - ctr[k]);
+        sum += sqrt(d2);
+    }
+    return s->ncam ? (float)(sum / s->ncam) : 0.0f;
+}
+
+void vw_engine_camera(const Scene *s, float ref_dist, const VwCamera *vc, Camera *c) {
     memset(c, 0, sizeof *c);
     c->split = SPLIT_TEST;
     c->no_image = 1;
@@ -63,10 +81,24 @@ void vw_engine_camera(const Scene *s, const VwCamera *vc, Camera *c) {
         c->near = nz > nmin ? nz : nmin;
         break;
     }
-    default: /* FIXED; CAMERA (a novel view has no points of its own): the scene's */
+    default: { /* FIXED; CAMERA (a novel view has no points of its own): the scene's, */
         c->near = s->near;
         c->far = s->far;
+        /* moved with the camera once it is more than 10% nearer or farther than the dataset's
+         * cameras (zoomed out, a Blender scene's 2..6 would cut it away) */
+        float ctr[3];
+        box_centre(s, ctr);
+        double d2 = 0;
+        for (int k = 0; k < 3; k++) d2 += (org[k] - ctr[k]) * (org[k] - ctr[k]);
+        double d = sqrt(d2), off = d - ref_dist, tol = 0.1 * ref_dist;
+        if (ref_dist > 0 && fabs(off) > tol) {
+            double sh = off > 0 ? off - tol : off + tol;
+            double nr = c->near + sh, fr = c->far + sh;
+            c->near = (float)(nr > 1e-3 * c->near ? nr : 1e-3 * c->near);
+            c->far = (float)(fr > c->near ? fr : c->near * 2);
+        }
         break;
+    }
     }
 }
 
@@ -76,8 +108,9 @@ void vw_engine_init(VwEngine *e, Model *m, const Scene *s, int cap) {
     e->s = s;
     e->cap = cap;
     e->one = *s;
+    e->ref_dist = mean_camera_distance(s);
     VwCamera vc = {{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 4, 0, 0, 0, 1}, 8, 8, 8, 8, 4, 4};
-    vw_engine_camera(s, &vc, &e->cam);
+    vw_engine_camera(s, e->ref_dist, &vc, &e->cam);
     e->one.ncam = 1;
     e->one.cams = &e->cam;
     memset(e->one.count, 0, sizeof e->one.count);
@@ -113,7 +146,7 @@ void vw_frame_begin(VwEngine *e, VwFrame *f, const VwCamera *cam, int mode) {
     if (mode != VW_MODE_RGB) f->acc = cn_malloc((size_t)f->npx * sizeof(float));
     if (mode == VW_MODE_DEPTH) f->depth = cn_malloc((size_t)f->npx * sizeof(float));
     /* the camera record on the device: the batcher holds one camera */
-    vw_engine_camera(e->s, cam, &e->cam);
+    vw_engine_camera(e->s, e->ref_dist, cam, &e->cam);
     float rec[CAM_FLOATS];
     scene_pack_cameras(&e->one, rec);
     clx_write(e->m->c, e->bt.cams, rec, sizeof rec);

@@ -3,7 +3,8 @@
  * train --view`, the main thread of `clnerf view`). A frame's camera comes in the
  * dataset's world (VwCamera) and is placed in the run's world exactly as a pose file's
  * camera is (norm_scale/offset, the scene's bounds rule and ray conventions), so a
- * frame equals `clnerf render --poses/--path` of the same camera. */
+ * frame equals `clnerf render --poses/--path` of the same camera (but see
+ * vw_engine_camera for cameras far nearer or farther than the dataset's). */
 #ifndef CLNERF_VIEW_ENGINE_H
 #define CLNERF_VIEW_ENGINE_H
 
@@ -25,6 +26,7 @@ typedef struct VwEngine {
     uint32_t *ids;
     int cap;             /* rays per slice at most */
     double rays_per_s;   /* measured over the slices so far (0: none yet) */
+    float ref_dist;      /* the dataset cameras' mean distance to the scene box centre */
 } VwEngine;
 
 typedef struct VwFrame {
@@ -38,8 +40,11 @@ typedef struct VwFrame {
 void vw_engine_init(VwEngine *e, Model *m, const Scene *s, int cap);
 void vw_engine_free(VwEngine *e);
 /* The run's camera for a viewer camera: c2w normalised as the loaders do, near/far
- * from the scene's bounds rule (scene.h SCENE_BOUNDS_*). */
-void vw_engine_camera(const Scene *s, const VwCamera *vc, Camera *out);
+ * from the scene's bounds rule (scene.h SCENE_BOUNDS_*). Fixed bounds (Blender's 2..6,
+ * COLMAP's range) are the scene's for a camera within 10% of ref_dist (the dataset
+ * cameras' mean distance to the box centre), as `clnerf render` has them; beyond that
+ * they move with the camera's distance, so that zooming out does not cut the scene. */
+void vw_engine_camera(const Scene *s, float ref_dist, const VwCamera *vc, Camera *out);
 
 void vw_frame_begin(VwEngine *e, VwFrame *f, const VwCamera *cam, int mode);
 /* Renders up to max_rays (<= e->cap; <= 0: e->cap) more pixels of f; 1 once f is complete. */
