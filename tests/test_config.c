@@ -109,7 +109,7 @@ static void test_defaults_are_nerf_pytorch(void **state) {
         for (const OptDef *e = nerf_config_defs; e < d; e++)
             if (e->off == d->off) fail_msg("'%s' and '%s' share a field", e->name, d->name);
     }
-    assert_int_equal(n, 53);
+    assert_int_equal(n, 54);
     /* the fast mode's unbounded-scene keys: resolved from the scene unless set */
     assert_string_equal(cfg.unbounded, "auto");
     assert_true(cfg.cone_angle == -1);

@@ -330,6 +330,40 @@ static void test_transforms_every_8th(void **state) {
     scene_free(&s);
 }
 
+
+/* A listed image that is missing: an error naming it, or with skip_missing the frame
+ * is dropped (instant-ngp drops such frames silently). */
+static void test_transforms_skip_missing(void **state) {
+    (void)state;
+    const char *d = sub_dir("tf_missing");
+    assert_int_equal(cn_mkdirs(sub_dir("tf_missing/images")), 0);
+    char js[16384] = "{\"fl_x\": 20.5, \"fl_y\": 21.0, \"w\": 16, \"h\": 12, \"frames\": [\n";
+    for (int i = 0; i < 10; i++) {
+        char name[64], fr[512];
+        snprintf(name, sizeof name, "images/frame_%02d.png", i);
+        if (i != 4 && i != 7) write_png(d, name, 16, 12, 3, (uint32_t)i, NULL);
+        frame_json(fr, sizeof fr, name, 0.1 * i, "");
+        strcat(js, fr);
+        strcat(js, i < 9 ? ",\n" : "\n]}\n");
+    }
+    write_text(d, "transforms.json", js);
+    SceneOpts o;
+    scene_opts_default(&o);
+    Scene s;
+    assert_int_equal(scene_load(&s, d, &o), CN_EINPUT);
+    assert_non_null(strstr(cn_errmsg(), "frame_04.png"));
+    assert_non_null(strstr(cn_errmsg(), "2 of the 10"));
+    cn_errclear();
+    o.skip_missing = 1;
+    if (scene_load(&s, d, &o)) fail_msg("%s", cn_errmsg());
+    assert_int_equal(s.ncam, 8);
+    for (int i = 0; i < s.ncam; i++) {
+        assert_true(strstr(s.cams[i].name, "frame_04") == NULL && strstr(s.cams[i].name, "frame_07") == NULL);
+        assert_non_null(s.cams[i].rgb);
+    }
+    scene_free(&s);
+}
+
 static void test_transforms_lists_and_box(void **state) {
     (void)state;
     const char *d = sub_dir("tf_lists");
@@ -497,6 +531,7 @@ int main(void) {
         cmocka_unit_test(test_klevr_real_metadata),
         cmocka_unit_test(test_klevr_small),
         cmocka_unit_test(test_transforms_every_8th),
+        cmocka_unit_test(test_transforms_skip_missing),
         cmocka_unit_test(test_transforms_lists_and_box),
         cmocka_unit_test(test_transforms_split_files),
         cmocka_unit_test(test_pack_cameras),

@@ -27,13 +27,21 @@ int opt_was_set(const OptGroup *g, int ng, const char *key) {
     return 0;
 }
 
+/* Names compare with '-' and '_' as the same (--skip-missing is skip_missing). */
+static int same_name(const char *a, const char *b) {
+    for (; *a && *b; a++, b++)
+        if (*a != *b && !((*a == '-' || *a == '_') && (*b == '-' || *b == '_'))) return 0;
+    return *a == *b;
+}
+
 const OptDef *opt_find(const OptGroup *g, int ng, const char *key, void **base) {
-    for (int i = 0; i < ng; i++)
-        for (const OptDef *d = g[i].defs; d->name; d++)
-            if (!strcmp(d->name, key)) {
-                if (base) *base = g[i].base;
-                return d;
-            }
+    for (int pass = 0; pass < 2; pass++) /* exact names first */
+        for (int i = 0; i < ng; i++)
+            for (const OptDef *d = g[i].defs; d->name; d++)
+                if (pass ? same_name(d->name, key) : !strcmp(d->name, key)) {
+                    if (base) *base = g[i].base;
+                    return d;
+                }
     return NULL;
 }
 

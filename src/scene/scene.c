@@ -380,7 +380,35 @@ static void adopt_frame(Scene *s, const SceneFrame *f) {
     if (f->aabb_scale > 0) s->aabb_scale = f->aabb_scale;
 }
 
+/* Anything at path (a directory or an unreadable file fails later with its own message). */
+static int present(const char *path) { return cn_file_exists(path) || cn_is_dir(path); }
+
+/* Cameras whose image file is absent: dropped with a note (skip_missing), else an
+ * error naming the first (unless images are optional: rendering from poses). */
+static int missing_images(Scene *s, const SceneOpts *o) {
+    if (o->images_optional || !o->load_images) return 0;
+    int n = 0, first = -1;
+    for (int i = 0; i < s->ncam; i++)
+        if ((o->skip_missing || scene_wants_images(o, s->cams[i].split)) && !present(s->cams[i].file)) {
+            n++;
+            if (first < 0) first = i;
+        }
+    if (!n) return 0;
+    if (!o->skip_missing)
+        return cn_err(CN_EINPUT, "%s: image file not found (%d of the %d frames listed in %s are missing; --skip-missing "
+                      "drops them)", s->cams[first].file, n, s->ncam, s->source[0] ? s->source : s->dir);
+    fprintf(stderr, "clnerf: note: %s: dropped %d of %d frames whose image is missing (first: %s)\n",
+            s->source[0] ? s->source : s->dir, n, s->ncam, s->cams[first].file);
+    int k = 0;
+    for (int i = 0; i < s->ncam; i++)
+        if (present(s->cams[i].file)) s->cams[k++] = s->cams[i];
+    s->ncam = k;
+    return 0;
+}
+
 int scene_finish(Scene *s, const SceneOpts *o, int use_alpha) {
+    int mrc = missing_images(s, o);
+    if (mrc) return mrc;
     if (s->ncam == 0) return cn_err(CN_EINPUT, "%s: no cameras found", s->dir);
     memset(s->count, 0, sizeof s->count);
     for (int i = 0; i < s->ncam; i++) s->count[s->cams[i].split]++;

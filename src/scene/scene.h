@@ -89,6 +89,8 @@ typedef struct SceneOpts {
      * may be missing (an empty train split too), and Blender's transforms_train.json is
      * optional. */
     int images_optional;
+    int skip_missing;         /* drop cameras whose image file is missing (a note with the count);
+                                 else a missing image is an error naming it */
     int no_ndc;               /* LLFF: world rays (near 0.9 min bound, far max bound) instead of NDC */
     const SceneFrame *frame;  /* non-NULL: use this normalisation, box, bounds and ray
                                  conventions instead of the file's (a note when they differ) */

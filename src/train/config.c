@@ -60,6 +60,7 @@ const OptDef nerf_config_defs[] = {
     OPT_B(NC, white_bkgd, "white_bkgd", "False", "composite onto a white background (Blender RGBA)"),
     OPT_B(NC, half_res, "half_res", "False", "load images at half resolution (the same as downscale 2)"),
     OPT_I(NC, downscale, "downscale", "1", 1, 64, "integer area-filter downscale of the images (half_res means 2)"),
+    OPT_B(NC, skip_missing, "skip_missing", "False", "drop the frames whose image file is missing, with a count (instant-ngp drops them silently); else such a frame is an error naming it"),
     OPT_I(NC, factor, "factor", "8", 1, 64, "LLFF image downsample factor"),
     OPT_B(NC, no_ndc, "no_ndc", "False", "LLFF: do not use normalized device coordinates"),
     OPT_B(NC, lindisp, "lindisp", "False", "sample linearly in disparity rather than depth"),

@@ -36,6 +36,7 @@ typedef struct NerfConfig {
     double cone_angle;        /* fast mode: exponential stepping; -1 auto */
     int N_iters;              /* nerf-pytorch's hard-coded 200000 + 1 as a key */
     int downscale;            /* integer area-filter factor (half_res is downscale 2) */
+    int skip_missing;         /* drop frames whose image is missing (else an error) */
     double adam_beta1, adam_beta2, adam_eps;
     int seed;
 } NerfConfig;

@@ -44,6 +44,7 @@ static void on_signal(int sig) { g_stop = sig; }
 void scene_opts_from_config(SceneOpts *so, const NerfConfig *cfg) {
     scene_opts_default(so);
     so->white_bkgd = cfg->white_bkgd;
+    so->skip_missing = cfg->skip_missing;
     so->downscale = cfg->downscale > 1 ? cfg->downscale : (cfg->half_res ? 2 : 1);
     if (!strcmp(cfg->dataset_type, "blender") || !strcmp(cfg->dataset_type, "klevr") ||
         !strcmp(cfg->dataset_type, "transforms") || !strcmp(cfg->dataset_type, "colmap"))
