@@ -252,7 +252,42 @@ def main():
                                   "s.dispatchEvent(new Event('change'));")
             wait_for(driver, "window.clnerfView.idle() && window.clnerfView.last.mode == 'rgb'", 90, "rgb again")
 
+            # touch: one finger orbits, two fingers pinch to zoom (Chromium's touch events through CDP)
+            r = overlay.rect
+            cx, cy = r["x"] + r["width"] / 2, r["y"] + r["height"] / 2
+
+            def touch(kind, pts):
+                driver.execute_cdp_cmd("Input.dispatchTouchEvent", {
+                    "type": kind, "touchPoints": [{"x": x, "y": y, "id": i} for i, (x, y) in enumerate(pts)]})
+
+            for gesture in ("orbit", "pinch"):
+                n = driver.execute_script("return window.clnerfView.frames")
+                c0 = driver.execute_script("return window.clnerfView.frame().c2w")
+                if gesture == "orbit":
+                    touch("touchStart", [(cx, cy)])
+                    for k in range(1, 6):
+                        touch("touchMove", [(cx + 16 * k, cy + 4 * k)])
+                else:
+                    touch("touchStart", [(cx - 30, cy), (cx + 30, cy)])
+                    for k in range(1, 6):
+                        touch("touchMove", [(cx - 30 - 12 * k, cy), (cx + 30 + 12 * k, cy)])
+                touch("touchEnd", [])
+                wait_for(driver, "window.clnerfView.idle() && window.clnerfView.frames > %d" % n, 90,
+                         "frames after a touch " + gesture)
+                c1 = driver.execute_script("return window.clnerfView.frame().c2w")
+                moved = max(abs(c1[i][j] - c0[i][j]) for i in range(3) for j in range(4))
+                if moved < 1e-3:
+                    fail("a touch %s did not move the camera" % gesture)
+                if gesture == "pinch":
+                    d0 = math.sqrt(sum(c0[i][3] ** 2 for i in range(3)))
+                    d1 = math.sqrt(sum(c1[i][3] ** 2 for i in range(3)))
+                    if not d1 < d0:
+                        fail("spreading two fingers did not zoom in (camera distance %.3f -> %.3f)" % (d0, d1))
+                note("touch %s: the camera moved, new frames shown" % gesture)
+
             # a click on a camera frustum jumps to it and shows its ground truth (zoomed out to see them)
+            driver.find_element("id", "reset").click()
+            wait_for(driver, "window.clnerfView.idle()", 90, "the frame after reset view")
             driver.execute_script("window.clnerfView.zoom(2.5)")
             wait_for(driver, "window.clnerfView.idle()", 90, "the zoomed-out frame")
             target = driver.execute_script(
