@@ -16,7 +16,7 @@
 #include <time.h>
 #endif
 
-static int g_rank = 0, g_size = 1, g_mpi = 0;
+static int g_rank = 0, g_size = 1;
 static uint64_t g_bytes = 0;
 
 int par_built(void) {
@@ -81,6 +81,7 @@ void par_abort(int code) { exit(code); }
 /* ---------------------------------------------------------------------------
  * with MPI */
 
+static int g_mpi = 0;                 /* MPI_Init done */
 static atomic_long g_call_ms;          /* monotonic ms when the current blocking call began (0: none) */
 static const char *volatile g_call_what = "";
 static double g_timeout = 60;
