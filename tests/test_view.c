@@ -383,6 +383,9 @@ static void test_view_http(void **state) {
     Viewer v;
     viewer_start(&v, "http", "--run '%s' --port 0", g_run);
     char h[2048], q[4096], t[4200];
+    /* a port in use is a runtime failure with a one-line message */
+    assert_int_equal(th_run_clif(g_out, sizeof g_out, "view --run %s --port %d", g_run, v.port), 1);
+    assert_non_null(strstr(g_out, "cannot listen on 127.0.0.1 port"));
 
     /* the embedded page, and nothing else */
     expect(&v, "", "/", 200);

@@ -304,6 +304,27 @@ def main():
             driver.save_screenshot(os.path.join(a.out, "view_browser_camera.png"))
             note("clicked camera %d (%s): jumped to it, its ground truth shown" % (target["i"], target["name"]))
 
+            # snapshot: the shown frame downloaded as a PNG, equal to the canvas
+            driver.execute_cdp_cmd("Browser.setDownloadBehavior", {"behavior": "allow", "downloadPath": os.path.abspath(a.out)})
+            for f in os.listdir(a.out):
+                if f.startswith("clnerf_") and f.endswith(".png"):
+                    os.remove(os.path.join(a.out, f))
+            wait_for(driver, "window.clnerfView.idle()", 90, "a full frame before the snapshot")
+            ws, hs, pxs = pixels(driver)
+            driver.find_element("id", "snap").click()
+            t0, shot = time.time(), None
+            while time.time() - t0 < 30 and not shot:
+                got = [f for f in os.listdir(a.out) if f.startswith("clnerf_") and f.endswith(".png")]
+                shot = os.path.join(a.out, got[0]) if got else None
+                time.sleep(0.1)
+            if not shot:
+                fail("the snapshot button downloaded no PNG")
+            time.sleep(0.3)
+            w2, h2, px2 = read_png(shot)
+            if (w2, h2) != (ws, hs) or mean_abs(px2, pxs) > 0:
+                fail("the snapshot %s (%dx%d) differs from the shown frame (%dx%d)" % (shot, w2, h2, ws, hs))
+            note("snapshot PNG: %s, equal to the shown frame" % os.path.basename(shot))
+
             # keyframes -> a camera path in RUN/paths/
             driver.find_element("id", "addkey").click()
             drag(driver, overlay, -80, 0)
