@@ -351,10 +351,12 @@ static int differs(float a, float b) { return fabsf(a - b) > 1e-6f * (1.0f + fab
 /* Poses for a run: its normalisation, box, bounds and ray conventions replace the
  * file's, with a note when they differ. */
 static void adopt_frame(Scene *s, const SceneFrame *f) {
+    /* a box the run grew to hold its cameras (unbounded fast mode) holds the file's own */
     int d = 0;
     for (int k = 0; k < 3; k++)
         d |= differs(s->norm_scale[k], f->norm_scale[k]) | differs(s->norm_offset[k], f->norm_offset[k]) |
-             differs(s->box_min[k], f->box_min[k]) | differs(s->box_max[k], f->box_max[k]);
+             (differs(s->box_min[k], f->box_min[k]) && s->box_min[k] < f->box_min[k]) |
+             (differs(s->box_max[k], f->box_max[k]) && s->box_max[k] > f->box_max[k]);
     if (d && s->bounds != SCENE_BOUNDS_FIXED) {
         double a0[3], a1[3], b0[3], b1[3];
         box_in_dataset(s->norm_scale, s->norm_offset, s->box_min, s->box_max, a0, a1);
