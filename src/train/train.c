@@ -8,6 +8,7 @@
 #include <signal.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "../mpi/par.h"
@@ -139,6 +140,13 @@ static int resolve_data(const TrainOpts *o, const NerfConfig *cfg, char *dir, si
 }
 
 static double test_psnr(Model *m, Batcher *bt, const Scene *s, int nviews, int *counted);
+
+/* CPU seconds of this process (all its threads: PoCL's workers too). */
+static double cpu_now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + ts.tv_nsec * 1e-9;
+}
 
 // ----------------------------------------------------------------------------
 // data parallel (mpirun -n K clnerf train; src/mpi/par.h): every rank draws the whole
@@ -472,6 +480,8 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
         double loop_t0 = cn_now(), last_loss = NAN, last_psnr = NAN, eval_s = 0;
         long step = start, last_ckpt = start;
         uint64_t bytes0 = par_bytes();
+        double dp_time[4] = {0, 0, 0, 0}; /* this rank's step: CPU, wall; exchange + Adam: CPU, wall */
+        const int dp_times = getenv("CLNERF_MPI_TIMES") != NULL;
         if (root) testlog_open(&tl, run, o, &cl, &scene, trained_s, o->resume && have_ckpt);
         while (step < iters) {
             /* stop on a signal (any rank's) or the time limit (rank 0's clock) */
@@ -498,8 +508,12 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
             else bt.b.R = 0;
             StepStats st;
             memset(&st, 0, sizeof st);
+            double c0 = cpu_now(), w0 = cn_now();
             int bad = m->train_step(m, &bt.b, (int)i + 1, lr, &st) != 0;
+            if (dp_times) clFinish(cl.q); /* the step's kernels done: its time is its own */
+            double c1 = cpu_now(), w1 = cn_now();
             if (K > 1 && !bad) bad = dp_reduce(m, gsum, &st, lr) != 0;
+            dp_time[0] += c1 - c0; dp_time[1] += w1 - w0; dp_time[2] += cpu_now() - c1; dp_time[3] += cn_now() - w1;
             if (bad) {
                 rc = CN_ERUNTIME;
                 progress_end(&pg);
@@ -528,6 +542,11 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
         }
         progress_end(&pg);
         double elapsed = trained_s + (cn_now() - loop_t0 - eval_s);
+        if (step > start && dp_times) /* CLNERF_MPI_TIMES: where a rank's step time goes */
+            fprintf(stderr, "clnerf: rank %d: per step %.3f s CPU / %.3f s wall training its rays, %.3f s CPU / %.3f s wall "
+                    "exchanging (with the wait for the other ranks) and updating\n", par_rank(),
+                    dp_time[0] / (double)(step - start), dp_time[1] / (double)(step - start),
+                    dp_time[2] / (double)(step - start), dp_time[3] / (double)(step - start));
         if (root) csvlog_close(&log);
         if (!root) goto loop_end; /* rank 0 saves, reports and scores for the job */
         if ((rc = save_model(run, m, step, elapsed, last_loss, last_psnr)) != 0) { cn_report(); goto loop_end; }
