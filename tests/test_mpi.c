@@ -190,7 +190,9 @@ static void test_rank_killed(void **state) {
     fprintf(f, "%s train --out '%s' --iters 100000 --i_weights 3 " TINY " > '%s.log' 2>&1 &\n"
                "MP=$!\n"
                "for i in $(seq 1 600); do grep -q '\"step\": [1-9]' '%s/checkpoint.json' 2>/dev/null && break; sleep 0.1; done\n"
-               "R1=; for p in $(pgrep -P $MP); do grep -qz '^OMPI_COMM_WORLD_RANK=1$' /proc/$p/environ 2>/dev/null && R1=$p; done\n"
+               /* mpirun's children (no pgrep: procps may be absent), the one with rank 1 */
+               "R1=; for d in /proc/[0-9]*; do grep -qx \"PPid:[[:space:]]*$MP\" $d/status 2>/dev/null && "
+               "grep -qz '^OMPI_COMM_WORLD_RANK=1$' $d/environ 2>/dev/null && R1=${d#/proc/}; done\n"
                "[ -n \"$R1\" ] || { echo 'rank 1 not found'; kill $MP; exit 3; }\n"
                "t0=$(date +%%s%%N); kill -9 $R1; wait $MP; rc=$?; t1=$(date +%%s%%N)\n"
                "echo \"ended rc $rc after $(( (t1 - t0) / 1000000 )) ms\"\n",
