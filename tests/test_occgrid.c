@@ -363,8 +363,18 @@ static void test_march_unbounded(void **state) {
             }
         }
     }
-    print_message("unbounded march: %d of %d rays step as the reference; %u samples, %ld outside the box, %ld "
-                  "geometric steps\n", same, R, M, outer, geometric);
+    /* the skips never pass an occupied step: every step tested (no skipping) */
+    uint32_t *ak = malloc((size_t)cap * 4);
+    int brute_same = 0;
+    for (int r = 0; r < R; r++) {
+        int e = ref_ngp_march_ray_all(&rm, (uint32_t)r, cap, ak), n = (int)(off[r + 1] - off[r]), eq = e == n;
+        for (int q = 0; eq && q < e; q++) eq = gk[off[r] + q] == ak[q];
+        brute_same += eq;
+    }
+    free(ak);
+    print_message("unbounded march: %d of %d rays step as the reference, %d as every step tested; %u samples, %ld "
+                  "outside the box, %ld geometric steps\n", same, R, brute_same, M, outer, geometric);
+    assert_true(brute_same >= R - R / 50);
     assert_true(same >= R - R / 50);
     assert_true(outer > 0 && geometric > 0);
     /* in rounds of at most 3 samples from saved positions: exactly the single pass */

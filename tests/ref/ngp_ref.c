@@ -256,6 +256,21 @@ int ref_ngp_march_ray(const RefMarch *m, uint32_t r, uint32_t k0, uint32_t kstop
     return e;
 }
 
+int ref_ngp_march_ray_all(const RefMarch *m, uint32_t r, int maxemit, uint32_t *ks) {
+    MRay q = mray(m, r);
+    int e = 0;
+    for (uint32_t k = 0; e < maxemit && k < 100000000u; k++) {
+        float s = step_s(&q, (float)k + q.j, m);
+        if (!(s < q.s1)) break;
+        float u[3], x[3];
+        for (int a = 0; a < 3; a++) u[a] = q.u0[a] + s * q.du[a];
+        contract_x(u, m->contract, x);
+        uint32_t ci = cell_of(x, m->G);
+        if ((m->bits[ci >> 5] >> (ci & 31u)) & 1u) ks[e++] = k;
+    }
+    return e;
+}
+
 // ---------------------------------------------------------------------------
 // volume rendering
 

@@ -49,6 +49,8 @@ typedef struct RefMarch {
  * (when not NULL) and returns the count; *knext = the step after the last, or K_END. */
 int ref_ngp_march_ray(const RefMarch *m, uint32_t r, uint32_t k0, uint32_t kstop, int maxemit, uint32_t *ks,
                   float *ss, float *u01, uint32_t *knext);
+/* Every step of ray r tested against the grid, no skipping (what the skips must give). */
+int ref_ngp_march_ray_all(const RefMarch *m, uint32_t r, int maxemit, uint32_t *ks);
 
 // ---------------------------------------------------------------------------
 // volume rendering of one ray: raw (n), rgb (n x 3, after the sigmoid)
