@@ -494,7 +494,7 @@
       if (s.training && st.shownStep >= 0 && s.step > st.shownStep) { st.refresh = true; schedule(); }
       pub.stats = { step: s.step, training: s.training, points: s.train.length };
     } catch (e) { statsFailures++; }
-    setTimeout(pollStats, st.training ? 1000 : 5000);
+    setTimeout(pollStats, st.training ? 2000 : 5000);
   }
 
   // --- start ---------------------------------------------------------------------------
