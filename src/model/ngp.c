@@ -655,10 +655,11 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
         return NULL;
     }
     if (h.occ_div < 1) h.occ_div = 1;
-    if (h.contract && h.grid == 128) { /* the scene box keeps 128 cells a side; updates as many cells */
-        h.grid = 256;
-        h.occ_div *= 8;
-    }
+    /* unbounded: the scene box keeps 128 cells a side. The same occ_div keeps each cell
+     * revisited as often as in a 128^3 grid (8x the cells per update): with 8x fewer
+     * visits, the decay of unvisited cells (0.95 per update) pruned real surfaces
+     * between visits, leaving blocky holes and a seam where the warm-up's slices met */
+    if (h.contract && h.grid == 128) h.grid = 256;
     if (h.steps < 8 || h.max_samples < 1 || h.budget < 1 || h.round_budget < 1 || h.kmin < 1 || h.kmax < h.kmin ||
         h.chunk_a < 1) {
         cn_err(CN_EINPUT,
