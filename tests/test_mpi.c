@@ -3,7 +3,8 @@
  * weights are reported when bit-identical too), two 2-rank runs are bit-identical, a
  * distributed render writes the same files as one rank, a rank killed with SIGKILL
  * ends the job within 30 s with the last checkpoint intact and --resume continues it
- * (to the single-rank run's weights), and ranks with different configs stop at start
+ * (to the single-rank run's weights), a rank that stops answering (SIGSTOP) ends the job
+ * through the watchdog, and ranks with different configs stop at start
  * with exit 2; two 2-rank fast-mode runs are bit-identical. Tiny model on the built-in 64 px scene. Under CI (CI=true) a missing
  * mpirun is a failure; elsewhere the tests skip saying so.
  * TH_NO_OCLGRIND (runs the binary in subprocesses). */
@@ -26,6 +27,7 @@
 
 static char out[1 << 16];
 static char mpirun[1024]; /* "mpirun --oversubscribe [--allow-run-as-root] -n 2 'BIN'" or "" */
+static char mpirun5[1024]; /* the same with a 5 s watchdog */
 static const char *bin;
 
 static int setup(void **state) {
@@ -35,6 +37,8 @@ static int setup(void **state) {
     if (th_sh("command -v mpirun >/dev/null 2>&1") != 0) return 0;
     /* ASan builds: Open MPI's start-up allocations are not this program's leaks */
     snprintf(mpirun, sizeof mpirun, "ASAN_OPTIONS=${ASAN_OPTIONS:-}:detect_leaks=0 CLNERF_MPI_TIMEOUT=20 "
+             "mpirun --oversubscribe%s -n 2 '%s'", getuid() == 0 ? " --allow-run-as-root" : "", bin);
+    snprintf(mpirun5, sizeof mpirun5, "ASAN_OPTIONS=${ASAN_OPTIONS:-}:detect_leaks=0 CLNERF_MPI_TIMEOUT=5 "
              "mpirun --oversubscribe%s -n 2 '%s'", getuid() == 0 ? " --allow-run-as-root" : "", bin);
     return 0;
 }
@@ -175,18 +179,14 @@ static void test_render_equals_one_rank(void **state) {
     assert_int_equal(th_sh("diff -r -x video.mp4 '%s/p1' '%s/p2'", t, t), 0);
 }
 
-static void test_rank_killed(void **state) {
-    (void)state;
-    NEED_MPIRUN();
-    train_runs();
-    const char *t = th_tmpdir();
-    char run[700], script[800];
-    snprintf(run, sizeof run, "%s/killed", t);
-    snprintf(script, sizeof script, "%s/kill.sh", t);
+/* A 2-rank training in the background; once a checkpoint past step 0 exists, rank 1 gets
+ * `sig`; returns the job's exit code and the milliseconds from the signal to its end. */
+static void signal_rank1(const char *launcher, const char *run, const char *sig, int *jrc, int *ms) {
+    char script[800];
+    snprintf(script, sizeof script, "%s.sh", run);
     FILE *f = fopen(script, "w");
     assert_non_null(f);
-    /* the job in the background; once a checkpoint past step 0 exists, SIGKILL rank 1;
-     * prints the seconds from the kill to the end of mpirun and its exit code */
+    /* prints the milliseconds from the signal to the end of mpirun and its exit code */
     fprintf(f, "%s train --out '%s' --iters 100000 --i_weights 3 " TINY " > '%s.log' 2>&1 &\n"
                "MP=$!\n"
                "for i in $(seq 1 600); do grep -q '\"step\": [1-9]' '%s/checkpoint.json' 2>/dev/null && break; sleep 0.1; done\n"
@@ -194,17 +194,27 @@ static void test_rank_killed(void **state) {
                "R1=; for d in /proc/[0-9]*; do grep -qx \"PPid:[[:space:]]*$MP\" $d/status 2>/dev/null && "
                "grep -qz '^OMPI_COMM_WORLD_RANK=1$' $d/environ 2>/dev/null && R1=${d#/proc/}; done\n"
                "[ -n \"$R1\" ] || { echo 'rank 1 not found'; kill $MP; exit 3; }\n"
-               "t0=$(date +%%s%%N); kill -9 $R1; wait $MP; rc=$?; t1=$(date +%%s%%N)\n"
+               "t0=$(date +%%s%%N); kill -%s $R1; wait $MP; rc=$?; t1=$(date +%%s%%N); kill -9 $R1 2>/dev/null\n"
                "echo \"ended rc $rc after $(( (t1 - t0) / 1000000 )) ms\"\n",
-            mpirun, run, run, run);
+            launcher, run, run, run, sig);
     fclose(f);
-    int rc = sh_out("bash '%s'", script);
+    int rc = sh_out("timeout 120 bash '%s'", script);
     print_message("%s", out);
     assert_int_equal(rc, 0);
-    int jrc = -1, ms = -1;
     const char *e = strstr(out, "ended rc ");
     assert_non_null(e);
-    assert_int_equal(sscanf(e, "ended rc %d after %d ms", &jrc, &ms), 2);
+    assert_int_equal(sscanf(e, "ended rc %d after %d ms", jrc, ms), 2);
+}
+
+static void test_rank_killed(void **state) {
+    (void)state;
+    NEED_MPIRUN();
+    train_runs();
+    const char *t = th_tmpdir();
+    char run[700];
+    snprintf(run, sizeof run, "%s/killed", t);
+    int jrc = -1, ms = -1, rc;
+    signal_rank1(mpirun, run, "KILL", &jrc, &ms);
     assert_true(jrc != 0);
     if (ms > 30000) fail_msg("the job took %d ms after the kill to stop (limit 30 s)", ms);
     assert_int_equal(th_sh("grep -q 'exited on signal 9' '%s.log'", run), 0); /* a clear message from mpirun */
@@ -250,6 +260,26 @@ static void test_ngp_run_to_run(void **state) {
     }
 }
 
+/* A rank that stops answering (SIGSTOP: a frozen host or a lost connection, which mpirun
+ * does not see) ends the job through the watchdog (CLNERF_MPI_TIMEOUT=5 here) with a
+ * clear message; the checkpoint stays usable. */
+static void test_rank_hung(void **state) {
+    (void)state;
+    NEED_MPIRUN();
+    train_runs();
+    char run[700];
+    snprintf(run, sizeof run, "%s/hung", th_tmpdir());
+    int jrc = -1, ms = -1;
+    signal_rank1(mpirun5, run, "STOP", &jrc, &ms);
+    assert_int_equal(jrc, 1);
+    if (ms > 30000) fail_msg("the job took %d ms after rank 1 stopped answering to end (limit 30 s)", ms);
+    assert_int_equal(th_sh("grep -q 'rank 0 of 2: no answer from the other ranks for 5 s' '%s.log'", run), 0);
+    int rc = sh_out("%s train --out '%s' --resume --iters 12", mpirun, run);
+    if (rc) print_message("%s\n", out);
+    assert_int_equal(rc, 0);
+    assert_non_null(strstr(out, "resumed"));
+}
+
 static void test_mismatched_config(void **state) {
     (void)state;
     NEED_MPIRUN();
@@ -272,6 +302,7 @@ int main(void) {
         cmocka_unit_test(test_run_to_run_bit_identical),
         cmocka_unit_test(test_render_equals_one_rank),
         cmocka_unit_test(test_rank_killed),
+        cmocka_unit_test(test_rank_hung),
         cmocka_unit_test(test_ngp_run_to_run),
         cmocka_unit_test(test_mismatched_config),
     };

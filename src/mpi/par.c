@@ -83,6 +83,7 @@ void par_abort(int code) { exit(code); }
 
 static int g_mpi = 0;                 /* MPI_Init done */
 static atomic_long g_call_ms;          /* monotonic ms when the current blocking call began (0: none) */
+static atomic_long g_limit_ms;         /* and how long it may wait */
 static const char *volatile g_call_what = "";
 static double g_timeout = 60;
 static int g_watch = 1;
@@ -98,13 +99,13 @@ static void *watchdog(void *arg) {
     (void)arg;
     for (;;) {
         usleep(250 * 1000);
-        long t = atomic_load(&g_call_ms);
-        if (t && (now_ms() - t) > (long)(g_timeout * 1000)) {
+        long t = atomic_load(&g_call_ms), lim = atomic_load(&g_limit_ms);
+        if (t && (now_ms() - t) > lim) {
             char msg[512];
             int n = snprintf(msg, sizeof msg,
                              "clnerf: error: rank %d of %d: no answer from the other ranks for %.0f s in %s "
                              "(a rank died or the connection was lost); stopping (the last checkpoint is kept: "
-                             "continue with --resume)\n", g_rank, g_size, g_timeout, g_call_what);
+                             "continue with --resume)\n", g_rank, g_size, lim / 1000.0, g_call_what);
             if (n > 0) { ssize_t w = write(2, msg, (size_t)n < sizeof msg ? (size_t)n : sizeof msg - 1); (void)w; }
             _exit(1);
         }
@@ -114,7 +115,9 @@ static void *watchdog(void *arg) {
 
 static void call_begin(const char *what) {
     g_call_what = what ? what : "an MPI call";
-    atomic_store(&g_call_ms, g_watch ? now_ms() : 0);
+    /* an unwatched wait (rank 0 writing a checkpoint) still ends, after 10 x the timeout */
+    atomic_store(&g_limit_ms, (long)(g_timeout * 1000) * (g_watch ? 1 : 10));
+    atomic_store(&g_call_ms, now_ms());
 }
 static void call_end(void) { atomic_store(&g_call_ms, 0); }
 

@@ -43,8 +43,9 @@ int par_barrier(const char *what);
  * rank 0's; on a mismatch every rank returns CN_EINPUT and rank 0 reports which ranks
  * differ. */
 int par_check_same(uint64_t sum, const char *what);
-/* Watch the blocking calls that follow (1, the default) or not (0: a wait of unknown
- * length, such as ranks waiting while rank 0 writes a checkpoint). */
+/* Watch the blocking calls that follow with the timeout (1, the default) or loosely (0:
+ * 10 x the timeout, for a wait of unknown length such as ranks waiting while rank 0 writes
+ * a checkpoint). */
 void par_watch(int on);
 /* Ends the whole job now (after a fatal error on one rank). */
 void par_abort(int code);

@@ -487,8 +487,9 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
             /* stop on a signal (any rank's) or the time limit (rank 0's clock) */
             int halt = g_stop ? 1 : 0;
             if (root && o->time_limit > 0 && cn_now() - loop_t0 - eval_s >= o->time_limit) halt = 2;
-            if (K > 1) { /* not watched: rank 0 may have been writing a checkpoint or scoring test views */
-                par_watch(0);
+            if (K > 1) { /* the others wait here while rank 0 writes a checkpoint or scores test views: watched
+                          * loosely (10 x); rank 0 waiting here means a rank is stuck (watched) */
+                par_watch(root);
                 int sig = par_max_int(g_stop ? (int)g_stop : 0, "the step start");
                 if (sig) g_stop = sig;
                 halt = par_max_int(halt, "the step start");
