@@ -75,6 +75,27 @@ typedef struct Viewer {
     char token[64];
 } Viewer;
 
+/* Viewers still running when the process exits (a test failed half-way) are killed. */
+static pid_t g_live[8];
+
+static void kill_live(void) {
+    for (int i = 0; i < 8; i++)
+        if (g_live[i] > 0) {
+            kill(g_live[i], SIGKILL);
+            waitpid(g_live[i], NULL, 0);
+        }
+}
+
+static void track(pid_t pid, int add) {
+    static int hooked;
+    if (!hooked) { atexit(kill_live); hooked = 1; }
+    for (int i = 0; i < 8; i++)
+        if (add ? g_live[i] == 0 : g_live[i] == pid) {
+            g_live[i] = add ? pid : 0;
+            return;
+        }
+}
+
 /* Starts `clnerf view ARGS` (shell words, printf-style), its output to a log; waits for
  * "view: ready". */
 static void viewer_start(Viewer *v, const char *name, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
@@ -90,6 +111,7 @@ static void viewer_start(Viewer *v, const char *name, const char *fmt, ...) {
     snprintf(cmd, sizeof cmd, "exec '%s' view %s >'%s' 2>&1", bin(), args, v->log);
     char *argv[] = {"sh", "-c", cmd, NULL};
     assert_int_equal(posix_spawn(&v->pid, "/bin/sh", NULL, NULL, argv, environ), 0);
+    track(v->pid, 1);
     double t0 = cn_now();
     while (cn_now() - t0 < 120) {
         size_t n = 0;
@@ -111,6 +133,7 @@ static void viewer_start(Viewer *v, const char *name, const char *fmt, ...) {
         int st;
         if (waitpid(v->pid, &st, WNOHANG) == v->pid) {
             th_sh("cat '%s'", v->log);
+            track(v->pid, 0);
             v->pid = 0;
             fail_msg("clnerf view %s exited before it was ready", args);
         }
@@ -129,11 +152,13 @@ static int viewer_stop(Viewer *v) {
         if (cn_now() - t0 > 30) {
             kill(v->pid, SIGKILL);
             waitpid(v->pid, &st, 0);
+            track(v->pid, 0);
             v->pid = 0;
             fail_msg("clnerf view did not stop within 30 s of SIGTERM");
         }
         usleep(20000);
     }
+    track(v->pid, 0);
     v->pid = 0;
     return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
 }

@@ -62,6 +62,16 @@ static void scene(void) {
     assert_int_equal(th_run_clif(g_out, sizeof g_out, "synth --out %s --size 32 --views 24", g_scene), 0);
 }
 
+/* A training still running when the process exits (a test failed half-way) is killed. */
+static pid_t g_live;
+
+static void kill_live(void) {
+    if (g_live > 0) {
+        kill(g_live, SIGKILL);
+        waitpid(g_live, NULL, 0);
+    }
+}
+
 /* Starts `clnerf train --view` in the background; returns its pid; the log in log. */
 static pid_t train_view(const char *run, int iters, const char *log) {
     char cmd[4096];
@@ -72,6 +82,9 @@ static pid_t train_view(const char *run, int iters, const char *log) {
     char *argv[] = {"sh", "-c", cmd, NULL};
     pid_t pid;
     assert_int_equal(posix_spawn(&pid, "/bin/sh", NULL, NULL, argv, environ), 0);
+    static int hooked;
+    if (!hooked) { atexit(kill_live); hooked = 1; }
+    g_live = pid;
     return pid;
 }
 
@@ -116,10 +129,12 @@ static int wait_exit(pid_t pid, double timeout) {
         if (cn_now() - t0 > timeout) {
             kill(pid, SIGKILL);
             waitpid(pid, &st, 0);
+            g_live = 0;
             fail_msg("clnerf train --view did not finish within %.0f s", timeout);
         }
         usleep(50000);
     }
+    g_live = 0;
     return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
 }
 
@@ -171,6 +186,7 @@ static void test_train_view_live(void **state) {
             free(b);
         }
     }
+    g_live = 0;
     int rc = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
     if (rc) th_sh("tail -20 '%s'", log);
     assert_int_equal(rc, 0);
