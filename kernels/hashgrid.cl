@@ -182,11 +182,15 @@ inline uint gather_index(uint i, uint j, uint mask) {
     return h & mask;
 }
 
-__kernel void bench_gather(const uint n, const uint m, const uint mask, __global const float2 *restrict table,
+__kernel void bench_gather(const uint n, const uint m, const uint mask, __global const float *restrict table,
                            __global float *restrict out) {
     uint i = get_global_id(0);
     if (i >= n) return;
-    float2 s = (float2)(0.0f, 0.0f);
-    for (uint j = 0; j < m; j++) s += table[gather_index(i, j, mask)];
-    out[i] = s.x + s.y;
+    float sx = 0.0f, sy = 0.0f; /* scalar: Oclgrind's uninitialised-value plugin crashes on float2 loads */
+    for (uint j = 0; j < m; j++) {
+        uint q = gather_index(i, j, mask);
+        sx += table[2 * q];
+        sy += table[2 * q + 1];
+    }
+    out[i] = sx + sy;
 }

@@ -121,13 +121,14 @@ inline float march_u(const MarchRay *m, float s, float dt, float cone) {
     return s <= m->sb ? (s - m->s0) / dt : m->kb + log(s / m->sb) / cone;
 }
 
-/* The grids' unit-cube point of box-unit point u (contract: scene contraction). */
+/* The grids' unit-cube point of box-unit point u (contract: scene contraction).
+ * Scalar code: Oclgrind's uninitialised-value plugin crashes on this in float3. */
 inline float3 march_x(float3 u, uint contract) {
     if (!contract) return u;
-    float3 y = 2.0f * u - 1.0f;
-    float n = fmax(fmax(fabs(y.x), fabs(y.y)), fabs(y.z));
-    if (n > 1.0f) y *= (2.0f - 1.0f / n) / n;
-    return (y + 2.0f) * 0.25f;
+    float yx = 2.0f * u.x - 1.0f, yy = 2.0f * u.y - 1.0f, yz = 2.0f * u.z - 1.0f;
+    float n = fmax(fmax(fabs(yx), fabs(yy)), fabs(yz));
+    float f = n > 1.0f ? (2.0f - 1.0f / n) / n : 1.0f;
+    return (float3)((yx * f + 2.0f) * 0.25f, (yy * f + 2.0f) * 0.25f, (yz * f + 2.0f) * 0.25f);
 }
 
 inline uint cell_of(float3 u, uint G) {
@@ -144,13 +145,16 @@ inline uint march_skip(const MarchRay *m, float3 u, float3 x, float s, uint k, u
                        uint contract) {
     if (contract && !(x.x >= 0.25f && x.x < 0.75f && x.y >= 0.25f && x.y < 0.75f && x.z >= 0.25f && x.z < 0.75f))
         return k + 1;
-    float g = (float)G;
-    float3 c = floor(clamp(x, 0.0f, 1.0f) * g);
-    float3 nb = (float3)(m->du.x > 0.0f ? c.x + 1.0f : c.x, m->du.y > 0.0f ? c.y + 1.0f : c.y,
-                         m->du.z > 0.0f ? c.z + 1.0f : c.z) / g;
-    if (contract) nb = 2.0f * nb - 0.5f;
-    float3 t = (nb - u) / m->du; /* distance to each face ahead (inf where du = 0) */
-    float se = s + fmin(fmin(t.x, t.y), t.z);
+    /* scalar code: Oclgrind's uninitialised-value plugin crashes on the float3 form */
+    float g = (float)G, a = contract ? 2.0f : 1.0f, b = contract ? -0.5f : 0.0f;
+    float cx = floor(clamp(x.x, 0.0f, 1.0f) * g), cy = floor(clamp(x.y, 0.0f, 1.0f) * g),
+          cz = floor(clamp(x.z, 0.0f, 1.0f) * g);
+    float nx = (m->du.x > 0.0f ? cx + 1.0f : cx) / g, ny = (m->du.y > 0.0f ? cy + 1.0f : cy) / g,
+          nz = (m->du.z > 0.0f ? cz + 1.0f : cz) / g;
+    if (contract) { nx = a * nx + b; ny = a * ny + b; nz = a * nz + b; }
+    /* distance to each face ahead (inf where du = 0) */
+    float tx = (nx - u.x) / m->du.x, ty = (ny - u.y) / m->du.y, tz = (nz - u.z) / m->du.z;
+    float se = s + fmin(fmin(tx, ty), tz);
     float kf = ceil(march_u(m, se, dt, cone) - m->j);
     uint kn = kf < 4.0e9f ? (uint)fmax(kf, 0.0f) : K_END;
     return max(k + 1, kn);
