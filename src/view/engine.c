@@ -7,27 +7,12 @@
 
 #include "../render/render.h"
 #include "../scene/rays.h"
+#include "../scene/scene_int.h" /* scene_box_bounds: the loaders' near/far rule */
 #include "../util/util.h"
 
 unsigned char vw_u8(float v) {
     v = v > 0.0f ? (v < 1.0f ? v : 1.0f) : 0.0f; /* NaN -> 0 */
     return (unsigned char)lrintf(v * 255.0f);
-}
-
-/* The box [bmin, bmax] seen from o: near = distance to its nearest point (at least
- * near_min), far = to its farthest corner (the loaders' rule, src/scene/scene.c). */
-static void box_bounds(const float o[3], const float bmin[3], const float bmax[3], float near_min, float *near,
-                       float *far) {
-    double in2 = 0, out2 = 0;
-    for (int k = 0; k < 3; k++) {
-        double q = o[k] < bmin[k] ? bmin[k] : o[k] > bmax[k] ? bmax[k] : o[k];
-        in2 += (o[k] - q) * (o[k] - q);
-        double a = fabs(o[k] - bmin[k]), b = fabs(o[k] - bmax[k]);
-        out2 += (a > b ? a : b) * (a > b ? a : b);
-    }
-    float n = (float)sqrt(in2), f = (float)sqrt(out2);
-    *near = n > near_min ? n : near_min;
-    *far = f > *near ? f : *near * 2;
 }
 
 /* The scene box's centre (normalised world) and the cameras' mean distance to it. */
@@ -69,13 +54,13 @@ void vw_engine_camera(const Scene *s, float ref_dist, const VwCamera *vc, Camera
     for (int k = 0; k < 3; k++) org[k] = (float)(s->norm_scale[k] * c->c2w_orig[k * 4 + 3] + s->norm_offset[k]);
     switch (s->bounds) {
     case SCENE_BOUNDS_RAYBOX: /* per ray in the kernel; the camera's from its centre */
-        box_bounds(org, s->box_min, s->box_max, 1e-10f, &c->near, &c->far);
+        scene_box_bounds(org, s->box_min, s->box_max, 1e-10f, &c->near, &c->far);
         break;
     case SCENE_BOUNDS_BOX: { /* camera-z bound: the box distance times the widest pixel's cosine */
         double diag = 0;
         for (int k = 0; k < 3; k++) diag += (s->box_max[k] - s->box_min[k]) * (s->box_max[k] - s->box_min[k]);
         float nmin = (float)(1e-3 * sqrt(diag));
-        box_bounds(org, s->box_min, s->box_max, nmin, &c->near, &c->far);
+        scene_box_bounds(org, s->box_min, s->box_max, nmin, &c->near, &c->far);
         double tx = fmax(c->cx, c->w - c->cx) / c->fx, ty = fmax(c->cy, c->h - c->cy) / c->fy;
         float nz = (float)(c->near / sqrt(1 + tx * tx + ty * ty));
         c->near = nz > nmin ? nz : nmin;
