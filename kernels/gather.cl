@@ -13,3 +13,13 @@ __kernel void gather_rgb(__global const float *images, __global const ulong *off
     out[3 * i + 1] = images[base + 1];
     out[3 * i + 2] = images[base + 2];
 }
+
+/* The same for opacities (h*w per camera); offsets[camera] = ULONG_MAX: the camera has no
+ * alpha, its pixels read 1. */
+__kernel void gather_alpha(__global const float *alphas, __global const ulong *offsets,
+                           __global const uint *ids, const uint n, __global float *out) {
+    uint i = get_global_id(0);
+    if (i >= n) return;
+    ulong base = offsets[ids[2 * i]];
+    out[i] = base == (ulong)ULONG_MAX ? 1.0f : alphas[base + ids[2 * i + 1]];
+}

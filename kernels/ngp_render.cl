@@ -10,14 +10,32 @@
  * Backward (instant-ngp): dC/dsigma_q = dt_q (T_{q+1} c_q - (C - sum_{i<=q} w_i c_i)). */
 
 // ---------------------------------------------------------------------------
+// random backgrounds (random_bkgd, instant-ngp): ray r gets colour bg[3r + k] uniform in
+// [0, 1) from (seed, stream, 3r + k), and its target, composited over the loader's colour
+// bgc by opacity alpha[r], is composited over bg instead: out = target + (1 - alpha) (bg - bgc).
+__kernel void random_bg(const uint R, const uint seed, const uint stream, __global const float *restrict alpha,
+                        __global const float *restrict target, const float bgc0, const float bgc1, const float bgc2,
+                        __global float *restrict bg, __global float *restrict out) {
+    uint r = get_global_id(0);
+    if (r >= R) return;
+    float t = 1.0f - alpha[r];
+    float u0 = cn_rng_uniform(seed, stream, 3 * r), u1 = cn_rng_uniform(seed, stream, 3 * r + 1);
+    float u2 = cn_rng_uniform(seed, stream, 3 * r + 2);
+    bg[3 * r] = u0; bg[3 * r + 1] = u1; bg[3 * r + 2] = u2;
+    out[3 * r] = target[3 * r] + t * (u0 - bgc0);
+    out[3 * r + 1] = target[3 * r + 1] + t * (u1 - bgc1);
+    out[3 * r + 2] = target[3 * r + 2] + t * (u2 - bgc2);
+}
+
 // training: per ray the squared error over 3 channels (ray_err), and given
 // dL/dC = scale * (C - target) (scale = 2/(3R) for the MSE over R rays) the
-// gradients dlogit (3 x ld, dL/d rgb logit) and dsig (dL/d raw).
+// gradients dlogit (3 x ld, dL/d rgb logit) and dsig (dL/d raw). Ray r's background
+// colour is bg[bg_stride * r + k] (bg_stride 0: one colour for all, 3: one per ray).
 __kernel void composite_train(const uint R, __global const uint *restrict offs, const uint ld,
                               __global const float *restrict raw, __global const float *restrict rgb,
                               __global const float *restrict samp_s, const float dt, const float cone,
-                              __global const float *restrict target, const float4 bg,
-                              const float scale, __global float *restrict dlogit, __global float *restrict dsig,
+                              __global const float *restrict target, __global const float *restrict bg,
+                              const uint bg_stride, const float scale, __global float *restrict dlogit, __global float *restrict dsig,
                               __global float *restrict ray_err) {
     /* scalar code: Oclgrind's uninitialised-value plugin crashes on float3 here */
     uint r = get_global_id(0);
@@ -33,7 +51,7 @@ __kernel void composite_train(const uint R, __global const uint *restrict offs, 
         C2 += w * rgb[2 * ld + q];
         T *= 1.0f - a;
     }
-    C0 += T * bg.x; C1 += T * bg.y; C2 += T * bg.z;
+    C0 += T * bg[bg_stride * r]; C1 += T * bg[bg_stride * r + 1]; C2 += T * bg[bg_stride * r + 2];
     float e0 = C0 - target[3 * r], e1 = C1 - target[3 * r + 1], e2 = C2 - target[3 * r + 2];
     ray_err[r] = e0 * e0 + e1 * e1 + e2 * e2;
     float g0 = scale * e0, g1 = scale * e1, g2 = scale * e2;

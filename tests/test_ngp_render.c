@@ -79,12 +79,16 @@ static void ray_steps(const Seg *t, int r, float dt, float cone, double *dts) {
     for (uint32_t q = t->offs[r]; q < t->offs[r + 1]; q++) dts[q - t->offs[r]] = fmaxf(dt, cone * t->s[q]);
 }
 
-/* cone = 0: constant steps; cone > 0: exponential stepping (steps max(dt, cone s)) */
-static void composite_train_case(float cone) {
+/* cone = 0: constant steps; cone > 0: exponential stepping (steps max(dt, cone s));
+ * per_ray: a background colour per ray (random_bkgd), else white for all */
+static void composite_train_case(float cone, int per_ray) {
     Clx *c = th_cl();
     Seg t;
     seg_make(&t, th_small() ? 12 : 400, 3);
-    float dt = 0.02f, bg[3] = {1, 1, 1}, scale = 2.0f / (3.0f * t.R);
+    float dt = 0.02f, scale = 2.0f / (3.0f * t.R);
+    float *bgs = malloc((size_t)t.R * 12);
+    for (int i = 0; i < 3 * t.R; i++) bgs[i] = per_ray ? cn_rng_uniform(77, 3, (uint32_t)i) : 1.0f;
+    cl_mem bbg = clx_alloc_copy(c, bgs, (size_t)t.R * 12);
     NgpStep st = {dt, cone};
     size_t L = (size_t)t.ld;
     cl_mem bs = clx_alloc_copy(c, t.s, L * 4);
@@ -92,7 +96,7 @@ static void composite_train_case(float cone) {
     cl_mem brgb = clx_alloc_copy(c, t.rgb, L * 12), btg = clx_alloc_copy(c, t.target, (size_t)t.R * 12);
     cl_mem bdl = clx_alloc(c, L * 12), bds = clx_alloc(c, L * 4), berr = clx_alloc(c, (size_t)t.R * 4);
     zero_buf(c, bdl, L * 12); zero_buf(c, bds, L * 4);
-    ngp_composite_train(ops(), t.R, bo, t.ld, braw, brgb, bs, st, btg, bg, scale, bdl, bds, berr);
+    ngp_composite_train(ops(), t.R, bo, t.ld, braw, brgb, bs, st, btg, bbg, per_ray ? 3 : 0, scale, bdl, bds, berr);
     float *dl = malloc(L * 12), *ds = malloc(L * 4), *err = malloc((size_t)t.R * 4);
     clx_read(c, bdl, dl, L * 12); clx_read(c, bds, ds, L * 4); clx_read(c, berr, err, (size_t)t.R * 4);
     float *rdl = calloc(L * 3, 4), *rds = calloc(L, 4), *rerr = malloc((size_t)t.R * 4), *gdl = calloc(L * 3, 4);
@@ -101,6 +105,7 @@ static void composite_train_case(float cone) {
         int n = (int)(t.offs[r + 1] - t.offs[r]);
         ray_inputs(&t, r, raw, rgb);
         ray_steps(&t, r, dt, cone, dts);
+        for (int k = 0; k < 3; k++) bgd[k] = bgs[3 * r + k];
         ref_ngp_composite(n, raw, rgb, dts, bgd, C, NULL, NULL, NULL);
         double e2 = 0;
         for (int k = 0; k < 3; k++) {
@@ -130,6 +135,7 @@ static void composite_train_case(float cone) {
         int n = (int)(t.offs[r + 1] - t.offs[r]);
         ray_inputs(&t, r, raw, rgb);
         ray_steps(&t, r, dt, cone, dts);
+        for (int k = 0; k < 3; k++) bgd[k] = bgs[3 * r + k];
         for (int k = 0; k < 3; k++) dC[k] = 0.3 + 0.2 * k;
         ref_ngp_composite(n, raw, rgb, dts, bgd, C, dC, draw, dlog);
         for (int i = 0; i < n; i++) {
@@ -153,8 +159,9 @@ static void composite_train_case(float cone) {
             }
         }
     }
-    print_message("composite (cone %g) reference vs finite differences: worst |d| %.3g\n", cone, worst);
-    clx_free(c, bs);
+    print_message("composite (cone %g%s) reference vs finite differences: worst |d| %.3g\n", cone,
+                  per_ray ? ", a background per ray" : "", worst);
+    clx_free(c, bs); clx_free(c, bbg); free(bgs);
     clx_free(c, bo); clx_free(c, braw); clx_free(c, brgb); clx_free(c, btg); clx_free(c, bdl); clx_free(c, bds);
     clx_free(c, berr);
     free(dl); free(ds); free(err); free(rdl); free(rds); free(rerr); free(gdl);
@@ -163,13 +170,57 @@ static void composite_train_case(float cone) {
 
 static void test_composite_train(void **state) {
     (void)state;
-    composite_train_case(0.0f);
+    composite_train_case(0.0f, 0);
+}
+
+/* random_bkgd: a background colour per ray */
+static void test_composite_train_bg_per_ray(void **state) {
+    (void)state;
+    composite_train_case(0.0f, 1);
+}
+
+/* random_bg: each ray's colours from (seed, stream, 3r + k), its target recomposited over them */
+static void test_random_bg(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    int R = th_small() ? 37 : 3000;
+    float *al = malloc((size_t)R * 4), *tg = malloc((size_t)R * 12), bgc[3] = {1, 1, 1};
+    for (int r = 0; r < R; r++) {
+        al[r] = r % 5 == 0 ? 1.0f : r % 7 == 0 ? 0.0f : cn_rng_uniform(5, 1, (uint32_t)r);
+        for (int k = 0; k < 3; k++) { /* rgb over white: v a + 1 - a */
+            float v = cn_rng_uniform(5, 2, (uint32_t)(3 * r + k));
+            tg[3 * r + k] = v * al[r] + (1.0f - al[r]);
+        }
+    }
+    cl_mem ba = clx_alloc_copy(c, al, (size_t)R * 4), bt = clx_alloc_copy(c, tg, (size_t)R * 12);
+    cl_mem bb = clx_alloc(c, (size_t)R * 12), bo = clx_alloc(c, (size_t)R * 12);
+    ngp_random_bg(ops(), R, 123u, 45u, ba, bt, bgc, bb, bo);
+    float *gb = malloc((size_t)R * 12), *go = malloc((size_t)R * 12), *rb = malloc((size_t)R * 12), *ro = malloc((size_t)R * 12);
+    clx_read(c, bb, gb, (size_t)R * 12);
+    clx_read(c, bo, go, (size_t)R * 12);
+    double lo = 1, hi = 0, mean = 0;
+    for (int r = 0; r < R; r++)
+        for (int k = 0; k < 3; k++) {
+            int i = 3 * r + k;
+            rb[i] = cn_rng_uniform(123u, 45u, (uint32_t)i);
+            ro[i] = tg[i] + (1.0f - al[r]) * (rb[i] - bgc[k]);
+            lo = fmin(lo, rb[i]); hi = fmax(hi, rb[i]); mean += rb[i];
+            if (al[r] == 1.0f) assert_true(go[i] == tg[i]); /* opaque pixels keep their colour */
+        }
+    assert_true(th_allclose("random background", gb, rb, (size_t)R * 3, 0, 0));
+    assert_true(th_allclose("target over it", go, ro, (size_t)R * 3, 1e-7, 1e-6));
+    if (!th_small()) { /* uniform in [0, 1) */
+        mean /= 3.0 * R;
+        assert_true(lo >= 0 && hi < 1 && lo < 0.01 && hi > 0.99 && fabs(mean - 0.5) < 0.02);
+    }
+    clx_free(c, ba); clx_free(c, bt); clx_free(c, bb); clx_free(c, bo);
+    free(al); free(tg); free(gb); free(go); free(rb); free(ro);
 }
 
 /* exponential stepping: the steps of these samples (s in 2..2.4) are cone * s = 0.04.. */
 static void test_composite_train_cone(void **state) {
     (void)state;
-    composite_train_case(0.02f);
+    composite_train_case(0.02f, 0);
 }
 
 static void composite_render_case(float cone) {
@@ -270,6 +321,8 @@ int main(void) {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_composite_train),
         cmocka_unit_test(test_composite_train_cone),
+        cmocka_unit_test(test_composite_train_bg_per_ray),
+        cmocka_unit_test(test_random_bg),
         cmocka_unit_test(test_composite_render),
         cmocka_unit_test(test_composite_render_cone),
         cmocka_unit_test(test_adam),

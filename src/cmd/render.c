@@ -142,7 +142,7 @@ static int render_rays(Run *r) {
     if (!rc) {
         RayBatch b = {n, clx_alloc_copy(c, o, (size_t)n * 3 * f), clx_alloc_copy(c, d, (size_t)n * 3 * f),
                       clx_alloc_copy(c, vd, (size_t)n * 3 * f), clx_alloc_copy(c, nr, (size_t)n * f),
-                      clx_alloc_copy(c, fr, (size_t)n * f), NULL};
+                      clx_alloc_copy(c, fr, (size_t)n * f), NULL, NULL};
         RenderOut out;
         cl_mem *bufs[] = {&out.rgb, &out.depth, &out.acc, &out.disp, &out.rgb0, &out.depth0, &out.acc0, &out.disp0};
         int widths[] = {3, 1, 1, 1, 3, 1, 1, 1};

@@ -24,6 +24,8 @@ typedef struct RayBatch {
     int R;
     cl_mem o, d, vd, near, far;
     cl_mem target; /* NULL when rendering */
+    cl_mem alpha;  /* training, images with alpha and random_bkgd: R opacities (target composited on
+                    * white_bkgd's colour); else NULL */
 } RayBatch;
 
 /* Per-ray outputs (device buffers of R, or R*3 for rgb); the *0 ones are the coarse
@@ -39,6 +41,8 @@ typedef struct StepStats {
     float mse0;      /* coarse MSE (0 if none) */
     double flops;    /* model FLOPs of this step (for utilisation) */
     long samples;    /* samples evaluated */
+    long rays_used;  /* fast mode: rays trained (those within the sample budget) */
+    long samples_used; /* fast mode: their samples through the whole network */
 } StepStats;
 
 typedef struct Model {

@@ -40,6 +40,7 @@ typedef struct NgpImpl {
     float bmin[3], bmax[3], bg[3];
     NgpStep st;        /* step length: max(dt, cone * s) */
     int contract;      /* unbounded: scene contraction outside the box [bmin, bmax] */
+    int random_bg;     /* random_bkgd: batches with alpha get a random background per ray */
     float far_min;     /* unbounded: rays march at least this far */
     int G, ncell, nwords;
     /* occupancy grid */
@@ -49,6 +50,8 @@ typedef struct NgpImpl {
     int rcap;
     cl_mem iota, kpos, T, live, kstop, flag, alive[2], cnt, offs, ray_err, acc_rgb, acc_d, acc_a;
     cl_mem sc_depth, sc_acc, sc_disp; /* stand-ins for the render outputs a caller leaves NULL */
+    cl_mem rbg, rtarget;              /* random_bkgd: per ray background and target (R x 3) */
+    cl_mem bgc;                       /* the fixed background colour (4 floats) */
     uint32_t *h_live, *h_offs;
     /* per sample: capacity scap, leading dimension ld */
     size_t scap;
@@ -96,7 +99,7 @@ static void fill_u32(NgpImpl *I, cl_mem m, size_t first, size_t n, uint32_t v) {
 static void free_rays(Clx *c, NgpImpl *I) {
     cl_mem *r[] = {&I->iota, &I->kpos, &I->T, &I->live, &I->kstop, &I->flag, &I->alive[0], &I->alive[1],
                    &I->cnt, &I->offs, &I->ray_err, &I->acc_rgb, &I->acc_d, &I->acc_a,
-                   &I->sc_depth, &I->sc_acc, &I->sc_disp};
+                   &I->sc_depth, &I->sc_acc, &I->sc_disp, &I->rbg, &I->rtarget};
     for (size_t i = 0; i < sizeof r / sizeof *r; i++) { clx_free(c, *r[i]); *r[i] = NULL; }
     free(I->h_live); free(I->h_offs);
     I->h_live = I->h_offs = NULL;
@@ -116,6 +119,7 @@ static void ensure_rays(Clx *c, NgpImpl *I, int R) {
     I->cnt = zalloc(I, b1); I->offs = zalloc(I, b1); I->ray_err = zalloc(I, b);
     I->acc_rgb = zalloc(I, 3 * b); I->acc_d = zalloc(I, b); I->acc_a = zalloc(I, b);
     I->sc_depth = zalloc(I, b); I->sc_acc = zalloc(I, b); I->sc_disp = zalloc(I, b);
+    if (I->random_bg) { I->rbg = zalloc(I, 3 * b); I->rtarget = zalloc(I, 3 * b); }
     I->h_live = cn_malloc(b);
     I->h_offs = cn_malloc(b1);
     I->rcap = cap;
@@ -420,7 +424,14 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
     /* forward (from the kept features), loss, backward */
     if (N) forward_from_enc(m, (int)N, 1, b->vd);
     mark(c, I, NGP_T_FWD);
-    ngp_composite_train(&I->o, Rp, I->offs, ld, I->cin, I->rgb, I->s_s, I->st, b->target, I->bg, 2.0f / (3.0f * Rp),
+    cl_mem target = b->target, bg = I->bgc;
+    int bg_stride = 0;
+    if (I->random_bg && b->alpha) { /* instant-ngp: a random background per ray, so empty space must stay empty */
+        ngp_random_bg(&I->o, Rp, (uint32_t)m->cfg.seed ^ 0x2545f491u, stream, b->alpha, b->target, I->bg, I->rbg,
+                      I->rtarget);
+        target = I->rtarget; bg = I->rbg; bg_stride = 3;
+    }
+    ngp_composite_train(&I->o, Rp, I->offs, ld, I->cin, I->rgb, I->s_s, I->st, target, bg, bg_stride, 2.0f / (3.0f * Rp),
                         I->dlogit, I->dsig, I->ray_err);
     ngp_fsum(&I->o, Rp, I->ray_err, I->fsum_b, I->loss);
     mark(c, I, NGP_T_LOSS);
@@ -452,6 +463,8 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
         st->mse = sum / (3.0f * Rp);
         st->loss = st->mse;
         st->samples = (long)N + evaluated;
+        st->rays_used = Rp;
+        st->samples_used = (long)N;
         double fw = 2.0 * (NGP_HID * 2.0 * I->o.g.L + 16 * NGP_HID + NGP_HID * NGP_CIN + NGP_HID * NGP_HID +
                            3 * NGP_HID);
         st->flops = 3.0 * fw * N + 2.0 * (NGP_HID * 2.0 * I->o.g.L + 16 * NGP_HID) * evaluated;
@@ -597,7 +610,7 @@ static void ngp_destroy(Model *m) {
     free_samples(c, I);
     free_slots(c, I);
     free_store(c, I);
-    cl_mem g[] = {I->occ, I->tmp, I->bits, I->wcnt, I->woffs, I->list, I->nocc, I->fsum_b, I->fsum, I->loss};
+    cl_mem g[] = {I->occ, I->tmp, I->bits, I->wcnt, I->woffs, I->list, I->nocc, I->fsum_b, I->fsum, I->loss, I->bgc};
     for (size_t i = 0; i < sizeof g / sizeof *g; i++) clx_free(c, g[i]);
     ngp_ops_free(&I->o);
     free(I);
@@ -735,6 +748,11 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
     double cone = h.cone_angle >= 0 ? h.cone_angle : (h.contract ? 1.0 / 256 : 0.0);
     I->st.cone = (float)log1p(cone);
     for (int a = 0; a < 3; a++) I->bg[a] = cfg->white_bkgd ? 1.0f : 0.0f;
+    I->random_bg = cfg->random_bkgd;
+    {
+        float b4[4] = {I->bg[0], I->bg[1], I->bg[2], 0};
+        I->bgc = clx_alloc_copy(c, b4, sizeof b4);
+    }
 
     size_t nc = (size_t)I->ncell;
     I->occ = zalloc(I, nc * 4);
@@ -753,10 +771,15 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
     return m;
 }
 
+void ngp_hyper_config(NgpHyper *h, const NerfConfig *cfg, const Scene *s) {
+    ngp_hyper_default(h);
+    h->contract = ngp_unbounded(cfg, s);
+    h->cone_angle = (float)cfg->cone_angle;
+    if (cfg->target_sample_batch_size > 0) h->budget = cfg->target_sample_batch_size;
+}
+
 Model *ngp_model_create(Clx *c, const NerfConfig *cfg, const Scene *s) {
     NgpHyper h;
-    ngp_hyper_default(&h);
-    h.contract = ngp_unbounded(cfg, s);
-    h.cone_angle = (float)cfg->cone_angle;
+    ngp_hyper_config(&h, cfg, s);
     return ngp_model_create_ex(c, cfg, s, &h);
 }

@@ -473,16 +473,27 @@ void ngp_bench_gather(NgpOps *o, int n, int m, uint32_t mask, cl_mem table, cl_m
 // ---------------------------------------------------------------------------
 // rendering, loss, Adam
 
+void ngp_random_bg(NgpOps *o, int R, uint32_t seed, uint32_t stream, cl_mem alpha, cl_mem target, const float bgc[3],
+                   cl_mem bg, cl_mem out) {
+    if (R <= 0) return;
+    cl_kernel k = KR(rand_bg, "random_bg");
+    cl_uint r = (cl_uint)R;
+    int i = 0;
+    CLX_ARG(k, i++, r); CLX_ARG(k, i++, seed); CLX_ARG(k, i++, stream); CLX_ARG(k, i++, alpha); CLX_ARG(k, i++, target);
+    CLX_ARG(k, i++, bgc[0]); CLX_ARG(k, i++, bgc[1]); CLX_ARG(k, i++, bgc[2]); CLX_ARG(k, i++, bg); CLX_ARG(k, i++, out);
+    clx_run1(o->c, k, (size_t)R, 64);
+}
+
 void ngp_composite_train(NgpOps *o, int R, cl_mem offs, int ld, cl_mem raw, cl_mem rgb, cl_mem samp_s, NgpStep st,
-                         cl_mem target, const float bg[3], float scale, cl_mem dlogit, cl_mem dsig, cl_mem ray_err) {
+                         cl_mem target, cl_mem bg, int bg_stride, float scale, cl_mem dlogit, cl_mem dsig,
+                         cl_mem ray_err) {
     if (R <= 0) return;
     cl_kernel k = KR(comp_train, "composite_train");
-    cl_uint r = (cl_uint)R, l = (cl_uint)ld;
-    cl_float4 b = {{bg[0], bg[1], bg[2], 0}};
+    cl_uint r = (cl_uint)R, l = (cl_uint)ld, bs = (cl_uint)bg_stride;
     int i = 0;
     CLX_ARG(k, i++, r); CLX_ARG(k, i++, offs); CLX_ARG(k, i++, l); CLX_ARG(k, i++, raw); CLX_ARG(k, i++, rgb);
     CLX_ARG(k, i++, samp_s); CLX_ARG(k, i++, st.dt); CLX_ARG(k, i++, st.cone);
-    CLX_ARG(k, i++, target); CLX_ARG(k, i++, b); CLX_ARG(k, i++, scale);
+    CLX_ARG(k, i++, target); CLX_ARG(k, i++, bg); CLX_ARG(k, i++, bs); CLX_ARG(k, i++, scale);
     CLX_ARG(k, i++, dlogit); CLX_ARG(k, i++, dsig); CLX_ARG(k, i++, ray_err);
     clx_run1(o->c, k, (size_t)R, 64);
 }

@@ -97,6 +97,9 @@ struct Model *ngp_model_create_ex(Clx *c, const struct NerfConfig *cfg, const st
  * LLFF without NDC, or a transforms.json of images without alpha and without instant-ngp's
  * aabb_scale, whose box already holds the whole capture). */
 int ngp_unbounded(const struct NerfConfig *cfg, const struct Scene *s);
+/* The defaults with the config's and scene's settings (contraction, cone angle, the
+ * sample budget = target_sample_batch_size when set), as ngp_model_create uses them. */
+void ngp_hyper_config(NgpHyper *h, const struct NerfConfig *cfg, const struct Scene *s);
 
 // ---------------------------------------------------------------------------
 // kernels and their scratch
@@ -117,6 +120,7 @@ typedef struct NgpOps {
     cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb, compact_slots, gather_live, fill_u32;
     cl_kernel occ_points, occ_splat, occ_ema, fsum_blocks, fsum_top, occ_bits, occ_list;
     cl_kernel comp_train, comp_render, comp_round, render_finish, adam;
+    cl_kernel rand_bg;
     char hopt[96], mopt[96];      /* build options of hashgrid.cl and tinymlp.cl */
 } NgpOps;
 
@@ -241,8 +245,14 @@ void ngp_occ_list(NgpOps *o, int nwords, cl_mem bits, cl_mem woffs, cl_mem list)
 
 // ---------------------------------------------------------------------------
 // rendering, loss, Adam
+/* Ray r's background colour bg[bg_stride * r + k] (bg_stride 0: one colour, 3: per ray). */
 void ngp_composite_train(NgpOps *o, int R, cl_mem offs, int ld, cl_mem raw, cl_mem rgb, cl_mem samp_s, NgpStep st,
-                         cl_mem target, const float bg[3], float scale, cl_mem dlogit, cl_mem dsig, cl_mem ray_err);
+                         cl_mem target, cl_mem bg, int bg_stride, float scale, cl_mem dlogit, cl_mem dsig,
+                         cl_mem ray_err);
+/* random_bkgd: per ray a uniform colour bg (R x 3) from (seed, stream), and out = target
+ * (composited over bgc by alpha) composited over bg instead: target + (1 - alpha)(bg - bgc). */
+void ngp_random_bg(NgpOps *o, int R, uint32_t seed, uint32_t stream, cl_mem alpha, cl_mem target, const float bgc[3],
+                   cl_mem bg, cl_mem out);
 void ngp_composite_render(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, cl_mem raw, cl_mem rgb,
                           cl_mem samp_s, NgpStep st, cl_mem d, const float bg[3], cl_mem rgb_out, cl_mem depth,
                           cl_mem acc, cl_mem disp);

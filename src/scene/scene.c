@@ -412,6 +412,7 @@ int scene_finish(Scene *s, const SceneOpts *o, int use_alpha) {
     int mrc = missing_images(s, o);
     if (mrc) return mrc;
     if (s->ncam == 0) return cn_err(CN_EINPUT, "%s: no cameras found", s->dir);
+    s->rgb_over_alpha = use_alpha;
     memset(s->count, 0, sizeof s->count);
     for (int i = 0; i < s->ncam; i++) s->count[s->cams[i].split]++;
     if (s->count[SPLIT_TRAIN] == 0 && !o->images_optional) return cn_err(CN_EINPUT, "%s: the train split is empty", s->dir);

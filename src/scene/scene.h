@@ -60,6 +60,7 @@ typedef struct Scene {
     Camera *cams;
     int count[NSPLIT];
     int white_bkgd;
+    int rgb_over_alpha;      /* 1: the loader composited RGBA images over white_bkgd's colour (cams' alpha kept) */
     /* Ray conventions */
     int pixel_offset;        /* 1: pixel centres at +0.5 (KLEVR/jax3d, transforms.json); 0: none (nerf-pytorch Blender) */
     int normalize_dirs;      /* 1: unit ray directions (KLEVR, nerf_pl); 0: camera-z = 1 (nerf-pytorch) */

@@ -38,6 +38,32 @@ void batcher_init(Batcher *bt, Clx *c, const Scene *s, int cap, int with_images,
     bt->b.target = clx_alloc(c, R * 3 * f);
 }
 
+int batcher_add_alpha(Batcher *bt, const Scene *s, int split) {
+    if (!s->rgb_over_alpha || !bt->images || bt->alphas) return bt->alphas != NULL;
+    Clx *c = bt->c;
+    uint64_t *off = cn_calloc((size_t)s->ncam, sizeof *off);
+    uint64_t total = 0;
+    for (int i = 0; i < s->ncam; i++) {
+        const Camera *cm = &s->cams[i];
+        off[i] = total;
+        if (cm->rgb && cm->alpha && (split < 0 || cm->split == split)) total += (uint64_t)cm->w * cm->h;
+    }
+    if (total) {
+        /* cameras of the split without alpha read opacity 1 (their pixel offsets are 0) */
+        bt->alphas = clx_alloc(c, (size_t)total * sizeof(float));
+        for (int i = 0; i < s->ncam; i++) {
+            const Camera *cm = &s->cams[i];
+            if (cm->rgb && cm->alpha && (split < 0 || cm->split == split))
+                clx_write_at(c, bt->alphas, (size_t)off[i] * sizeof(float), cm->alpha, (size_t)cm->w * cm->h * sizeof(float));
+            else off[i] = UINT64_MAX;
+        }
+        bt->aoffsets = clx_alloc_copy(c, off, (size_t)s->ncam * sizeof *off);
+        bt->b.alpha = clx_alloc(c, (size_t)bt->cap * sizeof(float));
+    }
+    free(off);
+    return bt->alphas != NULL;
+}
+
 void batcher_make(Batcher *bt, const uint32_t *ids, int n) {
     CN_ASSERT(n <= bt->cap);
     Clx *c = bt->c;
@@ -51,6 +77,13 @@ void batcher_make(Batcher *bt, const uint32_t *ids, int n) {
         CLX_ARG(k, 3, nn); CLX_ARG(k, 4, bt->b.target);
         clx_run1(c, k, (size_t)n, 64);
     }
+    if (bt->alphas) {
+        cl_kernel k = clx_kernel(c, "gather.cl", "gather_alpha", "");
+        cl_uint nn = (cl_uint)n;
+        CLX_ARG(k, 0, bt->alphas); CLX_ARG(k, 1, bt->aoffsets); CLX_ARG(k, 2, bt->ids);
+        CLX_ARG(k, 3, nn); CLX_ARG(k, 4, bt->b.alpha);
+        clx_run1(c, k, (size_t)n, 64);
+    }
 }
 
 void batcher_free(Batcher *bt) {
@@ -59,5 +92,6 @@ void batcher_free(Batcher *bt) {
     clx_free(c, bt->cams); clx_free(c, bt->images); clx_free(c, bt->offsets); clx_free(c, bt->ids);
     clx_free(c, bt->b.o); clx_free(c, bt->b.d); clx_free(c, bt->b.vd); clx_free(c, bt->b.near);
     clx_free(c, bt->b.far); clx_free(c, bt->b.target);
+    clx_free(c, bt->alphas); clx_free(c, bt->aoffsets); clx_free(c, bt->b.alpha);
     memset(bt, 0, sizeof *bt);
 }

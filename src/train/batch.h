@@ -16,12 +16,17 @@ typedef struct Batcher {
     cl_mem images;        /* RGB of the cameras with pixels loaded (NULL: none) */
     cl_mem offsets;       /* per camera: float offset into images (ulong) */
     cl_mem ids;           /* cap x uint2 */
+    cl_mem alphas;        /* batcher_add_alpha: the opacities of the cameras with images (NULL: none) */
+    cl_mem aoffsets;      /* per camera: float offset into alphas (ulong) */
     RayBatch b;
 } Batcher;
 
 /* Uploads cameras and, when with_images, the RGB of every camera of `split`
  * (-1: of all cameras with pixels). */
 void batcher_init(Batcher *bt, Clx *c, const Scene *s, int cap, int with_images, int split);
+/* Also gathers each ray's opacity into bt->b.alpha (random_bkgd): returns 1 when the scene's
+ * RGB was composited over alpha and some camera of `split` has alpha, else 0 (nothing kept). */
+int batcher_add_alpha(Batcher *bt, const Scene *s, int split);
 /* Fills bt->b for ids[0..n) (n <= cap): rays, and targets when images were uploaded. */
 void batcher_make(Batcher *bt, const uint32_t *ids, int n);
 void batcher_free(Batcher *bt);

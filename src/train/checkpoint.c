@@ -118,6 +118,7 @@ static json_t *state_json(const CkptState *s, const NerfConfig *cfg, const CkptF
     json_object_set_new(j, "seconds", json_real(isfinite(s->seconds) ? s->seconds : 0));
     json_object_set_new(j, "loss", real_or_null(s->loss));
     json_object_set_new(j, "psnr", real_or_null(s->psnr));
+    if (s->rays > 0) json_object_set_new(j, "rays_per_step", json_integer(s->rays));
     json_object_set_new(j, "tensors", json_integer(n));
     json_object_set_new(j, "files", files);
     if (cfg) json_object_set_new(j, "config", config_json(cfg));
@@ -186,6 +187,13 @@ static int read_json(const char *dir, CkptState *s, CkptFile *w, CkptFile *o, in
     if (!isfinite(s->seconds)) s->seconds = 0;
     s->loss = real_or_nan(json_object_get(j, "loss"));
     s->psnr = real_or_nan(json_object_get(j, "psnr"));
+    json_t *rps = json_object_get(j, "rays_per_step");
+    s->rays = 0;
+    if (rps && (!json_is_integer(rps) || json_integer_value(rps) < 1 || json_integer_value(rps) > (1 << 24))) {
+        rc = cn_err(CN_EINPUT, "%s: 'rays_per_step' must be an integer in 1..2^24", path);
+        goto done;
+    }
+    if (rps) s->rays = (long)json_integer_value(rps);
     *ntensors = (int)nt;
     if ((rc = parse_file(path, files, "weights", w)) != 0) goto done;
     o->name[0] = 0;

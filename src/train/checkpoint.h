@@ -29,6 +29,7 @@ typedef struct CkptState {
     uint64_t rng[4];    /* the trainer's RNG state words, saved and restored as is */
     double seconds;     /* training time so far, over every resumed run */
     double loss, psnr;  /* the last step's values (NaN: unknown, stored as null) */
+    long rays;          /* the next step's rays when they adapt (target_sample_batch_size); 0: N_rand */
 } CkptState;
 
 /* One model tensor. Saving reads data (and exp_avg/exp_avg_sq when non-NULL);

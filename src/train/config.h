@@ -34,6 +34,8 @@ typedef struct NerfConfig {
     char model[OPT_STRLEN];   /* "nerf" (vanilla) or "ngp" (fast mode) */
     char unbounded[OPT_STRLEN]; /* fast mode: "auto", "True" or "False" (scene contraction) */
     double cone_angle;        /* fast mode: exponential stepping; -1 auto */
+    int target_sample_batch_size; /* fast mode: rays per step adapt to train about this many samples (0: N_rand) */
+    int random_bkgd;          /* fast mode: a random background colour per training ray (images with alpha) */
     int N_iters;              /* nerf-pytorch's hard-coded 200000 + 1 as a key */
     int downscale;            /* integer area-filter factor (half_res is downscale 2) */
     int skip_missing;         /* drop frames whose image is missing (else an error) */

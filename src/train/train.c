@@ -91,7 +91,7 @@ static void host_state_free(HostState *h) {
     free(h->p); free(h->m); free(h->v); free(h->t);
 }
 
-static int save_model(const char *dir, Model *m, long step, double seconds, double loss, double psnr) {
+static int save_model(const char *dir, Model *m, long step, double seconds, double loss, double psnr, long rays) {
     HostState h;
     host_state(m, &h, 1);
     CkptState s;
@@ -103,6 +103,7 @@ static int save_model(const char *dir, Model *m, long step, double seconds, doub
     s.seconds = seconds;
     s.loss = loss;
     s.psnr = psnr;
+    s.rays = rays;
     int rc = ckpt_save(dir, &s, &m->cfg, h.t, m->ntensors);
     host_state_free(&h);
     return rc;
@@ -201,6 +202,18 @@ static void shard_of(const Model *m, int nrand, long *lo, long *hi) {
     *hi = b * unit < nrand ? b * unit : nrand;
 }
 
+#define TRAIN_MAX_RAYS (1L << 18)
+
+/* The next step's rays (instant-ngp's batch sizing): this step's rays_used (those that fit
+ * the sample budget) scaled by target / their samples, up to a multiple of 256, in
+ * [256, max_rays]. Every rank computes it from the same (summed) figures. */
+static long next_rays(long rays_used, long samples_used, long target, long max_rays) {
+    double r = samples_used > 0 ? (double)rays_used * (double)target / (double)samples_used : (double)max_rays;
+    long n = r >= (double)max_rays ? max_rays : ((long)ceil(r) + 255) / 256 * 256;
+    if (n < 256) n = 256;
+    return n < max_rays ? n : max_rays;
+}
+
 /* Rank 0's parameters, Adam moments and step count to every rank. */
 static int bcast_model(Model *m) {
     if (par_size() <= 1) return 0;
@@ -229,12 +242,13 @@ static int dp_reduce(Model *m, float *g, StepStats *st, double lr) {
     int ngp = !strcmp(m->type, "ngp"), rc;
     clx_read(m->c, m->grads, g, bytes);
     if (ngp) {
-        double rays = ngp_profile(m)->rays, s[5] = {rays, rays * st->mse, 0, st->flops, (double)st->samples};
+        double rays = ngp_profile(m)->rays, s[5] = {rays, rays * st->mse, (double)st->samples_used, st->flops, (double)st->samples};
         if ((rc = par_sum_doubles(s, 5, "the loss sum")) != 0) return rc;
         float w = (float)(rays / s[0]);
         for (size_t i = 0; i < m->nparams; i++) g[i] *= w;
         if ((rc = par_sum_sparse(g, m->nparams, "the gradient sum")) != 0) return rc;
         st->mse = st->loss = (float)(s[1] / s[0]); st->mse0 = 0; st->flops = s[3]; st->samples = (long)s[4];
+        st->rays_used = (long)s[0]; st->samples_used = (long)s[2];
     } else {
         if ((rc = par_sum_floats(g, m->nparams, "the gradient sum")) != 0) return rc;
         double s[5] = {st->loss, st->mse, st->mse0, st->flops, (double)st->samples};
@@ -251,10 +265,8 @@ static int dp_reduce(Model *m, float *g, StepStats *st, double lr) {
 static Model *dp_model_create(Clx *c, const NerfConfig *cfg, const Scene *s) {
     int K = par_size();
     if (K <= 1 || strcmp(cfg->model, "ngp")) return model_create(c, cfg, s);
-    NgpHyper h; /* as ngp_model_create */
-    ngp_hyper_default(&h);
-    h.contract = ngp_unbounded(cfg, s);
-    h.cone_angle = (float)cfg->cone_angle;
+    NgpHyper h;
+    ngp_hyper_config(&h, cfg, s);
     h.budget = h.budget / K > 1 ? h.budget / K : 1;
     return ngp_model_create_ex(c, cfg, s, &h);
 }
@@ -409,14 +421,19 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
         model_destroy(m); clx_close(&cl); scene_free(&scene);
         return CN_EINPUT;
     }
-    long start = 0;
+    long start = 0, rays = cfg->N_rand; /* rays: this step's (they adapt with target_sample_batch_size) */
     double trained_s = 0;
+    /* instant-ngp's batch sizing: after each step, rays = rays trained x target / their samples,
+     * in multiples of 256, at most 2^18 (or N_rand if larger) */
+    const int adapt = !strcmp(m->type, "ngp") && cfg->target_sample_batch_size > 0;
+    const long max_rays = adapt && cfg->N_rand < TRAIN_MAX_RAYS ? TRAIN_MAX_RAYS : cfg->N_rand;
     if (!root) {
     } else if (o->resume && have_ckpt) {
         CkptState s;
         if ((rc = load_model(run, m, &s)) == 0) {
             start = s.step;
             trained_s = s.seconds;
+            if (adapt && s.rays > 0) rays = s.rays < max_rays ? s.rays : max_rays;
             printf("resumed %s at step %ld (%.0f s trained)\n", run, start, trained_s);
         }
     } else if (o->init_weights[0]) {
@@ -426,6 +443,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
         if (rc) cn_report();
         if ((rc = par_max_int(rc, "the start")) != 0) goto fail;
         if ((rc = par_bcast(&start, sizeof start, "the start")) != 0 || (rc = par_bcast(&trained_s, sizeof trained_s, "the start")) != 0 ||
+            (rc = par_bcast(&rays, sizeof rays, "the start")) != 0 ||
             (rc = bcast_model(m)) != 0)
             goto fail;
     }
@@ -441,7 +459,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
     }
     if (start >= iters) {
         printf("the checkpoint is at step %ld, at or beyond --iters %ld: nothing to train\n", start, iters);
-        if (root && !have_ckpt && (rc = save_model(run, m, start, trained_s, NAN, NAN)) != 0) goto fail;
+        if (root && !have_ckpt && (rc = save_model(run, m, start, trained_s, NAN, NAN, 0)) != 0) goto fail;
         goto done;
     }
 
@@ -452,9 +470,14 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
         memset(&tl, 0, sizeof tl);
         Batcher bt;
         long sh_lo, sh_hi; /* this rank's rays of each step */
-        shard_of(m, cfg->N_rand, &sh_lo, &sh_hi);
-        batcher_init(&bt, &cl, &scene, sh_hi > sh_lo ? (int)(sh_hi - sh_lo) : 1, 1, SPLIT_TRAIN);
-        uint32_t *ids = cn_malloc((size_t)cfg->N_rand * 2 * sizeof(uint32_t));
+        shard_of(m, (int)rays, &sh_lo, &sh_hi);
+        int bcap = adapt ? (int)max_rays : sh_hi > sh_lo ? (int)(sh_hi - sh_lo) : 1;
+        batcher_init(&bt, &cl, &scene, bcap, 1, SPLIT_TRAIN);
+        if (cfg->random_bkgd && strcmp(scene.format, "llff") && batcher_add_alpha(&bt, &scene, SPLIT_TRAIN))
+            printf("random_bkgd: every training ray is composited onto its own random background colour\n");
+        else if (cfg->random_bkgd)
+            printf("random_bkgd: the training images have no alpha: nothing to composite (the setting has no effect)\n");
+        uint32_t *ids = cn_malloc((size_t)max_rays * 2 * sizeof(uint32_t));
         float *gsum = NULL;
         if (K > 1) {
             m->shard_base = (int)sh_lo;
@@ -503,8 +526,9 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
             }
             long i = step; /* 0-based, as nerf-pytorch's loop index */
             double lr = lr_schedule(cfg->lrate, cfg->lrate_decay, (int)i);
-            rays_sample_ids(&rs, (uint32_t)cfg->seed, (int)i, cfg->N_rand, cfg->no_batching, cfg->precrop_iters,
+            rays_sample_ids(&rs, (uint32_t)cfg->seed, (int)i, (int)rays, cfg->no_batching, cfg->precrop_iters,
                             (float)cfg->precrop_frac, ids);
+            if (adapt) shard_of(m, (int)rays, &sh_lo, &sh_hi);
             if (sh_hi > sh_lo) batcher_make(&bt, ids + 2 * sh_lo, (int)(sh_hi - sh_lo));
             else bt.b.R = 0;
             StepStats st;
@@ -524,6 +548,8 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
                 goto loop_end;
             }
             step++;
+            pg.rays_per_step = rays;
+            if (adapt) rays = next_rays(st.rays_used, st.samples_used, cfg->target_sample_batch_size, max_rays);
             double psnr = st.mse > 0 ? -10.0 * log10(st.mse) : INFINITY;
             last_loss = st.loss;
             last_psnr = psnr;
@@ -535,7 +561,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
                 o->step_hook(o->hook_arg, &hi);
             }
             if (root && cfg->i_weights > 0 && step % cfg->i_weights == 0 && step < iters) {
-                if ((rc = save_model(run, m, step, elapsed, st.loss, psnr)) != 0) { cn_report(); csvlog_close(&log); goto loop_end; }
+                if ((rc = save_model(run, m, step, elapsed, st.loss, psnr, adapt ? rays : 0)) != 0) { cn_report(); csvlog_close(&log); goto loop_end; }
                 last_ckpt = step;
                 progress_note(&pg, "checkpoint at step %ld saved in %s", step, run);
                 plot_log(csv, png);
@@ -550,7 +576,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
                     dp_time[2] / (double)(step - start), dp_time[3] / (double)(step - start));
         if (root) csvlog_close(&log);
         if (!root) goto loop_end; /* rank 0 saves, reports and scores for the job */
-        if ((rc = save_model(run, m, step, elapsed, last_loss, last_psnr)) != 0) { cn_report(); goto loop_end; }
+        if ((rc = save_model(run, m, step, elapsed, last_loss, last_psnr, adapt ? rays : 0)) != 0) { cn_report(); goto loop_end; }
         plot_log(csv, png);
         double took = cn_now() - loop_t0;
         printf("trained steps %ld..%ld in %.1f s (%.2f it/s), final loss %.5f, train PSNR %.2f dB; run saved in %s\n",

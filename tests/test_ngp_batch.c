@@ -1,0 +1,116 @@
+/* test_ngp_batch.c - the fast mode's learning-per-step settings (issue 15), end to end on
+ * `clnerf synth --format blender` (RGBA images, transparent background):
+ *  - target_sample_batch_size: each step's rays adapt so that about that many samples are
+ *    trained (instant-ngp's batch sizing); the next step's count is in checkpoint.json
+ *    (rays_per_step, a multiple of 256) and grows from N_rand when rays need few samples;
+ *  - random_bkgd: every training ray gets its own random background (the run says so);
+ *  - both together: 6 + 6 resumed steps equal 12 uninterrupted ones (weights and optimiser),
+ *    so the adapted ray count and the random colours follow the checkpoint exactly;
+ *  - bad values are exit-2 errors naming the key.
+ * TH_NO_OCLGRIND (runs the binary in subprocesses; the kernels are checked in
+ * test_ngp_render: random_bg, composite_train with a background per ray). */
+#define _POSIX_C_SOURCE 200809L
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <jansson.h>
+
+#include "harness.h"
+#include "util/util.h"
+
+static char out[1 << 16];
+static char scene[700];
+
+#define run(...) th_run_clif(out, sizeof out, __VA_ARGS__)
+#define sh th_sh
+#define NGP "--model ngp --use_viewdirs True --white_bkgd True --lrate 1e-2 --adam_beta2 0.99 --adam_eps 1e-15 --i_print 1000"
+#define ADAPT "--N_rand 512 --target_sample_batch_size 131072 --random_bkgd True"
+
+static int setup(void **state) {
+    (void)state;
+    snprintf(scene, sizeof scene, "%s/blender", th_tmpdir());
+    return run("synth --out %s --format blender --size 32 --views 24 --supersample 1 --quiet", scene) ? -1 : 0;
+}
+
+/* checkpoint.json's rays_per_step (-1: absent) */
+static long rays_per_step(const char *runp) {
+    char p[800];
+    snprintf(p, sizeof p, "%s/checkpoint.json", runp);
+    json_error_t e;
+    json_t *j = json_load_file(p, 0, &e);
+    if (!j) fail_msg("%s: %s", p, e.text);
+    json_t *v = json_object_get(j, "rays_per_step");
+    long r = v ? (long)json_integer_value(v) : -1;
+    json_decref(j);
+    return r;
+}
+
+static void test_rays_adapt(void **state) {
+    (void)state;
+    char r1[800], r0[800];
+    snprintf(r1, sizeof r1, "%s/adapt", th_tmpdir());
+    snprintf(r0, sizeof r0, "%s/fixed", th_tmpdir());
+    assert_int_equal(run("train --data %s --out %s " NGP " " ADAPT " --iters 30", scene, r1), 0);
+    assert_non_null(strstr(out, "random_bkgd: every training ray"));
+    long r = rays_per_step(r1);
+    print_message("rays per step after 30 steps: %ld (N_rand 512, target 131072 samples)\n", r);
+    /* fewer than 256 samples a ray (the box's diagonal is 1024 steps; rays stop once opaque): more rays */
+    assert_true(r > 512 && r % 256 == 0 && r <= (1 << 18));
+    /* without the key the count stays N_rand and is not written */
+    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 3", scene, r0), 0);
+    assert_int_equal(rays_per_step(r0), -1);
+    assert_null(strstr(out, "random_bkgd"));
+}
+
+/* 6 + 6 resumed steps equal 12 straight ones with both settings on; a target below N_rand's
+ * samples makes the count change (fewer rays fit) */
+#define ADAPT_LOW "--N_rand 512 --target_sample_batch_size 49152 --random_bkgd True"
+static void test_resume_is_exact(void **state) {
+    (void)state;
+    char r1[800], r2[800];
+    snprintf(r1, sizeof r1, "%s/straight", th_tmpdir());
+    snprintf(r2, sizeof r2, "%s/resumed", th_tmpdir());
+    assert_int_equal(run("train --data %s --out %s " NGP " " ADAPT_LOW " --iters 12", scene, r1), 0);
+    assert_int_equal(run("train --data %s --out %s " NGP " " ADAPT_LOW " --iters 6", scene, r2), 0);
+    long mid = rays_per_step(r2);
+    assert_int_equal(run("train --data %s --out %s " NGP " " ADAPT_LOW " --iters 12 --resume", scene, r2), 0);
+    print_message("rays per step at step 6: %ld, at 12: %ld\n", mid, rays_per_step(r2));
+    assert_true(mid > 0 && mid != 512);
+    assert_int_equal(rays_per_step(r1), rays_per_step(r2));
+    assert_int_equal(sh("cmp '%s/weights_00000012.safetensors' '%s/weights_00000012.safetensors' && "
+                        "cmp '%s/optimizer_00000012.safetensors' '%s/optimizer_00000012.safetensors'",
+                        r1, r2, r1, r2),
+                     0);
+}
+
+static void test_bad_keys(void **state) {
+    (void)state;
+    char o[800];
+    snprintf(o, sizeof o, "%s/bad", th_tmpdir());
+    assert_int_equal(run("train --data %s --out %s --iters 1 --target_sample_batch_size 4096", scene, o), 2);
+    assert_non_null(strstr(out, "target_sample_batch_size"));
+    assert_int_equal(run("train --data %s --out %s --model ngp --iters 1 --target_sample_batch_size -5", scene, o), 2);
+    assert_non_null(strstr(out, "target_sample_batch_size"));
+    char cf[800];
+    snprintf(cf, sizeof cf, "%s/bad_bkgd.txt", th_tmpdir());
+    FILE *f = fopen(cf, "w");
+    assert_non_null(f);
+    fprintf(f, "model = ngp\nrandom_bkgd = maybe\n");
+    fclose(f);
+    assert_int_equal(run("train --config %s --data %s --out %s --iters 1", cf, scene, o), 2);
+    assert_non_null(strstr(out, "random_bkgd"));
+    assert_int_equal(run("train --data %s --out %s --iters 1 --random_bkgd True", scene, o), 2);
+    assert_non_null(strstr(out, "random_bkgd"));
+    assert_int_equal(sh("test ! -e '%s'", o), 0); /* nothing written */
+}
+
+int main(void) {
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_rays_adapt),
+        cmocka_unit_test(test_resume_is_exact),
+        cmocka_unit_test(test_bad_keys),
+    };
+    return cmocka_run_group_tests_name("ngp_batch", tests, setup, NULL);
+}
