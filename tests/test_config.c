@@ -109,7 +109,9 @@ static void test_defaults_are_nerf_pytorch(void **state) {
         for (const OptDef *e = nerf_config_defs; e < d; e++)
             if (e->off == d->off) fail_msg("'%s' and '%s' share a field", e->name, d->name);
     }
-    assert_int_equal(n, 56);
+    assert_int_equal(n, 58);
+    assert_string_equal(cfg.lrate_schedule, "exp");
+    assert_int_equal(cfg.lrate_warmup, 0);
     /* the fast mode's batch sizing and backgrounds: off unless set */
     assert_int_equal(cfg.target_sample_batch_size, 0);
     assert_int_equal(cfg.random_bkgd, 0);

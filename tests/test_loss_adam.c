@@ -83,6 +83,14 @@ static void test_psnr_and_lr(void **state) {
     assert_true(fabs(lr_schedule(5e-4, 500, 500000) - 5e-5) < 1e-15);
     assert_true(fabs(lr_schedule(5e-4, 500, 250000) - 5e-4 * sqrt(0.1)) < 1e-15);
     assert_true(fabs(lr_schedule(1e-3, 250, 1000) - 1e-3 * pow(0.1, 1.0 / 250.0)) < 1e-15);
+    /* nerfacc's schedule, as PyTorch's ChainedScheduler(LinearLR(0.01, 100), MultiStepLR([10000, 15000,
+     * 18000], 0.33)) gives it for 20000 steps */
+    assert_true(fabs(lr_multistep_factor(100, 20000, 0) - 0.01) < 1e-15);
+    assert_true(fabs(lr_multistep_factor(100, 20000, 50) - 0.505) < 1e-15);
+    assert_true(lr_multistep_factor(100, 20000, 100) == 1.0 && lr_multistep_factor(100, 20000, 9999) == 1.0);
+    assert_true(fabs(lr_multistep_factor(100, 20000, 10000) - 0.33) < 1e-15);
+    assert_true(fabs(lr_multistep_factor(100, 20000, 15000) - 0.33 * 0.33) < 1e-15);
+    assert_true(fabs(lr_multistep_factor(100, 20000, 19999) - 0.33 * 0.33 * 0.33) < 1e-15);
 }
 
 // ----------------------------------------------------------------------------

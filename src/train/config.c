@@ -29,6 +29,8 @@ const OptDef nerf_config_defs[] = {
     OPT_I(NC, N_rand, "N_rand", "4096", 1, 1 << 24, "batch size: random rays per gradient step"),
     OPT_F(NC, lrate, "lrate", "5e-4", 0, 10, "learning rate"),
     OPT_I(NC, lrate_decay, "lrate_decay", "250", 1, BIG, "exponential decay: lr = lrate * 0.1^(step / (lrate_decay*1000))"),
+    OPT_S(NC, lrate_schedule, "lrate_schedule", "exp", "exp (nerf-pytorch: lrate_decay) or multistep (nerfacc's instant-ngp: x0.33 at 1/2, 3/4 and 9/10 of N_iters)"),
+    OPT_I(NC, lrate_warmup, "lrate_warmup", "0", 0, BIG, "steps of linear warm-up from 0.01 lrate (nerfacc: 100)"),
     OPT_I(NC, chunk, "chunk", "32768", 1, 1 << 28, "rays processed in parallel (memory; smaller if out of memory)"),
     OPT_I(NC, netchunk, "netchunk", "65536", 1, 1 << 28, "points sent through the network in parallel (memory)"),
     OPT_B(NC, no_batching, "no_batching", "False", "take each step's rays from one random image only"),
@@ -146,6 +148,9 @@ int nerf_config_validate(const NerfConfig *c, const char *where) {
     if (c->i_embed != 0)
         return cn_err(CN_EINPUT, "%s: 'i_embed' = %d: clnerf implements 0 (positional encoding) only; model = ngp selects the hash grid",
                       where, c->i_embed);
+    static const char *const scheds[] = {"exp", "multistep", NULL};
+    if (!one_of(c->lrate_schedule, scheds))
+        return cn_err(CN_EINPUT, "%s: 'lrate_schedule' = '%s' is not one of exp, multistep", where, c->lrate_schedule);
     if (!(c->lrate > 0)) return cn_err(CN_EINPUT, "%s: 'lrate' = %g must be > 0", where, c->lrate);
     if (!(c->adam_beta1 < 1)) return cn_err(CN_EINPUT, "%s: 'adam_beta1' = %g must be < 1", where, c->adam_beta1);
     if (!(c->adam_beta2 < 1)) return cn_err(CN_EINPUT, "%s: 'adam_beta2' = %g must be < 1", where, c->adam_beta2);

@@ -13,6 +13,8 @@ typedef struct NerfConfig {
     int N_rand;
     double lrate;
     int lrate_decay;
+    char lrate_schedule[OPT_STRLEN]; /* "exp" (nerf-pytorch) or "multistep" (nerfacc) */
+    int lrate_warmup;         /* linear warm-up steps from 0.01 lrate */
     int chunk, netchunk;
     int no_batching, no_reload;
     char ft_path[OPT_STRLEN];

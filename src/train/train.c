@@ -204,6 +204,13 @@ static void shard_of(const Model *m, int nrand, long *lo, long *hi) {
 
 #define TRAIN_MAX_RAYS (1L << 18)
 
+/* The learning rate of step i (0-based): lrate_schedule with lrate_warmup. */
+static double train_lr(const NerfConfig *cfg, long i) {
+    if (!strcmp(cfg->lrate_schedule, "multistep")) return cfg->lrate * lr_multistep_factor(cfg->lrate_warmup, cfg->N_iters, i);
+    double lr = lr_schedule(cfg->lrate, cfg->lrate_decay, (int)i);
+    return cfg->lrate_warmup > 0 && i < cfg->lrate_warmup ? lr * (0.01 + 0.99 * (double)i / cfg->lrate_warmup) : lr;
+}
+
 /* The next step's rays (instant-ngp's batch sizing): this step's rays_used (those that fit
  * the sample budget) scaled by target / their samples, up to a multiple of 256, in
  * [256, max_rays]. Every rank computes it from the same (summed) figures. */
@@ -525,7 +532,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
                 eval_s += cn_now() - te;
             }
             long i = step; /* 0-based, as nerf-pytorch's loop index */
-            double lr = lr_schedule(cfg->lrate, cfg->lrate_decay, (int)i);
+            double lr = train_lr(cfg, i);
             rays_sample_ids(&rs, (uint32_t)cfg->seed, (int)i, (int)rays, cfg->no_batching, cfg->precrop_iters,
                             (float)cfg->precrop_frac, ids);
             if (adapt) shard_of(m, (int)rays, &sh_lo, &sh_hi);
