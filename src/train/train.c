@@ -36,6 +36,8 @@ const OptDef train_cli_defs[] = {
     OPT_F(TO, test_every, "test-every", "0", 0, 1e9,
           "also every this many seconds of training (eval time not counted): test PSNR of --test-views views "
           "(25 if unset) into RUN/test.csv and RUN/test_curve.png"),
+    OPT_L(TO, test_steps, "test-steps", "", 1, 1000000000,
+          "also after these steps, e.g. 1000,2000,5000 (as --test-every: RUN/test.csv)"),
     OPT_END,
 };
 
@@ -285,7 +287,9 @@ static Model *dp_model_create(Clx *c, const NerfConfig *cfg, const Scene *s) {
 #define TESTLOG_MAX 4096
 
 typedef struct TestLog {
-    double every, next;   /* seconds of training between points; the next mark */
+    int active;           /* --test-every or --test-steps */
+    double every, next;   /* seconds of training between points (0: none); the next mark */
+    IntList at;           /* --test-steps */
     int views;
     const Scene *s;
     Batcher bt;
@@ -308,7 +312,9 @@ static int testlog_write(FILE *f, void *arg) {
 static void testlog_open(TestLog *t, const char *run, const TrainOpts *o, Clx *c, const Scene *s, double trained_s,
                          int resumed) {
     memset(t, 0, sizeof *t);
-    if (!(o->test_every > 0) || s->count[SPLIT_TEST] == 0) return;
+    if (!(o->test_every > 0 || o->test_steps.n > 0) || s->count[SPLIT_TEST] == 0) return;
+    t->active = 1;
+    t->at = o->test_steps;
     t->every = o->test_every;
     t->views = o->test_views > 0 ? o->test_views : 25;
     t->s = s;
@@ -338,7 +344,7 @@ static void testlog_point(TestLog *t, Model *m, long step, double sec, Progress 
     double p = test_psnr(m, &t->bt, t->s, t->views, &counted);
     if (pg) progress_note(pg, "test PSNR over %d views at %.0f s (step %ld): %.2f dB", counted, sec, step, p);
     else printf("test PSNR over %d views: %.2f dB (at %.0f s of training, step %ld)\n", counted, p, sec, step);
-    while (t->next <= sec + 1e-9) t->next += t->every;
+    while (t->every > 0 && t->next <= sec + 1e-9) t->next += t->every;
     if (t->n == TESTLOG_MAX) return;
     t->sec[t->n] = sec; t->step[t->n] = step; t->psnr[t->n] = p; t->nviews[t->n] = counted;
     t->n++;
@@ -348,8 +354,15 @@ static void testlog_point(TestLog *t, Model *m, long step, double sec, Progress 
     if (plot_series(t->png, xs, t->psnr, t->n, "TEST PSNR (dB)", "SECONDS OF TRAINING") != 0) cn_report();
 }
 
+/* Whether step (steps completed) is one of --test-steps. */
+static int testlog_step_due(const TestLog *t, long step) {
+    for (int i = 0; i < t->at.n; i++)
+        if (t->at.v[i] == step) return 1;
+    return 0;
+}
+
 static void testlog_close(TestLog *t) {
-    if (t->every > 0) batcher_free(&t->bt);
+    if (t->active) batcher_free(&t->bt);
 }
 
 // ----------------------------------------------------------------------------
@@ -530,6 +543,10 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
                 double te = cn_now();
                 testlog_point(&tl, m, step, tl.next, &pg);
                 eval_s += cn_now() - te;
+            } else if (tl.active && step > start && testlog_step_due(&tl, step)) {
+                double te = cn_now();
+                testlog_point(&tl, m, step, trained_s + (te - loop_t0 - eval_s), &pg);
+                eval_s += cn_now() - te;
             }
             long i = step; /* 0-based, as nerf-pytorch's loop index */
             double lr = train_lr(cfg, i);
@@ -595,7 +612,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
             printf("interrupted by signal %d at step %ld: checkpoint saved; continue with --resume\n", (int)g_stop, step);
             rc = CN_ERUNTIME;
         }
-        if (!g_stop && tl.every > 0) {
+        if (!g_stop && tl.active) {
             testlog_point(&tl, m, step, elapsed, NULL);
         } else if (!g_stop && o->test_views > 0 && scene.count[SPLIT_TEST] > 0) {
             batcher_free(&bt);

@@ -28,6 +28,7 @@ typedef struct TrainOpts {
     int test_views;       /* at the end: render this many test views and print their PSNR (0: none) */
     double test_every;    /* also every this many seconds of training (eval time excluded): test PSNR
                            * into RUN/test.csv and RUN/test_curve.png (0: none) */
+    IntList test_steps;   /* and after these steps */
     int skip_update;      /* tests: compute gradients but do not apply them */
     /* Optional, on the training thread: after every step, and once at the end (the live
      * viewer, src/view/live.c). NULL: none. */
