@@ -5,8 +5,10 @@
  * ends the job within 30 s with the last checkpoint intact and --resume continues it
  * (to the single-rank run's weights), a rank that stops answering (SIGSTOP) ends the job
  * through the watchdog, and ranks with different configs stop at start
- * with exit 2; two 2-rank fast-mode runs are bit-identical. Tiny model on the built-in 64 px scene. Under CI (CI=true) a missing
- * mpirun is a failure; elsewhere the tests skip saying so.
+ * with exit 2; two 2-rank fast-mode runs are bit-identical; across two hosts simulated as
+ * network namespaces (bench/mpi_netns.sh, root only) the run equals the plain 2-rank run bit
+ * for bit and its traffic crosses the veth. Tiny model on the built-in 64 px scene. Under CI
+ * (CI=true) a missing mpirun or ip netns is a failure; elsewhere the tests skip saying so.
  * TH_NO_OCLGRIND (runs the binary in subprocesses). */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
@@ -296,6 +298,63 @@ static void test_mismatched_config(void **state) {
     assert_non_null(strstr(out, "the effective config of rank 1 differs from rank 0's"));
 }
 
+/* Two hosts simulated as network namespaces (bench/mpi_netns.sh: a veth pair, mpirun and
+ * rank 0 in one namespace, rank 1's daemon started in the other through a launcher script
+ * in the place of ssh, Open MPI's TCP transport held to the veth's subnet): the 2-rank run
+ * equals the same run without namespaces bit for bit, and the veth carried at least the
+ * bytes rank 0 counts per step x steps. Needs root and `ip netns` (skipped otherwise;
+ * required under CI). */
+static void test_netns_two_hosts(void **state) {
+    (void)state;
+    NEED_MPIRUN();
+    if (th_sh("test -f bench/mpi_netns.sh") != 0) fail_msg("bench/mpi_netns.sh not found (run from the repository root)");
+    const char *why = getuid() != 0 ? "not root (ip netns needs root)"
+                      : th_sh("command -v ip >/dev/null 2>&1") != 0 ? "the ip command is missing (iproute2)" : NULL;
+    if (why) {
+        if (th_is_ci()) fail_msg("two hosts as network namespaces: %s (required under CI)", why);
+        print_message("SKIP: two hosts as network namespaces: %s\n", why);
+        skip();
+    }
+    train_runs();
+    char run[700];
+    snprintf(run, sizeof run, "%s/netns", th_tmpdir());
+    double t0 = cn_now();
+    int rc = sh_out("ASAN_OPTIONS=${ASAN_OPTIONS:-}:detect_leaks=0 CLNERF_MPI_TIMEOUT=20 BIN='%s' "
+                    "timeout 120 bash bench/mpi_netns.sh run train --out '%s' --iters %d " TINY, bin, run, STEPS);
+    if (rc == 77) {
+        if (th_is_ci()) fail_msg("two hosts as network namespaces unavailable under CI: %s", out);
+        print_message("SKIP: %s", out);
+        skip();
+    }
+    if (rc) print_message("%s\n", out);
+    assert_int_equal(rc, 0);
+    const char *ns = strstr(out, "netns: rank 0 in ");
+    assert_non_null(ns);
+    double mb = 0;
+    long long rx = 0, tx = 0, tot = 0;
+    const char *d = strstr(out, "data parallel: 2 ranks, ");
+    assert_non_null(d);
+    assert_int_equal(sscanf(d, "data parallel: 2 ranks, %lf MB", &mb), 1);
+    const char *v = strstr(out, "veth bytes (");
+    assert_non_null(v);
+    v = strstr(v, "): ");
+    assert_non_null(v);
+    assert_int_equal(sscanf(v, "): received %lld, sent %lld, total %lld", &rx, &tx, &tot), 3);
+    double want = mb * 1e6 * STEPS; /* rank 0's own count of its MPI payload */
+    print_message("netns job %.1f s; veth: %lld bytes received + %lld sent over %d steps = %.3f MB per step; rank 0 counts "
+                  "%.3f MB per step of MPI payload (%.2fx: headers, acks, start-up)\n", cn_now() - t0, rx, tx, STEPS,
+                  tot / 1e6 / STEPS, mb, tot / want);
+    if (tot < 0.95 * want) fail_msg("the veth carried %lld bytes, less than the %.0f the ranks exchanged: not over the veth", tot, want);
+    if (tot > 2.0 * want + 4e6) fail_msg("the veth carried %lld bytes, over twice the %.0f the ranks exchanged", tot, want);
+    /* the script removed its namespaces */
+    char nsa[64] = "";
+    assert_int_equal(sscanf(ns, "netns: rank 0 in %63[a-z0-9]", nsa), 1);
+    nsa[strlen(nsa) - 1] = 0; /* clnerf<PID> */
+    if (th_sh("ip netns list | grep -qE '^%s[ab]( |$)'", nsa) == 0) fail_msg("the namespaces %sa/%sb were left behind", nsa, nsa);
+    assert_int_equal(th_sh("cmp '%s/weights_%08d.safetensors' '%s/weights_%08d.safetensors'", run2, STEPS, run, STEPS), 0);
+    assert_int_equal(th_sh("cmp '%s/optimizer_%08d.safetensors' '%s/optimizer_%08d.safetensors'", run2, STEPS, run, STEPS), 0);
+}
+
 int main(void) {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_train_equals_one_rank),
@@ -305,6 +364,7 @@ int main(void) {
         cmocka_unit_test(test_rank_hung),
         cmocka_unit_test(test_ngp_run_to_run),
         cmocka_unit_test(test_mismatched_config),
+        cmocka_unit_test(test_netns_two_hosts),
     };
     return cmocka_run_group_tests(tests, setup, NULL);
 }
