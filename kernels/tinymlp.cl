@@ -27,6 +27,11 @@
 #ifndef JB
 #define JB 4 /* outputs computed together (register blocking) */
 #endif
+#ifndef NS
+#define NS 1 /* vectors of samples per work-item, one after another */
+#endif
+/* n: the first sample of each of the work-item's NS vectors below N */
+#define SAMPLE_LOOP for (uint s_ = 0, n; s_ < NS && (n = (get_global_id(0) * NS + s_) * VW) < N; s_++)
 
 #if VW == 1
 typedef float vf;
@@ -118,18 +123,18 @@ inline float vsum(vf v) { /* lanes in order (swizzles of float16 crash Oclgrind)
 __kernel void dens_fwd(const uint N, const uint ld, __global const float *restrict enc,
                        __global const float *restrict P, const uint w0, const uint w1,
                        __global float *restrict hid, const uint store, __global float *restrict out) {
-    uint n = get_global_id(0) * VW;
-    if (n >= N) return;
-    vf x[DIN], h[HID], y[DOUT];
+    SAMPLE_LOOP {
+        vf x[DIN], h[HID], y[DOUT];
 #pragma unroll
-    for (int k = 0; k < DIN; k++) x[k] = VLD(enc + k * ld + n);
-    DENSE_FWD(h, P + w0, x, HID, DIN, 1);
-    if (store)
+        for (int k = 0; k < DIN; k++) x[k] = VLD(enc + k * ld + n);
+        DENSE_FWD(h, P + w0, x, HID, DIN, 1);
+        if (store)
 #pragma unroll
-        for (int j = 0; j < HID; j++) VST(h[j], hid + j * ld + n);
-    DENSE_FWD(y, P + w1, h, DOUT, HID, 0);
+            for (int j = 0; j < HID; j++) VST(h[j], hid + j * ld + n);
+        DENSE_FWD(y, P + w1, h, DOUT, HID, 0);
 #pragma unroll
-    for (int o = 0; o < DOUT; o++) VST(y[o], out + o * ld + n);
+        for (int o = 0; o < DOUT; o++) VST(y[o], out + o * ld + n);
+    }
 }
 
 // the log-density alone (row 0 of the density net's output) of samples base + n,
@@ -137,38 +142,38 @@ __kernel void dens_fwd(const uint N, const uint ld, __global const float *restri
 __kernel void dens_sigma(const uint N, const uint base, const uint ld, __global const float *restrict enc,
                          __global const float *restrict P, const uint w0, const uint w1,
                          __global float *restrict out) {
-    uint n = get_global_id(0) * VW;
-    if (n >= N) return;
-    n += base;
-    vf x[DIN], h[HID];
+    SAMPLE_LOOP {
+        uint m = n + base;
+        vf x[DIN], h[HID];
 #pragma unroll
-    for (int k = 0; k < DIN; k++) x[k] = VLD(enc + k * ld + n);
-    DENSE_FWD(h, P + w0, x, HID, DIN, 1);
-    __global const float *W1 = P + w1;
-    vf acc = (vf)0.0f;
+        for (int k = 0; k < DIN; k++) x[k] = VLD(enc + k * ld + m);
+        DENSE_FWD(h, P + w0, x, HID, DIN, 1);
+        __global const float *W1 = P + w1;
+        vf acc = (vf)0.0f;
 #pragma unroll
-    for (int j = 0; j < HID; j++) acc = fma((vf)W1[j], h[j], acc);
-    VST(acc, out + n);
+        for (int j = 0; j < HID; j++) acc = fma((vf)W1[j], h[j], acc);
+        VST(acc, out + m);
+    }
 }
 
 // density net backward: dout (16 x ld) -> dhid (64 x ld, after the ReLU mask), denc (DIN x ld)
 __kernel void dens_bwd(const uint N, const uint ld, __global const float *restrict dout,
                        __global const float *restrict hid, __global const float *restrict P, const uint w0,
                        const uint w1, __global float *restrict dhid, __global float *restrict denc) {
-    uint n = get_global_id(0) * VW;
-    if (n >= N) return;
-    vf g[DOUT], dh[HID], dx[DIN];
+    SAMPLE_LOOP {
+        vf g[DOUT], dh[HID], dx[DIN];
 #pragma unroll
-    for (int o = 0; o < DOUT; o++) g[o] = VLD(dout + o * ld + n);
-    DENSE_BWD(dh, P + w1, g, DOUT, HID);
+        for (int o = 0; o < DOUT; o++) g[o] = VLD(dout + o * ld + n);
+        DENSE_BWD(dh, P + w1, g, DOUT, HID);
 #pragma unroll
-    for (int j = 0; j < HID; j++) {
-        dh[j] = RELU_GRAD(dh[j], VLD(hid + j * ld + n));
-        VST(dh[j], dhid + j * ld + n);
+        for (int j = 0; j < HID; j++) {
+            dh[j] = RELU_GRAD(dh[j], VLD(hid + j * ld + n));
+            VST(dh[j], dhid + j * ld + n);
+        }
+        DENSE_BWD(dx, P + w0, dh, HID, DIN);
+#pragma unroll
+        for (int k = 0; k < DIN; k++) VST(dx[k], denc + k * ld + n);
     }
-    DENSE_BWD(dx, P + w0, dh, HID, DIN);
-#pragma unroll
-    for (int k = 0; k < DIN; k++) VST(dx[k], denc + k * ld + n);
 }
 
 // ---------------------------------------------------------------------------
@@ -177,26 +182,26 @@ __kernel void col_fwd(const uint N, const uint ld, __global const float *restric
                       __global const float *restrict P, const uint w0, const uint w1, const uint w2,
                       __global float *restrict h1, __global float *restrict h2, const uint store,
                       __global float *restrict rgb) {
-    uint n = get_global_id(0) * VW;
-    if (n >= N) return;
-    vf x[CIN], a[HID], b[HID];
+    SAMPLE_LOOP {
+        vf x[CIN], a[HID], b[HID];
 #pragma unroll
-    for (int k = 0; k < CIN; k++) x[k] = VLD(cin + k * ld + n);
-    DENSE_FWD(a, P + w0, x, HID, CIN, 1);
-    if (store)
+        for (int k = 0; k < CIN; k++) x[k] = VLD(cin + k * ld + n);
+        DENSE_FWD(a, P + w0, x, HID, CIN, 1);
+        if (store)
 #pragma unroll
-        for (int j = 0; j < HID; j++) VST(a[j], h1 + j * ld + n);
-    DENSE_FWD(b, P + w1, a, HID, HID, 1);
-    if (store)
+            for (int j = 0; j < HID; j++) VST(a[j], h1 + j * ld + n);
+        DENSE_FWD(b, P + w1, a, HID, HID, 1);
+        if (store)
 #pragma unroll
-        for (int j = 0; j < HID; j++) VST(b[j], h2 + j * ld + n);
-    __global const float *W2 = P + w2;
+            for (int j = 0; j < HID; j++) VST(b[j], h2 + j * ld + n);
+        __global const float *W2 = P + w2;
 #pragma unroll
-    for (int o = 0; o < COUT; o++) {
-        vf acc = (vf)0.0f;
+        for (int o = 0; o < COUT; o++) {
+            vf acc = (vf)0.0f;
 #pragma unroll
-        for (int j = 0; j < HID; j++) acc = fma((vf)W2[o * HID + j], b[j], acc);
-        VST(1.0f / (1.0f + exp(-acc)), rgb + o * ld + n);
+            for (int j = 0; j < HID; j++) acc = fma((vf)W2[o * HID + j], b[j], acc);
+            VST(1.0f / (1.0f + exp(-acc)), rgb + o * ld + n);
+        }
     }
 }
 
@@ -208,80 +213,138 @@ __kernel void col_bwd(const uint N, const uint nreal, const uint ld, __global co
                       __global const float *restrict h2, __global const float *restrict P, const uint w0,
                       const uint w1, const uint w2, __global float *restrict dh1,
                       __global float *restrict dh2, __global float *restrict dgeo) {
-    uint n = get_global_id(0) * VW;
-    if (n >= N) return;
-    vf g[4], db[HID], da[HID];
+    SAMPLE_LOOP {
+        vf g[4], db[HID], da[HID];
 #pragma unroll
-    for (int o = 0; o < COUT; o++) g[o] = LANE_MASK(VLD(dlogit + o * ld + n), n, nreal);
-    g[3] = LANE_MASK(VLD(dsig + n), n, nreal);
-    __global const float *W2 = P + w2;
-#pragma unroll
-    for (int j = 0; j < HID; j++) {
-        vf acc = (vf)0.0f;
-#pragma unroll
-        for (int o = 0; o < COUT; o++) acc = fma((vf)W2[o * HID + j], g[o], acc);
-        db[j] = RELU_GRAD(acc, VLD(h2 + j * ld + n));
-        VST(db[j], dh2 + j * ld + n);
-    }
-    DENSE_BWD(da, P + w1, db, HID, HID);
-#pragma unroll
-    for (int j = 0; j < HID; j++) {
-        da[j] = RELU_GRAD(da[j], VLD(h1 + j * ld + n));
-        VST(da[j], dh1 + j * ld + n);
-    }
-    __global const float *W0 = P + w0;
-        for (int k = 0; k < GEO; k += JB) {
-        vf acc[JB];
-#pragma unroll
-        for (int u = 0; u < JB; u++) acc[u] = (vf)0.0f;
+        for (int o = 0; o < COUT; o++) g[o] = LANE_MASK(VLD(dlogit + o * ld + n), n, nreal);
+        g[3] = LANE_MASK(VLD(dsig + n), n, nreal);
+        __global const float *W2 = P + w2;
 #pragma unroll
         for (int j = 0; j < HID; j++) {
+            vf acc = (vf)0.0f;
 #pragma unroll
-            for (int u = 0; u < JB; u++) acc[u] = fma((vf)W0[j * CIN + k + u], da[j], acc[u]);
+            for (int o = 0; o < COUT; o++) acc = fma((vf)W2[o * HID + j], g[o], acc);
+            db[j] = RELU_GRAD(acc, VLD(h2 + j * ld + n));
+            VST(db[j], dh2 + j * ld + n);
         }
-        if (k == 0) acc[0] += g[3];
+        DENSE_BWD(da, P + w1, db, HID, HID);
 #pragma unroll
-        for (int u = 0; u < JB; u++) VST(acc[u], dgeo + (k + u) * ld + n);
+        for (int j = 0; j < HID; j++) {
+            da[j] = RELU_GRAD(da[j], VLD(h1 + j * ld + n));
+            VST(da[j], dh1 + j * ld + n);
+        }
+        __global const float *W0 = P + w0;
+        for (int k = 0; k < GEO; k += JB) {
+            vf acc[JB];
+#pragma unroll
+            for (int u = 0; u < JB; u++) acc[u] = (vf)0.0f;
+#pragma unroll
+            for (int j = 0; j < HID; j++) {
+#pragma unroll
+                for (int u = 0; u < JB; u++) acc[u] = fma((vf)W0[j * CIN + k + u], da[j], acc[u]);
+            }
+            if (k == 0) acc[0] += g[3];
+#pragma unroll
+            for (int u = 0; u < JB; u++) VST(acc[u], dgeo + (k + u) * ld + n);
+        }
     }
 }
 
 // ---------------------------------------------------------------------------
 // weight gradients: part[(c*M + m)*K + k] = sum_{n in chunk c} A[m*ld + n] B[k*ld + n]
-// (chunk c = samples [c*chunk, min(N, (c+1)*chunk)), chunk a multiple of VW; N a
-// multiple of VW; A's samples >= nreal count as zero). Global size (ceil(K/4),
-// ceil(M/4), chunks); a work-item owns a 4 x 4 tile.
+// (chunk c = samples [c*chunk, min(N, (c+1)*chunk)), chunk a multiple of WVW; N a
+// multiple of WVW; A's samples >= nreal count as zero). Global size (ceil(K/WK),
+// ceil(M/WM), chunks); a work-item owns a WM x WK tile of WVW-lane accumulators
+// (summed lane by lane in order at the end): WM*WK + WM + 1 vectors must fit the
+// registers (AVX2: 16 of 8 floats, hence WVW 8 and 4 x 2 or 3 x 4 on a CPU).
+#ifndef WVW
+#define WVW VW
+#endif
+#ifndef WM
+#define WM 4
+#endif
+#ifndef WK
+#define WK 4
+#endif
+#if WVW == 1
+typedef float wf;
+typedef int wi;
+#define WLANES 0
+#define WMASK(c) (-(int)(c))
+#define AS_WF as_float
+#define AS_WI as_int
+inline float wsum_lanes(wf v) { return v; }
+#else
+#define wf CN_CAT(float, WVW)
+#define wi CN_CAT(int, WVW)
+#define WMASK(c) (c)
+#define AS_WF CN_CAT(as_float, WVW)
+#define AS_WI CN_CAT(as_int, WVW)
+#if WVW == 4
+#define WLANES ((int4)(0, 1, 2, 3))
+#elif WVW == 8
+#define WLANES ((int8)(0, 1, 2, 3, 4, 5, 6, 7))
+#elif WVW == 16
+#define WLANES ((int16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15))
+#else
+#error "WVW must be 1, 4, 8 or 16"
+#endif
+inline float wsum_lanes(wf v) { /* lanes in order */
+    float t[WVW], s = 0.0f;
+    CN_CAT(vstore, WVW)(v, 0, t);
+    for (int i = 0; i < WVW; i++) s += t[i];
+    return s;
+}
+#endif
+#define WLD(p) (*(__global const wf *)(p))
+#define WLANE_MASK(v, n, nreal) AS_WF(AS_WI(v) & WMASK((wi)(WLANES + (int)(n)) < (wi)(int)(nreal)))
+
 __kernel void wgrad(const uint N, const uint nreal, const uint ld, const uint M, const uint K,
                     __global const float *restrict A,
                     __global const float *restrict B, const uint chunk, __global float *restrict part) {
-    uint k0 = get_global_id(0) * 4, m0 = get_global_id(1) * 4, c = get_global_id(2);
+    uint k0 = get_global_id(0) * WK, m0 = get_global_id(1) * WM, c = get_global_id(2);
     if (k0 >= K || m0 >= M) return;
     uint n0 = c * chunk, n1 = min(N, n0 + chunk);
-    __global const float *a[4], *b[4];
+    __global const float *a[WM], *b[WK];
 #pragma unroll
-    for (int u = 0; u < 4; u++) {
-        a[u] = A + (size_t)min(m0 + u, M - 1) * ld;
-        b[u] = B + (size_t)min(k0 + u, K - 1) * ld;
+    for (int u = 0; u < WM; u++) a[u] = A + (size_t)min(m0 + u, M - 1) * ld;
+#pragma unroll
+    for (int u = 0; u < WK; u++) b[u] = B + (size_t)min(k0 + u, K - 1) * ld;
+    wf acc[WM][WK];
+#pragma unroll
+    for (int i = 0; i < WM; i++)
+#pragma unroll
+        for (int j = 0; j < WK; j++) acc[i][j] = (wf)0.0f;
+    /* whole vectors of real samples first, then the one vector that straddles nreal */
+    uint nfull = max(n0, min(n1, nreal / WVW * WVW));
+    for (uint n = n0; n < nfull; n += WVW) {
+        wf av[WM];
+#pragma unroll
+        for (int u = 0; u < WM; u++) av[u] = WLD(a[u] + n);
+#pragma unroll
+        for (int j = 0; j < WK; j++) {
+            wf bv = WLD(b[j] + n);
+#pragma unroll
+            for (int i = 0; i < WM; i++) acc[i][j] = fma(av[i], bv, acc[i][j]);
+        }
     }
-    vf acc[4][4];
+    for (uint n = nfull; n < n1; n += WVW) {
+        wf av[WM];
 #pragma unroll
-    for (int i = 0; i < 4; i++)
+        for (int u = 0; u < WM; u++) av[u] = WLANE_MASK(WLD(a[u] + n), n, nreal);
 #pragma unroll
-        for (int j = 0; j < 4; j++) acc[i][j] = (vf)0.0f;
-    for (uint n = n0; n < n1; n += VW) {
-        vf av[4], bv[4];
+        for (int j = 0; j < WK; j++) {
+            wf bv = WLD(b[j] + n);
 #pragma unroll
-        for (int u = 0; u < 4; u++) { av[u] = LANE_MASK(VLD(a[u] + n), n, nreal); bv[u] = VLD(b[u] + n); }
-#pragma unroll
-        for (int i = 0; i < 4; i++)
-#pragma unroll
-            for (int j = 0; j < 4; j++) acc[i][j] = fma(av[i], bv[j], acc[i][j]);
+            for (int i = 0; i < WM; i++) acc[i][j] = fma(av[i], bv, acc[i][j]);
+        }
     }
     __global float *p = part + (size_t)c * M * K;
 #pragma unroll
-    for (int i = 0; i < 4; i++)
+    for (int i = 0; i < WM; i++)
 #pragma unroll
-        for (int j = 0; j < 4; j++)
-            if (m0 + i < M && k0 + j < K) p[(m0 + i) * K + k0 + j] = vsum(acc[i][j]);
+        for (int j = 0; j < WK; j++)
+            if (m0 + i < M && k0 + j < K) p[(m0 + i) * K + k0 + j] = wsum_lanes(acc[i][j]);
 }
 
 // grad[goff + i] += sum_c part[c*MK + i], c = 0, 1, ... in order

@@ -1,7 +1,8 @@
 /* test_mpi.c - `mpirun --oversubscribe -n 2 clnerf ...` (issue 17): data-parallel
  * training equals the single-rank run (losses to 1e-5 relative over 50 steps; the
  * weights are reported when bit-identical too), two 2-rank runs are bit-identical, a
- * distributed render writes the same files as one rank, a rank killed with SIGKILL
+ * distributed render writes the same files as one rank, a distributed eval (renders and
+ * scores shared) writes the same eval.json, --json and --csv as one rank, a rank killed with SIGKILL
  * ends the job within 30 s with the last checkpoint intact and --resume continues it
  * (to the single-rank run's weights), a rank that stops answering (SIGSTOP) ends the job
  * through the watchdog, and ranks with different configs stop at start
@@ -19,7 +20,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "eval/lpips.h"
 #include "harness.h"
+#include "ref/metrics_ref.h"
 #include "util/util.h"
 
 /* 128 rays a step in 2 chunks of 64 (netchunk 2048 / 32 samples per ray): one per rank */
@@ -179,6 +182,59 @@ static void test_render_equals_one_rank(void **state) {
     if (rc) print_message("%s\n", out);
     assert_int_equal(rc, 0);
     assert_int_equal(th_sh("diff -r -x video.mp4 '%s/p1' '%s/p2'", t, t), 0);
+}
+
+/* eval under mpirun: the renders and the scoring (PSNR, SSIM, LPIPS per view) shared over
+ * the ranks, rank 0 gathering the scores in view order: RUN/eval.json, --json and --csv
+ * equal one rank's byte for byte. 5 test views (every 4th of 20): 3 and 2 per rank. LPIPS with
+ * random AlexNet weights where ../shared/data/lpips is present (else PSNR and SSIM). */
+static void test_eval_equals_one_rank(void **state) {
+    (void)state;
+    NEED_MPIRUN();
+    train_runs();
+    const char *t = th_tmpdir();
+    char w[800] = "", lp[900] = "";
+    const char *lin = th_shared("lpips/alex_lin.txt");
+    if (lin) {
+        snprintf(w, sizeof w, "%s/alex.safetensors", t);
+        if (ref_lpips_write_random(w, LPIPS_ALEX, 99, lin)) fail_msg("cannot write %s", w);
+        snprintf(lp, sizeof lp, "--lpips-weights '%s'", w);
+    } else {
+        print_message("note: ../shared/data/lpips missing: PSNR and SSIM only\n");
+    }
+    /* one rank renders and scores a copy of the run; then two ranks render again and score
+     * in the same directory (eval.json names it) */
+    assert_int_equal(th_sh("cp -r '%s' '%s/ev'", run1, t), 0);
+    int rc = th_run_clif(out, sizeof out, "eval --run %s/ev --every 4 --quiet %s", t, lp);
+    assert_int_equal(rc, 0);
+    assert_int_equal(th_sh("mv '%s/ev/eval.json' '%s/ev1.json' && cp -r '%s/ev/render_test' '%s/r1'", t, t, t, t), 0);
+    rc = sh_out("%s eval --run %s/ev --every 4 --quiet --rerender %s", mpirun, t, lp);
+    if (rc) print_message("%s\n", out);
+    assert_int_equal(rc, 0);
+    assert_non_null(strstr(out, "5 views rendered by 2 ranks"));
+    assert_non_null(strstr(out, "5 views scored by 2 ranks"));
+    if (lin && th_sh("grep -q '\"lpips\": 0\\.' '%s/ev1.json'", t) != 0) fail_msg("LPIPS was not scored in %s/ev1.json", t);
+    assert_int_equal(th_sh("cmp '%s/ev1.json' '%s/ev/eval.json' && diff -r '%s/r1' '%s/ev/render_test'", t, t, t, t), 0);
+    /* --pred/--gt: the same renders scored with --json and --csv */
+    char data[1024] = "";
+    char cfg[800];
+    snprintf(cfg, sizeof cfg, "%s/config.txt", run1);
+    size_t len;
+    char *text = cn_read_file(cfg, &len);
+    assert_non_null(text);
+    const char *d = strstr(text, "datadir = ");
+    assert_non_null(d);
+    assert_int_equal(sscanf(d, "datadir = %1023[^\n]", data), 1);
+    free(text);
+    rc = th_run_clif(out, sizeof out, "eval --pred %s/ev/render_test --gt %s --every 4 --quiet --json %s/s1.json --csv %s/s1.csv %s",
+                     t, data, t, t, lp);
+    assert_int_equal(rc, 0);
+    rc = sh_out("%s eval --pred %s/ev/render_test --gt %s --every 4 --quiet --json %s/s2.json --csv %s/s2.csv %s", mpirun, t,
+                data, t, t, lp);
+    if (rc) print_message("%s\n", out);
+    assert_int_equal(rc, 0);
+    assert_non_null(strstr(out, "5 views scored by 2 ranks"));
+    assert_int_equal(th_sh("cmp '%s/s1.json' '%s/s2.json' && cmp '%s/s1.csv' '%s/s2.csv'", t, t, t, t), 0);
 }
 
 /* A 2-rank training in the background; once a checkpoint past step 0 exists, rank 1 gets
@@ -360,11 +416,13 @@ int main(void) {
         cmocka_unit_test(test_train_equals_one_rank),
         cmocka_unit_test(test_run_to_run_bit_identical),
         cmocka_unit_test(test_render_equals_one_rank),
+        cmocka_unit_test(test_eval_equals_one_rank),
         cmocka_unit_test(test_rank_killed),
         cmocka_unit_test(test_rank_hung),
         cmocka_unit_test(test_ngp_run_to_run),
         cmocka_unit_test(test_mismatched_config),
         cmocka_unit_test(test_netns_two_hosts),
     };
+    if (getenv("TEST_FILTER")) cmocka_set_test_filter(getenv("TEST_FILTER")); /* e.g. TEST_FILTER='*netns*' */
     return cmocka_run_group_tests(tests, setup, NULL);
 }

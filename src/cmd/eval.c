@@ -94,7 +94,7 @@ static int table_mode(int argc, char **argv, int at) {
 }
 
 static int finish(int rc, EvalResult *r) {
-    if (!rc) {
+    if (!rc && par_rank() == 0) { /* mpirun: rank 0 prints and writes for the job */
         eval_print(stdout, r);
         if (g_o.json[0] && (rc = eval_write_json(g_o.json, r)) == 0) printf("wrote %s\n", g_o.json);
         if (!rc && g_o.csv[0] && (rc = eval_write_csv(g_o.csv, r)) == 0) printf("wrote %s\n", g_o.csv);
@@ -148,6 +148,7 @@ int cmd_eval(int argc, char **argv) {
     eo.every = g_o.every;
     eo.progress = !g_o.quiet;
     eo.partial = g_o.partial;
+    eo.shared = par_size() > 1; /* mpirun: the views scored shared over the ranks too, gathered in view order */
     snprintf(eo.lpips_net, sizeof eo.lpips_net, "%.15s", g_o.lpips_net);
     eo.lpips_net_given = opt_was_set(groups, 1, "lpips-net");
     snprintf(eo.lpips_weights, sizeof eo.lpips_weights, "%s", g_o.lpips_weights);
@@ -155,16 +156,11 @@ int cmd_eval(int argc, char **argv) {
     if ((rc = clx_open(&c, g_o.device)) != 0) { cn_report(); return rc; }
     EvalResult r;
     memset(&r, 0, sizeof r);
-    if (par_rank() > 0) { /* mpirun: the other ranks help render; rank 0 scores */
-        rc = g_o.run[0] ? ensure_renders(split) : 0;
-        if (rc) cn_report();
-        clx_close(&c);
-        return rc;
-    }
-    if (g_o.run[0]) {
+    if (g_o.run[0]) { /* mpirun: every rank renders and scores its share; rank 0 writes */
         rc = ensure_renders(split);
         if (!rc) rc = eval_run(&c, g_o.run, g_o.data, split, &eo, &r);
         if (!rc) printf("wrote %s/%s\n", g_o.run, EVAL_JSON);
+        if (!rc && eo.shared && par_rank() == 0) printf("%d views scored by %d ranks\n", r.n, par_size());
     } else {
         SceneOpts so;
         scene_opts_default(&so);
@@ -178,6 +174,7 @@ int cmd_eval(int argc, char **argv) {
         memset(&s, 0, sizeof s);
         rc = scene_load(&s, g_o.gt, &so);
         if (!rc) rc = eval_score_dir(&c, &s, split, g_o.pred, &eo, &r);
+        if (!rc && eo.shared && par_rank() == 0) printf("%d views scored by %d ranks\n", r.n, par_size());
         scene_free(&s);
     }
     rc = finish(rc, &r);

@@ -13,6 +13,7 @@
 #include <strings.h>
 
 #include "../img/image.h"
+#include "../mpi/par.h"
 #include "../util/util.h"
 #include "lpips.h"
 #include "metrics.h"
@@ -241,7 +242,7 @@ int eval_score_dir(Clx *c, const Scene *s, int split, const char *pred_dir, cons
                         r->split, first);
             goto out;
         }
-        if (o->progress)
+        if (o->progress && (!o->shared || par_rank() == 0))
             fprintf(stderr, "eval: scoring %d of the %d %s views (--partial: %d have no ground truth)\n", m, n, r->split, nogt);
         n = m;
         r->n_no_gt = nogt;
@@ -264,7 +265,10 @@ int eval_score_dir(Clx *c, const Scene *s, int split, const char *pred_dir, cons
     metrics_init(&m, c);
     if (have) lpips_init(&lp, c, &lw);
     float *a = cn_malloc((size_t)maxpx * 3 * sizeof *a), *b = cn_malloc((size_t)maxpx * 3 * sizeof *b);
-    for (int v = 0; v < n && !rc; v++) {
+    /* under mpirun (o->shared) this rank's contiguous share of the views, then every rank's scores */
+    long lo = 0, hi = n;
+    if (o->shared && par_size() > 1) par_share(n, par_rank(), par_size(), &lo, &hi);
+    for (int v = (int)lo; v < hi && !rc; v++) {
         double tv = cn_now();
         rc = score_view(&m, have ? &lp : NULL, s, &s->cams[idx[v]], pred_dir, a, b, &r->img[v]);
         if (!rc) r->n = v + 1;
@@ -278,6 +282,10 @@ int eval_score_dir(Clx *c, const Scene *s, int split, const char *pred_dir, cons
     free(b);
     if (have) lpips_free(&lp);
     metrics_free(&m);
+    if (!rc && o->shared && par_size() > 1) { /* a rank that failed has ended the job (main: par_abort) */
+        rc = par_gather_shares(r->img, sizeof *r->img, n, "the gathering of the eval scores");
+        if (!rc) r->n = n;
+    }
     if (!rc) means(r);
 out:
     lpips_weights_free(&lw);
@@ -487,7 +495,7 @@ int eval_run(Clx *c, const char *run, const char *data, int split, const EvalOpt
                     split_names[split], run, split_names[split]);
     if (!rc) rc = scene_load(&s, datadir, &so);
     if (!rc) rc = eval_score_dir(c, &s, split, pred, o, r);
-    if (!rc) rc = eval_write_json(cn_path_join(path, sizeof path, run, EVAL_JSON), r);
+    if (!rc && (!o->shared || par_rank() == 0)) rc = eval_write_json(cn_path_join(path, sizeof path, run, EVAL_JSON), r);
     scene_free(&s);
     return rc;
 }

@@ -41,6 +41,9 @@ typedef struct EvalOpts {
     char lpips_weights[1024];/* the weights file; "" = lpips_find_weights() */
     int progress;            /* a progress line per image on stderr */
     int partial;             /* score only the views whose ground truth exists (else a missing one is an error) */
+    int shared;              /* under mpirun (src/mpi/par.h): every rank calls eval_score_dir / eval_run, scores its
+                              * contiguous share of the views and gets every rank's scores in view order, so the
+                              * result (and the JSON, written by rank 0 alone) equals one rank's */
 } EvalOpts;
 
 typedef struct EvalImage {

@@ -77,6 +77,42 @@ int ngp_has_int64_atomics(Clx *c) {
     return ok;
 }
 
+/* The tiny MLPs' tile sizes (kernels/tinymlp.cl): defaults per device, then
+ * $CLNERF_TINYMLP_OPTS ("-DNAME=VALUE ..." of JB NS WVW WM WK); din: the density net's
+ * inputs. o->vw is set. */
+static int tiny_tune(NgpOps *o, const Clx *c, int din) {
+    NgpTinyTune *t = &o->tm;
+    /* AVX2 (16 registers of 8 floats): the weight gradient's 4 x 4 tile of float16
+     * spills, 8-wide 3 x 4 (12 accumulators) does not; AVX-512 and GPUs keep the 4 x 4 tile */
+    int avx2 = c->is_cpu && c->native_vec_float < 16;
+    *t = (NgpTinyTune){.jb = 4, .ns = 1, .wvw = o->vw, .wm = 4, .wk = 4};
+    if (avx2 && o->vw >= 8) { t->wvw = 8; t->wm = 3; t->wk = 4; }
+    const char *p = getenv("CLNERF_TINYMLP_OPTS");
+    static const char *names[] = {"JB", "NS", "WVW", "WM", "WK"};
+    int *fields[] = {&t->jb, &t->ns, &t->wvw, &t->wm, &t->wk};
+    while (p && *p) {
+        while (*p == ' ') p++;
+        if (!*p) break;
+        const char *tok = p, *eq;
+        while (*p && *p != ' ') p++;
+        int len = (int)(p - tok), i = 0;
+        if (len < 4 || strncmp(tok, "-D", 2) || !(eq = memchr(tok, '=', (size_t)len)))
+            return cn_err(CN_EINPUT, "$CLNERF_TINYMLP_OPTS: '%.*s': expected -DNAME=VALUE", len, tok);
+        for (; i < 5; i++)
+            if ((int)strlen(names[i]) == (int)(eq - tok - 2) && !strncmp(tok + 2, names[i], strlen(names[i]))) break;
+        if (i == 5)
+            return cn_err(CN_EINPUT, "$CLNERF_TINYMLP_OPTS: unknown tunable '%.*s' (known: JB NS WVW WM WK)", len, tok);
+        *fields[i] = atoi(eq + 1);
+    }
+    int bad_w = (t->wvw != 1 && t->wvw != 4 && t->wvw != 8 && t->wvw != 16) || o->vw % t->wvw || t->wm < 1 ||
+                t->wm > 8 || t->wk < 1 || t->wk > 8;
+    if (t->jb < 1 || 16 % t->jb || din % t->jb || t->ns < 1 || t->ns > 64 || bad_w)
+        return cn_err(CN_EINPUT, "$CLNERF_TINYMLP_OPTS: JB=%d NS=%d WVW=%d WM=%d WK=%d: JB must divide 16 and the "
+                      "density net's %d inputs, NS be 1..64, WM and WK 1..8, WVW 1, 4, 8 or 16 dividing vw = %d",
+                      t->jb, t->ns, t->wvw, t->wm, t->wk, din, o->vw);
+    return 0;
+}
+
 int ngp_ops_init(NgpOps *o, Clx *c, const NgpGrid *g, int bwd, int vw) {
     memset(o, 0, sizeof *o);
     o->c = c;
@@ -92,7 +128,9 @@ int ngp_ops_init(NgpOps *o, Clx *c, const NgpGrid *g, int bwd, int vw) {
     o->vw = vw;
 
     snprintf(o->hopt, sizeof o->hopt, "-DHG_L=%d%s", g->L, atom ? " -DHG_ATOMIC64=1" : "");
-    snprintf(o->mopt, sizeof o->mopt, "-DVW=%d -DDIN=%d", vw, 2 * g->L);
+    if (tiny_tune(o, c, 2 * g->L)) return CN_EINPUT;
+    snprintf(o->mopt, sizeof o->mopt, "-DVW=%d -DDIN=%d -DJB=%d -DNS=%d -DWVW=%d -DWM=%d -DWK=%d", vw, 2 * g->L,
+             o->tm.jb, o->tm.ns, o->tm.wvw, o->tm.wm, o->tm.wk);
     uint32_t lv[NGP_MAXL * 4];
     for (int l = 0; l < g->L; l++) {
         lv[4 * l] = g->off[l]; lv[4 * l + 1] = g->size[l];
@@ -202,7 +240,7 @@ void ngp_sh_fwd(NgpOps *o, int N, int ld, cl_mem ray_id, int ray_base, cl_mem vd
 // MLPs: one work-item per vw samples
 
 static void run_vec(NgpOps *o, cl_kernel k, int N) {
-    size_t items = ((size_t)N + o->vw - 1) / o->vw;
+    size_t per = (size_t)o->vw * o->tm.ns, items = ((size_t)N + per - 1) / per;
     clx_run1(o->c, k, items, o->vw > 1 ? 1 : 64);
 }
 static cl_uint padded(NgpOps *o, int N) { return (cl_uint)(((size_t)N + o->vw - 1) / o->vw * o->vw); }
@@ -274,7 +312,8 @@ void ngp_wgrad(NgpOps *o, int N, int ld, int M, int K, cl_mem A, cl_mem B, DevPt
     cl_kernel k = KM(wgrad, "wgrad");
     CLX_ARG(k, 0, n); CLX_ARG(k, 1, nr); CLX_ARG(k, 2, l); CLX_ARG(k, 3, m); CLX_ARG(k, 4, kk); CLX_ARG(k, 5, A);
     CLX_ARG(k, 6, B); CLX_ARG(k, 7, ch); CLX_ARG(k, 8, o->part);
-    size_t g[3] = {(size_t)(K + 3) / 4, (size_t)(M + 3) / 4, nch}, loc[3] = {1, 1, 1};
+    size_t g[3] = {(size_t)(K + o->tm.wk - 1) / o->tm.wk, (size_t)(M + o->tm.wm - 1) / o->tm.wm, nch};
+    size_t loc[3] = {1, 1, 1};
     clx_run(c, k, 3, g, loc);
     cl_kernel s = KM(wsum, "wsum");
     CLX_ARG(s, 0, mk); CLX_ARG(s, 1, nch); CLX_ARG(s, 2, o->part); CLX_ARG(s, 3, grad.buf); CLX_ARG(s, 4, grad.off);

@@ -100,10 +100,19 @@ int ngp_unbounded(const struct NerfConfig *cfg, const struct Scene *s);
 
 // ---------------------------------------------------------------------------
 // kernels and their scratch
+/* Tile sizes of kernels/tinymlp.cl, per device type (AVX2: the weight gradient 8
+ * wide, 3 x 4), overridden by $CLNERF_TINYMLP_OPTS, e.g. "-DWM=3 -DWK=4". */
+typedef struct NgpTinyTune {
+    int jb;            /* JB: outputs of a layer computed together (divides 16) */
+    int ns;            /* NS: vectors of vw samples per work-item, one after another */
+    int wvw, wm, wk;   /* WVW, WM, WK: weight gradient vector width (divides vw) and tile */
+} NgpTinyTune;
+
 typedef struct NgpOps {
     Clx *c;
     NgpGrid g;
     int vw;                /* MLP vector width */
+    NgpTinyTune tm;        /* tiny-MLP tile sizes ($CLNERF_TINYMLP_OPTS) */
     int bwd;               /* NGP_BWD_OWNER or NGP_BWD_ATOMIC (resolved) */
     cl_mem lvl, lscale;    /* L x uint4, L floats */
     cl_mem fx;             /* atomic mode: 2*n_entries int64 accumulators */
@@ -117,7 +126,7 @@ typedef struct NgpOps {
     cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb, compact_slots, gather_live, fill_u32;
     cl_kernel occ_points, occ_splat, occ_ema, fsum_blocks, fsum_top, occ_bits, occ_list;
     cl_kernel comp_train, comp_render, comp_round, render_finish, adam;
-    char hopt[96], mopt[96];      /* build options of hashgrid.cl and tinymlp.cl */
+    char hopt[96], mopt[256];      /* build options of hashgrid.cl and tinymlp.cl */
 } NgpOps;
 
 /* Sets up the kernels for the grid g (each is built at its first use); bwd as

@@ -70,6 +70,7 @@ void par_finalize(void) {}
 int par_sum_floats(float *buf, size_t n, const char *what) { (void)buf; (void)n; (void)what; return 0; }
 int par_sum_doubles(double *buf, size_t n, const char *what) { (void)buf; (void)n; (void)what; return 0; }
 int par_sum_sparse(float *buf, size_t n, const char *what) { (void)buf; (void)n; (void)what; return 0; }
+int par_gather_shares(void *buf, size_t item, long n, const char *what) { (void)buf; (void)item; (void)n; (void)what; return 0; }
 int par_max_int(int v, const char *what) { (void)what; return v; }
 int par_bcast(void *buf, size_t bytes, const char *what) { (void)buf; (void)bytes; (void)what; return 0; }
 int par_barrier(const char *what) { (void)what; return 0; }
@@ -283,6 +284,28 @@ int par_sum_sparse(float *buf, size_t n, const char *what) {
     free(idx);
     free(val);
     return rc;
+}
+
+int par_gather_shares(void *buf, size_t item, long n, const char *what) {
+    if (g_size <= 1 || n <= 0) return 0;
+    unsigned char *b = buf;
+    const size_t step = (size_t)1 << 30; /* bytes per message */
+    int rc = 0;
+    long lo, hi;
+    for (int r = 1; r < g_size && !rc; r++) {
+        if (g_rank != 0 && g_rank != r) continue;
+        par_share(n, r, g_size, &lo, &hi);
+        size_t off = (size_t)lo * item, bytes = (size_t)(hi - lo) * item;
+        for (size_t o = 0; o < bytes && !rc; o += step) {
+            size_t m = bytes - o < step ? bytes - o : step;
+            call_begin(what);
+            if (g_rank == 0) rc = check(MPI_Recv(b + off + o, (int)m, MPI_BYTE, r, 22, MPI_COMM_WORLD, MPI_STATUS_IGNORE), what);
+            else rc = check(MPI_Send(b + off + o, (int)m, MPI_BYTE, 0, 22, MPI_COMM_WORLD), what);
+            g_bytes += m;
+        }
+    }
+    if (rc) return rc;
+    return par_bcast(buf, (size_t)n * item, what);
 }
 
 int par_max_int(int v, const char *what) {

@@ -34,6 +34,10 @@ int par_sum_doubles(double *buf, size_t n, const char *what);
  * rank order into its own vector and sends back the non-zeros of the sum. The result
  * equals par_sum_floats' bit for bit. */
 int par_sum_sparse(float *buf, size_t n, const char *what);
+/* buf holds n items of `item` bytes, rank r having filled its share par_share(n, r, K)
+ * of them; afterwards every rank's buf holds every rank's items (rank 0 receives the
+ * shares in rank order and broadcasts the whole). */
+int par_gather_shares(void *buf, size_t item, long n, const char *what);
 /* The largest of the ranks' values (every rank gets it; exact, order-free). */
 int par_max_int(int v, const char *what);
 /* Rank 0's bytes to every rank. */
