@@ -6,7 +6,8 @@
  * ends the job within 30 s with the last checkpoint intact and --resume continues it
  * (to the single-rank run's weights), a rank that stops answering (SIGSTOP) ends the job
  * through the watchdog, and ranks with different configs stop at start
- * with exit 2; two 2-rank fast-mode runs are bit-identical; across two hosts simulated as
+ * with exit 2 (but with CLNERF_MPI_APPS=1 the MPMD contexts are separate jobs); two 2-rank
+ * fast-mode runs are bit-identical; across two hosts simulated as
  * network namespaces (bench/mpi_netns.sh, root only) the run equals the plain 2-rank run bit
  * for bit and its traffic crosses the veth. Tiny model on the built-in 64 px scene. Under CI
  * (CI=true) a missing mpirun or ip netns is a failure; elsewhere the tests skip saying so.
@@ -354,6 +355,29 @@ static void test_mismatched_config(void **state) {
     assert_non_null(strstr(out, "the effective config of rank 1 differs from rank 0's"));
 }
 
+/* CLNERF_MPI_APPS=1: each MPMD context of one mpirun is a job of its own (bench/klevr_table.sh
+ * RANKS=K: four trainings side by side), so contexts with different configs both train
+ * (without it that is the mismatch above, exit 2), and a 1-rank context equals a plain run. */
+static void test_mpmd_apps(void **state) {
+    (void)state;
+    NEED_MPIRUN();
+    const char *t = th_tmpdir();
+    int rc = th_run_clif(out, sizeof out, "train --out %s/app_plain --iters 3 " TINY, t);
+    assert_int_equal(rc, 0);
+    char one[1200];
+    snprintf(one, sizeof one, "%s", mpirun);
+    char *n2 = strstr(one, " -n 2 ");
+    assert_non_null(n2);
+    memcpy(n2, " -n 1 ", 6);
+    rc = sh_out("CLNERF_MPI_APPS=1 %s train --out %s/app_a --iters 3 " TINY " : -n 1 -x CLNERF_MPI_APPS=1 '%s' train --out "
+                "%s/app_b --iters 3 " TINY " --N_rand 64", one, t, bin, t);
+    if (rc) print_message("%s\n", out);
+    assert_int_equal(rc, 0);
+    assert_null(strstr(out, "differs from rank 0's"));
+    assert_int_equal(th_sh("cmp '%s/app_plain/weights_00000003.safetensors' '%s/app_a/weights_00000003.safetensors' && "
+                           "test -f '%s/app_b/weights_00000003.safetensors'", t, t, t), 0);
+}
+
 /* Two hosts simulated as network namespaces (bench/mpi_netns.sh: a veth pair, mpirun and
  * rank 0 in one namespace, rank 1's daemon started in the other through a launcher script
  * in the place of ssh, Open MPI's TCP transport held to the veth's subnet): the 2-rank run
@@ -421,6 +445,7 @@ int main(void) {
         cmocka_unit_test(test_rank_hung),
         cmocka_unit_test(test_ngp_run_to_run),
         cmocka_unit_test(test_mismatched_config),
+        cmocka_unit_test(test_mpmd_apps),
         cmocka_unit_test(test_netns_two_hosts),
     };
     if (getenv("TEST_FILTER")) cmocka_set_test_filter(getenv("TEST_FILTER")); /* e.g. TEST_FILTER='*netns*' */

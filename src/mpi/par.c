@@ -83,6 +83,7 @@ void par_abort(int code) { exit(code); }
  * with MPI */
 
 static int g_mpi = 0;                 /* MPI_Init done */
+static MPI_Comm g_comm = MPI_COMM_WORLD; /* the job: the world, or this MPMD context's ranks (CLNERF_MPI_APPS) */
 static atomic_long g_call_ms;          /* monotonic ms when the current blocking call began (0: none) */
 static atomic_long g_limit_ms;         /* and how long it may wait */
 static const char *volatile g_call_what = "";
@@ -143,8 +144,23 @@ int par_init(int *argc, char ***argv) {
     }
     g_mpi = 1;
     MPI_Comm_set_errhandler(MPI_COMM_WORLD, MPI_ERRORS_RETURN);
-    MPI_Comm_rank(MPI_COMM_WORLD, &g_rank);
-    MPI_Comm_size(MPI_COMM_WORLD, &g_size);
+    const char *apps = getenv("CLNERF_MPI_APPS");
+    if (apps && *apps && strcmp(apps, "0")) {
+        /* `mpirun -x CLNERF_MPI_APPS=1 -n 2 clnerf A : -n 2 clnerf B`: each context is a job of its own */
+        int *appnum = NULL, flag = 0, wr = 0;
+        MPI_Comm_rank(MPI_COMM_WORLD, &wr);
+        if (MPI_Comm_get_attr(MPI_COMM_WORLD, MPI_APPNUM, &appnum, &flag) != MPI_SUCCESS || !flag || !appnum) {
+            fprintf(stderr, "clnerf: error: CLNERF_MPI_APPS: this MPI does not say which MPMD context rank %d is in\n", wr);
+            return 1;
+        }
+        if (MPI_Comm_split(MPI_COMM_WORLD, *appnum, wr, &g_comm) != MPI_SUCCESS) {
+            fprintf(stderr, "clnerf: error: CLNERF_MPI_APPS: rank %d cannot split the MPMD contexts into jobs\n", wr);
+            return 1;
+        }
+        MPI_Comm_set_errhandler(g_comm, MPI_ERRORS_RETURN);
+    }
+    MPI_Comm_rank(g_comm, &g_rank);
+    MPI_Comm_size(g_comm, &g_size);
     const char *t = getenv("CLNERF_MPI_TIMEOUT");
     if (t && atof(t) > 0) g_timeout = atof(t);
     pthread_t th;
@@ -174,7 +190,7 @@ static int sum_typed(void *buf, size_t n, size_t esz, MPI_Datatype ty, const cha
             size_t m = n - o < CHUNK ? n - o : CHUNK;
             for (int r = 1; r < g_size && !rc; r++) {
                 call_begin(what);
-                if ((rc = check(MPI_Recv(tmp, (int)m, ty, r, 17, MPI_COMM_WORLD, MPI_STATUS_IGNORE), what)) != 0) break;
+                if ((rc = check(MPI_Recv(tmp, (int)m, ty, r, 17, g_comm, MPI_STATUS_IGNORE), what)) != 0) break;
                 g_bytes += m * esz;
                 if (esz == 4) {
                     float *d = (float *)(b + o * esz);
@@ -192,7 +208,7 @@ static int sum_typed(void *buf, size_t n, size_t esz, MPI_Datatype ty, const cha
         for (size_t o = 0; o < n && !rc; o += CHUNK) {
             size_t m = n - o < CHUNK ? n - o : CHUNK;
             call_begin(what);
-            rc = check(MPI_Send(b + o * esz, (int)m, ty, 0, 17, MPI_COMM_WORLD), what);
+            rc = check(MPI_Send(b + o * esz, (int)m, ty, 0, 17, g_comm), what);
             g_bytes += m * esz;
         }
     }
@@ -218,15 +234,15 @@ static int send_pairs(const float *buf, size_t n, const uint32_t *idx, const flo
     unsigned long long kk = k;
     int dense = k > n / 2;
     call_begin(what);
-    int rc = check(MPI_Send(&kk, 1, MPI_UNSIGNED_LONG_LONG, to, 18, MPI_COMM_WORLD), what);
+    int rc = check(MPI_Send(&kk, 1, MPI_UNSIGNED_LONG_LONG, to, 18, g_comm), what);
     size_t len = dense ? n : k;
     for (size_t o = 0; !rc && o < len; o += CHUNK) {
         size_t m = len - o < CHUNK ? len - o : CHUNK;
         call_begin(what);
-        if (dense) { rc = check(MPI_Send(buf + o, (int)m, MPI_FLOAT, to, 21, MPI_COMM_WORLD), what); continue; }
-        rc = check(MPI_Send(idx + o, (int)m, MPI_UINT32_T, to, 19, MPI_COMM_WORLD), what);
+        if (dense) { rc = check(MPI_Send(buf + o, (int)m, MPI_FLOAT, to, 21, g_comm), what); continue; }
+        rc = check(MPI_Send(idx + o, (int)m, MPI_UINT32_T, to, 19, g_comm), what);
         call_begin(what);
-        if (!rc) rc = check(MPI_Send(val + o, (int)m, MPI_FLOAT, to, 20, MPI_COMM_WORLD), what);
+        if (!rc) rc = check(MPI_Send(val + o, (int)m, MPI_FLOAT, to, 20, g_comm), what);
     }
     g_bytes += 8 + (dense ? n * 4 : k * 8);
     return rc;
@@ -237,7 +253,7 @@ static int send_pairs(const float *buf, size_t n, const uint32_t *idx, const flo
 static int recv_pairs(uint32_t *idx, float *val, size_t n, size_t *k, int *dense, int from, const char *what) {
     unsigned long long kk = 0;
     call_begin(what);
-    int rc = check(MPI_Recv(&kk, 1, MPI_UNSIGNED_LONG_LONG, from, 18, MPI_COMM_WORLD, MPI_STATUS_IGNORE), what);
+    int rc = check(MPI_Recv(&kk, 1, MPI_UNSIGNED_LONG_LONG, from, 18, g_comm, MPI_STATUS_IGNORE), what);
     if (rc) return rc;
     if (kk > n) return cn_err(CN_ERUNTIME, "rank %d: %s: rank %d sent %llu entries for %zu", g_rank, what, from, kk, n);
     *dense = kk > n / 2;
@@ -245,10 +261,10 @@ static int recv_pairs(uint32_t *idx, float *val, size_t n, size_t *k, int *dense
     for (size_t o = 0; !rc && o < len; o += CHUNK) {
         size_t m = len - o < CHUNK ? len - o : CHUNK;
         call_begin(what);
-        if (*dense) { rc = check(MPI_Recv(val + o, (int)m, MPI_FLOAT, from, 21, MPI_COMM_WORLD, MPI_STATUS_IGNORE), what); continue; }
-        rc = check(MPI_Recv(idx + o, (int)m, MPI_UINT32_T, from, 19, MPI_COMM_WORLD, MPI_STATUS_IGNORE), what);
+        if (*dense) { rc = check(MPI_Recv(val + o, (int)m, MPI_FLOAT, from, 21, g_comm, MPI_STATUS_IGNORE), what); continue; }
+        rc = check(MPI_Recv(idx + o, (int)m, MPI_UINT32_T, from, 19, g_comm, MPI_STATUS_IGNORE), what);
         call_begin(what);
-        if (!rc) rc = check(MPI_Recv(val + o, (int)m, MPI_FLOAT, from, 20, MPI_COMM_WORLD, MPI_STATUS_IGNORE), what);
+        if (!rc) rc = check(MPI_Recv(val + o, (int)m, MPI_FLOAT, from, 20, g_comm, MPI_STATUS_IGNORE), what);
     }
     g_bytes += 8 + len * (*dense ? 4 : 8);
     *k = len;
@@ -299,8 +315,8 @@ int par_gather_shares(void *buf, size_t item, long n, const char *what) {
         for (size_t o = 0; o < bytes && !rc; o += step) {
             size_t m = bytes - o < step ? bytes - o : step;
             call_begin(what);
-            if (g_rank == 0) rc = check(MPI_Recv(b + off + o, (int)m, MPI_BYTE, r, 22, MPI_COMM_WORLD, MPI_STATUS_IGNORE), what);
-            else rc = check(MPI_Send(b + off + o, (int)m, MPI_BYTE, 0, 22, MPI_COMM_WORLD), what);
+            if (g_rank == 0) rc = check(MPI_Recv(b + off + o, (int)m, MPI_BYTE, r, 22, g_comm, MPI_STATUS_IGNORE), what);
+            else rc = check(MPI_Send(b + off + o, (int)m, MPI_BYTE, 0, 22, g_comm), what);
             g_bytes += m;
         }
     }
@@ -312,7 +328,7 @@ int par_max_int(int v, const char *what) {
     if (g_size <= 1) return v;
     int out = v;
     call_begin(what);
-    if (check(MPI_Allreduce(&v, &out, 1, MPI_INT, MPI_MAX, MPI_COMM_WORLD), what) != 0) {
+    if (check(MPI_Allreduce(&v, &out, 1, MPI_INT, MPI_MAX, g_comm), what) != 0) {
         cn_report();
         par_abort(CN_ERUNTIME);
     }
@@ -326,7 +342,7 @@ int par_bcast(void *buf, size_t bytes, const char *what) {
     for (size_t o = 0; o < bytes; o += (size_t)1 << 30) {
         size_t m = bytes - o < ((size_t)1 << 30) ? bytes - o : ((size_t)1 << 30);
         call_begin(what);
-        int rc = check(MPI_Bcast(b + o, (int)m, MPI_BYTE, 0, MPI_COMM_WORLD), what);
+        int rc = check(MPI_Bcast(b + o, (int)m, MPI_BYTE, 0, g_comm), what);
         if (rc) return rc;
         g_bytes += g_rank == 0 ? m * (size_t)(g_size - 1) : m; /* a flat tree's count at the root */
     }
@@ -336,14 +352,14 @@ int par_bcast(void *buf, size_t bytes, const char *what) {
 int par_barrier(const char *what) {
     if (g_size <= 1) return 0;
     call_begin(what);
-    return check(MPI_Barrier(MPI_COMM_WORLD), what);
+    return check(MPI_Barrier(g_comm), what);
 }
 
 int par_check_same(uint64_t sum, const char *what) {
     if (g_size <= 1) return 0;
     unsigned long long mine = sum, *all = g_rank == 0 ? cn_calloc((size_t)g_size, sizeof *all) : NULL;
     call_begin(what);
-    int rc = check(MPI_Gather(&mine, 1, MPI_UNSIGNED_LONG_LONG, all, 1, MPI_UNSIGNED_LONG_LONG, 0, MPI_COMM_WORLD), what);
+    int rc = check(MPI_Gather(&mine, 1, MPI_UNSIGNED_LONG_LONG, all, 1, MPI_UNSIGNED_LONG_LONG, 0, g_comm), what);
     if (rc) { free(all); return rc; }
     char bad[256] = "";
     int nbad = 0;
@@ -367,7 +383,7 @@ int par_check_same(uint64_t sum, const char *what) {
 void par_abort(int code) {
     fflush(stdout);
     fflush(stderr);
-    if (g_mpi && g_size > 1) MPI_Abort(MPI_COMM_WORLD, code);
+    if (g_mpi && g_size > 1) MPI_Abort(g_comm, code);
     exit(code);
 }
 

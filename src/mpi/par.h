@@ -10,7 +10,11 @@
  * waits longer than CLNERF_MPI_TIMEOUT seconds (default 25) for the other ranks (a rank
  * died, a connection was lost), the process prints which call and exits 1 (Open MPI's
  * mpirun itself ends the job within seconds when a rank is killed; the watchdog is for
- * what it does not see). Default 60 s: a rank may legitimately wait for a slower one. */
+ * what it does not see). Default 60 s: a rank may legitimately wait for a slower one.
+ *
+ * With CLNERF_MPI_APPS=1 each MPMD context of one mpirun is a job of its own
+ * (`mpirun -x CLNERF_MPI_APPS=1 -n 2 clnerf train A : -n 2 clnerf train B`: two 2-rank
+ * trainings sharing one allocation; par_rank/par_size are then within the context). */
 #ifndef CLNERF_PAR_H
 #define CLNERF_PAR_H
 
