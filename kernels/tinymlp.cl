@@ -94,8 +94,16 @@ inline float vsum(vf v) { /* lanes in order (swizzles of float16 crash Oclgrind)
 #define LANE_MASK(v, n, nreal) AS_VF(AS_VI(v) & VMASK((vi)(LANES + (int)(n)) < (vi)(int)(nreal)))
 
 // ---------------------------------------------------------------------------
-// y[j] = act(sum_k W[j*K + k] x[k]) for j < M (M a multiple of JB)
-#define DENSE_FWD(y, W, x, M, K, RELU)                                       \
+// The forward kernels store each block of JB outputs as soon as it is final (EPI(i)
+// after output i; NO_EPI: nothing), with the store condition outside the layer: the
+// stores, which miss the caches, drain behind the next block's FMAs instead of
+// filling the store buffer in one burst at the end (AVX2, 2^18 samples: 10-15 %
+// less time). In the backward kernels the same spreading was slower (col_bwd +10 %),
+// so they keep their stores after the layer.
+#define NO_EPI(i)
+
+// y[j] = act(sum_k W[j*K + k] x[k]) for j < M (M a multiple of JB), then EPI(j)
+#define DENSE_FWD(y, W, x, M, K, RELU, EPI)                                  \
     for (int j = 0; j < (M); j += JB) {                                      \
         vf acc[JB];                                                          \
         _Pragma("unroll") for (int u = 0; u < JB; u++) acc[u] = (vf)0.0f;    \
@@ -103,11 +111,14 @@ inline float vsum(vf v) { /* lanes in order (swizzles of float16 crash Oclgrind)
             vf xk_ = (x)[k];                                                 \
             _Pragma("unroll") for (int u = 0; u < JB; u++) acc[u] = fma((vf)((W)[(j + u) * (K) + k]), xk_, acc[u]); \
         }                                                                    \
-        _Pragma("unroll") for (int u = 0; u < JB; u++) (y)[j + u] = (RELU) ? fmax(acc[u], (vf)0.0f) + 0.0f : acc[u]; \
+        _Pragma("unroll") for (int u = 0; u < JB; u++) {                     \
+            (y)[j + u] = (RELU) ? fmax(acc[u], (vf)0.0f) + 0.0f : acc[u];    \
+            EPI(j + u);                                                      \
+        }                                                                    \
     }
 
-// dx[k] = sum_j W[j*K + k] dy[j] for k < K (K a multiple of JB)
-#define DENSE_BWD(dx, W, dy, M, K)                                           \
+// dx[k] = sum_j W[j*K + k] dy[j] for k < K (K a multiple of JB), then EPI(k)
+#define DENSE_BWD(dx, W, dy, M, K, EPI)                                      \
     for (int k = 0; k < (K); k += JB) {                                      \
         vf acc[JB];                                                          \
         _Pragma("unroll") for (int u = 0; u < JB; u++) acc[u] = (vf)0.0f;    \
@@ -115,7 +126,10 @@ inline float vsum(vf v) { /* lanes in order (swizzles of float16 crash Oclgrind)
             vf dyj_ = (dy)[j];                                               \
             _Pragma("unroll") for (int u = 0; u < JB; u++) acc[u] = fma((vf)((W)[j * (K) + k + u]), dyj_, acc[u]); \
         }                                                                    \
-        _Pragma("unroll") for (int u = 0; u < JB; u++) (dx)[k + u] = acc[u]; \
+        _Pragma("unroll") for (int u = 0; u < JB; u++) {                     \
+            (dx)[k + u] = acc[u];                                            \
+            EPI(k + u);                                                      \
+        }                                                                    \
     }
 
 // ---------------------------------------------------------------------------
@@ -127,13 +141,16 @@ __kernel void dens_fwd(const uint N, const uint ld, __global const float *restri
         vf x[DIN], h[HID], y[DOUT];
 #pragma unroll
         for (int k = 0; k < DIN; k++) x[k] = VLD(enc + k * ld + n);
-        DENSE_FWD(h, P + w0, x, HID, DIN, 1);
-        if (store)
-#pragma unroll
-            for (int j = 0; j < HID; j++) VST(h[j], hid + j * ld + n);
-        DENSE_FWD(y, P + w1, h, DOUT, HID, 0);
-#pragma unroll
-        for (int o = 0; o < DOUT; o++) VST(y[o], out + o * ld + n);
+#define EPI_H(i) VST(h[i], hid + (i) * ld + n)
+#define EPI_Y(i) VST(y[i], out + (i) * ld + n)
+        if (store) {
+            DENSE_FWD(h, P + w0, x, HID, DIN, 1, EPI_H);
+        } else {
+            DENSE_FWD(h, P + w0, x, HID, DIN, 1, NO_EPI);
+        }
+        DENSE_FWD(y, P + w1, h, DOUT, HID, 0, EPI_Y);
+#undef EPI_H
+#undef EPI_Y
     }
 }
 
@@ -147,7 +164,7 @@ __kernel void dens_sigma(const uint N, const uint base, const uint ld, __global 
         vf x[DIN], h[HID];
 #pragma unroll
         for (int k = 0; k < DIN; k++) x[k] = VLD(enc + k * ld + m);
-        DENSE_FWD(h, P + w0, x, HID, DIN, 1);
+        DENSE_FWD(h, P + w0, x, HID, DIN, 1, NO_EPI);
         __global const float *W1 = P + w1;
         vf acc = (vf)0.0f;
 #pragma unroll
@@ -164,13 +181,13 @@ __kernel void dens_bwd(const uint N, const uint ld, __global const float *restri
         vf g[DOUT], dh[HID], dx[DIN];
 #pragma unroll
         for (int o = 0; o < DOUT; o++) g[o] = VLD(dout + o * ld + n);
-        DENSE_BWD(dh, P + w1, g, DOUT, HID);
+        DENSE_BWD(dh, P + w1, g, DOUT, HID, NO_EPI);
 #pragma unroll
         for (int j = 0; j < HID; j++) {
             dh[j] = RELU_GRAD(dh[j], VLD(hid + j * ld + n));
             VST(dh[j], dhid + j * ld + n);
         }
-        DENSE_BWD(dx, P + w0, dh, HID, DIN);
+        DENSE_BWD(dx, P + w0, dh, HID, DIN, NO_EPI);
 #pragma unroll
         for (int k = 0; k < DIN; k++) VST(dx[k], denc + k * ld + n);
     }
@@ -186,14 +203,17 @@ __kernel void col_fwd(const uint N, const uint ld, __global const float *restric
         vf x[CIN], a[HID], b[HID];
 #pragma unroll
         for (int k = 0; k < CIN; k++) x[k] = VLD(cin + k * ld + n);
-        DENSE_FWD(a, P + w0, x, HID, CIN, 1);
-        if (store)
-#pragma unroll
-            for (int j = 0; j < HID; j++) VST(a[j], h1 + j * ld + n);
-        DENSE_FWD(b, P + w1, a, HID, HID, 1);
-        if (store)
-#pragma unroll
-            for (int j = 0; j < HID; j++) VST(b[j], h2 + j * ld + n);
+#define EPI_A(i) VST(a[i], h1 + (i) * ld + n)
+#define EPI_B(i) VST(b[i], h2 + (i) * ld + n)
+        if (store) {
+            DENSE_FWD(a, P + w0, x, HID, CIN, 1, EPI_A);
+            DENSE_FWD(b, P + w1, a, HID, HID, 1, EPI_B);
+        } else {
+            DENSE_FWD(a, P + w0, x, HID, CIN, 1, NO_EPI);
+            DENSE_FWD(b, P + w1, a, HID, HID, 1, NO_EPI);
+        }
+#undef EPI_A
+#undef EPI_B
         __global const float *W2 = P + w2;
 #pragma unroll
         for (int o = 0; o < COUT; o++) {
@@ -227,7 +247,7 @@ __kernel void col_bwd(const uint N, const uint nreal, const uint ld, __global co
             db[j] = RELU_GRAD(acc, VLD(h2 + j * ld + n));
             VST(db[j], dh2 + j * ld + n);
         }
-        DENSE_BWD(da, P + w1, db, HID, HID);
+        DENSE_BWD(da, P + w1, db, HID, HID, NO_EPI);
 #pragma unroll
         for (int j = 0; j < HID; j++) {
             da[j] = RELU_GRAD(da[j], VLD(h1 + j * ld + n));
