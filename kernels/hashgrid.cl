@@ -1,6 +1,6 @@
 /* hashgrid.cl - multiresolution hash encoding (instant-ngp / tiny-cuda-nn HashGrid,
- * linear interpolation, F = 2 features per level): forward, and the backward
- * scatter-add of the feature gradients into the table gradient.
+ * linear interpolation, F = HG_F features per level: 2 or 4): forward, and the
+ * backward scatter-add of the feature gradients into the table gradient.
  *
  * Level l (host table, src/model/ngp_ops.c): lvl[l] = (offset in entries, entries,
  * res, dense), scale[l] = N_min * b^l - 1. A point x in [0,1]^3 lands at
@@ -9,8 +9,9 @@
  *   dense:  cx + cy*res + cz*res^2 (wrapped once into the level's entries)
  *   hashed: (cx * 1) ^ (cy * 2654435761) ^ (cz * 805459861) & (entries - 1).
  *
- * Layouts (feature-major): x01 is 3 x ld (row a = axis a), enc is 2L x ld
- * (row 2l+f = feature f of level l), the table is entries x 2 floats.
+ * Layouts (feature-major): x01 is 3 x ld (row a = axis a), enc is F*L x ld
+ * (row F*l+f = feature f of level l), the table is entries x F floats (F = 4: an
+ * entry is one 16-byte float4, read and added to as one).
  *
  * Backward: two deterministic ways, no float atomics.
  *  - hash_bwd_level: one work-item per level owns that level's slice of the table
@@ -20,6 +21,12 @@
 
 #ifndef HG_L
 #define HG_L 16
+#endif
+#ifndef HG_F
+#define HG_F 2
+#endif
+#if HG_F != 2 && HG_F != 4
+#error "HG_F (features per level) must be 2 or 4"
 #endif
 #ifndef HG_FX_BITS
 #define HG_FX_BITS 40
@@ -38,7 +45,7 @@ inline uint hg_corner_index(uint4 lv, uint cx, uint cy, uint cz) {
 inline float hg_clamp01(float v) { return fmin(fmax(v, 0.0f), 1.0f); }
 
 // ---------------------------------------------------------------------------
-// forward: enc[(2l+f)*ld + n] for rows n = base + i. No bounds check: the host
+// forward: enc[(F*l+f)*ld + n] for rows n = base + i. No bounds check: the host
 // launches a multiple of 64 work-items with base + that <= ld, and rows past the sample
 // count hold finite (stale) points, so the body is straight-line code that PoCL
 // vectorises across work-items (gathers).
@@ -57,6 +64,7 @@ __kernel void hash_fwd(const uint ld, const uint base, __global const float *res
         float gx = floor(fx), gy = floor(fy), gz = floor(fz);
         fx -= gx; fy -= gy; fz -= gz;
         uint cx = (uint)(int)gx, cy = (uint)(int)gy, cz = (uint)(int)gz;
+#if HG_F == 2
         float a0 = 0.0f, a1 = 0.0f;
 #pragma unroll
         for (int c = 0; c < 8; c++) {
@@ -68,12 +76,26 @@ __kernel void hash_fwd(const uint ld, const uint base, __global const float *res
         }
         enc[(2 * l) * ld + n] = a0;
         enc[(2 * l + 1) * ld + n] = a1;
+#else
+        float4 a = (float4)0.0f;
+#pragma unroll
+        for (int c = 0; c < 8; c++) {
+            float w = ((c & 1) ? fx : 1.0f - fx) * ((c & 2) ? fy : 1.0f - fy);
+            w *= (c & 4) ? fz : 1.0f - fz;
+            uint e = lv.x + hg_corner_index(lv, cx + (c & 1), cy + ((c >> 1) & 1), cz + ((c >> 2) & 1));
+            a = fma((float4)w, vload4(e, tab), a); /* the entry's 4 features: one 16-byte read */
+        }
+        enc[(4 * l) * ld + n] = a.x;
+        enc[(4 * l + 1) * ld + n] = a.y;
+        enc[(4 * l + 2) * ld + n] = a.z;
+        enc[(4 * l + 3) * ld + n] = a.w;
+#endif
     }
 }
 
 // ---------------------------------------------------------------------------
 // backward by level ownership: work-item l adds level l's share of every sample,
-// in sample order, into grad[goff + 2*entry + f]. Launch HG_L work-items. The
+// in sample order, into grad[goff + F*entry + f]. Launch HG_L work-items. The
 // corners of 16 samples are computed as vectors, then added one by one.
 inline uint16 hg_corner_index16(uint4 lv, uint16 x, uint16 y, uint16 z) {
     if (lv.w) {
@@ -91,8 +113,12 @@ __kernel void hash_bwd_level(const uint N, const uint ld, __global const float *
     if (l >= HG_L) return;
     uint4 lv = lvl[l];
     float s = lscale[l];
-    __global float *g = grad + goff + 2 * (size_t)lv.x;
-    __global const float *d0 = denc + (size_t)(2 * l) * ld, *d1 = denc + (size_t)(2 * l + 1) * ld;
+    __global float *g = grad + goff + HG_F * (size_t)lv.x;
+    __global const float *d0 = denc + (size_t)(HG_F * l) * ld, *d1 = denc + (size_t)(HG_F * l + 1) * ld;
+#if HG_F == 4
+    __global const float *d2 = denc + (size_t)(4 * l + 2) * ld, *d3 = denc + (size_t)(4 * l + 3) * ld;
+    float vc[16], vd[16];
+#endif
     const int16 lanes = (int16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
     float va[16], vb[16];
     uint vi[16];
@@ -100,6 +126,10 @@ __kernel void hash_bwd_level(const uint N, const uint ld, __global const float *
         int16 real = ((int16)(int)n0 + lanes) < (int16)(int)N;
         float16 e0 = select((float16)0.0f, vload16(0, d0 + n0), real);
         float16 e1 = select((float16)0.0f, vload16(0, d1 + n0), real);
+#if HG_F == 4
+        float16 e2 = select((float16)0.0f, vload16(0, d2 + n0), real);
+        float16 e3 = select((float16)0.0f, vload16(0, d3 + n0), real);
+#endif
         float16 fx = fma(clamp(vload16(0, x01 + n0), 0.0f, 1.0f), s, 0.5f);
         float16 fy = fma(clamp(vload16(0, x01 + ld + n0), 0.0f, 1.0f), s, 0.5f);
         float16 fz = fma(clamp(vload16(0, x01 + 2 * ld + n0), 0.0f, 1.0f), s, 0.5f);
@@ -113,11 +143,19 @@ __kernel void hash_bwd_level(const uint N, const uint ld, __global const float *
             uint16 e = hg_corner_index16(lv, cx + (uint)(c & 1), cy + (uint)((c >> 1) & 1), cz + (uint)((c >> 2) & 1));
             vstore16(w * e0, 0, va);
             vstore16(w * e1, 0, vb);
+#if HG_F == 2
             vstore16(2u * e, 0, vi);
             for (int i = 0; i < 16; i++) {
                 g[vi[i]] += va[i];
                 g[vi[i] + 1] += vb[i];
             }
+#else
+            vstore16(w * e2, 0, vc);
+            vstore16(w * e3, 0, vd);
+            vstore16(e, 0, vi);
+            for (int i = 0; i < 16; i++) /* the entry's 4 features: one 16-byte read and write */
+                vstore4(vload4(vi[i], g) + (float4)(va[i], vb[i], vc[i], vd[i]), vi[i], g);
+#endif
         }
     }
 }
@@ -125,7 +163,7 @@ __kernel void hash_bwd_level(const uint N, const uint ld, __global const float *
 #if HG_ATOMIC64
 #pragma OPENCL EXTENSION cl_khr_int64_base_atomics : enable
 // ---------------------------------------------------------------------------
-// backward by int64 fixed-point atomics: acc[2*entry + f] += round(w*g * 2^HG_FX_BITS)
+// backward by int64 fixed-point atomics: acc[F*entry + f] += round(w*g * 2^HG_FX_BITS)
 __kernel void hash_bwd_atomic(const uint N, const uint ld, __global const float *restrict x01,
                               __global const float *restrict denc, __global long *acc,
                               __global const uint4 *restrict lvl, __global const float *restrict lscale) {
@@ -134,30 +172,36 @@ __kernel void hash_bwd_atomic(const uint N, const uint ld, __global const float 
     const float unit = (float)(1L << HG_FX_BITS), lim = 1e6f;
     float px = hg_clamp01(x01[n]), py = hg_clamp01(x01[ld + n]), pz = hg_clamp01(x01[2 * ld + n]);
     for (int l = 0; l < HG_L; l++) {
-        float e0 = denc[(2 * l) * ld + n], e1 = denc[(2 * l + 1) * ld + n];
-        if (e0 == 0.0f && e1 == 0.0f) continue;
+        float e[HG_F];
+        int any = 0;
+        for (int f = 0; f < HG_F; f++) {
+            e[f] = denc[(HG_F * l + f) * ld + n];
+            any |= e[f] != 0.0f;
+        }
+        if (!any) continue;
         uint4 lv = lvl[l];
         float s = lscale[l];
         float fx = fma(px, s, 0.5f), fy = fma(py, s, 0.5f), fz = fma(pz, s, 0.5f);
         float gx = floor(fx), gy = floor(fy), gz = floor(fz);
         fx -= gx; fy -= gy; fz -= gz;
         uint cx = (uint)(int)gx, cy = (uint)(int)gy, cz = (uint)(int)gz;
-        __global long *a = acc + 2 * (size_t)lv.x;
+        __global long *a = acc + HG_F * (size_t)lv.x;
         for (int c = 0; c < 8; c++) {
             float w = 1.0f;
             uint ix = cx, iy = cy, iz = cz;
             if (c & 1) { w *= fx; ix++; } else w *= 1.0f - fx;
             if (c & 2) { w *= fy; iy++; } else w *= 1.0f - fy;
             if (c & 4) { w *= fz; iz++; } else w *= 1.0f - fz;
-            uint i = 2u * hg_corner_index(lv, ix, iy, iz);
-            float v0 = clamp(w * e0, -lim, lim), v1 = clamp(w * e1, -lim, lim);
-            if (v0 != 0.0f) atom_add(a + i, (long)rint(v0 * unit));
-            if (v1 != 0.0f) atom_add(a + i + 1, (long)rint(v1 * unit));
+            uint i = (uint)HG_F * hg_corner_index(lv, ix, iy, iz);
+            for (int f = 0; f < HG_F; f++) {
+                float v = clamp(w * e[f], -lim, lim);
+                if (v != 0.0f) atom_add(a + i + f, (long)rint(v * unit));
+            }
         }
     }
 }
 
-// grad[goff + i] += acc[i] * 2^-HG_FX_BITS; acc[i] = 0 (n = 2 * entries)
+// grad[goff + i] += acc[i] * 2^-HG_FX_BITS; acc[i] = 0 (n = F * entries)
 __kernel void hash_fx_flush(const uint n, __global long *acc, __global float *restrict grad, const uint goff) {
     uint i = get_global_id(0);
     if (i >= n) return;
@@ -171,9 +215,10 @@ __kernel void hash_fx_flush(const uint n, __global long *acc, __global float *re
 
 // ---------------------------------------------------------------------------
 // bench: the random-gather limit the hash grid's lookups are compared with. Sample i
-// reads m float2 entries (8 bytes each) of table[0 .. mask] at scattered indices
-// (a 32-bit mix of (i, j)) and writes their sum (j in order, x + y), so that no read
-// can be left out. table holds mask + 1 entries, a power of two.
+// reads m entries of HG_F floats (4*HG_F bytes each) of table[0 .. mask] at scattered
+// indices (a 32-bit mix of (i, j)) and writes their sum (j in order, then the features
+// in order: x + y for F = 2), so that no read can be left out. table holds mask + 1
+// entries, a power of two.
 inline uint gather_index(uint i, uint j, uint mask) {
     uint h = i * 0x9E3779B1u ^ (j + 1u) * 0x85EBCA77u;
     h ^= h >> 15;
@@ -187,10 +232,22 @@ __kernel void bench_gather(const uint n, const uint m, const uint mask, __global
     uint i = get_global_id(0);
     if (i >= n) return;
     float sx = 0.0f, sy = 0.0f; /* scalar: Oclgrind's uninitialised-value plugin crashes on float2 loads */
+#if HG_F == 2
     for (uint j = 0; j < m; j++) {
         uint q = gather_index(i, j, mask);
         sx += table[2 * q];
         sy += table[2 * q + 1];
     }
     out[i] = sx + sy;
+#else
+    float sz = 0.0f, sw = 0.0f;
+    for (uint j = 0; j < m; j++) {
+        uint q = gather_index(i, j, mask);
+        sx += table[4 * q];
+        sy += table[4 * q + 1];
+        sz += table[4 * q + 2];
+        sw += table[4 * q + 3];
+    }
+    out[i] = ((sx + sy) + sz) + sw;
+#endif
 }

@@ -109,10 +109,13 @@ static void test_defaults_are_nerf_pytorch(void **state) {
         for (const OptDef *e = nerf_config_defs; e < d; e++)
             if (e->off == d->off) fail_msg("'%s' and '%s' share a field", e->name, d->name);
     }
-    assert_int_equal(n, 54);
+    assert_int_equal(n, 56);
     /* the fast mode's unbounded-scene keys: resolved from the scene unless set */
     assert_string_equal(cfg.unbounded, "auto");
     assert_true(cfg.cone_angle == -1);
+    /* the hash grid's layout (tiny-cuda-nn's names): 16 levels x 2 features */
+    assert_int_equal(cfg.n_levels, 16);
+    assert_int_equal(cfg.n_features_per_level, 2);
     snprintf(cfg.unbounded, sizeof cfg.unbounded, "maybe");
     assert_int_equal(nerf_config_validate(&cfg, "t.txt"), CN_EINPUT);
     cn_errclear();
@@ -231,6 +234,9 @@ static void test_cross_field_checks(void **state) {
         {"precrop_iters = 10\nprecrop_frac = 0", "'precrop_frac'"},
         {"expname = a/b", "'expname'"},
         {"i_embed = -1", "'i_embed'"},
+        {"n_features_per_level = 3", "'n_features_per_level'"},
+        {"n_levels = 3", "'n_levels'"},      /* 3 x 2 = 6 inputs: a multiple of 4 is needed */
+        {"n_levels = 9\nn_features_per_level = 2", "must be a multiple of 4"},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         fresh();
@@ -255,6 +261,16 @@ static void test_cross_field_checks(void **state) {
     cfg.skips.n = 0;
     cfg.netdepth = 1;
     assert_int_equal(nerf_config_validate(&cfg, "x"), 0);
+    cfg.n_levels = 8; /* the other layout of 32 inputs */
+    cfg.n_features_per_level = 4;
+    assert_int_equal(nerf_config_validate(&cfg, "x"), 0);
+    cfg.n_levels = 3; /* 3 x 4 = 12 */
+    assert_int_equal(nerf_config_validate(&cfg, "x"), 0);
+    /* a run's config.txt from before these keys loads with the defaults */
+    fresh();
+    assert_int_equal(opt_parse_file(&grp, 1, write_tmp("old.txt", "expname = old\nmodel = ngp\ncone_angle = -1\n")), 0);
+    assert_int_equal(cfg.n_levels, 16);
+    assert_int_equal(cfg.n_features_per_level, 2);
     fresh();
     assert_int_equal(nerf_config_validate(&cfg, "defaults"), 0); /* the defaults pass */
 }

@@ -1,7 +1,8 @@
 /* test_hashgrid.c - kernels/hashgrid.cl against tests/ref/ngp_ref.c: the level
  * geometry, the forward, both backward paths (level ownership; int64 fixed-point
  * atomics) against the reference and central finite differences in double, and
- * run-to-run bit equality of the backward. */
+ * run-to-run bit equality of the backward; each for F = 2 and F = 4 features per
+ * level. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -24,19 +25,19 @@ typedef struct Case {
     float *x01, *table, *denc;
 } Case;
 
-static void case_make(Case *t, int L, int log2T, int nmin, int nmax, int N, uint32_t seed) {
-    assert_int_equal(ngp_grid_init(&t->g, L, log2T, nmin, nmax), 0);
+static void case_make(Case *t, int L, int F, int log2T, int nmin, int nmax, int N, uint32_t seed) {
+    assert_int_equal(ngp_grid_init(&t->g, L, F, log2T, nmin, nmax), 0);
     t->N = N;
     t->ld = (int)ngp_ld((size_t)N);
-    size_t nt = t->g.n_entries * 2;
+    size_t nt = t->g.n_entries * F;
     t->x01 = calloc((size_t)3 * t->ld, sizeof(float));
     t->table = malloc(nt * sizeof(float));
-    t->denc = calloc((size_t)2 * L * t->ld, sizeof(float));
+    t->denc = calloc((size_t)F * L * t->ld, sizeof(float));
     th_fill_uniform(t->x01, (size_t)3 * t->ld, seed, 0.0f, 1.0f);
     /* the faces of the cube (the dense index wraps there) */
     for (int a = 0; a < 3; a++) { t->x01[a * t->ld + 0] = 1.0f; t->x01[a * t->ld + 1] = 0.0f; }
     th_fill_uniform(t->table, nt, seed + 1, -1.0f, 1.0f);
-    th_fill_uniform(t->denc, (size_t)2 * L * t->ld, seed + 2, -1.0f, 1.0f);
+    th_fill_uniform(t->denc, (size_t)F * L * t->ld, seed + 2, -1.0f, 1.0f);
 }
 
 static void case_free(Case *t) { free(t->x01); free(t->table); free(t->denc); }
@@ -52,7 +53,8 @@ static double *to_d(const float *x, size_t n) {
 static void test_geometry(void **state) {
     (void)state;
     NgpGrid g;
-    assert_int_equal(ngp_grid_init(&g, 16, 19, 16, 2048), 0);
+    assert_int_equal(ngp_grid_init(&g, 16, 2, 19, 16, 2048), 0);
+    assert_int_equal(g.F, 2);
     assert_int_equal(g.res[0], 16); /* scale 15: ceil(15) + 1 */
     assert_true(g.dense[0]);
     assert_int_equal(g.size[0], 4096);
@@ -65,20 +67,26 @@ static void test_geometry(void **state) {
         if (l) assert_int_equal(g.off[l], g.off[l - 1] + g.size[l - 1]);
     }
     assert_true(fabs(g.scale[15] - 2047.0) < 1e-2);
-    assert_int_equal(ngp_grid_init(&g, 0, 19, 16, 2048), CN_EINPUT);
-    assert_int_equal(ngp_grid_init(&g, 16, 19, 64, 16), CN_EINPUT);
+    /* 8 levels x 4 features: the same span of resolutions in fewer levels */
+    assert_int_equal(ngp_grid_init(&g, 8, 4, 19, 16, 2048), 0);
+    assert_int_equal(g.F, 4);
+    assert_true(fabs(g.scale[7] - 2047.0) < 1e-2);
+    assert_int_equal(ngp_grid_init(&g, 0, 2, 19, 16, 2048), CN_EINPUT);
+    assert_int_equal(ngp_grid_init(&g, 16, 2, 19, 64, 16), CN_EINPUT);
+    assert_int_equal(ngp_grid_init(&g, 16, 3, 19, 16, 2048), CN_EINPUT);
+    assert_non_null(strstr(cn_errmsg(), "features per level = 3"));
+    assert_int_equal(ngp_grid_init(&g, 16, 1, 19, 16, 2048), CN_EINPUT);
     cn_errclear();
 }
 
-static void test_forward(void **state) {
-    (void)state;
+static void check_forward(int F) {
     Clx *c = th_cl();
     Case t;
-    if (th_small()) case_make(&t, 4, 10, 4, 64, 64, 11);
-    else case_make(&t, 16, 14, 16, 1024, 4000, 11);
+    if (th_small()) case_make(&t, 4, F, 10, 4, 64, 64, 11);
+    else case_make(&t, 32 / F, F, 14, 16, 1024, 4000, 11);
     NgpOps o;
     assert_int_equal(ngp_ops_init(&o, c, &t.g, NGP_BWD_OWNER, 0), 0);
-    size_t nt = t.g.n_entries * 2, ne = (size_t)2 * t.g.L * t.ld;
+    size_t nt = t.g.n_entries * F, ne = (size_t)F * t.g.L * t.ld;
     cl_mem x = clx_alloc_copy(c, t.x01, (size_t)3 * t.ld * 4);
     /* the table sits at an offset in a bigger buffer, as in the parameter buffer */
     size_t off = 37;
@@ -94,16 +102,22 @@ static void test_forward(void **state) {
     ref_ngp_hash_fwd(&t.g, t.N, t.ld, t.x01, td, rd);
     /* rows past N (padding) are computed too, from whatever points they hold: compare the real ones */
     size_t m = 0;
-    for (int f = 0; f < 2 * t.g.L; f++)
+    for (int f = 0; f < F * t.g.L; f++)
         for (int n = 0; n < t.N; n++, m++) {
             got[m] = got[(size_t)f * t.ld + n];
             ref[m] = (float)rd[(size_t)f * t.ld + n];
         }
-    assert_true(th_allclose("hash_fwd", got, ref, m, 1e-6, 1e-5));
+    assert_true(th_allclose(F == 2 ? "hash_fwd F=2" : "hash_fwd F=4", got, ref, m, 1e-6, 1e-5));
     clx_free(c, x); clx_free(c, tab); clx_free(c, enc);
     ngp_ops_free(&o);
     free(tb); free(got); free(ref); free(td); free(rd);
     case_free(&t);
+}
+
+static void test_forward(void **state) {
+    (void)state;
+    check_forward(2);
+    check_forward(4);
 }
 
 /* Runs the backward with `mode` twice; checks against the reference and bitwise
@@ -112,7 +126,7 @@ static void check_backward(Case *t, int mode, const double *gref) {
     Clx *c = th_cl();
     NgpOps o;
     assert_int_equal(ngp_ops_init(&o, c, &t->g, mode, 0), 0);
-    size_t nt = t->g.n_entries * 2, ne = (size_t)2 * t->g.L * t->ld, off = 5;
+    size_t F = (size_t)t->g.F, nt = t->g.n_entries * F, ne = F * t->g.L * t->ld, off = 5;
     cl_mem x = clx_alloc_copy(c, t->x01, (size_t)3 * t->ld * 4);
     cl_mem de = clx_alloc_copy(c, t->denc, ne * 4);
     cl_mem gt = clx_alloc(c, (nt + off) * 4);
@@ -123,29 +137,30 @@ static void check_backward(Case *t, int mode, const double *gref) {
         clx_read_at(c, gt, off * 4, run ? again : got, nt * 4);
     }
     for (size_t i = 0; i < nt; i++) ref[i] = (float)gref[i];
-    assert_true(th_allclose(mode == NGP_BWD_ATOMIC ? "hash_bwd atomic" : "hash_bwd owner", got, ref, nt, 1e-5, 1e-5));
+    char what[48];
+    snprintf(what, sizeof what, "hash_bwd %s F=%d", mode == NGP_BWD_ATOMIC ? "atomic" : "owner", t->g.F);
+    assert_true(th_allclose(what, got, ref, nt, 1e-5, 1e-5));
     assert_memory_equal(got, again, nt * 4);
     clx_free(c, x); clx_free(c, de); clx_free(c, gt);
     ngp_ops_free(&o);
     free(got); free(again); free(ref);
 }
 
-static void test_backward(void **state) {
-    (void)state;
+static void check_backward_f(int F) {
     Clx *c = th_cl();
     Case t;
-    if (th_small()) case_make(&t, 4, 10, 4, 64, 64, 21);
-    else case_make(&t, 16, 14, 16, 1024, 4000, 21);
-    size_t nt = t.g.n_entries * 2, ne = (size_t)2 * t.g.L * t.ld;
+    if (th_small()) case_make(&t, 4, F, 10, 4, 64, 64, 21);
+    else case_make(&t, 32 / F, F, 14, 16, 1024, 4000, 21);
+    size_t nt = t.g.n_entries * F, ne = (size_t)F * t.g.L * t.ld;
     double *de = to_d(t.denc, ne), *gref = calloc(nt, sizeof(double));
     ref_ngp_hash_bwd(&t.g, t.N, t.ld, t.x01, de, gref);
 
     /* finite differences of L = sum denc * enc(table) in double, on entries touched
-     * by sample 2 at every level (and one untouched: 0) */
+     * by sample 2 at every level (and one untouched: 0), each feature in turn */
     double *td = to_d(t.table, nt), *enc = calloc(ne, sizeof(double)); /* padding rows stay 0 */
     double h = 1e-3, worst = 0;
     for (int l = 0; l < t.g.L; l++) {
-        size_t i = 2 * (size_t)t.g.off[l] + (size_t)(l % 2);
+        size_t i = (size_t)F * t.g.off[l] + (size_t)(l % F);
         double keep = td[i], lp = 0, lm = 0;
         td[i] = keep + h;
         ref_ngp_hash_fwd(&t.g, t.N, t.ld, t.x01, td, enc);
@@ -158,7 +173,7 @@ static void test_backward(void **state) {
         if (d > worst) worst = d;
         assert_true(d <= 1e-6 + 1e-6 * fabs(fd));
     }
-    print_message("hash_bwd reference vs finite differences: worst |d| %.3g\n", worst);
+    print_message("hash_bwd F=%d reference vs finite differences: worst |d| %.3g\n", F, worst);
 
     check_backward(&t, NGP_BWD_OWNER, gref);
     if (ngp_has_int64_atomics(c)) check_backward(&t, NGP_BWD_ATOMIC, gref);
@@ -167,14 +182,19 @@ static void test_backward(void **state) {
     case_free(&t);
 }
 
-/* Throughput of both backward paths at training size (not under Oclgrind). */
-static void test_backward_speed(void **state) {
+static void test_backward(void **state) {
     (void)state;
+    check_backward_f(2);
+    check_backward_f(4);
+}
+
+/* Throughput of both backward paths at training size (not under Oclgrind), for
+ * 16 levels x 2 features and 8 x 4. */
+static void speed_f(int F) {
     Clx *c = th_cl();
-    if (th_small()) skip();
     Case t;
-    case_make(&t, 16, 19, 16, 2048, 1 << 17, 31);
-    size_t nt = t.g.n_entries * 2, ne = (size_t)2 * t.g.L * t.ld;
+    case_make(&t, 32 / F, F, 19, 16, 2048, 1 << 17, 31);
+    size_t nt = t.g.n_entries * F, ne = (size_t)F * t.g.L * t.ld;
     cl_mem x = clx_alloc_copy(c, t.x01, (size_t)3 * t.ld * 4);
     cl_mem de = clx_alloc_copy(c, t.denc, ne * 4);
     cl_mem gt = clx_alloc(c, nt * 4), enc = clx_alloc(c, ne * 4);
@@ -195,14 +215,21 @@ static void test_backward_speed(void **state) {
             t0 = cn_now();
             ngp_hash_fwd(&o, t.N, t.ld, x, dp(gt, 0), enc);
             clx_finish(c);
-            print_message("hash_fwd: %.2f M samples/s (16 levels, 2^19)\n", t.N / (cn_now() - t0) / 1e6);
+            print_message("hash_fwd: %.2f M samples/s (%d levels x %d, 2^19)\n", t.N / (cn_now() - t0) / 1e6, t.g.L, F);
         }
-        print_message("hash_bwd %s: %.2f M samples/s, %.0f M adds/s\n", mode == NGP_BWD_OWNER ? "owner" : "atomic",
-                      t.N / dtb / 1e6, t.N * 16.0 * 16 / dtb / 1e6);
+        print_message("hash_bwd %s (%d x %d): %.2f M samples/s, %.0f M adds/s\n", mode == NGP_BWD_OWNER ? "owner" : "atomic",
+                      t.g.L, F, t.N / dtb / 1e6, t.N * 8.0 * t.g.L * F / dtb / 1e6);
         ngp_ops_free(&o);
     }
     clx_free(c, x); clx_free(c, de); clx_free(c, gt); clx_free(c, enc);
     case_free(&t);
+}
+
+static void test_backward_speed(void **state) {
+    (void)state;
+    if (th_small()) skip();
+    speed_f(2);
+    speed_f(4);
 }
 
 
@@ -215,34 +242,40 @@ static uint32_t gather_index(uint32_t i, uint32_t j, uint32_t mask) {
     return h & mask;
 }
 
-static void test_bench_gather(void **state) {
-    (void)state;
+static void gather_f(int F) {
     Clx *c = th_cl();
     NgpGrid g;
-    assert_int_equal(ngp_grid_init(&g, 2, 8, 4, 8), 0);
+    assert_int_equal(ngp_grid_init(&g, 2, F, 8, 4, 8), 0);
     NgpOps o;
     assert_int_equal(ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, 0), 0);
     int n = th_small() ? 70 : 5000, m = 128;
     uint32_t size = 1u << 12;
-    float *tab = malloc((size_t)size * 8);
-    th_fill_uniform(tab, (size_t)size * 2, 9, -1, 1);
-    cl_mem bt = clx_alloc_copy(c, tab, (size_t)size * 8), bo = clx_alloc(c, (size_t)n * 4);
+    size_t bytes = (size_t)size * F * 4;
+    float *tab = malloc(bytes);
+    th_fill_uniform(tab, (size_t)size * F, 9, -1, 1);
+    cl_mem bt = clx_alloc_copy(c, tab, bytes), bo = clx_alloc(c, (size_t)n * 4);
     ngp_bench_gather(&o, n, m, size - 1, bt, bo);
     float *got = malloc((size_t)n * 4), *ref = malloc((size_t)n * 4);
     clx_read(c, bo, got, (size_t)n * 4);
     for (int i = 0; i < n; i++) {
-        float sx = 0, sy = 0;
+        float s[4] = {0, 0, 0, 0};
         for (int j = 0; j < m; j++) {
             uint32_t q = gather_index((uint32_t)i, (uint32_t)j, size - 1);
-            sx += tab[2 * q];
-            sy += tab[2 * q + 1];
+            for (int f = 0; f < F; f++) s[f] += tab[(size_t)F * q + f];
         }
-        ref[i] = sx + sy;
+        ref[i] = s[0] + s[1];
+        for (int f = 2; f < F; f++) ref[i] += s[f];
     }
-    assert_true(th_allclose("bench gather sums", got, ref, (size_t)n, 1e-5, 1e-5));
+    assert_true(th_allclose(F == 2 ? "bench gather sums F=2" : "bench gather sums F=4", got, ref, (size_t)n, 1e-5, 1e-5));
     clx_free(c, bt); clx_free(c, bo);
     free(tab); free(got); free(ref);
     ngp_ops_free(&o);
+}
+
+static void test_bench_gather(void **state) {
+    (void)state;
+    gather_f(2);
+    gather_f(4);
 }
 
 int main(void) {

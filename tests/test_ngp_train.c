@@ -2,7 +2,9 @@
  * built-in synthetic Blender scene (src/scene/synth.c), a few hundred steps must raise
  * the test view's PSNR by several dB; the same seed gives the same losses bit for bit;
  * the model's tensors (occupancy grid included) are as documented; rendering fills
- * depth, opacity and disparity. */
+ * depth, opacity and disparity. The 4-features-per-level layout: its tensors, a few
+ * steps that learn, determinism, a checkpoint resume equal to the uninterrupted run,
+ * and the clear shape error when its checkpoint is loaded into the 2-feature layout. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -15,6 +17,7 @@
 #include "scene/scene.h"
 #include "scene/synth.h"
 #include "train/batch.h"
+#include "train/checkpoint.h"
 #include "train/config.h"
 #include "util/util.h"
 
@@ -54,7 +57,8 @@ static void small_hyper(NgpHyper *h) {
     h->occ_warmup = 64;
 }
 
-static Model *make_model_ex(const Scene *s, int seed, int two_pass) {
+/* levels x features (0 x 0: small_hyper's 8 x 2) */
+static Model *make_model_lf(const Scene *s, int seed, int two_pass, int levels, int features) {
     NerfConfig cfg;
     nerf_config_defaults(&cfg);
     snprintf(cfg.model, sizeof cfg.model, "ngp");
@@ -64,10 +68,13 @@ static Model *make_model_ex(const Scene *s, int seed, int two_pass) {
     NgpHyper h;
     small_hyper(&h);
     h.render_two_pass = two_pass;
+    if (levels) { h.levels = levels; h.features = features; }
     Model *m = ngp_model_create_ex(th_cl(), &cfg, s, &h);
     if (!m) { cn_report(); fail_msg("ngp_model_create_ex failed"); }
     return m;
 }
+
+static Model *make_model_ex(const Scene *s, int seed, int two_pass) { return make_model_lf(s, seed, two_pass, 0, 0); }
 
 static Model *make_model(const Scene *s, int seed) { return make_model_ex(s, seed, 0); }
 
@@ -129,8 +136,9 @@ static int first_test_camera(const Scene *s) {
     return 0;
 }
 
-/* Trains `steps` steps with 1024 rays; losses (may be NULL) get each step's MSE. */
-static void train(Model *m, const Scene *s, int steps, float *losses, double *seconds) {
+/* Trains steps first .. last with 1024 rays; losses (may be NULL) get each step's MSE
+ * (losses[0]: step first). */
+static void train_steps(Model *m, const Scene *s, int first, int last, float *losses, double *seconds) {
     Clx *c = th_cl();
     RaySampler rs;
     assert_int_equal(rays_sampler_init(&rs, s, SPLIT_TRAIN), 0);
@@ -139,18 +147,23 @@ static void train(Model *m, const Scene *s, int steps, float *losses, double *se
     batcher_init(&bt, c, s, R, 1, SPLIT_TRAIN);
     uint32_t *ids = malloc((size_t)R * 8);
     double t0 = cn_now();
-    for (int step = 1; step <= steps; step++) {
+    for (int step = first; step <= last; step++) {
         rays_sample_ids(&rs, (uint32_t)m->cfg.seed, step, R, 0, 0, 0.5f, ids);
         batcher_make(&bt, ids, R);
         StepStats st;
         assert_int_equal(m->train_step(m, &bt.b, step, 1e-2, &st), 0);
         assert_true(isfinite(st.mse) && st.samples > 0);
-        if (losses) losses[step - 1] = st.mse;
+        if (losses) losses[step - first] = st.mse;
     }
     if (seconds) *seconds = cn_now() - t0;
     batcher_free(&bt);
     rays_sampler_free(&rs);
     free(ids);
+}
+
+/* Trains `steps` steps with 1024 rays; losses (may be NULL) get each step's MSE. */
+static void train(Model *m, const Scene *s, int steps, float *losses, double *seconds) {
+    train_steps(m, s, 1, steps, losses, seconds);
 }
 
 // ---------------------------------------------------------------------------
@@ -239,6 +252,152 @@ static void test_learns(void **state) {
     model_destroy(m);
 }
 
+// ---------------------------------------------------------------------------
+// 4 features per level (tiny-cuda-nn's n_features_per_level = 4)
+
+/* The model's tensors and Adam state as checkpoint tensors (as src/train/train.c). */
+typedef struct Host {
+    float *p, *m, *v;
+    CkptTensor t[16];
+} Host;
+
+static void host_of(Model *m, Host *h, int download) {
+    assert_true(m->ntensors <= 16);
+    h->p = download ? model_download(m, m->params) : calloc(m->nparams, sizeof(float));
+    h->m = download ? model_download(m, m->adam_m) : calloc(m->nparams, sizeof(float));
+    h->v = download ? model_download(m, m->adam_v) : calloc(m->nparams, sizeof(float));
+    for (int i = 0; i < m->ntensors; i++) {
+        const ModelTensor *T = &m->tensors[i];
+        CkptTensor *c = &h->t[i];
+        memset(c, 0, sizeof *c);
+        c->name = T->name;
+        c->ndim = T->ndim;
+        for (int k = 0; k < T->ndim; k++) c->shape[k] = T->shape[k];
+        c->data = h->p + T->off;
+        c->exp_avg = h->m + T->off;
+        c->exp_avg_sq = h->v + T->off;
+    }
+}
+
+static void host_free(Host *h) { free(h->p); free(h->m); free(h->v); }
+
+static void save_ckpt(const char *dir, Model *m, long step) {
+    Host h;
+    host_of(m, &h, 1);
+    CkptState st;
+    memset(&st, 0, sizeof st);
+    st.step = step;
+    snprintf(st.model, sizeof st.model, "ngp");
+    st.seed = (uint32_t)m->cfg.seed;
+    st.rng[0] = (uint64_t)m->adam_t;
+    st.loss = st.psnr = NAN;
+    if (ckpt_save(dir, &st, &m->cfg, h.t, m->ntensors)) { cn_report(); fail_msg("ckpt_save failed"); }
+    host_free(&h);
+}
+
+/* 0 or the error of ckpt_load (the model untouched then). */
+static int load_ckpt(const char *dir, Model *m) {
+    Host h;
+    host_of(m, &h, 0);
+    CkptState st;
+    int rc = ckpt_load(dir, &st, h.t, m->ntensors);
+    if (!rc) {
+        size_t bytes = m->nparams * sizeof(float);
+        clx_write(m->c, m->params, h.p, bytes);
+        clx_write(m->c, m->adam_m, h.m, bytes);
+        clx_write(m->c, m->adam_v, h.v, bytes);
+        m->adam_t = (int)st.rng[0];
+    }
+    host_free(&h);
+    return rc;
+}
+
+#define F4_STEPS 24
+#define F4_SPLIT 9 /* resume after this step */
+
+static void test_features4(void **state) {
+    (void)state;
+    const Scene *s = scene();
+    /* 4 levels x 4 features: the density net takes 16 inputs, as small_hyper's 8 x 2 */
+    Model *m = make_model_lf(s, 5, 0, 4, 4);
+    const ModelTensor *tt = model_tensor(m, "hash_grid.table");
+    assert_int_equal(tt->ndim, 2);
+    assert_int_equal(tt->shape[1], 4);
+    assert_int_equal(tt->n, (size_t)tt->shape[0] * 4);
+    assert_int_equal(model_tensor(m, "density_net.0.weight")->shape[1], 16);
+    float a[F4_STEPS], b[F4_STEPS], c2[F4_STEPS];
+    train(m, s, F4_STEPS, a, NULL);
+    print_message("ngp 4 x 4: train loss %.4f -> %.4f in %d steps\n", a[0], a[F4_STEPS - 1], F4_STEPS);
+    assert_true(a[F4_STEPS - 1] < 0.7f * a[0]);
+    float *pa = model_download(m, m->params);
+    size_t np = m->nparams;
+    model_destroy(m);
+
+    /* same seed, same numbers */
+    m = make_model_lf(s, 5, 0, 4, 4);
+    train(m, s, F4_STEPS, b, NULL);
+    assert_memory_equal(a, b, sizeof a);
+    model_destroy(m);
+
+    /* a checkpoint after F4_SPLIT steps, resumed by a fresh model: the same losses and weights */
+    char dir[600];
+    snprintf(dir, sizeof dir, "%s/ngp_f4_resume", th_tmpdir());
+    m = make_model_lf(s, 5, 0, 4, 4);
+    train_steps(m, s, 1, F4_SPLIT, c2, NULL);
+    save_ckpt(dir, m, F4_SPLIT);
+    model_destroy(m);
+    m = make_model_lf(s, 5, 0, 4, 4);
+    assert_int_equal(load_ckpt(dir, m), 0);
+    train_steps(m, s, F4_SPLIT + 1, F4_STEPS, c2 + F4_SPLIT, NULL);
+    for (int i = 0; i < F4_STEPS; i++)
+        if (a[i] != c2[i]) fail_msg("step %d: loss %.9g (uninterrupted) != %.9g (resumed)", i + 1, a[i], c2[i]);
+    assert_int_equal(m->nparams, np);
+    float *pc = model_download(m, m->params);
+    assert_memory_equal(pa, pc, np * sizeof(float));
+    free(pc);
+    model_destroy(m);
+    free(pa);
+
+    /* the 2-feature layout (8 x 2: the same MLP) refuses that checkpoint, naming the table */
+    m = make_model(s, 5);
+    assert_int_equal(load_ckpt(dir, m), CN_EINPUT);
+    const char *msg = cn_errmsg();
+    print_message("8 x 2 model, 4 x 4 checkpoint: %s\n", msg);
+    assert_non_null(strstr(msg, "hash_grid.table"));
+    assert_non_null(strstr(msg, "shape"));
+    cn_errclear();
+    model_destroy(m);
+}
+
+/* Layouts the model refuses, with a message naming the field; the config keys reach
+ * the model. */
+static void test_features_bad(void **state) {
+    (void)state;
+    const Scene *s = scene();
+    NerfConfig cfg;
+    nerf_config_defaults(&cfg);
+    snprintf(cfg.model, sizeof cfg.model, "ngp");
+    cfg.white_bkgd = 1;
+    NgpHyper h;
+    small_hyper(&h);
+    h.features = 3;
+    assert_null(ngp_model_create_ex(th_cl(), &cfg, s, &h));
+    assert_non_null(strstr(cn_errmsg(), "features per level = 3"));
+    cn_errclear();
+    small_hyper(&h);
+    h.levels = 3; /* 3 x 2 = 6 inputs: the density net takes a multiple of 4 */
+    assert_null(ngp_model_create_ex(th_cl(), &cfg, s, &h));
+    assert_non_null(strstr(cn_errmsg(), "multiple of 4"));
+    cn_errclear();
+    cfg.n_levels = 4;
+    cfg.n_features_per_level = 4;
+    Model *m = ngp_model_create(th_cl(), &cfg, s);
+    if (!m) { cn_report(); fail_msg("ngp_model_create failed"); }
+    assert_int_equal(model_tensor(m, "hash_grid.table")->shape[1], 4);
+    assert_int_equal(model_tensor(m, "density_net.0.weight")->shape[1], 16);
+    model_destroy(m);
+}
+
 static int teardown(void **state) {
     (void)state;
     if (g_loaded) scene_free(&g_scene);
@@ -250,6 +409,8 @@ int main(void) {
         cmocka_unit_test(test_tensors),
         cmocka_unit_test(test_deterministic),
         cmocka_unit_test(test_learns),
+        cmocka_unit_test(test_features4),
+        cmocka_unit_test(test_features_bad),
     };
     return cmocka_run_group_tests_name("ngp_train", tests, NULL, teardown);
 }

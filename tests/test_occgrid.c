@@ -24,7 +24,7 @@ static NgpOps *ops(void) {
     static int ready;
     if (!ready) {
         NgpGrid g;
-        assert_int_equal(ngp_grid_init(&g, 2, 8, 4, 8), 0);
+        assert_int_equal(ngp_grid_init(&g, 2, 2, 8, 4, 8), 0);
         assert_int_equal(ngp_ops_init(&o, th_cl(), &g, NGP_BWD_OWNER, 0), 0);
         ready = 1;
     }

@@ -49,7 +49,7 @@ static void test_sh_kernel(void **state) {
     (void)state;
     Clx *c = th_cl();
     NgpGrid g;
-    assert_int_equal(ngp_grid_init(&g, 2, 8, 4, 8), 0);
+    assert_int_equal(ngp_grid_init(&g, 2, 2, 8, 4, 8), 0);
     NgpOps o;
     assert_int_equal(ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, 0), 0);
     int R = th_small() ? 16 : 500, N = th_small() ? 40 : 3000, ld = (int)ngp_ld((size_t)N), row0 = 5;

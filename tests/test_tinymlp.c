@@ -83,7 +83,7 @@ static float *rd(Clx *c, cl_mem m, size_t n) {
 static void check_nets(int vw) {
     Clx *c = th_cl();
     NgpGrid g;
-    assert_int_equal(ngp_grid_init(&g, 16, 12, 16, 256), 0);
+    assert_int_equal(ngp_grid_init(&g, 16, 2, 12, 16, 256), 0);
     NgpOps o;
     assert_int_equal(ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, vw), 0);
     Nets t;
@@ -251,7 +251,7 @@ static void test_speed(void **state) {
     Clx *c = th_cl();
     if (th_small()) skip();
     NgpGrid g;
-    assert_int_equal(ngp_grid_init(&g, 16, 12, 16, 256), 0);
+    assert_int_equal(ngp_grid_init(&g, 16, 2, 12, 16, 256), 0);
     NgpOps o;
     assert_int_equal(ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, 0), 0);
     Nets t;

@@ -136,7 +136,7 @@ static void free_store(Clx *c, NgpImpl *I) {
 /* Room for rows [0, need) in the pass-A store, keeping rows [0, st_used). */
 static void store_reserve(Clx *c, NgpImpl *I, size_t need) {
     if (need <= I->stcap && I->st_ray) return;
-    size_t cap = need < (1 << 16) ? (1 << 16) : need + need / 2, ld = ngp_ld(cap), nenc = (size_t)2 * I->o.g.L;
+    size_t cap = need < (1 << 16) ? (1 << 16) : need + need / 2, ld = ngp_ld(cap), nenc = (size_t)I->o.g.F * I->o.g.L;
     cl_mem *q[] = {&I->st_ray, &I->st_k, &I->st_s, &I->st_j, &I->st_x, &I->st_enc, &I->st_raw};
     size_t rows[] = {1, 1, 1, 1, 3, nenc, 1}, used = I->st_used, old = (size_t)I->stld;
     for (int i = 0; i < 7; i++) {
@@ -174,17 +174,17 @@ static void ensure_samples(Clx *c, NgpImpl *I, size_t n, int train) {
     if (n < I->scap) n = I->scap;
     free_samples(c, I);
     size_t cap = n < 4096 ? 4096 : n + n / 8;
-    size_t ld = ngp_ld(cap), f = 4, L2 = (size_t)2 * I->o.g.L;
+    size_t ld = ngp_ld(cap), f = 4, nenc = (size_t)I->o.g.F * I->o.g.L;
     I->scap = ngp_pad(cap);
     I->ld = (int)ld;
     I->s_ray = zalloc(I, ld * f); I->s_k = zalloc(I, ld * f); I->s_s = zalloc(I, ld * f); I->cell = zalloc(I, ld * f);
-    I->x01 = zalloc(I, 3 * ld * f); I->enc = zalloc(I, L2 * ld * f); I->cin = zalloc(I, NGP_CIN * ld * f);
+    I->x01 = zalloc(I, 3 * ld * f); I->enc = zalloc(I, nenc * ld * f); I->cin = zalloc(I, NGP_CIN * ld * f);
     I->rgb = zalloc(I, 3 * ld * f);
     if (!train) return;
     I->hid = zalloc(I, NGP_HID * ld * f); I->h1 = zalloc(I, NGP_HID * ld * f); I->h2 = zalloc(I, NGP_HID * ld * f);
     I->dlogit = zalloc(I, 3 * ld * f); I->dsig = zalloc(I, ld * f);
     I->dh1 = zalloc(I, NGP_HID * ld * f); I->dh2 = zalloc(I, NGP_HID * ld * f); I->dgeo = zalloc(I, 16 * ld * f);
-    I->dhid = zalloc(I, NGP_HID * ld * f); I->denc = zalloc(I, L2 * ld * f);
+    I->dhid = zalloc(I, NGP_HID * ld * f); I->denc = zalloc(I, nenc * ld * f);
 }
 
 // ---------------------------------------------------------------------------
@@ -425,11 +425,11 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
     ngp_fsum(&I->o, Rp, I->ray_err, I->fsum_b, I->loss);
     mark(c, I, NGP_T_LOSS);
     if (N) {
-        int n = (int)N, L2 = 2 * I->o.g.L;
+        int n = (int)N, nenc = I->o.g.F * I->o.g.L;
         ngp_col_bwd(&I->o, n, ld, I->dlogit, I->dsig, I->h1, I->h2, m->params, &I->w, I->dh1, I->dh2, I->dgeo);
         ngp_dens_bwd(&I->o, n, ld, I->dgeo, I->hid, m->params, &I->w, I->dhid, I->denc);
         mark(c, I, NGP_T_BWD);
-        ngp_wgrad(&I->o, n, ld, NGP_HID, L2, I->dhid, I->enc, dp(m->grads, I->w.d0));
+        ngp_wgrad(&I->o, n, ld, NGP_HID, nenc, I->dhid, I->enc, dp(m->grads, I->w.d0));
         ngp_wgrad(&I->o, n, ld, 16, NGP_HID, I->dgeo, I->hid, dp(m->grads, I->w.d1));
         ngp_wgrad(&I->o, n, ld, NGP_HID, NGP_CIN, I->dh1, I->cin, dp(m->grads, I->w.c0));
         ngp_wgrad(&I->o, n, ld, NGP_HID, NGP_HID, I->dh2, I->h1, dp(m->grads, I->w.c1));
@@ -452,9 +452,10 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
         st->mse = sum / (3.0f * Rp);
         st->loss = st->mse;
         st->samples = (long)N + evaluated;
-        double fw = 2.0 * (NGP_HID * 2.0 * I->o.g.L + 16 * NGP_HID + NGP_HID * NGP_CIN + NGP_HID * NGP_HID +
+        double din = (double)I->o.g.F * I->o.g.L;
+        double fw = 2.0 * (NGP_HID * din + 16 * NGP_HID + NGP_HID * NGP_CIN + NGP_HID * NGP_HID +
                            3 * NGP_HID);
-        st->flops = 3.0 * fw * N + 2.0 * (NGP_HID * 2.0 * I->o.g.L + 16 * NGP_HID) * evaluated;
+        st->flops = 3.0 * fw * N + 2.0 * (NGP_HID * din + 16 * NGP_HID) * evaluated;
     }
     if (!isfinite(sum)) return cn_err(CN_ERUNTIME, "ngp: the loss is not finite at step %d (lower lrate?)", step);
     return 0;
@@ -668,7 +669,11 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
         return NULL;
     }
     NgpGrid g;
-    if (ngp_grid_init(&g, h.levels, h.log2T, h.nmin, h.nmax)) return NULL;
+    if (ngp_grid_init(&g, h.levels, h.features, h.log2T, h.nmin, h.nmax)) return NULL;
+    if (g.L * g.F % 4) { /* the density net's input: kernels/tinymlp.cl takes DIN a multiple of 4 */
+        cn_err(CN_EINPUT, "ngp: levels x features per level = %d x %d must be a multiple of 4", g.L, g.F);
+        return NULL;
+    }
     NgpImpl *I = cn_calloc(1, sizeof *I);
     Model *m = cn_calloc(1, sizeof *m);
     m->type = "ngp";
@@ -687,10 +692,10 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
     m->destroy = ngp_destroy;
 
     /* tensors */
-    int L2 = 2 * g.L;
+    int nenc = g.F * g.L;
     m->tensors = cn_calloc(8, sizeof *m->tensors);
-    add_tensor(m, "hash_grid.table", 2, (int)g.n_entries, 2, 0);
-    add_tensor(m, "density_net.0.weight", 2, NGP_HID, L2, 0);
+    add_tensor(m, "hash_grid.table", 2, (int)g.n_entries, g.F, 0);
+    add_tensor(m, "density_net.0.weight", 2, NGP_HID, nenc, 0);
     add_tensor(m, "density_net.1.weight", 2, 16, NGP_HID, 0);
     add_tensor(m, "color_net.0.weight", 2, NGP_HID, NGP_CIN, 0);
     add_tensor(m, "color_net.1.weight", 2, NGP_HID, NGP_HID, 0);
@@ -758,5 +763,7 @@ Model *ngp_model_create(Clx *c, const NerfConfig *cfg, const Scene *s) {
     ngp_hyper_default(&h);
     h.contract = ngp_unbounded(cfg, s);
     h.cone_angle = (float)cfg->cone_angle;
+    h.levels = cfg->n_levels;
+    h.features = cfg->n_features_per_level;
     return ngp_model_create_ex(c, cfg, s, &h);
 }

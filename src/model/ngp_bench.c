@@ -100,9 +100,54 @@ static void free_rays(Clx *c, RayBatch *rb) {
         (out) = best_;                                  \
     } while (0)
 
+/* The encoding's rows for the layout L levels x F features (32 inputs to the density
+ * net either way) on the points bx (3 x ld, N of them); the 16 x 2 rows keep their
+ * names, the others' say their layout. */
+static void encode_rows(Clx *c, Bench *b, int quick, int L, int F, int N, int ld, cl_mem bx) {
+    NgpGrid g;
+    if (ngp_grid_init(&g, L, F, 19, 16, 2048)) return;
+    NgpOps o;
+    if (ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, 0)) return;
+    int reps = quick ? 2 : 3;
+    size_t nt = g.n_entries * F, ne = (size_t)F * L * ld;
+    float *tab = cn_malloc(nt * 4);
+    for (size_t i = 0; i < nt; i++) tab[i] = (2 * cn_rng_uniform(4, 0, (uint32_t)i) - 1) * 1e-4f;
+    cl_mem bt = clx_alloc_copy(c, tab, nt * 4), bg = clx_alloc(c, nt * 4), enc = clx_alloc(c, ne * 4);
+    free(tab);
+    ngp_fill_u32(&o, bg, 0, nt, 0);
+    ngp_fill_u32(&o, enc, 0, ne, 0);
+    char name[48], sfx[16], note[96];
+    if (F == 2 && L == 16) sfx[0] = 0;
+    else snprintf(sfx, sizeof sfx, " (%dx%d)", L, F);
+    double t, adds = 8.0 * L * F; /* scalar adds into the table gradient per sample */
+    /* streamed bytes per sample: the point (12) and its 32 features (128); the table
+     * reads and writes are gathers on top of these (L x 8 corners of 4F bytes each) */
+    BEST(ngp_hash_fwd(&o, N, ld, bx, dp(bt, 0), enc), reps, t);
+    snprintf(name, sizeof name, "ngp hash encode fwd%s", sfx);
+    snprintf(note, sizeof note, "%d levels x 8 corners x %d B, 2^19 table, points along rays", L, 4 * F);
+    NgpBenchRow *hr = row(b, name, N / t, 1e6, "Msample/s", 12 + 4.0 * L * F, 0, note);
+    if (hr) hr->gathers = 8.0 * L;
+    BEST(ngp_hash_bwd(&o, N, ld, bx, enc, dp(bg, 0)), reps, t);
+    snprintf(name, sizeof name, "ngp hash encode bwd%s", sfx);
+    snprintf(note, sizeof note, "level ownership: %.0f M adds/s (no float atomics)", N * adds / t / 1e6);
+    hr = row(b, name, N / t, 1e6, "Msample/s", 12 + 4.0 * L * F, 0, note);
+    if (hr) hr->gathers = 8.0 * L;
+    ngp_ops_free(&o);
+    if (ngp_has_int64_atomics(c) && !ngp_ops_init(&o, c, &g, NGP_BWD_ATOMIC, 0)) {
+        BEST(ngp_hash_bwd(&o, N, ld, bx, enc, dp(bg, 0)), quick ? 1 : 2, t);
+        if (sfx[0]) snprintf(name, sizeof name, "ngp hash encode bwd (atomic, %dx%d)", L, F);
+        else snprintf(name, sizeof name, "ngp hash encode bwd (atomic)");
+        snprintf(note, sizeof note, "int64 fixed-point atom_add: %.0f M adds/s", N * adds / t / 1e6);
+        hr = row(b, name, N / t, 1e6, "Msample/s", 12 + 4.0 * L * F, 0, note);
+        if (hr) hr->gathers = 8.0 * L;
+        ngp_ops_free(&o);
+    }
+    clx_free(c, bt); clx_free(c, bg); clx_free(c, enc);
+}
+
 static void stage_rows(Clx *c, Bench *b, int quick) {
     NgpGrid g;
-    ngp_grid_init(&g, 16, 19, 16, 2048);
+    ngp_grid_init(&g, 16, 2, 19, 16, 2048);
     NgpOps o;
     if (ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, 0)) return;
     int N = quick ? 1 << 16 : 1 << 18, ld = (int)ngp_ld((size_t)N), reps = quick ? 2 : 3;
@@ -137,22 +182,10 @@ static void stage_rows(Clx *c, Bench *b, int quick) {
         }
         clx_free(c, gout);
     }
-    BEST(ngp_hash_fwd(&o, N, ld, bx, dp(bt, 0), enc), reps, t);
-    NgpBenchRow *hr = row(b, "ngp hash encode fwd", N / t, 1e6, "Msample/s", 140, 0,
-                          "16 levels x 8 corners, 2^19 table, points along rays");
-    if (hr) hr->gathers = 16 * 8;
-    BEST(ngp_hash_bwd(&o, N, ld, bx, enc, dp(bg, 0)), reps, t);
-    snprintf(note, sizeof note, "level ownership: %.0f M adds/s (no float atomics)", N * 16.0 * 16 / t / 1e6);
-    hr = row(b, "ngp hash encode bwd", N / t, 1e6, "Msample/s", 140, 0, note);
-    if (hr) hr->gathers = 16 * 8;
+    /* the encoding in both layouts of 32 features: 16 levels x 2 (the default) and 8 x 4 */
+    encode_rows(c, b, quick, 16, 2, N, ld, bx);
+    encode_rows(c, b, quick, 8, 4, N, ld, bx);
     ngp_ops_free(&o);
-    if (ngp_has_int64_atomics(c) && !ngp_ops_init(&o, c, &g, NGP_BWD_ATOMIC, 0)) {
-        BEST(ngp_hash_bwd(&o, N, ld, bx, enc, dp(bg, 0)), quick ? 1 : 2, t);
-        snprintf(note, sizeof note, "int64 fixed-point atom_add: %.0f M adds/s", N * 16.0 * 16 / t / 1e6);
-        hr = row(b, "ngp hash encode bwd (atomic)", N / t, 1e6, "Msample/s", 140, 0, note);
-        if (hr) hr->gathers = 16 * 8;
-        ngp_ops_free(&o);
-    }
     free(x); free(tab);
     clx_free(c, bx); clx_free(c, bt); clx_free(c, bg);
 

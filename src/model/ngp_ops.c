@@ -11,13 +11,14 @@
 // ---------------------------------------------------------------------------
 // grid geometry and defaults
 
-int ngp_grid_init(NgpGrid *g, int L, int log2T, int nmin, int nmax) {
+int ngp_grid_init(NgpGrid *g, int L, int F, int log2T, int nmin, int nmax) {
     memset(g, 0, sizeof *g);
     if (L < 1 || L > NGP_MAXL) return cn_err(CN_EINPUT, "ngp: levels = %d must be in 1..%d", L, NGP_MAXL);
+    if (F != 2 && F != 4) return cn_err(CN_EINPUT, "ngp: features per level = %d must be 2 or 4", F);
     if (log2T < 4 || log2T > 24) return cn_err(CN_EINPUT, "ngp: log2 table size = %d must be in 4..24", log2T);
     if (nmin < 2 || nmax < nmin)
         return cn_err(CN_EINPUT, "ngp: resolutions %d..%d must satisfy 2 <= N_min <= N_max", nmin, nmax);
-    g->L = L; g->log2T = log2T; g->nmin = nmin; g->nmax = nmax;
+    g->L = L; g->F = F; g->log2T = log2T; g->nmin = nmin; g->nmax = nmax;
     double b = L > 1 ? exp(log((double)nmax / nmin) / (L - 1)) : 1.0;
     uint64_t T = 1ull << log2T, off = 0;
     for (int l = 0; l < L; l++) {
@@ -39,6 +40,7 @@ int ngp_grid_init(NgpGrid *g, int L, int log2T, int nmin, int nmax) {
 void ngp_hyper_default(NgpHyper *h) {
     memset(h, 0, sizeof *h);
     h->levels = 16;
+    h->features = 2;
     h->log2T = 19;
     h->nmin = 16;
     h->nmax = 0;
@@ -117,6 +119,7 @@ int ngp_ops_init(NgpOps *o, Clx *c, const NgpGrid *g, int bwd, int vw) {
     memset(o, 0, sizeof *o);
     o->c = c;
     o->g = *g;
+    if (g->F != 2 && g->F != 4) return cn_err(CN_EINPUT, "ngp: features per level = %d must be 2 or 4", g->F);
     int atom = ngp_has_int64_atomics(c);
     if (bwd == NGP_BWD_ATOMIC && !atom)
         return cn_err(CN_EINPUT, "ngp: the atomic hash-grid backward needs cl_khr_int64_base_atomics, which '%s' lacks",
@@ -127,9 +130,9 @@ int ngp_ops_init(NgpOps *o, Clx *c, const NgpGrid *g, int bwd, int vw) {
     if (vw != 1 && vw != 4 && vw != 8 && vw != 16) return cn_err(CN_EINPUT, "ngp: vw = %d must be 1, 4, 8 or 16", vw);
     o->vw = vw;
 
-    snprintf(o->hopt, sizeof o->hopt, "-DHG_L=%d%s", g->L, atom ? " -DHG_ATOMIC64=1" : "");
-    if (tiny_tune(o, c, 2 * g->L)) return CN_EINPUT;
-    snprintf(o->mopt, sizeof o->mopt, "-DVW=%d -DDIN=%d -DJB=%d -DNS=%d -DWVW=%d -DWM=%d -DWK=%d", vw, 2 * g->L,
+    snprintf(o->hopt, sizeof o->hopt, "-DHG_L=%d -DHG_F=%d%s", g->L, g->F, atom ? " -DHG_ATOMIC64=1" : "");
+    if (tiny_tune(o, c, g->F * g->L)) return CN_EINPUT;
+    snprintf(o->mopt, sizeof o->mopt, "-DVW=%d -DDIN=%d -DJB=%d -DNS=%d -DWVW=%d -DWM=%d -DWK=%d", vw, g->F * g->L,
              o->tm.jb, o->tm.ns, o->tm.wvw, o->tm.wm, o->tm.wk);
     uint32_t lv[NGP_MAXL * 4];
     for (int l = 0; l < g->L; l++) {
@@ -139,7 +142,7 @@ int ngp_ops_init(NgpOps *o, Clx *c, const NgpGrid *g, int bwd, int vw) {
     o->lvl = clx_alloc_copy(c, lv, (size_t)g->L * 4 * sizeof(uint32_t));
     o->lscale = clx_alloc_copy(c, g->scale, (size_t)g->L * sizeof(float));
     o->dummy = ngp_zalloc(o, 64);
-    if (bwd == NGP_BWD_ATOMIC) o->fx = ngp_zalloc(o, g->n_entries * 2 * sizeof(int64_t));
+    if (bwd == NGP_BWD_ATOMIC) o->fx = ngp_zalloc(o, g->n_entries * (size_t)g->F * sizeof(int64_t));
     return 0;
 }
 
@@ -215,7 +218,7 @@ void ngp_hash_bwd(NgpOps *o, int N, int ld, cl_mem x01, cl_mem denc, DevPtr gtab
         CLX_ARG(k, 5, o->lvl); CLX_ARG(k, 6, o->lscale);
         clx_run1(o->c, k, (size_t)N, 64);
         cl_kernel f = KH(hash_fx_flush, "hash_fx_flush");
-        cl_uint m = (cl_uint)(2 * o->g.n_entries);
+        cl_uint m = (cl_uint)((size_t)o->g.F * o->g.n_entries);
         CLX_ARG(f, 0, m); CLX_ARG(f, 1, o->fx); CLX_ARG(f, 2, gtable.buf); CLX_ARG(f, 3, gtable.off);
         clx_run1(o->c, f, (size_t)m, 64);
     } else {
@@ -432,7 +435,7 @@ void ngp_gather_live(NgpOps *o, int n, int ray_base, int nrays, cl_mem samp_j, c
                      int ld_out) {
     if (n <= 0) return;
     cl_kernel k = KO(gather_live, "gather_live");
-    cl_uint nn = (cl_uint)n, rb = (cl_uint)ray_base, nr = (cl_uint)nrays, ne = (cl_uint)(2 * o->g.L);
+    cl_uint nn = (cl_uint)n, rb = (cl_uint)ray_base, nr = (cl_uint)nrays, ne = (cl_uint)(o->g.F * o->g.L);
     cl_uint li = (cl_uint)ld_in, lo = (cl_uint)ld_out;
     int i = 0;
     CLX_ARG(k, i++, nn); CLX_ARG(k, i++, rb); CLX_ARG(k, i++, nr); CLX_ARG(k, i++, ne); CLX_ARG(k, i++, samp_j);

@@ -6,7 +6,7 @@
  * ld >= ngp_pad(sample count) and a multiple of 16 (ngp_ld gives one), so that a
  * work-item's VW consecutive samples load as one aligned vector. Arrays named here:
  *   x01  3 x ld    points in the unit cube of the scene box
- *   enc  2L x ld   hash-grid features (row 2l+f)
+ *   enc  F*L x ld  hash-grid features (row F*l+f; F = 2 or 4 per level)
  *   cin  32 x ld   colour-net input: rows 0..15 the density net's outputs (row 0 =
  *                  log-density), rows 16..31 the SH encoding of the view direction
  *   rgb  3 x ld    colours after the sigmoid
@@ -30,17 +30,18 @@
 // ---------------------------------------------------------------------------
 // hash-grid geometry
 typedef struct NgpGrid {
-    int L, log2T, nmin, nmax;
+    int L, F, log2T, nmin, nmax; /* F: features per level (2 or 4) */
     uint32_t off[NGP_MAXL];   /* first entry of level l */
     uint32_t size[NGP_MAXL];  /* entries: min(next multiple of 8 of res^3, 2^log2T) */
     uint32_t res[NGP_MAXL];   /* ceil(scale) + 1 */
     uint32_t dense[NGP_MAXL]; /* res^3 <= size: direct indexing */
     float scale[NGP_MAXL];    /* nmin * b^l - 1, b = exp(ln(nmax/nmin) / (L-1)) */
-    size_t n_entries;         /* total entries (2 floats each) */
+    size_t n_entries;         /* total entries (F floats each) */
 } NgpGrid;
 
-/* 0, or CN_EINPUT naming the field (levels 1..32, log2T 4..24, 2 <= nmin <= nmax). */
-int ngp_grid_init(NgpGrid *g, int L, int log2T, int nmin, int nmax);
+/* 0, or CN_EINPUT naming the field (levels 1..32, features per level 2 or 4, log2T
+ * 4..24, 2 <= nmin <= nmax). The table is n_entries x F floats. */
+int ngp_grid_init(NgpGrid *g, int L, int F, int log2T, int nmin, int nmax);
 
 // ---------------------------------------------------------------------------
 // hyper-parameters (defaults: ngp_hyper_default; instant-ngp's where it has one)
@@ -48,6 +49,7 @@ enum { NGP_BWD_AUTO = 0, NGP_BWD_OWNER = 1, NGP_BWD_ATOMIC = 2 };
 
 typedef struct NgpHyper {
     int levels, log2T, nmin, nmax; /* hash grid; nmax 0: 2048 * aabb_scale */
+    int features;      /* hash grid: features per level (2 or 4; levels * features a multiple of 4) */
     int grid;          /* occupancy grid resolution (power of 2) */
     int steps;         /* marching steps along the box diagonal: dt = diag / steps */
     int max_samples;   /* samples per ray at most */
@@ -115,7 +117,7 @@ typedef struct NgpOps {
     NgpTinyTune tm;        /* tiny-MLP tile sizes ($CLNERF_TINYMLP_OPTS) */
     int bwd;               /* NGP_BWD_OWNER or NGP_BWD_ATOMIC (resolved) */
     cl_mem lvl, lscale;    /* L x uint4, L floats */
-    cl_mem fx;             /* atomic mode: 2*n_entries int64 accumulators */
+    cl_mem fx;             /* atomic mode: F*n_entries int64 accumulators */
     cl_mem dummy;          /* stands in for unused buffer arguments */
     cl_mem scan_b;         /* scan block sums */
     size_t scan_b_cap;
@@ -147,11 +149,11 @@ static inline size_t ngp_ld(size_t n) { return ngp_pad(n) + 16; }
 
 // ---------------------------------------------------------------------------
 // encodings
-/* enc = hash grid of x01 for n < N (table: n_entries x 2 floats). */
+/* enc (F*L x ld) = hash grid of x01 for n < N (table: n_entries x F floats). */
 void ngp_hash_fwd(NgpOps *o, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc);
 /* The same for rows base..base+N-1 (base + pad(N) <= ld). */
 void ngp_hash_fwd_at(NgpOps *o, int base, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc);
-/* gtable += d enc / d table applied to denc (2L x ld), for n < N. */
+/* gtable += d enc / d table applied to denc (F*L x ld), for n < N. */
 void ngp_hash_bwd(NgpOps *o, int N, int ld, cl_mem x01, cl_mem denc, DevPtr gtable);
 /* out rows row0..row0+15 = SH(vd[ray]), ray = ray_id[n] (ray_id NULL: ray_base + n). */
 void ngp_sh_fwd(NgpOps *o, int N, int ld, cl_mem ray_id, int ray_base, cl_mem vd, cl_mem out, int row0);
@@ -159,7 +161,7 @@ void ngp_sh_fwd(NgpOps *o, int N, int ld, cl_mem ray_id, int ray_base, cl_mem vd
 // ---------------------------------------------------------------------------
 // MLPs (weights in P at float offsets; hid/h1/h2 NULL: not kept)
 typedef struct NgpNet {
-    size_t d0, d1;     /* density net: 64 x 2L, 16 x 64 */
+    size_t d0, d1;     /* density net: 64 x F*L, 16 x 64 */
     size_t c0, c1, c2; /* colour net: 64 x 32, 64 x 64, 3 x 64 */
 } NgpNet;
 void ngp_dens_fwd(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem hid, cl_mem out);
@@ -228,7 +230,7 @@ void ngp_absorb_at(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, int sl
                    cl_mem samp_s, cl_mem raw, cl_mem samp_j, NgpStep st, float thresh, int cap, cl_mem kpos, cl_mem T,
                    cl_mem live, cl_mem kstop, cl_mem flag);
 /* Rows q < n with samp_j[q] != K_END and ray_base <= ray_in[q] < ray_base + nrays go to
- * offs[ray - ray_base] + samp_j[q]: ray, s, x01 and the 2L encoding rows. */
+ * offs[ray - ray_base] + samp_j[q]: ray, s, x01 and the F*L encoding rows. */
 void ngp_gather_live(NgpOps *o, int n, int ray_base, int nrays, cl_mem samp_j, cl_mem ray_in, cl_mem s_in, cl_mem x_in,
                      cl_mem enc_in, int ld_in, cl_mem offs, cl_mem ray_out, cl_mem s_out, cl_mem x_out, cl_mem enc_out,
                      int ld_out);
@@ -269,8 +271,8 @@ void ngp_render_finish(NgpOps *o, int R, int ray_base, cl_mem T, cl_mem acc_rgb,
 void ngp_adam(NgpOps *o, size_t n, size_t nsparse, cl_mem p, cl_mem g, cl_mem m, cl_mem v, float lr, float b1,
               float b2, float eps, int t);
 
-/* bench: out[i] = the sum of m float2 entries of table (mask + 1 of them, a power of
- * two) at scattered indices (kernels/hashgrid.cl bench_gather), i < n. */
+/* bench: out[i] = the sum of m entries (F floats each, the grid's F) of table (mask + 1
+ * of them, a power of two) at scattered indices (kernels/hashgrid.cl bench_gather), i < n. */
 void ngp_bench_gather(NgpOps *o, int n, int m, uint32_t mask, cl_mem table, cl_mem out);
 
 // ---------------------------------------------------------------------------

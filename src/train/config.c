@@ -70,6 +70,8 @@ const OptDef nerf_config_defs[] = {
     OPT_S(NC, model, "model", "nerf", "nerf (vanilla MLP) or ngp (fast mode: hash grid)"),
     OPT_S(NC, unbounded, "unbounded", "auto", "fast mode: True contracts the space outside the scene box (nerfacto's scene contraction) so backgrounds are learned; auto: True for captures without a given extent (COLMAP, LLFF without NDC, photos without alpha unless instant-ngp's aabb_scale box holds them)"),
     OPT_F(NC, cone_angle, "cone_angle", "-1", -1, 1, "fast mode: steps grow as max(dt, cone_angle * distance) (instant-ngp's cone_angle); -1: 1/256 when unbounded, else 0"),
+    OPT_I(NC, n_levels, "n_levels", "16", 1, 32, "fast mode: hash-grid levels (tiny-cuda-nn's n_levels); n_levels x n_features_per_level is the density net's input width"),
+    OPT_I(NC, n_features_per_level, "n_features_per_level", "2", 2, 4, "fast mode: features per hash-grid level, 2 or 4 (tiny-cuda-nn's n_features_per_level; 8 levels x 4 is the other layout of 32 inputs)"),
     /* logging */
     OPT_I(NC, i_print, "i_print", "100", 0, BIG, "steps between printed lines (and log flushes; 0: never)"),
     OPT_I(NC, i_img, "i_img", "500", 0, BIG, "steps between validation image renders (0: never)"),
@@ -130,6 +132,11 @@ int nerf_config_validate(const NerfConfig *c, const char *where) {
         return cn_err(CN_EINPUT, "%s: 'unbounded' = '%s' is not one of auto, True, False", where, c->unbounded);
     if (!(c->cone_angle == -1 || c->cone_angle >= 0))
         return cn_err(CN_EINPUT, "%s: 'cone_angle' = %g must be -1 (auto) or >= 0", where, c->cone_angle);
+    if (c->n_features_per_level != 2 && c->n_features_per_level != 4)
+        return cn_err(CN_EINPUT, "%s: 'n_features_per_level' = %d must be 2 or 4", where, c->n_features_per_level);
+    if (c->n_levels * c->n_features_per_level % 4)
+        return cn_err(CN_EINPUT, "%s: 'n_levels' x 'n_features_per_level' = %d x %d must be a multiple of 4 (the density net's input width)",
+                      where, c->n_levels, c->n_features_per_level);
     if (!one_of(c->dataset_type, datasets))
         return cn_err(CN_EINPUT, "%s: 'dataset_type' = '%s' is not one of blender, klevr, transforms, colmap, auto, llff, deepvoxels",
                       where, c->dataset_type);

@@ -34,6 +34,8 @@ typedef struct NerfConfig {
     char model[OPT_STRLEN];   /* "nerf" (vanilla) or "ngp" (fast mode) */
     char unbounded[OPT_STRLEN]; /* fast mode: "auto", "True" or "False" (scene contraction) */
     double cone_angle;        /* fast mode: exponential stepping; -1 auto */
+    int n_levels;             /* fast mode: hash-grid levels (tiny-cuda-nn's name) */
+    int n_features_per_level; /* fast mode: features per level, 2 or 4 (tiny-cuda-nn's name) */
     int N_iters;              /* nerf-pytorch's hard-coded 200000 + 1 as a key */
     int downscale;            /* integer area-filter factor (half_res is downscale 2) */
     int skip_missing;         /* drop frames whose image is missing (else an error) */

@@ -43,30 +43,30 @@ static void corners(const NgpGrid *g, int l, int ld, const float *x01, int n, ui
 }
 
 void ref_ngp_hash_fwd(const NgpGrid *g, int N, int ld, const float *x01, const double *table, double *enc) {
-    for (int n = 0; n < N; n++)
-        for (int l = 0; l < g->L; l++) {
-            uint32_t idx[8];
-            double w[8], a0 = 0, a1 = 0;
-            corners(g, l, ld, x01, n, idx, w);
-            for (int k = 0; k < 8; k++) {
-                a0 += w[k] * table[2 * (size_t)idx[k]];
-                a1 += w[k] * table[2 * (size_t)idx[k] + 1];
-            }
-            enc[(size_t)(2 * l) * ld + n] = a0;
-            enc[(size_t)(2 * l + 1) * ld + n] = a1;
-        }
-}
-
-void ref_ngp_hash_bwd(const NgpGrid *g, int N, int ld, const float *x01, const double *denc, double *gtable) {
+    size_t F = (size_t)g->F;
     for (int n = 0; n < N; n++)
         for (int l = 0; l < g->L; l++) {
             uint32_t idx[8];
             double w[8];
             corners(g, l, ld, x01, n, idx, w);
-            double e0 = denc[(size_t)(2 * l) * ld + n], e1 = denc[(size_t)(2 * l + 1) * ld + n];
-            for (int k = 0; k < 8; k++) {
-                gtable[2 * (size_t)idx[k]] += w[k] * e0;
-                gtable[2 * (size_t)idx[k] + 1] += w[k] * e1;
+            for (size_t f = 0; f < F; f++) {
+                double a = 0;
+                for (int k = 0; k < 8; k++) a += w[k] * table[F * idx[k] + f];
+                enc[(F * l + f) * ld + n] = a;
+            }
+        }
+}
+
+void ref_ngp_hash_bwd(const NgpGrid *g, int N, int ld, const float *x01, const double *denc, double *gtable) {
+    size_t F = (size_t)g->F;
+    for (int n = 0; n < N; n++)
+        for (int l = 0; l < g->L; l++) {
+            uint32_t idx[8];
+            double w[8];
+            corners(g, l, ld, x01, n, idx, w);
+            for (size_t f = 0; f < F; f++) {
+                double e = denc[(F * l + f) * ld + n];
+                for (int k = 0; k < 8; k++) gtable[F * idx[k] + f] += w[k] * e;
             }
         }
 }

@@ -10,9 +10,9 @@
 #include "model/ngp_ops.h"
 
 // ---------------------------------------------------------------------------
-// hash grid (table: n_entries x 2)
+// hash grid (table: n_entries x F, enc: F*L x ld, row F*l+f; F = g->F)
 void ref_ngp_hash_fwd(const NgpGrid *g, int N, int ld, const float *x01, const double *table, double *enc);
-/* gtable (2*n_entries) += backward of denc (2L x ld) */
+/* gtable (F*n_entries) += backward of denc (F*L x ld) */
 void ref_ngp_hash_bwd(const NgpGrid *g, int N, int ld, const float *x01, const double *denc, double *gtable);
 
 // ---------------------------------------------------------------------------
@@ -20,7 +20,7 @@ void ref_ngp_hash_bwd(const NgpGrid *g, int N, int ld, const float *x01, const d
 void ref_ngp_sh(double x, double y, double z, double *out);
 
 // ---------------------------------------------------------------------------
-// MLPs on one sample (weights row-major (out, in), no biases); din = 2L
+// MLPs on one sample (weights row-major (out, in), no biases); din = F*L
 void ref_ngp_dens_fwd(int din, const double *x, const double *W0, const double *W1, double *h, double *y);
 /* dy (16) -> dh (64, masked), dx (din); dW0, dW1 accumulated (+=) */
 void ref_ngp_dens_bwd(int din, const double *x, const double *dy, const double *h, const double *W0, const double *W1,
