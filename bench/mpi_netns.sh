@@ -14,7 +14,8 @@
 #
 # Needs root (ip netns, ip link) and Open MPI's mpirun. Exit 77 when they are missing
 # (with a one-line message), else mpirun's (clnerf's) exit code. Env: BIN (./clnerf),
-# NET (10.77.0: the /24 used inside the namespaces), ITERS (40), OUT (runs/mpi_netns),
+# NET (10.77.0: the /24 used inside the namespaces), ITERS (40), RUNS (1: pairs of runs),
+# OUT (runs/mpi_netns),
 # CORES ("0 1": the core of rank 0 and of rank 1, taskset; "" for no pinning).
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -23,6 +24,7 @@ case $BIN in /*) ;; *) BIN=$PWD/$BIN ;; esac
 NET=${NET:-10.77.0}
 CORES=${CORES-0 1}
 ITERS=${ITERS:-40}
+RUNS=${RUNS:-1}
 OUT=${OUT:-runs/mpi_netns}
 
 skip() { echo "mpi_netns: skipped: $*" >&2; exit 77; }
@@ -103,20 +105,21 @@ fi
 VANILLA=(train --iters "$ITERS" --N_rand 512 --N_samples 32 --N_importance 32 --netchunk 16384 --netwidth 128
          --netwidth_fine 128 --i_print 1000000)
 mkdir -p "$OUT"
-echo "load before: $(cut -d' ' -f1-3 /proc/loadavg)"
 export POCL_MAX_PTHREAD_COUNT=1 CLNERF_MPI_TIMES=1
-run1 "${VANILLA[@]}" --out "$OUT/one" 2>&1 | tr '\r' '\n' | tee "$TMP/one.log" | grep -E 'trained steps|per step'
-echo "load after 1 x 1: $(cut -d' ' -f1-3 /proc/loadavg)"
-run2 "${VANILLA[@]}" --out "$OUT/two" 2>&1 | tr '\r' '\n' | tee "$TMP/two.log" | grep -E 'trained steps|per step|netns|veth bytes'
-echo "load after 2 x 1: $(cut -d' ' -f1-3 /proc/loadavg)"
-t1=$(grep -oE 'in [0-9.]+ s \([0-9.]+ it/s' "$TMP/one.log" | grep -oE '[0-9.]+ it/s' | grep -oE '^[0-9.]+')
-t2=$(grep -oE 'in [0-9.]+ s \([0-9.]+ it/s' "$TMP/two.log" | grep -oE '[0-9.]+ it/s' | grep -oE '^[0-9.]+')
-tot=$(grep -oE 'total [0-9]+' "$TMP/two.log" | grep -oE '[0-9]+$')
-if [ -n "$t1" ] && [ -n "$t2" ]; then
-  awk -v a="$t1" -v b="$t2" -v n="$ITERS" -v t="${tot:-0}" 'BEGIN {
-    printf "1 x 1: %.2f it/s (%.3f s/step); 2 x 1 across the namespaces: %.2f it/s (%.3f s/step): %.2fx; veth %.2f MB per step\n",
-           a, 1 / a, b, 1 / b, b / a, t / n / 1e6 }'
-else
-  echo "mpi_netns: error: a run failed (logs above)" >&2
-  exit 1
-fi
+for r in $(seq 1 "$RUNS"); do
+  echo "load before: $(cut -d' ' -f1-3 /proc/loadavg)"
+  run1 "${VANILLA[@]}" --out "$OUT/one" 2>&1 | tr '\r' '\n' | tee "$TMP/one.log" | grep -E 'trained steps|per step'
+  echo "load after 1 x 1: $(cut -d' ' -f1-3 /proc/loadavg)"
+  run2 "${VANILLA[@]}" --out "$OUT/two" 2>&1 | tr '\r' '\n' | tee "$TMP/two.log" | grep -E 'trained steps|per step|netns|veth bytes'
+  echo "load after 2 x 1: $(cut -d' ' -f1-3 /proc/loadavg)"
+  t1=$(grep -oE 'in [0-9.]+ s \([0-9.]+ it/s' "$TMP/one.log" | grep -oE '[0-9.]+ it/s' | grep -oE '^[0-9.]+')
+  t2=$(grep -oE 'in [0-9.]+ s \([0-9.]+ it/s' "$TMP/two.log" | grep -oE '[0-9.]+ it/s' | grep -oE '^[0-9.]+')
+  tot=$(grep -oE 'total [0-9]+' "$TMP/two.log" | grep -oE '[0-9]+$')
+  if [ -z "$t1" ] || [ -z "$t2" ]; then
+    echo "mpi_netns: error: a run failed (logs above)" >&2
+    exit 1
+  fi
+  awk -v a="$t1" -v b="$t2" -v n="$ITERS" -v t="${tot:-0}" -v r="$r" 'BEGIN {
+    printf "run %d: 1 x 1: %.2f it/s (%.3f s/step); 2 x 1 across the namespaces: %.2f it/s (%.3f s/step): %.2fx; veth %.2f MB per step\n",
+           r, a, 1 / a, b, 1 / b, b / a, t / n / 1e6 }'
+done

@@ -208,14 +208,14 @@ static void test_eval_equals_one_rank(void **state) {
     assert_int_equal(th_sh("cp -r '%s' '%s/ev'", run1, t), 0);
     int rc = th_run_clif(out, sizeof out, "eval --run %s/ev --every 4 --quiet %s", t, lp);
     assert_int_equal(rc, 0);
-    assert_int_equal(th_sh("mv '%s/ev/eval.json' '%s/ev1.json' && cp -r '%s/ev/render_test' '%s/r1'", t, t, t, t), 0);
+    assert_int_equal(th_sh("mv '%s/ev/eval.json' '%s/ev1.json' && cp -r '%s/ev/render_test' '%s/ev_r1'", t, t, t, t), 0);
     rc = sh_out("%s eval --run %s/ev --every 4 --quiet --rerender %s", mpirun, t, lp);
     if (rc) print_message("%s\n", out);
     assert_int_equal(rc, 0);
     assert_non_null(strstr(out, "5 views rendered by 2 ranks"));
     assert_non_null(strstr(out, "5 views scored by 2 ranks"));
     if (lin && th_sh("grep -q '\"lpips\": 0\\.' '%s/ev1.json'", t) != 0) fail_msg("LPIPS was not scored in %s/ev1.json", t);
-    assert_int_equal(th_sh("cmp '%s/ev1.json' '%s/ev/eval.json' && diff -r '%s/r1' '%s/ev/render_test'", t, t, t, t), 0);
+    assert_int_equal(th_sh("cmp '%s/ev1.json' '%s/ev/eval.json' && diff -r '%s/ev_r1' '%s/ev/render_test'", t, t, t, t), 0);
     /* --pred/--gt: the same renders scored with --json and --csv */
     char data[1024] = "";
     char cfg[800];
