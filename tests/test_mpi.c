@@ -203,19 +203,19 @@ static void test_eval_equals_one_rank(void **state) {
     } else {
         print_message("note: ../shared/data/lpips missing: PSNR and SSIM only\n");
     }
-    /* one rank renders and scores a copy of the run; then two ranks render again and score
-     * in the same directory (eval.json names it) */
+    /* two ranks render (shared: tested above) and score a copy of the run; then one rank
+     * scores the same renders in the same directory (eval.json names it) */
     assert_int_equal(th_sh("cp -r '%s' '%s/ev'", run1, t), 0);
-    int rc = th_run_clif(out, sizeof out, "eval --run %s/ev --every 4 --quiet %s", t, lp);
-    assert_int_equal(rc, 0);
-    assert_int_equal(th_sh("mv '%s/ev/eval.json' '%s/ev1.json' && cp -r '%s/ev/render_test' '%s/ev_r1'", t, t, t, t), 0);
-    rc = sh_out("%s eval --run %s/ev --every 4 --quiet --rerender %s", mpirun, t, lp);
+    int rc = sh_out("%s eval --run %s/ev --every 4 --quiet %s", mpirun, t, lp);
     if (rc) print_message("%s\n", out);
     assert_int_equal(rc, 0);
     assert_non_null(strstr(out, "5 views rendered by 2 ranks"));
     assert_non_null(strstr(out, "5 views scored by 2 ranks"));
-    if (lin && th_sh("grep -q '\"lpips\": 0\\.' '%s/ev1.json'", t) != 0) fail_msg("LPIPS was not scored in %s/ev1.json", t);
-    assert_int_equal(th_sh("cmp '%s/ev1.json' '%s/ev/eval.json' && diff -r '%s/ev_r1' '%s/ev/render_test'", t, t, t, t), 0);
+    assert_int_equal(th_sh("mv '%s/ev/eval.json' '%s/ev2.json'", t, t), 0);
+    rc = th_run_clif(out, sizeof out, "eval --run %s/ev --every 4 --quiet %s", t, lp);
+    assert_int_equal(rc, 0);
+    if (lin && th_sh("grep -q '\"lpips\": 0\\.' '%s/ev2.json'", t) != 0) fail_msg("LPIPS was not scored in %s/ev2.json", t);
+    assert_int_equal(th_sh("cmp '%s/ev/eval.json' '%s/ev2.json'", t, t), 0);
     /* --pred/--gt: the same renders scored with --json and --csv */
     char data[1024] = "";
     char cfg[800];
@@ -361,21 +361,28 @@ static void test_mismatched_config(void **state) {
 static void test_mpmd_apps(void **state) {
     (void)state;
     NEED_MPIRUN();
+    train_runs();
     const char *t = th_tmpdir();
-    int rc = th_run_clif(out, sizeof out, "train --out %s/app_plain --iters 3 " TINY, t);
-    assert_int_equal(rc, 0);
     char one[1200];
     snprintf(one, sizeof one, "%s", mpirun);
     char *n2 = strstr(one, " -n 2 ");
     assert_non_null(n2);
     memcpy(n2, " -n 1 ", 6);
-    rc = sh_out("CLNERF_MPI_APPS=1 %s train --out %s/app_a --iters 3 " TINY " : -n 1 -x CLNERF_MPI_APPS=1 '%s' train --out "
+    int rc = sh_out("CLNERF_MPI_APPS=1 %s train --out %s/app_a --iters 3 " TINY " : -n 1 -x CLNERF_MPI_APPS=1 '%s' train --out "
                 "%s/app_b --iters 3 " TINY " --N_rand 64", one, t, bin, t);
     if (rc) print_message("%s\n", out);
     assert_int_equal(rc, 0);
     assert_null(strstr(out, "differs from rank 0's"));
-    assert_int_equal(th_sh("cmp '%s/app_plain/weights_00000003.safetensors' '%s/app_a/weights_00000003.safetensors' && "
-                           "test -f '%s/app_b/weights_00000003.safetensors'", t, t, t), 0);
+    assert_int_equal(th_sh("test -f '%s/app_a/weights_00000003.safetensors' && test -f '%s/app_b/weights_00000003.safetensors'",
+                           t, t), 0);
+    /* context a alone is the 1-rank run: its first 3 losses are run1's */
+    double a[3], b[3];
+    char ra[800];
+    snprintf(ra, sizeof ra, "%s/app_a", t);
+    assert_int_equal(read_losses(run1, a, 3), 3);
+    assert_int_equal(read_losses(ra, b, 3), 3);
+    for (int i = 0; i < 3; i++)
+        if (a[i] != b[i]) fail_msg("step %d: context a's loss %.9g, the 1-rank run's %.9g", i + 1, b[i], a[i]);
 }
 
 /* Two hosts simulated as network namespaces (bench/mpi_netns.sh: a veth pair, mpirun and
