@@ -57,7 +57,9 @@ if [ -n "$RANKS" ]; then
       run=$OUT/exp$i
       rm -rf "$run" "$run.train.log"
       [ ${#ctx[@]} -gt 0 ] && ctx+=(:)
-      # each context's output to its own log (bash execs clnerf: the rank is clnerf itself)
+      # each context's output to its own log (bash execs clnerf: the rank is clnerf itself);
+      # EXTRA split into words on purpose
+      # shellcheck disable=SC2206
       ctx+=(-n "$RANKS" -x CLNERF_MPI_APPS=1 bash -c "exec \"\$0\" \"\$@\" >>'$run.train.log' 2>&1" "$BIN" train --config "configs/klevr_exp$i.txt"
             --data "$DATA" --out "$run" --time-limit "$SECONDS_PER_RUN" --i_weights 100000000 $EXTRA)
     done

@@ -18,7 +18,7 @@
 # OUT (runs/mpi_netns),
 # CORES ("0 1": the core of rank 0 and of rank 1, taskset; "" for no pinning).
 set -uo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/.." || exit 2
 BIN=${BIN:-${CLNERF_BIN:-./clnerf}}
 case $BIN in /*) ;; *) BIN=$PWD/$BIN ;; esac
 NET=${NET:-10.77.0}
@@ -75,6 +75,7 @@ pin() { # the core of rank $1 ("" when CORES is empty)
   [ -n "$CORES" ] && [ -n "$c" ] && echo "taskset -c $c"
 }
 
+# shellcheck disable=SC2054 # commas inside MCA values
 MPIRUN=(mpirun --allow-run-as-root --oversubscribe --bind-to none --mca plm_rsh_agent "$TMP/agent"
         --mca pml ob1 --mca btl tcp,self --mca btl_tcp_if_include "$NET.0/24" --mca oob_tcp_if_include "$NET.0/24")
 
@@ -83,6 +84,7 @@ run2() {
   local b0 b1
   read -r -a b0 <<<"$(veth_bytes)"
   echo "netns: rank 0 in $NSA ($NET.1, with mpirun), rank 1 in $NSB ($NET.2), veth $VA-$VB, btl tcp"
+  # shellcheck disable=SC2046 # $(pin R): "taskset -c C" as words, or nothing
   ip netns exec "$NSA" "${MPIRUN[@]}" -n 1 -H localhost $(pin 0) "$BIN" "$@" : -n 1 -H "$NSB" $(pin 1) "$BIN" "$@"
   local rc=$?
   read -r -a b1 <<<"$(veth_bytes)"
@@ -93,6 +95,7 @@ run2() {
 
 # run1 ARGS...: the same as one rank of one core (in namespace a)
 run1() {
+  # shellcheck disable=SC2046
   ip netns exec "$NSA" "${MPIRUN[@]}" -n 1 -H localhost $(pin 0) "$BIN" "$@"
 }
 
