@@ -75,6 +75,24 @@ inline float vsum(vf v) { /* lanes in order (swizzles of float16 crash Oclgrind)
 #error "VW must be 1, 4, 8 or 16"
 #endif
 
+/* VSTO: the stores of whole rows of outputs. On x86 (PoCL) non-temporal: at 2^18
+ * samples the outputs (tens of MB) do not stay in the caches anyway, and an ordinary
+ * store that misses first reads its line (the read-for-ownership doubles the traffic
+ * and stalls the store buffer). Every kernel that uses them ends its work-item with
+ * an sfence (the non-temporal stores are weakly ordered: the fence orders them
+ * before whatever tells another thread that the work-item is done). NT_STORE=0
+ * turns them off; elsewhere (GPUs, Oclgrind) they are ordinary stores. */
+#ifndef NT_STORE
+#define NT_STORE 1
+#endif
+#if NT_STORE && VW > 1 && defined(__clang__) && defined(__x86_64__)
+#define VSTO(v, p) __builtin_nontemporal_store((v), (__global vf *)(p))
+#define NT_FENCE() __builtin_ia32_sfence()
+#else
+#define VSTO(v, p) VST(v, p)
+#define NT_FENCE()
+#endif
+
 /* dReLU: a where the ReLU output h (>= +0: the forward adds +0 to fmax's result) is
  * positive, else 0: integer ops on the bits (-bits(h) >> 31 is all ones iff h > 0).
  * Not a compare, fmin or select: PoCL splits those into 128-bit pieces for float16. */
@@ -141,8 +159,8 @@ __kernel void dens_fwd(const uint N, const uint ld, __global const float *restri
         vf x[DIN], h[HID], y[DOUT];
 #pragma unroll
         for (int k = 0; k < DIN; k++) x[k] = VLD(enc + k * ld + n);
-#define EPI_H(i) VST(h[i], hid + (i) * ld + n)
-#define EPI_Y(i) VST(y[i], out + (i) * ld + n)
+#define EPI_H(i) VSTO(h[i], hid + (i) * ld + n)
+#define EPI_Y(i) VSTO(y[i], out + (i) * ld + n)
         if (store) {
             DENSE_FWD(h, P + w0, x, HID, DIN, 1, EPI_H);
         } else {
@@ -152,6 +170,7 @@ __kernel void dens_fwd(const uint N, const uint ld, __global const float *restri
 #undef EPI_H
 #undef EPI_Y
     }
+    NT_FENCE();
 }
 
 // the log-density alone (row 0 of the density net's output) of samples base + n,
@@ -185,12 +204,13 @@ __kernel void dens_bwd(const uint N, const uint ld, __global const float *restri
 #pragma unroll
         for (int j = 0; j < HID; j++) {
             dh[j] = RELU_GRAD(dh[j], VLD(hid + j * ld + n));
-            VST(dh[j], dhid + j * ld + n);
+            VSTO(dh[j], dhid + j * ld + n);
         }
         DENSE_BWD(dx, P + w0, dh, HID, DIN, NO_EPI);
 #pragma unroll
-        for (int k = 0; k < DIN; k++) VST(dx[k], denc + k * ld + n);
+        for (int k = 0; k < DIN; k++) VSTO(dx[k], denc + k * ld + n);
     }
+    NT_FENCE();
 }
 
 // ---------------------------------------------------------------------------
@@ -203,8 +223,8 @@ __kernel void col_fwd(const uint N, const uint ld, __global const float *restric
         vf x[CIN], a[HID], b[HID];
 #pragma unroll
         for (int k = 0; k < CIN; k++) x[k] = VLD(cin + k * ld + n);
-#define EPI_A(i) VST(a[i], h1 + (i) * ld + n)
-#define EPI_B(i) VST(b[i], h2 + (i) * ld + n)
+#define EPI_A(i) VSTO(a[i], h1 + (i) * ld + n)
+#define EPI_B(i) VSTO(b[i], h2 + (i) * ld + n)
         if (store) {
             DENSE_FWD(a, P + w0, x, HID, CIN, 1, EPI_A);
             DENSE_FWD(b, P + w1, a, HID, HID, 1, EPI_B);
@@ -220,9 +240,10 @@ __kernel void col_fwd(const uint N, const uint ld, __global const float *restric
             vf acc = (vf)0.0f;
 #pragma unroll
             for (int j = 0; j < HID; j++) acc = fma((vf)W2[o * HID + j], b[j], acc);
-            VST(1.0f / (1.0f + exp(-acc)), rgb + o * ld + n);
+            VSTO(1.0f / (1.0f + exp(-acc)), rgb + o * ld + n);
         }
     }
+    NT_FENCE();
 }
 
 // colour net backward: dlogit (3 x ld) -> dh2, dh1 (64 x ld, masked) and the geo
@@ -245,13 +266,13 @@ __kernel void col_bwd(const uint N, const uint nreal, const uint ld, __global co
 #pragma unroll
             for (int o = 0; o < COUT; o++) acc = fma((vf)W2[o * HID + j], g[o], acc);
             db[j] = RELU_GRAD(acc, VLD(h2 + j * ld + n));
-            VST(db[j], dh2 + j * ld + n);
+            VSTO(db[j], dh2 + j * ld + n);
         }
         DENSE_BWD(da, P + w1, db, HID, HID, NO_EPI);
 #pragma unroll
         for (int j = 0; j < HID; j++) {
             da[j] = RELU_GRAD(da[j], VLD(h1 + j * ld + n));
-            VST(da[j], dh1 + j * ld + n);
+            VSTO(da[j], dh1 + j * ld + n);
         }
         __global const float *W0 = P + w0;
         for (int k = 0; k < GEO; k += JB) {
@@ -265,9 +286,10 @@ __kernel void col_bwd(const uint N, const uint nreal, const uint ld, __global co
             }
             if (k == 0) acc[0] += g[3];
 #pragma unroll
-            for (int u = 0; u < JB; u++) VST(acc[u], dgeo + (k + u) * ld + n);
+            for (int u = 0; u < JB; u++) VSTO(acc[u], dgeo + (k + u) * ld + n);
         }
     }
+    NT_FENCE();
 }
 
 // ---------------------------------------------------------------------------
