@@ -1,12 +1,16 @@
 /* test_mpi.c - `mpirun --oversubscribe -n 2 clnerf ...` (issue 17): data-parallel
  * training equals the single-rank run (losses to 1e-5 relative over 50 steps; the
  * weights are reported when bit-identical too), two 2-rank runs are bit-identical, a
- * distributed render writes the same files as one rank, a rank killed with SIGKILL
+ * distributed render writes the same files as one rank, a distributed eval (renders and
+ * scores shared) writes the same eval.json, --json and --csv as one rank, a rank killed with SIGKILL
  * ends the job within 30 s with the last checkpoint intact and --resume continues it
  * (to the single-rank run's weights), a rank that stops answering (SIGSTOP) ends the job
  * through the watchdog, and ranks with different configs stop at start
- * with exit 2; two 2-rank fast-mode runs are bit-identical. Tiny model on the built-in 64 px scene. Under CI (CI=true) a missing
- * mpirun is a failure; elsewhere the tests skip saying so.
+ * with exit 2 (but with CLNERF_MPI_APPS=1 the MPMD contexts are separate jobs); two 2-rank
+ * fast-mode runs are bit-identical; across two hosts simulated as
+ * network namespaces (bench/mpi_netns.sh, root only) the run equals the plain 2-rank run bit
+ * for bit and its traffic crosses the veth. Tiny model on the built-in 64 px scene. Under CI
+ * (CI=true) a missing mpirun or ip netns is a failure; elsewhere the tests skip saying so.
  * TH_NO_OCLGRIND (runs the binary in subprocesses). */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
@@ -17,7 +21,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "eval/lpips.h"
 #include "harness.h"
+#include "ref/metrics_ref.h"
 #include "util/util.h"
 
 /* 128 rays a step in 2 chunks of 64 (netchunk 2048 / 32 samples per ray): one per rank */
@@ -179,6 +185,59 @@ static void test_render_equals_one_rank(void **state) {
     assert_int_equal(th_sh("diff -r -x video.mp4 '%s/p1' '%s/p2'", t, t), 0);
 }
 
+/* eval under mpirun: the renders and the scoring (PSNR, SSIM, LPIPS per view) shared over
+ * the ranks, rank 0 gathering the scores in view order: RUN/eval.json, --json and --csv
+ * equal one rank's byte for byte. 5 test views (every 4th of 20): 3 and 2 per rank. LPIPS with
+ * random AlexNet weights where ../shared/data/lpips is present (else PSNR and SSIM). */
+static void test_eval_equals_one_rank(void **state) {
+    (void)state;
+    NEED_MPIRUN();
+    train_runs();
+    const char *t = th_tmpdir();
+    char w[800] = "", lp[900] = "";
+    const char *lin = th_shared("lpips/alex_lin.txt");
+    if (lin) {
+        snprintf(w, sizeof w, "%s/alex.safetensors", t);
+        if (ref_lpips_write_random(w, LPIPS_ALEX, 99, lin)) fail_msg("cannot write %s", w);
+        snprintf(lp, sizeof lp, "--lpips-weights '%s'", w);
+    } else {
+        print_message("note: ../shared/data/lpips missing: PSNR and SSIM only\n");
+    }
+    /* two ranks render (shared: tested above) and score a copy of the run; then one rank
+     * scores the same renders in the same directory (eval.json names it) */
+    assert_int_equal(th_sh("cp -r '%s' '%s/ev'", run1, t), 0);
+    int rc = sh_out("%s eval --run %s/ev --every 4 --quiet %s", mpirun, t, lp);
+    if (rc) print_message("%s\n", out);
+    assert_int_equal(rc, 0);
+    assert_non_null(strstr(out, "5 views rendered by 2 ranks"));
+    assert_non_null(strstr(out, "5 views scored by 2 ranks"));
+    assert_int_equal(th_sh("mv '%s/ev/eval.json' '%s/ev2.json'", t, t), 0);
+    rc = th_run_clif(out, sizeof out, "eval --run %s/ev --every 4 --quiet %s", t, lp);
+    assert_int_equal(rc, 0);
+    if (lin && th_sh("grep -q '\"lpips\": 0\\.' '%s/ev2.json'", t) != 0) fail_msg("LPIPS was not scored in %s/ev2.json", t);
+    assert_int_equal(th_sh("cmp '%s/ev/eval.json' '%s/ev2.json'", t, t), 0);
+    /* --pred/--gt: the same renders scored with --json and --csv */
+    char data[1024] = "";
+    char cfg[800];
+    snprintf(cfg, sizeof cfg, "%s/config.txt", run1);
+    size_t len;
+    char *text = cn_read_file(cfg, &len);
+    assert_non_null(text);
+    const char *d = strstr(text, "datadir = ");
+    assert_non_null(d);
+    assert_int_equal(sscanf(d, "datadir = %1023[^\n]", data), 1);
+    free(text);
+    rc = th_run_clif(out, sizeof out, "eval --pred %s/ev/render_test --gt %s --every 4 --quiet --json %s/s1.json --csv %s/s1.csv %s",
+                     t, data, t, t, lp);
+    assert_int_equal(rc, 0);
+    rc = sh_out("%s eval --pred %s/ev/render_test --gt %s --every 4 --quiet --json %s/s2.json --csv %s/s2.csv %s", mpirun, t,
+                data, t, t, lp);
+    if (rc) print_message("%s\n", out);
+    assert_int_equal(rc, 0);
+    assert_non_null(strstr(out, "5 views scored by 2 ranks"));
+    assert_int_equal(th_sh("cmp '%s/s1.json' '%s/s2.json' && cmp '%s/s1.csv' '%s/s2.csv'", t, t, t, t), 0);
+}
+
 /* A 2-rank training in the background; once a checkpoint past step 0 exists, rank 1 gets
  * `sig`; returns the job's exit code and the milliseconds from the signal to its end. */
 static void signal_rank1(const char *launcher, const char *run, const char *sig, int *jrc, int *ms) {
@@ -296,15 +355,106 @@ static void test_mismatched_config(void **state) {
     assert_non_null(strstr(out, "the effective config of rank 1 differs from rank 0's"));
 }
 
+/* CLNERF_MPI_APPS=1: each MPMD context of one mpirun is a job of its own (bench/klevr_table.sh
+ * RANKS=K: four trainings side by side), so contexts with different configs both train
+ * (without it that is the mismatch above, exit 2), and a 1-rank context equals a plain run. */
+static void test_mpmd_apps(void **state) {
+    (void)state;
+    NEED_MPIRUN();
+    train_runs();
+    const char *t = th_tmpdir();
+    char one[1200];
+    snprintf(one, sizeof one, "%s", mpirun);
+    char *n2 = strstr(one, " -n 2 ");
+    assert_non_null(n2);
+    memcpy(n2, " -n 1 ", 6);
+    int rc = sh_out("CLNERF_MPI_APPS=1 %s train --out %s/app_a --iters 3 " TINY " : -n 1 -x CLNERF_MPI_APPS=1 '%s' train --out "
+                "%s/app_b --iters 3 " TINY " --N_rand 64", one, t, bin, t);
+    if (rc) print_message("%s\n", out);
+    assert_int_equal(rc, 0);
+    assert_null(strstr(out, "differs from rank 0's"));
+    assert_int_equal(th_sh("test -f '%s/app_a/weights_00000003.safetensors' && test -f '%s/app_b/weights_00000003.safetensors'",
+                           t, t), 0);
+    /* context a alone is the 1-rank run: its first 3 losses are run1's */
+    double a[3], b[3];
+    char ra[800];
+    snprintf(ra, sizeof ra, "%s/app_a", t);
+    assert_int_equal(read_losses(run1, a, 3), 3);
+    assert_int_equal(read_losses(ra, b, 3), 3);
+    for (int i = 0; i < 3; i++)
+        if (a[i] != b[i]) fail_msg("step %d: context a's loss %.9g, the 1-rank run's %.9g", i + 1, b[i], a[i]);
+}
+
+/* Two hosts simulated as network namespaces (bench/mpi_netns.sh: a veth pair, mpirun and
+ * rank 0 in one namespace, rank 1's daemon started in the other through a launcher script
+ * in the place of ssh, Open MPI's TCP transport held to the veth's subnet): the 2-rank run
+ * equals the same run without namespaces bit for bit, and the veth carried at least the
+ * bytes rank 0 counts per step x steps. Needs root and `ip netns` (skipped otherwise;
+ * required under CI). */
+static void test_netns_two_hosts(void **state) {
+    (void)state;
+    NEED_MPIRUN();
+    if (th_sh("test -f bench/mpi_netns.sh") != 0) fail_msg("bench/mpi_netns.sh not found (run from the repository root)");
+    const char *why = getuid() != 0 ? "not root (ip netns needs root)"
+                      : th_sh("command -v ip >/dev/null 2>&1") != 0 ? "the ip command is missing (iproute2)" : NULL;
+    if (why) {
+        if (th_is_ci()) fail_msg("two hosts as network namespaces: %s (required under CI)", why);
+        print_message("SKIP: two hosts as network namespaces: %s\n", why);
+        skip();
+    }
+    train_runs();
+    char run[700];
+    snprintf(run, sizeof run, "%s/netns", th_tmpdir());
+    double t0 = cn_now();
+    int rc = sh_out("ASAN_OPTIONS=${ASAN_OPTIONS:-}:detect_leaks=0 CLNERF_MPI_TIMEOUT=20 BIN='%s' "
+                    "timeout 120 bash bench/mpi_netns.sh run train --out '%s' --iters %d " TINY, bin, run, STEPS);
+    if (rc == 77) {
+        if (th_is_ci()) fail_msg("two hosts as network namespaces unavailable under CI: %s", out);
+        print_message("SKIP: %s", out);
+        skip();
+    }
+    if (rc) print_message("%s\n", out);
+    assert_int_equal(rc, 0);
+    const char *ns = strstr(out, "netns: rank 0 in ");
+    assert_non_null(ns);
+    double mb = 0;
+    long long rx = 0, tx = 0, tot = 0;
+    const char *d = strstr(out, "data parallel: 2 ranks, ");
+    assert_non_null(d);
+    assert_int_equal(sscanf(d, "data parallel: 2 ranks, %lf MB", &mb), 1);
+    const char *v = strstr(out, "veth bytes (");
+    assert_non_null(v);
+    v = strstr(v, "): ");
+    assert_non_null(v);
+    assert_int_equal(sscanf(v, "): received %lld, sent %lld, total %lld", &rx, &tx, &tot), 3);
+    double want = mb * 1e6 * STEPS; /* rank 0's own count of its MPI payload */
+    print_message("netns job %.1f s; veth: %lld bytes received + %lld sent over %d steps = %.3f MB per step; rank 0 counts "
+                  "%.3f MB per step of MPI payload (%.2fx: headers, acks, start-up)\n", cn_now() - t0, rx, tx, STEPS,
+                  tot / 1e6 / STEPS, mb, tot / want);
+    if (tot < 0.95 * want) fail_msg("the veth carried %lld bytes, less than the %.0f the ranks exchanged: not over the veth", tot, want);
+    if (tot > 2.0 * want + 4e6) fail_msg("the veth carried %lld bytes, over twice the %.0f the ranks exchanged", tot, want);
+    /* the script removed its namespaces */
+    char nsa[64] = "";
+    assert_int_equal(sscanf(ns, "netns: rank 0 in %63[a-z0-9]", nsa), 1);
+    nsa[strlen(nsa) - 1] = 0; /* clnerf<PID> */
+    if (th_sh("ip netns list | grep -qE '^%s[ab]( |$)'", nsa) == 0) fail_msg("the namespaces %sa/%sb were left behind", nsa, nsa);
+    assert_int_equal(th_sh("cmp '%s/weights_%08d.safetensors' '%s/weights_%08d.safetensors'", run2, STEPS, run, STEPS), 0);
+    assert_int_equal(th_sh("cmp '%s/optimizer_%08d.safetensors' '%s/optimizer_%08d.safetensors'", run2, STEPS, run, STEPS), 0);
+}
+
 int main(void) {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_train_equals_one_rank),
         cmocka_unit_test(test_run_to_run_bit_identical),
         cmocka_unit_test(test_render_equals_one_rank),
+        cmocka_unit_test(test_eval_equals_one_rank),
         cmocka_unit_test(test_rank_killed),
         cmocka_unit_test(test_rank_hung),
         cmocka_unit_test(test_ngp_run_to_run),
         cmocka_unit_test(test_mismatched_config),
+        cmocka_unit_test(test_mpmd_apps),
+        cmocka_unit_test(test_netns_two_hosts),
     };
+    if (getenv("TEST_FILTER")) cmocka_set_test_filter(getenv("TEST_FILTER")); /* e.g. TEST_FILTER='*netns*' */
     return cmocka_run_group_tests(tests, setup, NULL);
 }

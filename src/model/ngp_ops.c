@@ -11,13 +11,14 @@
 // ---------------------------------------------------------------------------
 // grid geometry and defaults
 
-int ngp_grid_init(NgpGrid *g, int L, int log2T, int nmin, int nmax) {
+int ngp_grid_init(NgpGrid *g, int L, int F, int log2T, int nmin, int nmax) {
     memset(g, 0, sizeof *g);
     if (L < 1 || L > NGP_MAXL) return cn_err(CN_EINPUT, "ngp: levels = %d must be in 1..%d", L, NGP_MAXL);
+    if (F != 2 && F != 4) return cn_err(CN_EINPUT, "ngp: features per level = %d must be 2 or 4", F);
     if (log2T < 4 || log2T > 24) return cn_err(CN_EINPUT, "ngp: log2 table size = %d must be in 4..24", log2T);
     if (nmin < 2 || nmax < nmin)
         return cn_err(CN_EINPUT, "ngp: resolutions %d..%d must satisfy 2 <= N_min <= N_max", nmin, nmax);
-    g->L = L; g->log2T = log2T; g->nmin = nmin; g->nmax = nmax;
+    g->L = L; g->F = F; g->log2T = log2T; g->nmin = nmin; g->nmax = nmax;
     double b = L > 1 ? exp(log((double)nmax / nmin) / (L - 1)) : 1.0;
     uint64_t T = 1ull << log2T, off = 0;
     for (int l = 0; l < L; l++) {
@@ -39,6 +40,7 @@ int ngp_grid_init(NgpGrid *g, int L, int log2T, int nmin, int nmax) {
 void ngp_hyper_default(NgpHyper *h) {
     memset(h, 0, sizeof *h);
     h->levels = 16;
+    h->features = 2;
     h->log2T = 19;
     h->nmin = 16;
     h->nmax = 0;
@@ -77,10 +79,47 @@ int ngp_has_int64_atomics(Clx *c) {
     return ok;
 }
 
+/* The tiny MLPs' tile sizes (kernels/tinymlp.cl): defaults per device, then
+ * $CLNERF_TINYMLP_OPTS ("-DNAME=VALUE ..." of JB NS WVW WM WK); din: the density net's
+ * inputs. o->vw is set. */
+static int tiny_tune(NgpOps *o, const Clx *c, int din) {
+    NgpTinyTune *t = &o->tm;
+    /* AVX2 (16 registers of 8 floats): the weight gradient's 4 x 4 tile of float16
+     * spills, 8-wide 3 x 4 (12 accumulators) does not; AVX-512 and GPUs keep the 4 x 4 tile */
+    int avx2 = c->is_cpu && c->native_vec_float < 16;
+    *t = (NgpTinyTune){.jb = 4, .ns = 1, .wvw = o->vw, .wm = 4, .wk = 4};
+    if (avx2 && o->vw >= 8) { t->wvw = 8; t->wm = 3; t->wk = 4; }
+    const char *p = getenv("CLNERF_TINYMLP_OPTS");
+    static const char *names[] = {"JB", "NS", "WVW", "WM", "WK"};
+    int *fields[] = {&t->jb, &t->ns, &t->wvw, &t->wm, &t->wk};
+    while (p && *p) {
+        while (*p == ' ') p++;
+        if (!*p) break;
+        const char *tok = p, *eq;
+        while (*p && *p != ' ') p++;
+        int len = (int)(p - tok), i = 0;
+        if (len < 4 || strncmp(tok, "-D", 2) || !(eq = memchr(tok, '=', (size_t)len)))
+            return cn_err(CN_EINPUT, "$CLNERF_TINYMLP_OPTS: '%.*s': expected -DNAME=VALUE", len, tok);
+        for (; i < 5; i++)
+            if ((int)strlen(names[i]) == (int)(eq - tok - 2) && !strncmp(tok + 2, names[i], strlen(names[i]))) break;
+        if (i == 5)
+            return cn_err(CN_EINPUT, "$CLNERF_TINYMLP_OPTS: unknown tunable '%.*s' (known: JB NS WVW WM WK)", len, tok);
+        *fields[i] = atoi(eq + 1);
+    }
+    int bad_w = (t->wvw != 1 && t->wvw != 4 && t->wvw != 8 && t->wvw != 16) || o->vw % t->wvw || t->wm < 1 ||
+                t->wm > 8 || t->wk < 1 || t->wk > 8;
+    if (t->jb < 1 || 16 % t->jb || din % t->jb || t->ns < 1 || t->ns > 64 || bad_w)
+        return cn_err(CN_EINPUT, "$CLNERF_TINYMLP_OPTS: JB=%d NS=%d WVW=%d WM=%d WK=%d: JB must divide 16 and the "
+                      "density net's %d inputs, NS be 1..64, WM and WK 1..8, WVW 1, 4, 8 or 16 dividing vw = %d",
+                      t->jb, t->ns, t->wvw, t->wm, t->wk, din, o->vw);
+    return 0;
+}
+
 int ngp_ops_init(NgpOps *o, Clx *c, const NgpGrid *g, int bwd, int vw) {
     memset(o, 0, sizeof *o);
     o->c = c;
     o->g = *g;
+    if (g->F != 2 && g->F != 4) return cn_err(CN_EINPUT, "ngp: features per level = %d must be 2 or 4", g->F);
     int atom = ngp_has_int64_atomics(c);
     if (bwd == NGP_BWD_ATOMIC && !atom)
         return cn_err(CN_EINPUT, "ngp: the atomic hash-grid backward needs cl_khr_int64_base_atomics, which '%s' lacks",
@@ -91,8 +130,10 @@ int ngp_ops_init(NgpOps *o, Clx *c, const NgpGrid *g, int bwd, int vw) {
     if (vw != 1 && vw != 4 && vw != 8 && vw != 16) return cn_err(CN_EINPUT, "ngp: vw = %d must be 1, 4, 8 or 16", vw);
     o->vw = vw;
 
-    snprintf(o->hopt, sizeof o->hopt, "-DHG_L=%d%s", g->L, atom ? " -DHG_ATOMIC64=1" : "");
-    snprintf(o->mopt, sizeof o->mopt, "-DVW=%d -DDIN=%d", vw, 2 * g->L);
+    snprintf(o->hopt, sizeof o->hopt, "-DHG_L=%d -DHG_F=%d%s", g->L, g->F, atom ? " -DHG_ATOMIC64=1" : "");
+    if (tiny_tune(o, c, g->F * g->L)) return CN_EINPUT;
+    snprintf(o->mopt, sizeof o->mopt, "-DVW=%d -DDIN=%d -DJB=%d -DNS=%d -DWVW=%d -DWM=%d -DWK=%d", vw, g->F * g->L,
+             o->tm.jb, o->tm.ns, o->tm.wvw, o->tm.wm, o->tm.wk);
     uint32_t lv[NGP_MAXL * 4];
     for (int l = 0; l < g->L; l++) {
         lv[4 * l] = g->off[l]; lv[4 * l + 1] = g->size[l];
@@ -101,7 +142,7 @@ int ngp_ops_init(NgpOps *o, Clx *c, const NgpGrid *g, int bwd, int vw) {
     o->lvl = clx_alloc_copy(c, lv, (size_t)g->L * 4 * sizeof(uint32_t));
     o->lscale = clx_alloc_copy(c, g->scale, (size_t)g->L * sizeof(float));
     o->dummy = ngp_zalloc(o, 64);
-    if (bwd == NGP_BWD_ATOMIC) o->fx = ngp_zalloc(o, g->n_entries * 2 * sizeof(int64_t));
+    if (bwd == NGP_BWD_ATOMIC) o->fx = ngp_zalloc(o, g->n_entries * (size_t)g->F * sizeof(int64_t));
     return 0;
 }
 
@@ -177,7 +218,7 @@ void ngp_hash_bwd(NgpOps *o, int N, int ld, cl_mem x01, cl_mem denc, DevPtr gtab
         CLX_ARG(k, 5, o->lvl); CLX_ARG(k, 6, o->lscale);
         clx_run1(o->c, k, (size_t)N, 64);
         cl_kernel f = KH(hash_fx_flush, "hash_fx_flush");
-        cl_uint m = (cl_uint)(2 * o->g.n_entries);
+        cl_uint m = (cl_uint)((size_t)o->g.F * o->g.n_entries);
         CLX_ARG(f, 0, m); CLX_ARG(f, 1, o->fx); CLX_ARG(f, 2, gtable.buf); CLX_ARG(f, 3, gtable.off);
         clx_run1(o->c, f, (size_t)m, 64);
     } else {
@@ -202,7 +243,7 @@ void ngp_sh_fwd(NgpOps *o, int N, int ld, cl_mem ray_id, int ray_base, cl_mem vd
 // MLPs: one work-item per vw samples
 
 static void run_vec(NgpOps *o, cl_kernel k, int N) {
-    size_t items = ((size_t)N + o->vw - 1) / o->vw;
+    size_t per = (size_t)o->vw * o->tm.ns, items = ((size_t)N + per - 1) / per;
     clx_run1(o->c, k, items, o->vw > 1 ? 1 : 64);
 }
 static cl_uint padded(NgpOps *o, int N) { return (cl_uint)(((size_t)N + o->vw - 1) / o->vw * o->vw); }
@@ -274,7 +315,8 @@ void ngp_wgrad(NgpOps *o, int N, int ld, int M, int K, cl_mem A, cl_mem B, DevPt
     cl_kernel k = KM(wgrad, "wgrad");
     CLX_ARG(k, 0, n); CLX_ARG(k, 1, nr); CLX_ARG(k, 2, l); CLX_ARG(k, 3, m); CLX_ARG(k, 4, kk); CLX_ARG(k, 5, A);
     CLX_ARG(k, 6, B); CLX_ARG(k, 7, ch); CLX_ARG(k, 8, o->part);
-    size_t g[3] = {(size_t)(K + 3) / 4, (size_t)(M + 3) / 4, nch}, loc[3] = {1, 1, 1};
+    size_t g[3] = {(size_t)(K + o->tm.wk - 1) / o->tm.wk, (size_t)(M + o->tm.wm - 1) / o->tm.wm, nch};
+    size_t loc[3] = {1, 1, 1};
     clx_run(c, k, 3, g, loc);
     cl_kernel s = KM(wsum, "wsum");
     CLX_ARG(s, 0, mk); CLX_ARG(s, 1, nch); CLX_ARG(s, 2, o->part); CLX_ARG(s, 3, grad.buf); CLX_ARG(s, 4, grad.off);
@@ -393,7 +435,7 @@ void ngp_gather_live(NgpOps *o, int n, int ray_base, int nrays, cl_mem samp_j, c
                      int ld_out) {
     if (n <= 0) return;
     cl_kernel k = KO(gather_live, "gather_live");
-    cl_uint nn = (cl_uint)n, rb = (cl_uint)ray_base, nr = (cl_uint)nrays, ne = (cl_uint)(2 * o->g.L);
+    cl_uint nn = (cl_uint)n, rb = (cl_uint)ray_base, nr = (cl_uint)nrays, ne = (cl_uint)(o->g.F * o->g.L);
     cl_uint li = (cl_uint)ld_in, lo = (cl_uint)ld_out;
     int i = 0;
     CLX_ARG(k, i++, nn); CLX_ARG(k, i++, rb); CLX_ARG(k, i++, nr); CLX_ARG(k, i++, ne); CLX_ARG(k, i++, samp_j);

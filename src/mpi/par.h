@@ -10,7 +10,11 @@
  * waits longer than CLNERF_MPI_TIMEOUT seconds (default 25) for the other ranks (a rank
  * died, a connection was lost), the process prints which call and exits 1 (Open MPI's
  * mpirun itself ends the job within seconds when a rank is killed; the watchdog is for
- * what it does not see). Default 60 s: a rank may legitimately wait for a slower one. */
+ * what it does not see). Default 60 s: a rank may legitimately wait for a slower one.
+ *
+ * With CLNERF_MPI_APPS=1 each MPMD context of one mpirun is a job of its own
+ * (`mpirun -x CLNERF_MPI_APPS=1 -n 2 clnerf train A : -n 2 clnerf train B`: two 2-rank
+ * trainings sharing one allocation; par_rank/par_size are then within the context). */
 #ifndef CLNERF_PAR_H
 #define CLNERF_PAR_H
 
@@ -34,6 +38,10 @@ int par_sum_doubles(double *buf, size_t n, const char *what);
  * rank order into its own vector and sends back the non-zeros of the sum. The result
  * equals par_sum_floats' bit for bit. */
 int par_sum_sparse(float *buf, size_t n, const char *what);
+/* buf holds n items of `item` bytes, rank r having filled its share par_share(n, r, K)
+ * of them; afterwards every rank's buf holds every rank's items (rank 0 receives the
+ * shares in rank order and broadcasts the whole). */
+int par_gather_shares(void *buf, size_t item, long n, const char *what);
 /* The largest of the ranks' values (every rank gets it; exact, order-free). */
 int par_max_int(int v, const char *what);
 /* Rank 0's bytes to every rank. */

@@ -74,6 +74,8 @@ const OptDef nerf_config_defs[] = {
     OPT_I(NC, target_sample_batch_size, "target_sample_batch_size", "0", 0, 1 << 24, "fast mode: 0 trains N_rand rays every step; > 0 adapts each step's rays so that about this many samples are trained (instant-ngp's and nerfacc's batch sizing: 262144 = 2^18; N_rand is the first step's, at most 2^18 rays a step)"),
     OPT_B(NC, random_bkgd, "random_bkgd", "False", "fast mode, images with alpha: every training ray is composited onto its own random background colour (instant-ngp), so empty space must stay empty; renders and evaluation use white_bkgd's"),
     OPT_F(NC, cone_angle, "cone_angle", "-1", -1, 1, "fast mode: steps grow as max(dt, cone_angle * distance) (instant-ngp's cone_angle); -1: 1/256 when unbounded, else 0"),
+    OPT_I(NC, n_levels, "n_levels", "16", 1, 32, "fast mode: hash-grid levels (tiny-cuda-nn's n_levels); n_levels x n_features_per_level is the density net's input width"),
+    OPT_I(NC, n_features_per_level, "n_features_per_level", "2", 2, 4, "fast mode: features per hash-grid level, 2 or 4 (tiny-cuda-nn's n_features_per_level; 8 levels x 4 is the other layout of 32 inputs)"),
     /* logging */
     OPT_I(NC, i_print, "i_print", "100", 0, BIG, "steps between printed lines (and log flushes; 0: never)"),
     OPT_I(NC, i_img, "i_img", "500", 0, BIG, "steps between validation image renders (0: never)"),
@@ -139,6 +141,11 @@ int nerf_config_validate(const NerfConfig *c, const char *where) {
         return cn_err(CN_EINPUT, "%s: 'random_bkgd' = True applies to model = ngp only", where);
     if (!(c->cone_angle == -1 || c->cone_angle >= 0))
         return cn_err(CN_EINPUT, "%s: 'cone_angle' = %g must be -1 (auto) or >= 0", where, c->cone_angle);
+    if (c->n_features_per_level != 2 && c->n_features_per_level != 4)
+        return cn_err(CN_EINPUT, "%s: 'n_features_per_level' = %d must be 2 or 4", where, c->n_features_per_level);
+    if (c->n_levels * c->n_features_per_level % 4)
+        return cn_err(CN_EINPUT, "%s: 'n_levels' x 'n_features_per_level' = %d x %d must be a multiple of 4 (the density net's input width)",
+                      where, c->n_levels, c->n_features_per_level);
     if (!one_of(c->dataset_type, datasets))
         return cn_err(CN_EINPUT, "%s: 'dataset_type' = '%s' is not one of blender, klevr, transforms, colmap, auto, llff, deepvoxels",
                       where, c->dataset_type);
