@@ -15,7 +15,7 @@
 # Needs root (ip netns, ip link) and Open MPI's mpirun. Exit 77 when they are missing
 # (with a one-line message), else mpirun's (clnerf's) exit code. Env: BIN (./clnerf),
 # NET (10.77.0: the /24 used inside the namespaces), ITERS (40), RUNS (1: pairs of runs),
-# OUT (runs/mpi_netns),
+# OUT (runs/mpi_netns), PLAIN (1: also the 2 x 1 run without namespaces, for comparison),
 # CORES ("0 1": the core of rank 0 and of rank 1, taskset; "" for no pinning).
 set -uo pipefail
 cd "$(dirname "$0")/.." || exit 2
@@ -115,6 +115,11 @@ for r in $(seq 1 "$RUNS"); do
   echo "load after 1 x 1: $(cut -d' ' -f1-3 /proc/loadavg)"
   run2 "${VANILLA[@]}" --out "$OUT/two" 2>&1 | tr '\r' '\n' | tee "$TMP/two.log" | grep -E 'trained steps|per step|netns|veth bytes'
   echo "load after 2 x 1: $(cut -d' ' -f1-3 /proc/loadavg)"
+  if [ "${PLAIN:-0}" = 1 ]; then # the same 2 x 1 without namespaces (shared memory), for comparison
+    mpirun --allow-run-as-root --oversubscribe --bind-to core -n 2 "$BIN" "${VANILLA[@]}" --out "$OUT/plain" 2>&1 |
+      tr '\r' '\n' | grep -E 'trained steps|per step' | sed 's/^/plain 2 x 1: /'
+    echo "load after plain 2 x 1: $(cut -d' ' -f1-3 /proc/loadavg)"
+  fi
   t1=$(grep -oE 'in [0-9.]+ s \([0-9.]+ it/s' "$TMP/one.log" | grep -oE '[0-9.]+ it/s' | grep -oE '^[0-9.]+')
   t2=$(grep -oE 'in [0-9.]+ s \([0-9.]+ it/s' "$TMP/two.log" | grep -oE '[0-9.]+ it/s' | grep -oE '^[0-9.]+')
   tot=$(grep -oE 'total [0-9]+' "$TMP/two.log" | grep -oE '[0-9]+$')
