@@ -80,18 +80,18 @@ int ngp_has_int64_atomics(Clx *c) {
 }
 
 /* The tiny MLPs' tile sizes (kernels/tinymlp.cl): defaults per device, then
- * $CLNERF_TINYMLP_OPTS ("-DNAME=VALUE ..." of JB NS WVW WM WK); din: the density net's
+ * $CLNERF_TINYMLP_OPTS ("-DNAME=VALUE ..." of JB NS WVW WM WK NT_STORE); din: the density net's
  * inputs. o->vw is set. */
 static int tiny_tune(NgpOps *o, const Clx *c, int din) {
     NgpTinyTune *t = &o->tm;
     /* AVX2 (16 registers of 8 floats): the weight gradient's 4 x 4 tile of float16
      * spills, 8-wide 3 x 4 (12 accumulators) does not; AVX-512 and GPUs keep the 4 x 4 tile */
     int avx2 = c->is_cpu && c->native_vec_float < 16;
-    *t = (NgpTinyTune){.jb = 4, .ns = 1, .wvw = o->vw, .wm = 4, .wk = 4};
+    *t = (NgpTinyTune){.jb = 4, .ns = 1, .wvw = o->vw, .wm = 4, .wk = 4, .nt = 1};
     if (avx2 && o->vw >= 8) { t->wvw = 8; t->wm = 3; t->wk = 4; }
     const char *p = getenv("CLNERF_TINYMLP_OPTS");
-    static const char *names[] = {"JB", "NS", "WVW", "WM", "WK"};
-    int *fields[] = {&t->jb, &t->ns, &t->wvw, &t->wm, &t->wk};
+    static const char *names[] = {"JB", "NS", "WVW", "WM", "WK", "NT_STORE"};
+    int *fields[] = {&t->jb, &t->ns, &t->wvw, &t->wm, &t->wk, &t->nt};
     while (p && *p) {
         while (*p == ' ') p++;
         if (!*p) break;
@@ -100,18 +100,19 @@ static int tiny_tune(NgpOps *o, const Clx *c, int din) {
         int len = (int)(p - tok), i = 0;
         if (len < 4 || strncmp(tok, "-D", 2) || !(eq = memchr(tok, '=', (size_t)len)))
             return cn_err(CN_EINPUT, "$CLNERF_TINYMLP_OPTS: '%.*s': expected -DNAME=VALUE", len, tok);
-        for (; i < 5; i++)
+        for (; i < 6; i++)
             if ((int)strlen(names[i]) == (int)(eq - tok - 2) && !strncmp(tok + 2, names[i], strlen(names[i]))) break;
-        if (i == 5)
-            return cn_err(CN_EINPUT, "$CLNERF_TINYMLP_OPTS: unknown tunable '%.*s' (known: JB NS WVW WM WK)", len, tok);
+        if (i == 6)
+            return cn_err(CN_EINPUT, "$CLNERF_TINYMLP_OPTS: unknown tunable '%.*s' (known: JB NS WVW WM WK NT_STORE)",
+                          len, tok);
         *fields[i] = atoi(eq + 1);
     }
     int bad_w = (t->wvw != 1 && t->wvw != 4 && t->wvw != 8 && t->wvw != 16) || o->vw % t->wvw || t->wm < 1 ||
                 t->wm > 8 || t->wk < 1 || t->wk > 8;
-    if (t->jb < 1 || 16 % t->jb || din % t->jb || t->ns < 1 || t->ns > 64 || bad_w)
-        return cn_err(CN_EINPUT, "$CLNERF_TINYMLP_OPTS: JB=%d NS=%d WVW=%d WM=%d WK=%d: JB must divide 16 and the "
-                      "density net's %d inputs, NS be 1..64, WM and WK 1..8, WVW 1, 4, 8 or 16 dividing vw = %d",
-                      t->jb, t->ns, t->wvw, t->wm, t->wk, din, o->vw);
+    if (t->jb < 1 || 16 % t->jb || din % t->jb || t->ns < 1 || t->ns > 64 || bad_w || (t->nt != 0 && t->nt != 1))
+        return cn_err(CN_EINPUT, "$CLNERF_TINYMLP_OPTS: JB=%d NS=%d WVW=%d WM=%d WK=%d NT_STORE=%d: JB must divide 16 "
+                      "and the density net's %d inputs, NS be 1..64, WM and WK 1..8, WVW 1, 4, 8 or 16 dividing vw = "
+                      "%d, NT_STORE 0 or 1", t->jb, t->ns, t->wvw, t->wm, t->wk, t->nt, din, o->vw);
     return 0;
 }
 
@@ -132,8 +133,8 @@ int ngp_ops_init(NgpOps *o, Clx *c, const NgpGrid *g, int bwd, int vw) {
 
     snprintf(o->hopt, sizeof o->hopt, "-DHG_L=%d -DHG_F=%d%s", g->L, g->F, atom ? " -DHG_ATOMIC64=1" : "");
     if (tiny_tune(o, c, g->F * g->L)) return CN_EINPUT;
-    snprintf(o->mopt, sizeof o->mopt, "-DVW=%d -DDIN=%d -DJB=%d -DNS=%d -DWVW=%d -DWM=%d -DWK=%d", vw, g->F * g->L,
-             o->tm.jb, o->tm.ns, o->tm.wvw, o->tm.wm, o->tm.wk);
+    snprintf(o->mopt, sizeof o->mopt, "-DVW=%d -DDIN=%d -DJB=%d -DNS=%d -DWVW=%d -DWM=%d -DWK=%d -DNT_STORE=%d", vw,
+             g->F * g->L, o->tm.jb, o->tm.ns, o->tm.wvw, o->tm.wm, o->tm.wk, o->tm.nt);
     uint32_t lv[NGP_MAXL * 4];
     for (int l = 0; l < g->L; l++) {
         lv[4 * l] = g->off[l]; lv[4 * l + 1] = g->size[l];

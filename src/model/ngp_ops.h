@@ -102,12 +102,14 @@ int ngp_unbounded(const struct NerfConfig *cfg, const struct Scene *s);
 
 // ---------------------------------------------------------------------------
 // kernels and their scratch
+
 /* Tile sizes of kernels/tinymlp.cl, per device type (AVX2: the weight gradient 8
  * wide, 3 x 4), overridden by $CLNERF_TINYMLP_OPTS, e.g. "-DWM=3 -DWK=4". */
 typedef struct NgpTinyTune {
     int jb;            /* JB: outputs of a layer computed together (divides 16) */
     int ns;            /* NS: vectors of vw samples per work-item, one after another */
     int wvw, wm, wk;   /* WVW, WM, WK: weight gradient vector width (divides vw) and tile */
+    int nt;            /* NT_STORE: non-temporal stores of the output rows (x86 only; 1) */
 } NgpTinyTune;
 
 typedef struct NgpOps {
