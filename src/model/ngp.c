@@ -758,12 +758,16 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
     return m;
 }
 
+void ngp_hyper_config(NgpHyper *h, const NerfConfig *cfg, const Scene *s) {
+    ngp_hyper_default(h);
+    h->contract = ngp_unbounded(cfg, s);
+    h->cone_angle = (float)cfg->cone_angle;
+    h->levels = cfg->n_levels;
+    h->features = cfg->n_features_per_level;
+}
+
 Model *ngp_model_create(Clx *c, const NerfConfig *cfg, const Scene *s) {
     NgpHyper h;
-    ngp_hyper_default(&h);
-    h.contract = ngp_unbounded(cfg, s);
-    h.cone_angle = (float)cfg->cone_angle;
-    h.levels = cfg->n_levels;
-    h.features = cfg->n_features_per_level;
+    ngp_hyper_config(&h, cfg, s);
     return ngp_model_create_ex(c, cfg, s, &h);
 }

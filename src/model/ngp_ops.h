@@ -91,6 +91,9 @@ extern const char *const ngp_phase_names[NGP_NT];
 const NgpProfile *ngp_profile(const struct Model *m);
 
 void ngp_hyper_default(NgpHyper *h);
+/* The defaults with what cfg and s set: the scene contraction, cone_angle and the hash
+ * grid's layout (n_levels x n_features_per_level); what ngp_model_create uses. */
+void ngp_hyper_config(NgpHyper *h, const struct NerfConfig *cfg, const struct Scene *s);
 
 /* The model with explicit hyper-parameters (ngp_model_create uses the defaults);
  * NULL with a recorded error (CN_EINPUT) when one is out of range. */

@@ -252,9 +252,7 @@ static Model *dp_model_create(Clx *c, const NerfConfig *cfg, const Scene *s) {
     int K = par_size();
     if (K <= 1 || strcmp(cfg->model, "ngp")) return model_create(c, cfg, s);
     NgpHyper h; /* as ngp_model_create */
-    ngp_hyper_default(&h);
-    h.contract = ngp_unbounded(cfg, s);
-    h.cone_angle = (float)cfg->cone_angle;
+    ngp_hyper_config(&h, cfg, s);
     h.budget = h.budget / K > 1 ? h.budget / K : 1;
     return ngp_model_create_ex(c, cfg, s, &h);
 }
