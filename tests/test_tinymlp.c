@@ -1,6 +1,6 @@
 /* test_tinymlp.c - kernels/tinymlp.cl against tests/ref/ngp_ref.c: density and
  * colour nets forward, input-gradient backward and weight gradients, for vector
- * widths 16 and 1; the reference's gradients against central finite differences in
+ * widths 16 and 1 and other tile sizes ($CLNERF_TINYMLP_OPTS); the reference's gradients against central finite differences in
  * double; run-to-run bit equality; throughput (not under Oclgrind). */
 #include <math.h>
 #include <stdlib.h>
@@ -198,6 +198,29 @@ static void check_nets(int vw) {
 
 static void test_nets_vw16(void **state) { (void)state; check_nets(16); }
 static void test_nets_vw1(void **state) { (void)state; check_nets(1); }
+/* other tile sizes ($CLNERF_TINYMLP_OPTS): ragged weight-gradient tiles (3 x 4 and
+ * 4 x 3 leave partial tiles on 64 x 32, 16 x 64 and 3 x 64), 4-wide lanes, two
+ * vectors per work-item, JB 2 and 8, ordinary stores */
+static void test_nets_tiles(void **state) {
+    (void)state;
+    const char *opts[] = {"-DWVW=4 -DWM=4 -DWK=3 -DNS=2 -DJB=8", "-DWVW=16 -DWM=3 -DWK=4 -DJB=2 -DNT_STORE=0"};
+    for (int i = 0; i < 2; i++) {
+        setenv("CLNERF_TINYMLP_OPTS", opts[i], 1);
+        check_nets(16);
+    }
+    unsetenv("CLNERF_TINYMLP_OPTS");
+    /* a bad tunable is refused */
+    Clx *c = th_cl();
+    NgpGrid g;
+    assert_int_equal(ngp_grid_init(&g, 16, 2, 12, 16, 256), 0);
+    NgpOps o;
+    setenv("CLNERF_TINYMLP_OPTS", "-DWVW=3", 1);
+    assert_int_equal(ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, 16), CN_EINPUT);
+    setenv("CLNERF_TINYMLP_OPTS", "-DFOO=1", 1);
+    assert_int_equal(ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, 16), CN_EINPUT);
+    unsetenv("CLNERF_TINYMLP_OPTS");
+    cn_errclear();
+}
 
 /* The reference backward against central differences of the reference forward:
  * L = sum_o r_o rgb_o (colour net on a density net), in double. */
@@ -307,6 +330,7 @@ int main(void) {
         cmocka_unit_test(test_reference_fd),
         cmocka_unit_test(test_nets_vw16),
         cmocka_unit_test(test_nets_vw1),
+        cmocka_unit_test(test_nets_tiles),
         cmocka_unit_test(test_speed),
     };
     return cmocka_run_group_tests_name("tinymlp", tests, NULL, NULL);
