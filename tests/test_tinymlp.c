@@ -1,7 +1,8 @@
 /* test_tinymlp.c - kernels/tinymlp.cl against tests/ref/ngp_ref.c: density and
  * colour nets forward, input-gradient backward and weight gradients, for vector
- * widths 16 and 1 and other tile sizes ($CLNERF_TINYMLP_OPTS); the reference's gradients against central finite differences in
- * double; run-to-run bit equality; throughput (not under Oclgrind). */
+ * widths 16 and 1 and other tile sizes ($CLNERF_TINYMLP_OPTS); the reference's
+ * gradients against central finite differences in double; run-to-run bit equality;
+ * throughput (not under Oclgrind). */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
