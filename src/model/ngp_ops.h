@@ -91,6 +91,10 @@ extern const char *const ngp_phase_names[NGP_NT];
 const NgpProfile *ngp_profile(const struct Model *m);
 
 void ngp_hyper_default(NgpHyper *h);
+/* The defaults with what cfg and s set: the scene contraction, cone_angle, the hash
+ * grid's layout (n_levels x n_features_per_level) and the sample budget
+ * (target_sample_batch_size when set); what ngp_model_create uses. */
+void ngp_hyper_config(NgpHyper *h, const struct NerfConfig *cfg, const struct Scene *s);
 
 /* The model with explicit hyper-parameters (ngp_model_create uses the defaults);
  * NULL with a recorded error (CN_EINPUT) when one is out of range. */
@@ -99,18 +103,17 @@ struct Model *ngp_model_create_ex(Clx *c, const struct NerfConfig *cfg, const st
  * LLFF without NDC, or a transforms.json of images without alpha and without instant-ngp's
  * aabb_scale, whose box already holds the whole capture). */
 int ngp_unbounded(const struct NerfConfig *cfg, const struct Scene *s);
-/* The defaults with the config's and scene's settings (contraction, cone angle, the
- * sample budget = target_sample_batch_size when set), as ngp_model_create uses them. */
-void ngp_hyper_config(NgpHyper *h, const struct NerfConfig *cfg, const struct Scene *s);
 
 // ---------------------------------------------------------------------------
 // kernels and their scratch
+
 /* Tile sizes of kernels/tinymlp.cl, per device type (AVX2: the weight gradient 8
  * wide, 3 x 4), overridden by $CLNERF_TINYMLP_OPTS, e.g. "-DWM=3 -DWK=4". */
 typedef struct NgpTinyTune {
     int jb;            /* JB: outputs of a layer computed together (divides 16) */
     int ns;            /* NS: vectors of vw samples per work-item, one after another */
     int wvw, wm, wk;   /* WVW, WM, WK: weight gradient vector width (divides vw) and tile */
+    int nt;            /* NT_STORE: non-temporal stores of the output rows (x86 only; 1) */
 } NgpTinyTune;
 
 typedef struct NgpOps {
