@@ -61,6 +61,10 @@ int ckpt_read_config(const char *dir, NerfConfig *cfg) {
     nerf_config_defaults(cfg);
     /* runs from before the key trained bounded; newer ones hold the resolved value */
     snprintf(cfg->unbounded, sizeof cfg->unbounded, "False");
+    /* runs from before n_levels / n_features_per_level had 16 levels x 2 features,
+     * whatever the defaults become (newer config.txt files hold both keys) */
+    cfg->n_levels = 16;
+    cfg->n_features_per_level = 2;
     nerf_config_group(cfg, &g);
     return opt_parse_file(&g, 1, cn_path_join(p, sizeof p, dir, CKPT_CONFIG));
 }
