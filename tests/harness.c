@@ -143,6 +143,12 @@ int th_sh(const char *fmt, ...) {
     return system(cmd);
 }
 
+int th_same_checkpoint(const char *run1, const char *run2, long step) {
+    return th_sh("cmp '%s/weights_%08ld.safetensors' '%s/weights_%08ld.safetensors' && "
+                 "cmp '%s/optimizer_%08ld.safetensors' '%s/optimizer_%08ld.safetensors'",
+                 run1, step, run2, step, run1, step, run2, step) == 0;
+}
+
 void th_next_second(void) {
     time_t t0 = time(NULL);
     while (time(NULL) == t0) usleep(20000);

@@ -47,6 +47,8 @@ int th_run_cli(const char *args, char *out, size_t outsz);
 int th_run_clif(char *out, size_t outsz, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
 /* system() of a printf-formatted shell command; returns its exit status as system() does. */
 int th_sh(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
+/* 1 when two run directories' weights and optimizer files of `step` are equal byte for byte. */
+int th_same_checkpoint(const char *run1, const char *run2, long step);
 /* Sleeps until the wall clock's second changes: a file written before and one written
  * after must still be equal byte for byte when nothing in them depends on the time. */
 void th_next_second(void);

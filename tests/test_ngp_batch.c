@@ -79,10 +79,7 @@ static void test_resume_is_exact(void **state) {
     print_message("rays per step at step 6: %ld, at 12: %ld\n", mid, rays_per_step(r2));
     assert_true(mid > 0 && mid != 512);
     assert_int_equal(rays_per_step(r1), rays_per_step(r2));
-    assert_int_equal(sh("cmp '%s/weights_00000012.safetensors' '%s/weights_00000012.safetensors' && "
-                        "cmp '%s/optimizer_00000012.safetensors' '%s/optimizer_00000012.safetensors'",
-                        r1, r2, r1, r2),
-                     0);
+    assert_true(th_same_checkpoint(r1, r2, 12));
 }
 
 static void test_bad_keys(void **state) {

@@ -112,10 +112,7 @@ static void test_resume_is_exact(void **state) {
     assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 256 --iters 12", scene, r1), 0);
     assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 256 --iters 6", scene, r2), 0);
     assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 256 --iters 12 --resume", scene, r2), 0);
-    assert_int_equal(sh("cmp '%s/weights_00000012.safetensors' '%s/weights_00000012.safetensors' && "
-                        "cmp '%s/optimizer_00000012.safetensors' '%s/optimizer_00000012.safetensors'",
-                        r1, r2, r1, r2),
-                     0);
+    assert_true(th_same_checkpoint(r1, r2, 12));
 }
 
 static void test_bad_keys(void **state) {

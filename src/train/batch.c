@@ -64,26 +64,23 @@ int batcher_add_alpha(Batcher *bt, const Scene *s, int split) {
     return bt->alphas != NULL;
 }
 
+/* kernels/gather.cl: per ray of bt->ids, its pixel's values from src (offsets per camera) into out. */
+static void gather(Batcher *bt, const char *kernel, cl_mem src, cl_mem offsets, int n, cl_mem out) {
+    cl_kernel k = clx_kernel(bt->c, "gather.cl", kernel, "");
+    cl_uint nn = (cl_uint)n;
+    CLX_ARG(k, 0, src); CLX_ARG(k, 1, offsets); CLX_ARG(k, 2, bt->ids);
+    CLX_ARG(k, 3, nn); CLX_ARG(k, 4, out);
+    clx_run1(bt->c, k, (size_t)n, 64);
+}
+
 void batcher_make(Batcher *bt, const uint32_t *ids, int n) {
     CN_ASSERT(n <= bt->cap);
     Clx *c = bt->c;
     clx_write(c, bt->ids, ids, (size_t)n * 2 * sizeof(uint32_t));
     rays_generate(c, bt->cams, bt->ids, n, bt->b.o, bt->b.d, bt->b.vd, bt->b.near, bt->b.far);
     bt->b.R = n;
-    if (bt->images) {
-        cl_kernel k = clx_kernel(c, "gather.cl", "gather_rgb", "");
-        cl_uint nn = (cl_uint)n;
-        CLX_ARG(k, 0, bt->images); CLX_ARG(k, 1, bt->offsets); CLX_ARG(k, 2, bt->ids);
-        CLX_ARG(k, 3, nn); CLX_ARG(k, 4, bt->b.target);
-        clx_run1(c, k, (size_t)n, 64);
-    }
-    if (bt->alphas) {
-        cl_kernel k = clx_kernel(c, "gather.cl", "gather_alpha", "");
-        cl_uint nn = (cl_uint)n;
-        CLX_ARG(k, 0, bt->alphas); CLX_ARG(k, 1, bt->aoffsets); CLX_ARG(k, 2, bt->ids);
-        CLX_ARG(k, 3, nn); CLX_ARG(k, 4, bt->b.alpha);
-        clx_run1(c, k, (size_t)n, 64);
-    }
+    if (bt->images) gather(bt, "gather_rgb", bt->images, bt->offsets, n, bt->b.target);
+    if (bt->alphas) gather(bt, "gather_alpha", bt->alphas, bt->aoffsets, n, bt->b.alpha);
 }
 
 void batcher_free(Batcher *bt) {
