@@ -80,11 +80,15 @@ void op_adam(Clx *c, size_t n, cl_mem p, cl_mem g, cl_mem m, cl_mem v, float lr,
 static inline double lr_schedule(double lrate, int lrate_decay, int step) {
     return lrate * pow(0.1, (double)step / ((double)lrate_decay * 1000.0));
 }
-/* nerfacc's instant-ngp schedule (PyTorch ChainedScheduler of LinearLR(start_factor 0.01,
+/* PyTorch's LinearLR(start_factor 0.01, total_iters warmup): the factor of step `step`;
+ * nerfacc's instant-ngp schedule (PyTorch ChainedScheduler of LinearLR(start_factor 0.01,
  * total_iters warmup) and MultiStepLR(milestones total/2, total*3/4, total*9/10, gamma 0.33)):
  * the factor of step `step` (0-based). */
+static inline double lr_warmup_factor(int warmup, long step) {
+    return warmup > 0 && step < warmup ? 0.01 + 0.99 * (double)step / warmup : 1.0;
+}
 static inline double lr_multistep_factor(int warmup, long total, long step) {
-    double f = warmup > 0 && step < warmup ? 0.01 + 0.99 * (double)step / warmup : 1.0;
+    double f = lr_warmup_factor(warmup, step);
     long ms[3] = {total / 2, total * 3 / 4, total * 9 / 10};
     for (int i = 0; i < 3; i++)
         if (step >= ms[i]) f *= 0.33;

@@ -209,8 +209,7 @@ static void shard_of(const Model *m, int nrand, long *lo, long *hi) {
 /* The learning rate of step i (0-based): lrate_schedule with lrate_warmup. */
 static double train_lr(const NerfConfig *cfg, long i) {
     if (!strcmp(cfg->lrate_schedule, "multistep")) return cfg->lrate * lr_multistep_factor(cfg->lrate_warmup, cfg->N_iters, i);
-    double lr = lr_schedule(cfg->lrate, cfg->lrate_decay, (int)i);
-    return cfg->lrate_warmup > 0 && i < cfg->lrate_warmup ? lr * (0.01 + 0.99 * (double)i / cfg->lrate_warmup) : lr;
+    return lr_schedule(cfg->lrate, cfg->lrate_decay, (int)i) * lr_warmup_factor(cfg->lrate_warmup, i);
 }
 
 /* The next step's rays (instant-ngp's batch sizing): this step's rays_used (those that fit
@@ -493,7 +492,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
         shard_of(m, (int)rays, &sh_lo, &sh_hi);
         int bcap = adapt ? (int)max_rays : sh_hi > sh_lo ? (int)(sh_hi - sh_lo) : 1;
         batcher_init(&bt, &cl, &scene, bcap, 1, SPLIT_TRAIN);
-        if (cfg->random_bkgd && strcmp(scene.format, "llff") && batcher_add_alpha(&bt, &scene, SPLIT_TRAIN))
+        if (cfg->random_bkgd && batcher_add_alpha(&bt, &scene, SPLIT_TRAIN))
             printf("random_bkgd: every training ray is composited onto its own random background colour\n");
         else if (cfg->random_bkgd)
             printf("random_bkgd: the training images have no alpha: nothing to composite (the setting has no effect)\n");
