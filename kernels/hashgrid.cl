@@ -49,48 +49,66 @@ inline float hg_clamp01(float v) { return fmin(fmax(v, 0.0f), 1.0f); }
 // launches a multiple of 64 work-items with base + that <= ld, and rows past the sample
 // count hold finite (stale) points, so the body is straight-line code that PoCL
 // vectorises across work-items (gathers).
+inline void hg_fwd_level(int l, uint n, uint ld, float px, float py, float pz, __global const float *tab,
+                         __global const uint4 *restrict lvl, __global const float *restrict lscale,
+                         __global float *restrict enc) {
+    uint4 lv = lvl[l];
+    float s = lscale[l];
+    float fx = fma(px, s, 0.5f), fy = fma(py, s, 0.5f), fz = fma(pz, s, 0.5f);
+    float gx = floor(fx), gy = floor(fy), gz = floor(fz);
+    fx -= gx; fy -= gy; fz -= gz;
+    uint cx = (uint)(int)gx, cy = (uint)(int)gy, cz = (uint)(int)gz;
+#if HG_F == 2
+    float a0 = 0.0f, a1 = 0.0f;
+#pragma unroll
+    for (int c = 0; c < 8; c++) {
+        float w = ((c & 1) ? fx : 1.0f - fx) * ((c & 2) ? fy : 1.0f - fy);
+        w *= (c & 4) ? fz : 1.0f - fz;
+        uint e = lv.x + hg_corner_index(lv, cx + (c & 1), cy + ((c >> 1) & 1), cz + ((c >> 2) & 1));
+        a0 = fma(w, tab[2 * e], a0);
+        a1 = fma(w, tab[2 * e + 1], a1);
+    }
+    enc[(2 * l) * ld + n] = a0;
+    enc[(2 * l + 1) * ld + n] = a1;
+#else
+    float4 a = (float4)0.0f;
+#pragma unroll
+    for (int c = 0; c < 8; c++) {
+        float w = ((c & 1) ? fx : 1.0f - fx) * ((c & 2) ? fy : 1.0f - fy);
+        w *= (c & 4) ? fz : 1.0f - fz;
+        uint e = lv.x + hg_corner_index(lv, cx + (c & 1), cy + ((c >> 1) & 1), cz + ((c >> 2) & 1));
+        a = fma((float4)w, vload4(e, tab), a); /* the entry's 4 features: one 16-byte read */
+    }
+    enc[(4 * l) * ld + n] = a.x;
+    enc[(4 * l + 1) * ld + n] = a.y;
+    enc[(4 * l + 2) * ld + n] = a.z;
+    enc[(4 * l + 3) * ld + n] = a.w;
+#endif
+}
+
+/* All levels of a sample per work-item. */
 __kernel void hash_fwd(const uint ld, const uint base, __global const float *restrict x01,
                        __global const float *restrict table, const uint toff,
                        __global const uint4 *restrict lvl, __global const float *restrict lscale,
                        __global float *restrict enc) {
     uint n = base + get_global_id(0);
     float px = hg_clamp01(x01[n]), py = hg_clamp01(x01[ld + n]), pz = hg_clamp01(x01[2 * ld + n]);
-    __global const float *tab = table + toff;
 #pragma unroll
-    for (int l = 0; l < HG_L; l++) {
-        uint4 lv = lvl[l];
-        float s = lscale[l];
-        float fx = fma(px, s, 0.5f), fy = fma(py, s, 0.5f), fz = fma(pz, s, 0.5f);
-        float gx = floor(fx), gy = floor(fy), gz = floor(fz);
-        fx -= gx; fy -= gy; fz -= gz;
-        uint cx = (uint)(int)gx, cy = (uint)(int)gy, cz = (uint)(int)gz;
-#if HG_F == 2
-        float a0 = 0.0f, a1 = 0.0f;
-#pragma unroll
-        for (int c = 0; c < 8; c++) {
-            float w = ((c & 1) ? fx : 1.0f - fx) * ((c & 2) ? fy : 1.0f - fy);
-            w *= (c & 4) ? fz : 1.0f - fz;
-            uint e = lv.x + hg_corner_index(lv, cx + (c & 1), cy + ((c >> 1) & 1), cz + ((c >> 2) & 1));
-            a0 = fma(w, tab[2 * e], a0);
-            a1 = fma(w, tab[2 * e + 1], a1);
-        }
-        enc[(2 * l) * ld + n] = a0;
-        enc[(2 * l + 1) * ld + n] = a1;
-#else
-        float4 a = (float4)0.0f;
-#pragma unroll
-        for (int c = 0; c < 8; c++) {
-            float w = ((c & 1) ? fx : 1.0f - fx) * ((c & 2) ? fy : 1.0f - fy);
-            w *= (c & 4) ? fz : 1.0f - fz;
-            uint e = lv.x + hg_corner_index(lv, cx + (c & 1), cy + ((c >> 1) & 1), cz + ((c >> 2) & 1));
-            a = fma((float4)w, vload4(e, tab), a); /* the entry's 4 features: one 16-byte read */
-        }
-        enc[(4 * l) * ld + n] = a.x;
-        enc[(4 * l + 1) * ld + n] = a.y;
-        enc[(4 * l + 2) * ld + n] = a.z;
-        enc[(4 * l + 3) * ld + n] = a.w;
-#endif
-    }
+    for (int l = 0; l < HG_L; l++) hg_fwd_level(l, n, ld, px, py, pz, table + toff, lvl, lscale, enc);
+}
+
+/* One level per work-item row: a 2-D range (samples, HG_L), work-groups (64, 1), so the
+ * work-groups of a level run one after another (lowest group ids first on PoCL and on
+ * GPUs) and that level's table, one of HG_L, stays in the last-level cache while its
+ * scattered entries are read. Same arithmetic per level as hash_fwd: the same bits. */
+__kernel void hash_fwd_lv(const uint ld, const uint base, __global const float *restrict x01,
+                          __global const float *restrict table, const uint toff,
+                          __global const uint4 *restrict lvl, __global const float *restrict lscale,
+                          __global float *restrict enc) {
+    uint n = base + get_global_id(0);
+    int l = (int)get_global_id(1);
+    float px = hg_clamp01(x01[n]), py = hg_clamp01(x01[ld + n]), pz = hg_clamp01(x01[2 * ld + n]);
+    hg_fwd_level(l, n, ld, px, py, pz, table + toff, lvl, lscale, enc);
 }
 
 // ---------------------------------------------------------------------------

@@ -2,7 +2,8 @@
  * geometry, the forward, both backward paths (level ownership; int64 fixed-point
  * atomics) against the reference and central finite differences in double, and
  * run-to-run bit equality of the backward; each for F = 2 and F = 4 features per
- * level. */
+ * level. The forward's two forms (all levels per work-item, one level per row of a
+ * 2-D range) give the same bits. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -95,9 +96,19 @@ static void check_forward(int F) {
     cl_mem tab = clx_alloc_copy(c, tb, (nt + off) * 4);
     cl_mem enc = clx_alloc(c, ne * 4);
     zero_buf(c, enc, ne * 4);
+    /* both forms: all levels per work-item (hash_fwd) and one level per work-item row
+     * (hash_fwd_lv, the CPU default): the same arithmetic, so the same bits */
+    float *got = malloc(ne * 4), *ref = calloc(ne, 4), *other = malloc(ne * 4);
+    o.fwd_lv = 0;
     ngp_hash_fwd(&o, t.N, t.ld, x, dp(tab, off), enc);
-    float *got = malloc(ne * 4), *ref = calloc(ne, 4);
+    clx_read(c, enc, other, ne * 4);
+    zero_buf(c, enc, ne * 4);
+    o.fwd_lv = 1;
+    ngp_hash_fwd(&o, t.N, t.ld, x, dp(tab, off), enc);
     clx_read(c, enc, got, ne * 4);
+    for (int f = 0; f < F * t.g.L; f++)
+        assert_memory_equal(got + (size_t)f * t.ld, other + (size_t)f * t.ld, (size_t)t.N * 4);
+    free(other);
     double *td = to_d(t.table, nt), *rd = calloc(ne, sizeof(double));
     ref_ngp_hash_fwd(&t.g, t.N, t.ld, t.x01, td, rd);
     /* rows past N (padding) are computed too, from whatever points they hold: compare the real ones */

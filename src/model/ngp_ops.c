@@ -130,6 +130,12 @@ int ngp_ops_init(NgpOps *o, Clx *c, const NgpGrid *g, int bwd, int vw) {
     if (vw == 0) vw = c->is_cpu ? 16 : 1;
     if (vw != 1 && vw != 4 && vw != 8 && vw != 16) return cn_err(CN_EINPUT, "ngp: vw = %d must be 1, 4, 8 or 16", vw);
     o->vw = vw;
+    /* the forward one level at a time (a level's table stays in the last-level cache):
+     * the CPU default; $CLNERF_HASH_FWD=all|level overrides (same bits either way) */
+    const char *hf = getenv("CLNERF_HASH_FWD");
+    if (hf && strcmp(hf, "all") && strcmp(hf, "level"))
+        return cn_err(CN_EINPUT, "$CLNERF_HASH_FWD = '%s': expected 'all' or 'level'", hf);
+    o->fwd_lv = hf ? !strcmp(hf, "level") : c->is_cpu;
 
     snprintf(o->hopt, sizeof o->hopt, "-DHG_L=%d -DHG_F=%d%s", g->L, g->F, atom ? " -DHG_ATOMIC64=1" : "");
     if (tiny_tune(o, c, g->F * g->L)) return CN_EINPUT;
@@ -198,12 +204,17 @@ cl_mem ngp_zalloc(NgpOps *o, size_t bytes) {
 
 void ngp_hash_fwd_at(NgpOps *o, int base, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc) {
     if (N <= 0) return;
-    cl_kernel k = KH(hash_fwd, "hash_fwd");
+    cl_kernel k = o->fwd_lv ? KH(hash_fwd_lv, "hash_fwd_lv") : KH(hash_fwd, "hash_fwd");
     cl_uint l = (cl_uint)ld, b = (cl_uint)base;
     CN_ASSERT(ld % 16 == 0 && (size_t)base + ngp_pad((size_t)N) <= (size_t)ld);
     CLX_ARG(k, 0, l); CLX_ARG(k, 1, b); CLX_ARG(k, 2, x01); CLX_ARG(k, 3, table.buf); CLX_ARG(k, 4, table.off);
     CLX_ARG(k, 5, o->lvl); CLX_ARG(k, 6, o->lscale); CLX_ARG(k, 7, enc);
-    clx_run1(o->c, k, (size_t)N, 64);
+    if (o->fwd_lv) {
+        size_t g[2] = {(size_t)N, (size_t)o->g.L}, lc[2] = {64, 1};
+        clx_run(o->c, k, 2, g, lc);
+    } else {
+        clx_run1(o->c, k, (size_t)N, 64);
+    }
 }
 
 void ngp_hash_fwd(NgpOps *o, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc) {

@@ -122,6 +122,7 @@ typedef struct NgpOps {
     int vw;                /* MLP vector width */
     NgpTinyTune tm;        /* tiny-MLP tile sizes ($CLNERF_TINYMLP_OPTS) */
     int bwd;               /* NGP_BWD_OWNER or NGP_BWD_ATOMIC (resolved) */
+    int fwd_lv;            /* hash forward one level at a time (hash_fwd_lv; CPU default) */
     cl_mem lvl, lscale;    /* L x uint4, L floats */
     cl_mem fx;             /* atomic mode: F*n_entries int64 accumulators */
     cl_mem dummy;          /* stands in for unused buffer arguments */
@@ -129,7 +130,7 @@ typedef struct NgpOps {
     size_t scan_b_cap;
     cl_mem part;           /* weight-gradient partials */
     size_t part_cap;
-    cl_kernel hash_fwd, hash_bwd_level, hash_bwd_atomic, hash_fx_flush, sh_fwd, bench_gather;
+    cl_kernel hash_fwd, hash_fwd_lv, hash_bwd_level, hash_bwd_atomic, hash_fx_flush, sh_fwd, bench_gather;
     cl_kernel dens_fwd, dens_sigma, dens_bwd, col_fwd, col_bwd, wgrad, wsum;
     cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb, compact_slots, gather_live, fill_u32;
     cl_kernel occ_points, occ_splat, occ_ema, fsum_blocks, fsum_top, occ_bits, occ_list;
