@@ -8,6 +8,7 @@
 #include <string.h>
 
 #include "harness.h"
+#include "train/checkpoint.h"
 #include "train/config.h"
 #include "util/util.h"
 
@@ -112,15 +113,16 @@ static void test_defaults_are_nerf_pytorch(void **state) {
     assert_int_equal(n, 60);
     assert_string_equal(cfg.lrate_schedule, "exp");
     assert_int_equal(cfg.lrate_warmup, 0);
-    /* the fast mode's batch sizing and backgrounds: off unless set */
+    /* the fast mode's batch sizing: off unless set; random backgrounds: auto (-1), which
+     * train_main resolves from the model and the scene */
     assert_int_equal(cfg.target_sample_batch_size, 0);
-    assert_int_equal(cfg.random_bkgd, 0);
+    assert_int_equal(cfg.random_bkgd, -1);
     /* the fast mode's unbounded-scene keys: resolved from the scene unless set */
     assert_string_equal(cfg.unbounded, "auto");
     assert_true(cfg.cone_angle == -1);
-    /* the hash grid's layout (tiny-cuda-nn's names): 16 levels x 2 features */
-    assert_int_equal(cfg.n_levels, 16);
-    assert_int_equal(cfg.n_features_per_level, 2);
+    /* the hash grid's layout (tiny-cuda-nn's names): instant-ngp's current 8 levels x 4 features */
+    assert_int_equal(cfg.n_levels, 8);
+    assert_int_equal(cfg.n_features_per_level, 4);
     snprintf(cfg.unbounded, sizeof cfg.unbounded, "maybe");
     assert_int_equal(nerf_config_validate(&cfg, "t.txt"), CN_EINPUT);
     cn_errclear();
@@ -240,7 +242,9 @@ static void test_cross_field_checks(void **state) {
         {"expname = a/b", "'expname'"},
         {"i_embed = -1", "'i_embed'"},
         {"n_features_per_level = 3", "'n_features_per_level'"},
-        {"n_levels = 3", "'n_levels'"},      /* 3 x 2 = 6 inputs: a multiple of 4 is needed */
+        {"n_levels = 3\nn_features_per_level = 2", "'n_levels'"}, /* 3 x 2 = 6 inputs: a multiple of 4 is needed */
+        {"n_features_per_level = 2\nn_levels = 7", "'n_features_per_level'"},
+        {"random_bkgd = True", "'random_bkgd'"}, /* model = nerf */
         {"n_levels = 9\nn_features_per_level = 2", "must be a multiple of 4"},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
@@ -266,18 +270,104 @@ static void test_cross_field_checks(void **state) {
     cfg.skips.n = 0;
     cfg.netdepth = 1;
     assert_int_equal(nerf_config_validate(&cfg, "x"), 0);
-    cfg.n_levels = 8; /* the other layout of 32 inputs */
-    cfg.n_features_per_level = 4;
+    cfg.n_levels = 16; /* the original layout of 32 inputs */
+    cfg.n_features_per_level = 2;
     assert_int_equal(nerf_config_validate(&cfg, "x"), 0);
     cfg.n_levels = 3; /* 3 x 4 = 12 */
+    cfg.n_features_per_level = 4;
     assert_int_equal(nerf_config_validate(&cfg, "x"), 0);
-    /* a run's config.txt from before these keys loads with the defaults */
+    /* random_bkgd: auto and False pass with the vanilla model, True with the fast mode */
+    cfg.random_bkgd = -1;
+    assert_int_equal(nerf_config_validate(&cfg, "x"), 0);
+    cfg.random_bkgd = 0;
+    assert_int_equal(nerf_config_validate(&cfg, "x"), 0);
+    cfg.random_bkgd = 1;
+    snprintf(cfg.model, sizeof cfg.model, "ngp");
+    assert_int_equal(nerf_config_validate(&cfg, "x"), 0);
+    /* a config file without these keys gets the defaults: 8 x 4, random_bkgd auto */
     fresh();
-    assert_int_equal(opt_parse_file(&grp, 1, write_tmp("old.txt", "expname = old\nmodel = ngp\ncone_angle = -1\n")), 0);
-    assert_int_equal(cfg.n_levels, 16);
-    assert_int_equal(cfg.n_features_per_level, 2);
+    assert_int_equal(opt_parse_file(&grp, 1, write_tmp("new.txt", "expname = new\nmodel = ngp\n")), 0);
+    assert_int_equal(cfg.n_levels, 8);
+    assert_int_equal(cfg.n_features_per_level, 4);
+    assert_int_equal(cfg.random_bkgd, -1);
     fresh();
     assert_int_equal(nerf_config_validate(&cfg, "defaults"), 0); /* the defaults pass */
+}
+
+/* A run directory's config.txt from before n_levels / n_features_per_level / random_bkgd
+ * existed reads as what such runs trained: 16 x 2, no random backgrounds (the defaults
+ * are 8 x 4 and auto now); a newer one keeps its resolved values. */
+static void test_old_run_config(void **state) {
+    (void)state;
+    char dir[1024], path[1100];
+    snprintf(dir, sizeof dir, "%s/old_run", th_tmpdir());
+    assert_int_equal(cn_mkdirs(dir), 0);
+    snprintf(path, sizeof path, "%s/%s", dir, CKPT_CONFIG);
+    FILE *f = fopen(path, "w");
+    assert_non_null(f);
+    fputs("expname = old\nmodel = ngp\ncone_angle = -1\n", f);
+    fclose(f);
+    NerfConfig c;
+    assert_int_equal(ckpt_read_config(dir, &c), 0);
+    assert_string_equal(c.expname, "old");
+    assert_int_equal(c.n_levels, 16);
+    assert_int_equal(c.n_features_per_level, 2);
+    assert_int_equal(c.random_bkgd, 0);
+    assert_string_equal(c.unbounded, "False");
+    /* what train_main writes (resolved values) reads back unchanged */
+    fresh();
+    snprintf(cfg.expname, sizeof cfg.expname, "new");
+    snprintf(cfg.model, sizeof cfg.model, "ngp");
+    cfg.random_bkgd = 1;
+    assert_int_equal(ckpt_write_config(dir, &cfg), 0);
+    assert_int_equal(ckpt_read_config(dir, &c), 0);
+    assert_int_equal(c.n_levels, 8);
+    assert_int_equal(c.n_features_per_level, 4);
+    assert_int_equal(c.random_bkgd, 1);
+    cfg.random_bkgd = 0;
+    assert_int_equal(ckpt_write_config(dir, &cfg), 0);
+    assert_int_equal(ckpt_read_config(dir, &c), 0);
+    assert_int_equal(c.random_bkgd, 0);
+}
+
+/* random_bkgd's values: auto, and every boolean spelling as before; --random_bkgd alone is
+ * True; config.txt prints auto / True / False and they read back. */
+static void test_random_bkgd_values(void **state) {
+    (void)state;
+    const char *vals[] = {"auto", "AUTO", "True", "true", "1", "yes", "on", "False", "false", "0", "no", "off"};
+    const int want[] = {-1, -1, 1, 1, 1, 1, 1, 0, 0, 0, 0, 0};
+    for (size_t i = 0; i < sizeof vals / sizeof vals[0]; i++) {
+        fresh();
+        char text[64];
+        snprintf(text, sizeof text, "random_bkgd = %s\n", vals[i]);
+        if (opt_parse_file(&grp, 1, write_tmp("rb.txt", text)) != 0) fail_msg("%s: %s", vals[i], cn_errmsg());
+        assert_int_equal(cfg.random_bkgd, want[i]);
+        char buf[32];
+        const OptDef *d = opt_find(&grp, 1, "random_bkgd", NULL);
+        assert_non_null(d);
+        assert_string_equal(opt_format(d, &cfg, buf, sizeof buf), want[i] < 0 ? "auto" : want[i] ? "True" : "False");
+    }
+    fresh();
+    expect_err(opt_parse_file(&grp, 1, write_tmp("rb_bad.txt", "random_bkgd = maybe\n")), "rb_bad.txt:1", "'random_bkgd'");
+    /* on the command line: a bare flag is True (as a boolean's), auto or a boolean may follow */
+    fresh();
+    char *a1[] = {"--random_bkgd", "--N_rand", "64"};
+    assert_int_equal(opt_parse_argv(&grp, 1, 3, a1), 0);
+    assert_int_equal(cfg.random_bkgd, 1);
+    assert_int_equal(cfg.N_rand, 64);
+    char *a2[] = {"--random_bkgd", "False"};
+    assert_int_equal(opt_parse_argv(&grp, 1, 2, a2), 0);
+    assert_int_equal(cfg.random_bkgd, 0);
+    char *a3[] = {"--random_bkgd", "auto"};
+    assert_int_equal(opt_parse_argv(&grp, 1, 2, a3), 0);
+    assert_int_equal(cfg.random_bkgd, -1);
+    char *a4[] = {"--random_bkgd=True"};
+    assert_int_equal(opt_parse_argv(&grp, 1, 1, a4), 0);
+    assert_int_equal(cfg.random_bkgd, 1);
+    char *a5[] = {"--random_bkgd"};
+    fresh();
+    assert_int_equal(opt_parse_argv(&grp, 1, 1, a5), 0);
+    assert_int_equal(cfg.random_bkgd, 1);
 }
 
 static void test_effective_config_round_trip(void **state) {
@@ -336,6 +426,8 @@ int main(void) {
         cmocka_unit_test(test_unknown_key_names_key_and_line),
         cmocka_unit_test(test_command_line_overrides_file),
         cmocka_unit_test(test_cross_field_checks),
+        cmocka_unit_test(test_old_run_config),
+        cmocka_unit_test(test_random_bkgd_values),
         cmocka_unit_test(test_effective_config_round_trip),
         cmocka_unit_test(test_help_lists_every_key),
     };

@@ -4,12 +4,15 @@
  * run-to-run bit equality of the backward; each for F = 2 and F = 4 features per
  * level. */
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "harness.h"
 #include "model/ngp_ops.h"
 #include "ref/ngp_ref.h"
+#include "train/checkpoint.h"
+#include "train/config.h"
 #include "util/util.h"
 
 /* Zeroes a buffer by a write from the host (Oclgrind mistracks clEnqueueFillBuffer). */
@@ -67,10 +70,27 @@ static void test_geometry(void **state) {
         if (l) assert_int_equal(g.off[l], g.off[l - 1] + g.size[l - 1]);
     }
     assert_true(fabs(g.scale[15] - 2047.0) < 1e-2);
-    /* 8 levels x 4 features: the same span of resolutions in fewer levels */
+    /* 8 levels x 4 features (the config's default, instant-ngp's base.json since 2023): the
+     * same span of resolutions in fewer levels, b = exp(ln(2048 / 16) / 7) = 2, so the
+     * resolutions double: 16, 32, ..., 2048; 16^3, 32^3 and 64^3 fit 2^19 entries (dense) */
     assert_int_equal(ngp_grid_init(&g, 8, 4, 19, 16, 2048), 0);
     assert_int_equal(g.F, 4);
+    assert_int_equal(g.L, 8);
+    size_t entries = 0;
+    for (int l = 0; l < 8; l++) {
+        assert_true(fabs(g.scale[l] - (16.0 * pow(2.0, l) - 1.0)) < 1e-3);
+        assert_int_equal(g.res[l], 16u << l);
+        assert_int_equal(g.dense[l], l <= 2);
+        assert_int_equal(g.size[l], l <= 2 ? (16u << l) * (16u << l) * (16u << l) : 1u << 19);
+        entries += g.size[l];
+    }
     assert_true(fabs(g.scale[7] - 2047.0) < 1e-2);
+    assert_int_equal(g.n_entries, entries);
+    assert_int_equal(entries, 4096 + 32768 + 262144 + 5 * (1u << 19));
+    /* 4 levels: b = exp(ln(2048 / 16) / 3), still ending at 2047 */
+    assert_int_equal(ngp_grid_init(&g, 4, 4, 19, 16, 2048), 0);
+    assert_true(fabs(g.scale[1] - (16.0 * exp(log(128.0) / 3) - 1.0)) < 1e-3);
+    assert_true(fabs(g.scale[3] - 2047.0) < 1e-2);
     assert_int_equal(ngp_grid_init(&g, 0, 2, 19, 16, 2048), CN_EINPUT);
     assert_int_equal(ngp_grid_init(&g, 16, 2, 19, 64, 16), CN_EINPUT);
     assert_int_equal(ngp_grid_init(&g, 16, 3, 19, 16, 2048), CN_EINPUT);
@@ -112,6 +132,35 @@ static void check_forward(int F) {
     ngp_ops_free(&o);
     free(tb); free(got); free(ref); free(td); free(rd);
     case_free(&t);
+}
+
+/* The config's layout reaches the model's grid: by default instant-ngp's 8 x 4 (per-level
+ * scale from 8 levels), a run from before the keys (ckpt_read_config) 16 x 2. */
+static void test_config_layout(void **state) {
+    (void)state;
+    NerfConfig cfg;
+    nerf_config_defaults(&cfg);
+    snprintf(cfg.model, sizeof cfg.model, "ngp");
+    NgpHyper h;
+    ngp_hyper_config(&h, &cfg, NULL);
+    assert_int_equal(h.levels, 8);
+    assert_int_equal(h.features, 4);
+    NgpGrid g;
+    assert_int_equal(ngp_grid_init(&g, h.levels, h.features, h.log2T, h.nmin, 2048), 0);
+    assert_int_equal(g.L * g.F, 32); /* the density net's input width is unchanged */
+    assert_true(fabs(g.scale[1] - 31.0) < 1e-3 && fabs(g.scale[7] - 2047.0) < 1e-2);
+    char dir[1024], path[1100];
+    snprintf(dir, sizeof dir, "%s/old_layout_run", th_tmpdir());
+    assert_int_equal(cn_mkdirs(dir), 0);
+    snprintf(path, sizeof path, "%s/%s", dir, CKPT_CONFIG);
+    FILE *f = fopen(path, "w");
+    assert_non_null(f);
+    fputs("model = ngp\n", f);
+    fclose(f);
+    assert_int_equal(ckpt_read_config(dir, &cfg), 0);
+    ngp_hyper_config(&h, &cfg, NULL);
+    assert_int_equal(h.levels, 16);
+    assert_int_equal(h.features, 2);
 }
 
 static void test_forward(void **state) {
@@ -281,6 +330,7 @@ static void test_bench_gather(void **state) {
 int main(void) {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_geometry),
+        cmocka_unit_test(test_config_layout),
         cmocka_unit_test(test_forward),
         cmocka_unit_test(test_backward),
         cmocka_unit_test(test_backward_speed),

@@ -4,6 +4,9 @@
  *    trained (instant-ngp's batch sizing); the next step's count is in checkpoint.json
  *    (rays_per_step, a multiple of 256) and grows from N_rand when rays need few samples;
  *  - random_bkgd: every training ray gets its own random background (the run says so);
+ *    its default, auto, turns it on for the fast mode on this RGBA scene and off for the
+ *    vanilla model and for a scene without alpha (KLEVR); config.txt holds the resolved
+ *    value, --resume keeps it, and a run from before the key resumes without it;
  *  - both together: 6 + 6 resumed steps equal 12 uninterrupted ones (weights and optimiser),
  *    so the adapted ray count and the random colours follow the checkpoint exactly;
  *  - bad values are exit-2 errors naming the key.
@@ -58,10 +61,83 @@ static void test_rays_adapt(void **state) {
     print_message("rays per step after 30 steps: %ld (N_rand 512, target 131072 samples)\n", r);
     /* fewer than 256 samples a ray (the box's diagonal is 1024 steps; rays stop once opaque): more rays */
     assert_true(r > 512 && r % 256 == 0 && r <= (1 << 18));
-    /* without the key the count stays N_rand and is not written */
-    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 3", scene, r0), 0);
+    /* without the key the count stays N_rand and is not written; random_bkgd False: nothing said */
+    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 3 --random_bkgd False", scene, r0), 0);
     assert_int_equal(rays_per_step(r0), -1);
     assert_null(strstr(out, "random_bkgd"));
+}
+
+/* The value of `key` in RUN/config.txt ("" if absent; static buffer). */
+static const char *run_config(const char *runp, const char *key) {
+    static char val[1024];
+    char p[800], line[1024];
+    snprintf(p, sizeof p, "%s/config.txt", runp);
+    val[0] = 0;
+    FILE *f = fopen(p, "r");
+    if (!f) fail_msg("%s: cannot open", p);
+    size_t kl = strlen(key);
+    while (fgets(line, sizeof line, f))
+        if (!strncmp(line, key, kl) && !strncmp(line + kl, " = ", 3)) {
+            snprintf(val, sizeof val, "%s", line + kl + 3);
+            val[strcspn(val, "\r\n")] = 0;
+            break;
+        }
+    fclose(f);
+    return val;
+}
+
+#define RB_ON "random_bkgd: every training ray is composited onto its own random background colour"
+
+/* random_bkgd = auto, the default: on for the fast mode on the RGBA Blender scene (and it
+ * changes the training: the weights differ from False's), written resolved, kept by --resume
+ * (3 + 3 resumed steps equal 6 straight ones); off for the vanilla model on the same scene and
+ * for the fast mode on a KLEVR scene (no alpha); a run whose config.txt predates the key
+ * resumes without random backgrounds, as such runs trained. */
+static void test_random_bkgd_auto(void **state) {
+    (void)state;
+    char a[800], b[800], f0[800], old[800], v[800], k[800], kd[800];
+    const char *t = th_tmpdir();
+    snprintf(a, sizeof a, "%s/auto_a", t);
+    snprintf(b, sizeof b, "%s/auto_b", t);
+    snprintf(f0, sizeof f0, "%s/auto_false", t);
+    snprintf(old, sizeof old, "%s/auto_old", t);
+    snprintf(v, sizeof v, "%s/auto_vanilla", t);
+    snprintf(k, sizeof k, "%s/auto_klevr", t);
+    snprintf(kd, sizeof kd, "%s/klevr", t);
+    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 6", scene, a), 0);
+    assert_non_null(strstr(out, RB_ON " (auto: the images have alpha)"));
+    assert_string_equal(run_config(a, "random_bkgd"), "True");
+    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 6 --random_bkgd False", scene, f0), 0);
+    assert_null(strstr(out, "random_bkgd"));
+    assert_string_equal(run_config(f0, "random_bkgd"), "False");
+    assert_false(th_same_checkpoint(a, f0, 6));
+    /* resumed: read back as True from config.txt (no longer auto), the same as straight */
+    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 3", scene, b), 0);
+    assert_string_equal(run_config(b, "random_bkgd"), "True");
+    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 6 --resume", scene, b), 0);
+    assert_non_null(strstr(out, RB_ON "\n"));
+    assert_string_equal(run_config(b, "random_bkgd"), "True");
+    assert_true(th_same_checkpoint(a, b, 6));
+    /* a run from before the key: config.txt without it resumes with random_bkgd False */
+    assert_int_equal(sh("cp -r '%s' '%s' && sed -i '/^random_bkgd = /d' '%s/config.txt'", b, old, old), 0);
+    assert_string_equal(run_config(old, "random_bkgd"), "");
+    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 7 --resume", scene, old), 0);
+    assert_null(strstr(out, "random_bkgd"));
+    assert_string_equal(run_config(old, "random_bkgd"), "False");
+    /* the vanilla model on the same RGBA scene: off (True would be an error, test_bad_keys) */
+    assert_int_equal(run("train --data %s --out %s --N_rand 64 --netdepth 2 --netwidth 16 --skips 0 --N_samples 8 "
+                         "--iters 1 --i_print 1000", scene, v), 0);
+    assert_null(strstr(out, "random_bkgd"));
+    assert_string_equal(run_config(v, "random_bkgd"), "False");
+    /* the fast mode on a scene without alpha (KLEVR): off; True there only says it does nothing */
+    assert_int_equal(run("synth --out %s --format klevr --size 32 --views 24 --supersample 1 --quiet", kd), 0);
+    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 1", kd, k), 0);
+    assert_null(strstr(out, "random_bkgd"));
+    assert_string_equal(run_config(k, "random_bkgd"), "False");
+    snprintf(k, sizeof k, "%s/auto_klevr_true", t);
+    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 1 --random_bkgd True", kd, k), 0);
+    assert_non_null(strstr(out, "random_bkgd: the training images have no alpha"));
+    assert_string_equal(run_config(k, "random_bkgd"), "True");
 }
 
 /* 6 + 6 resumed steps equal 12 straight ones with both settings on; a target below N_rand's
@@ -107,6 +183,7 @@ int main(void) {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_rays_adapt),
         cmocka_unit_test(test_resume_is_exact),
+        cmocka_unit_test(test_random_bkgd_auto),
         cmocka_unit_test(test_bad_keys),
     };
     return cmocka_run_group_tests_name("ngp_batch", tests, setup, NULL);

@@ -1,8 +1,9 @@
 /* test_ngp_cli.c - the fast mode (`--model ngp`) end to end through the CLI on every
  * scene format (KLEVR and Blender synth scenes, and a nerfstudio transforms.json made
- * from the Blender one): train, render (RGB, depth EXR, sheets), eval; its test PSNR
- * beats the untrained model's; and a resumed run equals the uninterrupted one (every
- * loss, and the weights file byte for byte).
+ * from the Blender one) with the fast mode's defaults (8 x 4 hash grid; random_bkgd auto:
+ * on for the RGBA scenes, off for KLEVR): train, render (RGB, depth EXR, sheets), eval;
+ * its test PSNR beats the untrained model's; and a resumed run equals the uninterrupted
+ * one (every loss, and the weights file byte for byte).
  * TH_NO_OCLGRIND (runs the binary in subprocesses). */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
@@ -84,15 +85,39 @@ static double mean_psnr(const char *run_dir) {
     return p;
 }
 
-/* Train 60 steps on one format, render the test views, evaluate: the PSNR rises over
- * the untrained model's (a run at --iters 0) by at least 3 dB. */
-static void train_render_eval(const char *data, const char *tag, const char *expect_format) {
+/* The value of `key` in RUN/config.txt ("" if absent; static buffer). */
+static const char *run_config(const char *runp, const char *key) {
+    static char val[1024];
+    char p[800], line[1024];
+    snprintf(p, sizeof p, "%s/config.txt", runp);
+    val[0] = 0;
+    FILE *f = fopen(p, "r");
+    if (!f) fail_msg("%s: cannot open", p);
+    size_t kl = strlen(key);
+    while (fgets(line, sizeof line, f))
+        if (!strncmp(line, key, kl) && !strncmp(line + kl, " = ", 3)) {
+            snprintf(val, sizeof val, "%s", line + kl + 3);
+            val[strcspn(val, "\r\n")] = 0;
+            break;
+        }
+    fclose(f);
+    return val;
+}
+
+/* Train 60 steps on one format with the fast mode's defaults (8 levels x 4 features;
+ * random_bkgd auto: rgba_bkgd says what it resolves to), render the test views, evaluate:
+ * the PSNR rises over the untrained model's (a run at --iters 0) by at least 3 dB. */
+static void train_render_eval(const char *data, const char *tag, const char *expect_format, const char *rgba_bkgd) {
     char r0[700], r1[700], path[800];
     snprintf(r0, sizeof r0, "%s/%s_0", th_tmpdir(), tag);
     snprintf(r1, sizeof r1, "%s/%s_60", th_tmpdir(), tag);
     assert_int_equal(run("train --data %s --out %s " NGP " --iters 0", data, r0), 0);
     assert_int_equal(run("train --data %s --out %s " NGP " --iters 60", data, r1), 0);
     assert_non_null(strstr(out, expect_format));
+    assert_string_equal(run_config(r1, "n_levels"), "8");
+    assert_string_equal(run_config(r1, "n_features_per_level"), "4");
+    assert_string_equal(run_config(r1, "random_bkgd"), rgba_bkgd);
+    assert_string_equal(run_config(r0, "random_bkgd"), rgba_bkgd); /* resolved at --iters 0 too */
     assert_int_equal(run("eval --run %s --split test --every 2 --json %s/eval.json", r0, r0), 0);
     assert_int_equal(run("eval --run %s --split test --every 2 --json %s/eval.json", r1, r1), 0);
     double p0 = mean_psnr(r0), p1 = mean_psnr(r1);
@@ -113,17 +138,17 @@ static void train_render_eval(const char *data, const char *tag, const char *exp
 
 static void test_klevr(void **state) {
     (void)state;
-    train_render_eval(dir_k, "klevr", "(klevr)");
+    train_render_eval(dir_k, "klevr", "(klevr)", "False");
 }
 
 static void test_blender(void **state) {
     (void)state;
-    train_render_eval(dir_b, "blender", "(blender)");
+    train_render_eval(dir_b, "blender", "(blender)", "True");
 }
 
 static void test_transforms(void **state) {
     (void)state;
-    train_render_eval(dir_t, "transforms", "(transforms)");
+    train_render_eval(dir_t, "transforms", "(transforms)", "True");
 }
 
 /* Column 1 (loss) of RUN/log.csv. */

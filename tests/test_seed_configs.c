@@ -80,6 +80,9 @@ static void train_config(const char *name, const char *data, const char *type, c
         if (strcmp(got, want) && !(atof(got) == atof(want) && atof(want) != 0))
             fail_msg("%s on %s: %s = '%s' in the run's config, '%s' in %s", name, type, keys[k], got, want, cfg);
     }
+    /* random_bkgd's default (auto) is the fast mode's: the vanilla model trains without,
+     * on lego_400's RGBA images too, and its config.txt says so */
+    assert_string_equal(config_value(eff, "random_bkgd"), "False");
     assert_int_equal(run("render --run %s --split test --every 1000", rundir), 0);
     assert_int_equal(run("eval --run %s --split test --every 1000 --lpips-net none", rundir), 0);
     assert_non_null(strstr(out, "PSNR"));

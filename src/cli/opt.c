@@ -83,6 +83,13 @@ static int set_one(const OptDef *d, void *base, const char *val, const char *whe
         *(int *)field = b;
         return 0;
     }
+    case OPT_AUTO: {
+        int b;
+        if (!strcasecmp(val, "auto")) b = -1;
+        else if (parse_bool(val, &b)) return cn_err(CN_EINPUT, "%s: '%s' expects auto, true or false, got '%s'", where, d->name, val);
+        *(int *)field = b;
+        return 0;
+    }
     case OPT_INTLIST: {
         IntList l = {0, {0}};
         const char *p = val;
@@ -142,7 +149,10 @@ int opt_parse_argv(const OptGroup *g, int ng, int argc, char **argv) {
         if (!d) return cn_err(CN_EINPUT, "command line: unknown option '--%s' (see --help)", key);
         if (!val) {
             int b;
-            if (d->type == OPT_BOOL && (i + 1 >= argc || parse_bool(argv[i + 1], &b) != 0)) val = "true";
+            int flag = d->type == OPT_BOOL || d->type == OPT_AUTO; /* --flag alone: true */
+            if (flag && (i + 1 >= argc || (parse_bool(argv[i + 1], &b) != 0 &&
+                                           (d->type != OPT_AUTO || strcasecmp(argv[i + 1], "auto")))))
+                val = "true";
             else if (i + 1 >= argc) return cn_err(CN_EINPUT, "command line: option '--%s' needs a value", key);
             else val = argv[++i];
         }
@@ -218,6 +228,7 @@ static const char *type_word(OptType t) {
     case OPT_FLOAT: return "NUM";
     case OPT_BOOL: return "[BOOL]";
     case OPT_INTLIST: return "LIST";
+    case OPT_AUTO: return "[BOOL|auto]";
     }
     return "";
 }
@@ -248,6 +259,11 @@ const char *opt_format(const OptDef *d, const void *base, char *buf, size_t n) {
         break;
     }
     case OPT_BOOL: snprintf(buf, n, "%s", *(const int *)field ? "True" : "False"); break;
+    case OPT_AUTO: {
+        int v = *(const int *)field;
+        snprintf(buf, n, "%s", v < 0 ? "auto" : v ? "True" : "False");
+        break;
+    }
     case OPT_INTLIST: {
         const IntList *l = (const IntList *)field;
         size_t k = 0;

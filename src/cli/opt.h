@@ -10,7 +10,9 @@
 #define OPT_STRLEN 512
 #define OPT_LISTMAX 16
 
-typedef enum { OPT_STR, OPT_INT, OPT_FLOAT, OPT_BOOL, OPT_INTLIST } OptType;
+/* OPT_AUTO: a boolean that may also be auto (an int field: -1 auto, 0 False, 1 True),
+ * resolved by whoever knows what auto means (e.g. from the scene) */
+typedef enum { OPT_STR, OPT_INT, OPT_FLOAT, OPT_BOOL, OPT_INTLIST, OPT_AUTO } OptType;
 
 typedef struct { int n; int v[OPT_LISTMAX]; } IntList;
 
@@ -34,6 +36,7 @@ typedef struct OptGroup {
 #define OPT_I(st, field, name, def, lo, hi, help) {name, OPT_INT, def, offsetof(st, field), lo, hi, help}
 #define OPT_F(st, field, name, def, lo, hi, help) {name, OPT_FLOAT, def, offsetof(st, field), lo, hi, help}
 #define OPT_B(st, field, name, def, help) {name, OPT_BOOL, def, offsetof(st, field), 1, 0, help}
+#define OPT_A(st, field, name, def, help) {name, OPT_AUTO, def, offsetof(st, field), 1, 0, help}
 #define OPT_L(st, field, name, def, lo, hi, help) {name, OPT_INTLIST, def, offsetof(st, field), lo, hi, help}
 #define OPT_END {NULL, OPT_STR, NULL, 0, 0, 0, NULL}
 

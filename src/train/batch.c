@@ -38,8 +38,17 @@ void batcher_init(Batcher *bt, Clx *c, const Scene *s, int cap, int with_images,
     bt->b.target = clx_alloc(c, R * 3 * f);
 }
 
+int batch_scene_has_alpha(const Scene *s, int split) {
+    if (!s->rgb_over_alpha) return 0;
+    for (int i = 0; i < s->ncam; i++) {
+        const Camera *cm = &s->cams[i];
+        if (cm->rgb && cm->alpha && (split < 0 || cm->split == split)) return 1;
+    }
+    return 0;
+}
+
 int batcher_add_alpha(Batcher *bt, const Scene *s, int split) {
-    if (!s->rgb_over_alpha || !bt->images || bt->alphas) return bt->alphas != NULL;
+    if (!batch_scene_has_alpha(s, split) || !bt->images || bt->alphas) return bt->alphas != NULL;
     Clx *c = bt->c;
     uint64_t *off = cn_calloc((size_t)s->ncam, sizeof *off);
     uint64_t total = 0;

@@ -24,6 +24,9 @@ typedef struct Batcher {
 /* Uploads cameras and, when with_images, the RGB of every camera of `split`
  * (-1: of all cameras with pixels). */
 void batcher_init(Batcher *bt, Clx *c, const Scene *s, int cap, int with_images, int split);
+/* 1 when the scene's RGB was composited over alpha (Blender, transforms.json RGBA) and some
+ * camera of `split` (-1: any) has loaded pixels with alpha: what random_bkgd composites. */
+int batch_scene_has_alpha(const Scene *s, int split);
 /* Also gathers each ray's opacity into bt->b.alpha (random_bkgd): returns 1 when the scene's
  * RGB was composited over alpha and some camera of `split` has alpha, else 0 (nothing kept). */
 int batcher_add_alpha(Batcher *bt, const Scene *s, int split);

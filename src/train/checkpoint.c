@@ -65,6 +65,8 @@ int ckpt_read_config(const char *dir, NerfConfig *cfg) {
      * whatever the defaults become (newer config.txt files hold both keys) */
     cfg->n_levels = 16;
     cfg->n_features_per_level = 2;
+    /* and trained without random backgrounds (random_bkgd's default was False) */
+    cfg->random_bkgd = 0;
     nerf_config_group(cfg, &g);
     return opt_parse_file(&g, 1, cn_path_join(p, sizeof p, dir, CKPT_CONFIG));
 }
@@ -79,6 +81,7 @@ static json_t *config_json(const NerfConfig *cfg) {
         case OPT_INT: v = json_integer(*(const int *)field); break;
         case OPT_FLOAT: v = json_real(*(const double *)field); break;
         case OPT_BOOL: v = json_boolean(*(const int *)field); break;
+        case OPT_AUTO: v = *(const int *)field < 0 ? json_string("auto") : json_boolean(*(const int *)field); break;
         case OPT_INTLIST: {
             const IntList *l = (const IntList *)field;
             v = json_array();

@@ -72,10 +72,10 @@ const OptDef nerf_config_defs[] = {
     OPT_S(NC, model, "model", "nerf", "nerf (vanilla MLP) or ngp (fast mode: hash grid)"),
     OPT_S(NC, unbounded, "unbounded", "auto", "fast mode: True contracts the space outside the scene box (nerfacto's scene contraction) so backgrounds are learned; auto: True for captures without a given extent (COLMAP, LLFF without NDC, photos without alpha unless instant-ngp's aabb_scale box holds them)"),
     OPT_I(NC, target_sample_batch_size, "target_sample_batch_size", "0", 0, 1 << 24, "fast mode: 0 trains N_rand rays every step; > 0 adapts each step's rays so that about this many samples are trained (instant-ngp's and nerfacc's batch sizing: 262144 = 2^18; N_rand is the first step's, at most 2^18 rays a step)"),
-    OPT_B(NC, random_bkgd, "random_bkgd", "False", "fast mode, images with alpha: every training ray is composited onto its own random background colour (instant-ngp), so empty space must stay empty; renders and evaluation use white_bkgd's"),
+    OPT_A(NC, random_bkgd, "random_bkgd", "auto", "fast mode, images with alpha: every training ray is composited onto its own random background colour (instant-ngp), so empty space must stay empty; renders and evaluation use white_bkgd's. auto: True for model = ngp when the training images have alpha (Blender / NeRF-synthetic RGBA), else False"),
     OPT_F(NC, cone_angle, "cone_angle", "-1", -1, 1, "fast mode: steps grow as max(dt, cone_angle * distance) (instant-ngp's cone_angle); -1: 1/256 when unbounded, else 0"),
-    OPT_I(NC, n_levels, "n_levels", "16", 1, 32, "fast mode: hash-grid levels (tiny-cuda-nn's n_levels); n_levels x n_features_per_level is the density net's input width"),
-    OPT_I(NC, n_features_per_level, "n_features_per_level", "2", 2, 4, "fast mode: features per hash-grid level, 2 or 4 (tiny-cuda-nn's n_features_per_level; 8 levels x 4 is the other layout of 32 inputs)"),
+    OPT_I(NC, n_levels, "n_levels", "8", 1, 32, "fast mode: hash-grid levels (tiny-cuda-nn's n_levels; instant-ngp's base.json since 2023: 8); n_levels x n_features_per_level is the density net's input width"),
+    OPT_I(NC, n_features_per_level, "n_features_per_level", "4", 2, 4, "fast mode: features per hash-grid level, 2 or 4 (tiny-cuda-nn's n_features_per_level; 16 levels x 2 is the original layout of 32 inputs)"),
     /* logging */
     OPT_I(NC, i_print, "i_print", "100", 0, BIG, "steps between printed lines (and log flushes; 0: never)"),
     OPT_I(NC, i_img, "i_img", "500", 0, BIG, "steps between validation image renders (0: never)"),
@@ -137,7 +137,7 @@ int nerf_config_validate(const NerfConfig *c, const char *where) {
     if (c->target_sample_batch_size > 0 && strcmp(c->model, "ngp"))
         return cn_err(CN_EINPUT, "%s: 'target_sample_batch_size' = %d applies to model = ngp only (the vanilla model trains N_rand rays a step)",
                       where, c->target_sample_batch_size);
-    if (c->random_bkgd && strcmp(c->model, "ngp"))
+    if (c->random_bkgd == 1 && strcmp(c->model, "ngp")) /* auto: False for the vanilla model */
         return cn_err(CN_EINPUT, "%s: 'random_bkgd' = True applies to model = ngp only", where);
     if (!(c->cone_angle == -1 || c->cone_angle >= 0))
         return cn_err(CN_EINPUT, "%s: 'cone_angle' = %g must be -1 (auto) or >= 0", where, c->cone_angle);

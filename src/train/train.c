@@ -427,6 +427,10 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
                    cfg->cone_angle < 0 ? "1/256" : "as set");
         }
     }
+    /* random_bkgd = auto: instant-ngp's random backgrounds for the fast mode on images with
+     * alpha; resolved here, so config.txt (what --resume and render read) holds True or False */
+    const int rb_auto = cfg->random_bkgd < 0;
+    if (rb_auto) cfg->random_bkgd = !strcmp(cfg->model, "ngp") && batch_scene_has_alpha(&scene, SPLIT_TRAIN);
     Clx cl;
     if ((rc = clx_open(&cl, o->device)) != 0) { cn_report(); scene_free(&scene); return rc; }
     printf("device %d:%d %s (%s)\n", cl.pidx, cl.didx, cl.name, cl.platform_name);
@@ -493,7 +497,8 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
         int bcap = adapt ? (int)max_rays : sh_hi > sh_lo ? (int)(sh_hi - sh_lo) : 1;
         batcher_init(&bt, &cl, &scene, bcap, 1, SPLIT_TRAIN);
         if (cfg->random_bkgd && batcher_add_alpha(&bt, &scene, SPLIT_TRAIN))
-            printf("random_bkgd: every training ray is composited onto its own random background colour\n");
+            printf("random_bkgd: every training ray is composited onto its own random background colour%s\n",
+                   rb_auto ? " (auto: the images have alpha)" : "");
         else if (cfg->random_bkgd)
             printf("random_bkgd: the training images have no alpha: nothing to composite (the setting has no effect)\n");
         uint32_t *ids = cn_malloc((size_t)max_rays * 2 * sizeof(uint32_t));
