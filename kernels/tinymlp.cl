@@ -1,7 +1,10 @@
 /* tinymlp.cl - the fast mode's tiny fused MLPs (64 neurons, no biases, as
  * tiny-cuda-nn's FullyFusedMLP): forward and input-gradient backward with every
  * activation of a sample kept in registers, and the weight gradients as a chunked
- * GEMM with fixed-order sums (deterministic).
+ * GEMM with fixed-order sums (deterministic). The host (ngp_mlp_bwd) runs the
+ * backward's kernels chunk by chunk over the samples (base: the chunk's first sample),
+ * with the intermediate gradients in chunk-sized scratch rows (leading dim lds) that
+ * stay in the caches between the kernels.
  *
  *   density net: enc (DIN = 2L) -> 64 ReLU -> 16 linear   (out row 0 = log-density)
  *   colour net:  cin (32 = 16 geo + 16 SH) -> 64 ReLU -> 64 ReLU -> 3 linear (logits)
@@ -93,23 +96,38 @@ inline float vsum(vf v) { /* lanes in order (swizzles of float16 crash Oclgrind)
 #define NT_FENCE()
 #endif
 
-/* dReLU: a where the ReLU output h (>= +0: the forward adds +0 to fmax's result) is
- * positive, else 0: integer ops on the bits (-bits(h) >> 31 is all ones iff h > 0).
- * Not a compare, fmin or select: PoCL splits those into 128-bit pieces for float16. */
-#define RELU_GRAD(a, h) AS_VF(AS_VI(a) & ((-AS_VI(h)) >> 31))
+/* The ReLU's derivative works on the bits with integer ops (-bits(h) >> 31 is all
+ * ones iff h > 0, h >= +0: the forward adds +0 to fmax's result), not a compare, fmin
+ * or select: PoCL splits those into 128-bit pieces for float16. */
 #if VW == 1
 #define VMASK(c) (-(int)(c))
 #define AS_VF as_float
 #define AS_VI as_int
+#define AS_VU as_uint
 #else
 #define VMASK(c) (c)
 #define AS_VF CN_CAT(as_float, VW)
 #define AS_VI CN_CAT(as_int, VW)
+#define AS_VU CN_CAT(as_uint, VW)
 #endif
 #define CN_CAT_(a, b) a##b
 #define CN_CAT(a, b) CN_CAT_(a, b)
 /* v where the lane's sample index is below nreal, else 0 */
 #define LANE_MASK(v, n, nreal) AS_VF(AS_VI(v) & VMASK((vi)(LANES + (int)(n)) < (vi)(int)(nreal)))
+
+/* The ReLU masks: a kept activation (hid, h1, h2: rows 0..63 the values) has two more
+ * rows, 64 and 65, whose lanes hold the bits (h > 0) of units 0..31 and 32..63 (bit
+ * j & 31), written by the forward with the values. The backward's data kernels read
+ * these 2 rows instead of 64: far fewer rows streaming in from memory at once.
+ * MASK_ACC: mb |= (h > 0) << (i & 31) for unit i; after units 31 and 63 the row goes to
+ * dst and mb starts again. MASK_GRAD: a where bit j & 31 of the mask row mr is set, else
+ * 0 (what the unit's value would give: the same bits). */
+#define MASK_ACC(mb, h, i, dst)                                              \
+    do {                                                                     \
+        mb |= ((-AS_VI(h)) >> 31) & (vi)(1 << ((i) & 31));                   \
+        if (((i) & 31) == 31) { VSTO(AS_VF(mb), dst); mb = (vi)0; }          \
+    } while (0)
+#define MASK_GRAD(a, mr, j) AS_VF(AS_VI(a) & (AS_VI(AS_VU(mr) << (31 - ((j) & 31))) >> 31))
 
 // ---------------------------------------------------------------------------
 // The forward kernels store each block of JB outputs as soon as it is final (EPI(i)
@@ -159,7 +177,8 @@ __kernel void dens_fwd(const uint N, const uint ld, __global const float *restri
         vf x[DIN], h[HID], y[DOUT];
 #pragma unroll
         for (int k = 0; k < DIN; k++) x[k] = VLD(enc + k * ld + n);
-#define EPI_H(i) VSTO(h[i], hid + (i) * ld + n)
+        vi mb = (vi)0;
+#define EPI_H(i) VSTO(h[i], hid + (i) * ld + n); MASK_ACC(mb, h[i], i, hid + (HID + ((i) >> 5)) * ld + n)
 #define EPI_Y(i) VSTO(y[i], out + (i) * ld + n)
         if (store) {
             DENSE_FWD(h, P + w0, x, HID, DIN, 1, EPI_H);
@@ -192,23 +211,29 @@ __kernel void dens_sigma(const uint N, const uint base, const uint ld, __global 
     }
 }
 
-// density net backward: dout (16 x ld) -> dhid (64 x ld, after the ReLU mask), denc (DIN x ld)
-__kernel void dens_bwd(const uint N, const uint ld, __global const float *restrict dout,
-                       __global const float *restrict hid, __global const float *restrict P, const uint w0,
-                       const uint w1, __global float *restrict dhid, __global float *restrict denc) {
+// density net backward of samples base + n (n < N): dout (16 x lds, at n) -> dhid
+// (64 x lds, at n, after the ReLU mask) and denc (DIN x ld, at base + n); hid (64 x ld,
+// at base + n). dout and dhid are the backward's scratch rows (ordinary stores: a
+// chunk of them stays in the caches for the weight gradients); denc goes to memory.
+__kernel void dens_bwd(const uint N, const uint ld, const uint base, const uint lds,
+                       __global const float *restrict dout, __global const float *restrict hid,
+                       __global const float *restrict P, const uint w0, const uint w1,
+                       __global float *restrict dhid, __global float *restrict denc) {
     SAMPLE_LOOP {
+        uint m = n + base;
         vf g[DOUT], dh[HID], dx[DIN];
+        vi mk[2] = {AS_VI(VLD(hid + HID * ld + m)), AS_VI(VLD(hid + (HID + 1) * ld + m))};
 #pragma unroll
-        for (int o = 0; o < DOUT; o++) g[o] = VLD(dout + o * ld + n);
+        for (int o = 0; o < DOUT; o++) g[o] = VLD(dout + o * lds + n);
         DENSE_BWD(dh, P + w1, g, DOUT, HID, NO_EPI);
 #pragma unroll
         for (int j = 0; j < HID; j++) {
-            dh[j] = RELU_GRAD(dh[j], VLD(hid + j * ld + n));
-            VSTO(dh[j], dhid + j * ld + n);
+            dh[j] = MASK_GRAD(dh[j], mk[j >> 5], j);
+            VST(dh[j], dhid + j * lds + n);
         }
         DENSE_BWD(dx, P + w0, dh, HID, DIN, NO_EPI);
 #pragma unroll
-        for (int k = 0; k < DIN; k++) VSTO(dx[k], denc + k * ld + n);
+        for (int k = 0; k < DIN; k++) VSTO(dx[k], denc + k * ld + m);
     }
     NT_FENCE();
 }
@@ -223,8 +248,9 @@ __kernel void col_fwd(const uint N, const uint ld, __global const float *restric
         vf x[CIN], a[HID], b[HID];
 #pragma unroll
         for (int k = 0; k < CIN; k++) x[k] = VLD(cin + k * ld + n);
-#define EPI_A(i) VSTO(a[i], h1 + (i) * ld + n)
-#define EPI_B(i) VSTO(b[i], h2 + (i) * ld + n)
+        vi mb = (vi)0;
+#define EPI_A(i) VSTO(a[i], h1 + (i) * ld + n); MASK_ACC(mb, a[i], i, h1 + (HID + ((i) >> 5)) * ld + n)
+#define EPI_B(i) VSTO(b[i], h2 + (i) * ld + n); MASK_ACC(mb, b[i], i, h2 + (HID + ((i) >> 5)) * ld + n)
         if (store) {
             DENSE_FWD(a, P + w0, x, HID, CIN, 1, EPI_A);
             DENSE_FWD(b, P + w1, a, HID, HID, 1, EPI_B);
@@ -246,33 +272,39 @@ __kernel void col_fwd(const uint N, const uint ld, __global const float *restric
     NT_FENCE();
 }
 
-// colour net backward: dlogit (3 x ld) -> dh2, dh1 (64 x ld, masked) and the geo
-// gradient dgeo (16 x ld) = (W0^T dh1)[0..16), plus dsig (ld) on row 0 (log-density).
+// colour net backward of samples base + n (n < N): dlogit (3 x ld), dsig (ld), h1, h2
+// (64 x ld), all at base + n -> the scratch rows (lds, at n) dh2, dh1 (64, masked) and
+// the geo gradient dgeo (16) = (W0^T dh1)[0..16) plus dsig on row 0 (log-density).
 // Samples n >= nreal (the padding) get zero gradients whatever dlogit and dsig hold there.
-__kernel void col_bwd(const uint N, const uint nreal, const uint ld, __global const float *restrict dlogit,
-                      __global const float *restrict dsig, __global const float *restrict h1,
-                      __global const float *restrict h2, __global const float *restrict P, const uint w0,
-                      const uint w1, const uint w2, __global float *restrict dh1,
-                      __global float *restrict dh2, __global float *restrict dgeo) {
+// The scratch is stored with ordinary stores (see dens_bwd).
+__kernel void col_bwd(const uint N, const uint nreal, const uint ld, const uint base,
+                      __global const float *restrict dlogit, __global const float *restrict dsig,
+                      __global const float *restrict h1, __global const float *restrict h2,
+                      __global const float *restrict P, const uint w0, const uint w1, const uint w2,
+                      const uint lds, __global float *restrict dh1, __global float *restrict dh2,
+                      __global float *restrict dgeo) {
     SAMPLE_LOOP {
+        uint m = n + base;
         vf g[4], db[HID], da[HID];
+        vi m2[2] = {AS_VI(VLD(h2 + HID * ld + m)), AS_VI(VLD(h2 + (HID + 1) * ld + m))};
+        vi m1[2] = {AS_VI(VLD(h1 + HID * ld + m)), AS_VI(VLD(h1 + (HID + 1) * ld + m))};
 #pragma unroll
-        for (int o = 0; o < COUT; o++) g[o] = LANE_MASK(VLD(dlogit + o * ld + n), n, nreal);
-        g[3] = LANE_MASK(VLD(dsig + n), n, nreal);
+        for (int o = 0; o < COUT; o++) g[o] = LANE_MASK(VLD(dlogit + o * ld + m), n, nreal);
+        g[3] = LANE_MASK(VLD(dsig + m), n, nreal);
         __global const float *W2 = P + w2;
 #pragma unroll
         for (int j = 0; j < HID; j++) {
             vf acc = (vf)0.0f;
 #pragma unroll
             for (int o = 0; o < COUT; o++) acc = fma((vf)W2[o * HID + j], g[o], acc);
-            db[j] = RELU_GRAD(acc, VLD(h2 + j * ld + n));
-            VSTO(db[j], dh2 + j * ld + n);
+            db[j] = MASK_GRAD(acc, m2[j >> 5], j);
+            VST(db[j], dh2 + j * lds + n);
         }
         DENSE_BWD(da, P + w1, db, HID, HID, NO_EPI);
 #pragma unroll
         for (int j = 0; j < HID; j++) {
-            da[j] = RELU_GRAD(da[j], VLD(h1 + j * ld + n));
-            VSTO(da[j], dh1 + j * ld + n);
+            da[j] = MASK_GRAD(da[j], m1[j >> 5], j);
+            VST(da[j], dh1 + j * lds + n);
         }
         __global const float *W0 = P + w0;
         for (int k = 0; k < GEO; k += JB) {
@@ -286,17 +318,16 @@ __kernel void col_bwd(const uint N, const uint nreal, const uint ld, __global co
             }
             if (k == 0) acc[0] += g[3];
 #pragma unroll
-            for (int u = 0; u < JB; u++) VSTO(acc[u], dgeo + (k + u) * ld + n);
+            for (int u = 0; u < JB; u++) VST(acc[u], dgeo + (k + u) * lds + n);
         }
     }
-    NT_FENCE();
 }
 
 // ---------------------------------------------------------------------------
-// weight gradients: part[(c*M + m)*K + k] = sum_{n in chunk c} A[m*ld + n] B[k*ld + n]
-// (chunk c = samples [c*chunk, min(N, (c+1)*chunk)), chunk a multiple of WVW; N a
-// multiple of WVW; A's samples >= nreal count as zero). Global size (ceil(K/WK),
-// ceil(M/WM), chunks); a work-item owns a WM x WK tile of WVW-lane accumulators
+// weight gradients: part[poff + (c*M + m)*K + k] = sum_{n in chunk c} A[abase + m*lda + n]
+// B[bbase + k*ldb + n] (chunk c = samples [c*chunk, min(N, (c+1)*chunk)), chunk a
+// multiple of WVW; N, abase and bbase multiples of WVW; A's samples >= nreal count as
+// zero). Global size (ceil(K/WK), ceil(M/WM), chunks); a work-item owns a WM x WK tile of WVW-lane accumulators
 // (summed lane by lane in order at the end): WM*WK + WM + 1 vectors must fit the
 // registers (AVX2: 16 of 8 floats, hence WVW 8 and 4 x 2 or 3 x 4 on a CPU).
 #ifndef WVW
@@ -341,17 +372,17 @@ inline float wsum_lanes(wf v) { /* lanes in order */
 #define WLD(p) (*(__global const wf *)(p))
 #define WLANE_MASK(v, n, nreal) AS_WF(AS_WI(v) & WMASK((wi)(WLANES + (int)(n)) < (wi)(int)(nreal)))
 
-__kernel void wgrad(const uint N, const uint nreal, const uint ld, const uint M, const uint K,
-                    __global const float *restrict A,
-                    __global const float *restrict B, const uint chunk, __global float *restrict part) {
+__kernel void wgrad(const uint N, const uint nreal, const uint M, const uint K, __global const float *restrict A,
+                    const uint lda, const uint abase, __global const float *restrict B, const uint ldb,
+                    const uint bbase, const uint chunk, __global float *restrict part, const uint poff) {
     uint k0 = get_global_id(0) * WK, m0 = get_global_id(1) * WM, c = get_global_id(2);
     if (k0 >= K || m0 >= M) return;
     uint n0 = c * chunk, n1 = min(N, n0 + chunk);
     __global const float *a[WM], *b[WK];
 #pragma unroll
-    for (int u = 0; u < WM; u++) a[u] = A + (size_t)min(m0 + u, M - 1) * ld;
+    for (int u = 0; u < WM; u++) a[u] = A + abase + (size_t)min(m0 + u, M - 1) * lda;
 #pragma unroll
-    for (int u = 0; u < WK; u++) b[u] = B + (size_t)min(k0 + u, K - 1) * ld;
+    for (int u = 0; u < WK; u++) b[u] = B + bbase + (size_t)min(k0 + u, K - 1) * ldb;
     wf acc[WM][WK];
 #pragma unroll
     for (int i = 0; i < WM; i++)
@@ -381,7 +412,7 @@ __kernel void wgrad(const uint N, const uint nreal, const uint ld, const uint M,
             for (int i = 0; i < WM; i++) acc[i][j] = fma(av[i], bv, acc[i][j]);
         }
     }
-    __global float *p = part + (size_t)c * M * K;
+    __global float *p = part + poff + (size_t)c * M * K;
 #pragma unroll
     for (int i = 0; i < WM; i++)
 #pragma unroll
@@ -389,12 +420,12 @@ __kernel void wgrad(const uint N, const uint nreal, const uint ld, const uint M,
             if (m0 + i < M && k0 + j < K) p[(m0 + i) * K + k0 + j] = wsum_lanes(acc[i][j]);
 }
 
-// grad[goff + i] += sum_c part[c*MK + i], c = 0, 1, ... in order
-__kernel void wsum(const uint MK, const uint nchunks, __global const float *restrict part,
+// grad[goff + i] += sum_c part[poff + c*MK + i], c = 0, 1, ... in order
+__kernel void wsum(const uint MK, const uint nchunks, __global const float *restrict part, const uint poff,
                    __global float *restrict grad, const uint goff) {
     uint i = get_global_id(0);
     if (i >= MK) return;
     float s = 0.0f;
-    for (uint c = 0; c < nchunks; c++) s += part[(size_t)c * MK + i];
+    for (uint c = 0; c < nchunks; c++) s += part[poff + (size_t)c * MK + i];
     grad[goff + i] += s;
 }

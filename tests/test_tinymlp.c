@@ -1,8 +1,10 @@
 /* test_tinymlp.c - kernels/tinymlp.cl against tests/ref/ngp_ref.c: density and
  * colour nets forward, input-gradient backward and weight gradients, for vector
- * widths 16 and 1 and other tile sizes ($CLNERF_TINYMLP_OPTS); the reference's
- * gradients against central finite differences in double; run-to-run bit equality;
- * throughput (not under Oclgrind). */
+ * widths 16 and 1 and other tile sizes ($CLNERF_TINYMLP_OPTS); ngp_mlp_bwd (the
+ * backward in chunks) bit for bit equal to the kernels one by one, whatever its chunk
+ * size (one that does not divide N included); the reference's gradients and the
+ * chunked backward's against central finite differences in double; run-to-run bit
+ * equality; throughput (not under Oclgrind). */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -99,14 +101,15 @@ static void check_nets(int vw) {
     th_fill_uniform(dsig, L, 10, -1, 1);
     cl_mem P = clx_alloc_copy(c, t.P, t.np * f);
     cl_mem b_enc = clx_alloc_copy(c, enc, din * L * f);
-    cl_mem b_hid = clx_alloc(c, H * L * f), b_cin = clx_alloc(c, 32 * L * f);
-    cl_mem b_h1 = clx_alloc(c, H * L * f), b_h2 = clx_alloc(c, H * L * f), b_rgb = clx_alloc(c, 3 * L * f);
+    const size_t HR = NGP_HROWS; /* kept activations: 64 rows of values, 2 of ReLU mask bits */
+    cl_mem b_hid = clx_alloc(c, HR * L * f), b_cin = clx_alloc(c, 32 * L * f);
+    cl_mem b_h1 = clx_alloc(c, HR * L * f), b_h2 = clx_alloc(c, HR * L * f), b_rgb = clx_alloc(c, 3 * L * f);
     cl_mem b_dl = clx_alloc_copy(c, dlogit, 3 * L * f), b_ds = clx_alloc_copy(c, dsig, L * f);
     cl_mem b_dh1 = clx_alloc(c, H * L * f), b_dh2 = clx_alloc(c, H * L * f), b_dgeo = clx_alloc(c, 16 * L * f);
     cl_mem b_dhid = clx_alloc(c, H * L * f), b_denc = clx_alloc(c, din * L * f);
     cl_mem b_grad = clx_alloc(c, t.np * f);
     cl_mem all[] = {b_hid, b_cin, b_h1, b_h2, b_rgb, b_dh1, b_dh2, b_dgeo, b_dhid, b_denc, b_grad};
-    size_t sizes[] = {H * L, 32 * L, H * L, H * L, 3 * L, H * L, H * L, 16 * L, H * L, din * L, t.np};
+    size_t sizes[] = {HR * L, 32 * L, HR * L, HR * L, 3 * L, H * L, H * L, 16 * L, H * L, din * L, t.np};
     for (int i = 0; i < 11; i++) zero_buf(c, all[i], sizes[i] * f);
     /* SH rows 16..31 (the whole buffer written: Oclgrind mistracks writes at an offset) */
     float *cin0 = calloc(32 * L, f);
@@ -125,7 +128,23 @@ static void check_nets(int vw) {
     ngp_wgrad(&o, N, ld, H, NGP_CIN, b_dh1, b_cin, dp(b_grad, t.w.c0));
     ngp_wgrad(&o, N, ld, H, H, b_dh2, b_h1, dp(b_grad, t.w.c1));
     ngp_wgrad(&o, N, ld, 3, H, b_dl, b_h2, dp(b_grad, t.w.c2));
-    float *hid = rd(c, b_hid, H * L), *cin = rd(c, b_cin, 32 * L), *h1 = rd(c, b_h1, H * L), *h2 = rd(c, b_h2, H * L);
+    float *hid = rd(c, b_hid, HR * L), *cin = rd(c, b_cin, 32 * L), *h1 = rd(c, b_h1, HR * L);
+    float *h2 = rd(c, b_h2, HR * L);
+    /* the ReLU masks: bit j & 31 of row 64 + j / 32 set iff unit j's output is > 0, every
+     * sample the kernels ran (the padding up to a multiple of vw included) */
+    {
+        const float *acts[3] = {hid, h1, h2};
+        int np = (N + vw - 1) / vw * vw;
+        for (int a = 0; a < 3; a++)
+            for (int j = 0; j < H; j++)
+                for (int n = 0; n < np; n++) {
+                    uint32_t bits;
+                    memcpy(&bits, acts[a] + (size_t)(H + j / 32) * ld + n, 4);
+                    if (((bits >> (j & 31)) & 1) != (acts[a][(size_t)j * ld + n] > 0))
+                        fail_msg("activation %d unit %d sample %d: mask bit %u, value %g", a, j, n,
+                                 (bits >> (j & 31)) & 1, acts[a][(size_t)j * ld + n]);
+                }
+    }
     float *rgb = rd(c, b_rgb, 3 * L), *dgeo = rd(c, b_dgeo, 16 * L), *dhid = rd(c, b_dhid, H * L);
     float *dh1 = rd(c, b_dh1, H * L), *dh2 = rd(c, b_dh2, H * L), *denc = rd(c, b_denc, din * L);
     float *grad = rd(c, b_grad, t.np);
@@ -188,6 +207,15 @@ static void check_nets(int vw) {
     ngp_wgrad(&o, N, ld, H, H, b_dh2, b_h1, dp(b_grad, t.w.c1));
     float *again = rd(c, b_grad, t.np);
     assert_memory_equal(again + t.w.c1, grad + t.w.c1, H * H * f);
+    /* the whole backward in chunks of BWD_CHUNK samples (the last one ragged where the
+     * chunk does not divide N): the same bits as the kernels one by one above */
+    zero_buf(c, b_grad, t.np * f);
+    zero_buf(c, b_denc, din * L * f);
+    ngp_mlp_bwd(&o, N, ld, b_dl, b_ds, b_enc, b_hid, b_cin, b_h1, b_h2, P, &t.w, b_denc, b_grad);
+    float *g2 = rd(c, b_grad, t.np), *denc2 = rd(c, b_denc, din * L);
+    assert_memory_equal(g2, grad, t.np * f);
+    assert_memory_equal(denc2, denc, din * L * f);
+    free(g2); free(denc2);
 
     for (int i = 0; i < 11; i++) clx_free(c, all[i]);
     clx_free(c, P); clx_free(c, b_enc); clx_free(c, b_dl); clx_free(c, b_ds);
@@ -201,13 +229,18 @@ static void test_nets_vw16(void **state) { (void)state; check_nets(16); }
 static void test_nets_vw1(void **state) { (void)state; check_nets(1); }
 /* other tile sizes ($CLNERF_TINYMLP_OPTS): ragged weight-gradient tiles (3 x 4 and
  * 4 x 3 leave partial tiles on 64 x 32, 16 x 64 and 3 x 64), 4-wide lanes, two
- * vectors per work-item, JB 2 and 8, ordinary stores */
+ * vectors per work-item, JB 2 and 8, ordinary stores; the backward in chunks of 32
+ * and 48 samples with partials of 16 (N = 40: 32 + 8 real and 40; N = 1000: 31 x 32
+ * + 8, 20 x 48 + 40), at vector widths 16 and 1, and all at once (BWD_CHUNK 0) */
 static void test_nets_tiles(void **state) {
     (void)state;
-    const char *opts[] = {"-DWVW=4 -DWM=4 -DWK=3 -DNS=2 -DJB=8", "-DWVW=16 -DWM=3 -DWK=4 -DJB=2 -DNT_STORE=0"};
-    for (int i = 0; i < 2; i++) {
+    const char *opts[] = {"-DWVW=4 -DWM=4 -DWK=3 -DNS=2 -DJB=8", "-DWVW=16 -DWM=3 -DWK=4 -DJB=2 -DNT_STORE=0",
+                          "-DWCHUNK=16 -DBWD_CHUNK=32", "-DWCHUNK=16 -DBWD_CHUNK=48 -DNS=2", "-DBWD_CHUNK=0",
+                          "-DWVW=1 -DWCHUNK=16 -DBWD_CHUNK=32"};
+    int vws[] = {16, 16, 16, 16, 16, 1};
+    for (int i = 0; i < 6; i++) {
         setenv("CLNERF_TINYMLP_OPTS", opts[i], 1);
-        check_nets(16);
+        check_nets(vws[i]);
     }
     unsetenv("CLNERF_TINYMLP_OPTS");
     /* a bad tunable is refused */
@@ -218,6 +251,10 @@ static void test_nets_tiles(void **state) {
     setenv("CLNERF_TINYMLP_OPTS", "-DWVW=3", 1);
     assert_int_equal(ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, 16), CN_EINPUT);
     setenv("CLNERF_TINYMLP_OPTS", "-DFOO=1", 1);
+    assert_int_equal(ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, 16), CN_EINPUT);
+    setenv("CLNERF_TINYMLP_OPTS", "-DWCHUNK=24", 1); /* not a multiple of 16 */
+    assert_int_equal(ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, 16), CN_EINPUT);
+    setenv("CLNERF_TINYMLP_OPTS", "-DWCHUNK=32 -DBWD_CHUNK=48", 1); /* not a multiple of WCHUNK */
     assert_int_equal(ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, 16), CN_EINPUT);
     unsetenv("CLNERF_TINYMLP_OPTS");
     cn_errclear();
@@ -269,6 +306,118 @@ static void test_reference_fd(void **state) {
     print_message("MLP reference vs finite differences: worst |d| %.3g\n", worst);
 }
 
+/* The loss of the kernel FD test over samples n0..n1-1: L = sum_n (r_n . rgb_n +
+ * q_n sigma_n), in double by the reference; *sig: a checksum of the ReLU masks (a
+ * perturbation that moves a unit across its kink is not differentiable there). */
+static double loss_fd(const Nets *t, const double *Wt, const double *enc, const double *sh, const double *r,
+                      const double *q, int ld, int n0, int n1, double *sig) {
+    double L = 0, s = 0;
+    for (int n = n0; n < n1; n++) {
+        double x[32], h[H], y[16], ci[32], a[H], b[H], cc[3];
+        for (int k = 0; k < t->din; k++) x[k] = enc[(size_t)k * ld + n];
+        ref_ngp_dens_fwd(t->din, x, Wt + t->w.d0, Wt + t->w.d1, h, y);
+        for (int k = 0; k < 16; k++) { ci[k] = y[k]; ci[16 + k] = sh[(size_t)k * ld + n]; }
+        ref_ngp_col_fwd(ci, Wt + t->w.c0, Wt + t->w.c1, Wt + t->w.c2, a, b, cc);
+        for (int o = 0; o < 3; o++) L += r[(size_t)o * ld + n] * cc[o];
+        L += q[n] * y[0];
+        for (int j = 0; j < H; j++) s += (h[j] > 0) * (j + 1) + (a[j] > 0) * (j + 65) + (b[j] > 0) * (j + 129);
+    }
+    *sig = s;
+    return L;
+}
+
+/* ngp_mlp_bwd in chunks that do not divide N (32 samples, partials of 16) against
+ * central differences of the reference forward in double: every 23rd weight and the
+ * encoding of 3 samples; differences that cross a ReLU kink are skipped. */
+static void test_chunked_fd(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    NgpGrid g;
+    assert_int_equal(ngp_grid_init(&g, 16, 2, 12, 16, 256), 0);
+    setenv("CLNERF_TINYMLP_OPTS", "-DWCHUNK=16 -DBWD_CHUNK=32", 1);
+    NgpOps o;
+    assert_int_equal(ngp_ops_init(&o, c, &g, NGP_BWD_OWNER, 0), 0);
+    unsetenv("CLNERF_TINYMLP_OPTS");
+    Nets t;
+    nets_make(&t, 32, 11);
+    int N = th_small() ? 40 : 100, ld = (int)ngp_ld((size_t)N), din = t.din;
+    size_t f = sizeof(float), L = (size_t)ld;
+    float *enc = calloc(din * L, f), *cin0 = calloc(32 * L, f), *r = calloc(3 * L, f), *q = calloc(L, f);
+    float *dl = calloc(3 * L, f);
+    th_fill_uniform(enc, din * L, 12, -1, 1);
+    th_fill_uniform(cin0 + 16 * L, 16 * L, 13, -1, 1);
+    th_fill_uniform(r, 3 * L, 14, -1, 1);
+    th_fill_uniform(q, L, 15, -1, 1);
+    cl_mem P = clx_alloc_copy(c, t.P, t.np * f), b_enc = clx_alloc_copy(c, enc, din * L * f);
+    cl_mem b_cin = clx_alloc_copy(c, cin0, 32 * L * f), b_ds = clx_alloc_copy(c, q, L * f);
+    const size_t HR = NGP_HROWS;
+    cl_mem b_hid = clx_alloc(c, HR * L * f), b_h1 = clx_alloc(c, HR * L * f), b_h2 = clx_alloc(c, HR * L * f);
+    cl_mem b_rgb = clx_alloc(c, 3 * L * f), b_dl = clx_alloc(c, 3 * L * f), b_denc = clx_alloc(c, din * L * f);
+    cl_mem b_grad = clx_alloc(c, t.np * f);
+    cl_mem zs[] = {b_hid, b_h1, b_h2, b_rgb, b_denc, b_grad};
+    size_t zn[] = {HR * L, HR * L, HR * L, 3 * L, din * L, t.np};
+    for (int i = 0; i < 6; i++) zero_buf(c, zs[i], zn[i] * f);
+    ngp_dens_fwd(&o, N, ld, b_enc, P, &t.w, b_hid, b_cin);
+    ngp_col_fwd(&o, N, ld, b_cin, P, &t.w, b_h1, b_h2, b_rgb);
+    float *rgb = rd(c, b_rgb, 3 * L);
+    for (size_t i = 0; i < 3 * L; i++) dl[i] = (float)((double)r[i] * rgb[i] * (1.0 - rgb[i])); /* dL/dlogit */
+    clx_write(c, b_dl, dl, 3 * L * f);
+    ngp_mlp_bwd(&o, N, ld, b_dl, b_ds, b_enc, b_hid, b_cin, b_h1, b_h2, P, &t.w, b_denc, b_grad);
+    float *grad = rd(c, b_grad, t.np), *denc = rd(c, b_denc, din * L);
+
+    double *Wt = malloc(t.np * sizeof *Wt), *E = malloc(din * L * sizeof *E), *S = malloc(16 * L * sizeof *S);
+    double *R = malloc(3 * L * sizeof *R), *Q = malloc(L * sizeof *Q);
+    for (size_t i = 0; i < t.np; i++) Wt[i] = t.P[i];
+    for (size_t i = 0; i < din * L; i++) E[i] = enc[i];
+    for (size_t i = 0; i < 16 * L; i++) S[i] = cin0[16 * L + i];
+    for (size_t i = 0; i < 3 * L; i++) R[i] = r[i];
+    for (size_t i = 0; i < L; i++) Q[i] = q[i];
+    double eps = 1e-6, worst = 0, s0, sp, sm;
+    int checked = 0, skipped = 0;
+    loss_fd(&t, Wt, E, S, R, Q, ld, 0, N, &s0);
+    for (size_t i = t.w.d0; i < t.np; i += 23) { /* weights of every layer */
+        double keep = Wt[i];
+        Wt[i] = keep + eps;
+        double lp = loss_fd(&t, Wt, E, S, R, Q, ld, 0, N, &sp);
+        Wt[i] = keep - eps;
+        double lm = loss_fd(&t, Wt, E, S, R, Q, ld, 0, N, &sm);
+        Wt[i] = keep;
+        if (sp != s0 || sm != s0) { skipped++; continue; }
+        double fd = (lp - lm) / (2 * eps), d = fabs(fd - grad[i]);
+        if (d > worst) worst = d;
+        checked++;
+        if (!(d <= 1e-4 + 1e-4 * fabs(fd))) fail_msg("weight %zu: kernels %.9g, finite differences %.9g", i, grad[i], fd);
+    }
+    int ns[3] = {0, 33, N - 1}; /* the first chunk, the second, the ragged last one */
+    for (int si = 0; si < 3; si++)
+        for (int k = 0; k < din; k++) {
+            int n = ns[si];
+            size_t i = (size_t)k * ld + n;
+            double keep = E[i];
+            E[i] = keep + eps;
+            double lp = loss_fd(&t, Wt, E, S, R, Q, ld, n, n + 1, &sp);
+            E[i] = keep - eps;
+            double lm = loss_fd(&t, Wt, E, S, R, Q, ld, n, n + 1, &sm);
+            E[i] = keep;
+            double b0;
+            loss_fd(&t, Wt, E, S, R, Q, ld, n, n + 1, &b0);
+            if (sp != b0 || sm != b0) { skipped++; continue; }
+            double fd = (lp - lm) / (2 * eps), d = fabs(fd - denc[i]);
+            if (d > worst) worst = d;
+            checked++;
+            if (!(d <= 1e-5 + 1e-4 * fabs(fd)))
+                fail_msg("denc row %d sample %d: kernels %.9g, finite differences %.9g", k, n, denc[i], fd);
+        }
+    print_message("chunked MLP backward vs finite differences: %d checked, %d skipped (ReLU kink), worst |d| %.3g\n",
+                  checked, skipped, worst);
+    assert_true(skipped * 10 < checked);
+    for (int i = 0; i < 6; i++) clx_free(c, zs[i]);
+    clx_free(c, P); clx_free(c, b_enc); clx_free(c, b_cin); clx_free(c, b_ds); clx_free(c, b_dl);
+    void *hs[] = {enc, cin0, r, q, dl, rgb, grad, denc, Wt, E, S, R, Q, t.P};
+    for (size_t i = 0; i < sizeof hs / sizeof *hs; i++) free(hs[i]);
+    ngp_ops_free(&o);
+}
+
 /* Throughput on this device (not under Oclgrind). */
 static void test_speed(void **state) {
     (void)state;
@@ -284,7 +433,7 @@ static void test_speed(void **state) {
     size_t f = 4, L = (size_t)ld;
     cl_mem P = clx_alloc_copy(c, t.P, t.np * f), G = clx_alloc(c, t.np * f);
     cl_mem bufs[12];
-    size_t rows[12] = {32, H, 32, H, H, 3, 3, 1, H, H, 16, H};
+    size_t rows[12] = {32, NGP_HROWS, 32, NGP_HROWS, NGP_HROWS, 3, 3, 1, H, H, 16, H};
     for (int i = 0; i < 12; i++) {
         bufs[i] = clx_alloc(c, rows[i] * L * f);
         zero_buf(c, bufs[i], rows[i] * L * f);
@@ -294,9 +443,9 @@ static void test_speed(void **state) {
     cl_mem ds = bufs[7], dh1 = bufs[8], dh2 = bufs[9], dgeo = bufs[10], dhid = bufs[11];
     /* best of 3 after a warm-up, wall time and the process's CPU time (the machine
      * is shared: CPU time over the 2 cores shows what an idle machine would do) */
-    double tm[5] = {1e30, 1e30, 1e30, 1e30, 1e30}, tc[5] = {1e30, 1e30, 1e30, 1e30, 1e30};
+    double tm[6] = {1e30, 1e30, 1e30, 1e30, 1e30, 1e30}, tc[6] = {1e30, 1e30, 1e30, 1e30, 1e30, 1e30};
     for (int rep = 0; rep < 4; rep++)
-        for (int s = 0; s < 5; s++) {
+        for (int s = 0; s < 6; s++) {
             double t0 = cn_now(), c0 = (double)clock() / CLOCKS_PER_SEC;
             if (s == 0) ngp_dens_fwd(&o, N, ld, enc, P, &t.w, hid, cin);
             if (s == 1) ngp_col_fwd(&o, N, ld, cin, P, &t.w, h1, h2, rgb);
@@ -309,15 +458,17 @@ static void test_speed(void **state) {
                 ngp_wgrad(&o, N, ld, H, H, dh2, h1, dp(G, t.w.c1));
                 ngp_wgrad(&o, N, ld, 3, H, dl, h2, dp(G, t.w.c2));
             }
+            if (s == 5) ngp_mlp_bwd(&o, N, ld, dl, ds, enc, hid, cin, h1, h2, P, &t.w, dh1, G);
             clx_finish(c);
             double dw = cn_now() - t0, dc = ((double)clock() / CLOCKS_PER_SEC - c0) / c->compute_units;
             if (rep && dw < tm[s]) tm[s] = dw;
             if (rep && dc < tc[s]) tc[s] = dc;
         }
-    double macs[5] = {H * 32 + 16 * H, H * 32 + H * H + 3 * H, 3 * H + H * H + 16 * H, 16 * H + H * 32,
-                      H * 32 + 16 * H + H * 32 + H * H + 3 * H};
-    const char *names[5] = {"density fwd", "colour fwd", "colour bwd (data)", "density bwd (data)", "weight grads"};
-    for (int i = 0; i < 5; i++)
+    double macs[6] = {H * 32 + 16 * H, H * 32 + H * H + 3 * H, 3 * H + H * H + 16 * H, 16 * H + H * 32,
+                      H * 32 + 16 * H + H * 32 + H * H + 3 * H, 2 * (H * 32 + 16 * H + H * 32 + H * H + 3 * H)};
+    const char *names[6] = {"density fwd", "colour fwd", "colour bwd (data)", "density bwd (data)", "weight grads",
+                            "mlp_bwd (chunks)"};
+    for (int i = 0; i < 6; i++)
         print_message("%-20s %7.2f M samples/s %6.1f GFLOP/s (by CPU time: %7.2f M/s %6.1f GFLOP/s)\n", names[i],
                       N / tm[i] / 1e6, 2 * macs[i] * N / tm[i] / 1e9, N / tc[i] / 1e6, 2 * macs[i] * N / tc[i] / 1e9);
     for (int i = 0; i < 12; i++) clx_free(c, bufs[i]);
@@ -332,6 +483,7 @@ int main(void) {
         cmocka_unit_test(test_nets_vw16),
         cmocka_unit_test(test_nets_vw1),
         cmocka_unit_test(test_nets_tiles),
+        cmocka_unit_test(test_chunked_fd),
         cmocka_unit_test(test_speed),
     };
     return cmocka_run_group_tests_name("tinymlp", tests, NULL, NULL);

@@ -56,7 +56,7 @@ typedef struct NgpImpl {
     /* per sample: capacity scap, leading dimension ld */
     size_t scap;
     int ld;
-    cl_mem s_ray, s_k, s_s, cell, x01, enc, cin, hid, h1, h2, rgb, dlogit, dsig, dh1, dh2, dgeo, dhid, denc;
+    cl_mem s_ray, s_k, s_s, cell, x01, enc, cin, hid, h1, h2, rgb, dlogit, dsig, denc;
     /* training pass A's samples, kept for pass B: capacity stcap, leading dim stld, rows used */
     size_t stcap, st_used;
     int stld;
@@ -72,7 +72,7 @@ typedef struct NgpImpl {
 } NgpImpl;
 
 const char *const ngp_phase_names[NGP_NT] = {"occupancy update", "pass A (density)", "march", "forward",
-                                             "render + loss", "backward (data)", "weight grads",
+                                             "render + loss", "MLP backward", "weight grads",
                                              "hash backward", "adam"};
 
 const NgpProfile *ngp_profile(const Model *m) { return &((const NgpImpl *)m->impl)->prof; }
@@ -127,7 +127,7 @@ static void ensure_rays(Clx *c, NgpImpl *I, int R) {
 
 static void free_samples(Clx *c, NgpImpl *I) {
     cl_mem *s[] = {&I->s_ray, &I->s_k, &I->s_s, &I->cell, &I->x01, &I->enc, &I->cin, &I->hid, &I->h1,
-                   &I->h2, &I->rgb, &I->dlogit, &I->dsig, &I->dh1, &I->dh2, &I->dgeo, &I->dhid, &I->denc};
+                   &I->h2, &I->rgb, &I->dlogit, &I->dsig, &I->denc};
     for (size_t i = 0; i < sizeof s / sizeof *s; i++) { clx_free(c, *s[i]); *s[i] = NULL; }
 }
 
@@ -185,10 +185,10 @@ static void ensure_samples(Clx *c, NgpImpl *I, size_t n, int train) {
     I->x01 = zalloc(I, 3 * ld * f); I->enc = zalloc(I, nenc * ld * f); I->cin = zalloc(I, NGP_CIN * ld * f);
     I->rgb = zalloc(I, 3 * ld * f);
     if (!train) return;
-    I->hid = zalloc(I, NGP_HID * ld * f); I->h1 = zalloc(I, NGP_HID * ld * f); I->h2 = zalloc(I, NGP_HID * ld * f);
+    I->hid = zalloc(I, NGP_HROWS * ld * f); /* values and ReLU masks */
+    I->h1 = zalloc(I, NGP_HROWS * ld * f); I->h2 = zalloc(I, NGP_HROWS * ld * f);
     I->dlogit = zalloc(I, 3 * ld * f); I->dsig = zalloc(I, ld * f);
-    I->dh1 = zalloc(I, NGP_HID * ld * f); I->dh2 = zalloc(I, NGP_HID * ld * f); I->dgeo = zalloc(I, 16 * ld * f);
-    I->dhid = zalloc(I, NGP_HID * ld * f); I->denc = zalloc(I, nenc * ld * f);
+    I->denc = zalloc(I, nenc * ld * f); /* the MLPs' other gradients are NgpOps scratch (ngp_mlp_bwd) */
 }
 
 // ---------------------------------------------------------------------------
@@ -436,15 +436,11 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
     ngp_fsum(&I->o, Rp, I->ray_err, I->fsum_b, I->loss);
     mark(c, I, NGP_T_LOSS);
     if (N) {
-        int n = (int)N, nenc = I->o.g.F * I->o.g.L;
-        ngp_col_bwd(&I->o, n, ld, I->dlogit, I->dsig, I->h1, I->h2, m->params, &I->w, I->dh1, I->dh2, I->dgeo);
-        ngp_dens_bwd(&I->o, n, ld, I->dgeo, I->hid, m->params, &I->w, I->dhid, I->denc);
+        int n = (int)N;
+        /* the MLPs' data and weight gradients, chunk by chunk (the weight grads' time is in the backward's) */
+        ngp_mlp_bwd(&I->o, n, ld, I->dlogit, I->dsig, I->enc, I->hid, I->cin, I->h1, I->h2, m->params, &I->w, I->denc,
+                    m->grads);
         mark(c, I, NGP_T_BWD);
-        ngp_wgrad(&I->o, n, ld, NGP_HID, nenc, I->dhid, I->enc, dp(m->grads, I->w.d0));
-        ngp_wgrad(&I->o, n, ld, 16, NGP_HID, I->dgeo, I->hid, dp(m->grads, I->w.d1));
-        ngp_wgrad(&I->o, n, ld, NGP_HID, NGP_CIN, I->dh1, I->cin, dp(m->grads, I->w.c0));
-        ngp_wgrad(&I->o, n, ld, NGP_HID, NGP_HID, I->dh2, I->h1, dp(m->grads, I->w.c1));
-        ngp_wgrad(&I->o, n, ld, 3, NGP_HID, I->dlogit, I->h2, dp(m->grads, I->w.c2));
         mark(c, I, NGP_T_WGRAD);
         ngp_hash_bwd(&I->o, n, ld, I->x01, I->denc, dp(m->grads, 0));
         mark(c, I, NGP_T_HASHBWD);

@@ -198,27 +198,22 @@ static void stage_rows(Clx *c, Bench *b, int quick) {
     cl_mem P = clx_alloc_copy(c, p, np * 4), G = clx_alloc(c, np * 4);
     free(p);
     ngp_fill_u32(&o, G, 0, np, 0);
-    size_t rows[] = {64, 32, 64, 64, 3, 3, 1, 64, 64, 16, 64, 32};
-    cl_mem a[12];
-    for (int i = 0; i < 12; i++) {
+    size_t rows[] = {NGP_HROWS, 32, NGP_HROWS, NGP_HROWS, 3, 3, 1, 32};
+    cl_mem a[8];
+    for (int i = 0; i < 8; i++) {
         a[i] = clx_alloc(c, rows[i] * L * 4);
         ngp_fill_u32(&o, a[i], 0, rows[i] * L, 0);
     }
-    cl_mem hid = a[0], cin = a[1], h1 = a[2], h2 = a[3], rgb = a[4], dl = a[5], ds = a[6], dh1 = a[7], dh2 = a[8];
-    cl_mem dgeo = a[9], dhid = a[10], denc = a[11];
+    cl_mem hid = a[0], cin = a[1], h1 = a[2], h2 = a[3], rgb = a[4], dl = a[5], ds = a[6], denc = a[7];
     double fw = 2.0 * (64 * 32 + 16 * 64 + 64 * 32 + 64 * 64 + 3 * 64);
     BEST((ngp_dens_fwd(&o, N, ld, enc, P, &w, hid, cin), ngp_col_fwd(&o, N, ld, cin, P, &w, h1, h2, rgb)), reps, t);
     snprintf(note, sizeof note, "density 32-64-16 + colour 32-64-64-3: %.1f GFLOP/s", fw * N / t / 1e9);
     row(b, "ngp MLP fwd", N / t, 1e6, "Msample/s", 0, fw, note);
-    BEST((ngp_col_bwd(&o, N, ld, dl, ds, h1, h2, P, &w, dh1, dh2, dgeo),
-          ngp_dens_bwd(&o, N, ld, dgeo, hid, P, &w, dhid, denc),
-          ngp_wgrad(&o, N, ld, 64, 32, dhid, enc, dp(G, w.d0)), ngp_wgrad(&o, N, ld, 16, 64, dgeo, hid, dp(G, w.d1)),
-          ngp_wgrad(&o, N, ld, 64, 32, dh1, cin, dp(G, w.c0)), ngp_wgrad(&o, N, ld, 64, 64, dh2, h1, dp(G, w.c1)),
-          ngp_wgrad(&o, N, ld, 3, 64, dl, h2, dp(G, w.c2))),
-         reps, t);
+    /* as the training step: ngp_mlp_bwd (chunks of BWD_CHUNK samples) */
+    BEST(ngp_mlp_bwd(&o, N, ld, dl, ds, enc, hid, cin, h1, h2, P, &w, denc, G), reps, t);
     snprintf(note, sizeof note, "input + weight gradients (fixed-order sums): %.1f GFLOP/s", 2 * fw * N / t / 1e9);
     row(b, "ngp MLP bwd", N / t, 1e6, "Msample/s", 0, 2 * fw, note);
-    for (int i = 0; i < 12; i++) clx_free(c, a[i]);
+    for (int i = 0; i < 8; i++) clx_free(c, a[i]);
     clx_free(c, P); clx_free(c, G); clx_free(c, enc);
 
     /* marching: one round of 16 steps per ray (as pass A's) through a 128^3 grid

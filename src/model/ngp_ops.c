@@ -80,18 +80,23 @@ int ngp_has_int64_atomics(Clx *c) {
 }
 
 /* The tiny MLPs' tile sizes (kernels/tinymlp.cl): defaults per device, then
- * $CLNERF_TINYMLP_OPTS ("-DNAME=VALUE ..." of JB NS WVW WM WK NT_STORE); din: the density net's
- * inputs. o->vw is set. */
+ * $CLNERF_TINYMLP_OPTS ("-DNAME=VALUE ..." of JB NS WVW WM WK NT_STORE, and the host's
+ * WCHUNK BWD_CHUNK); din: the density net's inputs. o->vw is set. */
 static int tiny_tune(NgpOps *o, const Clx *c, int din) {
     NgpTinyTune *t = &o->tm;
     /* AVX2 (16 registers of 8 floats): the weight gradient's 4 x 4 tile of float16
-     * spills, 8-wide 3 x 4 (12 accumulators) does not; AVX-512 and GPUs keep the 4 x 4 tile */
+     * spills, 8-wide 3 x 4 (12 accumulators) does not; AVX-512 and GPUs keep the 4 x 4 tile.
+     * A CPU runs the backward in chunks of 4096 samples (their gradients stay in the
+     * L3 cache between the kernels); a GPU in one piece (launches of 4096 samples
+     * would leave most of it idle). */
     int avx2 = c->is_cpu && c->native_vec_float < 16;
-    *t = (NgpTinyTune){.jb = 4, .ns = 1, .wvw = o->vw, .wm = 4, .wk = 4, .nt = 1};
+    *t = (NgpTinyTune){.jb = 4, .ns = 1, .wvw = o->vw, .wm = 4, .wk = 4, .nt = 1, .wc = NGP_WCHUNK,
+                       .bc = c->is_cpu ? NGP_WCHUNK : 0};
     if (avx2 && o->vw >= 8) { t->wvw = 8; t->wm = 3; t->wk = 4; }
     const char *p = getenv("CLNERF_TINYMLP_OPTS");
-    static const char *names[] = {"JB", "NS", "WVW", "WM", "WK", "NT_STORE"};
-    int *fields[] = {&t->jb, &t->ns, &t->wvw, &t->wm, &t->wk, &t->nt};
+    enum { NT = 8 };
+    static const char *names[NT] = {"JB", "NS", "WVW", "WM", "WK", "NT_STORE", "WCHUNK", "BWD_CHUNK"};
+    int *fields[NT] = {&t->jb, &t->ns, &t->wvw, &t->wm, &t->wk, &t->nt, &t->wc, &t->bc};
     while (p && *p) {
         while (*p == ' ') p++;
         if (!*p) break;
@@ -100,11 +105,12 @@ static int tiny_tune(NgpOps *o, const Clx *c, int din) {
         int len = (int)(p - tok), i = 0;
         if (len < 4 || strncmp(tok, "-D", 2) || !(eq = memchr(tok, '=', (size_t)len)))
             return cn_err(CN_EINPUT, "$CLNERF_TINYMLP_OPTS: '%.*s': expected -DNAME=VALUE", len, tok);
-        for (; i < 6; i++)
+        for (; i < NT; i++)
             if ((int)strlen(names[i]) == (int)(eq - tok - 2) && !strncmp(tok + 2, names[i], strlen(names[i]))) break;
-        if (i == 6)
-            return cn_err(CN_EINPUT, "$CLNERF_TINYMLP_OPTS: unknown tunable '%.*s' (known: JB NS WVW WM WK NT_STORE)",
-                          len, tok);
+        if (i == NT)
+            return cn_err(CN_EINPUT,
+                          "$CLNERF_TINYMLP_OPTS: unknown tunable '%.*s' (known: JB NS WVW WM WK NT_STORE WCHUNK "
+                          "BWD_CHUNK)", len, tok);
         *fields[i] = atoi(eq + 1);
     }
     int bad_w = (t->wvw != 1 && t->wvw != 4 && t->wvw != 8 && t->wvw != 16) || o->vw % t->wvw || t->wm < 1 ||
@@ -113,6 +119,10 @@ static int tiny_tune(NgpOps *o, const Clx *c, int din) {
         return cn_err(CN_EINPUT, "$CLNERF_TINYMLP_OPTS: JB=%d NS=%d WVW=%d WM=%d WK=%d NT_STORE=%d: JB must divide 16 "
                       "and the density net's %d inputs, NS be 1..64, WM and WK 1..8, WVW 1, 4, 8 or 16 dividing vw = "
                       "%d, NT_STORE 0 or 1", t->jb, t->ns, t->wvw, t->wm, t->wk, t->nt, din, o->vw);
+    /* chunks start at multiples of 16 samples (aligned vectors of every vw) */
+    if (t->wc < 16 || t->wc % 16 || t->wc > (1 << 24) || t->bc < 0 || t->bc % t->wc || t->bc > (1 << 28))
+        return cn_err(CN_EINPUT, "$CLNERF_TINYMLP_OPTS: WCHUNK=%d BWD_CHUNK=%d: WCHUNK must be a multiple of 16 (at "
+                      "most 2^24), BWD_CHUNK 0 (all samples at once) or a multiple of WCHUNK", t->wc, t->bc);
     return 0;
 }
 
@@ -151,6 +161,7 @@ void ngp_ops_free(NgpOps *o) {
     if (!o->c) return;
     clx_free(o->c, o->lvl); clx_free(o->c, o->lscale); clx_free(o->c, o->fx); clx_free(o->c, o->dummy);
     clx_free(o->c, o->scan_b); clx_free(o->c, o->part);
+    for (int i = 0; i < 4; i++) clx_free(o->c, o->bs[i]);
     memset(o, 0, sizeof *o);
 }
 
@@ -273,14 +284,20 @@ void ngp_dens_sigma(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet
     ngp_dens_sigma_at(o, 0, N, ld, enc, P, w, out);
 }
 
+/* dens_bwd of samples base..base+N-1 (ld) with dout and dhid at 0..N-1 (lds) */
+static void dens_bwd_at(NgpOps *o, int N, int ld, int base, int lds, cl_mem dout, cl_mem hid, cl_mem P,
+                        const NgpNet *w, cl_mem dhid, cl_mem denc) {
+    cl_kernel k = KM(dens_bwd, "dens_bwd");
+    cl_uint n = padded(o, N), l = (cl_uint)ld, b = (cl_uint)base, ls = (cl_uint)lds;
+    cl_uint w0 = (cl_uint)w->d0, w1 = (cl_uint)w->d1;
+    CLX_ARG(k, 0, n); CLX_ARG(k, 1, l); CLX_ARG(k, 2, b); CLX_ARG(k, 3, ls); CLX_ARG(k, 4, dout); CLX_ARG(k, 5, hid);
+    CLX_ARG(k, 6, P); CLX_ARG(k, 7, w0); CLX_ARG(k, 8, w1); CLX_ARG(k, 9, dhid); CLX_ARG(k, 10, denc);
+    run_vec(o, k, N);
+}
+
 void ngp_dens_bwd(NgpOps *o, int N, int ld, cl_mem dout, cl_mem hid, cl_mem P, const NgpNet *w, cl_mem dhid,
                   cl_mem denc) {
-    if (N <= 0) return;
-    cl_kernel k = KM(dens_bwd, "dens_bwd");
-    cl_uint n = padded(o, N), l = (cl_uint)ld, w0 = (cl_uint)w->d0, w1 = (cl_uint)w->d1;
-    CLX_ARG(k, 0, n); CLX_ARG(k, 1, l); CLX_ARG(k, 2, dout); CLX_ARG(k, 3, hid); CLX_ARG(k, 4, P);
-    CLX_ARG(k, 5, w0); CLX_ARG(k, 6, w1); CLX_ARG(k, 7, dhid); CLX_ARG(k, 8, denc);
-    run_vec(o, k, N);
+    if (N > 0) dens_bwd_at(o, N, ld, 0, ld, dout, hid, P, w, dhid, denc);
 }
 
 void ngp_col_fwd(NgpOps *o, int N, int ld, cl_mem cin, cl_mem P, const NgpNet *w, cl_mem h1, cl_mem h2,
@@ -295,33 +312,89 @@ void ngp_col_fwd(NgpOps *o, int N, int ld, cl_mem cin, cl_mem P, const NgpNet *w
     run_vec(o, k, N);
 }
 
-void ngp_col_bwd(NgpOps *o, int N, int ld, cl_mem dlogit, cl_mem dsig, cl_mem h1, cl_mem h2, cl_mem P,
-                 const NgpNet *w, cl_mem dh1, cl_mem dh2, cl_mem dgeo) {
-    if (N <= 0) return;
+/* col_bwd of samples base..base+N-1 (ld) into dh1, dh2, dgeo at 0..N-1 (lds) */
+static void col_bwd_at(NgpOps *o, int N, int ld, int base, cl_mem dlogit, cl_mem dsig, cl_mem h1, cl_mem h2,
+                       cl_mem P, const NgpNet *w, int lds, cl_mem dh1, cl_mem dh2, cl_mem dgeo) {
     cl_kernel k = KM(col_bwd, "col_bwd");
-    cl_uint n = padded(o, N), nr = (cl_uint)N, l = (cl_uint)ld;
+    cl_uint n = padded(o, N), nr = (cl_uint)N, l = (cl_uint)ld, b = (cl_uint)base, ls = (cl_uint)lds;
     cl_uint w0 = (cl_uint)w->c0, w1 = (cl_uint)w->c1, w2 = (cl_uint)w->c2;
-    CLX_ARG(k, 0, n); CLX_ARG(k, 1, nr); CLX_ARG(k, 2, l); CLX_ARG(k, 3, dlogit); CLX_ARG(k, 4, dsig);
-    CLX_ARG(k, 5, h1); CLX_ARG(k, 6, h2); CLX_ARG(k, 7, P); CLX_ARG(k, 8, w0); CLX_ARG(k, 9, w1);
-    CLX_ARG(k, 10, w2); CLX_ARG(k, 11, dh1); CLX_ARG(k, 12, dh2); CLX_ARG(k, 13, dgeo);
+    int i = 0;
+    CLX_ARG(k, i++, n); CLX_ARG(k, i++, nr); CLX_ARG(k, i++, l); CLX_ARG(k, i++, b); CLX_ARG(k, i++, dlogit);
+    CLX_ARG(k, i++, dsig); CLX_ARG(k, i++, h1); CLX_ARG(k, i++, h2); CLX_ARG(k, i++, P); CLX_ARG(k, i++, w0);
+    CLX_ARG(k, i++, w1); CLX_ARG(k, i++, w2); CLX_ARG(k, i++, ls); CLX_ARG(k, i++, dh1); CLX_ARG(k, i++, dh2);
+    CLX_ARG(k, i++, dgeo);
     run_vec(o, k, N);
 }
 
+void ngp_col_bwd(NgpOps *o, int N, int ld, cl_mem dlogit, cl_mem dsig, cl_mem h1, cl_mem h2, cl_mem P,
+                 const NgpNet *w, cl_mem dh1, cl_mem dh2, cl_mem dgeo) {
+    if (N > 0) col_bwd_at(o, N, ld, 0, dlogit, dsig, h1, h2, P, w, ld, dh1, dh2, dgeo);
+}
+
+/* The WCHUNK-sample partials of A^T B (M x K) over samples 0..N-1 of A (lda, from
+ * abase) and B (ldb, from bbase; samples >= N of A count as 0), into part from poff */
+static void wgrad_part(NgpOps *o, int N, int M, int K, cl_mem A, int lda, int abase, cl_mem B, int ldb, int bbase,
+                       size_t poff) {
+    cl_uint n = padded(o, N), nr = (cl_uint)N, m = (cl_uint)M, kk = (cl_uint)K, la = (cl_uint)lda;
+    cl_uint ab = (cl_uint)abase, lb = (cl_uint)ldb, bb = (cl_uint)bbase, ch = (cl_uint)o->tm.wc, po = (cl_uint)poff;
+    cl_kernel k = KM(wgrad, "wgrad");
+    int i = 0;
+    CLX_ARG(k, i++, n); CLX_ARG(k, i++, nr); CLX_ARG(k, i++, m); CLX_ARG(k, i++, kk); CLX_ARG(k, i++, A);
+    CLX_ARG(k, i++, la); CLX_ARG(k, i++, ab); CLX_ARG(k, i++, B); CLX_ARG(k, i++, lb); CLX_ARG(k, i++, bb);
+    CLX_ARG(k, i++, ch); CLX_ARG(k, i++, o->part); CLX_ARG(k, i++, po);
+    size_t g[3] = {(size_t)(K + o->tm.wk - 1) / o->tm.wk, (size_t)(M + o->tm.wm - 1) / o->tm.wm,
+                   ((size_t)n + ch - 1) / ch};
+    size_t loc[3] = {1, 1, 1};
+    clx_run(o->c, k, 3, g, loc);
+}
+
+/* grad[goff..+MK) += the nch partials of MK floats at part + poff, in order */
+static void wsum(NgpOps *o, size_t MK, size_t nch, size_t poff, DevPtr grad) {
+    cl_kernel s = KM(wsum, "wsum");
+    cl_uint mk = (cl_uint)MK, nc = (cl_uint)nch, po = (cl_uint)poff;
+    CLX_ARG(s, 0, mk); CLX_ARG(s, 1, nc); CLX_ARG(s, 2, o->part); CLX_ARG(s, 3, po); CLX_ARG(s, 4, grad.buf);
+    CLX_ARG(s, 5, grad.off);
+    clx_run1(o->c, s, MK, 64);
+}
+
+static size_t nchunks(NgpOps *o, int N) { return ((size_t)padded(o, N) + o->tm.wc - 1) / o->tm.wc; }
+
 void ngp_wgrad(NgpOps *o, int N, int ld, int M, int K, cl_mem A, cl_mem B, DevPtr grad) {
     if (N <= 0) return;
-    Clx *c = o->c;
-    cl_uint n = padded(o, N), nr = (cl_uint)N, l = (cl_uint)ld, m = (cl_uint)M, kk = (cl_uint)K, ch = NGP_WCHUNK;
-    cl_uint nch = (n + ch - 1) / ch, mk = m * kk;
-    scratch(o, &o->part, &o->part_cap, (size_t)nch * mk * sizeof(float));
-    cl_kernel k = KM(wgrad, "wgrad");
-    CLX_ARG(k, 0, n); CLX_ARG(k, 1, nr); CLX_ARG(k, 2, l); CLX_ARG(k, 3, m); CLX_ARG(k, 4, kk); CLX_ARG(k, 5, A);
-    CLX_ARG(k, 6, B); CLX_ARG(k, 7, ch); CLX_ARG(k, 8, o->part);
-    size_t g[3] = {(size_t)(K + o->tm.wk - 1) / o->tm.wk, (size_t)(M + o->tm.wm - 1) / o->tm.wm, nch};
-    size_t loc[3] = {1, 1, 1};
-    clx_run(c, k, 3, g, loc);
-    cl_kernel s = KM(wsum, "wsum");
-    CLX_ARG(s, 0, mk); CLX_ARG(s, 1, nch); CLX_ARG(s, 2, o->part); CLX_ARG(s, 3, grad.buf); CLX_ARG(s, 4, grad.off);
-    clx_run1(c, s, mk, 64);
+    size_t nch = nchunks(o, N), mk = (size_t)M * K;
+    scratch(o, &o->part, &o->part_cap, nch * mk * sizeof(float));
+    wgrad_part(o, N, M, K, A, ld, 0, B, ld, 0, 0);
+    wsum(o, mk, nch, 0, grad);
+}
+
+void ngp_mlp_bwd(NgpOps *o, int N, int ld, cl_mem dlogit, cl_mem dsig, cl_mem enc, cl_mem hid, cl_mem cin, cl_mem h1,
+                 cl_mem h2, cl_mem P, const NgpNet *w, cl_mem denc, cl_mem grads) {
+    if (N <= 0) return;
+    int din = o->g.F * o->g.L, np = (int)padded(o, N);
+    int B = o->tm.bc && o->tm.bc < np ? o->tm.bc : np, lds = (int)ngp_ld((size_t)B);
+    static const int rows[4] = {NGP_HID, NGP_HID, NGP_GEO, NGP_HID};
+    for (int i = 0; i < 4; i++) scratch(o, &o->bs[i], &o->bs_cap[i], (size_t)rows[i] * lds * sizeof(float));
+    cl_mem dh1 = o->bs[0], dh2 = o->bs[1], dgeo = o->bs[2], dhid = o->bs[3];
+    /* the five products (A^T B: M x K) and where their partials start (nch of each) */
+    size_t nch = nchunks(o, N);
+    const int M[5] = {NGP_HID, NGP_GEO, NGP_HID, NGP_HID, 3}, K[5] = {din, NGP_HID, NGP_CIN, NGP_HID, NGP_HID};
+    const size_t goff[5] = {w->d0, w->d1, w->c0, w->c1, w->c2};
+    size_t reg[5], tot = 0;
+    for (int i = 0; i < 5; i++) { reg[i] = tot; tot += nch * M[i] * K[i]; }
+    scratch(o, &o->part, &o->part_cap, tot * sizeof(float));
+    for (int s0 = 0; s0 < np; s0 += B) {
+        int nr = N - s0 < B ? N - s0 : B; /* real samples of the chunk (>= 1: s0 < np) */
+        size_t c0 = (size_t)s0 / o->tm.wc; /* its first partial */
+        col_bwd_at(o, nr, ld, s0, dlogit, dsig, h1, h2, P, w, lds, dh1, dh2, dgeo);
+        dens_bwd_at(o, nr, ld, s0, lds, dgeo, hid, P, w, dhid, denc);
+        /* the products whose operands the data kernels have just touched first */
+        wgrad_part(o, nr, M[4], K[4], dlogit, ld, s0, h2, ld, s0, reg[4] + c0 * M[4] * K[4]);
+        wgrad_part(o, nr, M[3], K[3], dh2, lds, 0, h1, ld, s0, reg[3] + c0 * M[3] * K[3]);
+        wgrad_part(o, nr, M[2], K[2], dh1, lds, 0, cin, ld, s0, reg[2] + c0 * M[2] * K[2]);
+        wgrad_part(o, nr, M[1], K[1], dgeo, lds, 0, hid, ld, s0, reg[1] + c0 * M[1] * K[1]);
+        wgrad_part(o, nr, M[0], K[0], dhid, lds, 0, enc, ld, s0, reg[0] + c0 * M[0] * K[0]);
+    }
+    for (int i = 0; i < 5; i++) wsum(o, (size_t)M[i] * K[i], nch, reg[i], dp(grads, goff[i]));
 }
 
 // ---------------------------------------------------------------------------

@@ -24,8 +24,9 @@
 #define NGP_HID 64
 #define NGP_GEO 16
 #define NGP_CIN 32
+#define NGP_HROWS (NGP_HID + 2) /* rows of a kept activation (hid, h1, h2): 64 values, 2 of ReLU mask bits */
 #define NGP_K_END 0xffffffffu
-#define NGP_WCHUNK 4096 /* samples per weight-gradient partial (fixed: deterministic) */
+#define NGP_WCHUNK 4096 /* samples per weight-gradient partial (the default of WCHUNK) */
 
 // ---------------------------------------------------------------------------
 // hash-grid geometry
@@ -114,6 +115,8 @@ typedef struct NgpTinyTune {
     int ns;            /* NS: vectors of vw samples per work-item, one after another */
     int wvw, wm, wk;   /* WVW, WM, WK: weight gradient vector width (divides vw) and tile */
     int nt;            /* NT_STORE: non-temporal stores of the output rows (x86 only; 1) */
+    int wc;            /* WCHUNK: samples per weight-gradient partial (NGP_WCHUNK; fixes the sums' order) */
+    int bc;            /* BWD_CHUNK: samples per chunk of ngp_mlp_bwd (a multiple of WCHUNK; 0: all) */
 } NgpTinyTune;
 
 typedef struct NgpOps {
@@ -129,6 +132,8 @@ typedef struct NgpOps {
     size_t scan_b_cap;
     cl_mem part;           /* weight-gradient partials */
     size_t part_cap;
+    cl_mem bs[4];          /* ngp_mlp_bwd's scratch rows: dh1, dh2 (64), dgeo (16), dhid (64) x bs_ld */
+    size_t bs_cap[4];
     cl_kernel hash_fwd, hash_bwd_level, hash_bwd_atomic, hash_fx_flush, sh_fwd, bench_gather;
     cl_kernel dens_fwd, dens_sigma, dens_bwd, col_fwd, col_bwd, wgrad, wsum;
     cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb, compact_slots, gather_live, fill_u32;
@@ -166,7 +171,8 @@ void ngp_hash_bwd(NgpOps *o, int N, int ld, cl_mem x01, cl_mem denc, DevPtr gtab
 void ngp_sh_fwd(NgpOps *o, int N, int ld, cl_mem ray_id, int ray_base, cl_mem vd, cl_mem out, int row0);
 
 // ---------------------------------------------------------------------------
-// MLPs (weights in P at float offsets; hid/h1/h2 NULL: not kept)
+// MLPs (weights in P at float offsets; hid/h1/h2 NULL: not kept, else NGP_HROWS x ld:
+// rows 0..63 the ReLU outputs, rows 64 and 65 their masks as bits, which the backward reads)
 typedef struct NgpNet {
     size_t d0, d1;     /* density net: 64 x F*L, 16 x 64 */
     size_t c0, c1, c2; /* colour net: 64 x 32, 64 x 64, 3 x 64 */
@@ -184,8 +190,16 @@ void ngp_col_fwd(NgpOps *o, int N, int ld, cl_mem cin, cl_mem P, const NgpNet *w
 void ngp_col_bwd(NgpOps *o, int N, int ld, cl_mem dlogit, cl_mem dsig, cl_mem h1, cl_mem h2, cl_mem P,
                  const NgpNet *w, cl_mem dh1, cl_mem dh2, cl_mem dgeo);
 /* grad (M x K) += A^T B over n < N: A rows 0..M-1, B rows 0..K-1 (leading dim ld),
- * as fixed chunks of NGP_WCHUNK samples summed in order (samples >= N of A count as 0). */
+ * as fixed chunks of WCHUNK samples summed in order (samples >= N of A count as 0). */
 void ngp_wgrad(NgpOps *o, int N, int ld, int M, int K, cl_mem A, cl_mem B, DevPtr grad);
+/* The whole backward of both nets (what ngp_col_bwd, ngp_dens_bwd and the five
+ * ngp_wgrad give, bit for bit): denc (F*L x ld) = d/d enc, and the weight gradients
+ * added to grads at w's offsets, from dlogit, dsig and the forward's enc, hid, cin,
+ * h1, h2. Runs over chunks of BWD_CHUNK samples (a CPU: 4096, so that a chunk's
+ * gradients stay in the caches from the data kernels to the weight gradients; a GPU:
+ * all at once); the intermediate gradients are scratch of NgpOps. */
+void ngp_mlp_bwd(NgpOps *o, int N, int ld, cl_mem dlogit, cl_mem dsig, cl_mem enc, cl_mem hid, cl_mem cin, cl_mem h1,
+                 cl_mem h2, cl_mem P, const NgpNet *w, cl_mem denc, cl_mem grads);
 
 // ---------------------------------------------------------------------------
 // prefix sums and compaction
