@@ -68,7 +68,7 @@ static void run_case(const char *name) {
     }
     size_t f = sizeof(float);
     RayBatch b = {n, clx_alloc_copy(c, o, n * 3 * f), clx_alloc_copy(c, d, n * 3 * f), clx_alloc_copy(c, vd, n * 3 * f),
-                  clx_alloc_copy(c, nr, n * f), clx_alloc_copy(c, fr, n * f), clx_alloc_copy(c, tg, n * 3 * f)};
+                  clx_alloc_copy(c, nr, n * f), clx_alloc_copy(c, fr, n * f), clx_alloc_copy(c, tg, n * 3 * f), NULL};
     RenderOut out;
     const char *names[] = {"rgb", "depth", "acc", "disp", "rgb0", "depth0", "acc0", "disp0"};
     cl_mem *bufs[] = {&out.rgb, &out.depth, &out.acc, &out.disp, &out.rgb0, &out.depth0, &out.acc0, &out.disp0};
