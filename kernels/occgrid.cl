@@ -12,8 +12,10 @@
  * Marching: a ray (o, d) with near/far (along d) gives the distances
  * [s0, s1] = [near|d|, far|d|] clipped to the box along dn = d/|d|; step k sits at
  * s = s0 + (k + j)*dt, j the ray's jitter (U[0,1) when training, 0.5 otherwise).
- * Occupied steps become samples; an empty cell is left in one jump. Samples
- * (sorted by ray, then k) carry their ray, k, s and the point in the unit cube.
+ * Occupied steps become samples; an empty cell is left in one jump, and an empty
+ * block of 2^cb cells a side (cbits, occ_coarse) too, landing where the cell-by-cell
+ * jumps would (march_block: the same samples). Samples (sorted by ray, then k) carry
+ * their ray, k, s and the point in the unit cube.
  *
  * Unbounded scenes (contract = 1, nerfacto's scene contraction with the L-inf norm):
  * the box is the inner region; y = 2u - 1 in [-1, 1]^3 inside it, and outside
@@ -160,7 +162,51 @@ inline uint march_skip(const MarchRay *m, float3 u, float3 x, float s, uint k, u
     return max(k + 1, kn);
 }
 
-/* One marching pass over the rays r = alive[i] (use_alive) or ray_base + i:
+/* Coarse skipping: cbits holds one bit per block of 2^cb cells a side (GB = G >> cb
+ * blocks a side, block (bx, by, bz) at bx + by*GB + bz*GB^2), set when any cell of the
+ * block or of the one-cell layer around it is occupied (occ_coarse). From a step in an
+ * empty cell of an empty block, the ray jumps to the first step past the block's exit,
+ * which is where the cell-by-cell skips (march_skip) would land too: they never emit in
+ * the block (its cells are empty, and a point that rounding places in a neighbouring
+ * cell finds that cell empty as well, the dilation), and their last skip lands on the
+ * first step past the block's exit face. That holds when rounding cannot move a step
+ * across a face: the jump is taken only when the exit lies farther than err steps from
+ * every step (err bounds, with a factor 4 to spare, the float error of a face distance
+ * and of a point's cell in steps for every axis: it grows as 1/|du_a| for rays nearly
+ * parallel to a face), else the cell-by-cell skip is taken (rays with err >= 0.2: always).
+ * Returns the step to go on from, or 0 for "take the cell skip". Contracted scenes:
+ * only blocks of the inner region (block-aligned: G/4 a multiple of 2^cb). */
+inline uint march_block(const MarchRay *m, float3 u, float3 x, float s, uint k, uint G, uint cb,
+                        __global const uint *restrict cbits, float dt, float cone, uint contract) {
+    if (contract && !(x.x >= 0.25f && x.x < 0.75f && x.y >= 0.25f && x.y < 0.75f && x.z >= 0.25f && x.z < 0.75f))
+        return 0u;
+    /* the cell as cell_of() finds it, then its block (scalar code, as march_skip) */
+    float g = (float)G;
+    uint cx = min((uint)(fmax(x.x, 0.0f) * g), G - 1u), cy = min((uint)(fmax(x.y, 0.0f) * g), G - 1u),
+         cz = min((uint)(fmax(x.z, 0.0f) * g), G - 1u);
+    uint GB = G >> cb, bx = cx >> cb, by = cy >> cb, bz = cz >> cb, bi = bx + (by + bz * GB) * GB;
+    if ((cbits[bi >> 5] >> (bi & 31u)) & 1u) return 0u;
+    float gb = (float)GB, a = contract ? 2.0f : 1.0f, b = contract ? -0.5f : 0.0f;
+    float nx = (float)(m->du.x > 0.0f ? bx + 1u : bx) / gb, ny = (float)(m->du.y > 0.0f ? by + 1u : by) / gb,
+          nz = (float)(m->du.z > 0.0f ? bz + 1u : bz) / gb; /* exact: GB is a power of two */
+    if (contract) { nx = a * nx + b; ny = a * ny + b; nz = a * nz + b; }
+    float tx = (nx - u.x) / m->du.x, ty = (ny - u.y) / m->du.y, tz = (nz - u.z) / m->du.z;
+    float se = s + fmin(fmin(tx, ty), tz);
+    float q = march_u(m, se, dt, cone) - m->j;
+    /* error bound in steps (steps are at least dt long) */
+    float ex = m->du.x != 0.0f ? (fabs(m->u0.x) + fabs(s * m->du.x) + 1.0f) / fabs(m->du.x) : 0.0f;
+    float ey = m->du.y != 0.0f ? (fabs(m->u0.y) + fabs(s * m->du.y) + 1.0f) / fabs(m->du.y) : 0.0f;
+    float ez = m->du.z != 0.0f ? (fabs(m->u0.z) + fabs(s * m->du.z) + 1.0f) / fabs(m->du.z) : 0.0f;
+    float err = 4.0f * (2.4e-7f * (fmax(fmax(ex, ey), ez) + 2.0f * fabs(s)) / dt + 2.4e-7f * fabs(q)) + 1e-3f;
+    float fq = q - floor(q);
+    if (!(err < 0.2f && fq > err && fq < 1.0f - err && q < 4.0e9f)) return 0u; /* NaN, inf: the cell skip */
+    float kf = ceil(q);
+    uint kn = (uint)fmax(kf, 0.0f);
+    return kn > k ? kn : 0u;
+}
+
+/* One marching pass over the rays r = alive[i] (use_alive) or ray_base + i (cb > 0:
+ * empty blocks of cbits left in one jump, the same samples):
  * starting at step kpos[r] (0 when !use_kpos), emit at most maxemit occupied steps
  * with k < kstop[r] (no bound when !use_kstop). write == 0: cnt[i] = the count.
  * write == 1: sample offs[i] + e gets ray r, its k, s and unit-cube point (x01 rows
@@ -173,7 +219,8 @@ __kernel void march(const uint n, __global const uint *restrict alive, const uin
                     __global const float *restrict near, __global const float *restrict far, const float4 bmin,
                     const float4 bmax, const uint G, __global const uint *restrict bits, const float dt,
                     const float cone, const uint contract, const float far_min,
-                    const uint seed, const uint stream, const uint jitter, __global uint *restrict kpos,
+                    __global const uint *restrict cbits, const uint cb, const uint seed, const uint stream,
+                    const uint jitter, __global uint *restrict kpos,
                     const uint use_kpos, __global const uint *restrict kstop, const uint use_kstop,
                     const uint maxemit, const uint write, const uint slot_base, __global uint *restrict cnt,
                     __global uint *restrict samp_ray, __global uint *restrict samp_k,
@@ -203,7 +250,8 @@ __kernel void march(const uint n, __global const uint *restrict alive, const uin
             e++;
             k++;
         } else {
-            k = march_skip(&m, u, x, s, k, G, dt, cone, contract);
+            uint kn = cb ? march_block(&m, u, x, s, k, G, cb, cbits, dt, cone, contract) : 0u;
+            k = kn ? kn : march_skip(&m, u, x, s, k, G, dt, cone, contract);
         }
     }
     if (write) {
@@ -219,7 +267,8 @@ __kernel void march(const uint n, __global const uint *restrict alive, const uin
         }
 }
 
-/* After a density-only round: ray r = alive[i] absorbs its samples [offs[i], offs[i+1])
+/* After a density-only round: ray r = alive[i] absorbs its samples [slot_base + offs[i],
+ * slot_base + offs[i+1])
  * (slot > 0: [slot_base + i*slot, + offs[i]), offs holding the counts; then with
  * write_j, samp_j of each of the ray's slots = the sample's index in its ray when it
  * was taken, else K_END)
@@ -240,7 +289,8 @@ __kernel void march_absorb(const uint n, __global const uint *restrict alive, __
     uint r = alive[i];
     float t = T[r];
     uint nl = live[r], done = 0, ks = K_END;
-    uint q0 = slot ? slot_base + i * slot : offs[i], q1 = slot ? q0 + offs[i] : offs[i + 1], q = q0;
+    uint q0 = slot ? slot_base + i * slot : slot_base + offs[i];
+    uint q1 = slot ? q0 + offs[i] : slot_base + offs[i + 1], q = q0;
     for (; q < q1; q++) {
         if (t < thresh || nl >= cap) { ks = samp_k[q]; done = 1; break; }
         float sigma = exp(fmin(raw[q], 80.0f));
@@ -249,7 +299,7 @@ __kernel void march_absorb(const uint n, __global const uint *restrict alive, __
         nl++;
     }
     if (write_j)
-        for (; q < q0 + slot; q++) samp_j[q] = K_END;
+        for (uint qe = slot ? q0 + slot : q1; q < qe; q++) samp_j[q] = K_END;
     if (!done) {
         if (kpos[r] == K_END) { done = 1; ks = K_END; }
         else if (t < thresh || nl >= cap) { done = 1; ks = kpos[r]; }
@@ -260,22 +310,24 @@ __kernel void march_absorb(const uint n, __global const uint *restrict alive, __
     flag[i] = done ? 0u : 1u;
 }
 
-/* Slots to a dense sample list: slot j of ray i (j < cnt[i]) goes to offs[i] + j;
- * ray, k, s and the point. Global size (slot, n). */
-__kernel void compact_slots(const uint n, const uint slot, __global const uint *restrict cnt,
+/* Slots to a dense sample list: slot j of ray i (j < cnt[i]) goes to out_base + offs[i] + j;
+ * ray, k, s and the point. One work-item per ray. */
+__kernel void compact_slots(const uint n, const uint slot, const uint out_base, __global const uint *restrict cnt,
                             __global const uint *restrict offs, __global const uint *restrict ray_in,
                             __global const uint *restrict k_in, __global const float *restrict s_in,
                             __global const float *restrict x_in, const uint ld_in, __global uint *restrict ray_out,
                             __global uint *restrict k_out, __global float *restrict s_out,
                             __global float *restrict x_out, const uint ld_out) {
-    uint j = get_global_id(0), i = get_global_id(1);
-    if (i >= n || j >= slot || j >= cnt[i]) return;
-    uint q = i * slot + j;
-    uint d = offs[i] + j;
-    ray_out[d] = ray_in[q];
-    k_out[d] = k_in[q];
-    s_out[d] = s_in[q];
-    x_out[d] = x_in[q]; x_out[ld_out + d] = x_in[ld_in + q]; x_out[2 * ld_out + d] = x_in[2 * ld_in + q];
+    uint i = get_global_id(0);
+    if (i >= n) return;
+    uint c = min(cnt[i], slot), q0 = i * slot, d0 = out_base + offs[i];
+    for (uint j = 0; j < c; j++) {
+        uint q = q0 + j, d = d0 + j;
+        ray_out[d] = ray_in[q];
+        k_out[d] = k_in[q];
+        s_out[d] = s_in[q];
+        x_out[d] = x_in[q]; x_out[ld_out + d] = x_in[ld_in + q]; x_out[2 * ld_out + d] = x_in[2 * ld_in + q];
+    }
 }
 
 /* The samples that pass A kept (samp_j[q] != K_END, ray_base <= ray < ray_base + nrays)
@@ -385,6 +437,37 @@ __kernel void occ_bits(const uint nwords, __global const float *restrict occ, __
     if (sum[0] == 0.0f) b = 0xffffffffu;
     bits[w] = b;
     cnt[w] = popcount(b);
+}
+
+// coarse bits (march_block): word w holds blocks 32w..32w+31 of 2^cb cells a side
+// (GB = G >> cb = 2^lgb a side); a block's bit = any occupied cell in it or in the
+// one-cell layer around it (clipped to the grid). G = 2^lg.
+__kernel void occ_coarse(const uint nwords, const uint lg, const uint cb, __global const uint *restrict bits,
+                         __global uint *restrict cbits) {
+    uint w = get_global_id(0);
+    if (w >= nwords) return;
+    uint G = 1u << lg, lgb = lg - cb, GB = 1u << lgb, nb = GB * GB * GB, out = 0;
+    for (uint j = 0; j < 32; j++) {
+        uint bi = 32 * w + j;
+        if (bi >= nb) break;
+        uint bx = bi & (GB - 1u), by = (bi >> lgb) & (GB - 1u), bz = bi >> (2u * lgb);
+        uint x0 = bx << cb, y0 = by << cb, z0 = bz << cb, n = 1u << cb;
+        x0 = x0 > 0 ? x0 - 1u : 0u; y0 = y0 > 0 ? y0 - 1u : 0u; z0 = z0 > 0 ? z0 - 1u : 0u;
+        uint x1 = min((bx << cb) + n, G - 1u), y1 = min((by << cb) + n, G - 1u), z1 = min((bz << cb) + n, G - 1u);
+        uint any = 0;
+        for (uint z = z0; z <= z1 && !any; z++)
+            for (uint y = y0; y <= y1 && !any; y++) {
+                uint c0 = (y + (z << lg)) << lg, a = c0 + x0, e = c0 + x1; /* cells a..e of a row */
+                while (a <= e) {
+                    uint wd = a >> 5, lo = a & 31u, hi = min(31u, e - (wd << 5));
+                    uint mask = (hi == 31u ? 0xffffffffu : ((1u << (hi + 1u)) - 1u)) & (0xffffffffu << lo);
+                    if (bits[wd] & mask) { any = 1; break; }
+                    a = (wd << 5) + 32u;
+                }
+            }
+        if (any) out |= 1u << j;
+    }
+    cbits[w] = out;
 }
 
 // list[offs[w] + j] = the j-th occupied cell of word w

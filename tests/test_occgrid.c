@@ -2,7 +2,8 @@
  * prefix sums and compaction (exact), ray marching through an occupancy bitfield
  * (counts, steps, distances and points; in one pass and in rounds from saved step
  * positions), absorption with early stopping, and the occupancy update (points,
- * max-splat, decay, mean threshold, bits, occupied list). */
+ * max-splat, decay, mean threshold, bits, occupied list); the coarse blocks (their
+ * bits, and the march that jumps over empty ones: bit for bit the march cell by cell). */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -137,7 +138,8 @@ static NgpMarch margs(const Rays *t, int jitter) {
     NgpMarch m;
     m.o = t->bo; m.d = t->bd; m.near = t->bn; m.far = t->bf;
     for (int a = 0; a < 3; a++) { m.bmin[a] = -1.5f; m.bmax[a] = 1.5f; }
-    m.G = t->G; m.bits = t->bbits; m.st.dt = sqrtf(27.0f) / 256; m.st.cone = 0; m.contract = 0;
+    m.G = t->G; m.bits = t->bbits; m.cbits = NULL; m.cb = 0; m.st.dt = sqrtf(27.0f) / 256; m.st.cone = 0;
+    m.contract = 0;
     m.seed = 3; m.stream = 11; m.jitter = jitter;
     return m;
 }
@@ -147,6 +149,7 @@ static RefMarch rargs(const Rays *t, int jitter) {
     m.o = t->o; m.d = t->d; m.near = t->near; m.far = t->far;
     for (int a = 0; a < 3; a++) { m.bmin[a] = -1.5f; m.bmax[a] = 1.5f; }
     m.G = t->G; m.bits = t->bits; m.dt = sqrtf(27.0f) / 256; m.cone = 0; m.contract = 0;
+    m.cbits = NULL; m.cb = 0; m.jumps = m.falls = NULL;
     m.seed = 3; m.stream = 11; m.jitter = jitter;
     return m;
 }
@@ -259,6 +262,28 @@ static void test_march(void **state) {
                 for (int a = 0; a < 3; a++) assert_true(qxh[(size_t)a * qld + (size_t)i * S + q] == 0.5f);
         }
         free(qxh);
+        /* the same compaction to rows 16 + offs: the same rows, shifted */
+        if (m5) {
+            int B = 16, ld2 = (int)ngp_ld((size_t)m5 + 16);
+            cl_mem r2 = clx_alloc(c, (size_t)ld2 * 4), k2 = clx_alloc(c, (size_t)ld2 * 4), s2 = clx_alloc(c, (size_t)ld2 * 4);
+            cl_mem x2 = clx_alloc(c, (size_t)ld2 * 12);
+            ngp_compact_slots_at(ops(), n, S, bcnt, boff, qr, qk, qs, qx, qld, B, r2, k2, s2, x2, ld2);
+            uint32_t *h2 = malloc((size_t)m5 * 4);
+            float *f2 = malloc((size_t)m5 * 4), *fx = malloc((size_t)m5 * 4);
+            clx_read_at(c, r2, (size_t)B * 4, h2, (size_t)m5 * 4);
+            assert_memory_equal(h2, gr, (size_t)m5 * 4);
+            clx_read_at(c, k2, (size_t)B * 4, h2, (size_t)m5 * 4);
+            assert_memory_equal(h2, gk, (size_t)m5 * 4);
+            clx_read_at(c, s2, (size_t)B * 4, f2, (size_t)m5 * 4);
+            assert_memory_equal(f2, gs, (size_t)m5 * 4);
+            for (int a = 0; a < 3; a++) {
+                clx_read_at(c, x2, ((size_t)a * ld2 + B) * 4, f2, (size_t)m5 * 4);
+                clx_read_at(c, sx, (size_t)a * ld * 4, fx, (size_t)m5 * 4);
+                assert_memory_equal(f2, fx, (size_t)m5 * 4);
+            }
+            clx_free(c, r2); clx_free(c, k2); clx_free(c, s2); clx_free(c, x2);
+            free(h2); free(f2); free(fx);
+        }
         clx_free(c, qr); clx_free(c, qk); clx_free(c, qs); clx_free(c, qx);
         clx_free(c, bks); clx_free(c, bcnt); clx_free(c, boff); clx_free(c, sr); clx_free(c, sk); clx_free(c, ss);
         clx_free(c, sx); clx_free(c, bkp); clx_free(c, bal);
@@ -494,6 +519,37 @@ static void absorb_case(float cone) {
     assert_memory_equal(gl2, gl, (size_t)R * 4);
     assert_memory_equal(gks2, gks, (size_t)R * 4);
     assert_memory_equal(gf2, gf, (size_t)R * 4);
+    /* dense at row B with samp_j (pass A's store): the same results; samp_j = the
+     * sample's index in its ray when taken, else K_END; the rows before B untouched */
+    {
+        int B = 16;
+        size_t nq = (size_t)B + (size_t)M + 1;
+        uint32_t *skB = calloc(nq, 4), *sjB = malloc(nq * 4), *gj = malloc(nq * 4);
+        float *rawB = calloc(nq, 4), *ssB = calloc(nq, 4);
+        for (size_t q = 0; q < nq; q++) sjB[q] = 7;
+        for (int q = 0; q < M; q++) { skB[B + q] = sk[q]; rawB[B + q] = raw[q]; ssB[B + q] = ssv[q]; }
+        cl_mem b_sk = clx_alloc_copy(c, skB, nq * 4), b_raw = clx_alloc_copy(c, rawB, nq * 4);
+        cl_mem b_ss = clx_alloc_copy(c, ssB, nq * 4), b_sj = clx_alloc_copy(c, sjB, nq * 4);
+        clx_write(c, bT, T, (size_t)R * 4);
+        clx_write(c, bl, live, (size_t)R * 4);
+        zero_buf(c, bks, (size_t)R * 4);
+        ngp_absorb_at(ops(), R, ba, bo, 0, B, b_sk, b_ss, b_raw, b_sj, st, thresh, cap, bkp, bT, bl, bks, bfl);
+        clx_read(c, bT, gT2, (size_t)R * 4); clx_read(c, bl, gl2, (size_t)R * 4);
+        clx_read(c, bks, gks2, (size_t)R * 4); clx_read(c, bfl, gf2, (size_t)R * 4);
+        clx_read(c, b_sj, gj, nq * 4);
+        assert_memory_equal(gT2, gT, (size_t)R * 4);
+        assert_memory_equal(gl2, gl, (size_t)R * 4);
+        assert_memory_equal(gks2, gks, (size_t)R * 4);
+        assert_memory_equal(gf2, gf, (size_t)R * 4);
+        for (int q = 0; q < B; q++) assert_int_equal(gj[q], 7u);
+        for (int i = 0; i < R; i++) {
+            uint32_t r = alive[i], j = live[r], taken = gl[r] - live[r];
+            for (uint32_t q = offs[i]; q < offs[i + 1]; q++)
+                assert_int_equal(gj[B + q], q - offs[i] < taken ? j + (q - offs[i]) : NGP_K_END);
+        }
+        clx_free(c, b_sk); clx_free(c, b_raw); clx_free(c, b_ss); clx_free(c, b_sj);
+        free(skB); free(sjB); free(gj); free(rawB); free(ssB);
+    }
     clx_free(c, bc); clx_free(c, bsk2); clx_free(c, braw2); clx_free(c, bss2); clx_free(c, bss);
     free(cnt); free(sk2); free(gl2); free(gks2); free(gf2); free(raw2); free(gT2); free(ss2); free(ssv);
     clx_free(c, ba); clx_free(c, bo); clx_free(c, bsk); clx_free(c, braw); clx_free(c, bkp); clx_free(c, bT);
@@ -601,6 +657,403 @@ static void test_occupancy_update(void **state) {
     free(list);
 }
 
+// ---------------------------------------------------------------------------
+// coarse blocks: the bits against the reference, and the march with block jumps
+// against the same march cell by cell (bit for bit) and the plain-C reference
+
+/* A G^3 bitfield: 0 empty, 1 full, 2-4 random cells (p 0.002, 0.02, 0.2), 5 a ball and
+ * a slab, 6 a thin spherical shell and a few random cells, 7 random clusters. */
+static void grid_make(uint32_t *bits, int G, int kind, uint32_t seed) {
+    long nc = (long)G * G * G;
+    memset(bits, 0, (size_t)(nc / 32) * 4);
+    for (long i = 0; i < nc; i++) {
+        int x = (int)(i % G), y = (int)(i / G % G), z = (int)(i / ((long)G * G));
+        float u[3] = {(x + 0.5f) / G - 0.5f, (y + 0.5f) / G - 0.5f, (z + 0.5f) / G - 0.5f};
+        float r2 = u[0] * u[0] + u[1] * u[1] + u[2] * u[2], p = cn_rng_uniform(seed, 0, (uint32_t)i);
+        int on = 0;
+        switch (kind) {
+        case 1: on = 1; break;
+        case 2: on = p < 0.002f; break;
+        case 3: on = p < 0.02f; break;
+        case 4: on = p < 0.2f; break;
+        case 5: on = r2 < 0.09f || fabsf(u[2] + 0.3f) < 0.03f; break;
+        case 6: on = (r2 > 0.33f * 0.33f && r2 < 0.35f * 0.35f) || p < 0.001f; break;
+        case 7: on = cn_rng_uniform(seed, 1, (uint32_t)(x / 5 + 13 * (y / 5) + 169 * (z / 5))) < 0.08f && p < 0.6f; break;
+        default: break;
+        }
+        if (on) bits[i >> 5] |= 1u << (i & 31);
+    }
+}
+
+static void test_occ_coarse(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    int Gs[] = {8, 16, 64}, nG = th_small() ? 2 : 3;
+    for (int gi = 0; gi < nG; gi++) {
+        int G = Gs[gi], nw = G * G * G / 32;
+        uint32_t *bits = malloc((size_t)nw * 4), *got = malloc((size_t)nw * 4), *ref = malloc((size_t)nw * 4);
+        cl_mem bb = clx_alloc(c, (size_t)nw * 4), bc = clx_alloc(c, (size_t)nw * 4);
+        for (int kind = 0; kind < 8; kind++) {
+            grid_make(bits, G, kind, 30 + (uint32_t)kind);
+            clx_write(c, bb, bits, (size_t)nw * 4);
+            for (int cb = 1; (1 << cb) <= G && cb <= 4; cb++) {
+                int cw = ngp_coarse_words(G, cb);
+                ngp_occ_coarse(ops(), G, cb, bb, bc);
+                clx_read(c, bc, got, (size_t)cw * 4);
+                ref_ngp_occ_coarse(G, cb, bits, ref);
+                assert_memory_equal(got, ref, (size_t)cw * 4);
+                int nb = (G >> cb) * (G >> cb) * (G >> cb), set = 0;
+                for (int b = 0; b < nb; b++) set += (got[b >> 5] >> (b & 31)) & 1;
+                if (kind == 0) assert_int_equal(set, 0);
+                if (kind == 1) assert_int_equal(set, nb);
+                if (kind == 2 && G == 64 && cb == 1) assert_true(set > 0 && set < nb);
+            }
+        }
+        clx_free(c, bb); clx_free(c, bc);
+        free(bits); free(got); free(ref);
+    }
+}
+
+typedef struct {
+    int R;
+    float *o, *d, *near, *far;
+    cl_mem bo, bd, bn, bf;
+} RaySet;
+
+/* Rays towards the box [-h, h]^3 from a sphere of radius rad (every 5th from inside
+ * the box, from distance 0), unnormalised directions; some with a component that is
+ * zero or tiny (1e-3 .. 1e-7: nearly parallel to a face), along an axis, or through
+ * the centre. */
+static void rayset_make(RaySet *t, int R, float h, float rad, float nearv, float farv, uint32_t seed, int host_only) {
+    Clx *c = th_cl();
+    t->R = R;
+    t->o = malloc((size_t)R * 12); t->d = malloc((size_t)R * 12);
+    t->near = malloc((size_t)R * 4); t->far = malloc((size_t)R * 4);
+    for (int r = 0; r < R; r++) {
+        uint32_t ur = (uint32_t)r;
+        float th = 6.2831853f * cn_rng_uniform(seed, 0, ur), z = 2 * cn_rng_uniform(seed, 1, ur) - 1;
+        float rr = sqrtf(1 - z * z), ro = r % 5 == 0 ? 0.6f * h : rad;
+        float p[3] = {ro * rr * cosf(th), ro * rr * sinf(th), ro * z}, dd[3], l = 0;
+        for (int a = 0; a < 3; a++) { dd[a] = 0.8f * h * (2 * cn_rng_uniform(seed, 2 + a, ur) - 1) - p[a]; l += dd[a] * dd[a]; }
+        for (int a = 0; a < 3; a++) dd[a] /= sqrtf(l);
+        int ax = r % 3;
+        if (r % 7 == 0) dd[ax] = 0;
+        if (r % 11 == 1) dd[ax] = dd[ax] < 0 ? -1e-3f : 1e-3f;
+        if (r % 13 == 2) dd[ax] = 1e-5f;
+        if (r % 17 == 3) dd[ax] = -1e-7f;
+        if (r % 19 == 4) { dd[ax] = 0; dd[(ax + 1) % 3] = 0; dd[(ax + 2) % 3] = p[(ax + 2) % 3] > 0 ? -1.0f : 1.0f; }
+        if (r % 23 == 5) for (int a = 0; a < 3; a++) dd[a] = -p[a]; /* through the centre */
+        float len = 0.5f + cn_rng_uniform(seed, 9, ur), n2 = 0;
+        for (int a = 0; a < 3; a++) n2 += dd[a] * dd[a];
+        if (!(n2 > 0)) { dd[0] = 1; n2 = 1; }
+        for (int a = 0; a < 3; a++) { t->o[3 * r + a] = p[a]; t->d[3 * r + a] = dd[a] / sqrtf(n2) * len; }
+        t->near[r] = (r % 5 == 0 ? 0.0f : nearv) / len;
+        t->far[r] = farv / len;
+    }
+    t->bo = t->bd = t->bn = t->bf = NULL;
+    if (host_only) return;
+    t->bo = clx_alloc_copy(c, t->o, (size_t)R * 12);
+    t->bd = clx_alloc_copy(c, t->d, (size_t)R * 12);
+    t->bn = clx_alloc_copy(c, t->near, (size_t)R * 4);
+    t->bf = clx_alloc_copy(c, t->far, (size_t)R * 4);
+}
+
+static void rayset_free(RaySet *t) {
+    Clx *c = th_cl();
+    if (t->bo) { clx_free(c, t->bo); clx_free(c, t->bd); clx_free(c, t->bn); clx_free(c, t->bf); }
+    free(t->o); free(t->d); free(t->near); free(t->far);
+}
+
+static void read_same(cl_mem a, cl_mem b, size_t off, size_t bytes) {
+    Clx *c = th_cl();
+    if (!bytes) return;
+    uint8_t *x = malloc(bytes), *y = malloc(bytes);
+    clx_read_at(c, a, off, x, bytes);
+    clx_read_at(c, b, off, y, bytes);
+    assert_memory_equal(x, y, bytes);
+    free(x); free(y);
+}
+
+/* The march cell by cell (mp0) and with coarse blocks (mp1) side by side, bit for bit:
+ * counts (with kstop), one pass's samples and kpos, then rounds of S slots from saved
+ * positions (each round's counts, slots and kpos). Returns the samples of the pass. */
+static uint32_t march_pair(const NgpMarch *mp0, const NgpMarch *mp1, int R, const uint32_t *kstop, int cap, int S,
+                           uint32_t *cnt_out) {
+    Clx *c = th_cl();
+    const NgpMarch *mp[2] = {mp0, mp1};
+    cl_mem bks = clx_alloc_copy(c, kstop, (size_t)R * 4), cnt[2], off[2], sr[2], sk[2], ss[2], sx[2], kp[2];
+    uint32_t M[2];
+    uint32_t *zero = calloc((size_t)R, 4);
+    for (int v = 0; v < 2; v++) {
+        cnt[v] = clx_alloc(c, ((size_t)R + 1) * 4); off[v] = clx_alloc(c, ((size_t)R + 1) * 4);
+        ngp_march(ops(), mp[v], R, NULL, 0, NULL, bks, cap, 0, cnt[v], NULL, NULL, NULL, NULL, 0);
+        ngp_scan(ops(), R, cnt[v], off[v]);
+        M[v] = ngp_scan_total(ops(), R, off[v]);
+    }
+    read_same(cnt[0], cnt[1], 0, (size_t)R * 4);
+    assert_int_equal(M[0], M[1]);
+    clx_read(c, cnt[0], cnt_out, (size_t)R * 4);
+    int ld = (int)ngp_ld(M[0] ? M[0] : 1);
+    for (int v = 0; v < 2; v++) {
+        sr[v] = clx_alloc(c, (size_t)ld * 4); sk[v] = clx_alloc(c, (size_t)ld * 4); ss[v] = clx_alloc(c, (size_t)ld * 4);
+        sx[v] = clx_alloc(c, (size_t)ld * 12);
+        kp[v] = clx_alloc_copy(c, zero, (size_t)R * 4);
+        ngp_march(ops(), mp[v], R, NULL, 0, kp[v], bks, cap, 1, off[v], sr[v], sk[v], ss[v], sx[v], ld);
+    }
+    read_same(sr[0], sr[1], 0, (size_t)M[0] * 4);
+    read_same(sk[0], sk[1], 0, (size_t)M[0] * 4);
+    read_same(ss[0], ss[1], 0, (size_t)M[0] * 4);
+    for (int a = 0; a < 3; a++) read_same(sx[0], sx[1], (size_t)a * ld * 4, (size_t)M[0] * 4);
+    read_same(kp[0], kp[1], 0, (size_t)R * 4);
+    /* rounds: every ray every round (ended ones emit nothing), in reversed order */
+    uint32_t *al = malloc((size_t)R * 4), *hc = malloc((size_t)R * 4);
+    for (int i = 0; i < R; i++) al[i] = (uint32_t)(R - 1 - i);
+    cl_mem bal = clx_alloc_copy(c, al, (size_t)R * 4);
+    int qld = (int)ngp_ld((size_t)R * S);
+    cl_mem qr[2], qk[2], qs[2], qx[2];
+    for (int v = 0; v < 2; v++) {
+        clx_write(c, kp[v], zero, (size_t)R * 4);
+        qr[v] = clx_alloc(c, (size_t)qld * 4); qk[v] = clx_alloc(c, (size_t)qld * 4);
+        qs[v] = clx_alloc(c, (size_t)qld * 4); qx[v] = clx_alloc(c, (size_t)qld * 12);
+    }
+    long seen = 0;
+    for (int round = 0; round <= cap; round++) {
+        for (int v = 0; v < 2; v++)
+            ngp_march(ops(), mp[v], R, bal, 0, kp[v], bks, S, 2, cnt[v], qr[v], qk[v], qs[v], qx[v], qld);
+        read_same(cnt[0], cnt[1], 0, (size_t)R * 4);
+        read_same(qr[0], qr[1], 0, (size_t)R * S * 4);
+        read_same(qk[0], qk[1], 0, (size_t)R * S * 4);
+        read_same(qs[0], qs[1], 0, (size_t)R * S * 4);
+        for (int a = 0; a < 3; a++) read_same(qx[0], qx[1], (size_t)a * qld * 4, (size_t)R * S * 4);
+        read_same(kp[0], kp[1], 0, (size_t)R * 4);
+        clx_read(c, cnt[0], hc, (size_t)R * 4);
+        long n = 0;
+        for (int i = 0; i < R; i++) n += hc[i];
+        if (!n) break;
+        seen += n;
+    }
+    assert_int_equal(seen, (long)M[0]);
+    for (int v = 0; v < 2; v++) {
+        clx_free(c, cnt[v]); clx_free(c, off[v]); clx_free(c, sr[v]); clx_free(c, sk[v]); clx_free(c, ss[v]);
+        clx_free(c, sx[v]); clx_free(c, kp[v]); clx_free(c, qr[v]); clx_free(c, qk[v]); clx_free(c, qs[v]);
+        clx_free(c, qx[v]);
+    }
+    clx_free(c, bks); clx_free(c, bal);
+    free(zero); free(al); free(hc);
+    return M[0];
+}
+
+/* One grid: the coarse bits (device = reference), the device pair, the reference with
+ * blocks = the reference cell by cell for every ray (steps, distances, points, next
+ * step), and with exact_ref the device = the reference (steps; distances within 1e-6).
+ * Adds the reference's block jumps and its steps in empty blocks that went on cell by
+ * cell (counted per step: rays nearly parallel to a face never jump, and a block whose
+ * exit is too close to a step is tried again from each of its cells). */
+static void coarse_case(const NgpMarch *mp0, const RefMarch *rm0, int R, const uint32_t *bits, int cb, int cap, int S,
+                        int exact_ref, long *jumps, long *falls, long *samples) {
+    Clx *c = th_cl();
+    int G = mp0->G, cw = ngp_coarse_words(G, cb);
+    uint32_t *cbits = malloc((size_t)cw * 4), *got = malloc((size_t)cw * 4);
+    ref_ngp_occ_coarse(G, cb, bits, cbits);
+    cl_mem bc = clx_alloc(c, (size_t)cw * 4);
+    ngp_occ_coarse(ops(), G, cb, mp0->bits, bc);
+    clx_read(c, bc, got, (size_t)cw * 4);
+    assert_memory_equal(got, cbits, (size_t)cw * 4);
+    uint32_t *kstop = malloc((size_t)R * 4), *cnt = malloc((size_t)R * 4);
+    for (int r = 0; r < R; r++) kstop[r] = r % 5 == 0 ? 40 + (uint32_t)r % 30 : NGP_K_END;
+    NgpMarch mp1 = *mp0;
+    mp1.cbits = bc; mp1.cb = cb;
+    uint32_t M = march_pair(mp0, &mp1, R, kstop, cap, S, cnt);
+    *samples += M;
+    /* the reference, and the device's samples when exact */
+    RefMarch r0 = *rm0, r1 = *rm0;
+    r0.cbits = NULL; r0.cb = 0; r0.jumps = r0.falls = NULL;
+    r1.cbits = cbits; r1.cb = cb; r1.jumps = jumps; r1.falls = falls;
+    uint32_t *k0 = malloc((size_t)cap * 4), *k1 = malloc((size_t)cap * 4);
+    float *s0 = malloc((size_t)cap * 4), *s1 = malloc((size_t)cap * 4), *u0 = malloc((size_t)cap * 12),
+          *u1 = malloc((size_t)cap * 12);
+    uint32_t *gk = NULL;
+    float *gs = NULL;
+    if (exact_ref && M) {
+        /* the pass's samples, again (march_pair compared them) */
+        cl_mem bks = clx_alloc_copy(c, kstop, (size_t)R * 4), bcnt = clx_alloc_copy(c, cnt, (size_t)R * 4);
+        cl_mem boff = clx_alloc(c, ((size_t)R + 1) * 4);
+        ngp_scan(ops(), R, bcnt, boff);
+        int ld = (int)ngp_ld(M);
+        cl_mem sr = clx_alloc(c, (size_t)ld * 4), sk = clx_alloc(c, (size_t)ld * 4), ss = clx_alloc(c, (size_t)ld * 4),
+               sx = clx_alloc(c, (size_t)ld * 12);
+        ngp_march(ops(), &mp1, R, NULL, 0, NULL, bks, cap, 1, boff, sr, sk, ss, sx, ld);
+        gk = malloc((size_t)M * 4); gs = malloc((size_t)M * 4);
+        clx_read(c, sk, gk, (size_t)M * 4); clx_read(c, ss, gs, (size_t)M * 4);
+        clx_free(c, bks); clx_free(c, bcnt); clx_free(c, boff); clx_free(c, sr); clx_free(c, sk); clx_free(c, ss);
+        clx_free(c, sx);
+    }
+    uint32_t q0 = 0;
+    for (int r = 0; r < R; r++) {
+        uint32_t kn0, kn1;
+        int e0 = ref_ngp_march_ray(&r0, (uint32_t)r, 0, kstop[r], cap, k0, s0, u0, &kn0);
+        int e1 = ref_ngp_march_ray(&r1, (uint32_t)r, 0, kstop[r], cap, k1, s1, u1, &kn1);
+        assert_int_equal(e0, e1);
+        assert_int_equal(kn0, kn1);
+        if (e0) {
+            assert_memory_equal(k0, k1, (size_t)e0 * 4);
+            assert_memory_equal(s0, s1, (size_t)e0 * 4);
+            assert_memory_equal(u0, u1, (size_t)e0 * 12);
+        }
+        if (exact_ref) {
+            assert_int_equal(cnt[r], (uint32_t)e0);
+            for (int q = 0; q < e0; q++) {
+                assert_int_equal(gk[q0 + q], k0[q]);
+                assert_true(fabsf(gs[q0 + q] - s0[q]) <= 1e-6f * fabsf(s0[q]));
+            }
+        }
+        q0 += cnt[r];
+    }
+    clx_free(c, bc);
+    free(cbits); free(got); free(kstop); free(cnt); free(k0); free(k1); free(s0); free(s1); free(u0); free(u1);
+    free(gk); free(gs);
+}
+
+/* Bounded scenes: grids of every kind, blocks of 2, 4 and 8 cells, with and without
+ * jitter, uniform and exponential steps. */
+static void test_march_coarse(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    int small = th_small(), G = small ? 16 : 64, R = small ? 60 : 3000, cap = 4000, S = small ? 24 : 4;
+    RaySet t;
+    rayset_make(&t, R, 1.5f, 4.0f, 2.0f, 6.0f, 41, 0);
+    int nw = G * G * G / 32;
+    uint32_t *bits = malloc((size_t)nw * 4);
+    cl_mem bb = clx_alloc(c, (size_t)nw * 4);
+    long jumps = 0, falls = 0, samples = 0;
+    int kinds_small[] = {0, 3, 5, 7}, nk = small ? 4 : 8;
+    for (int ki = 0; ki < nk; ki++) {
+        int kind = small ? kinds_small[ki] : ki;
+        grid_make(bits, G, kind, 50 + (uint32_t)kind);
+        clx_write(c, bb, bits, (size_t)nw * 4);
+        for (int cb = 1; cb <= 3; cb++) {
+            int variant = ki + cb; /* jitter and cone vary over the cases */
+            NgpMarch mp;
+            memset(&mp, 0, sizeof mp);
+            mp.o = t.bo; mp.d = t.bd; mp.near = t.bn; mp.far = t.bf;
+            for (int a = 0; a < 3; a++) { mp.bmin[a] = -1.5f; mp.bmax[a] = 1.5f; }
+            mp.G = G; mp.bits = bb; mp.st.dt = sqrtf(27.0f) / (float)(8 * G);
+            mp.st.cone = variant % 3 == 2 ? log1pf(1.0f / 32) : 0.0f;
+            mp.seed = 7; mp.stream = (uint32_t)kind; mp.jitter = variant % 2;
+            RefMarch rm;
+            memset(&rm, 0, sizeof rm);
+            rm.o = t.o; rm.d = t.d; rm.near = t.near; rm.far = t.far;
+            for (int a = 0; a < 3; a++) { rm.bmin[a] = -1.5f; rm.bmax[a] = 1.5f; }
+            rm.G = G; rm.bits = bits; rm.dt = mp.st.dt; rm.cone = mp.st.cone; rm.seed = 7; rm.stream = (uint32_t)kind;
+            rm.jitter = mp.jitter;
+            coarse_case(&mp, &rm, R, bits, cb, cap, S, 1, &jumps, &falls, &samples);
+        }
+    }
+    print_message("bounded coarse march: %ld samples the same; the reference took %ld block jumps, %ld empty blocks "
+                  "cell by cell\n", samples, jumps, falls);
+    assert_true(jumps > 10 * R);
+    clx_free(c, bb);
+    free(bits);
+    rayset_free(&t);
+}
+
+/* Unbounded scenes: contraction, exponential steps, a 64^3 grid (inner region cells
+ * 16..47), blocks of 2, 4, 8 and 16 cells (the device against the reference: the
+ * device pair and the reference pair bit for bit; device and reference agree as in
+ * test_march_unbounded). */
+static void test_march_coarse_unbounded(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    int small = th_small(), G = small ? 32 : 64, R = small ? 40 : 1500, cap = 6000, S = small ? 32 : 6;
+    RaySet t;
+    rayset_make(&t, R, 1.0f, 3.0f, 0.05f, 200.0f, 43, 0);
+    int nw = G * G * G / 32;
+    uint32_t *bits = malloc((size_t)nw * 4);
+    cl_mem bb = clx_alloc(c, (size_t)nw * 4);
+    long jumps = 0, falls = 0, samples = 0;
+    int kinds_small[] = {3, 6}, nk = small ? 2 : 7;
+    for (int ki = 0; ki < nk; ki++) {
+        int kind = small ? kinds_small[ki] : ki + 1;
+        grid_make(bits, G, kind, 60 + (uint32_t)kind);
+        clx_write(c, bb, bits, (size_t)nw * 4);
+        for (int cb = 1; cb <= (small ? 3 : 4); cb++) {
+            NgpMarch mp;
+            memset(&mp, 0, sizeof mp);
+            mp.o = t.bo; mp.d = t.bd; mp.near = t.bn; mp.far = t.bf;
+            for (int a = 0; a < 3; a++) { mp.bmin[a] = -1; mp.bmax[a] = 1; }
+            mp.G = G; mp.bits = bb; mp.st.dt = 2.0f * sqrtf(3.0f) / (float)(4 * G); mp.st.cone = log1pf(1.0f / 64);
+            mp.contract = 1; mp.far_min = 300; mp.seed = 4; mp.stream = (uint32_t)kind; mp.jitter = (ki + cb) % 2;
+            RefMarch rm;
+            memset(&rm, 0, sizeof rm);
+            rm.o = t.o; rm.d = t.d; rm.near = t.near; rm.far = t.far;
+            for (int a = 0; a < 3; a++) { rm.bmin[a] = -1; rm.bmax[a] = 1; }
+            rm.G = G; rm.bits = bits; rm.dt = mp.st.dt; rm.cone = mp.st.cone; rm.contract = 1; rm.far_min = 300;
+            rm.seed = 4; rm.stream = (uint32_t)kind; rm.jitter = mp.jitter;
+            coarse_case(&mp, &rm, R, bits, cb, cap, S, 0, &jumps, &falls, &samples);
+        }
+    }
+    print_message("unbounded coarse march: %ld samples the same; the reference took %ld block jumps, %ld empty blocks "
+                  "cell by cell\n", samples, jumps, falls);
+    assert_true(jumps > R);
+    clx_free(c, bb);
+    free(bits);
+    rayset_free(&t);
+}
+
+/* The reference alone on many more rays (a 128^3 grid as lego's, its step): block
+ * jumps never change a sample. */
+static void test_march_coarse_ref_many(void **state) {
+    (void)state;
+    if (th_small()) { skip(); }
+    int G = 128, R = 20000, cap = 3000, nw = G * G * G / 32;
+    uint32_t *bits = malloc((size_t)nw * 4), *cbits = malloc((size_t)nw * 4);
+    long jumps = 0, falls = 0, samples = 0;
+    for (int contract = 0; contract < 2; contract++) {
+        float h = contract ? 1.0f : 1.5f;
+        RaySet t;
+        rayset_make(&t, R, h, contract ? 3.0f : 4.0f, contract ? 0.05f : 2.0f, contract ? 200.0f : 6.0f,
+                    70 + (uint32_t)contract, 1);
+        int kinds[] = {2, 3, 5, 6, 7};
+        for (int ki = 0; ki < 5; ki++) {
+            grid_make(bits, G, kinds[ki], 80 + (uint32_t)ki);
+            int cb = 2 + ki % 3;
+            ref_ngp_occ_coarse(G, cb, bits, cbits);
+            RefMarch r0;
+            memset(&r0, 0, sizeof r0);
+            r0.o = t.o; r0.d = t.d; r0.near = t.near; r0.far = t.far;
+            for (int a = 0; a < 3; a++) { r0.bmin[a] = -h; r0.bmax[a] = h; }
+            r0.G = G; r0.bits = bits; r0.dt = contract ? 2.0f * sqrtf(3.0f) / 1024 : sqrtf(27.0f) / 1024;
+            r0.cone = contract ? log1pf(1.0f / 256) : (ki == 4 ? log1pf(1.0f / 64) : 0.0f);
+            r0.contract = contract; r0.far_min = contract ? 300 : 0; r0.seed = 9; r0.stream = (uint32_t)ki;
+            r0.jitter = ki % 2;
+            RefMarch r1 = r0;
+            r1.cbits = cbits; r1.cb = cb; r1.jumps = &jumps; r1.falls = &falls;
+            uint32_t *k0 = malloc((size_t)cap * 4), *k1 = malloc((size_t)cap * 4);
+            float *s0 = malloc((size_t)cap * 4), *s1 = malloc((size_t)cap * 4);
+            float *u0 = malloc((size_t)cap * 12), *u1 = malloc((size_t)cap * 12);
+            for (int r = 0; r < R; r++) {
+                uint32_t kn0, kn1;
+                int e0 = ref_ngp_march_ray(&r0, (uint32_t)r, 0, NGP_K_END, cap, k0, s0, u0, &kn0);
+                int e1 = ref_ngp_march_ray(&r1, (uint32_t)r, 0, NGP_K_END, cap, k1, s1, u1, &kn1);
+                assert_int_equal(e0, e1);
+                assert_int_equal(kn0, kn1);
+                if (e0) {
+                    assert_memory_equal(k0, k1, (size_t)e0 * 4);
+                    assert_memory_equal(s0, s1, (size_t)e0 * 4);
+                    assert_memory_equal(u0, u1, (size_t)e0 * 12);
+                }
+                samples += e0;
+            }
+            free(k0); free(k1); free(s0); free(s1); free(u0); free(u1);
+        }
+        rayset_free(&t);
+    }
+    print_message("reference, %d rays x 10 grids: %ld samples the same; %ld block jumps, %ld empty blocks cell by "
+                  "cell\n", R, samples, jumps, falls);
+    assert_true(jumps > R);
+    free(bits); free(cbits);
+}
+
 static int teardown(void **state) {
     (void)state;
     ngp_ops_free(ops());
@@ -612,6 +1065,10 @@ int main(void) {
         cmocka_unit_test(test_scan_compact),
         cmocka_unit_test(test_march),
         cmocka_unit_test(test_march_unbounded),
+        cmocka_unit_test(test_occ_coarse),
+        cmocka_unit_test(test_march_coarse),
+        cmocka_unit_test(test_march_coarse_unbounded),
+        cmocka_unit_test(test_march_coarse_ref_many),
         cmocka_unit_test(test_absorb),
         cmocka_unit_test(test_absorb_cone),
         cmocka_unit_test(test_occupancy_update),

@@ -23,7 +23,8 @@
  * running estimate that sizes pass A's chunks, hence which rays fit the budget) are
  * only kept there so that checkpoints carry them and a resumed run equals an
  * uninterrupted one (the grid works on its own copy, rebuilt from the parameter
- * buffer when rendering and at the first step). */
+ * buffer at the first render or step: weights are loaded before that, and the
+ * updates keep both equal). */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -45,6 +46,8 @@ typedef struct NgpImpl {
     int G, ncell, nwords;
     /* occupancy grid */
     cl_mem occ, tmp, bits, wcnt, woffs, list, nocc, fsum_b, fsum, loss;
+    cl_mem cbits; /* coarse bits (blocks of 2^cb cells a side) when cb > 0 */
+    int cb;
     int occ_synced;
     /* per ray, indexed by the ray's index in its batch */
     int rcap;
@@ -197,6 +200,7 @@ static void ensure_samples(Clx *c, NgpImpl *I, size_t n, int train) {
 static void occ_bits_rebuild(NgpImpl *I) {
     ngp_fsum(&I->o, I->ncell, I->occ, I->fsum_b, I->fsum);
     ngp_occ_bits(&I->o, I->ncell, I->occ, I->fsum, I->h.occ_thresh, I->bits, I->wcnt);
+    if (I->cb) ngp_occ_coarse(&I->o, I->G, I->cb, I->bits, I->cbits);
 }
 
 /* The grid's working copy from the parameter buffer (after a checkpoint load). */
@@ -215,7 +219,8 @@ static NgpMarch march_args(const Model *m, const RayBatch *b, int jitter, uint32
     NgpMarch mp;
     mp.o = b->o; mp.d = b->d; mp.near = b->near; mp.far = b->far;
     for (int a = 0; a < 3; a++) { mp.bmin[a] = I->bmin[a]; mp.bmax[a] = I->bmax[a]; }
-    mp.G = I->G; mp.bits = I->bits; mp.st = I->st; mp.contract = I->contract; mp.far_min = I->far_min;
+    mp.G = I->G; mp.bits = I->bits; mp.cbits = I->cbits; mp.cb = I->cb;
+    mp.st = I->st; mp.contract = I->contract; mp.far_min = I->far_min;
     mp.seed = (uint32_t)m->cfg.seed; mp.stream = stream; mp.jitter = jitter;
     return mp;
 }
@@ -305,16 +310,22 @@ static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint
         int K = round_k(I, rb, na);
         size_t M = (size_t)na * K;
         if (store) {
-            size_t base = ngp_pad(I->st_used);
-            store_reserve(c, I, base + ngp_pad(M));
+            /* the round's slots, compacted into the store (the network sees no empty slot) */
+            ensure_slots(c, I, M);
+            ngp_march(&I->o, &mp, na, I->alive[cur], 0, I->kpos, NULL, K, 2, I->cnt, I->q_ray, I->q_k, I->q_s, I->q_x,
+                      I->qld);
+            ngp_scan(&I->o, na, I->cnt, I->offs);
+            size_t Md = ngp_scan_total(&I->o, na, I->offs), base = ngp_pad(I->st_used);
+            store_reserve(c, I, base + ngp_pad(Md ? Md : 1));
             fill_u32(I, I->st_j, I->st_used, base - I->st_used, NGP_K_END); /* the gap is no sample */
-            ngp_march_at(&I->o, &mp, na, I->alive[cur], 0, I->kpos, NULL, K, 2, (int)base, I->cnt, I->st_ray, I->st_k,
-                         I->st_s, I->st_x, I->stld);
-            ngp_hash_fwd_at(&I->o, (int)base, (int)M, I->stld, I->st_x, dp(m->params, 0), I->st_enc);
-            ngp_dens_sigma_at(&I->o, (int)base, (int)M, I->stld, I->st_enc, m->params, &I->w, I->st_raw);
-            ngp_absorb_at(&I->o, na, I->alive[cur], I->cnt, K, (int)base, I->st_k, I->st_s, I->st_raw, I->st_j,
+            ngp_compact_slots_at(&I->o, na, K, I->cnt, I->offs, I->q_ray, I->q_k, I->q_s, I->q_x, I->qld, (int)base,
+                                 I->st_ray, I->st_k, I->st_s, I->st_x, I->stld);
+            ngp_hash_fwd_at(&I->o, (int)base, (int)Md, I->stld, I->st_x, dp(m->params, 0), I->st_enc);
+            ngp_dens_sigma_at(&I->o, (int)base, (int)Md, I->stld, I->st_enc, m->params, &I->w, I->st_raw);
+            ngp_absorb_at(&I->o, na, I->alive[cur], I->offs, 0, (int)base, I->st_k, I->st_s, I->st_raw, I->st_j,
                           I->st, I->h.t_thresh, I->h.max_samples, I->kpos, I->T, I->live, I->kstop, I->flag);
-            I->st_used = base + M;
+            I->st_used = base + Md;
+            M = Md;
         } else {
             ensure_samples(c, I, M, 0);
             ngp_march(&I->o, &mp, na, I->alive[cur], 0, I->kpos, NULL, K, 2, I->cnt, I->s_ray, I->s_k, I->s_s,
@@ -579,7 +590,7 @@ static void ngp_render(Model *m, const RayBatch *b, RenderOut *out_in) {
     if (!o.disp) o.disp = I->sc_disp;
     I->prof.samples_a = I->prof.samples_b = 0;
     I->prof.rays = R;
-    occ_sync(m);
+    if (!I->occ_synced) occ_sync(m); /* once: callers render in batches of a few thousand rays */
     /* Early in training the density is a haze the occupancy grid cannot prune yet, and
      * rays take hundreds of samples (a 270x480 view took a minute): the steps are then
      * stretched so that a ray takes about render_samples of them, by the training's own
@@ -607,7 +618,8 @@ static void ngp_destroy(Model *m) {
     free_samples(c, I);
     free_slots(c, I);
     free_store(c, I);
-    cl_mem g[] = {I->occ, I->tmp, I->bits, I->wcnt, I->woffs, I->list, I->nocc, I->fsum_b, I->fsum, I->loss, I->bgc};
+    cl_mem g[] = {I->occ, I->tmp,    I->bits,   I->cbits, I->wcnt, I->woffs,
+                  I->list, I->nocc, I->fsum_b, I->fsum,  I->loss, I->bgc};
     for (size_t i = 0; i < sizeof g / sizeof *g; i++) clx_free(c, g[i]);
     ngp_ops_free(&I->o);
     free(I);
@@ -759,6 +771,14 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
     I->occ = zalloc(I, nc * 4);
     I->tmp = zalloc(I, nc * 4);
     I->bits = zalloc(I, (size_t)I->nwords * 4);
+    /* coarse blocks: 2^march_block cells a side, at most G; contracted: block-aligned inner region */
+    {
+        const char *e = getenv("CLNERF_MARCH_BLOCK"); /* benchmarking: the same samples at any value */
+        int cb = e && *e ? atoi(e) : h.march_block;
+        if (cb < 0 || cb > 10 || (1 << cb) > I->G || (h.contract && (I->G / 4) % (1 << cb) != 0)) cb = 0;
+        I->cb = cb;
+        if (cb) I->cbits = zalloc(I, (size_t)ngp_coarse_words(I->G, cb) * 4);
+    }
     I->wcnt = zalloc(I, (size_t)I->nwords * 4);
     I->woffs = zalloc(I, ((size_t)I->nwords + 1) * 4);
     I->list = zalloc(I, nc * 4);

@@ -60,6 +60,7 @@ void ngp_hyper_default(NgpHyper *h) {
     h->t_thresh = 1e-4f;
     h->cone_angle = -1;
     h->render_samples = 64;
+    h->march_block = 3;
     h->bwd = NGP_BWD_AUTO;
     h->vw = 0;
 }
@@ -461,7 +462,9 @@ void ngp_march_at(NgpOps *o, const NgpMarch *mp, int n, cl_mem alive, int ray_ba
     CLX_ARG(k, i++, mp->o); CLX_ARG(k, i++, mp->d); CLX_ARG(k, i++, mp->near); CLX_ARG(k, i++, mp->far);
     CLX_ARG(k, i++, bmin); CLX_ARG(k, i++, bmax); CLX_ARG(k, i++, G); CLX_ARG(k, i++, mp->bits);
     CLX_ARG(k, i++, dt); CLX_ARG(k, i++, cone); CLX_ARG(k, i++, ct); CLX_ARG(k, i++, mp->far_min);
-    CLX_ARG(k, i++, seed); CLX_ARG(k, i++, stream); CLX_ARG(k, i++, jit);
+    cl_uint cb = mp->cbits && mp->cb > 0 ? (cl_uint)mp->cb : 0;
+    cl_mem cbits = or_dummy(o, cb ? mp->cbits : NULL);
+    CLX_ARG(k, i++, cbits); CLX_ARG(k, i++, cb); CLX_ARG(k, i++, seed); CLX_ARG(k, i++, stream); CLX_ARG(k, i++, jit);
     CLX_ARG(k, i++, kp); CLX_ARG(k, i++, uk); CLX_ARG(k, i++, ks); CLX_ARG(k, i++, us);
     CLX_ARG(k, i++, me); CLX_ARG(k, i++, wr); CLX_ARG(k, i++, sb); CLX_ARG(k, i++, cnt);
     CLX_ARG(k, i++, sr); CLX_ARG(k, i++, sk); CLX_ARG(k, i++, ss); CLX_ARG(k, i++, sx); CLX_ARG(k, i++, l);
@@ -492,16 +495,22 @@ void ngp_absorb_at(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, int sl
 
 void ngp_compact_slots(NgpOps *o, int n, int slot, cl_mem cnt, cl_mem offs, cl_mem ray_in, cl_mem k_in, cl_mem s_in,
                        cl_mem x_in, int ld_in, cl_mem ray_out, cl_mem k_out, cl_mem s_out, cl_mem x_out, int ld_out) {
+    ngp_compact_slots_at(o, n, slot, cnt, offs, ray_in, k_in, s_in, x_in, ld_in, 0, ray_out, k_out, s_out, x_out, ld_out);
+}
+
+void ngp_compact_slots_at(NgpOps *o, int n, int slot, cl_mem cnt, cl_mem offs, cl_mem ray_in, cl_mem k_in,
+                          cl_mem s_in, cl_mem x_in, int ld_in, int out_base, cl_mem ray_out, cl_mem k_out,
+                          cl_mem s_out, cl_mem x_out, int ld_out) {
     if (n <= 0 || slot <= 0) return;
     cl_kernel k = KO(compact_slots, "compact_slots");
-    cl_uint nn = (cl_uint)n, sl = (cl_uint)slot, li = (cl_uint)ld_in, lo = (cl_uint)ld_out;
+    cl_uint nn = (cl_uint)n, sl = (cl_uint)slot, li = (cl_uint)ld_in, lo = (cl_uint)ld_out, ob = (cl_uint)out_base;
     int i = 0;
-    CLX_ARG(k, i++, nn); CLX_ARG(k, i++, sl); CLX_ARG(k, i++, cnt); CLX_ARG(k, i++, offs); CLX_ARG(k, i++, ray_in);
+    CLX_ARG(k, i++, nn); CLX_ARG(k, i++, sl); CLX_ARG(k, i++, ob); CLX_ARG(k, i++, cnt); CLX_ARG(k, i++, offs);
+    CLX_ARG(k, i++, ray_in);
     CLX_ARG(k, i++, k_in); CLX_ARG(k, i++, s_in); CLX_ARG(k, i++, x_in); CLX_ARG(k, i++, li);
     CLX_ARG(k, i++, ray_out); CLX_ARG(k, i++, k_out); CLX_ARG(k, i++, s_out); CLX_ARG(k, i++, x_out);
     CLX_ARG(k, i++, lo);
-    size_t g[2] = {(size_t)slot, (size_t)n};
-    clx_run(o->c, k, 2, g, NULL);
+    clx_run1(o->c, k, (size_t)n, 64);
 }
 
 void ngp_gather_live(NgpOps *o, int n, int ray_base, int nrays, cl_mem samp_j, cl_mem ray_in, cl_mem s_in, cl_mem x_in,
@@ -576,6 +585,19 @@ void ngp_occ_list(NgpOps *o, int nwords, cl_mem bits, cl_mem woffs, cl_mem list)
     cl_uint nw = (cl_uint)nwords;
     CLX_ARG(k, 0, nw); CLX_ARG(k, 1, bits); CLX_ARG(k, 2, woffs); CLX_ARG(k, 3, list);
     clx_run1(o->c, k, (size_t)nwords, 64);
+}
+
+int ngp_coarse_words(int G, int cb) {
+    long nb = (long)(G >> cb) * (G >> cb) * (G >> cb);
+    return (int)((nb + 31) / 32);
+}
+
+void ngp_occ_coarse(NgpOps *o, int G, int cb, cl_mem bits, cl_mem cbits) {
+    cl_kernel k = KO(occ_coarse, "occ_coarse");
+    cl_uint nw = (cl_uint)ngp_coarse_words(G, cb), lg = 0, c = (cl_uint)cb;
+    while ((1 << lg) < G) lg++;
+    CLX_ARG(k, 0, nw); CLX_ARG(k, 1, lg); CLX_ARG(k, 2, c); CLX_ARG(k, 3, bits); CLX_ARG(k, 4, cbits);
+    clx_run1(o->c, k, nw, 0);
 }
 
 void ngp_bench_gather(NgpOps *o, int n, int m, uint32_t mask, cl_mem table, cl_mem out) {
