@@ -761,7 +761,7 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
     double cone = h.cone_angle >= 0 ? h.cone_angle : (h.contract ? 1.0 / 256 : 0.0);
     I->st.cone = (float)log1p(cone);
     for (int a = 0; a < 3; a++) I->bg[a] = cfg->white_bkgd ? 1.0f : 0.0f;
-    I->random_bg = cfg->random_bkgd;
+    I->random_bg = cfg->random_bkgd > 0; /* -1 (auto) is resolved by train; elsewhere off */
     {
         float b4[4] = {I->bg[0], I->bg[1], I->bg[2], 0};
         I->bgc = clx_alloc_copy(c, b4, sizeof b4);
