@@ -44,6 +44,15 @@ inline uint hg_corner_index(uint4 lv, uint cx, uint cy, uint cz) {
 
 inline float hg_clamp01(float v) { return fmin(fmax(v, 0.0f), 1.0f); }
 
+/* Point p (in [0,1]^3) at a level of scale s: its cell and the fractions within it. */
+inline void hg_cell(float px, float py, float pz, float s, float *fx, float *fy, float *fz, uint *cx, uint *cy,
+                    uint *cz) {
+    float ux = fma(px, s, 0.5f), uy = fma(py, s, 0.5f), uz = fma(pz, s, 0.5f);
+    float gx = floor(ux), gy = floor(uy), gz = floor(uz);
+    *fx = ux - gx; *fy = uy - gy; *fz = uz - gz;
+    *cx = (uint)(int)gx; *cy = (uint)(int)gy; *cz = (uint)(int)gz;
+}
+
 // ---------------------------------------------------------------------------
 // forward: enc[(F*l+f)*ld + n] for rows n = base + i. No bounds check: the host
 // launches a multiple of 64 work-items with base + that <= ld, and rows past the sample
@@ -53,11 +62,9 @@ inline void hg_fwd_level(int l, uint n, uint ld, float px, float py, float pz, _
                          __global const uint4 *restrict lvl, __global const float *restrict lscale,
                          __global float *restrict enc) {
     uint4 lv = lvl[l];
-    float s = lscale[l];
-    float fx = fma(px, s, 0.5f), fy = fma(py, s, 0.5f), fz = fma(pz, s, 0.5f);
-    float gx = floor(fx), gy = floor(fy), gz = floor(fz);
-    fx -= gx; fy -= gy; fz -= gz;
-    uint cx = (uint)(int)gx, cy = (uint)(int)gy, cz = (uint)(int)gz;
+    float fx, fy, fz;
+    uint cx, cy, cz;
+    hg_cell(px, py, pz, lscale[l], &fx, &fy, &fz, &cx, &cy, &cz);
 #if HG_F == 2
     float a0 = 0.0f, a1 = 0.0f;
 #pragma unroll
@@ -198,11 +205,9 @@ __kernel void hash_bwd_atomic(const uint N, const uint ld, __global const float 
         }
         if (!any) continue;
         uint4 lv = lvl[l];
-        float s = lscale[l];
-        float fx = fma(px, s, 0.5f), fy = fma(py, s, 0.5f), fz = fma(pz, s, 0.5f);
-        float gx = floor(fx), gy = floor(fy), gz = floor(fz);
-        fx -= gx; fy -= gy; fz -= gz;
-        uint cx = (uint)(int)gx, cy = (uint)(int)gy, cz = (uint)(int)gz;
+        float fx, fy, fz;
+        uint cx, cy, cz;
+        hg_cell(px, py, pz, lscale[l], &fx, &fy, &fz, &cx, &cy, &cz);
         __global long *a = acc + HG_F * (size_t)lv.x;
         for (int c = 0; c < 8; c++) {
             float w = 1.0f;

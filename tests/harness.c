@@ -162,3 +162,21 @@ const char *th_tmpdir(void) {
     }
     return g_tmp;
 }
+
+const char *th_run_config(const char *runp, const char *key) {
+    static char val[1024];
+    char p[800], line[1024];
+    snprintf(p, sizeof p, "%s/config.txt", runp);
+    val[0] = 0;
+    FILE *f = fopen(p, "r");
+    if (!f) fail_msg("%s: cannot open", p);
+    size_t kl = strlen(key);
+    while (fgets(line, sizeof line, f))
+        if (!strncmp(line, key, kl) && !strncmp(line + kl, " = ", 3)) {
+            snprintf(val, sizeof val, "%s", line + kl + 3);
+            val[strcspn(val, "\r\n")] = 0;
+            break;
+        }
+    fclose(f);
+    return val;
+}

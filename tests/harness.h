@@ -49,6 +49,9 @@ int th_run_clif(char *out, size_t outsz, const char *fmt, ...) __attribute__((fo
 int th_sh(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 /* 1 when two run directories' weights and optimizer files of `step` are equal byte for byte. */
 int th_same_checkpoint(const char *run1, const char *run2, long step);
+/* The value of `key` in RUN/config.txt ("" if absent; a static buffer); fails the test
+ * when the file cannot be opened. */
+const char *th_run_config(const char *runp, const char *key);
 /* Sleeps until the wall clock's second changes: a file written before and one written
  * after must still be equal byte for byte when nothing in them depends on the time. */
 void th_next_second(void);

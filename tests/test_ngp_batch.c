@@ -67,25 +67,6 @@ static void test_rays_adapt(void **state) {
     assert_null(strstr(out, "random_bkgd"));
 }
 
-/* The value of `key` in RUN/config.txt ("" if absent; static buffer). */
-static const char *run_config(const char *runp, const char *key) {
-    static char val[1024];
-    char p[800], line[1024];
-    snprintf(p, sizeof p, "%s/config.txt", runp);
-    val[0] = 0;
-    FILE *f = fopen(p, "r");
-    if (!f) fail_msg("%s: cannot open", p);
-    size_t kl = strlen(key);
-    while (fgets(line, sizeof line, f))
-        if (!strncmp(line, key, kl) && !strncmp(line + kl, " = ", 3)) {
-            snprintf(val, sizeof val, "%s", line + kl + 3);
-            val[strcspn(val, "\r\n")] = 0;
-            break;
-        }
-    fclose(f);
-    return val;
-}
-
 #define RB_ON "random_bkgd: every training ray is composited onto its own random background colour"
 
 /* random_bkgd = auto, the default: on for the fast mode on the RGBA Blender scene (and it
@@ -106,38 +87,38 @@ static void test_random_bkgd_auto(void **state) {
     snprintf(kd, sizeof kd, "%s/klevr", t);
     assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 6", scene, a), 0);
     assert_non_null(strstr(out, RB_ON " (auto: the images have alpha)"));
-    assert_string_equal(run_config(a, "random_bkgd"), "True");
+    assert_string_equal(th_run_config(a, "random_bkgd"), "True");
     assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 6 --random_bkgd False", scene, f0), 0);
     assert_null(strstr(out, "random_bkgd"));
-    assert_string_equal(run_config(f0, "random_bkgd"), "False");
+    assert_string_equal(th_run_config(f0, "random_bkgd"), "False");
     assert_false(th_same_checkpoint(a, f0, 6));
     /* resumed: read back as True from config.txt (no longer auto), the same as straight */
     assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 3", scene, b), 0);
-    assert_string_equal(run_config(b, "random_bkgd"), "True");
+    assert_string_equal(th_run_config(b, "random_bkgd"), "True");
     assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 6 --resume", scene, b), 0);
     assert_non_null(strstr(out, RB_ON "\n"));
-    assert_string_equal(run_config(b, "random_bkgd"), "True");
+    assert_string_equal(th_run_config(b, "random_bkgd"), "True");
     assert_true(th_same_checkpoint(a, b, 6));
     /* a run from before the key: config.txt without it resumes with random_bkgd False */
     assert_int_equal(sh("cp -r '%s' '%s' && sed -i '/^random_bkgd = /d' '%s/config.txt'", b, old, old), 0);
-    assert_string_equal(run_config(old, "random_bkgd"), "");
+    assert_string_equal(th_run_config(old, "random_bkgd"), "");
     assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 7 --resume", scene, old), 0);
     assert_null(strstr(out, "random_bkgd"));
-    assert_string_equal(run_config(old, "random_bkgd"), "False");
+    assert_string_equal(th_run_config(old, "random_bkgd"), "False");
     /* the vanilla model on the same RGBA scene: off (True would be an error, test_bad_keys) */
     assert_int_equal(run("train --data %s --out %s --N_rand 64 --netdepth 2 --netwidth 16 --skips 0 --N_samples 8 "
                          "--iters 1 --i_print 1000", scene, v), 0);
     assert_null(strstr(out, "random_bkgd"));
-    assert_string_equal(run_config(v, "random_bkgd"), "False");
+    assert_string_equal(th_run_config(v, "random_bkgd"), "False");
     /* the fast mode on a scene without alpha (KLEVR): off; True there only says it does nothing */
     assert_int_equal(run("synth --out %s --format klevr --size 32 --views 24 --supersample 1 --quiet", kd), 0);
     assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 1", kd, k), 0);
     assert_null(strstr(out, "random_bkgd"));
-    assert_string_equal(run_config(k, "random_bkgd"), "False");
+    assert_string_equal(th_run_config(k, "random_bkgd"), "False");
     snprintf(k, sizeof k, "%s/auto_klevr_true", t);
     assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 1 --random_bkgd True", kd, k), 0);
     assert_non_null(strstr(out, "random_bkgd: the training images have no alpha"));
-    assert_string_equal(run_config(k, "random_bkgd"), "True");
+    assert_string_equal(th_run_config(k, "random_bkgd"), "True");
 }
 
 /* 6 + 6 resumed steps equal 12 straight ones with both settings on; a target below N_rand's

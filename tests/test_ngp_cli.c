@@ -85,25 +85,6 @@ static double mean_psnr(const char *run_dir) {
     return p;
 }
 
-/* The value of `key` in RUN/config.txt ("" if absent; static buffer). */
-static const char *run_config(const char *runp, const char *key) {
-    static char val[1024];
-    char p[800], line[1024];
-    snprintf(p, sizeof p, "%s/config.txt", runp);
-    val[0] = 0;
-    FILE *f = fopen(p, "r");
-    if (!f) fail_msg("%s: cannot open", p);
-    size_t kl = strlen(key);
-    while (fgets(line, sizeof line, f))
-        if (!strncmp(line, key, kl) && !strncmp(line + kl, " = ", 3)) {
-            snprintf(val, sizeof val, "%s", line + kl + 3);
-            val[strcspn(val, "\r\n")] = 0;
-            break;
-        }
-    fclose(f);
-    return val;
-}
-
 /* Train 60 steps on one format with the fast mode's defaults (8 levels x 4 features;
  * random_bkgd auto: rgba_bkgd says what it resolves to), render the test views, evaluate:
  * the PSNR rises over the untrained model's (a run at --iters 0) by at least 3 dB. */
@@ -114,10 +95,10 @@ static void train_render_eval(const char *data, const char *tag, const char *exp
     assert_int_equal(run("train --data %s --out %s " NGP " --iters 0", data, r0), 0);
     assert_int_equal(run("train --data %s --out %s " NGP " --iters 60", data, r1), 0);
     assert_non_null(strstr(out, expect_format));
-    assert_string_equal(run_config(r1, "n_levels"), "8");
-    assert_string_equal(run_config(r1, "n_features_per_level"), "4");
-    assert_string_equal(run_config(r1, "random_bkgd"), rgba_bkgd);
-    assert_string_equal(run_config(r0, "random_bkgd"), rgba_bkgd); /* resolved at --iters 0 too */
+    assert_string_equal(th_run_config(r1, "n_levels"), "8");
+    assert_string_equal(th_run_config(r1, "n_features_per_level"), "4");
+    assert_string_equal(th_run_config(r1, "random_bkgd"), rgba_bkgd);
+    assert_string_equal(th_run_config(r0, "random_bkgd"), rgba_bkgd); /* resolved at --iters 0 too */
     assert_int_equal(run("eval --run %s --split test --every 2 --json %s/eval.json", r0, r0), 0);
     assert_int_equal(run("eval --run %s --split test --every 2 --json %s/eval.json", r1, r1), 0);
     double p0 = mean_psnr(r0), p1 = mean_psnr(r1);
