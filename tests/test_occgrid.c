@@ -914,6 +914,24 @@ static void coarse_case(const NgpMarch *mp0, const RefMarch *rm0, int R, const u
     free(gk); free(gs);
 }
 
+/* The device's and the reference's march arguments for the same rays of t, a box
+ * [-box, box]^3 and the grid (bb on the device, bits on the host). */
+static void coarse_args(const RaySet *t, float box, int G, cl_mem bb, uint32_t *bits, float dt, float cone,
+                       int contract, float far_min, uint32_t seed, uint32_t stream, int jitter, NgpMarch *mp,
+                       RefMarch *rm) {
+    memset(mp, 0, sizeof *mp);
+    mp->o = t->bo; mp->d = t->bd; mp->near = t->bn; mp->far = t->bf;
+    for (int a = 0; a < 3; a++) { mp->bmin[a] = -box; mp->bmax[a] = box; }
+    mp->G = G; mp->bits = bb; mp->st.dt = dt; mp->st.cone = cone;
+    mp->contract = contract; mp->far_min = far_min; mp->seed = seed; mp->stream = stream;
+    mp->jitter = jitter;
+    memset(rm, 0, sizeof *rm);
+    rm->o = t->o; rm->d = t->d; rm->near = t->near; rm->far = t->far;
+    for (int a = 0; a < 3; a++) { rm->bmin[a] = -box; rm->bmax[a] = box; }
+    rm->G = G; rm->bits = bits; rm->dt = dt; rm->cone = cone; rm->contract = contract; rm->far_min = far_min;
+    rm->seed = seed; rm->stream = stream; rm->jitter = jitter;
+}
+
 /* Bounded scenes: grids of every kind, blocks of 2, 4 and 8 cells, with and without
  * jitter, uniform and exponential steps. */
 static void test_march_coarse(void **state) {
@@ -934,18 +952,9 @@ static void test_march_coarse(void **state) {
         for (int cb = 1; cb <= 3; cb++) {
             int variant = ki + cb; /* jitter and cone vary over the cases */
             NgpMarch mp;
-            memset(&mp, 0, sizeof mp);
-            mp.o = t.bo; mp.d = t.bd; mp.near = t.bn; mp.far = t.bf;
-            for (int a = 0; a < 3; a++) { mp.bmin[a] = -1.5f; mp.bmax[a] = 1.5f; }
-            mp.G = G; mp.bits = bb; mp.st.dt = sqrtf(27.0f) / (float)(8 * G);
-            mp.st.cone = variant % 3 == 2 ? log1pf(1.0f / 32) : 0.0f;
-            mp.seed = 7; mp.stream = (uint32_t)kind; mp.jitter = variant % 2;
             RefMarch rm;
-            memset(&rm, 0, sizeof rm);
-            rm.o = t.o; rm.d = t.d; rm.near = t.near; rm.far = t.far;
-            for (int a = 0; a < 3; a++) { rm.bmin[a] = -1.5f; rm.bmax[a] = 1.5f; }
-            rm.G = G; rm.bits = bits; rm.dt = mp.st.dt; rm.cone = mp.st.cone; rm.seed = 7; rm.stream = (uint32_t)kind;
-            rm.jitter = mp.jitter;
+            coarse_args(&t, 1.5f, G, bb, bits, sqrtf(27.0f) / (float)(8 * G),
+                        variant % 3 == 2 ? log1pf(1.0f / 32) : 0.0f, 0, 0.0f, 7, (uint32_t)kind, variant % 2, &mp, &rm);
             coarse_case(&mp, &rm, R, bits, cb, cap, S, 1, &jumps, &falls, &samples);
         }
     }
@@ -978,17 +987,9 @@ static void test_march_coarse_unbounded(void **state) {
         clx_write(c, bb, bits, (size_t)nw * 4);
         for (int cb = 1; cb <= (small ? 3 : 4); cb++) {
             NgpMarch mp;
-            memset(&mp, 0, sizeof mp);
-            mp.o = t.bo; mp.d = t.bd; mp.near = t.bn; mp.far = t.bf;
-            for (int a = 0; a < 3; a++) { mp.bmin[a] = -1; mp.bmax[a] = 1; }
-            mp.G = G; mp.bits = bb; mp.st.dt = 2.0f * sqrtf(3.0f) / (float)(4 * G); mp.st.cone = log1pf(1.0f / 64);
-            mp.contract = 1; mp.far_min = 300; mp.seed = 4; mp.stream = (uint32_t)kind; mp.jitter = (ki + cb) % 2;
             RefMarch rm;
-            memset(&rm, 0, sizeof rm);
-            rm.o = t.o; rm.d = t.d; rm.near = t.near; rm.far = t.far;
-            for (int a = 0; a < 3; a++) { rm.bmin[a] = -1; rm.bmax[a] = 1; }
-            rm.G = G; rm.bits = bits; rm.dt = mp.st.dt; rm.cone = mp.st.cone; rm.contract = 1; rm.far_min = 300;
-            rm.seed = 4; rm.stream = (uint32_t)kind; rm.jitter = mp.jitter;
+            coarse_args(&t, 1.0f, G, bb, bits, 2.0f * sqrtf(3.0f) / (float)(4 * G), log1pf(1.0f / 64), 1, 300.0f, 4,
+                        (uint32_t)kind, (ki + cb) % 2, &mp, &rm);
             coarse_case(&mp, &rm, R, bits, cb, cap, S, 0, &jumps, &falls, &samples);
         }
     }
