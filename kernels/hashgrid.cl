@@ -118,10 +118,6 @@ __kernel void hash_fwd_lv(const uint ld, const uint base, __global const float *
     hg_fwd_level(l, n, ld, px, py, pz, table + toff, lvl, lscale, enc);
 }
 
-// ---------------------------------------------------------------------------
-// backward by level ownership: work-item l adds level l's share of every sample,
-// in sample order, into grad[goff + F*entry + f]. Launch HG_L work-items. The
-// corners of 16 samples are computed as vectors, then added one by one.
 inline uint16 hg_corner_index16(uint4 lv, uint16 x, uint16 y, uint16 z) {
     if (lv.w) {
         uint16 i = x + y * lv.z + z * (lv.z * lv.z);
@@ -129,6 +125,79 @@ inline uint16 hg_corner_index16(uint4 lv, uint16 x, uint16 y, uint16 z) {
     }
     return (x ^ (y * 2654435761u) ^ (z * 805459861u)) & (uint16)(lv.y - 1u);
 }
+
+/* 16 samples' cells at a level: the 8 corners' entries (offset included) and
+ * weights, as hg_cell and hg_fwd_level compute them per sample (the same ops). */
+inline void hg_corners16(uint4 lv, float s, float16 px, float16 py, float16 pz, uint *vi, float *vw) {
+    float16 fx = fma(fmin(fmax(px, 0.0f), 1.0f), (float16)s, (float16)0.5f);
+    float16 fy = fma(fmin(fmax(py, 0.0f), 1.0f), (float16)s, (float16)0.5f);
+    float16 fz = fma(fmin(fmax(pz, 0.0f), 1.0f), (float16)s, (float16)0.5f);
+    float16 gx = floor(fx), gy = floor(fy), gz = floor(fz);
+    fx -= gx; fy -= gy; fz -= gz;
+    uint16 cx = convert_uint16(convert_int16(gx)), cy = convert_uint16(convert_int16(gy)),
+           cz = convert_uint16(convert_int16(gz));
+#pragma unroll
+    for (int c = 0; c < 8; c++) {
+        float16 w = ((c & 1) ? fx : 1.0f - fx) * ((c & 2) ? fy : 1.0f - fy);
+        w *= (c & 4) ? fz : 1.0f - fz;
+        vstore16(w, c, vw);
+        vstore16(lv.x + hg_corner_index16(lv, cx + (uint)(c & 1), cy + (uint)((c >> 1) & 1), cz + (uint)((c >> 2) & 1)),
+                 c, vi);
+    }
+}
+
+#ifndef HG_SPAN
+#define HG_SPAN 256
+#endif
+/* One level and HG_SPAN consecutive rows per work-item (a 2-D range: row blocks x
+ * HG_L, work-groups 1 x 1, so a level's blocks run one after another and its table
+ * stays in the last-level cache), 16 rows at a time: the corners' indices and weights
+ * as 16-wide vectors, then each sample's 8 entries read as one float4 (float2) each
+ * instead of a gather per feature across work-items (the CPU form). Rows [base,
+ * base + nrows), nrows a multiple of 16 within ld. Same arithmetic per sample as
+ * hg_fwd_level: the same bits. */
+__kernel void hash_fwd_blk(const uint ld, const uint base, const uint nrows, __global const float *restrict x01,
+                           __global const float *restrict table, const uint toff,
+                           __global const uint4 *restrict lvl, __global const float *restrict lscale,
+                           __global float *restrict enc) {
+    uint n0 = base + (uint)get_global_id(0) * HG_SPAN, end = base + nrows;
+    int l = (int)get_global_id(1);
+    uint4 lv = lvl[l];
+    float s = lscale[l];
+    __global const float *tab = table + toff;
+    uint vi[128];
+    float vw[128], o0[16], o1[16];
+#if HG_F == 4
+    float o2[16], o3[16];
+#endif
+    for (uint n = n0; n < n0 + HG_SPAN && n < end; n += 16) {
+        hg_corners16(lv, s, vload16(0, x01 + n), vload16(0, x01 + ld + n), vload16(0, x01 + 2 * ld + n), vi, vw);
+        for (int i = 0; i < 16; i++) {
+#if HG_F == 2
+            float2 a = (float2)0.0f;
+#pragma unroll
+            for (int c = 0; c < 8; c++) a = fma((float2)vw[16 * c + i], vload2(vi[16 * c + i], tab), a);
+            o0[i] = a.x; o1[i] = a.y;
+#else
+            float4 a = (float4)0.0f;
+#pragma unroll
+            for (int c = 0; c < 8; c++) a = fma((float4)vw[16 * c + i], vload4(vi[16 * c + i], tab), a);
+            o0[i] = a.x; o1[i] = a.y; o2[i] = a.z; o3[i] = a.w;
+#endif
+        }
+        vstore16(vload16(0, o0), 0, enc + (size_t)(HG_F * l) * ld + n);
+        vstore16(vload16(0, o1), 0, enc + (size_t)(HG_F * l + 1) * ld + n);
+#if HG_F == 4
+        vstore16(vload16(0, o2), 0, enc + (size_t)(4 * l + 2) * ld + n);
+        vstore16(vload16(0, o3), 0, enc + (size_t)(4 * l + 3) * ld + n);
+#endif
+    }
+}
+
+// ---------------------------------------------------------------------------
+// backward by level ownership: work-item l adds level l's share of every sample,
+// in sample order, into grad[goff + F*entry + f]. Launch HG_L work-items. The
+// corners of 16 samples are computed as vectors, then added one by one.
 
 __kernel void hash_bwd_level(const uint N, const uint ld, __global const float *restrict x01,
                              __global const float *restrict denc, __global float *restrict grad,

@@ -116,18 +116,21 @@ static void check_forward(int F) {
     cl_mem tab = clx_alloc_copy(c, tb, (nt + off) * 4);
     cl_mem enc = clx_alloc(c, ne * 4);
     zero_buf(c, enc, ne * 4);
-    /* both forms: all levels per work-item (hash_fwd) and one level per work-item row
-     * (hash_fwd_lv, the CPU default): the same arithmetic, so the same bits */
+    /* the three forms: all levels per work-item (hash_fwd), one level per work-item row
+     * (hash_fwd_lv) and one level of 256 rows per work-item, 16 at a time (hash_fwd_blk,
+     * the CPU default): the same arithmetic, so the same bits */
     float *got = malloc(ne * 4), *ref = calloc(ne, 4), *other = malloc(ne * 4);
-    o.fwd_lv = 0;
+    o.fwd_lv = NGP_FWD_ALL;
     ngp_hash_fwd(&o, t.N, t.ld, x, dp(tab, off), enc);
     clx_read(c, enc, other, ne * 4);
-    zero_buf(c, enc, ne * 4);
-    o.fwd_lv = 1;
-    ngp_hash_fwd(&o, t.N, t.ld, x, dp(tab, off), enc);
-    clx_read(c, enc, got, ne * 4);
-    for (int f = 0; f < F * t.g.L; f++)
-        assert_memory_equal(got + (size_t)f * t.ld, other + (size_t)f * t.ld, (size_t)t.N * 4);
+    for (int form = NGP_FWD_BLOCK; form >= NGP_FWD_LEVEL; form--) {
+        zero_buf(c, enc, ne * 4);
+        o.fwd_lv = form;
+        ngp_hash_fwd(&o, t.N, t.ld, x, dp(tab, off), enc);
+        clx_read(c, enc, got, ne * 4);
+        for (int f = 0; f < F * t.g.L; f++)
+            assert_memory_equal(got + (size_t)f * t.ld, other + (size_t)f * t.ld, (size_t)t.N * 4);
+    }
     free(other);
     double *td = to_d(t.table, nt), *rd = calloc(ne, sizeof(double));
     ref_ngp_hash_fwd(&t.g, t.N, t.ld, t.x01, td, rd);

@@ -141,14 +141,17 @@ int ngp_ops_init(NgpOps *o, Clx *c, const NgpGrid *g, int bwd, int vw) {
     if (vw == 0) vw = c->is_cpu ? 16 : 1;
     if (vw != 1 && vw != 4 && vw != 8 && vw != 16) return cn_err(CN_EINPUT, "ngp: vw = %d must be 1, 4, 8 or 16", vw);
     o->vw = vw;
-    /* the forward one level at a time (a level's table stays in the last-level cache):
-     * the CPU default; $CLNERF_HASH_FWD=all|level overrides (same bits either way) */
+    /* the forward one level at a time (a level's table stays in the last-level cache),
+     * 16 samples a work-item (an entry is one vector read): the CPU default;
+     * $CLNERF_HASH_FWD=all|level|block overrides (same bits every way) */
     const char *hf = getenv("CLNERF_HASH_FWD");
-    if (hf && strcmp(hf, "all") && strcmp(hf, "level"))
-        return cn_err(CN_EINPUT, "$CLNERF_HASH_FWD = '%s': expected 'all' or 'level'", hf);
-    o->fwd_lv = hf ? !strcmp(hf, "level") : c->is_cpu;
+    if (hf && strcmp(hf, "all") && strcmp(hf, "level") && strcmp(hf, "block"))
+        return cn_err(CN_EINPUT, "$CLNERF_HASH_FWD = '%s': expected 'all', 'level' or 'block'", hf);
+    o->fwd_lv = !hf ? (c->is_cpu ? NGP_FWD_BLOCK : NGP_FWD_ALL)
+                    : !strcmp(hf, "all") ? NGP_FWD_ALL : !strcmp(hf, "level") ? NGP_FWD_LEVEL : NGP_FWD_BLOCK;
 
-    snprintf(o->hopt, sizeof o->hopt, "-DHG_L=%d -DHG_F=%d%s", g->L, g->F, atom ? " -DHG_ATOMIC64=1" : "");
+    snprintf(o->hopt, sizeof o->hopt, "-DHG_L=%d -DHG_F=%d -DHG_SPAN=%d%s", g->L, g->F, NGP_HG_SPAN,
+             atom ? " -DHG_ATOMIC64=1" : "");
     if (tiny_tune(o, c, g->F * g->L)) return CN_EINPUT;
     snprintf(o->mopt, sizeof o->mopt, "-DVW=%d -DDIN=%d -DJB=%d -DNS=%d -DWVW=%d -DWM=%d -DWK=%d -DNT_STORE=%d", vw,
              g->F * g->L, o->tm.jb, o->tm.ns, o->tm.wvw, o->tm.wm, o->tm.wk, o->tm.nt);
@@ -216,12 +219,21 @@ cl_mem ngp_zalloc(NgpOps *o, size_t bytes) {
 
 void ngp_hash_fwd_at(NgpOps *o, int base, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc) {
     if (N <= 0) return;
-    cl_kernel k = o->fwd_lv ? KH(hash_fwd_lv, "hash_fwd_lv") : KH(hash_fwd, "hash_fwd");
     cl_uint l = (cl_uint)ld, b = (cl_uint)base;
     CN_ASSERT(ld % 16 == 0 && (size_t)base + ngp_pad((size_t)N) <= (size_t)ld);
+    if (o->fwd_lv == NGP_FWD_BLOCK) {
+        cl_kernel k = KH(hash_fwd_blk, "hash_fwd_blk");
+        cl_uint rows = (cl_uint)((N + 15) / 16 * 16);
+        CLX_ARG(k, 0, l); CLX_ARG(k, 1, b); CLX_ARG(k, 2, rows); CLX_ARG(k, 3, x01); CLX_ARG(k, 4, table.buf);
+        CLX_ARG(k, 5, table.off); CLX_ARG(k, 6, o->lvl); CLX_ARG(k, 7, o->lscale); CLX_ARG(k, 8, enc);
+        size_t g[2] = {(rows + NGP_HG_SPAN - 1) / NGP_HG_SPAN, (size_t)o->g.L}, lc[2] = {1, 1};
+        clx_run(o->c, k, 2, g, lc);
+        return;
+    }
+    cl_kernel k = o->fwd_lv == NGP_FWD_LEVEL ? KH(hash_fwd_lv, "hash_fwd_lv") : KH(hash_fwd, "hash_fwd");
     CLX_ARG(k, 0, l); CLX_ARG(k, 1, b); CLX_ARG(k, 2, x01); CLX_ARG(k, 3, table.buf); CLX_ARG(k, 4, table.off);
     CLX_ARG(k, 5, o->lvl); CLX_ARG(k, 6, o->lscale); CLX_ARG(k, 7, enc);
-    if (o->fwd_lv) {
+    if (o->fwd_lv == NGP_FWD_LEVEL) {
         size_t g[2] = {(size_t)N, (size_t)o->g.L}, lc[2] = {64, 1};
         clx_run(o->c, k, 2, g, lc);
     } else {

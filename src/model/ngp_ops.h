@@ -21,6 +21,7 @@
 
 #define NGP_PAD 64
 #define NGP_MAXL 32
+#define NGP_HG_SPAN 256 /* rows per work-item of hash_fwd_blk (HG_SPAN) */
 #define NGP_HID 64
 #define NGP_GEO 16
 #define NGP_CIN 32
@@ -121,13 +122,16 @@ typedef struct NgpTinyTune {
     int bc;            /* BWD_CHUNK: samples per chunk of ngp_mlp_bwd (a multiple of WCHUNK; 0: all) */
 } NgpTinyTune;
 
+enum { NGP_FWD_ALL, NGP_FWD_LEVEL, NGP_FWD_BLOCK };
+
 typedef struct NgpOps {
     Clx *c;
     NgpGrid g;
     int vw;                /* MLP vector width */
     NgpTinyTune tm;        /* tiny-MLP tile sizes ($CLNERF_TINYMLP_OPTS) */
     int bwd;               /* NGP_BWD_OWNER or NGP_BWD_ATOMIC (resolved) */
-    int fwd_lv;            /* hash forward one level at a time (hash_fwd_lv; CPU default) */
+    int fwd_lv;            /* hash forward: NGP_FWD_ALL (hash_fwd), NGP_FWD_LEVEL (hash_fwd_lv) or
+                            * NGP_FWD_BLOCK (hash_fwd_blk: the CPU default) */
     cl_mem lvl, lscale;    /* L x uint4, L floats */
     cl_mem fx;             /* atomic mode: F*n_entries int64 accumulators */
     cl_mem dummy;          /* stands in for unused buffer arguments */
@@ -137,7 +141,7 @@ typedef struct NgpOps {
     size_t part_cap;
     cl_mem bs[4];          /* ngp_mlp_bwd's scratch rows: dh1, dh2 (64), dgeo (16), dhid (64) x bs_ld */
     size_t bs_cap[4];
-    cl_kernel hash_fwd, hash_fwd_lv, hash_bwd_level, hash_bwd_atomic, hash_fx_flush, sh_fwd, bench_gather;
+    cl_kernel hash_fwd, hash_fwd_lv, hash_fwd_blk, hash_bwd_level, hash_bwd_atomic, hash_fx_flush, sh_fwd, bench_gather;
     cl_kernel dens_fwd, dens_sigma, dens_bwd, col_fwd, col_bwd, wgrad, wsum;
     cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb, compact_slots, gather_live, fill_u32;
     cl_kernel occ_points, occ_splat, occ_ema, fsum_blocks, fsum_top, occ_bits, occ_list, occ_coarse;
