@@ -216,6 +216,26 @@ __kernel void dens_sigma(const uint N, const uint base, const uint ld, __global 
     }
 }
 
+// the density net's 16 outputs (row 0 the log-density, rows 1..15 geo features) of
+// samples base + n, n < N (base a multiple of 16), into out (16 x ld at base + n): the
+// renderer's pass A keeps them, so that its pass B runs only the colour net. The same
+// ops as dens_fwd (and row 0 as dens_sigma): the same bits. Ordinary stores: the rows
+// are read back soon (the round's absorb, then the gather of the live samples).
+__kernel void dens_geo(const uint N, const uint base, const uint ld, __global const float *restrict enc,
+                       __global const float *restrict P, const uint w0, const uint w1,
+                       __global float *restrict out) {
+    SAMPLE_LOOP {
+        uint m = n + base;
+        vf x[DIN], h[HID], y[DOUT];
+#pragma unroll
+        for (int k = 0; k < DIN; k++) x[k] = VLD(enc + k * ld + m);
+        DENSE_FWD(h, P + w0, x, HID, DIN, 1, NO_EPI);
+#define EPI_G(i) VST(y[i], out + (i) * ld + m)
+        DENSE_FWD(y, P + w1, h, DOUT, HID, 0, EPI_G);
+#undef EPI_G
+    }
+}
+
 // density net backward of samples base + n (n < N): dout (16 x lds, at n) -> dhid
 // (64 x lds, at n, after the ReLU mask) and denc (DIN x ld, at base + n); hid (64 x ld,
 // at base + n). dout and dhid are the backward's scratch rows (ordinary stores: a

@@ -48,6 +48,7 @@ static const Scene *scene(void) {
 static void small_hyper(NgpHyper *h) {
     ngp_hyper_default(h);
     h->levels = 8;
+    h->features = 2; /* the tests' layout (16 inputs; the default is 8 x 4) */
     h->log2T = 15;
     h->nmax = 256;
     h->grid = 32;

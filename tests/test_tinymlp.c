@@ -156,6 +156,15 @@ static void check_nets(int vw) {
     for (int n = 0; n < N; n++) assert_true(fabsf(sig[n] - cin[n]) <= 1e-6f * (1 + fabsf(cin[n])));
     clx_free(c, b_sig);
     free(sig);
+    /* all 16 outputs without the kept activations (the renderer's pass A): those of
+     * dens_fwd, bit for bit */
+    cl_mem b_geo = clx_alloc(c, 16 * L * f);
+    zero_buf(c, b_geo, 16 * L * f);
+    ngp_dens_geo_at(&o, 0, N, ld, b_enc, P, &t.w, b_geo);
+    float *geo = rd(c, b_geo, 16 * L);
+    for (int k = 0; k < 16; k++) assert_memory_equal(geo + (size_t)k * ld, cin + (size_t)k * ld, (size_t)N * f);
+    clx_free(c, b_geo);
+    free(geo);
 
     // reference, sample by sample
     double *W0 = wd(&t, t.w.d0, (size_t)H * din), *W1 = wd(&t, t.w.d1, 16 * H);

@@ -10,23 +10,6 @@
 
 #include "../util/util.h"
 
-/* Which keys were set explicitly: a small set of (table, key) pointers. */
-static const char *g_set_keys[512];
-static int g_nset;
-
-static void mark_set(const char *name) {
-    for (int i = 0; i < g_nset; i++) if (g_set_keys[i] == name) return;
-    if (g_nset < 512) g_set_keys[g_nset++] = name;
-}
-
-int opt_was_set(const OptGroup *g, int ng, const char *key) {
-    void *b;
-    const OptDef *d = opt_find(g, ng, key, &b);
-    if (!d) return 0;
-    for (int i = 0; i < g_nset; i++) if (g_set_keys[i] == d->name) return 1;
-    return 0;
-}
-
 /* Names compare with '-' and '_' as the same (--skip-missing is skip_missing). */
 static int same_name(const char *a, const char *b) {
     for (; *a && *b; a++, b++)
@@ -34,15 +17,44 @@ static int same_name(const char *a, const char *b) {
     return *a == *b;
 }
 
-const OptDef *opt_find(const OptGroup *g, int ng, const char *key, void **base) {
+/* The row named key and its group's index. */
+static const OptDef *find_row(const OptGroup *g, int ng, const char *key, int *gi) {
     for (int pass = 0; pass < 2; pass++) /* exact names first */
         for (int i = 0; i < ng; i++)
             for (const OptDef *d = g[i].defs; d->name; d++)
                 if (pass ? same_name(d->name, key) : !strcmp(d->name, key)) {
-                    if (base) *base = g[i].base;
+                    *gi = i;
                     return d;
                 }
     return NULL;
+}
+
+const OptDef *opt_find(const OptGroup *g, int ng, const char *key, void **base) {
+    int gi;
+    const OptDef *d = find_row(g, ng, key, &gi);
+    if (d && base) *base = g[gi].base;
+    return d;
+}
+
+/* The row's 'given' flag in its group, or NULL where the group tracks none. */
+static unsigned char *given_flag(const OptGroup *g, const OptDef *d) {
+    ptrdiff_t r = d - g->defs;
+    return g->given && r >= 0 && r < OPT_MAXROWS ? &g->given[r] : NULL;
+}
+
+int opt_was_set(const OptGroup *g, int ng, const char *key) {
+    int gi;
+    const OptDef *d = find_row(g, ng, key, &gi);
+    unsigned char *f = d ? given_flag(&g[gi], d) : NULL;
+    return f && *f;
+}
+
+void opt_mark_all_given(const OptGroup *g, int ng) {
+    for (int i = 0; i < ng; i++)
+        for (const OptDef *d = g[i].defs; d->name; d++) {
+            unsigned char *f = given_flag(&g[i], d);
+            if (f) *f = 1;
+        }
 }
 
 static int parse_bool(const char *v, int *out) {
@@ -112,18 +124,35 @@ static int set_one(const OptDef *d, void *base, const char *val, const char *whe
 }
 
 void opt_defaults(const OptGroup *g, int ng) {
-    for (int i = 0; i < ng; i++)
+    for (int i = 0; i < ng; i++) {
         for (const OptDef *d = g[i].defs; d->name; d++)
             if (set_one(d, g[i].base, d->def, "default") != 0) cn_die_last(CN_ERUNTIME);
+        if (g[i].given) {
+            ptrdiff_t rows = 0;
+            while (g[i].defs[rows].name) rows++;
+            if (rows > OPT_MAXROWS) cn_die(CN_ERUNTIME, "%s: %td options, more than OPT_MAXROWS (%d)", g[i].title, rows, OPT_MAXROWS);
+            memset(g[i].given, 0, (size_t)rows);
+        }
+    }
+}
+
+/* opt_set (given = 1) and opt_set_default (given = 0). */
+static int set_key(const OptGroup *g, int ng, const char *key, const char *val, const char *where, int given) {
+    int gi;
+    const OptDef *d = find_row(g, ng, key, &gi);
+    if (!d) return cn_err(CN_EINPUT, "%s: unknown option '%s' (see --help)", where, key);
+    int rc = set_one(d, g[gi].base, val, where);
+    unsigned char *f = given_flag(&g[gi], d);
+    if (rc == 0 && f) *f = (unsigned char)given;
+    return rc;
 }
 
 int opt_set(const OptGroup *g, int ng, const char *key, const char *val, const char *where) {
-    void *base;
-    const OptDef *d = opt_find(g, ng, key, &base);
-    if (!d) return cn_err(CN_EINPUT, "%s: unknown option '%s' (see --help)", where, key);
-    int rc = set_one(d, base, val, where);
-    if (rc == 0) mark_set(d->name);
-    return rc;
+    return set_key(g, ng, key, val, where, 1);
+}
+
+int opt_set_default(const OptGroup *g, int ng, const char *key, const char *val) {
+    return set_key(g, ng, key, val, "default", 0);
 }
 
 int opt_parse_argv(const OptGroup *g, int ng, int argc, char **argv) {
@@ -240,7 +269,8 @@ void opt_help(FILE *f, const char *usage, const OptGroup *g, int ng) {
         for (const OptDef *d = g[i].defs; d->name; d++) {
             char left[128];
             snprintf(left, sizeof left, "--%s %s", d->name, type_word(d->type));
-            fprintf(f, "  %-30s %s (default: %s)\n", left, d->help, d->def[0] ? d->def : "none");
+            if (d->alt) fprintf(f, "  %-30s %s (default: %s; %s)\n", left, d->help, d->def[0] ? d->def : "none", d->alt);
+            else fprintf(f, "  %-30s %s (default: %s)\n", left, d->help, d->def[0] ? d->def : "none");
         }
     }
 }

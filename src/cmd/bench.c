@@ -30,7 +30,8 @@ static const OptDef bench_opts[] = {
 };
 
 static BenchOpts g_o;
-static const OptGroup groups[] = {{"options", bench_opts, &g_o}};
+static unsigned char g_given[OPT_MAXROWS]; /* which options were given (opt_was_set) */
+static const OptGroup groups[] = {{"options", bench_opts, &g_o, g_given}};
 
 void help_bench(FILE *f) {
     opt_help(f, "usage: clnerf bench [--device SPEC] [--json FILE] [--quick] [--only GROUP]\n"

@@ -20,7 +20,8 @@ static const OptDef dev_opts[] = {
 };
 
 static DevOpts g_o;
-static const OptGroup groups[] = {{"options", dev_opts, &g_o}};
+static unsigned char g_given[OPT_MAXROWS]; /* which options were given (opt_was_set) */
+static const OptGroup groups[] = {{"options", dev_opts, &g_o, g_given}};
 
 void help_devices(FILE *f) {
     opt_help(f, "usage: clnerf devices [--build] [--device SPEC]\n"

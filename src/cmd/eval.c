@@ -50,7 +50,8 @@ static const OptDef eval_defs[] = {
 };
 
 static EvalCli g_o;
-static const OptGroup groups[] = {{"eval options", eval_defs, &g_o}};
+static unsigned char g_given[OPT_MAXROWS]; /* which options were given (opt_was_set) */
+static const OptGroup groups[] = {{"eval options", eval_defs, &g_o, g_given}};
 
 void help_eval(FILE *f) {
     opt_help(f,

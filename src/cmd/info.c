@@ -37,7 +37,8 @@ static const OptDef info_opts[] = {
 };
 
 static InfoOpts g_o;
-static const OptGroup groups[] = {{"options", info_opts, &g_o}};
+static unsigned char g_given[OPT_MAXROWS]; /* which options were given (opt_was_set) */
+static const OptGroup groups[] = {{"options", info_opts, &g_o, g_given}};
 
 void help_info(FILE *f) {
     opt_help(f, "usage: clnerf info --data DIR [--dataset_type T] [--downscale N] [--white_bkgd B] [--cameras FILE.json]\n"

@@ -43,7 +43,8 @@ static const OptDef prep_defs[] = {
     OPT_END,
 };
 static PrepOpts g_o;
-static const OptGroup groups[] = {{"prepare options", prep_defs, &g_o}};
+static unsigned char g_given[OPT_MAXROWS]; /* which options were given (opt_was_set) */
+static const OptGroup groups[] = {{"prepare options", prep_defs, &g_o, g_given}};
 
 void help_prepare(FILE *f) {
     opt_help(f,

@@ -48,7 +48,8 @@ static const OptDef render_defs[] = {
 };
 
 static RenderOpts g_o;
-static const OptGroup groups[] = {{"render options", render_defs, &g_o}};
+static unsigned char g_given[OPT_MAXROWS]; /* which options were given (opt_was_set) */
+static const OptGroup groups[] = {{"render options", render_defs, &g_o, g_given}};
 
 void help_render(FILE *f) {
     opt_help(f,

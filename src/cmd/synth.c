@@ -9,7 +9,8 @@
 #include "cmd.h"
 
 static SynthOpts g_o;
-static const OptGroup groups[] = {{"options", synth_opt_defs, &g_o}};
+static unsigned char g_given[OPT_MAXROWS]; /* which options were given (opt_was_set) */
+static const OptGroup groups[] = {{"options", synth_opt_defs, &g_o, g_given}};
 
 void help_synth(FILE *f) {
     opt_help(f, "usage: clnerf synth --out DIR [--format klevr|blender|transforms|llff|colmap] [--scene objects|unbounded]\n"

@@ -1,6 +1,7 @@
 /* train.c - `clnerf train`: options = the command's own table + the training
  * config table (nerf-pytorch keys), applied in order: defaults, the run's saved
- * config (with --resume), --config FILE, then --KEY VALUE on the command line. */
+ * config (with --resume), --config FILE, then --KEY VALUE on the command line; then
+ * the keys given by none of them take the chosen model's defaults. */
 #include <stdio.h>
 #include <string.h>
 
@@ -41,6 +42,7 @@ static void groups(OptGroup g[NGROUPS]) {
     g[2].title = "viewer options";
     g[2].defs = train_view_defs;
     g[2].base = &g_v;
+    g[0].given = g[2].given = NULL; /* the config's (g[1]) are tracked: NerfConfig.given */
 }
 
 void help_train(FILE *f) {
@@ -51,6 +53,8 @@ void help_train(FILE *f) {
              "                    [--resume] [--device SPEC] [--KEY VALUE ...]\n"
              "Trains a NeRF. Config keys are nerf-pytorch's (a nerf-pytorch config file runs unchanged);\n"
              "any key can be given on the command line as --KEY VALUE and overrides the file.\n"
+             "A key given in neither takes its default, or with \"ngp: X\" X for --model ngp (instant-ngp's);\n"
+             "config.txt records the values trained, so --resume, render and eval read them back.\n"
              "The run directory gets config.txt, checkpoint.json + safetensors weights, log.csv, curve.png.",
              g, NGROUPS);
 }
@@ -76,6 +80,9 @@ int cmd_train(int argc, char **argv) {
     }
     if (o.config[0] && (rc = opt_parse_file(&g[1], 1, o.config)) != 0) { cn_report(); return rc; }
     if ((rc = opt_parse_argv(g, NGROUPS, argc, argv)) != 0) { cn_report(); return rc; }
+    /* the model is known: the keys given nowhere take its defaults (lrate 1e-2 ... for
+     * ngp); train_main writes the result to the run's config.txt */
+    if ((rc = nerf_config_model_defaults(&g_cfg)) != 0) { cn_report(); return rc; }
     if (!g_cfg.expname[0]) { /* name the experiment after the run directory */
         const char *b = g_o.out[0] ? strrchr(g_o.out, '/') : NULL;
         snprintf(g_cfg.expname, sizeof g_cfg.expname, "%s", g_o.out[0] ? (b && b[1] ? b + 1 : g_o.out) : "clnerf");

@@ -33,7 +33,8 @@ static const OptDef view_defs[] = {
 #undef VO
 
 static ViewOpts g_o;
-static const OptGroup groups[] = {{"view options", view_defs, &g_o}};
+static unsigned char g_given[OPT_MAXROWS]; /* which options were given (opt_was_set) */
+static const OptGroup groups[] = {{"view options", view_defs, &g_o, g_given}};
 
 void help_view(FILE *f) {
     opt_help(f,

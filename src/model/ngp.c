@@ -64,6 +64,8 @@ typedef struct NgpImpl {
     size_t stcap, st_used;
     int stld;
     cl_mem st_ray, st_k, st_s, st_j, st_x, st_enc, st_raw;
+    cl_mem st_geo; /* rendering (geo_store): the density net's 16 outputs, so pass B runs only the colour net */
+    int geo_store;
     /* rendering rounds' marching slots (before compaction): capacity qcap, leading dim qld */
     size_t qcap;
     int qld;
@@ -135,18 +137,23 @@ static void free_samples(Clx *c, NgpImpl *I) {
 }
 
 static void free_store(Clx *c, NgpImpl *I) {
-    cl_mem *q[] = {&I->st_ray, &I->st_k, &I->st_s, &I->st_j, &I->st_x, &I->st_enc, &I->st_raw};
-    for (int i = 0; i < 7; i++) { clx_free(c, *q[i]); *q[i] = NULL; }
+    cl_mem *q[] = {&I->st_ray, &I->st_k, &I->st_s, &I->st_j, &I->st_x, &I->st_enc, &I->st_raw, &I->st_geo};
+    for (int i = 0; i < 8; i++) { clx_free(c, *q[i]); *q[i] = NULL; }
     I->stcap = 0;
 }
 
-/* Room for rows [0, need) in the pass-A store, keeping rows [0, st_used). */
+/* Room for rows [0, need) in the pass-A store, keeping rows [0, st_used) (and the
+ * rows of the density net's outputs when geo_store). */
 static void store_reserve(Clx *c, NgpImpl *I, size_t need) {
-    if (need <= I->stcap && I->st_ray) return;
-    size_t cap = need < (1 << 16) ? (1 << 16) : need + need / 2, ld = ngp_ld(cap), nenc = (size_t)I->o.g.F * I->o.g.L;
-    cl_mem *q[] = {&I->st_ray, &I->st_k, &I->st_s, &I->st_j, &I->st_x, &I->st_enc, &I->st_raw};
-    size_t rows[] = {1, 1, 1, 1, 3, nenc, 1}, used = I->st_used, old = (size_t)I->stld;
-    for (int i = 0; i < 7; i++) {
+    if (need <= I->stcap && I->st_ray && (!I->geo_store || I->st_geo)) return;
+    size_t cap = need < (1 << 16) ? (1 << 16) : need + need / 2, nenc = (size_t)I->o.g.F * I->o.g.L;
+    if (cap < I->stcap) cap = I->stcap; /* (a first geo_store render after training: the same size) */
+    size_t ld = ngp_ld(cap);
+    cl_mem *q[] = {&I->st_ray, &I->st_k, &I->st_s, &I->st_j, &I->st_x, &I->st_enc, &I->st_raw, &I->st_geo};
+    size_t rows[] = {1, 1, 1, 1, 3, nenc, 1, I->geo_store || I->st_geo ? NGP_GEO : 0}, used = I->st_used,
+           old = (size_t)I->stld;
+    for (int i = 0; i < 8; i++) {
+        if (!rows[i]) continue;
         cl_mem nw = zalloc(I, rows[i] * ld * 4);
         if (*q[i] && used)
             for (size_t r = 0; r < rows[i]; r++) clx_copy_region(c, nw, r * ld * 4, *q[i], r * old * 4, used * 4);
@@ -321,8 +328,10 @@ static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint
             ngp_compact_slots_at(&I->o, na, K, I->cnt, I->offs, I->q_ray, I->q_k, I->q_s, I->q_x, I->qld, (int)base,
                                  I->st_ray, I->st_k, I->st_s, I->st_x, I->stld);
             ngp_hash_fwd_at(&I->o, (int)base, (int)Md, I->stld, I->st_x, dp(m->params, 0), I->st_enc);
-            ngp_dens_sigma_at(&I->o, (int)base, (int)Md, I->stld, I->st_enc, m->params, &I->w, I->st_raw);
-            ngp_absorb_at(&I->o, na, I->alive[cur], I->offs, 0, (int)base, I->st_k, I->st_s, I->st_raw, I->st_j,
+            cl_mem raw = I->geo_store ? I->st_geo : I->st_raw; /* the log-density: row 0 of the outputs */
+            if (I->geo_store) ngp_dens_geo_at(&I->o, (int)base, (int)Md, I->stld, I->st_enc, m->params, &I->w, raw);
+            else ngp_dens_sigma_at(&I->o, (int)base, (int)Md, I->stld, I->st_enc, m->params, &I->w, raw);
+            ngp_absorb_at(&I->o, na, I->alive[cur], I->offs, 0, (int)base, I->st_k, I->st_s, raw, I->st_j,
                           I->st, I->h.t_thresh, I->h.max_samples, I->kpos, I->T, I->live, I->kstop, I->flag);
             I->st_used = base + Md;
             M = Md;
@@ -428,8 +437,8 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
     ensure_samples(c, I, N ? N : 1, 1);
     int ld = I->ld;
     /* pass B: the kept samples of the rays within the budget, in per-ray segments */
-    ngp_gather_live(&I->o, (int)I->st_used, 0, Rp, I->st_j, I->st_ray, I->st_s, I->st_x, I->st_enc, I->stld, I->offs,
-                    I->s_ray, I->s_s, I->x01, I->enc, ld);
+    ngp_gather_live(&I->o, (int)I->st_used, 0, Rp, I->st_j, I->st_ray, I->st_s, I->st_x, I->o.g.F * I->o.g.L,
+                    I->st_enc, I->stld, I->offs, I->s_ray, I->s_s, I->x01, I->enc, ld);
     mark(c, I, NGP_T_MARCH);
 
     /* forward (from the kept features), loss, backward */
@@ -561,7 +570,9 @@ static void render_store(Model *m, const RayBatch *b, int r0, int r1, RenderOut 
         double want = I->h.budget / (I->live_render > 1 ? I->live_render : 1) + 64;
         int n = want < r1 - a ? (int)want : r1 - a;
         I->st_used = 0;
+        I->geo_store = 1;
         I->prof.samples_a += pass_a(m, b, a, a + n, 0, 0, 1, I->live_render);
+        I->geo_store = 0;
         clx_read_at(c, I->live, (size_t)a * 4, I->h_live, (size_t)n * 4);
         uint32_t N = 0;
         I->h_offs[0] = 0;
@@ -569,10 +580,14 @@ static void render_store(Model *m, const RayBatch *b, int r0, int r1, RenderOut 
         I->live_render = 0.5 * I->live_render + 0.5 * (double)N / n;
         clx_write(c, I->offs, I->h_offs, ((size_t)n + 1) * 4);
         ensure_samples(c, I, N ? N : 1, 0);
-        ngp_gather_live(&I->o, (int)I->st_used, a, n, I->st_j, I->st_ray, I->st_s, I->st_x, I->st_enc, I->stld, I->offs,
-                        I->s_ray, I->s_s, I->x01, I->enc, I->ld);
+        /* the live samples' density-net outputs go straight to the colour net's input rows */
+        ngp_gather_live(&I->o, (int)I->st_used, a, n, I->st_j, I->st_ray, I->st_s, I->st_x, NGP_GEO, I->st_geo, I->stld,
+                        I->offs, I->s_ray, I->s_s, I->x01, I->cin, I->ld);
         I->prof.samples_b += N;
-        if (N) forward_from_enc(m, (int)N, 0, b->vd);
+        if (N) {
+            ngp_sh_fwd(&I->o, (int)N, I->ld, I->s_ray, 0, b->vd, I->cin, NGP_GEO);
+            ngp_col_fwd(&I->o, (int)N, I->ld, I->cin, m->params, &I->w, NULL, NULL, I->rgb);
+        }
         ngp_composite_render(&I->o, n, a, I->offs, I->ld, I->cin, I->rgb, I->s_s, I->st, b->d, I->bg, out->rgb,
                              out->depth, out->acc, out->disp);
         a += n;

@@ -39,8 +39,8 @@ int ngp_grid_init(NgpGrid *g, int L, int F, int log2T, int nmin, int nmax) {
 
 void ngp_hyper_default(NgpHyper *h) {
     memset(h, 0, sizeof *h);
-    h->levels = 16;
-    h->features = 2;
+    h->levels = 8; /* the config's n_levels x n_features_per_level default (instant-ngp's since 2023) */
+    h->features = 4;
     h->log2T = 19;
     h->nmin = 16;
     h->nmax = 0;
@@ -304,6 +304,16 @@ void ngp_dens_sigma_at(NgpOps *o, int base, int N, int ld, cl_mem enc, cl_mem P,
     run_vec(o, k, N);
 }
 
+void ngp_dens_geo_at(NgpOps *o, int base, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out) {
+    if (N <= 0) return;
+    CN_ASSERT(base % 16 == 0);
+    cl_kernel k = KM(dens_geo, "dens_geo");
+    cl_uint n = padded(o, N), b = (cl_uint)base, l = (cl_uint)ld, w0 = (cl_uint)w->d0, w1 = (cl_uint)w->d1;
+    CLX_ARG(k, 0, n); CLX_ARG(k, 1, b); CLX_ARG(k, 2, l); CLX_ARG(k, 3, enc); CLX_ARG(k, 4, P); CLX_ARG(k, 5, w0);
+    CLX_ARG(k, 6, w1); CLX_ARG(k, 7, out);
+    run_vec(o, k, N);
+}
+
 void ngp_dens_sigma(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out) {
     ngp_dens_sigma_at(o, 0, N, ld, enc, P, w, out);
 }
@@ -537,11 +547,11 @@ void ngp_compact_slots_at(NgpOps *o, int n, int slot, cl_mem cnt, cl_mem offs, c
 }
 
 void ngp_gather_live(NgpOps *o, int n, int ray_base, int nrays, cl_mem samp_j, cl_mem ray_in, cl_mem s_in, cl_mem x_in,
-                     cl_mem enc_in, int ld_in, cl_mem offs, cl_mem ray_out, cl_mem s_out, cl_mem x_out, cl_mem enc_out,
-                     int ld_out) {
+                     int nenc, cl_mem enc_in, int ld_in, cl_mem offs, cl_mem ray_out, cl_mem s_out, cl_mem x_out,
+                     cl_mem enc_out, int ld_out) {
     if (n <= 0) return;
     cl_kernel k = KO(gather_live, "gather_live");
-    cl_uint nn = (cl_uint)n, rb = (cl_uint)ray_base, nr = (cl_uint)nrays, ne = (cl_uint)(o->g.F * o->g.L);
+    cl_uint nn = (cl_uint)n, rb = (cl_uint)ray_base, nr = (cl_uint)nrays, ne = (cl_uint)nenc;
     cl_uint li = (cl_uint)ld_in, lo = (cl_uint)ld_out;
     int i = 0;
     CLX_ARG(k, i++, nn); CLX_ARG(k, i++, rb); CLX_ARG(k, i++, nr); CLX_ARG(k, i++, ne); CLX_ARG(k, i++, samp_j);

@@ -142,7 +142,7 @@ typedef struct NgpOps {
     cl_mem bs[4];          /* ngp_mlp_bwd's scratch rows: dh1, dh2 (64), dgeo (16), dhid (64) x bs_ld */
     size_t bs_cap[4];
     cl_kernel hash_fwd, hash_fwd_lv, hash_fwd_blk, hash_bwd_level, hash_bwd_atomic, hash_fx_flush, sh_fwd, bench_gather;
-    cl_kernel dens_fwd, dens_sigma, dens_bwd, col_fwd, col_bwd, wgrad, wsum;
+    cl_kernel dens_fwd, dens_sigma, dens_geo, dens_bwd, col_fwd, col_bwd, wgrad, wsum;
     cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb, compact_slots, gather_live, fill_u32;
     cl_kernel occ_points, occ_splat, occ_ema, fsum_blocks, fsum_top, occ_bits, occ_list, occ_coarse;
     cl_kernel comp_train, comp_render, comp_round, render_finish, adam;
@@ -189,6 +189,9 @@ void ngp_dens_fwd(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *
 void ngp_dens_sigma(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out);
 /* The same for rows base..base+N-1 (base a multiple of 16). */
 void ngp_dens_sigma_at(NgpOps *o, int base, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out);
+/* out (16 x ld) = all of ngp_dens_fwd's output rows (no activations kept) for rows
+ * base..base+N-1 (base a multiple of 16). */
+void ngp_dens_geo_at(NgpOps *o, int base, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out);
 void ngp_dens_bwd(NgpOps *o, int N, int ld, cl_mem dout, cl_mem hid, cl_mem P, const NgpNet *w, cl_mem dhid,
                   cl_mem denc);
 void ngp_col_fwd(NgpOps *o, int N, int ld, cl_mem cin, cl_mem P, const NgpNet *w, cl_mem h1, cl_mem h2,
@@ -260,10 +263,11 @@ void ngp_absorb_at(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, int sl
                    cl_mem samp_s, cl_mem raw, cl_mem samp_j, NgpStep st, float thresh, int cap, cl_mem kpos, cl_mem T,
                    cl_mem live, cl_mem kstop, cl_mem flag);
 /* Rows q < n with samp_j[q] != K_END and ray_base <= ray_in[q] < ray_base + nrays go to
- * offs[ray - ray_base] + samp_j[q]: ray, s, x01 and the F*L encoding rows. */
+ * offs[ray - ray_base] + samp_j[q]: ray, s, x01 and nenc rows of enc_in (the F*L encoding
+ * rows, or the density net's 16 outputs). */
 void ngp_gather_live(NgpOps *o, int n, int ray_base, int nrays, cl_mem samp_j, cl_mem ray_in, cl_mem s_in, cl_mem x_in,
-                     cl_mem enc_in, int ld_in, cl_mem offs, cl_mem ray_out, cl_mem s_out, cl_mem x_out, cl_mem enc_out,
-                     int ld_out);
+                     int nenc, cl_mem enc_in, int ld_in, cl_mem offs, cl_mem ray_out, cl_mem s_out, cl_mem x_out,
+                     cl_mem enc_out, int ld_out);
 /* Slot j < cnt[i] of ray i (of n, slot slots each) to offs[i] + j. */
 void ngp_compact_slots(NgpOps *o, int n, int slot, cl_mem cnt, cl_mem offs, cl_mem ray_in, cl_mem k_in, cl_mem s_in,
                        cl_mem x_in, int ld_in, cl_mem ray_out, cl_mem k_out, cl_mem s_out, cl_mem x_out, int ld_out);

@@ -1165,7 +1165,7 @@ const OptDef synth_opt_defs[] = {
 };
 
 void synth_opts_default(SynthOpts *o) {
-    OptGroup g = {"synth", synth_opt_defs, o};
+    OptGroup g = {"synth", synth_opt_defs, o, NULL};
     memset(o, 0, sizeof *o);
     opt_defaults(&g, 1);
 }

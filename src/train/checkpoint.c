@@ -68,7 +68,12 @@ int ckpt_read_config(const char *dir, NerfConfig *cfg) {
     /* and trained without random backgrounds (random_bkgd's default was False) */
     cfg->random_bkgd = 0;
     nerf_config_group(cfg, &g);
-    return opt_parse_file(&g, 1, cn_path_join(p, sizeof p, dir, CKPT_CONFIG));
+    int rc = opt_parse_file(&g, 1, cn_path_join(p, sizeof p, dir, CKPT_CONFIG));
+    /* every key is the run's: one config.txt lacks stands for its value of before the key
+     * (set above, or the table's default), never a per-model default (a resumed run
+     * trains on as it trained; nerf_config_model_defaults leaves given keys alone) */
+    if (rc == 0) opt_mark_all_given(&g, 1);
+    return rc;
 }
 
 static json_t *config_json(const NerfConfig *cfg) {

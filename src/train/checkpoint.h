@@ -58,7 +58,8 @@ int ckpt_load(const char *dir, CkptState *s, const CkptTensor *t, int n);
 int ckpt_exists(const char *dir);
 /* Writes RUN/config.txt (the effective config as key = value) atomically. */
 int ckpt_write_config(const char *dir, const NerfConfig *cfg);
-/* Reads RUN/config.txt over the defaults (for render/eval and resuming). */
+/* Reads RUN/config.txt over the defaults (for render/eval and resuming); every key
+ * then counts as given (NerfConfig.given), so no per-model default replaces one. */
 int ckpt_read_config(const char *dir, NerfConfig *cfg);
 /* FNV-1a 64 of a byte range (the checksum recorded for each file). */
 uint64_t ckpt_fnv1a64(const void *data, size_t n);

@@ -27,8 +27,8 @@ const OptDef nerf_config_defs[] = {
     OPT_L(NC, skips, "skips", "[4]", 0, 63, "trunk layers whose output is concatenated with the encoded input, e.g. [4] or 2,5"),
     /* optimisation */
     OPT_I(NC, N_rand, "N_rand", "4096", 1, 1 << 24, "batch size: random rays per gradient step"),
-    OPT_F(NC, lrate, "lrate", "5e-4", 0, 10, "learning rate"),
-    OPT_I(NC, lrate_decay, "lrate_decay", "250", 1, BIG, "exponential decay: lr = lrate * 0.1^(step / (lrate_decay*1000))"),
+    OPT_FA(NC, lrate, "lrate", "5e-4", "ngp: 1e-2", 0, 10, "learning rate"),
+    OPT_IA(NC, lrate_decay, "lrate_decay", "250", "ngp: 20", 1, BIG, "exponential decay: lr = lrate * 0.1^(step / (lrate_decay*1000))"),
     OPT_S(NC, lrate_schedule, "lrate_schedule", "exp", "exp (nerf-pytorch: lrate_decay) or multistep (nerfacc's instant-ngp: x0.33 at 1/2, 3/4 and 9/10 of N_iters)"),
     OPT_I(NC, lrate_warmup, "lrate_warmup", "0", 0, BIG, "steps of linear warm-up from 0.01 lrate (nerfacc: 100)"),
     OPT_I(NC, chunk, "chunk", "32768", 1, 1 << 28, "rays processed in parallel (memory; smaller if out of memory)"),
@@ -38,8 +38,8 @@ const OptDef nerf_config_defs[] = {
     OPT_S(NC, ft_path, "ft_path", "", "checkpoint (run directory) to load the coarse network from"),
     OPT_I(NC, N_iters, "N_iters", "200000", 1, BIG, "gradient steps to train (nerf-pytorch hard-codes 200000)"),
     OPT_F(NC, adam_beta1, "adam_beta1", "0.9", 0, 1, "Adam beta1"),
-    OPT_F(NC, adam_beta2, "adam_beta2", "0.999", 0, 1, "Adam beta2"),
-    OPT_F(NC, adam_eps, "adam_eps", "1e-8", 0, 1, "Adam epsilon (PyTorch default; TensorFlow's was 1e-7)"),
+    OPT_FA(NC, adam_beta2, "adam_beta2", "0.999", "ngp: 0.99", 0, 1, "Adam beta2"),
+    OPT_FA(NC, adam_eps, "adam_eps", "1e-8", "ngp: 1e-15", 0, 1, "Adam epsilon (PyTorch default; TensorFlow's was 1e-7)"),
     OPT_I(NC, seed, "seed", "0", 0, 2147483647, "random seed (ray batches, stratified jitter, noise, init)"),
     /* rendering */
     OPT_I(NC, N_samples, "N_samples", "64", 2, 4096, "coarse samples per ray"),
@@ -87,10 +87,42 @@ const OptDef nerf_config_defs[] = {
 
 #undef NC
 
+_Static_assert(sizeof nerf_config_defs / sizeof nerf_config_defs[0] <= OPT_MAXROWS + 1,
+               "NerfConfig.given holds OPT_MAXROWS flags");
+
 void nerf_config_group(NerfConfig *cfg, OptGroup *g) {
-    g->title = "training configuration (nerf-pytorch keys; config file 'key = value' or --key value)";
+    g->title = "training configuration (nerf-pytorch keys; config file 'key = value' or --key value; "
+               "\"ngp: X\": the default for model = ngp)";
     g->defs = nerf_config_defs;
     g->base = cfg;
+    g->given = cfg->given;
+}
+
+int nerf_config_model_defaults(NerfConfig *cfg) {
+    OptGroup g;
+    nerf_config_group(cfg, &g);
+    for (const OptDef *d = nerf_config_defs; d->name; d++) {
+        if (!d->alt || opt_was_set(&g, 1, d->name)) continue;
+        for (const char *p = d->alt; *p;) { /* "model: value; model: value" */
+            const char *colon = strchr(p, ':'), *end = strchr(p, ';');
+            if (!end) end = p + strlen(p);
+            if (!colon || colon > end) return cn_err(CN_EINPUT, "'%s': bad per-model default '%s'", d->name, d->alt);
+            while (*p == ' ') p++;
+            const char *v = colon + 1;
+            while (*v == ' ') v++;
+            if ((size_t)(colon - p) == strlen(cfg->model) && !strncmp(p, cfg->model, (size_t)(colon - p))) {
+                char val[64];
+                if ((size_t)(end - v) >= sizeof val) return cn_err(CN_EINPUT, "'%s': per-model default too long", d->name);
+                memcpy(val, v, (size_t)(end - v));
+                val[end - v] = 0;
+                int rc = opt_set_default(&g, 1, d->name, val);
+                if (rc) return rc;
+                break;
+            }
+            p = *end ? end + 1 : end;
+        }
+    }
+    return 0;
 }
 
 void nerf_config_defaults(NerfConfig *cfg) {

@@ -46,12 +46,23 @@ typedef struct NerfConfig {
     int skip_missing;         /* drop frames whose image is missing (else an error) */
     double adam_beta1, adam_beta2, adam_eps;
     int seed;
+    /* which keys were given (command line, config file, a run's config.txt) rather than
+     * left at their default: one flag per nerf_config_defs row, filled by the parsers
+     * (opt_set), cleared by nerf_config_defaults; what nerf_config_model_defaults reads */
+    unsigned char given[OPT_MAXROWS];
 } NerfConfig;
 
 /* The option rows (terminated), and a group for opt_* functions. */
 extern const OptDef nerf_config_defs[];
 void nerf_config_group(NerfConfig *cfg, OptGroup *g);
 void nerf_config_defaults(NerfConfig *cfg);
+/* The keys not given take the chosen model's default where it has its own (a row's
+ * OptDef.alt, "ngp: 1e-2": lrate, lrate_decay, adam_beta2, adam_eps for model = ngp,
+ * instant-ngp's); a given key keeps its value, even one equal to the vanilla default.
+ * Called once every source is parsed (train: before the config is validated and written
+ * to the run's config.txt, which then holds the resolved values). 0, or CN_EINPUT for
+ * an unreadable alt text (a table error). */
+int nerf_config_model_defaults(NerfConfig *cfg);
 /* Cross-field checks (skip index beyond depth, N_importance with no fine net, ...):
  * 0 or CN_EINPUT naming the key. `where` names the source. */
 int nerf_config_validate(const NerfConfig *cfg, const char *where);
