@@ -197,12 +197,15 @@ __kernel void hash_fwd_blk(const uint ld, const uint base, const uint nrows, __g
 // ---------------------------------------------------------------------------
 // backward by level ownership: work-item l adds level l's share of every sample,
 // in sample order, into grad[goff + F*entry + f]. Launch HG_L work-items. The
-// corners of 16 samples are computed as vectors, then added one by one.
+// corners of 16 samples are computed as vectors, then added one by one. Each add
+// marks its line of 16 floats (table-relative: byte (F*entry) / 16 of gmap) for
+// ngp_adam_lines; a level's entries start on a line (level sizes are multiples of 8
+// entries), so no two work-items write the same byte.
 
 __kernel void hash_bwd_level(const uint N, const uint ld, __global const float *restrict x01,
                              __global const float *restrict denc, __global float *restrict grad,
                              const uint goff, __global const uint4 *restrict lvl,
-                             __global const float *restrict lscale) {
+                             __global const float *restrict lscale, __global uchar *restrict gmap) {
     int l = (int)get_global_id(0);
     if (l >= HG_L) return;
     uint4 lv = lvl[l];
@@ -242,13 +245,16 @@ __kernel void hash_bwd_level(const uint N, const uint ld, __global const float *
             for (int i = 0; i < 16; i++) {
                 g[vi[i]] += va[i];
                 g[vi[i] + 1] += vb[i];
+                if (n0 + (uint)i < N) gmap[(HG_F * lv.x + vi[i]) >> 4] = 1;
             }
 #else
             vstore16(w * e2, 0, vc);
             vstore16(w * e3, 0, vd);
             vstore16(e, 0, vi);
-            for (int i = 0; i < 16; i++) /* the entry's 4 features: one 16-byte read and write */
+            for (int i = 0; i < 16; i++) { /* the entry's 4 features: one 16-byte read and write */
                 vstore4(vload4(vi[i], g) + (float4)(va[i], vb[i], vc[i], vd[i]), vi[i], g);
+                if (n0 + (uint)i < N) gmap[(lv.x + vi[i]) >> 2] = 1;
+            }
 #endif
         }
     }

@@ -111,8 +111,8 @@ __kernel void composite_render(const uint R, const uint ray_base, __global const
 // does the same for encoding parameters: a step only touches the entries it used).
 __kernel void ngp_adam(const uint n, const uint nsparse, __global float *restrict p, __global float *restrict g,
                        __global float *restrict m, __global float *restrict v, const float lr, const float b1,
-                       const float b2, const float eps, const float c1, const float c2) {
-    uint i = get_global_id(0);
+                       const float b2, const float eps, const float c1, const float c2, const uint base) {
+    uint i = base + get_global_id(0);
     if (i >= n) return;
     float gi = g[i];
     if (i < nsparse && gi == 0.0f) return;
@@ -122,6 +122,36 @@ __kernel void ngp_adam(const uint n, const uint nsparse, __global float *restric
     v[i] = vi;
     p[i] -= lr * (mi * c1) / (sqrt(vi * c2) + eps);
     g[i] = 0.0f;
+}
+
+/* The same on the hash table's part, one work-item per line of 16 floats: with use_map,
+ * only the lines whose byte in gmap is set (the hash-grid backward marks the lines it
+ * adds to; here they are cleared), the rest are all-zero gradients that ngp_adam would
+ * skip anyway; within a line the entries whose gradient is zero keep their values
+ * (select), the others get ngp_adam's update, the same ops: the same bits. A trained
+ * step touches about 40 % of the lines (lego, 4096 rays), so most of the table's
+ * gradient, moments and values are not read at all. */
+__kernel void ngp_adam_lines(const uint nlines, __global uchar *restrict gmap, const uint use_map,
+                             __global float *restrict p, __global float *restrict g, __global float *restrict m,
+                             __global float *restrict v, const float lr, const float b1, const float b2,
+                             const float eps, const float c1, const float c2) {
+    uint li = get_global_id(0);
+    if (li >= nlines) return;
+    if (use_map) {
+        if (!gmap[li]) return;
+        gmap[li] = 0;
+    }
+    float16 gi = vload16(li, g);
+    int16 nz = gi != 0.0f;
+    if (!any(nz)) return;
+    float16 m0 = vload16(li, m), v0 = vload16(li, v), p0 = vload16(li, p);
+    float16 mi = b1 * m0 + (1.0f - b1) * gi;
+    float16 vi = b2 * v0 + (1.0f - b2) * gi * gi;
+    float16 pn = p0 - lr * (mi * c1) / (sqrt(vi * c2) + eps);
+    vstore16(select(m0, mi, nz), li, m);
+    vstore16(select(v0, vi, nz), li, v);
+    vstore16(select(p0, pn, nz), li, p);
+    vstore16((float16)0.0f, li, g);
 }
 
 // ---------------------------------------------------------------------------

@@ -204,6 +204,20 @@ static void check_backward(Case *t, int mode, const double *gref) {
     snprintf(what, sizeof what, "hash_bwd %s F=%d", mode == NGP_BWD_ATOMIC ? "atomic" : "owner", t->g.F);
     assert_true(th_allclose(what, got, ref, nt, 1e-5, 1e-5));
     assert_memory_equal(got, again, nt * 4);
+    if (mode == NGP_BWD_OWNER) { /* the lines marked for Adam: exactly those the real samples add to */
+        size_t nl = nt / 16;
+        assert_int_equal(nt % 16, 0);
+        unsigned char *mg = malloc(nl), *mr = calloc(nl, 1);
+        clx_read(c, o.gmap, mg, nl);
+        ref_ngp_hash_lines(&t->g, t->N, t->ld, t->x01, mr);
+        size_t marked = 0;
+        for (size_t i = 0; i < nl; i++) marked += mr[i];
+        assert_memory_equal(mg, mr, nl);
+        for (size_t i = 0; i < nt; i++)
+            if (got[i] != 0.0f) assert_true(mg[i / 16]);
+        print_message("hash_bwd F=%d: %zu of %zu lines marked\n", t->g.F, marked, nl);
+        free(mg); free(mr);
+    }
     clx_free(c, x); clx_free(c, de); clx_free(c, gt);
     ngp_ops_free(&o);
     free(got); free(again); free(ref);

@@ -287,28 +287,59 @@ static void test_composite_render_cone(void **state) {
     composite_render_case(0.02f);
 }
 
+/* Adam with the table's lines (nsparse of them floats, n / 2: a partial last line and
+ * the dense rest per float): without a map, and with a map of the lines holding a
+ * non-zero gradient plus some all-zero ones (as the backward marks them): the same bits,
+ * the reference's values, the gradient zeroed and the map cleared. */
 static void test_adam(void **state) {
     (void)state;
     Clx *c = th_cl();
-    size_t n = th_small() ? 300 : 100001;
+    size_t n = th_small() ? 300 : 100001, ns = n / 2, nl = ns / 16, mb = (nl + 3) / 4 * 4;
     float *p = malloc(n * 4), *g = malloc(n * 4), *m = calloc(n, 4), *v = calloc(n, 4);
+    unsigned char *map = calloc(mb, 1);
     th_fill_uniform(p, n, 1, -1, 1);
-    cl_mem bp = clx_alloc_copy(c, p, n * 4), bg = clx_alloc(c, n * 4), bm = clx_alloc_copy(c, m, n * 4),
-           bv = clx_alloc_copy(c, v, n * 4);
+    cl_mem bp[2], bm[2], bv[2], bg = clx_alloc(c, n * 4), bmap = clx_alloc(c, mb);
+    for (int k = 0; k < 2; k++) {
+        bp[k] = clx_alloc_copy(c, p, n * 4); bm[k] = clx_alloc_copy(c, m, n * 4); bv[k] = clx_alloc_copy(c, v, n * 4);
+    }
     for (int t = 1; t <= 3; t++) {
         th_fill_uniform(g, n, 10 + (uint32_t)t, -1e-3f, 1e-3f);
         for (size_t i = 0; i < n; i += 97) g[i] = 0; /* untouched entries: skipped below n/2 */
-        clx_write(c, bg, g, n * 4);
-        ngp_adam(ops(), n, n / 2, bp, bg, bm, bv, 1e-2f, 0.9f, 0.99f, 1e-15f, t);
-        ref_ngp_adam(n, n / 2, p, g, m, v, 1e-2f, 0.9f, 0.99f, 1e-15f, t);
+        for (size_t l = (size_t)t; l < nl; l += 3) /* untouched lines (every third) */
+            for (size_t i = 16 * l; i < 16 * l + 16; i++) g[i] = 0;
+        for (size_t l = 0; l < nl; l++) {
+            int any = 0;
+            for (size_t i = 16 * l; i < 16 * l + 16; i++) any |= g[i] != 0;
+            map[l] = any || l % 7 == 0; /* the marked lines, some of them all zero */
+        }
+        clx_write(c, bmap, map, mb);
+        for (int k = 0; k < 2; k++) {
+            clx_write(c, bg, g, n * 4);
+            ngp_adam(ops(), n, ns, bp[k], bg, bm[k], bv[k], 1e-2f, 0.9f, 0.99f, 1e-15f, t, k ? bmap : NULL);
+            float *gg = malloc(n * 4);
+            clx_read(c, bg, gg, n * 4);
+            for (size_t i = 0; i < n; i++) assert_true(gg[i] == 0.0f);
+            free(gg);
+        }
+        clx_read(c, bmap, map, mb);
+        for (size_t l = 0; l < nl; l++) assert_int_equal(map[l], 0);
+        ref_ngp_adam(n, ns, p, g, m, v, 1e-2f, 0.9f, 0.99f, 1e-15f, t);
     }
-    float *gp = malloc(n * 4), *gg = malloc(n * 4);
-    clx_read(c, bp, gp, n * 4);
-    clx_read(c, bg, gg, n * 4);
-    assert_true(th_allclose("adam params", gp, p, n, 1e-6, 1e-5));
-    for (size_t i = 0; i < n; i++) assert_true(gg[i] == 0.0f);
-    clx_free(c, bp); clx_free(c, bg); clx_free(c, bm); clx_free(c, bv);
-    free(p); free(g); free(m); free(v); free(gp); free(gg);
+    float *gp[2] = {malloc(n * 4), malloc(n * 4)}, *gm[2] = {malloc(n * 4), malloc(n * 4)};
+    for (int k = 0; k < 2; k++) {
+        clx_read(c, bp[k], gp[k], n * 4);
+        clx_read(c, bm[k], gm[k], n * 4);
+    }
+    assert_true(th_allclose("adam params", gp[0], p, n, 1e-6, 1e-5));
+    assert_true(th_allclose("adam first moments", gm[0], m, n, 1e-9, 1e-5));
+    assert_memory_equal(gp[0], gp[1], n * 4);
+    assert_memory_equal(gm[0], gm[1], n * 4);
+    for (int k = 0; k < 2; k++) {
+        clx_free(c, bp[k]); clx_free(c, bm[k]); clx_free(c, bv[k]);
+        free(gp[k]); free(gm[k]);
+    }
+    clx_free(c, bg); clx_free(c, bmap);
+    free(p); free(g); free(m); free(v); free(map);
 }
 
 static int teardown(void **state) {

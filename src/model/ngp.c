@@ -386,13 +386,19 @@ static void forward(Model *m, int N, int keep, cl_mem vd) {
 
 static uint32_t stream_of(int step) { return (uint32_t)step * 8u + 5u; }
 
-/* Adam on the trained part (hash table + weights); train_step's last act unless skip_update. */
-static void ngp_update(Model *m, double lr) {
+/* Adam on the trained part (hash table + weights); train_step's last act unless
+ * skip_update. use_map: only the table lines the owner backward marked (after this
+ * step's own backward; gradients written from elsewhere, the ranks' sum, are not
+ * marked: then every line). */
+static void adam_step(Model *m, double lr, int use_map) {
     NgpImpl *I = m->impl;
     m->adam_t++;
     ngp_adam(&I->o, I->n_train, m->tensors[0].n, m->params, m->grads, m->adam_m, m->adam_v, (float)lr,
-             (float)m->cfg.adam_beta1, (float)m->cfg.adam_beta2, (float)m->cfg.adam_eps, m->adam_t);
+             (float)m->cfg.adam_beta1, (float)m->cfg.adam_beta2, (float)m->cfg.adam_eps, m->adam_t,
+             use_map ? I->o.gmap : NULL);
 }
+
+static void ngp_update(Model *m, double lr) { adam_step(m, lr, 0); }
 
 static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, StepStats *st) {
     NgpImpl *I = m->impl;
@@ -467,7 +473,7 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
     }
     float lpr = (float)I->live_per_ray;
     clx_write_at(c, m->params, I->lpr_off * 4, &lpr, 4);
-    if (!m->skip_update) ngp_update(m, lr);
+    if (!m->skip_update) adam_step(m, lr, I->o.gmap != NULL);
     float sum = 0;
     clx_read(c, I->loss, &sum, 4);
     mark(c, I, NGP_T_ADAM);

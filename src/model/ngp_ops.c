@@ -164,13 +164,14 @@ int ngp_ops_init(NgpOps *o, Clx *c, const NgpGrid *g, int bwd, int vw) {
     o->lscale = clx_alloc_copy(c, g->scale, (size_t)g->L * sizeof(float));
     o->dummy = ngp_zalloc(o, 64);
     if (bwd == NGP_BWD_ATOMIC) o->fx = ngp_zalloc(o, g->n_entries * (size_t)g->F * sizeof(int64_t));
+    else o->gmap = ngp_zalloc(o, ((g->n_entries * (size_t)g->F + 15) / 16 + 3) / 4 * 4);
     return 0;
 }
 
 void ngp_ops_free(NgpOps *o) {
     if (!o->c) return;
     clx_free(o->c, o->lvl); clx_free(o->c, o->lscale); clx_free(o->c, o->fx); clx_free(o->c, o->dummy);
-    clx_free(o->c, o->scan_b); clx_free(o->c, o->part);
+    clx_free(o->c, o->scan_b); clx_free(o->c, o->part); clx_free(o->c, o->gmap);
     for (int i = 0; i < 4; i++) clx_free(o->c, o->bs[i]);
     memset(o, 0, sizeof *o);
 }
@@ -260,7 +261,7 @@ void ngp_hash_bwd(NgpOps *o, int N, int ld, cl_mem x01, cl_mem denc, DevPtr gtab
     } else {
         cl_kernel k = KH(hash_bwd_level, "hash_bwd_level");
         CLX_ARG(k, 0, n); CLX_ARG(k, 1, l); CLX_ARG(k, 2, x01); CLX_ARG(k, 3, denc); CLX_ARG(k, 4, gtable.buf);
-        CLX_ARG(k, 5, gtable.off); CLX_ARG(k, 6, o->lvl); CLX_ARG(k, 7, o->lscale);
+        CLX_ARG(k, 5, gtable.off); CLX_ARG(k, 6, o->lvl); CLX_ARG(k, 7, o->lscale); CLX_ARG(k, 8, o->gmap);
         clx_run1(o->c, k, (size_t)o->g.L, 1);
     }
 }
@@ -713,15 +714,27 @@ void ngp_render_finish(NgpOps *o, int R, int ray_base, cl_mem T, cl_mem acc_rgb,
 }
 
 void ngp_adam(NgpOps *o, size_t n, size_t nsparse, cl_mem p, cl_mem g, cl_mem m, cl_mem v, float lr, float b1,
-              float b2, float eps, int t) {
+              float b2, float eps, int t, cl_mem gmap) {
     if (!n) return;
-    cl_kernel k = KR(adam, "ngp_adam");
-    cl_uint nn = (cl_uint)n, ns = (cl_uint)nsparse;
     float c1 = (float)(1.0 / (1.0 - pow(b1, t))), c2 = (float)(1.0 / (1.0 - pow(b2, t)));
+    size_t nl = nsparse / 16; /* the table's whole lines; the rest (a partial line, the weights) per float */
+    if (nl) {
+        cl_kernel k = KR(adam_lines, "ngp_adam_lines");
+        cl_uint nn = (cl_uint)nl, use = gmap != NULL;
+        cl_mem map = gmap ? gmap : o->dummy;
+        int i = 0;
+        CLX_ARG(k, i++, nn); CLX_ARG(k, i++, map); CLX_ARG(k, i++, use); CLX_ARG(k, i++, p); CLX_ARG(k, i++, g);
+        CLX_ARG(k, i++, m); CLX_ARG(k, i++, v); CLX_ARG(k, i++, lr); CLX_ARG(k, i++, b1); CLX_ARG(k, i++, b2);
+        CLX_ARG(k, i++, eps); CLX_ARG(k, i++, c1); CLX_ARG(k, i++, c2);
+        clx_run1(o->c, k, nl, 64);
+    }
+    size_t first = nl * 16;
+    if (first >= n) return;
+    cl_kernel k = KR(adam, "ngp_adam");
+    cl_uint nn = (cl_uint)n, ns = (cl_uint)nsparse, b = (cl_uint)first;
     int i = 0;
     CLX_ARG(k, i++, nn); CLX_ARG(k, i++, ns); CLX_ARG(k, i++, p); CLX_ARG(k, i++, g); CLX_ARG(k, i++, m);
     CLX_ARG(k, i++, v); CLX_ARG(k, i++, lr); CLX_ARG(k, i++, b1); CLX_ARG(k, i++, b2); CLX_ARG(k, i++, eps);
-    CLX_ARG(k, i++, c1);
-    CLX_ARG(k, i++, c2);
-    clx_run1(o->c, k, n, 64);
+    CLX_ARG(k, i++, c1); CLX_ARG(k, i++, c2); CLX_ARG(k, i++, b);
+    clx_run1(o->c, k, n - first, 64);
 }

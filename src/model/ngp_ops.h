@@ -134,6 +134,8 @@ typedef struct NgpOps {
                             * NGP_FWD_BLOCK (hash_fwd_blk: the CPU default) */
     cl_mem lvl, lscale;    /* L x uint4, L floats */
     cl_mem fx;             /* atomic mode: F*n_entries int64 accumulators */
+    cl_mem gmap;           /* owner mode: a byte per line of 16 floats of the table's gradient, set by
+                            * the backward where it added, cleared by ngp_adam (use_map) */
     cl_mem dummy;          /* stands in for unused buffer arguments */
     cl_mem scan_b;         /* scan block sums */
     size_t scan_b_cap;
@@ -145,7 +147,7 @@ typedef struct NgpOps {
     cl_kernel dens_fwd, dens_sigma, dens_geo, dens_bwd, col_fwd, col_bwd, wgrad, wsum;
     cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb, compact_slots, gather_live, fill_u32;
     cl_kernel occ_points, occ_splat, occ_ema, fsum_blocks, fsum_top, occ_bits, occ_list, occ_coarse;
-    cl_kernel comp_train, comp_render, comp_round, render_finish, adam;
+    cl_kernel comp_train, comp_render, comp_round, render_finish, adam, adam_lines;
     cl_kernel rand_bg;
     char hopt[96], mopt[256];      /* build options of hashgrid.cl and tinymlp.cl */
 } NgpOps;
@@ -317,9 +319,12 @@ void ngp_composite_round(NgpOps *o, int n, cl_mem alive, cl_mem offs, int ld, cl
 void ngp_render_finish(NgpOps *o, int R, int ray_base, cl_mem T, cl_mem acc_rgb, cl_mem acc_d, cl_mem acc_a,
                        const float bg[3], cl_mem rgb_out, cl_mem depth, cl_mem acc, cl_mem disp);
 /* Adam over n parameters (t >= 1; zeroes g); the first nsparse (the hash table) are
- * skipped, moments included, where their gradient is exactly 0. */
+ * skipped, moments included, where their gradient is exactly 0. The table's part goes
+ * by lines of 16 floats; with gmap (a byte per line, nsparse / 16 of them: the owner
+ * backward's marks, cleared here) only the marked lines are read: then every line
+ * with a non-zero gradient must be marked. gmap NULL: every line. */
 void ngp_adam(NgpOps *o, size_t n, size_t nsparse, cl_mem p, cl_mem g, cl_mem m, cl_mem v, float lr, float b1,
-              float b2, float eps, int t);
+              float b2, float eps, int t, cl_mem gmap);
 
 /* bench: out[i] = the sum of m entries (F floats each, the grid's F) of table (mask + 1
  * of them, a power of two) at scattered indices (kernels/hashgrid.cl bench_gather), i < n. */

@@ -71,6 +71,18 @@ void ref_ngp_hash_bwd(const NgpGrid *g, int N, int ld, const float *x01, const d
         }
 }
 
+/* The lines of 16 floats of the table's gradient that the backward of samples n < N
+ * adds to: map[F*entry / 16] = 1 (the owner backward's marks for Adam). */
+void ref_ngp_hash_lines(const NgpGrid *g, int N, int ld, const float *x01, unsigned char *map) {
+    for (int n = 0; n < N; n++)
+        for (int l = 0; l < g->L; l++) {
+            uint32_t idx[8];
+            double w[8];
+            corners(g, l, ld, x01, n, idx, w);
+            for (int k = 0; k < 8; k++) map[(size_t)g->F * idx[k] / 16] = 1;
+        }
+}
+
 // ---------------------------------------------------------------------------
 // spherical harmonics (tiny-cuda-nn's degree-4 table)
 

@@ -14,6 +14,8 @@
 void ref_ngp_hash_fwd(const NgpGrid *g, int N, int ld, const float *x01, const double *table, double *enc);
 /* gtable (F*n_entries) += backward of denc (F*L x ld) */
 void ref_ngp_hash_bwd(const NgpGrid *g, int N, int ld, const float *x01, const double *denc, double *gtable);
+/* Lines of 16 floats (F*entry / 16) the backward of samples n < N adds to: map[line] = 1. */
+void ref_ngp_hash_lines(const NgpGrid *g, int N, int ld, const float *x01, unsigned char *map);
 
 // ---------------------------------------------------------------------------
 // spherical harmonics of a unit direction (16 values)
