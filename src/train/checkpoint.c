@@ -69,9 +69,10 @@ int ckpt_read_config(const char *dir, NerfConfig *cfg) {
     cfg->random_bkgd = 0;
     nerf_config_group(cfg, &g);
     int rc = opt_parse_file(&g, 1, cn_path_join(p, sizeof p, dir, CKPT_CONFIG));
-    /* every key is the run's: one config.txt lacks stands for its value of before the key
-     * (set above, or the table's default), never a per-model default (a resumed run
-     * trains on as it trained; nerf_config_model_defaults leaves given keys alone) */
+    /* every key is the run's: a key its config.txt lacks stands for the value runs had
+     * before the key existed (set above, or the table's default), never a per-model
+     * default (a resumed run trains on as it trained: nerf_config_model_defaults leaves
+     * given keys alone) */
     if (rc == 0) opt_mark_all_given(&g, 1);
     return rc;
 }
