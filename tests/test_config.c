@@ -110,7 +110,7 @@ static void test_defaults_are_nerf_pytorch(void **state) {
         for (const OptDef *e = nerf_config_defs; e < d; e++)
             if (e->off == d->off) fail_msg("'%s' and '%s' share a field", e->name, d->name);
     }
-    assert_int_equal(n, 60);
+    assert_int_equal(n, 61);
     assert_string_equal(cfg.lrate_schedule, "exp");
     assert_int_equal(cfg.lrate_warmup, 0);
     /* the fast mode's batch sizing: off unless set; random backgrounds: auto (-1), which
@@ -123,6 +123,7 @@ static void test_defaults_are_nerf_pytorch(void **state) {
     /* the hash grid's layout (tiny-cuda-nn's names): instant-ngp's current 8 levels x 4 features */
     assert_int_equal(cfg.n_levels, 8);
     assert_int_equal(cfg.n_features_per_level, 4);
+    assert_int_equal(cfg.render_samples, 64); /* the early renders' stretch */
     snprintf(cfg.unbounded, sizeof cfg.unbounded, "maybe");
     assert_int_equal(nerf_config_validate(&cfg, "t.txt"), CN_EINPUT);
     cn_errclear();

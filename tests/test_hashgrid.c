@@ -148,8 +148,9 @@ static void check_forward(int F) {
     case_free(&t);
 }
 
-/* The config's layout reaches the model's grid: by default instant-ngp's 8 x 4 (per-level
- * scale from 8 levels), a run from before the keys (ckpt_read_config) 16 x 2. */
+/* The config's layout and render_samples reach the model: by default instant-ngp's 8 x 4
+ * (per-level scale from 8 levels) and 64, a run from before the keys (ckpt_read_config)
+ * 16 x 2 and 64. */
 static void test_config_layout(void **state) {
     (void)state;
     NerfConfig cfg;
@@ -159,6 +160,11 @@ static void test_config_layout(void **state) {
     ngp_hyper_config(&h, &cfg, NULL);
     assert_int_equal(h.levels, 8);
     assert_int_equal(h.features, 4);
+    assert_int_equal(h.render_samples, 64); /* render_samples: the early renders' stretch */
+    cfg.render_samples = 0;
+    ngp_hyper_config(&h, &cfg, NULL);
+    assert_int_equal(h.render_samples, 0);
+    cfg.render_samples = 64;
     NgpGrid g;
     assert_int_equal(ngp_grid_init(&g, h.levels, h.features, h.log2T, h.nmin, 2048), 0);
     assert_int_equal(g.L * g.F, 32); /* the density net's input width is unchanged */
@@ -175,6 +181,7 @@ static void test_config_layout(void **state) {
     ngp_hyper_config(&h, &cfg, NULL);
     assert_int_equal(h.levels, 16);
     assert_int_equal(h.features, 2);
+    assert_int_equal(h.render_samples, 64); /* as every run rendered before the key */
 }
 
 static void test_forward(void **state) {

@@ -819,6 +819,7 @@ void ngp_hyper_config(NgpHyper *h, const NerfConfig *cfg, const Scene *s) {
     h->cone_angle = (float)cfg->cone_angle;
     h->levels = cfg->n_levels;
     h->features = cfg->n_features_per_level;
+    h->render_samples = cfg->render_samples;
     if (cfg->target_sample_batch_size > 0) h->budget = cfg->target_sample_batch_size;
 }
 
