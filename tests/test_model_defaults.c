@@ -249,14 +249,19 @@ static void test_old_config_txt_reads_unchanged(void **state) {
     assert_non_null(f);
     fputs(old_ngp_txt, f);
     fclose(f);
-    /* it holds every key of the table, once */
+    /* it holds every key of the table once, but for the keys added after it was written
+     * (which then read as their defaults, printed back below) */
+    static const char *added[] = {"render_samples", NULL};
     int rows = 0;
     for (const OptDef *d = nerf_config_defs; d->name; d++, rows++) {
         char needle[128];
         snprintf(needle, sizeof needle, "\n%s = ", d->name);
         const char *hit = strstr(old_ngp_txt, needle);
-        if (!hit) fail_msg("the old config.txt lacks '%s'", d->name);
-        if (strstr(hit + 1, needle)) fail_msg("the old config.txt holds '%s' twice", d->name);
+        int is_added = 0;
+        for (int a = 0; added[a]; a++) is_added |= !strcmp(added[a], d->name);
+        if (!hit && !is_added) fail_msg("the old config.txt lacks '%s'", d->name);
+        if (hit && is_added) fail_msg("'%s' is listed as added after the old config.txt, which holds it", d->name);
+        if (hit && strstr(hit + 1, needle)) fail_msg("the old config.txt holds '%s' twice", d->name);
     }
     NerfConfig c;
     assert_int_equal(ckpt_read_config(dir, &c), 0);
@@ -273,6 +278,11 @@ static void test_old_config_txt_reads_unchanged(void **state) {
     fprintf(m, "# effective configuration (clnerf); read back with --config\n");
     opt_print(m, &g, 1);
     fclose(m);
+    assert_int_equal(c.render_samples, 64);
+    const char *line = "\nrender_samples = 64\n"; /* the added key, at its default: out */
+    char *at = strstr(buf, line);
+    assert_non_null(at);
+    memmove(at + 1, at + strlen(line), strlen(at + strlen(line)) + 1);
     assert_string_equal(buf, old_ngp_txt);
     free(buf);
     /* an older one, before some keys: what it lacks is the run's value of before the key
