@@ -163,6 +163,14 @@ const char *th_tmpdir(void) {
     return g_tmp;
 }
 
+const char *th_write_tmp(const char *name, const char *text) {
+    static char path[1024];
+    snprintf(path, sizeof path, "%s/%s", th_tmpdir(), name);
+    FILE *f = fopen(path, "w");
+    if (!f || fputs(text, f) < 0 || fclose(f)) fail_msg("%s: cannot write", path);
+    return path;
+}
+
 const char *th_run_config(const char *runp, const char *key) {
     static char val[1024];
     char p[800], line[1024];

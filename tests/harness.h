@@ -57,5 +57,8 @@ const char *th_run_config(const char *runp, const char *key);
 void th_next_second(void);
 /* A fresh temporary directory (removed at exit). */
 const char *th_tmpdir(void);
+/* Writes text to th_tmpdir()/name (failing the test if it cannot); returns the path
+ * (a static buffer: the next call overwrites it). */
+const char *th_write_tmp(const char *name, const char *text);
 
 #endif

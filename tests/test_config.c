@@ -41,15 +41,6 @@ static void fresh(void) {
     nerf_config_group(&cfg, &grp);
 }
 
-static const char *write_tmp(const char *name, const char *text) {
-    static char path[1024];
-    snprintf(path, sizeof path, "%s/%s", th_tmpdir(), name);
-    FILE *f = fopen(path, "w");
-    assert_non_null(f);
-    fputs(text, f);
-    fclose(f);
-    return path;
-}
 
 /* The recorded error contains every needle. */
 static void expect_err(int rc, const char *a, const char *b) {
@@ -136,7 +127,7 @@ static void test_defaults_are_nerf_pytorch(void **state) {
 static void test_lego_config_runs_unchanged(void **state) {
     (void)state;
     fresh();
-    const char *path = write_tmp("lego.txt", lego_txt);
+    const char *path = th_write_tmp("lego.txt", lego_txt);
     assert_int_equal(opt_parse_file(&grp, 1, path), 0);
     assert_string_equal(cfg.expname, "blender_paper_lego");
     assert_string_equal(cfg.basedir, "./logs");
@@ -193,24 +184,24 @@ static void test_every_shipped_config_validates(void **state) {
 static void test_unknown_key_names_key_and_line(void **state) {
     (void)state;
     fresh();
-    const char *path = write_tmp("bad.txt", "# comment\nN_samples = 32\nfrobnicate = 3\n");
+    const char *path = th_write_tmp("bad.txt", "# comment\nN_samples = 32\nfrobnicate = 3\n");
     int rc = opt_parse_file(&grp, 1, path);
     expect_err(rc, "bad.txt:3", "'frobnicate'");
     fresh();
-    path = write_tmp("bad2.txt", "N_samples = -4\n");
+    path = th_write_tmp("bad2.txt", "N_samples = -4\n");
     expect_err(opt_parse_file(&grp, 1, path), "bad2.txt:1", "'N_samples'");
     fresh();
-    path = write_tmp("bad3.txt", "skips = [4, x]\n");
+    path = th_write_tmp("bad3.txt", "skips = [4, x]\n");
     expect_err(opt_parse_file(&grp, 1, path), "bad3.txt:1", "'skips'");
     fresh();
-    path = write_tmp("bad4.txt", "white_bkgd = maybe\n");
+    path = th_write_tmp("bad4.txt", "white_bkgd = maybe\n");
     expect_err(opt_parse_file(&grp, 1, path), "bad4.txt:1", "'white_bkgd'");
 }
 
 static void test_command_line_overrides_file(void **state) {
     (void)state;
     fresh();
-    const char *path = write_tmp("lego2.txt", lego_txt);
+    const char *path = th_write_tmp("lego2.txt", lego_txt);
     assert_int_equal(opt_parse_file(&grp, 1, path), 0);
     char *argv[] = {"--N_samples", "32", "--white_bkgd", "False", "--skips", "2,5", "--lrate=1e-3", "--no_ndc"};
     assert_int_equal(opt_parse_argv(&grp, 1, 8, argv), 0);
@@ -252,7 +243,7 @@ static void test_cross_field_checks(void **state) {
         fresh();
         char text[256];
         snprintf(text, sizeof text, "expname = t\n%s\n", cases[i].text);
-        const char *path = write_tmp("x.txt", text);
+        const char *path = th_write_tmp("x.txt", text);
         if (opt_parse_file(&grp, 1, path) != 0) fail_msg("case %zu: %s", i, cn_errmsg());
         expect_err(nerf_config_validate(&cfg, "case.txt"), "case.txt", cases[i].key);
     }
@@ -287,7 +278,7 @@ static void test_cross_field_checks(void **state) {
     assert_int_equal(nerf_config_validate(&cfg, "x"), 0);
     /* a config file without these keys gets the defaults: 8 x 4, random_bkgd auto */
     fresh();
-    assert_int_equal(opt_parse_file(&grp, 1, write_tmp("new.txt", "expname = new\nmodel = ngp\n")), 0);
+    assert_int_equal(opt_parse_file(&grp, 1, th_write_tmp("new.txt", "expname = new\nmodel = ngp\n")), 0);
     assert_int_equal(cfg.n_levels, 8);
     assert_int_equal(cfg.n_features_per_level, 4);
     assert_int_equal(cfg.random_bkgd, -1);
@@ -341,7 +332,7 @@ static void test_random_bkgd_values(void **state) {
         fresh();
         char text[64];
         snprintf(text, sizeof text, "random_bkgd = %s\n", vals[i]);
-        if (opt_parse_file(&grp, 1, write_tmp("rb.txt", text)) != 0) fail_msg("%s: %s", vals[i], cn_errmsg());
+        if (opt_parse_file(&grp, 1, th_write_tmp("rb.txt", text)) != 0) fail_msg("%s: %s", vals[i], cn_errmsg());
         assert_int_equal(cfg.random_bkgd, want[i]);
         char buf[32];
         const OptDef *d = opt_find(&grp, 1, "random_bkgd", NULL);
@@ -349,7 +340,7 @@ static void test_random_bkgd_values(void **state) {
         assert_string_equal(opt_format(d, &cfg, buf, sizeof buf), want[i] < 0 ? "auto" : want[i] ? "True" : "False");
     }
     fresh();
-    expect_err(opt_parse_file(&grp, 1, write_tmp("rb_bad.txt", "random_bkgd = maybe\n")), "rb_bad.txt:1", "'random_bkgd'");
+    expect_err(opt_parse_file(&grp, 1, th_write_tmp("rb_bad.txt", "random_bkgd = maybe\n")), "rb_bad.txt:1", "'random_bkgd'");
     /* on the command line: a bare flag is True (as a boolean's), auto or a boolean may follow */
     fresh();
     char *a1[] = {"--random_bkgd", "--N_rand", "64"};

@@ -24,15 +24,6 @@ static void fresh(void) {
     nerf_config_group(&cfg, &grp);
 }
 
-static const char *write_tmp(const char *name, const char *text) {
-    static char path[1024];
-    snprintf(path, sizeof path, "%s/%s", th_tmpdir(), name);
-    FILE *f = fopen(path, "w");
-    assert_non_null(f);
-    fputs(text, f);
-    fclose(f);
-    return path;
-}
 
 /* The four keys with a per-model default, and their values (vanilla, ngp). */
 static void expect_vanilla(const NerfConfig *c) {
@@ -59,7 +50,7 @@ static void test_given_flags(void **state) {
     fresh();
     for (const OptDef *d = nerf_config_defs; d->name; d++)
         if (opt_was_set(&grp, 1, d->name)) fail_msg("'%s' given after the defaults", d->name);
-    assert_int_equal(opt_parse_file(&grp, 1, write_tmp("g.txt", "lrate = 5e-4\nmodel = ngp\n")), 0);
+    assert_int_equal(opt_parse_file(&grp, 1, th_write_tmp("g.txt", "lrate = 5e-4\nmodel = ngp\n")), 0);
     char *argv[] = {"--adam-eps", "1e-8", "--N_rand=64"}; /* '-' for '_' and --key=value count too */
     assert_int_equal(opt_parse_argv(&grp, 1, 3, argv), 0);
     assert_true(opt_was_set(&grp, 1, "lrate") && opt_was_set(&grp, 1, "model"));
@@ -103,7 +94,7 @@ static void test_not_given_takes_model_default(void **state) {
     (void)state;
     /* model from the file */
     fresh();
-    assert_int_equal(opt_parse_file(&grp, 1, write_tmp("m.txt", "expname = m\nmodel = ngp\n")), 0);
+    assert_int_equal(opt_parse_file(&grp, 1, th_write_tmp("m.txt", "expname = m\nmodel = ngp\n")), 0);
     expect_vanilla(&cfg); /* not resolved yet */
     assert_int_equal(nerf_config_model_defaults(&cfg), 0);
     expect_ngp(&cfg);
@@ -143,13 +134,13 @@ static void test_given_keeps_value(void **state) {
     (void)state;
     /* in the file, equal to the vanilla default */
     fresh();
-    assert_int_equal(opt_parse_file(&grp, 1, write_tmp("k.txt", "model = ngp\nlrate = 5e-4\nadam_beta2 = 0.999\n")), 0);
+    assert_int_equal(opt_parse_file(&grp, 1, th_write_tmp("k.txt", "model = ngp\nlrate = 5e-4\nadam_beta2 = 0.999\n")), 0);
     assert_int_equal(nerf_config_model_defaults(&cfg), 0);
     assert_true(cfg.lrate == 5e-4 && cfg.adam_beta2 == 0.999);
     assert_true(cfg.adam_eps == 1e-15 && cfg.lrate_decay == 20); /* not given */
     /* on the command line, equal to the vanilla default, over a file that has the model */
     fresh();
-    assert_int_equal(opt_parse_file(&grp, 1, write_tmp("k2.txt", "model = ngp\n")), 0);
+    assert_int_equal(opt_parse_file(&grp, 1, th_write_tmp("k2.txt", "model = ngp\n")), 0);
     char *a[] = {"--adam_eps", "1e-8", "--lrate_decay=250", "--lrate", "0.0005"};
     assert_int_equal(opt_parse_argv(&grp, 1, 5, a), 0);
     assert_int_equal(nerf_config_model_defaults(&cfg), 0);
@@ -327,7 +318,7 @@ static void test_cli(void **state) {
     assert_int_equal(run("train --model ngp --lrate 5e-4 --adam_eps 1e-8 --iters 0 --i_print 1000 --out %s", r), 0);
     expect_run(r, "0.0005", "20", "0.99", "1e-08");
     snprintf(r, sizeof r, "%s/cli_file", t);
-    const char *conf = write_tmp("cli.txt", "model = ngp\nlrate_decay = 250\nadam_beta2 = 0.999\n");
+    const char *conf = th_write_tmp("cli.txt", "model = ngp\nlrate_decay = 250\nadam_beta2 = 0.999\n");
     assert_int_equal(run("train --config %s --iters 0 --i_print 1000 --out %s", conf, r), 0);
     expect_run(r, "0.01", "250", "0.999", "1e-15");
     /* --resume reads the run's config.txt: written again byte for byte */

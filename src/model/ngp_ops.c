@@ -295,24 +295,22 @@ void ngp_dens_fwd(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *
     run_vec(o, k, N);
 }
 
-void ngp_dens_sigma_at(NgpOps *o, int base, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out) {
-    if (N <= 0) return;
+/* dens_sigma or dens_geo (the same arguments) on rows base..base+N-1 */
+static void dens_out_at(NgpOps *o, cl_kernel k, int base, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w,
+                        cl_mem out) {
     CN_ASSERT(base % 16 == 0);
-    cl_kernel k = KM(dens_sigma, "dens_sigma");
     cl_uint n = padded(o, N), b = (cl_uint)base, l = (cl_uint)ld, w0 = (cl_uint)w->d0, w1 = (cl_uint)w->d1;
     CLX_ARG(k, 0, n); CLX_ARG(k, 1, b); CLX_ARG(k, 2, l); CLX_ARG(k, 3, enc); CLX_ARG(k, 4, P); CLX_ARG(k, 5, w0);
     CLX_ARG(k, 6, w1); CLX_ARG(k, 7, out);
     run_vec(o, k, N);
 }
 
+void ngp_dens_sigma_at(NgpOps *o, int base, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out) {
+    if (N > 0) dens_out_at(o, KM(dens_sigma, "dens_sigma"), base, N, ld, enc, P, w, out);
+}
+
 void ngp_dens_geo_at(NgpOps *o, int base, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out) {
-    if (N <= 0) return;
-    CN_ASSERT(base % 16 == 0);
-    cl_kernel k = KM(dens_geo, "dens_geo");
-    cl_uint n = padded(o, N), b = (cl_uint)base, l = (cl_uint)ld, w0 = (cl_uint)w->d0, w1 = (cl_uint)w->d1;
-    CLX_ARG(k, 0, n); CLX_ARG(k, 1, b); CLX_ARG(k, 2, l); CLX_ARG(k, 3, enc); CLX_ARG(k, 4, P); CLX_ARG(k, 5, w0);
-    CLX_ARG(k, 6, w1); CLX_ARG(k, 7, out);
-    run_vec(o, k, N);
+    if (N > 0) dens_out_at(o, KM(dens_geo, "dens_geo"), base, N, ld, enc, P, w, out);
 }
 
 void ngp_dens_sigma(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out) {
