@@ -10,6 +10,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "cli/opt.h"
 #include "util/util.h"
 
 static Clx g_cl;
@@ -169,6 +170,16 @@ const char *th_write_tmp(const char *name, const char *text) {
     FILE *f = fopen(path, "w");
     if (!f || fputs(text, f) < 0 || fclose(f)) fail_msg("%s: cannot write", path);
     return path;
+}
+
+char *th_help_text(struct OptGroup *g, int n) {
+    char *buf = NULL;
+    size_t len = 0;
+    FILE *f = open_memstream(&buf, &len);
+    if (!f) fail_msg("open_memstream failed");
+    opt_help(f, "usage: test", g, n);
+    fclose(f);
+    return buf;
 }
 
 const char *th_run_config(const char *runp, const char *key) {

@@ -60,5 +60,8 @@ const char *th_tmpdir(void);
 /* Writes text to th_tmpdir()/name (failing the test if it cannot); returns the path
  * (a static buffer: the next call overwrites it). */
 const char *th_write_tmp(const char *name, const char *text);
+/* The --help text of option groups g[0..n) as clnerf prints it (malloc'd; free it). */
+struct OptGroup;
+char *th_help_text(struct OptGroup *g, int n);
 
 #endif

@@ -397,11 +397,7 @@ static void test_effective_config_round_trip(void **state) {
 static void test_help_lists_every_key(void **state) {
     (void)state;
     fresh();
-    char *buf = NULL;
-    size_t n = 0;
-    FILE *f = open_memstream(&buf, &n);
-    opt_help(f, "usage: test", &grp, 1);
-    fclose(f);
+    char *buf = th_help_text(&grp, 1);
     for (const OptDef *d = nerf_config_defs; d->name; d++) {
         char needle[128];
         snprintf(needle, sizeof needle, "--%s ", d->name);

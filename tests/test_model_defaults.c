@@ -164,11 +164,7 @@ static void test_given_keeps_value(void **state) {
 static void test_help_says_per_model(void **state) {
     (void)state;
     fresh();
-    char *buf = NULL;
-    size_t n = 0;
-    FILE *f = open_memstream(&buf, &n);
-    opt_help(f, "usage: test", &grp, 1);
-    fclose(f);
+    char *buf = th_help_text(&grp, 1);
     const char *want[] = {"(default: 5e-4; ngp: 1e-2)", "(default: 250; ngp: 20)", "(default: 0.999; ngp: 0.99)",
                           "(default: 1e-8; ngp: 1e-15)"};
     for (size_t i = 0; i < sizeof want / sizeof want[0]; i++)
