@@ -13,6 +13,13 @@
 #include "cli/opt.h"
 #include "util/util.h"
 
+/* CLNERF_TEST_FILTER=pattern runs only the tests whose names match it (cmocka's
+ * wildcards: * and ?), for rerunning one case of a binary. */
+__attribute__((constructor)) static void th_filter(void) {
+    const char *f = getenv("CLNERF_TEST_FILTER");
+    if (f && *f) cmocka_set_test_filter(f);
+}
+
 static Clx g_cl;
 static int g_cl_open;
 

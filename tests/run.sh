@@ -44,7 +44,13 @@ run_one() { # name, log, command...
   if [ $rc -ne 0 ] && [ "$f" = 0 ]; then f=1; fi
   passed=$((passed + p)); failed=$((failed + f)); skipped=$((skipped + s))
   if [ "$f" != 0 ]; then
-    failures+=("$name"); echo "FAIL $name (rc $rc, $((SECONDS - t0)) s)"; sed 's/^/    /' "$log" | tail -60
+    failures+=("$name"); echo "FAIL $name (rc $rc, $((SECONDS - t0)) s)"
+    # the failed assertions first, with the lines printed just before each (the tail
+    # below may have scrolled past them), then the end of the log
+    if grep -qE '^\[ +(LINE|ERROR) +\]' "$log"; then
+      echo "    failed assertions:"; grep -B4 -E '^\[ +(LINE|ERROR) +\]' "$log" | head -40 | sed 's/^/    | /'
+    fi
+    sed 's/^/    /' "$log" | tail -60
   else
     echo "ok   $name: $p passed, $s skipped ($((SECONDS - t0)) s)"
   fi

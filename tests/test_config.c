@@ -104,10 +104,10 @@ static void test_defaults_are_nerf_pytorch(void **state) {
     assert_int_equal(n, 61);
     assert_string_equal(cfg.lrate_schedule, "exp");
     assert_int_equal(cfg.lrate_warmup, 0);
-    /* the fast mode's batch sizing: off unless set; random backgrounds: auto (-1), which
-     * train_main resolves from the model and the scene */
+    /* the fast mode's batch sizing: off unless set; random backgrounds: off (auto, -1, is
+     * what train_main resolves from the model and the scene) */
     assert_int_equal(cfg.target_sample_batch_size, 0);
-    assert_int_equal(cfg.random_bkgd, -1);
+    assert_int_equal(cfg.random_bkgd, 0);
     /* the fast mode's unbounded-scene keys: resolved from the scene unless set */
     assert_string_equal(cfg.unbounded, "auto");
     assert_true(cfg.cone_angle == -1);
@@ -276,12 +276,12 @@ static void test_cross_field_checks(void **state) {
     cfg.random_bkgd = 1;
     snprintf(cfg.model, sizeof cfg.model, "ngp");
     assert_int_equal(nerf_config_validate(&cfg, "x"), 0);
-    /* a config file without these keys gets the defaults: 8 x 4, random_bkgd auto */
+    /* a config file without these keys gets the defaults: 8 x 4, random_bkgd False */
     fresh();
     assert_int_equal(opt_parse_file(&grp, 1, th_write_tmp("new.txt", "expname = new\nmodel = ngp\n")), 0);
     assert_int_equal(cfg.n_levels, 8);
     assert_int_equal(cfg.n_features_per_level, 4);
-    assert_int_equal(cfg.random_bkgd, -1);
+    assert_int_equal(cfg.random_bkgd, 0);
     fresh();
     assert_int_equal(nerf_config_validate(&cfg, "defaults"), 0); /* the defaults pass */
 }

@@ -69,31 +69,38 @@ static void test_rays_adapt(void **state) {
 
 #define RB_ON "random_bkgd: every training ray is composited onto its own random background colour"
 
-/* random_bkgd = auto, the default: on for the fast mode on the RGBA Blender scene (and it
- * changes the training: the weights differ from False's), written resolved, kept by --resume
- * (3 + 3 resumed steps equal 6 straight ones); off for the vanilla model on the same scene and
- * for the fast mode on a KLEVR scene (no alpha); a run whose config.txt predates the key
- * resumes without random backgrounds, as such runs trained. */
+/* random_bkgd: off by default (the weights equal False's, config.txt says False); auto
+ * turns it on for the fast mode on the RGBA Blender scene (and it changes the training: the
+ * weights differ from False's), written resolved, kept by --resume (3 + 3 resumed steps
+ * equal 6 straight ones); auto is off for the vanilla model on the same scene and for the
+ * fast mode on a KLEVR scene (no alpha); a run whose config.txt predates the key resumes
+ * without random backgrounds, as such runs trained. */
 static void test_random_bkgd_auto(void **state) {
     (void)state;
-    char a[800], b[800], f0[800], old[800], v[800], k[800], kd[800];
+    char a[800], b[800], f0[800], d0[800], old[800], v[800], k[800], kd[800];
     const char *t = th_tmpdir();
     snprintf(a, sizeof a, "%s/auto_a", t);
     snprintf(b, sizeof b, "%s/auto_b", t);
     snprintf(f0, sizeof f0, "%s/auto_false", t);
+    snprintf(d0, sizeof d0, "%s/auto_default", t);
     snprintf(old, sizeof old, "%s/auto_old", t);
     snprintf(v, sizeof v, "%s/auto_vanilla", t);
     snprintf(k, sizeof k, "%s/auto_klevr", t);
     snprintf(kd, sizeof kd, "%s/klevr", t);
-    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 6", scene, a), 0);
+    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 6 --random_bkgd auto", scene, a), 0);
     assert_non_null(strstr(out, RB_ON " (auto: the images have alpha)"));
     assert_string_equal(th_run_config(a, "random_bkgd"), "True");
     assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 6 --random_bkgd False", scene, f0), 0);
     assert_null(strstr(out, "random_bkgd"));
     assert_string_equal(th_run_config(f0, "random_bkgd"), "False");
     assert_false(th_same_checkpoint(a, f0, 6));
+    /* the default is False */
+    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 6", scene, d0), 0);
+    assert_null(strstr(out, "random_bkgd"));
+    assert_string_equal(th_run_config(d0, "random_bkgd"), "False");
+    assert_true(th_same_checkpoint(d0, f0, 6));
     /* resumed: read back as True from config.txt (no longer auto), the same as straight */
-    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 3", scene, b), 0);
+    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 3 --random_bkgd auto", scene, b), 0);
     assert_string_equal(th_run_config(b, "random_bkgd"), "True");
     assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 6 --resume", scene, b), 0);
     assert_non_null(strstr(out, RB_ON "\n"));
@@ -107,12 +114,12 @@ static void test_random_bkgd_auto(void **state) {
     assert_string_equal(th_run_config(old, "random_bkgd"), "False");
     /* the vanilla model on the same RGBA scene: off (True would be an error, test_bad_keys) */
     assert_int_equal(run("train --data %s --out %s --N_rand 64 --netdepth 2 --netwidth 16 --skips 0 --N_samples 8 "
-                         "--iters 1 --i_print 1000", scene, v), 0);
+                         "--iters 1 --i_print 1000 --random_bkgd auto", scene, v), 0);
     assert_null(strstr(out, "random_bkgd"));
     assert_string_equal(th_run_config(v, "random_bkgd"), "False");
     /* the fast mode on a scene without alpha (KLEVR): off; True there only says it does nothing */
     assert_int_equal(run("synth --out %s --format klevr --size 32 --views 24 --supersample 1 --quiet", kd), 0);
-    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 1", kd, k), 0);
+    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 1 --random_bkgd auto", kd, k), 0);
     assert_null(strstr(out, "random_bkgd"));
     assert_string_equal(th_run_config(k, "random_bkgd"), "False");
     snprintf(k, sizeof k, "%s/auto_klevr_true", t);
