@@ -22,6 +22,7 @@
 typedef struct PrepOpts {
     char images[OPT_STRLEN], video[OPT_STRLEN], out[OPT_STRLEN], matcher[OPT_STRLEN], camera_model[OPT_STRLEN];
     int frames, max_size, features, overlap, keep_database, refine_pp;
+    double map_again;
 } PrepOpts;
 
 #define PO PrepOpts
@@ -39,6 +40,8 @@ static const OptDef prep_defs[] = {
     OPT_I(PO, features, "features", "2048", 64, 65536, "SIFT features per image at most"),
     OPT_B(PO, refine_pp, "refine-principal-point", "true", "a last bundle adjustment that also refines the principal "
           "point (as nerfstudio); the mapper keeps it at the image centre"),
+    OPT_F(PO, map_again, "map-again-below", "0.8", 0, 1, "map a second time (another start) when fewer than this "
+          "share of the images register, and keep the larger model (0: never)"),
     OPT_B(PO, keep_database, "keep-database", "false", "keep COLMAP's database.db in OUT/colmap"),
     OPT_END,
 };
@@ -308,33 +311,53 @@ int cmd_prepare(int argc, char **argv) {
     }
     ps.seconds[2] = cn_now() - t;
 
-    /* 4. mapping: the largest of the models it makes becomes colmap/sparse/0 */
+    /* 4. mapping: the largest of the models it makes becomes colmap/sparse/0. COLMAP's
+     * matches differ from run to run (its RANSAC is not seeded), and now and then the mapper
+     * grows a model whose shared focal length collapses and which holds only part of the
+     * images (the synth photos, nearly planar: about one run in eight, 16 of 24 registered at
+     * a focal of 95-113 px against 466). The mapper is deterministic on one database, so a
+     * second try changes its start: when fewer than --map-again-below of the images register,
+     * it maps again with a lower initial triangulation angle (8 degrees; COLMAP's default
+     * 16), which gave the full model on each of four such databases, and the larger
+     * model is kept. */
     t = cn_now();
     {
-        char sparse[OPT_STRLEN + 128];
-        cn_path_join(sparse, sizeof sparse, tmp, "colmap/mapped");
-        if ((rc = cn_mkdirs(sparse)) != 0) goto fail;
-        PrepBar bar;
-        prep_bar_start(&bar, "mapping", ++st, nst, nin);
-        ColmapLine cl = {&bar, 3, nin, 0};
-        char *av[] = {colmap, "mapper", "--database_path", db, "--image_path", images_dir, "--output_path", sparse,
-                      "--Mapper.ba_global_function_tolerance", "0.000001", NULL};
-        int mrc = prep_exec(av, log, colmap_line, &cl);
-        if (mrc && prep_interrupted()) { rc = fail_tool("mapping", mrc, logpath); goto fail; }
-        /* a mapper that found nothing to start from fails: that is 0 registered, below */
-        int best = -1;
-        for (int k = 0; k < 100; k++) {
-            char m[OPT_STRLEN + 160];
-            snprintf(m, sizeof m, "%s/%d", sparse, k);
-            if (!cn_is_dir(m)) break;
-            int reg, pts;
-            double err;
-            analyze(colmap, m, &reg, &pts, &err);
-            fprintf(log, "model %d: %d images registered, %d points, mean reprojection error %.3f px\n", k, reg, pts, err);
-            if (reg > ps.registered) { ps.registered = reg; ps.points = pts; ps.reproj_px = err; best = k; }
+        char sparse[2][OPT_STRLEN + 128];
+        int best = -1, best_try = 0, tries = 0;
+        for (int tr = 0; tr < 2; tr++) {
+            if (tr == 1 && !((double)ps.registered < g_o.map_again * nin)) break;
+            cn_path_join(sparse[tr], sizeof sparse[tr], tmp, tr ? "colmap/mapped_again" : "colmap/mapped");
+            if ((rc = cn_mkdirs(sparse[tr])) != 0) goto fail;
+            PrepBar bar;
+            prep_bar_start(&bar, tr ? "mapping again" : "mapping", tr ? st : ++st, nst, nin);
+            ColmapLine cl = {&bar, 3, nin, 0};
+            char *av[] = {colmap, "mapper", "--database_path", db, "--image_path", images_dir, "--output_path",
+                          sparse[tr], "--Mapper.ba_global_function_tolerance", "0.000001",
+                          tr ? "--Mapper.init_min_tri_angle" : NULL, "8", NULL}; /* the first run's argv ends at that NULL */
+            if (tr) fprintf(log, "mapping again (%d of %d images registered, under --map-again-below %g): initial "
+                            "triangulation angle 8 degrees\n", ps.registered, nin, g_o.map_again);
+            int mrc = prep_exec(av, log, colmap_line, &cl);
+            tries++;
+            if (mrc && prep_interrupted()) { rc = fail_tool("mapping", mrc, logpath); goto fail; }
+            /* a mapper that found nothing to start from fails: that is 0 registered, below */
+            for (int k = 0; k < 100; k++) {
+                char m[OPT_STRLEN + 160];
+                snprintf(m, sizeof m, "%s/%d", sparse[tr], k);
+                if (!cn_is_dir(m)) break;
+                int reg, pts;
+                double err;
+                analyze(colmap, m, &reg, &pts, &err);
+                fprintf(log, "try %d, model %d: %d images registered, %d points, mean reprojection error %.3f px\n",
+                        tr + 1, k, reg, pts, err);
+                if (reg > ps.registered) { ps.registered = reg; ps.points = pts; ps.reproj_px = err; best = k; best_try = tr; }
+            }
+            char s[160];
+            snprintf(s, sizeof s, "%d of %d images registered%s", ps.registered, nin,
+                     tr == 0 && (double)ps.registered < g_o.map_again * nin ? ": mapping again" : "");
+            prep_bar_end(&bar, s);
         }
+        ps.map_tries = tries;
         if (ps.registered < 3 || 2 * ps.registered < nin) {
-            prep_bar_end(&bar, "too few images registered");
             rc = cn_err(CN_ERUNTIME,
                         "prepare: COLMAP registered only %d of the %d images: try --matcher exhaustive, a larger "
                         "--max-size or more --features, %sand photos with more overlap and texture (COLMAP's output: %s.log)",
@@ -342,7 +365,7 @@ int cmd_prepare(int argc, char **argv) {
             goto fail;
         }
         char from[OPT_STRLEN + 160], to[OPT_STRLEN + 160];
-        snprintf(from, sizeof from, "%s/%d", sparse, best);
+        snprintf(from, sizeof from, "%s/%d", sparse[best_try], best);
         cn_path_join(to, sizeof to, tmp, "colmap/sparse/0");
         /* a last bundle adjustment that also refines the principal point (as nerfstudio's
          * ns-process-data): the mapper keeps it at the image centre */
@@ -358,11 +381,9 @@ int cmd_prepare(int argc, char **argv) {
             prep_rm_tree(to);
             if (rename(from, to) != 0) { rc = cn_err(CN_ERUNTIME, "%s: cannot move to %s: %s", from, to, strerror(errno)); goto fail; }
         }
-        prep_rm_tree(sparse);
-        char s[160];
-        snprintf(s, sizeof s, "%d of %d images registered, %d points, mean reprojection error %.2f px", ps.registered,
-                 nin, ps.points, ps.reproj_px);
-        prep_bar_end(&bar, s);
+        for (int tr = 0; tr < tries; tr++) prep_rm_tree(sparse[tr]);
+        fprintf(log, "kept: try %d, %d of %d images registered, %d points, mean reprojection error %.2f px\n",
+                best_try + 1, ps.registered, nin, ps.points, ps.reproj_px);
     }
     ps.seconds[3] = cn_now() - t;
 

@@ -64,6 +64,7 @@ int prep_video_frames(const char *ffmpeg, const char *ffprobe, const char *video
 
 typedef struct PrepStats {
     int registered, total, points;
+    int map_tries;              /* mapper runs (2: mapped again, --map-again-below) */
     double reproj_px;
     const char *matcher, *camera_model;
     int max_size, features;

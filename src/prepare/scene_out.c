@@ -226,6 +226,7 @@ int prep_write_transforms(const char *dir, const PrepStats *st) {
     json_object_set_new(pr, "registered", json_integer(st->registered));
     json_object_set_new(pr, "images", json_integer(st->total));
     json_object_set_new(pr, "points", json_integer(st->points));
+    json_object_set_new(pr, "mapper_runs", json_integer(st->map_tries));
     json_object_set_new(pr, "mean_reprojection_error_px", json_real(st->reproj_px));
     json_object_set_new(pr, "matcher", json_string(st->matcher));
     json_object_set_new(pr, "colmap_camera_model", json_string(st->camera_model));
