@@ -10,6 +10,8 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <jansson.h>
+
 #include "cli/opt.h"
 #include "util/util.h"
 
@@ -205,4 +207,15 @@ const char *th_run_config(const char *runp, const char *key) {
         }
     fclose(f);
     return val;
+}
+
+double th_eval_psnr(const char *runp) {
+    char p[800];
+    snprintf(p, sizeof p, "%s/eval.json", runp);
+    json_error_t e;
+    json_t *j = json_load_file(p, 0, &e);
+    if (!j) fail_msg("%s: %s", p, e.text);
+    double v = json_number_value(json_object_get(json_object_get(j, "mean"), "psnr"));
+    json_decref(j);
+    return v;
 }

@@ -101,7 +101,9 @@ static void test_defaults_are_nerf_pytorch(void **state) {
         for (const OptDef *e = nerf_config_defs; e < d; e++)
             if (e->off == d->off) fail_msg("'%s' and '%s' share a field", e->name, d->name);
     }
-    assert_int_equal(n, 61);
+    assert_int_equal(n, 62);
+    /* pixel_offset: auto (-1) until train resolves it (pixel centres for the fast mode) */
+    assert_int_equal(cfg.pixel_offset, -1);
     assert_string_equal(cfg.lrate_schedule, "exp");
     assert_int_equal(cfg.lrate_warmup, 0);
     /* the fast mode's batch sizing: off unless set; random backgrounds: off (auto, -1, is

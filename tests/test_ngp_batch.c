@@ -128,6 +128,55 @@ static void test_random_bkgd_auto(void **state) {
     assert_string_equal(th_run_config(k, "random_bkgd"), "True");
 }
 
+/* pixel_offset = auto, the default: pixel centres (+0.5) for the fast mode, as instant-ngp
+ * and nerfacc trace them and as Blender (and the synth) renders, written resolved to
+ * config.txt and scene.json; on the Blender synth scene (32 px: half a pixel is a lot)
+ * 60 steps score more than with nerf-pytorch's corner rays (seen: 16.41 against
+ * 16.09 dB; on lego_400 the gap is about 2 dB after 2k steps, README). The vanilla model keeps the dataset's convention (Blender: corners as
+ * nerf-pytorch; KLEVR: centres), and a run from before the key resumes with the
+ * convention it trained with, whatever the model. */
+static void test_pixel_offset(void **state) {
+    (void)state;
+    char c[800], k[800], v[800], vk[800], old[800], kd[800], aa[800];
+    const char *t = th_tmpdir();
+    /* antialiased, as Blender renders (the shared scene is one sample a pixel) */
+    snprintf(aa, sizeof aa, "%s/blender_aa", t);
+    assert_int_equal(run("synth --out %s --format blender --size 32 --views 24 --quiet", aa), 0);
+    snprintf(c, sizeof c, "%s/po_auto", t);
+    snprintf(k, sizeof k, "%s/po_false", t);
+    snprintf(v, sizeof v, "%s/po_vanilla", t);
+    snprintf(vk, sizeof vk, "%s/po_vanilla_klevr", t);
+    snprintf(old, sizeof old, "%s/po_old", t);
+    snprintf(kd, sizeof kd, "%s/po_klevr", t);
+    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 60", aa, c), 0);
+    assert_string_equal(th_run_config(c, "pixel_offset"), "True");
+    assert_int_equal(sh("grep -q '\"pixel_offset\": 1' '%s/scene.json'", c), 0);
+    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 60 --pixel_offset False", aa, k), 0);
+    assert_string_equal(th_run_config(k, "pixel_offset"), "False");
+    assert_int_equal(sh("grep -q '\"pixel_offset\": 0' '%s/scene.json'", k), 0);
+    assert_false(th_same_checkpoint(c, k, 60));
+    assert_int_equal(run("eval --run %s --lpips-net none", c), 0);
+    assert_int_equal(run("eval --run %s --lpips-net none", k), 0);
+    double pc = th_eval_psnr(c), pk = th_eval_psnr(k);
+    print_message("Blender synth, 60 fast-mode steps: test PSNR %.2f dB through pixel centres, %.2f dB through corners\n",
+                  pc, pk);
+    assert_true(pc > pk + 0.1);
+    /* the vanilla model: the dataset's convention */
+    assert_int_equal(run("train --data %s --out %s --N_rand 64 --netdepth 2 --netwidth 16 --skips 0 --N_samples 8 "
+                         "--iters 1 --i_print 1000", scene, v), 0);
+    assert_string_equal(th_run_config(v, "pixel_offset"), "False");
+    assert_int_equal(run("synth --out %s --format klevr --size 16 --views 8 --supersample 1 --quiet", kd), 0);
+    assert_int_equal(run("train --data %s --out %s --N_rand 64 --netdepth 2 --netwidth 16 --skips 0 --N_samples 8 "
+                         "--iters 1 --i_print 1000", kd, vk), 0);
+    assert_string_equal(th_run_config(vk, "pixel_offset"), "True");
+    /* a fast-mode run from before the key (config.txt without it, scene.json with the
+     * loader's corners): resumed, it keeps the corners */
+    assert_int_equal(sh("cp -r '%s' '%s' && sed -i '/^pixel_offset = /d' '%s/config.txt'", k, old, old), 0);
+    assert_string_equal(th_run_config(old, "pixel_offset"), "");
+    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 61 --resume", aa, old), 0);
+    assert_string_equal(th_run_config(old, "pixel_offset"), "False");
+}
+
 /* 6 + 6 resumed steps equal 12 straight ones with both settings on; a target below N_rand's
  * samples makes the count change (fewer rays fit) */
 #define ADAPT_LOW "--N_rand 512 --target_sample_batch_size 49152 --random_bkgd True"
@@ -172,6 +221,7 @@ int main(void) {
         cmocka_unit_test(test_rays_adapt),
         cmocka_unit_test(test_resume_is_exact),
         cmocka_unit_test(test_random_bkgd_auto),
+        cmocka_unit_test(test_pixel_offset),
         cmocka_unit_test(test_bad_keys),
     };
     return cmocka_run_group_tests_name("ngp_batch", tests, setup, NULL);

@@ -74,17 +74,6 @@ static int setup(void **state) {
     return 0;
 }
 
-static double mean_psnr(const char *run_dir) {
-    char path[800];
-    snprintf(path, sizeof path, "%s/eval.json", run_dir);
-    json_error_t err;
-    json_t *j = json_load_file(path, 0, &err);
-    if (!j) fail_msg("%s: %s", path, err.text);
-    double p = json_number_value(json_object_get(json_object_get(j, "mean"), "psnr"));
-    json_decref(j);
-    return p;
-}
-
 /* Train 60 steps on one format with the fast mode's defaults (8 levels x 4 features;
  * random_bkgd auto: rgba_bkgd says what it resolves to), render the test views, evaluate:
  * the PSNR rises over the untrained model's (a run at --iters 0) by at least 3 dB. */
@@ -101,7 +90,7 @@ static void train_render_eval(const char *data, const char *tag, const char *exp
     assert_string_equal(th_run_config(r0, "random_bkgd"), rgba_bkgd); /* resolved at --iters 0 too */
     assert_int_equal(run("eval --run %s --split test --every 2 --json %s/eval.json", r0, r0), 0);
     assert_int_equal(run("eval --run %s --split test --every 2 --json %s/eval.json", r1, r1), 0);
-    double p0 = mean_psnr(r0), p1 = mean_psnr(r1);
+    double p0 = th_eval_psnr(r0), p1 = th_eval_psnr(r1);
     print_message("ngp on the %s synth scene (32 px): test PSNR %.2f dB untrained, %.2f dB after 60 steps\n", tag, p0,
                   p1);
     assert_true(isfinite(p0) && isfinite(p1));

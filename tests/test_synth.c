@@ -208,6 +208,12 @@ static void test_depth_matches_trace(void **state) {
         assert_string_equal(s.format, fmts[f]);
         assert_int_equal(s.ncam, views);
         if (!strcmp(fmts[f], "klevr")) assert_non_null(s.cams[0].depth);
+        /* Blender images are rendered at pixel centres (as Blender renders them); the
+         * loader's own rays are nerf-pytorch's pixel corners unless pixel_offset says so */
+        if (!strcmp(fmts[f], "blender")) {
+            assert_int_equal(s.pixel_offset, 0);
+            s.pixel_offset = 1;
+        }
         check_depth(&s, &sc, fmts[f]);
         scene_free(&s);
     }

@@ -25,6 +25,7 @@ void scene_opts_default(SceneOpts *o) {
     o->load_images = 1;
     o->splits_mask = 0;
     o->test_every = 8;
+    o->pixel_offset = -1;
 }
 
 // --- JSON ------------------------------------------------------------------------
@@ -104,7 +105,7 @@ void scene_init(Scene *s, const char *format, const char *dir, const char *sourc
     snprintf(s->dir, sizeof s->dir, "%s", dir);
     snprintf(s->source, sizeof s->source, "%s", source ? source : dir);
     s->white_bkgd = o->white_bkgd;
-    s->pixel_offset = pixel_offset;
+    s->pixel_offset = o->pixel_offset >= 0 ? o->pixel_offset : pixel_offset;
     s->normalize_dirs = normalize_dirs;
     s->ray_box = ray_box;
     s->aabb_scale = 1.0f;

@@ -92,6 +92,7 @@ typedef struct SceneOpts {
     int images_optional;
     int skip_missing;         /* drop cameras whose image file is missing (a note with the count);
                                  else a missing image is an error naming it */
+    int pixel_offset;         /* -1: the format's convention; 0 / 1: rays through pixel corners / centres (+0.5) */
     int no_ndc;               /* LLFF: world rays (near 0.9 min bound, far max bound) instead of NDC */
     const SceneFrame *frame;  /* non-NULL: use this normalisation, box, bounds and ray
                                  conventions instead of the file's (a note when they differ) */

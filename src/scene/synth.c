@@ -781,7 +781,9 @@ static int write_views(const SynthScene *sc, const SynthCams *cm, const char *di
     for (int s = 0; s < NSPLIT && !rc; s++)
         for (int i = 0; i < cm->nsplit[s] && !rc; i++) {
             int v = cm->ids[s][i];
-            synth_render_view(sc, cm, v, blender ? 0.0 : 0.5, ss, fmt == 0, rgba, depth, fmt ? NULL : seg);
+            /* pixel centres at +0.5 in every format, as Blender renders the NeRF-synthetic
+             * images (nerf-pytorch's Blender loader traces the corners: pixel_offset) */
+            synth_render_view(sc, cm, v, 0.5, ss, fmt == 0, rgba, depth, fmt ? NULL : seg);
             if (fmt == 2) {
                 snprintf(name, sizeof name, "images/r_%d.png", v);
                 if (rgb_only)

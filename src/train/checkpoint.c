@@ -65,8 +65,11 @@ int ckpt_read_config(const char *dir, NerfConfig *cfg) {
      * whatever the defaults become (newer config.txt files hold both keys) */
     cfg->n_levels = 16;
     cfg->n_features_per_level = 2;
-    /* and trained without random backgrounds (random_bkgd's default was False) */
+    /* and trained without random backgrounds (random_bkgd's default was False); their
+     * rays followed the dataset's pixel convention (-2: the format's, never auto's
+     * resolution; their scene.json says which) */
     cfg->random_bkgd = 0;
+    cfg->pixel_offset = -2;
     nerf_config_group(cfg, &g);
     int rc = opt_parse_file(&g, 1, cn_path_join(p, sizeof p, dir, CKPT_CONFIG));
     /* every key is the run's: a key its config.txt lacks stands for the value runs had

@@ -49,6 +49,7 @@ void scene_opts_from_config(SceneOpts *so, const NerfConfig *cfg) {
     so->white_bkgd = cfg->white_bkgd;
     so->skip_missing = cfg->skip_missing;
     so->downscale = cfg->downscale > 1 ? cfg->downscale : (cfg->half_res ? 2 : 1);
+    so->pixel_offset = cfg->pixel_offset >= 0 ? cfg->pixel_offset : -1;
     if (!strcmp(cfg->dataset_type, "blender") || !strcmp(cfg->dataset_type, "klevr") ||
         !strcmp(cfg->dataset_type, "transforms") || !strcmp(cfg->dataset_type, "colmap"))
         so->dataset_type = cfg->dataset_type;
@@ -388,9 +389,13 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
 
     Scene scene;
     SceneOpts so;
+    /* pixel_offset = auto: pixel centres for the fast mode (as instant-ngp and nerfacc
+     * trace them), else the dataset's convention; config.txt holds the resolved value */
+    if (cfg->pixel_offset == -1 && !strcmp(cfg->model, "ngp")) cfg->pixel_offset = 1;
     scene_opts_from_config(&so, cfg);
     double t0 = cn_now();
     rc = scene_load(&scene, data, &so);
+    if (!rc) cfg->pixel_offset = scene.pixel_offset;
     if (rc) cn_report();
     if (K > 1 && (rc = par_max_int(rc, "the scene load")) != 0) {
         if (!cn_errmsg()[0]) fprintf(stderr, "clnerf: rank %d: stopping: another rank could not load the scene\n", par_rank());
