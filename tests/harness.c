@@ -209,13 +209,17 @@ const char *th_run_config(const char *runp, const char *key) {
     return val;
 }
 
-double th_eval_psnr(const char *runp) {
-    char p[800];
-    snprintf(p, sizeof p, "%s/eval.json", runp);
+double th_json_psnr(const char *path) {
     json_error_t e;
-    json_t *j = json_load_file(p, 0, &e);
-    if (!j) fail_msg("%s: %s", p, e.text);
+    json_t *j = json_load_file(path, 0, &e);
+    if (!j) fail_msg("%s: %s", path, e.text);
     double v = json_number_value(json_object_get(json_object_get(j, "mean"), "psnr"));
     json_decref(j);
     return v;
+}
+
+double th_eval_psnr(const char *runp) {
+    char p[800];
+    snprintf(p, sizeof p, "%s/eval.json", runp);
+    return th_json_psnr(p);
 }

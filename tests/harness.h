@@ -52,7 +52,9 @@ int th_same_checkpoint(const char *run1, const char *run2, long step);
 /* The value of `key` in RUN/config.txt ("" if absent; a static buffer); fails the test
  * when the file cannot be opened. */
 const char *th_run_config(const char *runp, const char *key);
-/* The mean PSNR in RUN/eval.json (clnerf eval --run); fails the test when unreadable. */
+/* The mean PSNR of an eval JSON file (clnerf eval --json), and of RUN/eval.json (clnerf
+ * eval --run); fail the test when unreadable. */
+double th_json_psnr(const char *path);
 double th_eval_psnr(const char *runp);
 /* Sleeps until the wall clock's second changes: a file written before and one written
  * after must still be equal byte for byte when nothing in them depends on the time. */

@@ -29,6 +29,7 @@ static char scene[700];
 #define run(...) th_run_clif(out, sizeof out, __VA_ARGS__)
 #define sh th_sh
 #define NGP "--model ngp --use_viewdirs True --white_bkgd True --lrate 1e-2 --adam_beta2 0.99 --adam_eps 1e-15 --i_print 1000"
+#define VANILLA "--N_rand 64 --netdepth 2 --netwidth 16 --skips 0 --N_samples 8 --i_print 1000"
 #define ADAPT "--N_rand 512 --target_sample_batch_size 131072 --random_bkgd True"
 
 static int setup(void **state) {
@@ -113,8 +114,7 @@ static void test_random_bkgd_auto(void **state) {
     assert_null(strstr(out, "random_bkgd"));
     assert_string_equal(th_run_config(old, "random_bkgd"), "False");
     /* the vanilla model on the same RGBA scene: off (True would be an error, test_bad_keys) */
-    assert_int_equal(run("train --data %s --out %s --N_rand 64 --netdepth 2 --netwidth 16 --skips 0 --N_samples 8 "
-                         "--iters 1 --i_print 1000 --random_bkgd auto", scene, v), 0);
+    assert_int_equal(run("train --data %s --out %s " VANILLA " --iters 1 --random_bkgd auto", scene, v), 0);
     assert_null(strstr(out, "random_bkgd"));
     assert_string_equal(th_run_config(v, "random_bkgd"), "False");
     /* the fast mode on a scene without alpha (KLEVR): off; True there only says it does nothing */
@@ -132,9 +132,10 @@ static void test_random_bkgd_auto(void **state) {
  * and nerfacc trace them and as Blender (and the synth) renders, written resolved to
  * config.txt and scene.json; on the Blender synth scene (32 px: half a pixel is a lot)
  * 60 steps score more than with nerf-pytorch's corner rays (seen: 16.41 against
- * 16.09 dB; on lego_400 the gap is about 2 dB after 2k steps, README). The vanilla model keeps the dataset's convention (Blender: corners as
- * nerf-pytorch; KLEVR: centres), and a run from before the key resumes with the
- * convention it trained with, whatever the model. */
+ * 16.09 dB; on lego_400 the gap is about 2 dB after 2k steps, README). The vanilla
+ * model keeps the dataset's convention (Blender: corners as nerf-pytorch; KLEVR:
+ * centres), and a run from before the key resumes with the convention it trained with,
+ * whatever the model. */
 static void test_pixel_offset(void **state) {
     (void)state;
     char c[800], k[800], v[800], vk[800], old[800], kd[800], aa[800];
@@ -162,12 +163,10 @@ static void test_pixel_offset(void **state) {
                   pc, pk);
     assert_true(pc > pk + 0.1);
     /* the vanilla model: the dataset's convention */
-    assert_int_equal(run("train --data %s --out %s --N_rand 64 --netdepth 2 --netwidth 16 --skips 0 --N_samples 8 "
-                         "--iters 1 --i_print 1000", scene, v), 0);
+    assert_int_equal(run("train --data %s --out %s " VANILLA " --iters 1", scene, v), 0);
     assert_string_equal(th_run_config(v, "pixel_offset"), "False");
     assert_int_equal(run("synth --out %s --format klevr --size 16 --views 8 --supersample 1 --quiet", kd), 0);
-    assert_int_equal(run("train --data %s --out %s --N_rand 64 --netdepth 2 --netwidth 16 --skips 0 --N_samples 8 "
-                         "--iters 1 --i_print 1000", kd, vk), 0);
+    assert_int_equal(run("train --data %s --out %s " VANILLA " --iters 1", kd, vk), 0);
     assert_string_equal(th_run_config(vk, "pixel_offset"), "True");
     /* a fast-mode run from before the key (config.txt without it, scene.json with the
      * loader's corners): resumed, it keeps the corners */

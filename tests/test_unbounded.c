@@ -45,12 +45,7 @@ static double mean_psnr(const char *runp) {
     char js[800];
     snprintf(js, sizeof js, "%s/eval_test.json", runp);
     if (run("eval --run %s --split test --json %s", runp, js)) fail_msg("eval %s:\n%s", runp, out);
-    json_error_t e;
-    json_t *j = json_load_file(js, 0, &e);
-    if (!j) fail_msg("%s: %s", js, e.text);
-    double p = json_number_value(json_object_get(json_object_get(j, "mean"), "psnr"));
-    json_decref(j);
-    return p;
+    return th_json_psnr(js);
 }
 
 static void box_of(const char *runp, double lo[3], double hi[3]) {
