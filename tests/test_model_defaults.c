@@ -238,7 +238,7 @@ static void test_old_config_txt_reads_unchanged(void **state) {
     fclose(f);
     /* it holds every key of the table once, but for the keys added after it was written
      * (which then read as their defaults, printed back below) */
-    static const char *added[] = {"render_samples", NULL};
+    static const char *added[] = {"render_samples", "pixel_offset", NULL};
     int rows = 0;
     for (const OptDef *d = nerf_config_defs; d->name; d++, rows++) {
         char needle[128];
@@ -266,10 +266,15 @@ static void test_old_config_txt_reads_unchanged(void **state) {
     opt_print(m, &g, 1);
     fclose(m);
     assert_int_equal(c.render_samples, 64);
-    const char *line = "\nrender_samples = 64\n"; /* the added key, at its default: out */
-    char *at = strstr(buf, line);
-    assert_non_null(at);
-    memmove(at + 1, at + strlen(line), strlen(at + strlen(line)) + 1);
+    /* pixel_offset: -2, the dataset's convention (as the run traced), never auto's pixel
+     * centres for the fast mode; train writes the scene's value once it has loaded it */
+    assert_int_equal(c.pixel_offset, -2);
+    static const char *const lines[] = {"\nrender_samples = 64\n", "\npixel_offset = auto\n"}; /* the added keys: out */
+    for (int q = 0; q < 2; q++) {
+        char *at = strstr(buf, lines[q]);
+        assert_non_null(at);
+        memmove(at + 1, at + strlen(lines[q]), strlen(at + strlen(lines[q])) + 1);
+    }
     assert_string_equal(buf, old_ngp_txt);
     free(buf);
     /* an older one, before some keys: what it lacks is the run's value of before the key
