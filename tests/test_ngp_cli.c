@@ -1,7 +1,7 @@
 /* test_ngp_cli.c - the fast mode (`--model ngp`) end to end through the CLI on every
  * scene format (KLEVR and Blender synth scenes, and a nerfstudio transforms.json made
- * from the Blender one) with the fast mode's defaults (8 x 4 hash grid; random_bkgd auto:
- * on for the RGBA scenes, off for KLEVR): train, render (RGB, depth EXR, sheets), eval;
+ * from the Blender one) with the fast mode's defaults (8 x 4 hash grid, no random
+ * backgrounds, pixel centres): train, render (RGB, depth EXR, sheets), eval;
  * its test PSNR beats the untrained model's; and a resumed run equals the uninterrupted
  * one (every loss, and the weights file byte for byte).
  * TH_NO_OCLGRIND (runs the binary in subprocesses). */
@@ -74,10 +74,11 @@ static int setup(void **state) {
     return 0;
 }
 
-/* Train 60 steps on one format with the fast mode's defaults (8 levels x 4 features;
- * random_bkgd auto: rgba_bkgd says what it resolves to), render the test views, evaluate:
+/* Train 60 steps on one format with the fast mode's defaults (8 levels x 4 features, no
+ * random backgrounds, rays through pixel centres: written resolved to config.txt, also at
+ * --iters 0), render the test views, evaluate:
  * the PSNR rises over the untrained model's (a run at --iters 0) by at least 3 dB. */
-static void train_render_eval(const char *data, const char *tag, const char *expect_format, const char *rgba_bkgd) {
+static void train_render_eval(const char *data, const char *tag, const char *expect_format) {
     char r0[700], r1[700], path[800];
     snprintf(r0, sizeof r0, "%s/%s_0", th_tmpdir(), tag);
     snprintf(r1, sizeof r1, "%s/%s_60", th_tmpdir(), tag);
@@ -86,8 +87,10 @@ static void train_render_eval(const char *data, const char *tag, const char *exp
     assert_non_null(strstr(out, expect_format));
     assert_string_equal(th_run_config(r1, "n_levels"), "8");
     assert_string_equal(th_run_config(r1, "n_features_per_level"), "4");
-    assert_string_equal(th_run_config(r1, "random_bkgd"), rgba_bkgd);
-    assert_string_equal(th_run_config(r0, "random_bkgd"), rgba_bkgd); /* resolved at --iters 0 too */
+    for (int q = 0; q < 2; q++) {
+        assert_string_equal(th_run_config(q ? r1 : r0, "random_bkgd"), "False");
+        assert_string_equal(th_run_config(q ? r1 : r0, "pixel_offset"), "True");
+    }
     assert_int_equal(run("eval --run %s --split test --every 2 --json %s/eval.json", r0, r0), 0);
     assert_int_equal(run("eval --run %s --split test --every 2 --json %s/eval.json", r1, r1), 0);
     double p0 = th_eval_psnr(r0), p1 = th_eval_psnr(r1);
@@ -108,17 +111,17 @@ static void train_render_eval(const char *data, const char *tag, const char *exp
 
 static void test_klevr(void **state) {
     (void)state;
-    train_render_eval(dir_k, "klevr", "(klevr)", "False");
+    train_render_eval(dir_k, "klevr", "(klevr)");
 }
 
 static void test_blender(void **state) {
     (void)state;
-    train_render_eval(dir_b, "blender", "(blender)", "True");
+    train_render_eval(dir_b, "blender", "(blender)");
 }
 
 static void test_transforms(void **state) {
     (void)state;
-    train_render_eval(dir_t, "transforms", "(transforms)", "True");
+    train_render_eval(dir_t, "transforms", "(transforms)");
 }
 
 /* Column 1 (loss) of RUN/log.csv. */
