@@ -29,6 +29,8 @@ static char scene[700];
 #define run(...) th_run_clif(out, sizeof out, __VA_ARGS__)
 #define sh th_sh
 #define NGP "--model ngp --use_viewdirs True --white_bkgd True --lrate 1e-2 --adam_beta2 0.99 --adam_eps 1e-15 --i_print 1000"
+/* buf (a char array) = the test directory / name */
+#define TMP(buf, name) snprintf(buf, sizeof buf, "%s/%s", th_tmpdir(), name)
 #define VANILLA "--N_rand 64 --netdepth 2 --netwidth 16 --skips 0 --N_samples 8 --i_print 1000"
 #define ADAPT "--N_rand 512 --target_sample_batch_size 131072 --random_bkgd True"
 
@@ -79,15 +81,14 @@ static void test_rays_adapt(void **state) {
 static void test_random_bkgd_auto(void **state) {
     (void)state;
     char a[800], b[800], f0[800], d0[800], old[800], v[800], k[800], kd[800];
-    const char *t = th_tmpdir();
-    snprintf(a, sizeof a, "%s/auto_a", t);
-    snprintf(b, sizeof b, "%s/auto_b", t);
-    snprintf(f0, sizeof f0, "%s/auto_false", t);
-    snprintf(d0, sizeof d0, "%s/auto_default", t);
-    snprintf(old, sizeof old, "%s/auto_old", t);
-    snprintf(v, sizeof v, "%s/auto_vanilla", t);
-    snprintf(k, sizeof k, "%s/auto_klevr", t);
-    snprintf(kd, sizeof kd, "%s/klevr", t);
+    TMP(a, "auto_a");
+    TMP(b, "auto_b");
+    TMP(f0, "auto_false");
+    TMP(d0, "auto_default");
+    TMP(old, "auto_old");
+    TMP(v, "auto_vanilla");
+    TMP(k, "auto_klevr");
+    TMP(kd, "klevr");
     assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 6 --random_bkgd auto", scene, a), 0);
     assert_non_null(strstr(out, RB_ON " (auto: the images have alpha)"));
     assert_string_equal(th_run_config(a, "random_bkgd"), "True");
@@ -122,7 +123,7 @@ static void test_random_bkgd_auto(void **state) {
     assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 1 --random_bkgd auto", kd, k), 0);
     assert_null(strstr(out, "random_bkgd"));
     assert_string_equal(th_run_config(k, "random_bkgd"), "False");
-    snprintf(k, sizeof k, "%s/auto_klevr_true", t);
+    TMP(k, "auto_klevr_true");
     assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 1 --random_bkgd True", kd, k), 0);
     assert_non_null(strstr(out, "random_bkgd: the training images have no alpha"));
     assert_string_equal(th_run_config(k, "random_bkgd"), "True");
@@ -139,16 +140,15 @@ static void test_random_bkgd_auto(void **state) {
 static void test_pixel_offset(void **state) {
     (void)state;
     char c[800], k[800], v[800], vk[800], old[800], kd[800], aa[800];
-    const char *t = th_tmpdir();
     /* antialiased, as Blender renders (the shared scene is one sample a pixel) */
-    snprintf(aa, sizeof aa, "%s/blender_aa", t);
+    TMP(aa, "blender_aa");
     assert_int_equal(run("synth --out %s --format blender --size 32 --views 24 --quiet", aa), 0);
-    snprintf(c, sizeof c, "%s/po_auto", t);
-    snprintf(k, sizeof k, "%s/po_false", t);
-    snprintf(v, sizeof v, "%s/po_vanilla", t);
-    snprintf(vk, sizeof vk, "%s/po_vanilla_klevr", t);
-    snprintf(old, sizeof old, "%s/po_old", t);
-    snprintf(kd, sizeof kd, "%s/po_klevr", t);
+    TMP(c, "po_auto");
+    TMP(k, "po_false");
+    TMP(v, "po_vanilla");
+    TMP(vk, "po_vanilla_klevr");
+    TMP(old, "po_old");
+    TMP(kd, "po_klevr");
     assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 60", aa, c), 0);
     assert_string_equal(th_run_config(c, "pixel_offset"), "True");
     assert_int_equal(sh("grep -q '\"pixel_offset\": 1' '%s/scene.json'", c), 0);

@@ -63,6 +63,9 @@ void help_prepare(FILE *f) {
              groups, 1);
 }
 
+/* Fewer than --map-again-below of the nin images registered: the mapper runs again. */
+static int map_again_due(int registered, int nin) { return (double)registered < g_o.map_again * nin; }
+
 static int is_image(const char *name) {
     const char *dot = strrchr(name, '.');
     return name[0] != '.' && dot &&
@@ -325,7 +328,7 @@ int cmd_prepare(int argc, char **argv) {
         char sparse[2][OPT_STRLEN + 128];
         int best = -1, best_try = 0, tries = 0;
         for (int tr = 0; tr < 2; tr++) {
-            if (tr == 1 && !((double)ps.registered < g_o.map_again * nin)) break;
+            if (tr == 1 && !map_again_due(ps.registered, nin)) break;
             cn_path_join(sparse[tr], sizeof sparse[tr], tmp, tr ? "colmap/mapped_again" : "colmap/mapped");
             if ((rc = cn_mkdirs(sparse[tr])) != 0) goto fail;
             PrepBar bar;
@@ -353,7 +356,7 @@ int cmd_prepare(int argc, char **argv) {
             }
             char s[160];
             snprintf(s, sizeof s, "%d of %d images registered%s", ps.registered, nin,
-                     tr == 0 && (double)ps.registered < g_o.map_again * nin ? ": mapping again" : "");
+                     tr == 0 && map_again_due(ps.registered, nin) ? ": mapping again" : "");
             prep_bar_end(&bar, s);
         }
         ps.map_tries = tries;
