@@ -12,9 +12,9 @@
  * Marching: a ray (o, d) with near/far (along d) gives the distances
  * [s0, s1] = [near|d|, far|d|] clipped to the box along dn = d/|d|; step k sits at
  * s = s0 + (k + j)*dt, j the ray's jitter (U[0,1) when training, 0.5 otherwise).
- * Occupied steps become samples; an empty cell is left in one jump, and an empty
- * block of 2^cb cells a side (cbits, occ_coarse) too, landing where the cell-by-cell
- * jumps would (march_block: the same samples). Samples (sorted by ray, then k) carry
+ * Occupied steps become samples. From a step in an empty cell the ray walks the
+ * cells (march_dda: a 3-D DDA, a few compares a cell) to the next occupied one and
+ * goes on from the step before its entry face. Samples (sorted by ray, then k) carry
  * their ray, k, s and the point in the unit cube.
  *
  * Unbounded scenes (contract = 1, nerfacto's scene contraction with the L-inf norm):
@@ -26,7 +26,9 @@
  * to s_b = max(s0, dt/cone), then geometric: s(u) = s_b exp((u - k_b) cone) for
  * u = k + j > k_b = (s_b - s0)/dt. The compositing kernels take the same step length
  * max(dt, cone*s) per sample (cone = 0: the constant dt). In the inner region an
- * empty cell is left in one jump, outside it one step at a time. */
+ * empty cell is left in one jump (march_skip), and an empty block of 2^cb cells a side
+ * (cbits, occ_coarse) too, landing where the cell-by-cell jumps would (march_block: the
+ * same samples); outside it one step at a time. */
 #pragma OPENCL FP_CONTRACT OFF
 
 #ifndef SCAN_B
@@ -162,6 +164,49 @@ inline uint march_skip(const MarchRay *m, float3 u, float3 x, float s, uint k, u
     return max(k + 1, kn);
 }
 
+/* Bounded scenes: from step k, in an empty cell, the cells along the ray (a 3-D DDA,
+ * Amanatides and Woo: the face distances of march_skip, then one cell's length more per
+ * crossing, no division) up to the first occupied one; returns the step before that
+ * cell's entry face, which is tested again (a step that rounding places in the occupied
+ * cell is taken, as the cell-by-cell march would take it), and at least k + 1. When the
+ * ray leaves the grid or reaches s1 first: the first step past that face. Each empty
+ * cell costs a few compares instead of a step's float chain (march_skip's divisions). */
+inline uint march_dda(const MarchRay *m, float3 u, float3 x, float s, uint k, uint G,
+                      __global const uint *restrict bits, float dt, float cone) {
+    float g = (float)G;
+    int n = (int)G;
+    /* the cell as cell_of() finds it (scalar code, as march_skip) */
+    int cx = (int)min((uint)(fmax(x.x, 0.0f) * g), G - 1u), cy = (int)min((uint)(fmax(x.y, 0.0f) * g), G - 1u),
+        cz = (int)min((uint)(fmax(x.z, 0.0f) * g), G - 1u);
+    int sx = m->du.x > 0.0f ? 1 : -1, sy = m->du.y > 0.0f ? 1 : -1, sz = m->du.z > 0.0f ? 1 : -1;
+    float tx = m->du.x != 0.0f ? ((float)(sx > 0 ? cx + 1 : cx) / g - u.x) / m->du.x : INFINITY;
+    float ty = m->du.y != 0.0f ? ((float)(sy > 0 ? cy + 1 : cy) / g - u.y) / m->du.y : INFINITY;
+    float tz = m->du.z != 0.0f ? ((float)(sz > 0 ? cz + 1 : cz) / g - u.z) / m->du.z : INFINITY;
+    float dx = m->du.x != 0.0f ? 1.0f / (g * fabs(m->du.x)) : INFINITY;
+    float dy = m->du.y != 0.0f ? 1.0f / (g * fabs(m->du.y)) : INFINITY;
+    float dz = m->du.z != 0.0f ? 1.0f / (g * fabs(m->du.z)) : INFINITY;
+    float se = s;
+    uint hit = 0;
+    for (int it = 0; it < 3 * n + 3; it++) {
+        if (tx <= ty && tx <= tz) {
+            se = s + tx; cx += sx; tx += dx;
+            if (cx < 0 || cx >= n) break;
+        } else if (ty <= tz) {
+            se = s + ty; cy += sy; ty += dy;
+            if (cy < 0 || cy >= n) break;
+        } else {
+            se = s + tz; cz += sz; tz += dz;
+            if (cz < 0 || cz >= n) break;
+        }
+        if (!(se < m->s1)) break;
+        uint ci = (uint)cx + ((uint)cy + (uint)cz * G) * G;
+        if ((bits[ci >> 5] >> (ci & 31u)) & 1u) { hit = 1; break; }
+    }
+    float kf = ceil(march_u(m, se, dt, cone) - m->j) - (hit ? 1.0f : 0.0f);
+    uint kn = kf < 4.0e9f ? (uint)fmax(kf, 0.0f) : K_END;
+    return max(k + 1, kn);
+}
+
 /* Coarse skipping: cbits holds one bit per block of 2^cb cells a side (GB = G >> cb
  * blocks a side, block (bx, by, bz) at bx + by*GB + bz*GB^2), set when any cell of the
  * block or of the one-cell layer around it is occupied (occ_coarse). From a step in an
@@ -249,6 +294,8 @@ __kernel void march(const uint n, __global const uint *restrict alive, const uin
             }
             e++;
             k++;
+        } else if (!contract) {
+            k = march_dda(&m, u, x, s, k, G, bits, dt, cone);
         } else {
             uint kn = cb ? march_block(&m, u, x, s, k, G, cb, cbits, dt, cone, contract) : 0u;
             k = kn ? kn : march_skip(&m, u, x, s, k, G, dt, cone, contract);

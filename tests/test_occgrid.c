@@ -3,7 +3,8 @@
  * (counts, steps, distances and points; in one pass and in rounds from saved step
  * positions), absorption with early stopping, and the occupancy update (points,
  * max-splat, decay, mean threshold, bits, occupied list); the coarse blocks (their
- * bits, and the march that jumps over empty ones: bit for bit the march cell by cell). */
+ * bits, and the contracted march that jumps over empty ones: bit for bit the march cell
+ * by cell); the bounded march's cell walk against every step tested. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -933,7 +934,9 @@ static void coarse_args(const RaySet *t, float box, int G, cl_mem bb, uint32_t *
 }
 
 /* Bounded scenes: grids of every kind, blocks of 2, 4 and 8 cells, with and without
- * jitter, uniform and exponential steps. */
+ * jitter, uniform and exponential steps. The bounded march walks the cells (march_dda)
+ * and does not read the coarse bits: with and without them the same bits, and the
+ * device the reference (test_march_coarse_ref_many: the walk = every step tested). */
 static void test_march_coarse(void **state) {
     (void)state;
     Clx *c = th_cl();
@@ -958,9 +961,10 @@ static void test_march_coarse(void **state) {
             coarse_case(&mp, &rm, R, bits, cb, cap, S, 1, &jumps, &falls, &samples);
         }
     }
-    print_message("bounded coarse march: %ld samples the same; the reference took %ld block jumps, %ld empty blocks "
-                  "cell by cell\n", samples, jumps, falls);
+    print_message("bounded march: %ld samples the same; the reference took %ld cell walks (%ld empty blocks: the "
+                  "blocks are not read)\n", samples, jumps, falls);
     assert_true(jumps > 10 * R);
+    assert_int_equal(falls, 0); /* no block is tried */
     clx_free(c, bb);
     free(bits);
     rayset_free(&t);
@@ -1008,7 +1012,8 @@ static void test_march_coarse_ref_many(void **state) {
     if (th_small()) { skip(); }
     int G = 128, R = 20000, cap = 3000, nw = G * G * G / 32;
     uint32_t *bits = malloc((size_t)nw * 4), *cbits = malloc((size_t)nw * 4);
-    long jumps = 0, falls = 0, samples = 0;
+    long jumps = 0, falls = 0, samples = 0, brute_same = 0, brute_rays = 0;
+    uint32_t *ka = malloc((size_t)cap * 4);
     for (int contract = 0; contract < 2; contract++) {
         float h = contract ? 1.0f : 1.5f;
         RaySet t;
@@ -1044,14 +1049,23 @@ static void test_march_coarse_ref_many(void **state) {
                     assert_memory_equal(u0, u1, (size_t)e0 * 12);
                 }
                 samples += e0;
+                if (!contract) { /* the cell walk against every step tested */
+                    int ea = ref_ngp_march_ray_all(&r0, (uint32_t)r, cap, ka), eq = ea == e0;
+                    for (int q = 0; eq && q < ea; q++) eq = ka[q] == k0[q];
+                    brute_same += eq;
+                    brute_rays++;
+                }
             }
             free(k0); free(k1); free(s0); free(s1); free(u0); free(u1);
         }
         rayset_free(&t);
     }
-    print_message("reference, %d rays x 10 grids: %ld samples the same; %ld block jumps, %ld empty blocks cell by "
-                  "cell\n", R, samples, jumps, falls);
+    print_message("reference, %d rays x 10 grids: %ld samples the same; %ld block jumps or cell walks, %ld empty "
+                  "blocks cell by cell; bounded: %ld of %ld rays step as every step tested\n", R, samples, jumps,
+                  falls, brute_same, brute_rays);
     assert_true(jumps > R);
+    assert_true(brute_same >= brute_rays - brute_rays / 1000);
+    free(ka);
     free(bits); free(cbits);
 }
 

@@ -244,9 +244,8 @@ static void stage_rows(Clx *c, Bench *b, int quick) {
     mp.jitter = 1;
     cl_mem cnt = clx_alloc(c, ((size_t)R + 1) * 4), qr = clx_alloc(c, ldq * 4), qk = clx_alloc(c, ldq * 4);
     cl_mem qs = clx_alloc(c, ldq * 4), qx = clx_alloc(c, 3 * ldq * 4);
-    /* cell by cell, then with the model's coarse blocks (the same samples) */
-    BEST(ngp_march(&o, &mp, R, NULL, 0, NULL, NULL, K, 2, cnt, qr, qk, qs, qx, (int)ldq), reps, t);
-    double t_cell = t;
+    /* with the model's coarse blocks (a bounded scene walks the cells: the blocks serve
+     * contracted scenes) */
     NgpHyper hy;
     ngp_hyper_default(&hy);
     mp.cb = hy.march_block;
@@ -261,8 +260,6 @@ static void stage_rows(Clx *c, Bench *b, int quick) {
              emitted / R);
     /* written per sample: ray, step, t and the point (24 bytes) */
     row(b, "ngp march", emitted / t, 1e6, "Msample/s", 24, 0, note);
-    snprintf(note, sizeof note, "as ngp march without the coarse blocks: %.2fx its time", t_cell / t);
-    row(b, "ngp march, cell by cell", emitted / t_cell, 1e6, "Msample/s", 24, 0, note);
     free(bits); free(hc);
     clx_free(c, mp.bits); clx_free(c, mp.cbits); clx_free(c, cnt); clx_free(c, qr); clx_free(c, qk); clx_free(c, qs);
     clx_free(c, qx);

@@ -240,6 +240,37 @@ static uint32_t skip(const MRay *q, const float *u, const float *x, float s, uin
     return kn > k + 1 ? kn : k + 1;
 }
 
+/* the kernel's march_dda (bounded scenes): the cells along the ray to the first
+ * occupied one; the step before its entry face (at least k + 1), or past the exit */
+static uint32_t dda_skip(const MRay *q, const float *u, const float *x, float s, uint32_t k, const RefMarch *m) {
+    float g = (float)m->G;
+    int n = m->G, c[3], sg[3];
+    float t[3], dl[3];
+    for (int a = 0; a < 3; a++) {
+        uint32_t v = (uint32_t)(fmaxf(x[a], 0.0f) * g);
+        c[a] = (int)(v < (uint32_t)n - 1 ? v : (uint32_t)n - 1);
+        sg[a] = q->du[a] > 0.0f ? 1 : -1;
+        t[a] = q->du[a] != 0.0f ? ((float)(sg[a] > 0 ? c[a] + 1 : c[a]) / g - u[a]) / q->du[a] : INFINITY;
+        dl[a] = q->du[a] != 0.0f ? 1.0f / (g * fabsf(q->du[a])) : INFINITY;
+    }
+    float se = s;
+    int hit = 0;
+    for (int it = 0; it < 3 * n + 3; it++) {
+        int a = t[0] <= t[1] && t[0] <= t[2] ? 0 : t[1] <= t[2] ? 1 : 2;
+        se = s + t[a];
+        c[a] += sg[a];
+        t[a] += dl[a];
+        if (c[a] < 0 || c[a] >= n) break;
+        if (!(se < q->s1)) break;
+        uint32_t ci = (uint32_t)c[0] + ((uint32_t)c[1] + (uint32_t)c[2] * (uint32_t)n) * (uint32_t)n;
+        if ((m->bits[ci >> 5] >> (ci & 31u)) & 1u) { hit = 1; break; }
+    }
+    if (m->jumps) (*m->jumps)++;
+    float kf = ceilf(step_u(q, se, m) - q->j) - (hit ? 1.0f : 0.0f);
+    uint32_t kn = kf < 4.0e9f ? (uint32_t)fmaxf(kf, 0.0f) : NGP_K_END;
+    return kn > k + 1 ? kn : k + 1;
+}
+
 /* the kernel's march_block: the first step past the empty block's exit, or 0 */
 static uint32_t block_skip(const MRay *q, const float *u, const float *x, float s, uint32_t k, const RefMarch *m) {
     if (m->contract)
@@ -294,6 +325,8 @@ int ref_ngp_march_ray(const RefMarch *m, uint32_t r, uint32_t k0, uint32_t kstop
                 for (int a = 0; a < 3; a++) u01[3 * e + a] = fminf(fmaxf(x[a], 0.0f), 1.0f);
             e++;
             k++;
+        } else if (!m->contract) {
+            k = dda_skip(&q, u, x, s, k, m);
         } else {
             uint32_t kn = m->cbits && m->cb > 0 ? block_skip(&q, u, x, s, k, m) : 0;
             k = kn ? kn : skip(&q, u, x, s, k, m);
