@@ -14,7 +14,8 @@
  * s = s0 + (k + j)*dt, j the ray's jitter (U[0,1) when training, 0.5 otherwise).
  * Occupied steps become samples. From a step in an empty cell the ray walks the
  * cells (march_dda: a 3-D DDA, a few compares a cell) to the next occupied one and
- * goes on from the step before its entry face. Samples (sorted by ray, then k) carry
+ * goes on from the step before its entry face: the samples of testing every step.
+ * Samples (sorted by ray, then k) carry
  * their ray, k, s and the point in the unit cube.
  *
  * Unbounded scenes (contract = 1, nerfacto's scene contraction with the L-inf norm):
@@ -25,10 +26,8 @@
  * > 0, c instant-ngp's cone_angle): a step is max(dt, cone*s) long, i.e. uniform up
  * to s_b = max(s0, dt/cone), then geometric: s(u) = s_b exp((u - k_b) cone) for
  * u = k + j > k_b = (s_b - s0)/dt. The compositing kernels take the same step length
- * max(dt, cone*s) per sample (cone = 0: the constant dt). In the inner region an
- * empty cell is left in one jump (march_skip), and an empty block of 2^cb cells a side
- * (cbits, occ_coarse) too, landing where the cell-by-cell jumps would (march_block: the
- * same samples); outside it one step at a time. */
+ * max(dt, cone*s) per sample (cone = 0: the constant dt). In the inner region the ray
+ * walks the empty cells as in a bounded scene, outside it goes one step at a time. */
 #pragma OPENCL FP_CONTRACT OFF
 
 #ifndef SCAN_B
@@ -142,61 +141,44 @@ inline uint cell_of(float3 u, uint G) {
     return cx + cy * G + cz * G * G;
 }
 
-/* The first step index after k whose point lies outside the cell containing x (the
- * grids' point of box-unit point u at distance s). Contracted: cells of the inner
- * region (x in [1/4, 3/4), where u = 2x - 1/2) are left in one jump, others by one step. */
-inline uint march_skip(const MarchRay *m, float3 u, float3 x, float s, uint k, uint G, float dt, float cone,
-                       uint contract) {
-    if (contract && !(x.x >= 0.25f && x.x < 0.75f && x.y >= 0.25f && x.y < 0.75f && x.z >= 0.25f && x.z < 0.75f))
-        return k + 1;
-    /* scalar code: Oclgrind's uninitialised-value plugin crashes on the float3 form */
-    float g = (float)G, a = contract ? 2.0f : 1.0f, b = contract ? -0.5f : 0.0f;
-    float cx = floor(clamp(x.x, 0.0f, 1.0f) * g), cy = floor(clamp(x.y, 0.0f, 1.0f) * g),
-          cz = floor(clamp(x.z, 0.0f, 1.0f) * g);
-    float nx = (m->du.x > 0.0f ? cx + 1.0f : cx) / g, ny = (m->du.y > 0.0f ? cy + 1.0f : cy) / g,
-          nz = (m->du.z > 0.0f ? cz + 1.0f : cz) / g;
-    if (contract) { nx = a * nx + b; ny = a * ny + b; nz = a * nz + b; }
-    /* distance to each face ahead (inf where du = 0) */
-    float tx = (nx - u.x) / m->du.x, ty = (ny - u.y) / m->du.y, tz = (nz - u.z) / m->du.z;
-    float se = s + fmin(fmin(tx, ty), tz);
-    float kf = ceil(march_u(m, se, dt, cone) - m->j);
-    uint kn = kf < 4.0e9f ? (uint)fmax(kf, 0.0f) : K_END;
-    return max(k + 1, kn);
-}
-
-/* Bounded scenes: from step k, in an empty cell, the cells along the ray (a 3-D DDA,
- * Amanatides and Woo: the face distances of march_skip, then one cell's length more per
- * crossing, no division) up to the first occupied one; returns the step before that
- * cell's entry face, which is tested again (a step that rounding places in the occupied
- * cell is taken, as the cell-by-cell march would take it), and at least k + 1. When the
- * ray leaves the grid or reaches s1 first: the first step past that face. Each empty
- * cell costs a few compares instead of a step's float chain (march_skip's divisions). */
+/* From step k, in an empty cell (contracted: of the inner region, x in [1/4, 3/4)^3,
+ * where u = 2x - 1/2 is linear), the cells along the ray (a 3-D DDA, Amanatides and
+ * Woo: the distances to the cell's faces, then one cell's length more per crossing, no
+ * division) up to the first occupied one; returns the step before that cell's entry
+ * face, which is tested again (a step that rounding places in the occupied cell is
+ * taken, as testing every step would take it), and at least k + 1. When the ray leaves
+ * the grid (contracted: the inner region) or reaches s1 first: the first step past that
+ * face. An empty cell costs a few compares instead of a step's chain of divisions. */
 inline uint march_dda(const MarchRay *m, float3 u, float3 x, float s, uint k, uint G,
-                      __global const uint *restrict bits, float dt, float cone) {
-    float g = (float)G;
-    int n = (int)G;
-    /* the cell as cell_of() finds it (scalar code, as march_skip) */
+                      __global const uint *restrict bits, float dt, float cone, uint contract) {
+    float g = (float)G, a = contract ? 2.0f : 1.0f, b = contract ? -0.5f : 0.0f;
+    int lo = contract ? (int)(G / 4u) : 0, hi = contract ? (int)(3u * G / 4u) : (int)G;
+    /* the cell as cell_of() finds it (scalar code: Oclgrind's uninitialised-value plugin
+     * crashes on the float3 form) */
     int cx = (int)min((uint)(fmax(x.x, 0.0f) * g), G - 1u), cy = (int)min((uint)(fmax(x.y, 0.0f) * g), G - 1u),
         cz = (int)min((uint)(fmax(x.z, 0.0f) * g), G - 1u);
     int sx = m->du.x > 0.0f ? 1 : -1, sy = m->du.y > 0.0f ? 1 : -1, sz = m->du.z > 0.0f ? 1 : -1;
-    float tx = m->du.x != 0.0f ? ((float)(sx > 0 ? cx + 1 : cx) / g - u.x) / m->du.x : INFINITY;
-    float ty = m->du.y != 0.0f ? ((float)(sy > 0 ? cy + 1 : cy) / g - u.y) / m->du.y : INFINITY;
-    float tz = m->du.z != 0.0f ? ((float)(sz > 0 ? cz + 1 : cz) / g - u.z) / m->du.z : INFINITY;
-    float dx = m->du.x != 0.0f ? 1.0f / (g * fabs(m->du.x)) : INFINITY;
-    float dy = m->du.y != 0.0f ? 1.0f / (g * fabs(m->du.y)) : INFINITY;
-    float dz = m->du.z != 0.0f ? 1.0f / (g * fabs(m->du.z)) : INFINITY;
+    float nx = (float)(sx > 0 ? cx + 1 : cx) / g, ny = (float)(sy > 0 ? cy + 1 : cy) / g,
+          nz = (float)(sz > 0 ? cz + 1 : cz) / g;
+    if (contract) { nx = a * nx + b; ny = a * ny + b; nz = a * nz + b; }
+    float tx = m->du.x != 0.0f ? (nx - u.x) / m->du.x : INFINITY;
+    float ty = m->du.y != 0.0f ? (ny - u.y) / m->du.y : INFINITY;
+    float tz = m->du.z != 0.0f ? (nz - u.z) / m->du.z : INFINITY;
+    float dx = m->du.x != 0.0f ? a / (g * fabs(m->du.x)) : INFINITY;
+    float dy = m->du.y != 0.0f ? a / (g * fabs(m->du.y)) : INFINITY;
+    float dz = m->du.z != 0.0f ? a / (g * fabs(m->du.z)) : INFINITY;
     float se = s;
     uint hit = 0;
-    for (int it = 0; it < 3 * n + 3; it++) {
+    for (int it = 0; it < 3 * (hi - lo) + 3; it++) {
         if (tx <= ty && tx <= tz) {
             se = s + tx; cx += sx; tx += dx;
-            if (cx < 0 || cx >= n) break;
+            if (cx < lo || cx >= hi) break;
         } else if (ty <= tz) {
             se = s + ty; cy += sy; ty += dy;
-            if (cy < 0 || cy >= n) break;
+            if (cy < lo || cy >= hi) break;
         } else {
             se = s + tz; cz += sz; tz += dz;
-            if (cz < 0 || cz >= n) break;
+            if (cz < lo || cz >= hi) break;
         }
         if (!(se < m->s1)) break;
         uint ci = (uint)cx + ((uint)cy + (uint)cz * G) * G;
@@ -207,51 +189,7 @@ inline uint march_dda(const MarchRay *m, float3 u, float3 x, float s, uint k, ui
     return max(k + 1, kn);
 }
 
-/* Coarse skipping: cbits holds one bit per block of 2^cb cells a side (GB = G >> cb
- * blocks a side, block (bx, by, bz) at bx + by*GB + bz*GB^2), set when any cell of the
- * block or of the one-cell layer around it is occupied (occ_coarse). From a step in an
- * empty cell of an empty block, the ray jumps to the first step past the block's exit,
- * which is where the cell-by-cell skips (march_skip) would land too: they never emit in
- * the block (its cells are empty, and a point that rounding places in a neighbouring
- * cell finds that cell empty as well, the dilation), and their last skip lands on the
- * first step past the block's exit face. That holds when rounding cannot move a step
- * across a face: the jump is taken only when the exit lies farther than err steps from
- * every step (err bounds, with a factor 4 to spare, the float error of a face distance
- * and of a point's cell in steps for every axis: it grows as 1/|du_a| for rays nearly
- * parallel to a face), else the cell-by-cell skip is taken (rays with err >= 0.2: always).
- * Returns the step to go on from, or 0 for "take the cell skip". Contracted scenes:
- * only blocks of the inner region (block-aligned: G/4 a multiple of 2^cb). */
-inline uint march_block(const MarchRay *m, float3 u, float3 x, float s, uint k, uint G, uint cb,
-                        __global const uint *restrict cbits, float dt, float cone, uint contract) {
-    if (contract && !(x.x >= 0.25f && x.x < 0.75f && x.y >= 0.25f && x.y < 0.75f && x.z >= 0.25f && x.z < 0.75f))
-        return 0u;
-    /* the cell as cell_of() finds it, then its block (scalar code, as march_skip) */
-    float g = (float)G;
-    uint cx = min((uint)(fmax(x.x, 0.0f) * g), G - 1u), cy = min((uint)(fmax(x.y, 0.0f) * g), G - 1u),
-         cz = min((uint)(fmax(x.z, 0.0f) * g), G - 1u);
-    uint GB = G >> cb, bx = cx >> cb, by = cy >> cb, bz = cz >> cb, bi = bx + (by + bz * GB) * GB;
-    if ((cbits[bi >> 5] >> (bi & 31u)) & 1u) return 0u;
-    float gb = (float)GB, a = contract ? 2.0f : 1.0f, b = contract ? -0.5f : 0.0f;
-    float nx = (float)(m->du.x > 0.0f ? bx + 1u : bx) / gb, ny = (float)(m->du.y > 0.0f ? by + 1u : by) / gb,
-          nz = (float)(m->du.z > 0.0f ? bz + 1u : bz) / gb; /* exact: GB is a power of two */
-    if (contract) { nx = a * nx + b; ny = a * ny + b; nz = a * nz + b; }
-    float tx = (nx - u.x) / m->du.x, ty = (ny - u.y) / m->du.y, tz = (nz - u.z) / m->du.z;
-    float se = s + fmin(fmin(tx, ty), tz);
-    float q = march_u(m, se, dt, cone) - m->j;
-    /* error bound in steps (steps are at least dt long) */
-    float ex = m->du.x != 0.0f ? (fabs(m->u0.x) + fabs(s * m->du.x) + 1.0f) / fabs(m->du.x) : 0.0f;
-    float ey = m->du.y != 0.0f ? (fabs(m->u0.y) + fabs(s * m->du.y) + 1.0f) / fabs(m->du.y) : 0.0f;
-    float ez = m->du.z != 0.0f ? (fabs(m->u0.z) + fabs(s * m->du.z) + 1.0f) / fabs(m->du.z) : 0.0f;
-    float err = 4.0f * (2.4e-7f * (fmax(fmax(ex, ey), ez) + 2.0f * fabs(s)) / dt + 2.4e-7f * fabs(q)) + 1e-3f;
-    float fq = q - floor(q);
-    if (!(err < 0.2f && fq > err && fq < 1.0f - err && q < 4.0e9f)) return 0u; /* NaN, inf: the cell skip */
-    float kf = ceil(q);
-    uint kn = (uint)fmax(kf, 0.0f);
-    return kn > k ? kn : 0u;
-}
-
-/* One marching pass over the rays r = alive[i] (use_alive) or ray_base + i (cb > 0:
- * empty blocks of cbits left in one jump, the same samples):
+/* One marching pass over the rays r = alive[i] (use_alive) or ray_base + i:
  * starting at step kpos[r] (0 when !use_kpos), emit at most maxemit occupied steps
  * with k < kstop[r] (no bound when !use_kstop). write == 0: cnt[i] = the count.
  * write == 1: sample offs[i] + e gets ray r, its k, s and unit-cube point (x01 rows
@@ -263,8 +201,7 @@ __kernel void march(const uint n, __global const uint *restrict alive, const uin
                     __global const float *restrict o, __global const float *restrict d,
                     __global const float *restrict near, __global const float *restrict far, const float4 bmin,
                     const float4 bmax, const uint G, __global const uint *restrict bits, const float dt,
-                    const float cone, const uint contract, const float far_min,
-                    __global const uint *restrict cbits, const uint cb, const uint seed, const uint stream,
+                    const float cone, const uint contract, const float far_min, const uint seed, const uint stream,
                     const uint jitter, __global uint *restrict kpos,
                     const uint use_kpos, __global const uint *restrict kstop, const uint use_kstop,
                     const uint maxemit, const uint write, const uint slot_base, __global uint *restrict cnt,
@@ -294,11 +231,11 @@ __kernel void march(const uint n, __global const uint *restrict alive, const uin
             }
             e++;
             k++;
-        } else if (!contract) {
-            k = march_dda(&m, u, x, s, k, G, bits, dt, cone);
+        } else if (!contract || (x.x >= 0.25f && x.x < 0.75f && x.y >= 0.25f && x.y < 0.75f && x.z >= 0.25f &&
+                                 x.z < 0.75f)) {
+            k = march_dda(&m, u, x, s, k, G, bits, dt, cone, contract);
         } else {
-            uint kn = cb ? march_block(&m, u, x, s, k, G, cb, cbits, dt, cone, contract) : 0u;
-            k = kn ? kn : march_skip(&m, u, x, s, k, G, dt, cone, contract);
+            k++; /* contracted, outside the inner region: one step at a time */
         }
     }
     if (write) {
@@ -484,37 +421,6 @@ __kernel void occ_bits(const uint nwords, __global const float *restrict occ, __
     if (sum[0] == 0.0f) b = 0xffffffffu;
     bits[w] = b;
     cnt[w] = popcount(b);
-}
-
-// coarse bits (march_block): word w holds blocks 32w..32w+31 of 2^cb cells a side
-// (GB = G >> cb = 2^lgb a side); a block's bit = any occupied cell in it or in the
-// one-cell layer around it (clipped to the grid). G = 2^lg.
-__kernel void occ_coarse(const uint nwords, const uint lg, const uint cb, __global const uint *restrict bits,
-                         __global uint *restrict cbits) {
-    uint w = get_global_id(0);
-    if (w >= nwords) return;
-    uint G = 1u << lg, lgb = lg - cb, GB = 1u << lgb, nb = GB * GB * GB, out = 0;
-    for (uint j = 0; j < 32; j++) {
-        uint bi = 32 * w + j;
-        if (bi >= nb) break;
-        uint bx = bi & (GB - 1u), by = (bi >> lgb) & (GB - 1u), bz = bi >> (2u * lgb);
-        uint x0 = bx << cb, y0 = by << cb, z0 = bz << cb, n = 1u << cb;
-        x0 = x0 > 0 ? x0 - 1u : 0u; y0 = y0 > 0 ? y0 - 1u : 0u; z0 = z0 > 0 ? z0 - 1u : 0u;
-        uint x1 = min((bx << cb) + n, G - 1u), y1 = min((by << cb) + n, G - 1u), z1 = min((bz << cb) + n, G - 1u);
-        uint any = 0;
-        for (uint z = z0; z <= z1 && !any; z++)
-            for (uint y = y0; y <= y1 && !any; y++) {
-                uint c0 = (y + (z << lg)) << lg, a = c0 + x0, e = c0 + x1; /* cells a..e of a row */
-                while (a <= e) {
-                    uint wd = a >> 5, lo = a & 31u, hi = min(31u, e - (wd << 5));
-                    uint mask = (hi == 31u ? 0xffffffffu : ((1u << (hi + 1u)) - 1u)) & (0xffffffffu << lo);
-                    if (bits[wd] & mask) { any = 1; break; }
-                    a = (wd << 5) + 32u;
-                }
-            }
-        if (any) out |= 1u << j;
-    }
-    cbits[w] = out;
 }
 
 // list[offs[w] + j] = the j-th occupied cell of word w

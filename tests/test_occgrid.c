@@ -2,9 +2,9 @@
  * prefix sums and compaction (exact), ray marching through an occupancy bitfield
  * (counts, steps, distances and points; in one pass and in rounds from saved step
  * positions), absorption with early stopping, and the occupancy update (points,
- * max-splat, decay, mean threshold, bits, occupied list); the coarse blocks (their
- * bits, and the contracted march that jumps over empty ones: bit for bit the march cell
- * by cell); the bounded march's cell walk against every step tested. */
+ * max-splat, decay, mean threshold, bits, occupied list); the march's walk through
+ * empty cells on grids of many kinds, in one pass and in rounds, against the reference
+ * and against every step tested. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -139,7 +139,7 @@ static NgpMarch margs(const Rays *t, int jitter) {
     NgpMarch m;
     m.o = t->bo; m.d = t->bd; m.near = t->bn; m.far = t->bf;
     for (int a = 0; a < 3; a++) { m.bmin[a] = -1.5f; m.bmax[a] = 1.5f; }
-    m.G = t->G; m.bits = t->bbits; m.cbits = NULL; m.cb = 0; m.st.dt = sqrtf(27.0f) / 256; m.st.cone = 0;
+    m.G = t->G; m.bits = t->bbits; m.st.dt = sqrtf(27.0f) / 256; m.st.cone = 0;
     m.contract = 0;
     m.seed = 3; m.stream = 11; m.jitter = jitter;
     return m;
@@ -150,7 +150,7 @@ static RefMarch rargs(const Rays *t, int jitter) {
     m.o = t->o; m.d = t->d; m.near = t->near; m.far = t->far;
     for (int a = 0; a < 3; a++) { m.bmin[a] = -1.5f; m.bmax[a] = 1.5f; }
     m.G = t->G; m.bits = t->bits; m.dt = sqrtf(27.0f) / 256; m.cone = 0; m.contract = 0;
-    m.cbits = NULL; m.cb = 0; m.jumps = m.falls = NULL;
+    m.walks = NULL;
     m.seed = 3; m.stream = 11; m.jitter = jitter;
     return m;
 }
@@ -659,8 +659,8 @@ static void test_occupancy_update(void **state) {
 }
 
 // ---------------------------------------------------------------------------
-// coarse blocks: the bits against the reference, and the march with block jumps
-// against the same march cell by cell (bit for bit) and the plain-C reference
+// the march on grids of many kinds: one pass and rounds (bit for bit), the plain-C
+// reference, and every step tested
 
 /* A G^3 bitfield: 0 empty, 1 full, 2-4 random cells (p 0.002, 0.02, 0.2), 5 a ball and
  * a slab, 6 a thin spherical shell and a few random cells, 7 random clusters. */
@@ -683,35 +683,6 @@ static void grid_make(uint32_t *bits, int G, int kind, uint32_t seed) {
         default: break;
         }
         if (on) bits[i >> 5] |= 1u << (i & 31);
-    }
-}
-
-static void test_occ_coarse(void **state) {
-    (void)state;
-    Clx *c = th_cl();
-    int Gs[] = {8, 16, 64}, nG = th_small() ? 2 : 3;
-    for (int gi = 0; gi < nG; gi++) {
-        int G = Gs[gi], nw = G * G * G / 32;
-        uint32_t *bits = malloc((size_t)nw * 4), *got = malloc((size_t)nw * 4), *ref = malloc((size_t)nw * 4);
-        cl_mem bb = clx_alloc(c, (size_t)nw * 4), bc = clx_alloc(c, (size_t)nw * 4);
-        for (int kind = 0; kind < 8; kind++) {
-            grid_make(bits, G, kind, 30 + (uint32_t)kind);
-            clx_write(c, bb, bits, (size_t)nw * 4);
-            for (int cb = 1; (1 << cb) <= G && cb <= 4; cb++) {
-                int cw = ngp_coarse_words(G, cb);
-                ngp_occ_coarse(ops(), G, cb, bb, bc);
-                clx_read(c, bc, got, (size_t)cw * 4);
-                ref_ngp_occ_coarse(G, cb, bits, ref);
-                assert_memory_equal(got, ref, (size_t)cw * 4);
-                int nb = (G >> cb) * (G >> cb) * (G >> cb), set = 0;
-                for (int b = 0; b < nb; b++) set += (got[b >> 5] >> (b & 31)) & 1;
-                if (kind == 0) assert_int_equal(set, 0);
-                if (kind == 1) assert_int_equal(set, nb);
-                if (kind == 2 && G == 64 && cb == 1) assert_true(set > 0 && set < nb);
-            }
-        }
-        clx_free(c, bb); clx_free(c, bc);
-        free(bits); free(got); free(ref);
     }
 }
 
@@ -765,125 +736,106 @@ static void rayset_free(RaySet *t) {
     free(t->o); free(t->d); free(t->near); free(t->far);
 }
 
-static void read_same(cl_mem a, cl_mem b, size_t off, size_t bytes) {
-    Clx *c = th_cl();
-    if (!bytes) return;
-    uint8_t *x = malloc(bytes), *y = malloc(bytes);
-    clx_read_at(c, a, off, x, bytes);
-    clx_read_at(c, b, off, y, bytes);
-    assert_memory_equal(x, y, bytes);
-    free(x); free(y);
-}
 
-/* The march cell by cell (mp0) and with coarse blocks (mp1) side by side, bit for bit:
- * counts (with kstop), one pass's samples and kpos, then rounds of S slots from saved
- * positions (each round's counts, slots and kpos). Returns the samples of the pass. */
-static uint32_t march_pair(const NgpMarch *mp0, const NgpMarch *mp1, int R, const uint32_t *kstop, int cap, int S,
-                           uint32_t *cnt_out) {
+/* One pass (counts with kstop, samples, kpos), then rounds of S slots from saved
+ * positions (every ray every round, in reversed order): each ray's slots over the
+ * rounds are its samples of the pass, in order, bit for bit, and the rounds end where
+ * the pass did. Returns the samples of the pass; cnt_out = the counts. */
+static uint32_t march_rounds(const NgpMarch *mp, int R, const uint32_t *kstop, int cap, int S, uint32_t *cnt_out) {
     Clx *c = th_cl();
-    const NgpMarch *mp[2] = {mp0, mp1};
-    cl_mem bks = clx_alloc_copy(c, kstop, (size_t)R * 4), cnt[2], off[2], sr[2], sk[2], ss[2], sx[2], kp[2];
-    uint32_t M[2];
-    uint32_t *zero = calloc((size_t)R, 4);
-    for (int v = 0; v < 2; v++) {
-        cnt[v] = clx_alloc(c, ((size_t)R + 1) * 4); off[v] = clx_alloc(c, ((size_t)R + 1) * 4);
-        ngp_march(ops(), mp[v], R, NULL, 0, NULL, bks, cap, 0, cnt[v], NULL, NULL, NULL, NULL, 0);
-        ngp_scan(ops(), R, cnt[v], off[v]);
-        M[v] = ngp_scan_total(ops(), R, off[v]);
+    cl_mem bks = clx_alloc_copy(c, kstop, (size_t)R * 4), cnt = clx_alloc(c, ((size_t)R + 1) * 4);
+    cl_mem off = clx_alloc(c, ((size_t)R + 1) * 4);
+    ngp_march(ops(), mp, R, NULL, 0, NULL, bks, cap, 0, cnt, NULL, NULL, NULL, NULL, 0);
+    ngp_scan(ops(), R, cnt, off);
+    uint32_t M = ngp_scan_total(ops(), R, off);
+    clx_read(c, cnt, cnt_out, (size_t)R * 4);
+    int ld = (int)ngp_ld(M ? M : 1);
+    uint32_t *zero = calloc((size_t)R, 4), *ho = malloc(((size_t)R + 1) * 4), *kend = malloc((size_t)R * 4);
+    cl_mem sr = clx_alloc(c, (size_t)ld * 4), sk = clx_alloc(c, (size_t)ld * 4), ss = clx_alloc(c, (size_t)ld * 4);
+    cl_mem sx = clx_alloc(c, (size_t)ld * 12), kp = clx_alloc_copy(c, zero, (size_t)R * 4);
+    ngp_march(ops(), mp, R, NULL, 0, kp, bks, cap, 1, off, sr, sk, ss, sx, ld);
+    uint32_t *pk = malloc((size_t)ld * 4), *pr = malloc((size_t)ld * 4);
+    float *ps = malloc((size_t)ld * 4), *px = malloc((size_t)ld * 12);
+    clx_read(c, off, ho, ((size_t)R + 1) * 4);
+    clx_read(c, kp, kend, (size_t)R * 4);
+    if (M) {
+        clx_read(c, sr, pr, (size_t)M * 4); clx_read(c, sk, pk, (size_t)M * 4); clx_read(c, ss, ps, (size_t)M * 4);
+        clx_read(c, sx, px, (size_t)ld * 12);
     }
-    read_same(cnt[0], cnt[1], 0, (size_t)R * 4);
-    assert_int_equal(M[0], M[1]);
-    clx_read(c, cnt[0], cnt_out, (size_t)R * 4);
-    int ld = (int)ngp_ld(M[0] ? M[0] : 1);
-    for (int v = 0; v < 2; v++) {
-        sr[v] = clx_alloc(c, (size_t)ld * 4); sk[v] = clx_alloc(c, (size_t)ld * 4); ss[v] = clx_alloc(c, (size_t)ld * 4);
-        sx[v] = clx_alloc(c, (size_t)ld * 12);
-        kp[v] = clx_alloc_copy(c, zero, (size_t)R * 4);
-        ngp_march(ops(), mp[v], R, NULL, 0, kp[v], bks, cap, 1, off[v], sr[v], sk[v], ss[v], sx[v], ld);
-    }
-    read_same(sr[0], sr[1], 0, (size_t)M[0] * 4);
-    read_same(sk[0], sk[1], 0, (size_t)M[0] * 4);
-    read_same(ss[0], ss[1], 0, (size_t)M[0] * 4);
-    for (int a = 0; a < 3; a++) read_same(sx[0], sx[1], (size_t)a * ld * 4, (size_t)M[0] * 4);
-    read_same(kp[0], kp[1], 0, (size_t)R * 4);
-    /* rounds: every ray every round (ended ones emit nothing), in reversed order */
-    uint32_t *al = malloc((size_t)R * 4), *hc = malloc((size_t)R * 4);
+    for (int r = 0; r < R; r++)
+        for (uint32_t q = ho[r]; q < ho[r + 1]; q++) assert_int_equal(pr[q], (uint32_t)r);
+    /* rounds */
+    uint32_t *al = malloc((size_t)R * 4), *hc = malloc((size_t)R * 4), *seen = calloc((size_t)R, 4);
     for (int i = 0; i < R; i++) al[i] = (uint32_t)(R - 1 - i);
     cl_mem bal = clx_alloc_copy(c, al, (size_t)R * 4);
     int qld = (int)ngp_ld((size_t)R * S);
-    cl_mem qr[2], qk[2], qs[2], qx[2];
-    for (int v = 0; v < 2; v++) {
-        clx_write(c, kp[v], zero, (size_t)R * 4);
-        qr[v] = clx_alloc(c, (size_t)qld * 4); qk[v] = clx_alloc(c, (size_t)qld * 4);
-        qs[v] = clx_alloc(c, (size_t)qld * 4); qx[v] = clx_alloc(c, (size_t)qld * 12);
-    }
-    long seen = 0;
+    cl_mem qr = clx_alloc(c, (size_t)qld * 4), qk = clx_alloc(c, (size_t)qld * 4), qs = clx_alloc(c, (size_t)qld * 4);
+    cl_mem qx = clx_alloc(c, (size_t)qld * 12);
+    uint32_t *gr = malloc((size_t)qld * 4), *gk = malloc((size_t)qld * 4);
+    float *gs = malloc((size_t)qld * 4), *gx = malloc((size_t)qld * 12);
+    clx_write(c, kp, zero, (size_t)R * 4);
+    long seen_all = 0;
     for (int round = 0; round <= cap; round++) {
-        for (int v = 0; v < 2; v++)
-            ngp_march(ops(), mp[v], R, bal, 0, kp[v], bks, S, 2, cnt[v], qr[v], qk[v], qs[v], qx[v], qld);
-        read_same(cnt[0], cnt[1], 0, (size_t)R * 4);
-        read_same(qr[0], qr[1], 0, (size_t)R * S * 4);
-        read_same(qk[0], qk[1], 0, (size_t)R * S * 4);
-        read_same(qs[0], qs[1], 0, (size_t)R * S * 4);
-        for (int a = 0; a < 3; a++) read_same(qx[0], qx[1], (size_t)a * qld * 4, (size_t)R * S * 4);
-        read_same(kp[0], kp[1], 0, (size_t)R * 4);
-        clx_read(c, cnt[0], hc, (size_t)R * 4);
+        ngp_march(ops(), mp, R, bal, 0, kp, bks, S, 2, cnt, qr, qk, qs, qx, qld);
+        clx_read(c, cnt, hc, (size_t)R * 4);
+        clx_read(c, qr, gr, (size_t)R * S * 4); clx_read(c, qk, gk, (size_t)R * S * 4);
+        clx_read(c, qs, gs, (size_t)R * S * 4); clx_read(c, qx, gx, (size_t)qld * 12);
         long n = 0;
-        for (int i = 0; i < R; i++) n += hc[i];
+        for (int i = 0; i < R; i++) {
+            uint32_t r = al[i];
+            assert_true(hc[i] <= (uint32_t)S);
+            for (uint32_t e = 0; e < hc[i]; e++) {
+                size_t q = (size_t)i * S + e, p = ho[r] + seen[r];
+                assert_true(seen[r] < cnt_out[r]);
+                assert_int_equal(gr[q], r);
+                assert_int_equal(gk[q], pk[p]);
+                assert_memory_equal(&gs[q], &ps[p], 4);
+                for (int a = 0; a < 3; a++) assert_memory_equal(&gx[(size_t)a * qld + q], &px[(size_t)a * ld + p], 4);
+                seen[r]++;
+            }
+            n += hc[i];
+        }
         if (!n) break;
-        seen += n;
+        seen_all += n;
     }
-    assert_int_equal(seen, (long)M[0]);
-    for (int v = 0; v < 2; v++) {
-        clx_free(c, cnt[v]); clx_free(c, off[v]); clx_free(c, sr[v]); clx_free(c, sk[v]); clx_free(c, ss[v]);
-        clx_free(c, sx[v]); clx_free(c, kp[v]); clx_free(c, qr[v]); clx_free(c, qk[v]); clx_free(c, qs[v]);
-        clx_free(c, qx[v]);
-    }
-    clx_free(c, bks); clx_free(c, bal);
-    free(zero); free(al); free(hc);
-    return M[0];
+    assert_int_equal(seen_all, (long)M);
+    uint32_t *kr = malloc((size_t)R * 4);
+    clx_read(c, kp, kr, (size_t)R * 4);
+    assert_memory_equal(kr, kend, (size_t)R * 4);
+    clx_free(c, bks); clx_free(c, cnt); clx_free(c, off); clx_free(c, sr); clx_free(c, sk); clx_free(c, ss);
+    clx_free(c, sx); clx_free(c, kp); clx_free(c, bal); clx_free(c, qr); clx_free(c, qk); clx_free(c, qs);
+    clx_free(c, qx);
+    free(zero); free(ho); free(kend); free(pk); free(pr); free(ps); free(px); free(al); free(hc); free(seen);
+    free(gr); free(gk); free(gs); free(gx); free(kr);
+    return M;
 }
 
-/* One grid: the coarse bits (device = reference), the device pair, the reference with
- * blocks = the reference cell by cell for every ray (steps, distances, points, next
- * step), and with exact_ref the device = the reference (steps; distances within 1e-6).
- * Adds the reference's block jumps and its steps in empty blocks that went on cell by
- * cell (counted per step: rays nearly parallel to a face never jump, and a block whose
- * exit is too close to a step is tried again from each of its cells). */
-static void coarse_case(const NgpMarch *mp0, const RefMarch *rm0, int R, const uint32_t *bits, int cb, int cap, int S,
-                        int exact_ref, long *jumps, long *falls, long *samples) {
-    Clx *c = th_cl();
-    int G = mp0->G, cw = ngp_coarse_words(G, cb);
-    uint32_t *cbits = malloc((size_t)cw * 4), *got = malloc((size_t)cw * 4);
-    ref_ngp_occ_coarse(G, cb, bits, cbits);
-    cl_mem bc = clx_alloc(c, (size_t)cw * 4);
-    ngp_occ_coarse(ops(), G, cb, mp0->bits, bc);
-    clx_read(c, bc, got, (size_t)cw * 4);
-    assert_memory_equal(got, cbits, (size_t)cw * 4);
+/* One grid: one pass and rounds on the device (march_rounds), and with exact_ref the
+ * device = the reference for every ray (counts, steps, next step; distances within
+ * 1e-6); the reference = every step tested, counted in *same of *rays. Adds the
+ * reference's cell walks and the samples. */
+static void grid_case(const NgpMarch *mp, const RefMarch *rm0, int R, int cap, int S, int exact_ref, long *walks,
+                      long *samples, long *same, long *rays) {
     uint32_t *kstop = malloc((size_t)R * 4), *cnt = malloc((size_t)R * 4);
     for (int r = 0; r < R; r++) kstop[r] = r % 5 == 0 ? 40 + (uint32_t)r % 30 : NGP_K_END;
-    NgpMarch mp1 = *mp0;
-    mp1.cbits = bc; mp1.cb = cb;
-    uint32_t M = march_pair(mp0, &mp1, R, kstop, cap, S, cnt);
+    uint32_t M = march_rounds(mp, R, kstop, cap, S, cnt);
     *samples += M;
-    /* the reference, and the device's samples when exact */
-    RefMarch r0 = *rm0, r1 = *rm0;
-    r0.cbits = NULL; r0.cb = 0; r0.jumps = r0.falls = NULL;
-    r1.cbits = cbits; r1.cb = cb; r1.jumps = jumps; r1.falls = falls;
-    uint32_t *k0 = malloc((size_t)cap * 4), *k1 = malloc((size_t)cap * 4);
-    float *s0 = malloc((size_t)cap * 4), *s1 = malloc((size_t)cap * 4), *u0 = malloc((size_t)cap * 12),
-          *u1 = malloc((size_t)cap * 12);
+    RefMarch r0 = *rm0;
+    r0.walks = walks;
+    uint32_t *k0 = malloc((size_t)cap * 4), *ka = malloc((size_t)cap * 4);
+    float *s0 = malloc((size_t)cap * 4);
     uint32_t *gk = NULL;
     float *gs = NULL;
     if (exact_ref && M) {
-        /* the pass's samples, again (march_pair compared them) */
+        /* the pass's samples, again (march_rounds checked them against the rounds) */
+        Clx *c = th_cl();
         cl_mem bks = clx_alloc_copy(c, kstop, (size_t)R * 4), bcnt = clx_alloc_copy(c, cnt, (size_t)R * 4);
         cl_mem boff = clx_alloc(c, ((size_t)R + 1) * 4);
         ngp_scan(ops(), R, bcnt, boff);
         int ld = (int)ngp_ld(M);
         cl_mem sr = clx_alloc(c, (size_t)ld * 4), sk = clx_alloc(c, (size_t)ld * 4), ss = clx_alloc(c, (size_t)ld * 4),
                sx = clx_alloc(c, (size_t)ld * 12);
-        ngp_march(ops(), &mp1, R, NULL, 0, NULL, bks, cap, 1, boff, sr, sk, ss, sx, ld);
+        ngp_march(ops(), mp, R, NULL, 0, NULL, bks, cap, 1, boff, sr, sk, ss, sx, ld);
         gk = malloc((size_t)M * 4); gs = malloc((size_t)M * 4);
         clx_read(c, sk, gk, (size_t)M * 4); clx_read(c, ss, gs, (size_t)M * 4);
         clx_free(c, bks); clx_free(c, bcnt); clx_free(c, boff); clx_free(c, sr); clx_free(c, sk); clx_free(c, ss);
@@ -891,16 +843,8 @@ static void coarse_case(const NgpMarch *mp0, const RefMarch *rm0, int R, const u
     }
     uint32_t q0 = 0;
     for (int r = 0; r < R; r++) {
-        uint32_t kn0, kn1;
-        int e0 = ref_ngp_march_ray(&r0, (uint32_t)r, 0, kstop[r], cap, k0, s0, u0, &kn0);
-        int e1 = ref_ngp_march_ray(&r1, (uint32_t)r, 0, kstop[r], cap, k1, s1, u1, &kn1);
-        assert_int_equal(e0, e1);
-        assert_int_equal(kn0, kn1);
-        if (e0) {
-            assert_memory_equal(k0, k1, (size_t)e0 * 4);
-            assert_memory_equal(s0, s1, (size_t)e0 * 4);
-            assert_memory_equal(u0, u1, (size_t)e0 * 12);
-        }
+        uint32_t kn0;
+        int e0 = ref_ngp_march_ray(&r0, (uint32_t)r, 0, kstop[r], cap, k0, s0, NULL, &kn0);
         if (exact_ref) {
             assert_int_equal(cnt[r], (uint32_t)e0);
             for (int q = 0; q < e0; q++) {
@@ -908,16 +852,20 @@ static void coarse_case(const NgpMarch *mp0, const RefMarch *rm0, int R, const u
                 assert_true(fabsf(gs[q0 + q] - s0[q]) <= 1e-6f * fabsf(s0[q]));
             }
         }
+        if (kstop[r] == NGP_K_END) {
+            int ea = ref_ngp_march_ray_all(&r0, (uint32_t)r, cap, ka), eq = ea == e0;
+            for (int q = 0; eq && q < ea; q++) eq = ka[q] == k0[q];
+            *same += eq;
+            (*rays)++;
+        }
         q0 += cnt[r];
     }
-    clx_free(c, bc);
-    free(cbits); free(got); free(kstop); free(cnt); free(k0); free(k1); free(s0); free(s1); free(u0); free(u1);
-    free(gk); free(gs);
+    free(kstop); free(cnt); free(k0); free(ka); free(s0); free(gk); free(gs);
 }
 
 /* The device's and the reference's march arguments for the same rays of t, a box
  * [-box, box]^3 and the grid (bb on the device, bits on the host). */
-static void coarse_args(const RaySet *t, float box, int G, cl_mem bb, uint32_t *bits, float dt, float cone,
+static void march_args(const RaySet *t, float box, int G, cl_mem bb, uint32_t *bits, float dt, float cone,
                        int contract, float far_min, uint32_t seed, uint32_t stream, int jitter, NgpMarch *mp,
                        RefMarch *rm) {
     memset(mp, 0, sizeof *mp);
@@ -933,11 +881,10 @@ static void coarse_args(const RaySet *t, float box, int G, cl_mem bb, uint32_t *
     rm->seed = seed; rm->stream = stream; rm->jitter = jitter;
 }
 
-/* Bounded scenes: grids of every kind, blocks of 2, 4 and 8 cells, with and without
- * jitter, uniform and exponential steps. The bounded march walks the cells (march_dda)
- * and does not read the coarse bits: with and without them the same bits, and the
- * device the reference (test_march_coarse_ref_many: the walk = every step tested). */
-static void test_march_coarse(void **state) {
+/* Bounded scenes: grids of every kind, with and without jitter, uniform and
+ * exponential steps: one pass = rounds, the device = the reference, the reference =
+ * every step tested. */
+static void test_march_grids(void **state) {
     (void)state;
     Clx *c = th_cl();
     int small = th_small(), G = small ? 16 : 64, R = small ? 60 : 3000, cap = 4000, S = small ? 24 : 4;
@@ -946,35 +893,34 @@ static void test_march_coarse(void **state) {
     int nw = G * G * G / 32;
     uint32_t *bits = malloc((size_t)nw * 4);
     cl_mem bb = clx_alloc(c, (size_t)nw * 4);
-    long jumps = 0, falls = 0, samples = 0;
+    long walks = 0, samples = 0, same = 0, rays = 0;
     int kinds_small[] = {0, 3, 5, 7}, nk = small ? 4 : 8;
     for (int ki = 0; ki < nk; ki++) {
         int kind = small ? kinds_small[ki] : ki;
         grid_make(bits, G, kind, 50 + (uint32_t)kind);
         clx_write(c, bb, bits, (size_t)nw * 4);
-        for (int cb = 1; cb <= 3; cb++) {
-            int variant = ki + cb; /* jitter and cone vary over the cases */
+        for (int v = 1; v <= 3; v++) {
+            int variant = ki + v; /* jitter and cone vary over the cases */
             NgpMarch mp;
             RefMarch rm;
-            coarse_args(&t, 1.5f, G, bb, bits, sqrtf(27.0f) / (float)(8 * G),
+            march_args(&t, 1.5f, G, bb, bits, sqrtf(27.0f) / (float)(8 * G),
                         variant % 3 == 2 ? log1pf(1.0f / 32) : 0.0f, 0, 0.0f, 7, (uint32_t)kind, variant % 2, &mp, &rm);
-            coarse_case(&mp, &rm, R, bits, cb, cap, S, 1, &jumps, &falls, &samples);
+            grid_case(&mp, &rm, R, cap, S, 1, &walks, &samples, &same, &rays);
         }
     }
-    print_message("bounded march: %ld samples the same; the reference took %ld cell walks (%ld empty blocks: the "
-                  "blocks are not read)\n", samples, jumps, falls);
-    assert_true(jumps > 10 * R);
-    assert_int_equal(falls, 0); /* no block is tried */
+    print_message("bounded march: %ld samples, one pass = rounds = the reference; %ld cell walks; %ld of %ld rays "
+                  "step as every step tested\n", samples, walks, same, rays);
+    assert_true(walks > 10 * R);
+    assert_true(same >= rays - rays / 1000);
     clx_free(c, bb);
     free(bits);
     rayset_free(&t);
 }
 
 /* Unbounded scenes: contraction, exponential steps, a 64^3 grid (inner region cells
- * 16..47), blocks of 2, 4, 8 and 16 cells (the device against the reference: the
- * device pair and the reference pair bit for bit; device and reference agree as in
- * test_march_unbounded). */
-static void test_march_coarse_unbounded(void **state) {
+ * 16..47): one pass = rounds; device and reference agree as in test_march_unbounded
+ * (checked there), the reference = every step tested. */
+static void test_march_grids_unbounded(void **state) {
     (void)state;
     Clx *c = th_cl();
     int small = th_small(), G = small ? 32 : 64, R = small ? 40 : 1500, cap = 6000, S = small ? 32 : 6;
@@ -983,37 +929,38 @@ static void test_march_coarse_unbounded(void **state) {
     int nw = G * G * G / 32;
     uint32_t *bits = malloc((size_t)nw * 4);
     cl_mem bb = clx_alloc(c, (size_t)nw * 4);
-    long jumps = 0, falls = 0, samples = 0;
+    long walks = 0, samples = 0, same = 0, rays = 0;
     int kinds_small[] = {3, 6}, nk = small ? 2 : 7;
     for (int ki = 0; ki < nk; ki++) {
         int kind = small ? kinds_small[ki] : ki + 1;
         grid_make(bits, G, kind, 60 + (uint32_t)kind);
         clx_write(c, bb, bits, (size_t)nw * 4);
-        for (int cb = 1; cb <= (small ? 3 : 4); cb++) {
+        for (int v = 1; v <= (small ? 2 : 3); v++) {
             NgpMarch mp;
             RefMarch rm;
-            coarse_args(&t, 1.0f, G, bb, bits, 2.0f * sqrtf(3.0f) / (float)(4 * G), log1pf(1.0f / 64), 1, 300.0f, 4,
-                        (uint32_t)kind, (ki + cb) % 2, &mp, &rm);
-            coarse_case(&mp, &rm, R, bits, cb, cap, S, 0, &jumps, &falls, &samples);
+            march_args(&t, 1.0f, G, bb, bits, 2.0f * sqrtf(3.0f) / (float)(4 * G), log1pf(1.0f / 64), 1, 300.0f, 4,
+                        (uint32_t)kind, (ki + v) % 2, &mp, &rm);
+            grid_case(&mp, &rm, R, cap, S, 0, &walks, &samples, &same, &rays);
         }
     }
-    print_message("unbounded coarse march: %ld samples the same; the reference took %ld block jumps, %ld empty blocks "
-                  "cell by cell\n", samples, jumps, falls);
-    assert_true(jumps > R);
+    print_message("unbounded march: %ld samples, one pass = rounds; the reference took %ld cell walks in the inner "
+                  "region; %ld of %ld rays step as every step tested\n", samples, walks, same, rays);
+    assert_true(walks > R);
+    assert_true(same >= rays - rays / 100);
     clx_free(c, bb);
     free(bits);
     rayset_free(&t);
 }
 
-/* The reference alone on many more rays (a 128^3 grid as lego's, its step): block
- * jumps never change a sample. */
-static void test_march_coarse_ref_many(void **state) {
+/* The reference alone on many more rays (a 128^3 grid as lego's, its step; contracted
+ * as an unbounded capture's): the cell walk = every step tested. */
+static void test_march_ref_many(void **state) {
     (void)state;
     if (th_small()) { skip(); }
     int G = 128, R = 20000, cap = 3000, nw = G * G * G / 32;
-    uint32_t *bits = malloc((size_t)nw * 4), *cbits = malloc((size_t)nw * 4);
-    long jumps = 0, falls = 0, samples = 0, brute_same = 0, brute_rays = 0;
-    uint32_t *ka = malloc((size_t)cap * 4);
+    uint32_t *bits = malloc((size_t)nw * 4);
+    long walks = 0, samples = 0, same[2] = {0, 0}, rays[2] = {0, 0};
+    uint32_t *k0 = malloc((size_t)cap * 4), *ka = malloc((size_t)cap * 4);
     for (int contract = 0; contract < 2; contract++) {
         float h = contract ? 1.0f : 1.5f;
         RaySet t;
@@ -1022,8 +969,6 @@ static void test_march_coarse_ref_many(void **state) {
         int kinds[] = {2, 3, 5, 6, 7};
         for (int ki = 0; ki < 5; ki++) {
             grid_make(bits, G, kinds[ki], 80 + (uint32_t)ki);
-            int cb = 2 + ki % 3;
-            ref_ngp_occ_coarse(G, cb, bits, cbits);
             RefMarch r0;
             memset(&r0, 0, sizeof r0);
             r0.o = t.o; r0.d = t.d; r0.near = t.near; r0.far = t.far;
@@ -1032,41 +977,24 @@ static void test_march_coarse_ref_many(void **state) {
             r0.cone = contract ? log1pf(1.0f / 256) : (ki == 4 ? log1pf(1.0f / 64) : 0.0f);
             r0.contract = contract; r0.far_min = contract ? 300 : 0; r0.seed = 9; r0.stream = (uint32_t)ki;
             r0.jitter = ki % 2;
-            RefMarch r1 = r0;
-            r1.cbits = cbits; r1.cb = cb; r1.jumps = &jumps; r1.falls = &falls;
-            uint32_t *k0 = malloc((size_t)cap * 4), *k1 = malloc((size_t)cap * 4);
-            float *s0 = malloc((size_t)cap * 4), *s1 = malloc((size_t)cap * 4);
-            float *u0 = malloc((size_t)cap * 12), *u1 = malloc((size_t)cap * 12);
+            r0.walks = &walks;
             for (int r = 0; r < R; r++) {
-                uint32_t kn0, kn1;
-                int e0 = ref_ngp_march_ray(&r0, (uint32_t)r, 0, NGP_K_END, cap, k0, s0, u0, &kn0);
-                int e1 = ref_ngp_march_ray(&r1, (uint32_t)r, 0, NGP_K_END, cap, k1, s1, u1, &kn1);
-                assert_int_equal(e0, e1);
-                assert_int_equal(kn0, kn1);
-                if (e0) {
-                    assert_memory_equal(k0, k1, (size_t)e0 * 4);
-                    assert_memory_equal(s0, s1, (size_t)e0 * 4);
-                    assert_memory_equal(u0, u1, (size_t)e0 * 12);
-                }
+                uint32_t kn0;
+                int e0 = ref_ngp_march_ray(&r0, (uint32_t)r, 0, NGP_K_END, cap, k0, NULL, NULL, &kn0);
+                int ea = ref_ngp_march_ray_all(&r0, (uint32_t)r, cap, ka), eq = ea == e0;
+                for (int q = 0; eq && q < ea; q++) eq = ka[q] == k0[q];
+                same[contract] += eq;
+                rays[contract]++;
                 samples += e0;
-                if (!contract) { /* the cell walk against every step tested */
-                    int ea = ref_ngp_march_ray_all(&r0, (uint32_t)r, cap, ka), eq = ea == e0;
-                    for (int q = 0; eq && q < ea; q++) eq = ka[q] == k0[q];
-                    brute_same += eq;
-                    brute_rays++;
-                }
             }
-            free(k0); free(k1); free(s0); free(s1); free(u0); free(u1);
         }
         rayset_free(&t);
     }
-    print_message("reference, %d rays x 10 grids: %ld samples the same; %ld block jumps or cell walks, %ld empty "
-                  "blocks cell by cell; bounded: %ld of %ld rays step as every step tested\n", R, samples, jumps,
-                  falls, brute_same, brute_rays);
-    assert_true(jumps > R);
-    assert_true(brute_same >= brute_rays - brute_rays / 1000);
-    free(ka);
-    free(bits); free(cbits);
+    print_message("reference, %d rays x 10 grids: %ld samples, %ld cell walks; %ld of %ld bounded and %ld of %ld "
+                  "contracted rays step as every step tested\n", R, samples, walks, same[0], rays[0], same[1], rays[1]);
+    assert_true(walks > R);
+    for (int k = 0; k < 2; k++) assert_true(same[k] >= rays[k] - rays[k] / 1000);
+    free(bits); free(k0); free(ka);
 }
 
 static int teardown(void **state) {
@@ -1080,10 +1008,9 @@ int main(void) {
         cmocka_unit_test(test_scan_compact),
         cmocka_unit_test(test_march),
         cmocka_unit_test(test_march_unbounded),
-        cmocka_unit_test(test_occ_coarse),
-        cmocka_unit_test(test_march_coarse),
-        cmocka_unit_test(test_march_coarse_unbounded),
-        cmocka_unit_test(test_march_coarse_ref_many),
+        cmocka_unit_test(test_march_grids),
+        cmocka_unit_test(test_march_grids_unbounded),
+        cmocka_unit_test(test_march_ref_many),
         cmocka_unit_test(test_absorb),
         cmocka_unit_test(test_absorb_cone),
         cmocka_unit_test(test_occupancy_update),

@@ -46,8 +46,6 @@ typedef struct NgpImpl {
     int G, ncell, nwords;
     /* occupancy grid */
     cl_mem occ, tmp, bits, wcnt, woffs, list, nocc, fsum_b, fsum, loss;
-    cl_mem cbits; /* coarse bits (blocks of 2^cb cells a side) when cb > 0 */
-    int cb;
     int occ_synced;
     /* per ray, indexed by the ray's index in its batch */
     int rcap;
@@ -207,7 +205,6 @@ static void ensure_samples(Clx *c, NgpImpl *I, size_t n, int train) {
 static void occ_bits_rebuild(NgpImpl *I) {
     ngp_fsum(&I->o, I->ncell, I->occ, I->fsum_b, I->fsum);
     ngp_occ_bits(&I->o, I->ncell, I->occ, I->fsum, I->h.occ_thresh, I->bits, I->wcnt);
-    if (I->cb) ngp_occ_coarse(&I->o, I->G, I->cb, I->bits, I->cbits);
 }
 
 /* The grid's working copy from the parameter buffer (after a checkpoint load). */
@@ -226,7 +223,7 @@ static NgpMarch march_args(const Model *m, const RayBatch *b, int jitter, uint32
     NgpMarch mp;
     mp.o = b->o; mp.d = b->d; mp.near = b->near; mp.far = b->far;
     for (int a = 0; a < 3; a++) { mp.bmin[a] = I->bmin[a]; mp.bmax[a] = I->bmax[a]; }
-    mp.G = I->G; mp.bits = I->bits; mp.cbits = I->cbits; mp.cb = I->cb;
+    mp.G = I->G; mp.bits = I->bits;
     mp.st = I->st; mp.contract = I->contract; mp.far_min = I->far_min;
     mp.seed = (uint32_t)m->cfg.seed; mp.stream = stream; mp.jitter = jitter;
     return mp;
@@ -639,7 +636,7 @@ static void ngp_destroy(Model *m) {
     free_samples(c, I);
     free_slots(c, I);
     free_store(c, I);
-    cl_mem g[] = {I->occ, I->tmp,    I->bits,   I->cbits, I->wcnt, I->woffs,
+    cl_mem g[] = {I->occ, I->tmp,    I->bits,   I->wcnt, I->woffs,
                   I->list, I->nocc, I->fsum_b, I->fsum,  I->loss, I->bgc};
     for (size_t i = 0; i < sizeof g / sizeof *g; i++) clx_free(c, g[i]);
     ngp_ops_free(&I->o);
@@ -792,14 +789,6 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
     I->occ = zalloc(I, nc * 4);
     I->tmp = zalloc(I, nc * 4);
     I->bits = zalloc(I, (size_t)I->nwords * 4);
-    /* coarse blocks: 2^march_block cells a side, at most G; contracted: block-aligned inner region */
-    {
-        const char *e = getenv("CLNERF_MARCH_BLOCK"); /* benchmarking: the same samples at any value */
-        int cb = e && *e ? atoi(e) : h.march_block;
-        if (cb < 0 || cb > 10 || (1 << cb) > I->G || (h.contract && (I->G / 4) % (1 << cb) != 0)) cb = 0;
-        I->cb = cb;
-        if (cb) I->cbits = zalloc(I, (size_t)ngp_coarse_words(I->G, cb) * 4);
-    }
     I->wcnt = zalloc(I, (size_t)I->nwords * 4);
     I->woffs = zalloc(I, ((size_t)I->nwords + 1) * 4);
     I->list = zalloc(I, nc * 4);

@@ -244,13 +244,6 @@ static void stage_rows(Clx *c, Bench *b, int quick) {
     mp.jitter = 1;
     cl_mem cnt = clx_alloc(c, ((size_t)R + 1) * 4), qr = clx_alloc(c, ldq * 4), qk = clx_alloc(c, ldq * 4);
     cl_mem qs = clx_alloc(c, ldq * 4), qx = clx_alloc(c, 3 * ldq * 4);
-    /* with the model's coarse blocks (a bounded scene walks the cells: the blocks serve
-     * contracted scenes) */
-    NgpHyper hy;
-    ngp_hyper_default(&hy);
-    mp.cb = hy.march_block;
-    mp.cbits = clx_alloc(c, (size_t)ngp_coarse_words(Gr, mp.cb) * 4);
-    ngp_occ_coarse(&o, Gr, mp.cb, mp.bits, mp.cbits);
     BEST(ngp_march(&o, &mp, R, NULL, 0, NULL, NULL, K, 2, cnt, qr, qk, qs, qx, (int)ldq), reps, t);
     uint32_t *hc = cn_malloc((size_t)R * 4);
     clx_read(c, cnt, hc, (size_t)R * 4);
@@ -261,7 +254,7 @@ static void stage_rows(Clx *c, Bench *b, int quick) {
     /* written per sample: ray, step, t and the point (24 bytes) */
     row(b, "ngp march", emitted / t, 1e6, "Msample/s", 24, 0, note);
     free(bits); free(hc);
-    clx_free(c, mp.bits); clx_free(c, mp.cbits); clx_free(c, cnt); clx_free(c, qr); clx_free(c, qk); clx_free(c, qs);
+    clx_free(c, mp.bits); clx_free(c, cnt); clx_free(c, qr); clx_free(c, qk); clx_free(c, qs);
     clx_free(c, qx);
     free_rays(c, &rb);
     ngp_ops_free(&o);

@@ -60,7 +60,6 @@ void ngp_hyper_default(NgpHyper *h) {
     h->t_thresh = 1e-4f;
     h->cone_angle = -1;
     h->render_samples = 64;
-    h->march_block = 3;
     h->bwd = NGP_BWD_AUTO;
     h->vw = 0;
 }
@@ -494,9 +493,7 @@ void ngp_march_at(NgpOps *o, const NgpMarch *mp, int n, cl_mem alive, int ray_ba
     CLX_ARG(k, i++, mp->o); CLX_ARG(k, i++, mp->d); CLX_ARG(k, i++, mp->near); CLX_ARG(k, i++, mp->far);
     CLX_ARG(k, i++, bmin); CLX_ARG(k, i++, bmax); CLX_ARG(k, i++, G); CLX_ARG(k, i++, mp->bits);
     CLX_ARG(k, i++, dt); CLX_ARG(k, i++, cone); CLX_ARG(k, i++, ct); CLX_ARG(k, i++, mp->far_min);
-    cl_uint cb = mp->cbits && mp->cb > 0 ? (cl_uint)mp->cb : 0;
-    cl_mem cbits = or_dummy(o, cb ? mp->cbits : NULL);
-    CLX_ARG(k, i++, cbits); CLX_ARG(k, i++, cb); CLX_ARG(k, i++, seed); CLX_ARG(k, i++, stream); CLX_ARG(k, i++, jit);
+    CLX_ARG(k, i++, seed); CLX_ARG(k, i++, stream); CLX_ARG(k, i++, jit);
     CLX_ARG(k, i++, kp); CLX_ARG(k, i++, uk); CLX_ARG(k, i++, ks); CLX_ARG(k, i++, us);
     CLX_ARG(k, i++, me); CLX_ARG(k, i++, wr); CLX_ARG(k, i++, sb); CLX_ARG(k, i++, cnt);
     CLX_ARG(k, i++, sr); CLX_ARG(k, i++, sk); CLX_ARG(k, i++, ss); CLX_ARG(k, i++, sx); CLX_ARG(k, i++, l);
@@ -617,19 +614,6 @@ void ngp_occ_list(NgpOps *o, int nwords, cl_mem bits, cl_mem woffs, cl_mem list)
     cl_uint nw = (cl_uint)nwords;
     CLX_ARG(k, 0, nw); CLX_ARG(k, 1, bits); CLX_ARG(k, 2, woffs); CLX_ARG(k, 3, list);
     clx_run1(o->c, k, (size_t)nwords, 64);
-}
-
-int ngp_coarse_words(int G, int cb) {
-    long nb = (long)(G >> cb) * (G >> cb) * (G >> cb);
-    return (int)((nb + 31) / 32);
-}
-
-void ngp_occ_coarse(NgpOps *o, int G, int cb, cl_mem bits, cl_mem cbits) {
-    cl_kernel k = KO(occ_coarse, "occ_coarse");
-    cl_uint nw = (cl_uint)ngp_coarse_words(G, cb), lg = 0, c = (cl_uint)cb;
-    while ((1 << lg) < G) lg++;
-    CLX_ARG(k, 0, nw); CLX_ARG(k, 1, lg); CLX_ARG(k, 2, c); CLX_ARG(k, 3, bits); CLX_ARG(k, 4, cbits);
-    clx_run1(o->c, k, nw, 0);
 }
 
 void ngp_bench_gather(NgpOps *o, int n, int m, uint32_t mask, cl_mem table, cl_mem out) {

@@ -72,8 +72,6 @@ typedef struct NgpHyper {
     float cone_angle;  /* steps max(dt, cone_angle * s); -1: 1/256 when contract, else 0 */
     int render_samples; /* rendering: steps stretched by max(1, live samples per ray / this),
                          * the training's estimate (0: never) */
-    int march_block;   /* log2 of the coarse blocks the march skips in one jump (3: 8^3 cells;
-                        * 0: cell by cell; the samples are the same either way) */
 } NgpHyper;
 
 struct Model;
@@ -146,7 +144,7 @@ typedef struct NgpOps {
     cl_kernel hash_fwd, hash_fwd_lv, hash_fwd_blk, hash_bwd_level, hash_bwd_atomic, hash_fx_flush, sh_fwd, bench_gather;
     cl_kernel dens_fwd, dens_sigma, dens_geo, dens_bwd, col_fwd, col_bwd, wgrad, wsum;
     cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb, compact_slots, gather_live, fill_u32;
-    cl_kernel occ_points, occ_splat, occ_ema, fsum_blocks, fsum_top, occ_bits, occ_list, occ_coarse;
+    cl_kernel occ_points, occ_splat, occ_ema, fsum_blocks, fsum_top, occ_bits, occ_list;
     cl_kernel comp_train, comp_render, comp_round, render_finish, adam, adam_lines;
     cl_kernel rand_bg;
     char hopt[96], mopt[256];      /* build options of hashgrid.cl and tinymlp.cl */
@@ -235,8 +233,6 @@ typedef struct NgpMarch {
     float bmin[3], bmax[3];   /* scene box (contract: the inner region) */
     int G;                    /* grid resolution */
     cl_mem bits;              /* occupancy bitfield */
-    cl_mem cbits;             /* coarse bits of blocks of 2^cb cells a side (ngp_occ_coarse), or NULL */
-    int cb;                   /* log2 of the block size (0: no coarse skipping; needs cbits) */
     NgpStep st;
     int contract;             /* 1: unbounded (scene contraction outside the box) */
     float far_min;            /* contract: rays go at least this far (distance) */
@@ -289,12 +285,6 @@ void ngp_fsum(NgpOps *o, int n, cl_mem in, cl_mem bsum, cl_mem sum);
 /* bits (and per-word counts) from occ > min(thresh, sum[0]/ncell); all set when sum[0] == 0. */
 void ngp_occ_bits(NgpOps *o, int ncell, cl_mem occ, cl_mem sum, float thresh, cl_mem bits, cl_mem wcnt);
 void ngp_occ_list(NgpOps *o, int nwords, cl_mem bits, cl_mem woffs, cl_mem list);
-/* The coarse bits of a G^3 bitfield (G a power of two >= 2^cb): one per block of 2^cb
- * cells a side, set when a cell of the block or of the one-cell layer around it is
- * occupied; ngp_coarse_words(G, cb) words. The march skips an empty block in one jump
- * (the same samples as cell by cell). */
-int ngp_coarse_words(int G, int cb);
-void ngp_occ_coarse(NgpOps *o, int G, int cb, cl_mem bits, cl_mem cbits);
 
 // ---------------------------------------------------------------------------
 // rendering, loss, Adam

@@ -223,86 +223,37 @@ static uint32_t cell_of(const float *u, int G) {
     return c[0] + c[1] * (uint32_t)G + c[2] * (uint32_t)G * (uint32_t)G;
 }
 
-static uint32_t skip(const MRay *q, const float *u, const float *x, float s, uint32_t k, const RefMarch *m) {
-    if (m->contract)
-        for (int a = 0; a < 3; a++)
-            if (!(x[a] >= 0.25f && x[a] < 0.75f)) return k + 1; /* outside the inner box: one step */
-    float g = (float)m->G, t[3];
-    for (int a = 0; a < 3; a++) {
-        float c = floorf(fminf(fmaxf(x[a], 0.0f), 1.0f) * g);
-        float nb = (q->du[a] > 0.0f ? c + 1.0f : c) / g;
-        if (m->contract) nb = 2.0f * nb - 0.5f;
-        t[a] = (nb - u[a]) / q->du[a];
-    }
-    float se = s + fminf(fminf(t[0], t[1]), t[2]);
-    float kf = ceilf(step_u(q, se, m) - q->j);
-    uint32_t kn = kf < 4.0e9f ? (uint32_t)fmaxf(kf, 0.0f) : NGP_K_END;
-    return kn > k + 1 ? kn : k + 1;
-}
-
-/* the kernel's march_dda (bounded scenes): the cells along the ray to the first
- * occupied one; the step before its entry face (at least k + 1), or past the exit */
+/* the kernel's march_dda: the cells along the ray (contracted: of the inner region) to
+ * the first occupied one; the step before its entry face (at least k + 1), or past the exit */
 static uint32_t dda_skip(const MRay *q, const float *u, const float *x, float s, uint32_t k, const RefMarch *m) {
-    float g = (float)m->G;
-    int n = m->G, c[3], sg[3];
+    float g = (float)m->G, ka = m->contract ? 2.0f : 1.0f, kb = m->contract ? -0.5f : 0.0f;
+    int n = m->G, lo = m->contract ? n / 4 : 0, hi = m->contract ? 3 * n / 4 : n, c[3], sg[3];
     float t[3], dl[3];
     for (int a = 0; a < 3; a++) {
         uint32_t v = (uint32_t)(fmaxf(x[a], 0.0f) * g);
         c[a] = (int)(v < (uint32_t)n - 1 ? v : (uint32_t)n - 1);
         sg[a] = q->du[a] > 0.0f ? 1 : -1;
-        t[a] = q->du[a] != 0.0f ? ((float)(sg[a] > 0 ? c[a] + 1 : c[a]) / g - u[a]) / q->du[a] : INFINITY;
-        dl[a] = q->du[a] != 0.0f ? 1.0f / (g * fabsf(q->du[a])) : INFINITY;
+        float nb = (float)(sg[a] > 0 ? c[a] + 1 : c[a]) / g;
+        if (m->contract) nb = ka * nb + kb;
+        t[a] = q->du[a] != 0.0f ? (nb - u[a]) / q->du[a] : INFINITY;
+        dl[a] = q->du[a] != 0.0f ? ka / (g * fabsf(q->du[a])) : INFINITY;
     }
     float se = s;
     int hit = 0;
-    for (int it = 0; it < 3 * n + 3; it++) {
+    for (int it = 0; it < 3 * (hi - lo) + 3; it++) {
         int a = t[0] <= t[1] && t[0] <= t[2] ? 0 : t[1] <= t[2] ? 1 : 2;
         se = s + t[a];
         c[a] += sg[a];
         t[a] += dl[a];
-        if (c[a] < 0 || c[a] >= n) break;
+        if (c[a] < lo || c[a] >= hi) break;
         if (!(se < q->s1)) break;
         uint32_t ci = (uint32_t)c[0] + ((uint32_t)c[1] + (uint32_t)c[2] * (uint32_t)n) * (uint32_t)n;
         if ((m->bits[ci >> 5] >> (ci & 31u)) & 1u) { hit = 1; break; }
     }
-    if (m->jumps) (*m->jumps)++;
+    if (m->walks) (*m->walks)++;
     float kf = ceilf(step_u(q, se, m) - q->j) - (hit ? 1.0f : 0.0f);
     uint32_t kn = kf < 4.0e9f ? (uint32_t)fmaxf(kf, 0.0f) : NGP_K_END;
     return kn > k + 1 ? kn : k + 1;
-}
-
-/* the kernel's march_block: the first step past the empty block's exit, or 0 */
-static uint32_t block_skip(const MRay *q, const float *u, const float *x, float s, uint32_t k, const RefMarch *m) {
-    if (m->contract)
-        for (int a = 0; a < 3; a++)
-            if (!(x[a] >= 0.25f && x[a] < 0.75f)) return 0;
-    float g = (float)m->G;
-    uint32_t G = (uint32_t)m->G, cb = (uint32_t)m->cb, GB = G >> cb, bc[3];
-    for (int a = 0; a < 3; a++) {
-        uint32_t v = (uint32_t)(fmaxf(x[a], 0.0f) * g);
-        bc[a] = (v < G - 1 ? v : G - 1) >> cb;
-    }
-    uint32_t bi = bc[0] + (bc[1] + bc[2] * GB) * GB;
-    if ((m->cbits[bi >> 5] >> (bi & 31u)) & 1u) return 0;
-    if (m->falls) (*m->falls)++; /* undone below when the jump is taken */
-    float gb = (float)GB, t[3], em = 0;
-    for (int a = 0; a < 3; a++) {
-        float nb = (float)(q->du[a] > 0.0f ? bc[a] + 1 : bc[a]) / gb;
-        if (m->contract) nb = 2.0f * nb + -0.5f;
-        t[a] = (nb - u[a]) / q->du[a];
-        float e = q->du[a] != 0.0f ? (fabsf(q->u0[a]) + fabsf(s * q->du[a]) + 1.0f) / fabsf(q->du[a]) : 0.0f;
-        em = fmaxf(em, e);
-    }
-    float se = s + fminf(fminf(t[0], t[1]), t[2]);
-    float qq = step_u(q, se, m) - q->j;
-    float err = 4.0f * (2.4e-7f * (em + 2.0f * fabsf(s)) / m->dt + 2.4e-7f * fabsf(qq)) + 1e-3f;
-    float fq = qq - floorf(qq);
-    if (!(err < 0.2f && fq > err && fq < 1.0f - err && qq < 4.0e9f)) return 0;
-    uint32_t kn = (uint32_t)fmaxf(ceilf(qq), 0.0f);
-    if (kn <= k) return 0;
-    if (m->falls) (*m->falls)--;
-    if (m->jumps) (*m->jumps)++;
-    return kn;
 }
 
 int ref_ngp_march_ray(const RefMarch *m, uint32_t r, uint32_t k0, uint32_t kstop, int maxemit, uint32_t *ks,
@@ -325,11 +276,11 @@ int ref_ngp_march_ray(const RefMarch *m, uint32_t r, uint32_t k0, uint32_t kstop
                 for (int a = 0; a < 3; a++) u01[3 * e + a] = fminf(fmaxf(x[a], 0.0f), 1.0f);
             e++;
             k++;
-        } else if (!m->contract) {
+        } else if (!m->contract || (x[0] >= 0.25f && x[0] < 0.75f && x[1] >= 0.25f && x[1] < 0.75f &&
+                                    x[2] >= 0.25f && x[2] < 0.75f)) {
             k = dda_skip(&q, u, x, s, k, m);
         } else {
-            uint32_t kn = m->cbits && m->cb > 0 ? block_skip(&q, u, x, s, k, m) : 0;
-            k = kn ? kn : skip(&q, u, x, s, k, m);
+            k++; /* contracted, outside the inner region: one step at a time */
         }
     }
     if (knext) *knext = k;
@@ -411,26 +362,6 @@ void ref_ngp_occ_bits(int ncell, const float *occ, float thresh, uint32_t *bits)
             if (occ[32 * w + k] > t || occ[32 * w + k] < 0.0f) v |= 1u << k;
         bits[w] = total == 0.0f ? 0xffffffffu : v;
     }
-}
-
-void ref_ngp_occ_coarse(int G, int cb, const uint32_t *bits, uint32_t *cbits) {
-    int GB = G >> cb, n = 1 << cb;
-    long nb = (long)GB * GB * GB;
-    memset(cbits, 0, (size_t)((nb + 31) / 32) * 4);
-    for (int bz = 0; bz < GB; bz++)
-        for (int by = 0; by < GB; by++)
-            for (int bx = 0; bx < GB; bx++) {
-                int any = 0;
-                for (int z = bz * n - 1; z <= bz * n + n; z++)
-                    for (int y = by * n - 1; y <= by * n + n; y++)
-                        for (int x = bx * n - 1; x <= bx * n + n; x++) {
-                            if (x < 0 || y < 0 || z < 0 || x >= G || y >= G || z >= G) continue;
-                            long c = x + (long)G * (y + (long)G * z);
-                            any |= (bits[c >> 5] >> (c & 31)) & 1u;
-                        }
-                long b = bx + (long)GB * (by + (long)GB * bz);
-                if (any) cbits[b >> 5] |= 1u << (b & 31);
-            }
 }
 
 // ---------------------------------------------------------------------------

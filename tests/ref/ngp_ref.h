@@ -46,13 +46,11 @@ typedef struct RefMarch {
     float far_min;   /* contract: rays go at least this far */
     uint32_t seed, stream;
     int jitter;
-    const uint32_t *cbits; /* coarse bits (ref_ngp_occ_coarse) of blocks of 2^cb cells, or NULL */
-    int cb;                /* 0: cell by cell */
-    long *jumps, *falls;   /* when not NULL: block jumps taken, empty blocks left cell by cell */
+    long *walks;           /* when not NULL: counts the cell walks (march_dda) */
 } RefMarch;
 /* Samples of ray r from step k0 below kstop, at most maxemit: writes k and s of each
  * (when not NULL) and returns the count; *knext = the step after the last, or K_END.
- * With cbits, empty blocks are left in one jump where the kernel's march_block takes it. */
+ * Empty cells are walked as the kernel's march_dda walks them. */
 int ref_ngp_march_ray(const RefMarch *m, uint32_t r, uint32_t k0, uint32_t kstop, int maxemit, uint32_t *ks,
                   float *ss, float *u01, uint32_t *knext);
 /* Every step of ray r tested against the grid, no skipping (what the skips must give). */
@@ -70,9 +68,6 @@ void ref_ngp_composite_render(int n, const double *raw, const double *rgb, const
 // ---------------------------------------------------------------------------
 // occupancy grid: occ = max(decay*occ, new); bits from occ > min(thresh, mean)
 void ref_ngp_occ_bits(int ncell, const float *occ, float thresh, uint32_t *bits);
-/* coarse bits of a G^3 bitfield: block (bx, by, bz) of 2^cb cells a side (GB = G >> cb,
- * bit bx + by*GB + bz*GB^2) set when a cell of it or of the one-cell layer around it is set */
-void ref_ngp_occ_coarse(int G, int cb, const uint32_t *bits, uint32_t *cbits);
 
 // ---------------------------------------------------------------------------
 // Adam as PyTorch's; entries i < nsparse with a zero gradient are skipped
