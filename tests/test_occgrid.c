@@ -155,6 +155,14 @@ static RefMarch rargs(const Rays *t, int jitter) {
     return m;
 }
 
+/* 1 when ray r's n steps k are those of testing every step (ref_ngp_march_ray_all, at
+ * most cap; scratch holds cap). */
+static int as_every_step(const RefMarch *m, uint32_t r, int cap, const uint32_t *k, int n, uint32_t *scratch) {
+    int e = ref_ngp_march_ray_all(m, r, cap, scratch), eq = e == n;
+    for (int q = 0; eq && q < e; q++) eq = scratch[q] == k[q];
+    return eq;
+}
+
 static void test_march(void **state) {
     (void)state;
     Clx *c = th_cl();
@@ -393,9 +401,7 @@ static void test_march_unbounded(void **state) {
     uint32_t *ak = malloc((size_t)cap * 4);
     int brute_same = 0;
     for (int r = 0; r < R; r++) {
-        int e = ref_ngp_march_ray_all(&rm, (uint32_t)r, cap, ak), n = (int)(off[r + 1] - off[r]), eq = e == n;
-        for (int q = 0; eq && q < e; q++) eq = gk[off[r] + q] == ak[q];
-        brute_same += eq;
+        brute_same += as_every_step(&rm, (uint32_t)r, cap, gk + off[r], (int)(off[r + 1] - off[r]), ak);
     }
     free(ak);
     print_message("unbounded march: %d of %d rays step as the reference, %d as every step tested; %u samples, %ld "
@@ -740,8 +746,10 @@ static void rayset_free(RaySet *t) {
 /* One pass (counts with kstop, samples, kpos), then rounds of S slots from saved
  * positions (every ray every round, in reversed order): each ray's slots over the
  * rounds are its samples of the pass, in order, bit for bit, and the rounds end where
- * the pass did. Returns the samples of the pass; cnt_out = the counts. */
-static uint32_t march_rounds(const NgpMarch *mp, int R, const uint32_t *kstop, int cap, int S, uint32_t *cnt_out) {
+ * the pass did. Returns the samples of the pass; cnt_out = the counts, *k_out and *s_out
+ * (the caller frees them) = the pass's steps and distances, ray after ray. */
+static uint32_t march_rounds(const NgpMarch *mp, int R, const uint32_t *kstop, int cap, int S, uint32_t *cnt_out,
+                             uint32_t **k_out, float **s_out) {
     Clx *c = th_cl();
     cl_mem bks = clx_alloc_copy(c, kstop, (size_t)R * 4), cnt = clx_alloc(c, ((size_t)R + 1) * 4);
     cl_mem off = clx_alloc(c, ((size_t)R + 1) * 4);
@@ -805,8 +813,10 @@ static uint32_t march_rounds(const NgpMarch *mp, int R, const uint32_t *kstop, i
     clx_free(c, bks); clx_free(c, cnt); clx_free(c, off); clx_free(c, sr); clx_free(c, sk); clx_free(c, ss);
     clx_free(c, sx); clx_free(c, kp); clx_free(c, bal); clx_free(c, qr); clx_free(c, qk); clx_free(c, qs);
     clx_free(c, qx);
-    free(zero); free(ho); free(kend); free(pk); free(pr); free(ps); free(px); free(al); free(hc); free(seen);
+    free(zero); free(ho); free(kend); free(pr); free(px); free(al); free(hc); free(seen);
     free(gr); free(gk); free(gs); free(gx); free(kr);
+    *k_out = pk;
+    *s_out = ps;
     return M;
 }
 
@@ -818,29 +828,14 @@ static void grid_case(const NgpMarch *mp, const RefMarch *rm0, int R, int cap, i
                       long *samples, long *same, long *rays) {
     uint32_t *kstop = malloc((size_t)R * 4), *cnt = malloc((size_t)R * 4);
     for (int r = 0; r < R; r++) kstop[r] = r % 5 == 0 ? 40 + (uint32_t)r % 30 : NGP_K_END;
-    uint32_t M = march_rounds(mp, R, kstop, cap, S, cnt);
+    uint32_t *gk;
+    float *gs;
+    uint32_t M = march_rounds(mp, R, kstop, cap, S, cnt, &gk, &gs);
     *samples += M;
     RefMarch r0 = *rm0;
     r0.walks = walks;
     uint32_t *k0 = malloc((size_t)cap * 4), *ka = malloc((size_t)cap * 4);
     float *s0 = malloc((size_t)cap * 4);
-    uint32_t *gk = NULL;
-    float *gs = NULL;
-    if (exact_ref && M) {
-        /* the pass's samples, again (march_rounds checked them against the rounds) */
-        Clx *c = th_cl();
-        cl_mem bks = clx_alloc_copy(c, kstop, (size_t)R * 4), bcnt = clx_alloc_copy(c, cnt, (size_t)R * 4);
-        cl_mem boff = clx_alloc(c, ((size_t)R + 1) * 4);
-        ngp_scan(ops(), R, bcnt, boff);
-        int ld = (int)ngp_ld(M);
-        cl_mem sr = clx_alloc(c, (size_t)ld * 4), sk = clx_alloc(c, (size_t)ld * 4), ss = clx_alloc(c, (size_t)ld * 4),
-               sx = clx_alloc(c, (size_t)ld * 12);
-        ngp_march(ops(), mp, R, NULL, 0, NULL, bks, cap, 1, boff, sr, sk, ss, sx, ld);
-        gk = malloc((size_t)M * 4); gs = malloc((size_t)M * 4);
-        clx_read(c, sk, gk, (size_t)M * 4); clx_read(c, ss, gs, (size_t)M * 4);
-        clx_free(c, bks); clx_free(c, bcnt); clx_free(c, boff); clx_free(c, sr); clx_free(c, sk); clx_free(c, ss);
-        clx_free(c, sx);
-    }
     uint32_t q0 = 0;
     for (int r = 0; r < R; r++) {
         uint32_t kn0;
@@ -853,9 +848,7 @@ static void grid_case(const NgpMarch *mp, const RefMarch *rm0, int R, int cap, i
             }
         }
         if (kstop[r] == NGP_K_END) {
-            int ea = ref_ngp_march_ray_all(&r0, (uint32_t)r, cap, ka), eq = ea == e0;
-            for (int q = 0; eq && q < ea; q++) eq = ka[q] == k0[q];
-            *same += eq;
+            *same += as_every_step(&r0, (uint32_t)r, cap, k0, e0, ka);
             (*rays)++;
         }
         q0 += cnt[r];
@@ -981,9 +974,7 @@ static void test_march_ref_many(void **state) {
             for (int r = 0; r < R; r++) {
                 uint32_t kn0;
                 int e0 = ref_ngp_march_ray(&r0, (uint32_t)r, 0, NGP_K_END, cap, k0, NULL, NULL, &kn0);
-                int ea = ref_ngp_march_ray_all(&r0, (uint32_t)r, cap, ka), eq = ea == e0;
-                for (int q = 0; eq && q < ea; q++) eq = ka[q] == k0[q];
-                same[contract] += eq;
+                same[contract] += as_every_step(&r0, (uint32_t)r, cap, k0, e0, ka);
                 rays[contract]++;
                 samples += e0;
             }
