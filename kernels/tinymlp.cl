@@ -143,12 +143,26 @@ inline float vsum(vf v) { /* lanes in order (swizzles of float16 crash Oclgrind)
 // so they keep their stores after the layer.
 #define NO_EPI(i)
 
+/* KUNROLL: the inner (reduction) loop of a layer. Fully unrolled, LLVM's scheduler
+ * (PoCL, AVX2) reordered the JB independent sums into one chain after another, each
+ * FMA waiting on the last (4 cycles); kept as a loop, every iteration issues the JB x 2
+ * independent FMAs of its k (CPU: dens_geo 5 %, col_fwd 13 % less time, the same ops
+ * in the same order: the same bits). On a GPU (VW 1) the loops are unrolled so that
+ * the per-sample arrays stay in registers. */
+#ifndef KUNROLL
+#if VW == 1
+#define KUNROLL "unroll"
+#else
+#define KUNROLL "unroll 1"
+#endif
+#endif
+
 // y[j] = act(sum_k W[j*K + k] x[k]) for j < M (M a multiple of JB), then EPI(j)
 #define DENSE_FWD(y, W, x, M, K, RELU, EPI)                                  \
     for (int j = 0; j < (M); j += JB) {                                      \
         vf acc[JB];                                                          \
         _Pragma("unroll") for (int u = 0; u < JB; u++) acc[u] = (vf)0.0f;    \
-        _Pragma("unroll") for (int k = 0; k < (K); k++) {                    \
+        _Pragma(KUNROLL) for (int k = 0; k < (K); k++) {                    \
             vf xk_ = (x)[k];                                                 \
             _Pragma("unroll") for (int u = 0; u < JB; u++) acc[u] = fma((vf)((W)[(j + u) * (K) + k]), xk_, acc[u]); \
         }                                                                    \
@@ -163,7 +177,7 @@ inline float vsum(vf v) { /* lanes in order (swizzles of float16 crash Oclgrind)
     for (int k = 0; k < (K); k += JB) {                                      \
         vf acc[JB];                                                          \
         _Pragma("unroll") for (int u = 0; u < JB; u++) acc[u] = (vf)0.0f;    \
-        _Pragma("unroll") for (int j = 0; j < (M); j++) {                    \
+        _Pragma(KUNROLL) for (int j = 0; j < (M); j++) {                    \
             vf dyj_ = (dy)[j];                                               \
             _Pragma("unroll") for (int u = 0; u < JB; u++) acc[u] = fma((vf)((W)[j * (K) + k + u]), dyj_, acc[u]); \
         }                                                                    \
@@ -208,11 +222,19 @@ __kernel void dens_sigma(const uint N, const uint base, const uint ld, __global 
 #pragma unroll
         for (int k = 0; k < DIN; k++) x[k] = VLD(enc + k * ld + m);
         DENSE_FWD(h, P + w0, x, HID, DIN, 1, NO_EPI);
+#if VW == 1
         __global const float *W1 = P + w1;
         vf acc = (vf)0.0f;
 #pragma unroll
         for (int j = 0; j < HID; j++) acc = fma((vf)W1[j], h[j], acc);
         VST(acc, out + m);
+#else
+        /* outputs 0..JB-1 as dens_fwd computes them (row 0 kept): JB independent sums
+         * instead of one chain of 64 dependent FMAs */
+        vf y[JB];
+        DENSE_FWD(y, P + w1, h, JB, HID, 0, NO_EPI);
+        VST(y[0], out + m);
+#endif
     }
 }
 
@@ -286,13 +308,16 @@ __kernel void col_fwd(const uint N, const uint ld, __global const float *restric
 #undef EPI_A
 #undef EPI_B
         __global const float *W2 = P + w2;
+        vf acc[COUT]; /* the 3 outputs together: 3 independent sums, not 3 chains in turn */
 #pragma unroll
-        for (int o = 0; o < COUT; o++) {
-            vf acc = (vf)0.0f;
+        for (int o = 0; o < COUT; o++) acc[o] = (vf)0.0f;
+        _Pragma(KUNROLL) for (int j = 0; j < HID; j++) {
+            vf bj = b[j];
 #pragma unroll
-            for (int j = 0; j < HID; j++) acc = fma((vf)W2[o * HID + j], b[j], acc);
-            VSTO(1.0f / (1.0f + exp(-acc)), rgb + o * ld + n);
+            for (int o = 0; o < COUT; o++) acc[o] = fma((vf)W2[o * HID + j], bj, acc[o]);
         }
+#pragma unroll
+        for (int o = 0; o < COUT; o++) VSTO(1.0f / (1.0f + exp(-acc[o])), rgb + o * ld + n);
     }
     NT_FENCE();
 }
