@@ -119,7 +119,7 @@ static int ensure_renders(int split) {
     RunSource src = {g_o.data, NULL, split, 0};
     int rc = run_open(&run, g_o.run, &src, g_o.device, 1 << split);
     if (rc) return rc;
-    RenderSettings rs = {split_names[split], g_o.every, 0, 4096, 0, 0};
+    RenderSettings rs = {split_names[split], g_o.every, 0, 0, 0, 0}; /* chunk 0: the model's */
     rc = par_render_views(&run, &run.scene, dir, 1, &rs); /* mpirun: the views shared over the ranks */
     run_close(&run);
     return rc;

@@ -42,7 +42,7 @@ static const OptDef render_defs[] = {
     OPT_S(RO, poses, "poses", "", "render the --split cameras of this pose file: a KLEVR metadata.json, a transforms*.json, "
           "or the JSON of clnerf info --cameras (no images needed)"),
     OPT_I(RO, downscale, "downscale", "0", 0, 64, "render at the pose file's size divided by this (0: the run's downscale)"),
-    OPT_I(RO, chunk, "chunk", "4096", 1, 1 << 24, "rays per device batch"),
+    OPT_I(RO, chunk, "chunk", "0", 0, 1 << 24, "rays per device batch (0: the model's, 4096 vanilla, 32768 fast mode)"),
     OPT_S(RO, device, "device", "auto", "OpenCL device: auto, cpu, gpu, accelerator, P:D, N or part of a name"),
     OPT_END,
 };

@@ -62,6 +62,12 @@ typedef struct Model {
      * sets (vanilla: its chunk of rays, each of which draws its own random numbers; the fast
      * mode reads neither field: each rank's share is a batch of its own, see src/train/train.c). */
     int shard_unit, shard_base, shard_total;
+    /* Rays per render call that the model renders fastest in (what render_view's callers
+     * batch by when not told: vanilla 4096, its samples' activations take the memory;
+     * the fast mode 32768, its rounds of marching then fill the sample budget, with
+     * fewer, larger rounds: a trained lego view 10 % faster than in batches of 4096).
+     * The pixels do not depend on it. */
+    int render_rays;
     /* What train_step does last unless skip_update: Adam with lr on grads (then zeroed).
      * NULL: the model cannot be updated apart from train_step. */
     void (*update)(struct Model *m, double lr);

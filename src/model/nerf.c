@@ -448,6 +448,7 @@ Model *nerf_model_create(Clx *c, const NerfConfig *cfg, const Scene *s) {
     Model *m = cn_calloc(1, sizeof *m);
     Nerf *nf = cn_calloc(1, sizeof *nf);
     m->type = "nerf";
+    m->render_rays = 4096;
     m->c = c;
     m->cfg = *cfg;
     m->impl = nf;

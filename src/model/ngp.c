@@ -716,6 +716,7 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
     NgpImpl *I = cn_calloc(1, sizeof *I);
     Model *m = cn_calloc(1, sizeof *m);
     m->type = "ngp";
+    m->render_rays = 32768;
     m->c = c;
     m->cfg = *cfg;
     m->impl = I;

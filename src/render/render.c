@@ -782,7 +782,7 @@ int render_views(Run *r, const Scene *s, const char *outdir, int with_gt, const 
     int rc = cn_mkdirs(outdir);
     if (rc) return rc;
     Batcher bt;
-    batcher_init(&bt, &r->cl, s, o->chunk, 0, -1);
+    batcher_init(&bt, &r->cl, s, o->chunk > 0 ? o->chunk : r->model->render_rays, 0, -1);
     int k = 0, done = 0, total = 0;
     for (int i = 0; i < s->ncam; i++) if (!with_gt || s->cams[i].split == split) total++;
     int want = (total + o->every - 1) / o->every;

@@ -78,7 +78,7 @@ void render_catmull_rom(const double *p0, const double *p1, const double *p2, co
 /* What render_views writes (see `clnerf render --help`). */
 typedef struct RenderSettings {
     const char *split;  /* with_gt: the split to render */
-    int every, max_views, chunk;
+    int every, max_views, chunk; /* chunk: rays per render call (0: the model's render_rays) */
     int zdepth;         /* EXR holds camera z-depth instead of the distance along the ray */
     int viridis;        /* depth colour map: viridis (else turbo) */
 } RenderSettings;

@@ -310,7 +310,7 @@ static int testlog_write(FILE *f, void *arg) {
 /* every = 0 (nothing to do) unless --test-every and a test split; on resume, the
  * points already in RUN/test.csv are kept. */
 static void testlog_open(TestLog *t, const char *run, const TrainOpts *o, Clx *c, const Scene *s, double trained_s,
-                         int resumed) {
+                         int resumed, int rays) {
     memset(t, 0, sizeof *t);
     if (!(o->test_every > 0 || o->test_steps.n > 0) || s->count[SPLIT_TEST] == 0) return;
     t->active = 1;
@@ -321,7 +321,7 @@ static void testlog_open(TestLog *t, const char *run, const TrainOpts *o, Clx *c
     t->next = (floor(trained_s / t->every + 1e-9) + 1) * t->every;
     snprintf(t->csv, sizeof t->csv, "%s/test.csv", run);
     snprintf(t->png, sizeof t->png, "%s/test_curve.png", run);
-    batcher_init(&t->bt, c, s, 4096, 0, SPLIT_TEST);
+    batcher_init(&t->bt, c, s, rays, 0, SPLIT_TEST);
     if (!resumed) return;
     FILE *f = fopen(t->csv, "r");
     if (!f) return;
@@ -534,7 +534,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
         uint64_t bytes0 = par_bytes();
         double dp_time[4] = {0, 0, 0, 0}; /* this rank's step: CPU, wall; exchange + Adam: CPU, wall */
         const int dp_times = getenv("CLNERF_MPI_TIMES") != NULL;
-        if (root) testlog_open(&tl, run, o, &cl, &scene, trained_s, o->resume && have_ckpt);
+        if (root) testlog_open(&tl, run, o, &cl, &scene, trained_s, o->resume && have_ckpt, m->render_rays);
         while (step < iters) {
             /* stop on a signal (any rank's) or the time limit (rank 0's clock) */
             int halt = g_stop ? 1 : 0;
@@ -625,7 +625,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
             testlog_point(&tl, m, step, elapsed, NULL);
         } else if (!g_stop && o->test_views > 0 && scene.count[SPLIT_TEST] > 0) {
             batcher_free(&bt);
-            batcher_init(&bt, &cl, &scene, cfg->chunk < 4096 ? cfg->chunk : 4096, 0, SPLIT_TEST);
+            batcher_init(&bt, &cl, &scene, cfg->chunk < m->render_rays ? cfg->chunk : m->render_rays, 0, SPLIT_TEST);
             int counted = 0;
             double p = test_psnr(m, &bt, &scene, o->test_views, &counted);
             printf("test PSNR over %d views: %.2f dB\n", counted, p);
