@@ -361,8 +361,7 @@ __kernel void col_bwd(const uint N, const uint nreal, const uint ld, const uint 
             vf acc[JB];
 #pragma unroll
             for (int u = 0; u < JB; u++) acc[u] = (vf)0.0f;
-#pragma unroll
-            for (int j = 0; j < HID; j++) {
+            _Pragma(KUNROLL) for (int j = 0; j < HID; j++) {
 #pragma unroll
                 for (int u = 0; u < JB; u++) acc[u] = fma((vf)W0[j * CIN + k + u], da[j], acc[u]);
             }
