@@ -597,6 +597,11 @@ static void render_store(Model *m, const RayBatch *b, int r0, int r1, RenderOut 
     }
 }
 
+/* Rays per render call (the callers' batches, Model.render_rays) and per chunk of a call
+ * when the config gives none: 32768 rays make pass A's marching rounds fill the sample
+ * budget in a few large rounds. */
+#define NGP_RENDER_RAYS 32768
+
 static void ngp_render(Model *m, const RayBatch *b, RenderOut *out_in) {
     NgpImpl *I = m->impl;
     int R = b->R;
@@ -618,7 +623,7 @@ static void ngp_render(Model *m, const RayBatch *b, RenderOut *out_in) {
     if (I->h.render_samples > 0 && I->live_per_ray > I->h.render_samples)
         I->st.dt = (float)(keep.dt * (I->live_per_ray / I->h.render_samples));
     I->prof.render_stretch = I->st.dt / keep.dt;
-    int chunk = m->cfg.chunk > 0 ? m->cfg.chunk : 32768;
+    int chunk = m->cfg.chunk > 0 ? m->cfg.chunk : NGP_RENDER_RAYS;
     for (int r0 = 0; r0 < R; r0 += chunk) {
         int n = R - r0 < chunk ? R - r0 : chunk;
         if (I->h.render_two_pass == 1) render_two_pass(m, b, r0, n, out);
@@ -716,7 +721,7 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
     NgpImpl *I = cn_calloc(1, sizeof *I);
     Model *m = cn_calloc(1, sizeof *m);
     m->type = "ngp";
-    m->render_rays = 32768;
+    m->render_rays = NGP_RENDER_RAYS;
     m->c = c;
     m->cfg = *cfg;
     m->impl = I;

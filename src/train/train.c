@@ -307,6 +307,12 @@ static int testlog_write(FILE *f, void *arg) {
     return ferror(f) ? -1 : 0;
 }
 
+/* Rays per render call for the test views: the model's render_rays, at most the
+ * config's chunk (its memory bound). */
+static int test_batch(const Model *m, const NerfConfig *cfg) {
+    return cfg->chunk < m->render_rays ? cfg->chunk : m->render_rays;
+}
+
 /* every = 0 (nothing to do) unless --test-every and a test split; on resume, the
  * points already in RUN/test.csv are kept. */
 static void testlog_open(TestLog *t, const char *run, const TrainOpts *o, Clx *c, const Scene *s, double trained_s,
@@ -534,7 +540,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
         uint64_t bytes0 = par_bytes();
         double dp_time[4] = {0, 0, 0, 0}; /* this rank's step: CPU, wall; exchange + Adam: CPU, wall */
         const int dp_times = getenv("CLNERF_MPI_TIMES") != NULL;
-        if (root) testlog_open(&tl, run, o, &cl, &scene, trained_s, o->resume && have_ckpt, m->render_rays);
+        if (root) testlog_open(&tl, run, o, &cl, &scene, trained_s, o->resume && have_ckpt, test_batch(m, cfg));
         while (step < iters) {
             /* stop on a signal (any rank's) or the time limit (rank 0's clock) */
             int halt = g_stop ? 1 : 0;
@@ -625,7 +631,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
             testlog_point(&tl, m, step, elapsed, NULL);
         } else if (!g_stop && o->test_views > 0 && scene.count[SPLIT_TEST] > 0) {
             batcher_free(&bt);
-            batcher_init(&bt, &cl, &scene, cfg->chunk < m->render_rays ? cfg->chunk : m->render_rays, 0, SPLIT_TEST);
+            batcher_init(&bt, &cl, &scene, test_batch(m, cfg), 0, SPLIT_TEST);
             int counted = 0;
             double p = test_psnr(m, &bt, &scene, o->test_views, &counted);
             printf("test PSNR over %d views: %.2f dB\n", counted, p);
