@@ -13,6 +13,12 @@
  * (row F*l+f = feature f of level l), the table is entries x F floats (F = 4: an
  * entry is one 16-byte float4, read and added to as one).
  *
+ * With HG_HALF the forward reads a half-precision copy of the table (entries x F
+ * halves: an 8-byte entry at F = 4), as instant-ngp keeps its grid in half precision:
+ * half the bytes, so a fine level's table (4 MiB at 2^19 entries) stays in the
+ * last-level cache. Renders read it (table_to_half makes it, round to nearest even);
+ * the parameters, the training's forward, the gradient and Adam stay fp32.
+ *
  * Backward: two deterministic ways, no float atomics.
  *  - hash_bwd_level: one work-item per level owns that level's slice of the table
  *    gradient and adds in sample order (plain float adds; the CPU path).
@@ -30,6 +36,20 @@
 #endif
 #ifndef HG_FX_BITS
 #define HG_FX_BITS 40
+#endif
+#ifndef HG_HALF
+#define HG_HALF 0
+#endif
+#if HG_HALF
+#define HG_TAB half
+#define HG_LD1(i, p) vload_half(i, p)
+#define HG_LD2(i, p) vload_half2(i, p)
+#define HG_LD4(i, p) vload_half4(i, p)
+#else
+#define HG_TAB float
+#define HG_LD1(i, p) ((p)[i])
+#define HG_LD2(i, p) vload2(i, p)
+#define HG_LD4(i, p) vload4(i, p)
 #endif
 
 // ---------------------------------------------------------------------------
@@ -58,7 +78,7 @@ inline void hg_cell(float px, float py, float pz, float s, float *fx, float *fy,
 // launches a multiple of 64 work-items with base + that <= ld, and rows past the sample
 // count hold finite (stale) points, so the body is straight-line code that PoCL
 // vectorises across work-items (gathers).
-inline void hg_fwd_level(int l, uint n, uint ld, float px, float py, float pz, __global const float *tab,
+inline void hg_fwd_level(int l, uint n, uint ld, float px, float py, float pz, __global const HG_TAB *tab,
                          __global const uint4 *restrict lvl, __global const float *restrict lscale,
                          __global float *restrict enc) {
     uint4 lv = lvl[l];
@@ -72,8 +92,8 @@ inline void hg_fwd_level(int l, uint n, uint ld, float px, float py, float pz, _
         float w = ((c & 1) ? fx : 1.0f - fx) * ((c & 2) ? fy : 1.0f - fy);
         w *= (c & 4) ? fz : 1.0f - fz;
         uint e = lv.x + hg_corner_index(lv, cx + (c & 1), cy + ((c >> 1) & 1), cz + ((c >> 2) & 1));
-        a0 = fma(w, tab[2 * e], a0);
-        a1 = fma(w, tab[2 * e + 1], a1);
+        a0 = fma(w, HG_LD1(2 * e, tab), a0);
+        a1 = fma(w, HG_LD1(2 * e + 1, tab), a1);
     }
     enc[(2 * l) * ld + n] = a0;
     enc[(2 * l + 1) * ld + n] = a1;
@@ -84,7 +104,7 @@ inline void hg_fwd_level(int l, uint n, uint ld, float px, float py, float pz, _
         float w = ((c & 1) ? fx : 1.0f - fx) * ((c & 2) ? fy : 1.0f - fy);
         w *= (c & 4) ? fz : 1.0f - fz;
         uint e = lv.x + hg_corner_index(lv, cx + (c & 1), cy + ((c >> 1) & 1), cz + ((c >> 2) & 1));
-        a = fma((float4)w, vload4(e, tab), a); /* the entry's 4 features: one 16-byte read */
+        a = fma((float4)w, HG_LD4(e, tab), a); /* the entry's 4 features: one read */
     }
     enc[(4 * l) * ld + n] = a.x;
     enc[(4 * l + 1) * ld + n] = a.y;
@@ -95,7 +115,7 @@ inline void hg_fwd_level(int l, uint n, uint ld, float px, float py, float pz, _
 
 /* All levels of a sample per work-item. */
 __kernel void hash_fwd(const uint ld, const uint base, __global const float *restrict x01,
-                       __global const float *restrict table, const uint toff,
+                       __global const HG_TAB *restrict table, const uint toff,
                        __global const uint4 *restrict lvl, __global const float *restrict lscale,
                        __global float *restrict enc) {
     uint n = base + get_global_id(0);
@@ -109,7 +129,7 @@ __kernel void hash_fwd(const uint ld, const uint base, __global const float *res
  * GPUs) and that level's table, one of HG_L, stays in the last-level cache while its
  * scattered entries are read. Same arithmetic per level as hash_fwd: the same bits. */
 __kernel void hash_fwd_lv(const uint ld, const uint base, __global const float *restrict x01,
-                          __global const float *restrict table, const uint toff,
+                          __global const HG_TAB *restrict table, const uint toff,
                           __global const uint4 *restrict lvl, __global const float *restrict lscale,
                           __global float *restrict enc) {
     uint n = base + get_global_id(0);
@@ -157,14 +177,14 @@ inline void hg_corners16(uint4 lv, float s, float16 px, float16 py, float16 pz, 
  * base + nrows), nrows a multiple of 16 within ld. Same arithmetic per sample as
  * hg_fwd_level: the same bits. */
 __kernel void hash_fwd_blk(const uint ld, const uint base, const uint nrows, __global const float *restrict x01,
-                           __global const float *restrict table, const uint toff,
+                           __global const HG_TAB *restrict table, const uint toff,
                            __global const uint4 *restrict lvl, __global const float *restrict lscale,
                            __global float *restrict enc) {
     uint n0 = base + (uint)get_global_id(0) * HG_SPAN, end = base + nrows;
     int l = (int)get_global_id(1);
     uint4 lv = lvl[l];
     float s = lscale[l];
-    __global const float *tab = table + toff;
+    __global const HG_TAB *tab = table + toff;
     uint vi[128];
     float vw[128], o0[16], o1[16];
 #if HG_F == 4
@@ -176,12 +196,12 @@ __kernel void hash_fwd_blk(const uint ld, const uint base, const uint nrows, __g
 #if HG_F == 2
             float2 a = (float2)0.0f;
 #pragma unroll
-            for (int c = 0; c < 8; c++) a = fma((float2)vw[16 * c + i], vload2(vi[16 * c + i], tab), a);
+            for (int c = 0; c < 8; c++) a = fma((float2)vw[16 * c + i], HG_LD2(vi[16 * c + i], tab), a);
             o0[i] = a.x; o1[i] = a.y;
 #else
             float4 a = (float4)0.0f;
 #pragma unroll
-            for (int c = 0; c < 8; c++) a = fma((float4)vw[16 * c + i], vload4(vi[16 * c + i], tab), a);
+            for (int c = 0; c < 8; c++) a = fma((float4)vw[16 * c + i], HG_LD4(vi[16 * c + i], tab), a);
             o0[i] = a.x; o1[i] = a.y; o2[i] = a.z; o3[i] = a.w;
 #endif
         }
@@ -192,6 +212,14 @@ __kernel void hash_fwd_blk(const uint ld, const uint base, const uint nrows, __g
         vstore16(vload16(0, o3), 0, enc + (size_t)(4 * l + 3) * ld + n);
 #endif
     }
+}
+
+/* The forward's half copy: dst[i] = src[soff + i] rounded to nearest even, i < n. */
+__kernel void table_to_half(const uint n, __global const float *restrict src, const uint soff,
+                            __global half *restrict dst) {
+    uint i = get_global_id(0);
+    if (i >= n) return;
+    vstore_half_rte(src[soff + i], i, dst);
 }
 
 // ---------------------------------------------------------------------------

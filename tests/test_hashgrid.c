@@ -2,8 +2,9 @@
  * geometry, the forward, both backward paths (level ownership; int64 fixed-point
  * atomics) against the reference and central finite differences in double, and
  * run-to-run bit equality of the backward; each for F = 2 and F = 4 features per
- * level. The forward's two forms (all levels per work-item, one level per row of a
- * 2-D range) give the same bits. */
+ * level. The forward's three forms give the same bits, from the fp32 table and from
+ * its half copy (table_to_half: the reference's round-to-nearest-even, bit for bit;
+ * the forward then matches the reference on the rounded entries). */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -148,6 +149,65 @@ static void check_forward(int F) {
     case_free(&t);
 }
 
+/* The half copy of the table (renders read it) and the forward from it. */
+static void check_forward_half(int F) {
+    Clx *c = th_cl();
+    Case t;
+    if (th_small()) case_make(&t, 4, F, 10, 4, 64, 64, 13);
+    else case_make(&t, 32 / F, F, 14, 16, 1024, 4000, 13);
+    NgpOps o;
+    assert_int_equal(ngp_ops_init(&o, c, &t.g, NGP_BWD_OWNER, 0), 0);
+    size_t nt = t.g.n_entries * F, ne = (size_t)F * t.g.L * t.ld, off = 21;
+    /* values across the half range: tiny (subnormal halves), ties, large, past 65504 */
+    t.table[0] = 3e-8f; t.table[1] = -6e-6f; t.table[2] = 1.0f + 1.0f / 2048; t.table[3] = 65519.0f;
+    t.table[4] = -70000.0f; t.table[5] = 2.0f + 6.0f / 2048; t.table[6] = 1e-4f; t.table[7] = 0.0f;
+    float *tb = calloc(nt + off, sizeof(float));
+    memcpy(tb + off, t.table, nt * 4);
+    cl_mem tab = clx_alloc_copy(c, tb, (nt + off) * 4), th = clx_alloc(c, nt * 2);
+    ngp_table_to_half(&o, dp(tab, off), th);
+    uint16_t *hb = malloc(nt * 2);
+    clx_read(c, th, hb, nt * 2);
+    float *rounded = malloc(nt * 4);
+    for (size_t i = 0; i < nt; i++) {
+        rounded[i] = ref_half_round(t.table[i]);
+        float got = ref_half_to_float(hb[i]);
+        if (memcmp(&got, &rounded[i], 4)) fail_msg("table_to_half: entry %zu = %.9g -> %.9g, expected %.9g", i,
+                                                   (double)t.table[i], (double)got, (double)rounded[i]);
+    }
+    assert_true(ref_half_round(65519.0f) == 65504.0f && isinf(ref_half_round(-70000.0f)));
+    assert_true(ref_half_round(1.0f + 1.0f / 2048) == 1.0f && ref_half_round(2.0f + 6.0f / 2048) == 2.0f + 8.0f / 2048);
+    /* the forward: finite entries only (the ones set above out of range are put back) */
+    for (int i = 0; i < 8; i++) t.table[i] = 0.25f * (float)(i - 4);
+    memcpy(tb + off, t.table, nt * 4);
+    clx_write(c, tab, tb, (nt + off) * 4);
+    ngp_table_to_half(&o, dp(tab, off), th);
+    for (size_t i = 0; i < nt; i++) rounded[i] = ref_half_round(t.table[i]);
+    cl_mem x = clx_alloc_copy(c, t.x01, (size_t)3 * t.ld * 4), enc = clx_alloc(c, ne * 4);
+    float *got = malloc(ne * 4), *other = malloc(ne * 4), *ref = calloc(ne, 4);
+    for (int form = NGP_FWD_ALL; form <= NGP_FWD_BLOCK; form++) {
+        zero_buf(c, enc, ne * 4);
+        o.fwd_lv = form;
+        ngp_hash_fwd_half(&o, t.N, t.ld, x, th, enc);
+        clx_read(c, enc, form == NGP_FWD_ALL ? other : got, ne * 4);
+        if (form != NGP_FWD_ALL)
+            for (int f = 0; f < F * t.g.L; f++)
+                assert_memory_equal(got + (size_t)f * t.ld, other + (size_t)f * t.ld, (size_t)t.N * 4);
+    }
+    double *td = to_d(rounded, nt), *rd = calloc(ne, sizeof(double));
+    ref_ngp_hash_fwd(&t.g, t.N, t.ld, t.x01, td, rd);
+    size_t m = 0;
+    for (int f = 0; f < F * t.g.L; f++)
+        for (int n = 0; n < t.N; n++, m++) {
+            got[m] = other[(size_t)f * t.ld + n];
+            ref[m] = (float)rd[(size_t)f * t.ld + n];
+        }
+    assert_true(th_allclose(F == 2 ? "hash_fwd half F=2" : "hash_fwd half F=4", got, ref, m, 1e-6, 1e-5));
+    clx_free(c, x); clx_free(c, tab); clx_free(c, th); clx_free(c, enc);
+    ngp_ops_free(&o);
+    free(tb); free(hb); free(rounded); free(got); free(other); free(ref); free(td); free(rd);
+    case_free(&t);
+}
+
 /* The config's layout and render_samples reach the model: by default instant-ngp's 8 x 4
  * (per-level scale from 8 levels) and 64, a run from before the keys (ckpt_read_config)
  * 16 x 2 and 64. */
@@ -188,6 +248,8 @@ static void test_forward(void **state) {
     (void)state;
     check_forward(2);
     check_forward(4);
+    check_forward_half(2);
+    check_forward_half(4);
 }
 
 /* Runs the backward with `mode` twice; checks against the reference and bitwise

@@ -47,6 +47,11 @@ typedef struct NgpImpl {
     /* occupancy grid */
     cl_mem occ, tmp, bits, wcnt, woffs, list, nocc, fsum_b, fsum, loss;
     int occ_synced;
+    /* h.half_table: renders read a half copy of the hash table (th), made from the
+     * parameters when they have changed since (Adam step th_t; th_t < 0: not yet);
+     * training reads the parameters themselves */
+    cl_mem th;
+    int th_t, rendering;
     /* per ray, indexed by the ray's index in its batch */
     int rcap;
     cl_mem iota, kpos, T, live, kstop, flag, alive[2], cnt, offs, ray_err, acc_rgb, acc_d, acc_a;
@@ -98,6 +103,25 @@ static void mark(Clx *c, NgpImpl *I, int p) {
 static cl_mem zalloc(NgpImpl *I, size_t bytes) { return ngp_zalloc(&I->o, bytes); }
 
 static void fill_u32(NgpImpl *I, cl_mem m, size_t first, size_t n, uint32_t v) { ngp_fill_u32(&I->o, m, first, n, v); }
+
+/* The hash forward of rows base..base+N-1 (ld) of x01 into enc: from the parameters
+ * when training, from their half copy when rendering with h.half_table (instant-ngp's
+ * grid is half precision; half the bytes read: a lego view's encoding 0.7-0.8x the
+ * time, its PSNR the same to 1e-4 dB). The copy is remade after the parameters
+ * change: Adam steps, or (as the occupancy grid's copy) a load before the first use. */
+static void hash_fwd_m(Model *m, int base, int N, int ld, cl_mem x01, cl_mem enc) {
+    NgpImpl *I = m->impl;
+    if (!I->rendering || !I->h.half_table) {
+        ngp_hash_fwd_at(&I->o, base, N, ld, x01, dp(m->params, 0), enc);
+        return;
+    }
+    if (!I->th) I->th = zalloc(I, I->o.g.n_entries * (size_t)I->o.g.F * 2); /* at the first render */
+    if (I->th_t != m->adam_t) {
+        ngp_table_to_half(&I->o, dp(m->params, 0), I->th);
+        I->th_t = m->adam_t;
+    }
+    ngp_hash_fwd_half_at(&I->o, base, N, ld, x01, I->th, enc);
+}
 
 static void free_rays(Clx *c, NgpImpl *I) {
     cl_mem *r[] = {&I->iota, &I->kpos, &I->T, &I->live, &I->kstop, &I->flag, &I->alive[0], &I->alive[1],
@@ -232,7 +256,7 @@ static NgpMarch march_args(const Model *m, const RayBatch *b, int jitter, uint32
 /* Log-density of n points x01 into cin row 0. */
 static void density_eval(Model *m, int n) {
     NgpImpl *I = m->impl;
-    ngp_hash_fwd(&I->o, n, I->ld, I->x01, dp(m->params, 0), I->enc);
+    hash_fwd_m(m, 0, n, I->ld, I->x01, I->enc);
     ngp_dens_sigma(&I->o, n, I->ld, I->enc, m->params, &I->w, I->cin);
 }
 
@@ -324,7 +348,7 @@ static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint
             fill_u32(I, I->st_j, I->st_used, base - I->st_used, NGP_K_END); /* the gap is no sample */
             ngp_compact_slots_at(&I->o, na, K, I->cnt, I->offs, I->q_ray, I->q_k, I->q_s, I->q_x, I->qld, (int)base,
                                  I->st_ray, I->st_k, I->st_s, I->st_x, I->stld);
-            ngp_hash_fwd_at(&I->o, (int)base, (int)Md, I->stld, I->st_x, dp(m->params, 0), I->st_enc);
+            hash_fwd_m(m, (int)base, (int)Md, I->stld, I->st_x, I->st_enc);
             cl_mem raw = I->geo_store ? I->st_geo : I->st_raw; /* the log-density: row 0 of the outputs */
             if (I->geo_store) ngp_dens_geo_at(&I->o, (int)base, (int)Md, I->stld, I->st_enc, m->params, &I->w, raw);
             else ngp_dens_sigma_at(&I->o, (int)base, (int)Md, I->stld, I->st_enc, m->params, &I->w, raw);
@@ -372,7 +396,7 @@ static void forward_from_enc(Model *m, int N, int keep, cl_mem vd) {
 static void forward(Model *m, int N, int keep, cl_mem vd) {
     NgpImpl *I = m->impl;
     int ld = I->ld;
-    ngp_hash_fwd(&I->o, N, ld, I->x01, dp(m->params, 0), I->enc);
+    hash_fwd_m(m, 0, N, ld, I->x01, I->enc);
     ngp_dens_fwd(&I->o, N, ld, I->enc, m->params, &I->w, keep ? I->hid : NULL, I->cin);
     ngp_sh_fwd(&I->o, N, ld, I->s_ray, 0, vd, I->cin, NGP_GEO);
     ngp_col_fwd(&I->o, N, ld, I->cin, m->params, &I->w, keep ? I->h1 : NULL, keep ? I->h2 : NULL, I->rgb);
@@ -624,12 +648,14 @@ static void ngp_render(Model *m, const RayBatch *b, RenderOut *out_in) {
         I->st.dt = (float)(keep.dt * (I->live_per_ray / I->h.render_samples));
     I->prof.render_stretch = I->st.dt / keep.dt;
     int chunk = m->cfg.chunk > 0 ? m->cfg.chunk : NGP_RENDER_RAYS;
+    I->rendering = 1;
     for (int r0 = 0; r0 < R; r0 += chunk) {
         int n = R - r0 < chunk ? R - r0 : chunk;
         if (I->h.render_two_pass == 1) render_two_pass(m, b, r0, n, out);
         else if (I->h.render_two_pass == 2) render_rounds(m, b, r0, r0 + n, out);
         else render_store(m, b, r0, r0 + n, out);
     }
+    I->rendering = 0;
     I->st = keep;
 }
 
@@ -642,7 +668,7 @@ static void ngp_destroy(Model *m) {
     free_slots(c, I);
     free_store(c, I);
     cl_mem g[] = {I->occ, I->tmp,    I->bits,   I->wcnt, I->woffs,
-                  I->list, I->nocc, I->fsum_b, I->fsum,  I->loss, I->bgc};
+                  I->list, I->nocc, I->fsum_b, I->fsum,  I->loss, I->bgc, I->th};
     for (size_t i = 0; i < sizeof g / sizeof *g; i++) clx_free(c, g[i]);
     ngp_ops_free(&I->o);
     free(I);
@@ -731,6 +757,10 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
         free(m);
         return NULL;
     }
+    /* (16 x 2 keeps the fp32 table: PoCL converts a half pair in software, which made
+     * that forward 1.8x slower; an 8 x 4 entry is one F16C conversion) */
+    I->h.half_table = h.half_table && g.F == 4;
+    I->th_t = -1;
     m->train_step = ngp_train_step;
     m->update = ngp_update;
     m->render = ngp_render;

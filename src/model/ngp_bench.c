@@ -127,6 +127,16 @@ static void encode_rows(Clx *c, Bench *b, int quick, int L, int F, int N, int ld
     snprintf(note, sizeof note, "%d levels x 8 corners x %d B, 2^19 table, points along rays", L, 4 * F);
     NgpBenchRow *hr = row(b, name, N / t, 1e6, "Msample/s", 12 + 4.0 * L * F, 0, note);
     if (hr) hr->gathers = 8.0 * L;
+    if (F == 4) { /* the form rendering uses (NgpHyper.half_table): the table's half copy */
+        cl_mem th = clx_alloc(c, nt * 2);
+        ngp_table_to_half(&o, dp(bt, 0), th);
+        BEST(ngp_hash_fwd_half(&o, N, ld, bx, th, enc), reps, t);
+        snprintf(name, sizeof name, "ngp hash encode fwd (%dx%d, half table)", L, F);
+        snprintf(note, sizeof note, "%d levels x 8 corners x %d B: the half copy renders read", L, 2 * F);
+        hr = row(b, name, N / t, 1e6, "Msample/s", 12 + 4.0 * L * F, 0, note);
+        if (hr) hr->gathers = 8.0 * L;
+        clx_free(c, th);
+    }
     BEST(ngp_hash_bwd(&o, N, ld, bx, enc, dp(bg, 0)), reps, t);
     snprintf(name, sizeof name, "ngp hash encode bwd%s", sfx);
     snprintf(note, sizeof note, "level ownership: %.0f M adds/s (no float atomics)", N * adds / t / 1e6);

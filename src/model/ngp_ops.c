@@ -60,6 +60,7 @@ void ngp_hyper_default(NgpHyper *h) {
     h->t_thresh = 1e-4f;
     h->cone_angle = -1;
     h->render_samples = 64;
+    h->half_table = 1;
     h->bwd = NGP_BWD_AUTO;
     h->vw = 0;
 }
@@ -151,6 +152,7 @@ int ngp_ops_init(NgpOps *o, Clx *c, const NgpGrid *g, int bwd, int vw) {
 
     snprintf(o->hopt, sizeof o->hopt, "-DHG_L=%d -DHG_F=%d -DHG_SPAN=%d%s", g->L, g->F, NGP_HG_SPAN,
              atom ? " -DHG_ATOMIC64=1" : "");
+    snprintf(o->hopt_half, sizeof o->hopt_half, "%s -DHG_HALF=1", o->hopt);
     if (tiny_tune(o, c, g->F * g->L)) return CN_EINPUT;
     snprintf(o->mopt, sizeof o->mopt, "-DVW=%d -DDIN=%d -DJB=%d -DNS=%d -DWVW=%d -DWM=%d -DWK=%d -DNT_STORE=%d", vw,
              g->F * g->L, o->tm.jb, o->tm.ns, o->tm.wvw, o->tm.wm, o->tm.wk, o->tm.nt);
@@ -176,14 +178,16 @@ void ngp_ops_free(NgpOps *o) {
 }
 
 /* Kernels are built on first use (a test of one file builds only that file). */
-static cl_kernel kget(NgpOps *o, cl_kernel *slot, const char *file, const char *name) {
-    if (!*slot) {
-        const char *opt = !strcmp(file, "hashgrid.cl") ? o->hopt : !strcmp(file, "tinymlp.cl") ? o->mopt : "";
-        *slot = clx_kernel(o->c, file, name, opt);
-    }
+static cl_kernel kget_opt(NgpOps *o, cl_kernel *slot, const char *file, const char *name, const char *opt) {
+    if (!*slot) *slot = clx_kernel(o->c, file, name, opt);
     return *slot;
 }
+static cl_kernel kget(NgpOps *o, cl_kernel *slot, const char *file, const char *name) {
+    const char *opt = !strcmp(file, "hashgrid.cl") ? o->hopt : !strcmp(file, "tinymlp.cl") ? o->mopt : "";
+    return kget_opt(o, slot, file, name, opt);
+}
 #define KH(f, name) kget(o, &o->f, "hashgrid.cl", name)
+#define KHH(f, name) kget_opt(o, &o->f, "hashgrid.cl", name, o->hopt_half) /* reading a half table */
 #define KS(f, name) kget(o, &o->f, "sh.cl", name)
 #define KM(f, name) kget(o, &o->f, "tinymlp.cl", name)
 #define KO(f, name) kget(o, &o->f, "occgrid.cl", name)
@@ -217,12 +221,13 @@ cl_mem ngp_zalloc(NgpOps *o, size_t bytes) {
 // ---------------------------------------------------------------------------
 // encodings
 
-void ngp_hash_fwd_at(NgpOps *o, int base, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc) {
+/* The forward in o->fwd_lv's form from table (floats; half: halves). */
+static void hash_fwd_any(NgpOps *o, int base, int N, int ld, cl_mem x01, DevPtr table, int half, cl_mem enc) {
     if (N <= 0) return;
     cl_uint l = (cl_uint)ld, b = (cl_uint)base;
     CN_ASSERT(ld % 16 == 0 && (size_t)base + ngp_pad((size_t)N) <= (size_t)ld);
     if (o->fwd_lv == NGP_FWD_BLOCK) {
-        cl_kernel k = KH(hash_fwd_blk, "hash_fwd_blk");
+        cl_kernel k = half ? KHH(hash_fwd_blk_h, "hash_fwd_blk") : KH(hash_fwd_blk, "hash_fwd_blk");
         cl_uint rows = (cl_uint)((N + 15) / 16 * 16);
         CLX_ARG(k, 0, l); CLX_ARG(k, 1, b); CLX_ARG(k, 2, rows); CLX_ARG(k, 3, x01); CLX_ARG(k, 4, table.buf);
         CLX_ARG(k, 5, table.off); CLX_ARG(k, 6, o->lvl); CLX_ARG(k, 7, o->lscale); CLX_ARG(k, 8, enc);
@@ -230,7 +235,8 @@ void ngp_hash_fwd_at(NgpOps *o, int base, int N, int ld, cl_mem x01, DevPtr tabl
         clx_run(o->c, k, 2, g, lc);
         return;
     }
-    cl_kernel k = o->fwd_lv == NGP_FWD_LEVEL ? KH(hash_fwd_lv, "hash_fwd_lv") : KH(hash_fwd, "hash_fwd");
+    cl_kernel k = o->fwd_lv == NGP_FWD_LEVEL ? (half ? KHH(hash_fwd_lv_h, "hash_fwd_lv") : KH(hash_fwd_lv, "hash_fwd_lv"))
+                                             : (half ? KHH(hash_fwd_h, "hash_fwd") : KH(hash_fwd, "hash_fwd"));
     CLX_ARG(k, 0, l); CLX_ARG(k, 1, b); CLX_ARG(k, 2, x01); CLX_ARG(k, 3, table.buf); CLX_ARG(k, 4, table.off);
     CLX_ARG(k, 5, o->lvl); CLX_ARG(k, 6, o->lscale); CLX_ARG(k, 7, enc);
     if (o->fwd_lv == NGP_FWD_LEVEL) {
@@ -239,6 +245,26 @@ void ngp_hash_fwd_at(NgpOps *o, int base, int N, int ld, cl_mem x01, DevPtr tabl
     } else {
         clx_run1(o->c, k, (size_t)N, 64);
     }
+}
+
+void ngp_hash_fwd_at(NgpOps *o, int base, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc) {
+    hash_fwd_any(o, base, N, ld, x01, table, 0, enc);
+}
+
+void ngp_hash_fwd_half_at(NgpOps *o, int base, int N, int ld, cl_mem x01, cl_mem th, cl_mem enc) {
+    hash_fwd_any(o, base, N, ld, x01, dp(th, 0), 1, enc);
+}
+
+void ngp_hash_fwd_half(NgpOps *o, int N, int ld, cl_mem x01, cl_mem th, cl_mem enc) {
+    hash_fwd_any(o, 0, N, ld, x01, dp(th, 0), 1, enc);
+}
+
+void ngp_table_to_half(NgpOps *o, DevPtr table, cl_mem th) {
+    size_t n = o->g.n_entries * (size_t)o->g.F;
+    cl_kernel k = KH(table_to_half, "table_to_half");
+    cl_uint nn = (cl_uint)n, off = (cl_uint)table.off;
+    CLX_ARG(k, 0, nn); CLX_ARG(k, 1, table.buf); CLX_ARG(k, 2, off); CLX_ARG(k, 3, th);
+    clx_run1(o->c, k, n, 64);
 }
 
 void ngp_hash_fwd(NgpOps *o, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc) {

@@ -72,6 +72,9 @@ typedef struct NgpHyper {
     float cone_angle;  /* steps max(dt, cone_angle * s); -1: 1/256 when contract, else 0 */
     int render_samples; /* rendering: steps stretched by max(1, live samples per ray / this),
                          * the training's estimate (0: never) */
+    int half_table;    /* 1: renders' hash forward reads a half-precision copy of the table
+                        * (instant-ngp's grid is half precision; 4 features per level only);
+                        * training reads the fp32 parameters */
 } NgpHyper;
 
 struct Model;
@@ -141,13 +144,14 @@ typedef struct NgpOps {
     size_t part_cap;
     cl_mem bs[4];          /* ngp_mlp_bwd's scratch rows: dh1, dh2 (64), dgeo (16), dhid (64) x bs_ld */
     size_t bs_cap[4];
-    cl_kernel hash_fwd, hash_fwd_lv, hash_fwd_blk, hash_bwd_level, hash_bwd_atomic, hash_fx_flush, sh_fwd, bench_gather;
+    cl_kernel hash_fwd, hash_fwd_lv, hash_fwd_blk, hash_fwd_h, hash_fwd_lv_h, hash_fwd_blk_h, table_to_half;
+    cl_kernel hash_bwd_level, hash_bwd_atomic, hash_fx_flush, sh_fwd, bench_gather;
     cl_kernel dens_fwd, dens_sigma, dens_geo, dens_bwd, col_fwd, col_bwd, wgrad, wsum;
     cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb, compact_slots, gather_live, fill_u32;
     cl_kernel occ_points, occ_splat, occ_ema, fsum_blocks, fsum_top, occ_bits, occ_list;
     cl_kernel comp_train, comp_render, comp_round, render_finish, adam, adam_lines;
     cl_kernel rand_bg;
-    char hopt[96], mopt[256];      /* build options of hashgrid.cl and tinymlp.cl */
+    char hopt[96], hopt_half[112], mopt[256]; /* build options of hashgrid.cl (fp32, half table) and tinymlp.cl */
 } NgpOps;
 
 /* Sets up the kernels for the grid g (each is built at its first use); bwd as
@@ -172,6 +176,12 @@ static inline size_t ngp_ld(size_t n) { return ngp_pad(n) + 16; }
 void ngp_hash_fwd(NgpOps *o, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc);
 /* The same for rows base..base+N-1 (base + pad(N) <= ld). */
 void ngp_hash_fwd_at(NgpOps *o, int base, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc);
+/* th (n_entries x F halves) = table rounded to nearest even. */
+void ngp_table_to_half(NgpOps *o, DevPtr table, cl_mem th);
+/* ngp_hash_fwd(_at) reading such a half copy th (kernels/hashgrid.cl HG_HALF: the same
+ * forms, the same arithmetic on the rounded entries). */
+void ngp_hash_fwd_half(NgpOps *o, int N, int ld, cl_mem x01, cl_mem th, cl_mem enc);
+void ngp_hash_fwd_half_at(NgpOps *o, int base, int N, int ld, cl_mem x01, cl_mem th, cl_mem enc);
 /* gtable += d enc / d table applied to denc (F*L x ld), for n < N. */
 void ngp_hash_bwd(NgpOps *o, int N, int ld, cl_mem x01, cl_mem denc, DevPtr gtable);
 /* out rows row0..row0+15 = SH(vd[ray]), ray = ray_id[n] (ray_id NULL: ray_base + n). */

@@ -378,3 +378,19 @@ void ref_ngp_adam(size_t n, size_t nsparse, float *p, float *g, float *m, float 
         g[i] = 0;
     }
 }
+
+float ref_half_round(float f) {
+    if (!isfinite(f) || f == 0.0f) return f;
+    float a = fabsf(f);
+    if (a >= 65520.0f) return copysignf(INFINITY, f); /* past 65504 and the tie above it */
+    int e;
+    frexpf(a, &e); /* a = m 2^e, m in [0.5, 1): halves there are 2^(e-11) apart, subnormals 2^-24 */
+    int q = e - 11 < -24 ? -24 : e - 11;
+    return copysignf(ldexpf(rintf(ldexpf(a, -q)), q), f); /* exact scalings; rintf: ties to even */
+}
+
+float ref_half_to_float(uint16_t h) {
+    int e = (h >> 10) & 31, m = h & 1023;
+    float v = e == 0 ? ldexpf((float)m, -24) : e == 31 ? (m ? NAN : INFINITY) : ldexpf((float)(m | 1024), e - 25);
+    return (h & 0x8000) ? -v : v;
+}

@@ -12,6 +12,10 @@
 // ---------------------------------------------------------------------------
 // hash grid (table: n_entries x F, enc: F*L x ld, row F*l+f; F = g->F)
 void ref_ngp_hash_fwd(const NgpGrid *g, int N, int ld, const float *x01, const double *table, double *enc);
+/* f rounded to the nearest half-precision value, ties to even (what vstore_half_rte
+ * stores), as a float; and a half's bits as a float (exact). */
+float ref_half_round(float f);
+float ref_half_to_float(uint16_t h);
 /* gtable (F*n_entries) += backward of denc (F*L x ld) */
 void ref_ngp_hash_bwd(const NgpGrid *g, int N, int ld, const float *x01, const double *denc, double *gtable);
 /* Lines of 16 floats (F*entry / 16) the backward of samples n < N adds to: map[line] = 1. */
