@@ -101,110 +101,99 @@ static void test_geometry(void **state) {
     cn_errclear();
 }
 
-static void check_forward(int F) {
+/* The forward in its three forms: all levels per work-item (hash_fwd), one level per
+ * work-item row (hash_fwd_lv) and one level of 256 rows per work-item, 16 at a time
+ * (hash_fwd_blk, the CPU default): the same arithmetic, so the same bits. From the
+ * table at tab (floats) or, with half, the half copy th; out gets enc (F*L x ld). */
+static void forward_forms(NgpOps *o, const Case *t, cl_mem x, DevPtr tab, cl_mem th, cl_mem enc, float *out) {
+    Clx *c = th_cl();
+    size_t ne = (size_t)t->g.F * t->g.L * t->ld;
+    float *got = malloc(ne * 4);
+    for (int form = NGP_FWD_ALL; form <= NGP_FWD_BLOCK; form++) {
+        zero_buf(c, enc, ne * 4);
+        o->fwd_lv = form;
+        if (th) ngp_hash_fwd_half(o, t->N, t->ld, x, th, enc);
+        else ngp_hash_fwd(o, t->N, t->ld, x, tab, enc);
+        clx_read(c, enc, form == NGP_FWD_ALL ? out : got, ne * 4);
+        if (form != NGP_FWD_ALL)
+            for (int f = 0; f < t->g.F * t->g.L; f++)
+                assert_memory_equal(got + (size_t)f * t->ld, out + (size_t)f * t->ld, (size_t)t->N * 4);
+    }
+    free(got);
+}
+
+/* enc (read back) against the reference forward on the table values, the real rows
+ * (rows past N are computed too, from whatever points they hold). */
+static void forward_vs_ref(const Case *t, const float *table, const float *enc, const char *label) {
+    int F = t->g.F;
+    size_t nt = t->g.n_entries * F, ne = (size_t)F * t->g.L * t->ld, m = 0;
+    double *td = to_d(table, nt), *rd = calloc(ne, sizeof(double));
+    ref_ngp_hash_fwd(&t->g, t->N, t->ld, t->x01, td, rd);
+    float *got = malloc(ne * 4), *ref = malloc(ne * 4);
+    for (int f = 0; f < F * t->g.L; f++)
+        for (int n = 0; n < t->N; n++, m++) {
+            got[m] = enc[(size_t)f * t->ld + n];
+            ref[m] = (float)rd[(size_t)f * t->ld + n];
+        }
+    assert_true(th_allclose(label, got, ref, m, 1e-6, 1e-5));
+    free(td); free(rd); free(got); free(ref);
+}
+
+/* The half copy of the table that renders read (table_to_half): bit for bit the
+ * reference's rounding, across the half range (tiny values to subnormal halves, ties,
+ * large values, past 65504), from the table at tab + off (nt floats; host copy tb). */
+static void check_to_half(NgpOps *o, Case *t, float *tb, size_t off, cl_mem tab, cl_mem th) {
+    Clx *c = th_cl();
+    size_t nt = t->g.n_entries * t->g.F;
+    float keep[8], special[8] = {3e-8f, -6e-6f, 1.0f + 1.0f / 2048, 65519.0f, -70000.0f, 2.0f + 6.0f / 2048, 1e-4f, 0};
+    memcpy(keep, tb + off, sizeof keep);
+    memcpy(tb + off, special, sizeof special);
+    clx_write(c, tab, tb, (nt + off) * 4);
+    ngp_table_to_half(o, dp(tab, off), th);
+    uint16_t *hb = malloc(nt * 2);
+    clx_read(c, th, hb, nt * 2);
+    for (size_t i = 0; i < nt; i++) {
+        float want = ref_half_round(tb[off + i]), got = ref_half_to_float(hb[i]);
+        if (memcmp(&got, &want, 4))
+            fail_msg("table_to_half: entry %zu = %.9g -> %.9g, expected %.9g", i, (double)tb[off + i], (double)got,
+                     (double)want);
+    }
+    assert_true(ref_half_round(65519.0f) == 65504.0f && isinf(ref_half_round(-70000.0f)));
+    assert_true(ref_half_round(1.0f + 1.0f / 2048) == 1.0f && ref_half_round(2.0f + 6.0f / 2048) == 2.0f + 8.0f / 2048);
+    free(hb);
+    memcpy(tb + off, keep, sizeof keep); /* the forward's table: the case's values */
+    clx_write(c, tab, tb, (nt + off) * 4);
+}
+
+/* The forward against the reference, from the fp32 table or (half) from its half copy
+ * (then against the reference on the rounded entries). */
+static void check_forward(int F, int half) {
     Clx *c = th_cl();
     Case t;
-    if (th_small()) case_make(&t, 4, F, 10, 4, 64, 64, 11);
-    else case_make(&t, 32 / F, F, 14, 16, 1024, 4000, 11);
+    if (th_small()) case_make(&t, 4, F, 10, 4, 64, 64, 11 + 2 * half);
+    else case_make(&t, 32 / F, F, 14, 16, 1024, 4000, 11 + 2 * half);
     NgpOps o;
     assert_int_equal(ngp_ops_init(&o, c, &t.g, NGP_BWD_OWNER, 0), 0);
     size_t nt = t.g.n_entries * F, ne = (size_t)F * t.g.L * t.ld;
     cl_mem x = clx_alloc_copy(c, t.x01, (size_t)3 * t.ld * 4);
     /* the table sits at an offset in a bigger buffer, as in the parameter buffer */
     size_t off = 37;
-    float *tb = calloc(nt + off, sizeof(float));
+    float *tb = calloc(nt + off, sizeof(float)), *enc_h = malloc(ne * 4), *vals = malloc(nt * 4);
     memcpy(tb + off, t.table, nt * 4);
-    cl_mem tab = clx_alloc_copy(c, tb, (nt + off) * 4);
-    cl_mem enc = clx_alloc(c, ne * 4);
-    zero_buf(c, enc, ne * 4);
-    /* the three forms: all levels per work-item (hash_fwd), one level per work-item row
-     * (hash_fwd_lv) and one level of 256 rows per work-item, 16 at a time (hash_fwd_blk,
-     * the CPU default): the same arithmetic, so the same bits */
-    float *got = malloc(ne * 4), *ref = calloc(ne, 4), *other = malloc(ne * 4);
-    o.fwd_lv = NGP_FWD_ALL;
-    ngp_hash_fwd(&o, t.N, t.ld, x, dp(tab, off), enc);
-    clx_read(c, enc, other, ne * 4);
-    for (int form = NGP_FWD_BLOCK; form >= NGP_FWD_LEVEL; form--) {
-        zero_buf(c, enc, ne * 4);
-        o.fwd_lv = form;
-        ngp_hash_fwd(&o, t.N, t.ld, x, dp(tab, off), enc);
-        clx_read(c, enc, got, ne * 4);
-        for (int f = 0; f < F * t.g.L; f++)
-            assert_memory_equal(got + (size_t)f * t.ld, other + (size_t)f * t.ld, (size_t)t.N * 4);
+    cl_mem tab = clx_alloc_copy(c, tb, (nt + off) * 4), enc = clx_alloc(c, ne * 4), th = NULL;
+    for (size_t i = 0; i < nt; i++) vals[i] = half ? ref_half_round(t.table[i]) : t.table[i];
+    if (half) {
+        th = clx_alloc(c, nt * 2);
+        check_to_half(&o, &t, tb, off, tab, th);
+        ngp_table_to_half(&o, dp(tab, off), th);
     }
-    free(other);
-    double *td = to_d(t.table, nt), *rd = calloc(ne, sizeof(double));
-    ref_ngp_hash_fwd(&t.g, t.N, t.ld, t.x01, td, rd);
-    /* rows past N (padding) are computed too, from whatever points they hold: compare the real ones */
-    size_t m = 0;
-    for (int f = 0; f < F * t.g.L; f++)
-        for (int n = 0; n < t.N; n++, m++) {
-            got[m] = got[(size_t)f * t.ld + n];
-            ref[m] = (float)rd[(size_t)f * t.ld + n];
-        }
-    assert_true(th_allclose(F == 2 ? "hash_fwd F=2" : "hash_fwd F=4", got, ref, m, 1e-6, 1e-5));
-    clx_free(c, x); clx_free(c, tab); clx_free(c, enc);
+    forward_forms(&o, &t, x, dp(tab, off), th, enc, enc_h);
+    char label[32];
+    snprintf(label, sizeof label, "hash_fwd%s F=%d", half ? " half" : "", F);
+    forward_vs_ref(&t, vals, enc_h, label);
+    clx_free(c, x); clx_free(c, tab); clx_free(c, enc); clx_free(c, th);
     ngp_ops_free(&o);
-    free(tb); free(got); free(ref); free(td); free(rd);
-    case_free(&t);
-}
-
-/* The half copy of the table (renders read it) and the forward from it. */
-static void check_forward_half(int F) {
-    Clx *c = th_cl();
-    Case t;
-    if (th_small()) case_make(&t, 4, F, 10, 4, 64, 64, 13);
-    else case_make(&t, 32 / F, F, 14, 16, 1024, 4000, 13);
-    NgpOps o;
-    assert_int_equal(ngp_ops_init(&o, c, &t.g, NGP_BWD_OWNER, 0), 0);
-    size_t nt = t.g.n_entries * F, ne = (size_t)F * t.g.L * t.ld, off = 21;
-    /* values across the half range: tiny (subnormal halves), ties, large, past 65504 */
-    t.table[0] = 3e-8f; t.table[1] = -6e-6f; t.table[2] = 1.0f + 1.0f / 2048; t.table[3] = 65519.0f;
-    t.table[4] = -70000.0f; t.table[5] = 2.0f + 6.0f / 2048; t.table[6] = 1e-4f; t.table[7] = 0.0f;
-    float *tb = calloc(nt + off, sizeof(float));
-    memcpy(tb + off, t.table, nt * 4);
-    cl_mem tab = clx_alloc_copy(c, tb, (nt + off) * 4), th = clx_alloc(c, nt * 2);
-    ngp_table_to_half(&o, dp(tab, off), th);
-    uint16_t *hb = malloc(nt * 2);
-    clx_read(c, th, hb, nt * 2);
-    float *rounded = malloc(nt * 4);
-    for (size_t i = 0; i < nt; i++) {
-        rounded[i] = ref_half_round(t.table[i]);
-        float got = ref_half_to_float(hb[i]);
-        if (memcmp(&got, &rounded[i], 4)) fail_msg("table_to_half: entry %zu = %.9g -> %.9g, expected %.9g", i,
-                                                   (double)t.table[i], (double)got, (double)rounded[i]);
-    }
-    assert_true(ref_half_round(65519.0f) == 65504.0f && isinf(ref_half_round(-70000.0f)));
-    assert_true(ref_half_round(1.0f + 1.0f / 2048) == 1.0f && ref_half_round(2.0f + 6.0f / 2048) == 2.0f + 8.0f / 2048);
-    /* the forward: finite entries only (the ones set above out of range are put back) */
-    for (int i = 0; i < 8; i++) t.table[i] = 0.25f * (float)(i - 4);
-    memcpy(tb + off, t.table, nt * 4);
-    clx_write(c, tab, tb, (nt + off) * 4);
-    ngp_table_to_half(&o, dp(tab, off), th);
-    for (size_t i = 0; i < nt; i++) rounded[i] = ref_half_round(t.table[i]);
-    cl_mem x = clx_alloc_copy(c, t.x01, (size_t)3 * t.ld * 4), enc = clx_alloc(c, ne * 4);
-    float *got = malloc(ne * 4), *other = malloc(ne * 4), *ref = calloc(ne, 4);
-    for (int form = NGP_FWD_ALL; form <= NGP_FWD_BLOCK; form++) {
-        zero_buf(c, enc, ne * 4);
-        o.fwd_lv = form;
-        ngp_hash_fwd_half(&o, t.N, t.ld, x, th, enc);
-        clx_read(c, enc, form == NGP_FWD_ALL ? other : got, ne * 4);
-        if (form != NGP_FWD_ALL)
-            for (int f = 0; f < F * t.g.L; f++)
-                assert_memory_equal(got + (size_t)f * t.ld, other + (size_t)f * t.ld, (size_t)t.N * 4);
-    }
-    double *td = to_d(rounded, nt), *rd = calloc(ne, sizeof(double));
-    ref_ngp_hash_fwd(&t.g, t.N, t.ld, t.x01, td, rd);
-    size_t m = 0;
-    for (int f = 0; f < F * t.g.L; f++)
-        for (int n = 0; n < t.N; n++, m++) {
-            got[m] = other[(size_t)f * t.ld + n];
-            ref[m] = (float)rd[(size_t)f * t.ld + n];
-        }
-    assert_true(th_allclose(F == 2 ? "hash_fwd half F=2" : "hash_fwd half F=4", got, ref, m, 1e-6, 1e-5));
-    clx_free(c, x); clx_free(c, tab); clx_free(c, th); clx_free(c, enc);
-    ngp_ops_free(&o);
-    free(tb); free(hb); free(rounded); free(got); free(other); free(ref); free(td); free(rd);
+    free(tb); free(enc_h); free(vals);
     case_free(&t);
 }
 
@@ -246,10 +235,10 @@ static void test_config_layout(void **state) {
 
 static void test_forward(void **state) {
     (void)state;
-    check_forward(2);
-    check_forward(4);
-    check_forward_half(2);
-    check_forward_half(4);
+    for (int half = 0; half <= 1; half++) {
+        check_forward(2, half);
+        check_forward(4, half);
+    }
 }
 
 /* Runs the backward with `mode` twice; checks against the reference and bitwise
