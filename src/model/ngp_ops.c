@@ -235,8 +235,8 @@ static void hash_fwd_any(NgpOps *o, int base, int N, int ld, cl_mem x01, DevPtr 
         clx_run(o->c, k, 2, g, lc);
         return;
     }
-    cl_kernel k = o->fwd_lv == NGP_FWD_LEVEL ? (half ? KHH(hash_fwd_lv_h, "hash_fwd_lv") : KH(hash_fwd_lv, "hash_fwd_lv"))
-                                             : (half ? KHH(hash_fwd_h, "hash_fwd") : KH(hash_fwd, "hash_fwd"));
+    cl_kernel k = o->fwd_lv != NGP_FWD_LEVEL ? (half ? KHH(hash_fwd_h, "hash_fwd") : KH(hash_fwd, "hash_fwd"))
+                  : half ? KHH(hash_fwd_lv_h, "hash_fwd_lv") : KH(hash_fwd_lv, "hash_fwd_lv");
     CLX_ARG(k, 0, l); CLX_ARG(k, 1, b); CLX_ARG(k, 2, x01); CLX_ARG(k, 3, table.buf); CLX_ARG(k, 4, table.off);
     CLX_ARG(k, 5, o->lvl); CLX_ARG(k, 6, o->lscale); CLX_ARG(k, 7, enc);
     if (o->fwd_lv == NGP_FWD_LEVEL) {
