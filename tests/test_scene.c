@@ -9,6 +9,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "harness.h"
 #include "img/image.h"
@@ -331,6 +332,52 @@ static void test_transforms_every_8th(void **state) {
 }
 
 
+/* The images are decoded by several threads (scene.c): each camera still gets its own
+ * pixels, and of two images that cannot be decoded (a valid header, a truncated body)
+ * the error names the first listed, whichever thread met it first. */
+static void test_transforms_parallel_decode(void **state) {
+    (void)state;
+    const char *d = sub_dir("tf_par");
+    assert_int_equal(cn_mkdirs(sub_dir("tf_par/images")), 0);
+    enum { N = 24, W = 20, H = 14 };
+    static float keep[N][W * H * 3];
+    char js[32768] = "{\"fl_x\": 20.5, \"fl_y\": 21.0, \"frames\": [\n";
+    for (int i = 0; i < N; i++) {
+        char name[64], fr[512];
+        snprintf(name, sizeof name, "images/f_%02d.png", i);
+        write_png(d, name, W, H, 3, (uint32_t)(100 + i), keep[i]);
+        frame_json(fr, sizeof fr, name, 0.1 * i, "");
+        strcat(js, fr);
+        strcat(js, i < N - 1 ? ",\n" : "\n]}\n");
+    }
+    write_text(d, "transforms.json", js);
+    SceneOpts o;
+    scene_opts_default(&o);
+    o.test_every = 0;
+    Scene s;
+    if (scene_load(&s, d, &o)) fail_msg("%s", cn_errmsg());
+    assert_int_equal(s.ncam, N);
+    for (int i = 0; i < N; i++) {
+        const Camera *c = find_cam(&s, SPLIT_TRAIN, i);
+        for (int p = 0; p < W * H * 3; p++)
+            if (fabsf(c->rgb[p] - keep[i][p]) > 1e-6f) fail_msg("%s: pixel value %d is %g, written %g", c->name, p, c->rgb[p], keep[i][p]);
+    }
+    scene_free(&s);
+    for (int i = 5; i < N; i += 12) { /* f_05 and f_17: cut after the header */
+        char p[2300];
+        snprintf(p, sizeof p, "%s/images/f_%02d.png", d, i);
+        FILE *f = fopen(p, "r+b");
+        assert_non_null(f);
+        assert_int_equal(ftruncate(fileno(f), 120), 0);
+        fclose(f);
+    }
+    for (int rep = 0; rep < 4; rep++) {
+        cn_errclear();
+        assert_int_equal(scene_load(&s, d, &o), CN_EINPUT);
+        if (!strstr(cn_errmsg(), "f_05.png")) fail_msg("the error names another image: %s", cn_errmsg());
+    }
+}
+
 /* A listed image that is missing: an error naming it, or with skip_missing the frame
  * is dropped (instant-ngp drops such frames silently). */
 static void test_transforms_skip_missing(void **state) {
@@ -531,6 +578,7 @@ int main(void) {
         cmocka_unit_test(test_klevr_real_metadata),
         cmocka_unit_test(test_klevr_small),
         cmocka_unit_test(test_transforms_every_8th),
+        cmocka_unit_test(test_transforms_parallel_decode),
         cmocka_unit_test(test_transforms_skip_missing),
         cmocka_unit_test(test_transforms_lists_and_box),
         cmocka_unit_test(test_transforms_split_files),

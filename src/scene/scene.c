@@ -3,9 +3,12 @@
  * the normalised poses, image decoding and compositing, and the packed camera
  * records for kernels/rays.cl. Conventions: ../shared/docs/nerf-reference.md §1. */
 #include <math.h>
+#include <pthread.h>
+#include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "../img/image.h"
 #include "../util/util.h"
@@ -266,6 +269,67 @@ static int load_pixels(const Scene *s, Camera *c, int factor, int use_alpha) {
     return 0;
 }
 
+/* The cameras' images, decoded by up to one thread a core (PNG/JPEG decoding is
+ * most of a scene's load: 3 s of lego_400's 300 images on one core). The cameras are
+ * handed out in order from one counter; after a failure no new one is taken, so every
+ * camera before it has been loaded and the error reported is the first camera's that
+ * fails, as a serial loop would report (errors are per thread: util.c). */
+typedef struct {
+    Scene *s;
+    const SceneOpts *o;
+    int factor, use_alpha;
+    atomic_int next, failed;
+    int *rc;     /* per camera */
+    char **msg;  /* per camera, the error's text */
+} PixelJobs;
+
+static void *pixel_worker(void *arg) {
+    PixelJobs *J = arg;
+    for (;;) {
+        if (atomic_load(&J->failed)) break;
+        int i = atomic_fetch_add(&J->next, 1);
+        if (i >= J->s->ncam) break;
+        Camera *c = &J->s->cams[i];
+        if (!scene_wants_images(J->o, c->split) || c->no_image) continue;
+        int rc = load_pixels(J->s, c, J->factor, J->use_alpha);
+        if (rc) {
+            J->rc[i] = rc;
+            J->msg[i] = strdup(cn_errmsg());
+            cn_errclear();
+            atomic_store(&J->failed, 1);
+        }
+    }
+    return NULL;
+}
+
+static int load_all_pixels(Scene *s, const SceneOpts *o, int factor, int use_alpha) {
+    PixelJobs J = {.s = s, .o = o, .factor = factor, .use_alpha = use_alpha};
+    atomic_init(&J.next, 0);
+    atomic_init(&J.failed, 0);
+    J.rc = calloc((size_t)s->ncam, sizeof *J.rc);
+    J.msg = calloc((size_t)s->ncam, sizeof *J.msg);
+    if (!J.rc || !J.msg) cn_die(CN_ERUNTIME, "out of memory");
+    long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
+    int nt = ncpu < 1 ? 1 : ncpu > 16 ? 16 : (int)ncpu;
+    if (nt > s->ncam) nt = s->ncam;
+    pthread_t th[16];
+    int started = 0;
+    for (int t = 1; t < nt; t++) {
+        if (pthread_create(&th[started], NULL, pixel_worker, &J) != 0) break;
+        started++;
+    }
+    pixel_worker(&J);
+    for (int t = 0; t < started; t++) pthread_join(th[t], NULL);
+    int rc = 0;
+    for (int i = 0; i < s->ncam; i++) {
+        if (J.rc[i] && !rc) rc = cn_err(J.rc[i], "%s", J.msg[i] ? J.msg[i] : "cannot load the image");
+        free(J.msg[i]);
+    }
+    free(J.rc);
+    free(J.msg);
+    return rc;
+}
+
 void scene_camera_bounds(Scene *s) {
     if (s->bounds == SCENE_BOUNDS_FIXED) {
         for (int i = 0; i < s->ncam; i++) {
@@ -443,11 +507,7 @@ int scene_finish(Scene *s, const SceneOpts *o, int use_alpha) {
         if ((rc = normalise_pose(s, c)) != 0) return rc;
     }
     if ((rc = dist_check_scene(s)) != 0) return rc;
-    for (int i = 0; i < s->ncam; i++)
-        if (scene_wants_images(o, s->cams[i].split) && !s->cams[i].no_image &&
-            (rc = load_pixels(s, &s->cams[i], f, use_alpha)) != 0)
-            return rc;
-    return 0;
+    return load_all_pixels(s, o, f, use_alpha);
 }
 
 // --- detection and dispatch -------------------------------------------------------

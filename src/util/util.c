@@ -15,8 +15,10 @@
 // ----------------------------------------------------------------------------
 // errors
 
-static char g_errmsg[2048];
-static int g_errcode;
+/* per thread: a scene's images are decoded by several (scene.c), the viewer's
+ * requests are served by microhttpd's threads; each reads back its own error */
+static _Thread_local char g_errmsg[2048];
+static _Thread_local int g_errcode;
 
 int cn_err(int code, const char *fmt, ...) {
     va_list ap;
