@@ -5,6 +5,7 @@
  * RUN/scene.json keeps it), and learns the background that a bounded run cannot: a higher
  * test PSNR after the same steps. Renders from poses alone equal the split's renders byte
  * for byte (the run's world is kept), a resumed unbounded run equals an uninterrupted one,
+ * cone_angle's default resolves to instant-ngp's 1/256 where space is large and is kept,
  * and bad values of the new keys are exit-2 errors naming them.
  * TH_NO_OCLGRIND (runs the binary in subprocesses; the kernels are checked in test_occgrid
  * and test_ngp_render). */
@@ -110,6 +111,38 @@ static void test_resume_is_exact(void **state) {
     assert_true(th_same_checkpoint(r1, r2, 12));
 }
 
+/* cone_angle = -1 (auto) resolves to instant-ngp's 1/256 where space is large (unbounded,
+ * or a transforms.json box of aabb_scale > 1) and 0 for a given box, and config.txt keeps
+ * the value: a run of the resolved default equals one given --cone_angle 1/256 bit for
+ * bit, and one given 0 differs. */
+static void test_cone_angle_resolved(void **state) {
+    (void)state;
+    assert_string_equal(th_run_config(run_u, "cone_angle"), "0.00390625");
+    assert_string_equal(th_run_config(run_b, "cone_angle"), "0");
+    char dir[800], js[900], r[3][900];
+    snprintf(dir, sizeof dir, "%s/aabb_scale", th_tmpdir());
+    assert_int_equal(sh("rm -rf '%s' && mkdir -p '%s' && ln -s '%s/images' '%s/images'", dir, dir, scene, dir), 0);
+    snprintf(js, sizeof js, "%s/transforms.json", scene);
+    json_error_t e;
+    json_t *j = json_load_file(js, 0, &e);
+    if (!j) fail_msg("%s: %s", js, e.text);
+    json_object_del(j, "aabb"); /* the box from aabb_scale 4 (the fox's): 12 units a side */
+    json_object_set_new(j, "aabb_scale", json_integer(4));
+    snprintf(js, sizeof js, "%s/transforms.json", dir);
+    assert_int_equal(json_dump_file(j, js, JSON_INDENT(1)), 0);
+    json_decref(j);
+    const char *cone[3] = {"-1", "0.00390625", "0"};
+    for (int k = 0; k < 3; k++) {
+        snprintf(r[k], sizeof r[k], "%s/aabb_scale_run%d", th_tmpdir(), k);
+        assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 256 --iters 3 --cone_angle %s", dir, r[k], cone[k]),
+                         0);
+    }
+    assert_string_equal(th_run_config(r[0], "unbounded"), "False");
+    assert_string_equal(th_run_config(r[0], "cone_angle"), "0.00390625");
+    assert_true(th_same_checkpoint(r[0], r[1], 3));
+    assert_false(th_same_checkpoint(r[0], r[2], 3));
+}
+
 static void test_bad_keys(void **state) {
     (void)state;
     char o[800];
@@ -125,6 +158,7 @@ int main(void) {
         cmocka_unit_test(test_learns_the_background),
         cmocka_unit_test(test_poses_alone_equal_split),
         cmocka_unit_test(test_resume_is_exact),
+        cmocka_unit_test(test_cone_angle_resolved),
         cmocka_unit_test(test_bad_keys),
     };
     return cmocka_run_group_tests_name("unbounded", tests, setup, NULL);

@@ -642,10 +642,14 @@ static void ngp_render(Model *m, const RayBatch *b, RenderOut *out_in) {
      * rays take hundreds of samples (a 270x480 view took a minute): the steps are then
      * stretched so that a ray takes about render_samples of them, by the training's own
      * estimate of live samples per ray (in the checkpoint: renders stay reproducible).
-     * A trained model's rays stop within fewer samples and render at the step trained. */
+     * A trained model's rays stop within fewer samples and render at the step trained.
+     * Every step is stretched, the cone's too (a step max(dt, c s) becomes f times it). */
     NgpStep keep = I->st;
-    if (I->h.render_samples > 0 && I->live_per_ray > I->h.render_samples)
-        I->st.dt = (float)(keep.dt * (I->live_per_ray / I->h.render_samples));
+    if (I->h.render_samples > 0 && I->live_per_ray > I->h.render_samples) {
+        double f = I->live_per_ray / I->h.render_samples;
+        I->st.dt = (float)(keep.dt * f);
+        I->st.cone = (float)log1p(expm1((double)keep.cone) * f);
+    }
     I->prof.render_stretch = I->st.dt / keep.dt;
     int chunk = m->cfg.chunk > 0 ? m->cfg.chunk : NGP_RENDER_RAYS;
     I->rendering = 1;

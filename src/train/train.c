@@ -437,6 +437,11 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
                    scene.box_max[0], scene.box_max[1], scene.box_max[2], grew ? " (grown to hold the cameras)" : "",
                    cfg->cone_angle < 0 ? "1/256" : "as set");
         }
+        /* instant-ngp's exponential stepping where space is large: unbounded scenes and
+         * boxes of aabb_scale > 1 (nerf-reference.md: cone angle 1/256 when aabb_scale > 1);
+         * resolved here, so config.txt holds the value trained (a run whose config.txt
+         * says -1, from before, renders as it was trained: 1/256 only if unbounded) */
+        if (cfg->cone_angle < 0) cfg->cone_angle = ub || scene.aabb_scale > 1 ? 1.0 / 256 : 0.0;
     }
     /* random_bkgd = auto: instant-ngp's random backgrounds for the fast mode on images with
      * alpha; resolved here, so config.txt (what --resume and render read) holds True or False */
