@@ -32,6 +32,8 @@ static char scene[700];
 /* buf (a char array) = the test directory / name */
 #define TMP(buf, name) snprintf(buf, sizeof buf, "%s/%s", th_tmpdir(), name)
 #define VANILLA "--N_rand 64 --netdepth 2 --netwidth 16 --skips 0 --N_samples 8 --i_print 1000"
+/* test_pixel_offset's runs: a quarter of the default sample budget (the same margin) */
+#define SMALL "--N_rand 512 --target_sample_batch_size 65536"
 #define ADAPT "--N_rand 512 --target_sample_batch_size 131072 --random_bkgd True"
 
 static int setup(void **state) {
@@ -149,10 +151,10 @@ static void test_pixel_offset(void **state) {
     TMP(vk, "po_vanilla_klevr");
     TMP(old, "po_old");
     TMP(kd, "po_klevr");
-    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 60", aa, c), 0);
+    assert_int_equal(run("train --data %s --out %s " NGP " " SMALL " --iters 60", aa, c), 0);
     assert_string_equal(th_run_config(c, "pixel_offset"), "True");
     assert_int_equal(sh("grep -q '\"pixel_offset\": 1' '%s/scene.json'", c), 0);
-    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 60 --pixel_offset False", aa, k), 0);
+    assert_int_equal(run("train --data %s --out %s " NGP " " SMALL " --iters 60 --pixel_offset False", aa, k), 0);
     assert_string_equal(th_run_config(k, "pixel_offset"), "False");
     assert_int_equal(sh("grep -q '\"pixel_offset\": 0' '%s/scene.json'", k), 0);
     assert_false(th_same_checkpoint(c, k, 60));
@@ -172,7 +174,7 @@ static void test_pixel_offset(void **state) {
      * loader's corners): resumed, it keeps the corners */
     assert_int_equal(sh("cp -r '%s' '%s' && sed -i '/^pixel_offset = /d' '%s/config.txt'", k, old, old), 0);
     assert_string_equal(th_run_config(old, "pixel_offset"), "");
-    assert_int_equal(run("train --data %s --out %s " NGP " --N_rand 512 --iters 61 --resume", aa, old), 0);
+    assert_int_equal(run("train --data %s --out %s " NGP " " SMALL " --iters 61 --resume", aa, old), 0);
     assert_string_equal(th_run_config(old, "pixel_offset"), "False");
 }
 

@@ -21,7 +21,7 @@ static char out[1 << 16];
 static char dir_k[600], dir_b[600], dir_t[600];
 
 #define NGP "--model ngp --N_rand 1024 --lrate 1e-2 --adam_beta1 0.9 --adam_beta2 0.99 --adam_eps 1e-15 " \
-            "--white_bkgd true --use_viewdirs true --i_print 1000 --i_weights 100000"
+            "--white_bkgd true --use_viewdirs true --i_print 1000 --i_weights 100000 --target_sample_batch_size 65536"
 
 #define run(...) th_run_clif(out, sizeof out, __VA_ARGS__)
 
