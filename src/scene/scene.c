@@ -270,7 +270,7 @@ static int load_pixels(const Scene *s, Camera *c, int factor, int use_alpha) {
 }
 
 /* The cameras' images, decoded by up to one thread a core (PNG/JPEG decoding is
- * most of a scene's load: 3 s of lego_400's 300 images on one core). The cameras are
+ * most of a scene's load: 3.3 s for lego_400's 138 images on one core). The cameras are
  * handed out in order from one counter; after a failure no new one is taken, so every
  * camera before it has been loaded and the error reported is the first camera's that
  * fails, as a serial loop would report (errors are per thread: util.c). */
