@@ -816,6 +816,8 @@ Model *ngp_model_create_ex(Clx *c, const NerfConfig *cfg, const Scene *s, const 
     I->contract = h.contract;
     I->far_min = h.contract ? (float)(128 * sqrt(diag)) : 0.0f; /* the contracted grid's last cells */
     I->st.dt = (float)(sqrt(diag) / h.steps);
+    /* train resolves -1 (1/256 also for aabb_scale > 1 boxes) into config.txt; -1 here is
+     * a run from before that did not, or a caller without a run: its old rule */
     double cone = h.cone_angle >= 0 ? h.cone_angle : (h.contract ? 1.0 / 256 : 0.0);
     I->st.cone = (float)log1p(cone);
     for (int a = 0; a < 3; a++) I->bg[a] = cfg->white_bkgd ? 1.0f : 0.0f;

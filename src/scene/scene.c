@@ -306,9 +306,8 @@ static int load_all_pixels(Scene *s, const SceneOpts *o, int factor, int use_alp
     PixelJobs J = {.s = s, .o = o, .factor = factor, .use_alpha = use_alpha};
     atomic_init(&J.next, 0);
     atomic_init(&J.failed, 0);
-    J.rc = calloc((size_t)s->ncam, sizeof *J.rc);
-    J.msg = calloc((size_t)s->ncam, sizeof *J.msg);
-    if (!J.rc || !J.msg) cn_die(CN_ERUNTIME, "out of memory");
+    J.rc = cn_calloc((size_t)s->ncam, sizeof *J.rc);
+    J.msg = cn_calloc((size_t)s->ncam, sizeof *J.msg);
     long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
     int nt = ncpu < 1 ? 1 : ncpu > 16 ? 16 : (int)ncpu;
     if (nt > s->ncam) nt = s->ncam;
