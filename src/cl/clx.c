@@ -273,6 +273,120 @@ const char *clx_default_opts(const Clx *c) {
     return buf;
 }
 
+// ----------------------------------------------------------------------------
+// programs
+//
+// Built programs are kept on disk as the device's binaries (CL_PROGRAM_BINARIES),
+// named by a 128-bit hash of everything the build depends on: the platform and
+// device names and versions, the driver version, the options and the source text.
+// PoCL keeps its own cache, but it preprocesses the source (the OpenCL C headers)
+// at every build to find it: about 40 ms a program on a 2-core Zen 3, 6-8 programs
+// before a fast-mode view, against 7 ms from a binary. A file that is unreadable,
+// truncated, of another key or whose checksum fails, and a binary the device
+// rejects, fall back to the source build (which rewrites the file). Off under
+// Oclgrind (its reports need the source) and with CLNERF_CACHE_DIR=0.
+
+#define KB_MAGIC "CLNKB01"
+typedef struct KbHead {
+    char magic[8];
+    uint64_t key[2], len, sum;
+} KbHead;
+
+static uint64_t fnv64(uint64_t h, const void *p, size_t n) {
+    const unsigned char *b = p;
+    for (size_t i = 0; i < n; i++) h = (h ^ b[i]) * 1099511628211ull;
+    return h;
+}
+
+/* Adds a string and its length (so that no two splits of the text hash alike). */
+static void key_add(uint64_t key[2], const char *s) {
+    uint64_t n = strlen(s);
+    for (int i = 0; i < 2; i++) key[i] = fnv64(fnv64(key[i], &n, sizeof n), s, n);
+}
+
+/* The cache directory into buf; 0 when caching is off. */
+static int kb_dir(const Clx *c, char *buf, size_t n) {
+    if (c->is_oclgrind) return 0;
+    const char *e = getenv("CLNERF_CACHE_DIR"), *x = getenv("XDG_CACHE_HOME"), *h = getenv("HOME");
+    if (e) {
+        if (!e[0] || !strcmp(e, "0") || !strcmp(e, "off")) return 0;
+        snprintf(buf, n, "%s", e);
+    } else if (x && x[0]) snprintf(buf, n, "%s/clnerf/kernels", x);
+    else if (h && h[0]) snprintf(buf, n, "%s/.cache/clnerf/kernels", h);
+    else return 0;
+    return 1;
+}
+
+static void kb_key(const Clx *c, const char *const *srcs, int nsrc, const char *fullopts, uint64_t key[2]) {
+    key[0] = 1469598103934665603ull;
+    key[1] = 0x6a09e667f3bcc909ull;
+    char info[512];
+    key_add(key, KB_MAGIC);
+    key_add(key, c->platform_name);
+    info[0] = 0;
+    clGetPlatformInfo(c->platform, CL_PLATFORM_VERSION, sizeof info, info, NULL);
+    info[sizeof info - 1] = 0;
+    key_add(key, info);
+    key_add(key, c->name);
+    key_add(key, c->version);
+    info[0] = 0;
+    clGetDeviceInfo(c->device, CL_DRIVER_VERSION, sizeof info, info, NULL);
+    info[sizeof info - 1] = 0;
+    key_add(key, info);
+    key_add(key, fullopts);
+    for (int i = 0; i < nsrc; i++) key_add(key, srcs[i]);
+}
+
+/* The program from the cached binary of key, built; NULL when there is none usable. */
+static cl_program kb_load(Clx *c, const char *path, const uint64_t key[2], const char *fullopts) {
+    FILE *f = fopen(path, "rb");
+    if (!f) return NULL;
+    KbHead h;
+    unsigned char *bin = NULL;
+    int ok = fread(&h, sizeof h, 1, f) == 1 && !memcmp(h.magic, KB_MAGIC, sizeof h.magic) && h.key[0] == key[0] &&
+             h.key[1] == key[1] && h.len > 0 && h.len < ((uint64_t)1 << 30);
+    if (ok) {
+        bin = malloc((size_t)h.len);
+        ok = bin && fread(bin, 1, (size_t)h.len, f) == h.len && fgetc(f) == EOF &&
+             fnv64(1469598103934665603ull, bin, (size_t)h.len) == h.sum;
+    }
+    fclose(f);
+    cl_program p = NULL;
+    if (ok) {
+        size_t len = (size_t)h.len;
+        const unsigned char *b = bin;
+        cl_int st = CL_SUCCESS, e;
+        p = clCreateProgramWithBinary(c->ctx, 1, &c->device, &len, &b, &st, &e);
+        if (e != CL_SUCCESS || st != CL_SUCCESS) p = NULL;
+        else if (clBuildProgram(p, 1, &c->device, fullopts, NULL, NULL) != CL_SUCCESS) {
+            clReleaseProgram(p);
+            p = NULL;
+        }
+    }
+    free(bin);
+    return p;
+}
+
+/* Writes p's binary for key (atomically; a failure only means no cache). */
+static void kb_store(const char *dir, const char *path, const uint64_t key[2], cl_program p) {
+    size_t len = 0;
+    if (clGetProgramInfo(p, CL_PROGRAM_BINARY_SIZES, sizeof len, &len, NULL) != CL_SUCCESS || !len) return;
+    unsigned char *buf = malloc(sizeof(KbHead) + len), *bin = buf ? buf + sizeof(KbHead) : NULL;
+    if (!buf) return;
+    if (clGetProgramInfo(p, CL_PROGRAM_BINARIES, sizeof bin, &bin, NULL) == CL_SUCCESS) {
+        KbHead h;
+        memset(&h, 0, sizeof h);
+        memcpy(h.magic, KB_MAGIC, sizeof h.magic);
+        h.key[0] = key[0]; h.key[1] = key[1];
+        h.len = len;
+        h.sum = fnv64(1469598103934665603ull, bin, len);
+        memcpy(buf, &h, sizeof h);
+        int had_err = cn_errmsg()[0] != 0;
+        if ((cn_mkdirs(dir) || cn_write_atomic(path, buf, sizeof h + len)) && !had_err) cn_errclear();
+    }
+    free(buf);
+}
+
 cl_program clx_program_try(Clx *c, const char *file, const char *opts) {
     if (!opts) opts = "";
     for (int i = 0; i < c->nprogs; i++)
@@ -291,16 +405,30 @@ cl_program clx_program_try(Clx *c, const char *file, const char *opts) {
     char line[512];
     snprintf(line, sizeof line, "\n#line 1 \"%s\"\n", file);
     const char *srcs[3] = {common, line, src};
-    cl_int e;
-    cl_program p = clCreateProgramWithSource(c->ctx, 3, srcs, NULL, &e);
-    free(own1); free(own2);
-    if (e != CL_SUCCESS) {
-        cn_err(CN_ERUNTIME, "clCreateProgramWithSource(%s) failed: %s", file, clx_errname(e));
-        return NULL;
-    }
     char fullopts[1024];
     snprintf(fullopts, sizeof fullopts, "%s %s", clx_default_opts(c), opts);
-    e = clBuildProgram(p, 1, &c->device, fullopts, NULL, NULL);
+    char dir[700], path[800];
+    uint64_t key[2] = {0, 0};
+    int cached = kb_dir(c, dir, sizeof dir);
+    if (cached) {
+        kb_key(c, srcs, 3, fullopts, key);
+        snprintf(path, sizeof path, "%s/%016llx%016llx.bin", dir, (unsigned long long)key[0],
+                 (unsigned long long)key[1]);
+    }
+    cl_int e = CL_SUCCESS;
+    cl_program p = cached ? kb_load(c, path, key, fullopts) : NULL;
+    int from_bin = p != NULL;
+    if (p) c->kb_hits++;
+    else {
+        p = clCreateProgramWithSource(c->ctx, 3, srcs, NULL, &e);
+        if (e != CL_SUCCESS) {
+            free(own1); free(own2);
+            cn_err(CN_ERUNTIME, "clCreateProgramWithSource(%s) failed: %s", file, clx_errname(e));
+            return NULL;
+        }
+        e = clBuildProgram(p, 1, &c->device, fullopts, NULL, NULL);
+    }
+    free(own1); free(own2);
     if (e == CL_SUCCESS && clx_fault("build")) e = CL_BUILD_PROGRAM_FAILURE;
     if (e != CL_SUCCESS) {
         size_t n = 0;
@@ -318,6 +446,10 @@ cl_program clx_program_try(Clx *c, const char *file, const char *opts) {
         free(log);
         clReleaseProgram(p);
         return NULL;
+    }
+    if (cached && !from_bin) {
+        kb_store(dir, path, key, p);
+        c->kb_stores++;
     }
     ClxProg *cp = &c->progs[c->nprogs++];
     snprintf(cp->file, sizeof cp->file, "%s", file);

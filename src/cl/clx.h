@@ -36,6 +36,7 @@ typedef struct Clx {
     int is_cpu, is_oclgrind;
     ClxProg progs[64];
     int nprogs;
+    int kb_hits, kb_stores; /* programs built from the disk cache's binaries / compiled and stored there */
     ClxKern kerns[256];
     int nkerns;
     size_t bytes_alloc; /* live device bytes allocated through clx_alloc */
@@ -72,7 +73,10 @@ void clx_close(Clx *c);
 const char *clx_default_opts(const Clx *c);
 
 /* Builds (once; cached by file and options) the program kernels/<file> with
- * kernels/common.clh prepended. On a build failure prints the file name and the
+ * kernels/common.clh prepended; from the device binary cached on disk when there is
+ * one for the same device, driver, options and source ($CLNERF_CACHE_DIR, else
+ * $XDG_CACHE_HOME/clnerf/kernels or ~/.cache/clnerf/kernels; CLNERF_CACHE_DIR=0: off;
+ * never under Oclgrind). On a build failure prints the file name and the
  * device's build log and exits 1. */
 cl_program clx_program(Clx *c, const char *file, const char *opts);
 /* Same, but returns NULL and records the error (message + build log) instead of exiting. */

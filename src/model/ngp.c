@@ -170,6 +170,7 @@ static void store_reserve(Clx *c, NgpImpl *I, size_t need) {
     if (need <= I->stcap && I->st_ray && (!I->geo_store || I->st_geo)) return;
     size_t cap = need < (1 << 16) ? (1 << 16) : need + need / 2, nenc = (size_t)I->o.g.F * I->o.g.L;
     if (cap < I->stcap) cap = I->stcap; /* (a first geo_store render after training: the same size) */
+    if (I->rendering && cap < 2 * I->stcap) cap = 2 * I->stcap; /* see ensure_samples */
     size_t ld = ngp_ld(cap);
     cl_mem *q[] = {&I->st_ray, &I->st_k, &I->st_s, &I->st_j, &I->st_x, &I->st_enc, &I->st_raw, &I->st_geo};
     size_t rows[] = {1, 1, 1, 1, 3, nenc, 1, I->geo_store || I->st_geo ? NGP_GEO : 0}, used = I->st_used,
@@ -195,7 +196,9 @@ static void free_slots(Clx *c, NgpImpl *I) {
 static void ensure_slots(Clx *c, NgpImpl *I, size_t n) {
     if (n <= I->qcap && I->q_ray) return;
     free_slots(c, I);
-    size_t cap = n < 4096 ? 4096 : n + n / 8, ld = ngp_ld(cap);
+    size_t cap = n < 4096 ? 4096 : n + n / 8, ld;
+    if (I->rendering && cap < 2 * I->qcap) cap = 2 * I->qcap; /* see ensure_samples */
+    ld = ngp_ld(cap);
     I->qcap = ngp_pad(cap);
     I->qld = (int)ld;
     I->q_ray = zalloc(I, ld * 4); I->q_k = zalloc(I, ld * 4); I->q_s = zalloc(I, ld * 4);
@@ -207,9 +210,18 @@ static void ensure_slots(Clx *c, NgpImpl *I, size_t n) {
  * phases). */
 static void ensure_samples(Clx *c, NgpImpl *I, size_t n, int train) {
     if (n <= I->scap && I->s_ray && (!train || I->hid)) return;
-    if (n < I->scap) n = I->scap;
+    /* the capacity only grows, but a training step after renders sizes the buffers
+     * (with its activations, 200 more rows a sample) by its own count, not the renders' */
+    if (n < I->scap && !(train && !I->hid)) n = I->scap;
     free_samples(c, I);
     size_t cap = n < 4096 ? 4096 : n + n / 8;
+    /* Renders grow by doubling: a view's chunks of rays differ in samples (the object
+     * fills some rows of the image), and each growth is a new zero-filled buffer,
+     * first touched page by page (about 0.45 ms a MB here): +1/8 steps regrew the
+     * buffers through the first views (a lego view 0.1-0.2 s longer, 635 MB allocated
+     * for the first 400x400 view, 809 MB after two). Training keeps +1/8: its counts
+     * are near the sample budget from the first steps. */
+    if (I->rendering && cap < 2 * I->scap) cap = 2 * I->scap;
     size_t ld = ngp_ld(cap), f = 4, nenc = (size_t)I->o.g.F * I->o.g.L;
     I->scap = ngp_pad(cap);
     I->ld = (int)ld;
