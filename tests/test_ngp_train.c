@@ -253,6 +253,58 @@ static void test_learns(void **state) {
     model_destroy(m);
 }
 
+/* render_early_stop_eps (NgpHyper.render_t_thresh): renders end rays below it instead
+ * of training's t_thresh, so they take fewer samples, and the pixels move by about the
+ * light left (< the threshold); 0 and t_thresh itself render the same bits; training
+ * steps between renders are unchanged (the threshold is put back). */
+static Model *make_model_tt(const Scene *s, int seed, float tt) {
+    NerfConfig cfg;
+    nerf_config_defaults(&cfg);
+    snprintf(cfg.model, sizeof cfg.model, "ngp");
+    cfg.white_bkgd = 1;
+    cfg.seed = seed;
+    cfg.adam_beta1 = 0.9; cfg.adam_beta2 = 0.99; cfg.adam_eps = 1e-15;
+    NgpHyper h;
+    small_hyper(&h);
+    h.render_t_thresh = tt;
+    Model *m = ngp_model_create_ex(th_cl(), &cfg, s, &h);
+    if (!m) { cn_report(); fail_msg("ngp_model_create_ex failed"); }
+    return m;
+}
+
+static void test_render_early_stop(void **state) {
+    (void)state;
+    const Scene *s = scene();
+    int cam = first_test_camera(s), n = s->cams[cam].w * s->cams[cam].h;
+    float amin, amax, la[90], lb[90];
+    Model *m0 = make_model_tt(s, 4, 0), *m1 = make_model_tt(s, 4, 1e-2f), *me = make_model_tt(s, 4, 1e-4f);
+    train_steps(m0, s, 1, 80, la, NULL);
+    train_steps(m1, s, 1, 80, lb, NULL);
+    float *a = malloc((size_t)n * 12), *b = malloc((size_t)n * 12);
+    double p0 = view_psnr_rgb(m0, s, cam, &amin, &amax, a);
+    long sa0 = ngp_profile(m0)->samples_a;
+    double p1 = view_psnr_rgb(m1, s, cam, &amin, &amax, b);
+    long sa1 = ngp_profile(m1)->samples_a;
+    print_message("render early stop 1e-4 -> 1e-2: pass-A samples %ld -> %ld, PSNR %.3f -> %.3f dB\n", sa0, sa1, p0,
+                  p1);
+    assert_true(sa1 < sa0);
+    assert_true(fabs(p1 - p0) < 0.2);
+    assert_true(th_allclose("early stop 1e-2 vs 1e-4", b, a, (size_t)n * 3, 1.5e-2, 0));
+    int differ = memcmp(a, b, (size_t)n * 12) != 0;
+    assert_true(differ);
+    /* the threshold is put back: the steps after a render are those of the model without it */
+    train_steps(m0, s, 81, 90, la + 80, NULL);
+    train_steps(m1, s, 81, 90, lb + 80, NULL);
+    assert_memory_equal(la, lb, sizeof la);
+    /* 1e-4 given is training's own: the same bits as 0 */
+    clx_copy(th_cl(), me->params, m0->params, m0->nparams * sizeof(float));
+    view_psnr_rgb(m0, s, cam, &amin, &amax, a);
+    view_psnr_rgb(me, s, cam, &amin, &amax, b);
+    assert_memory_equal(a, b, (size_t)n * 12);
+    free(a); free(b);
+    model_destroy(m0); model_destroy(m1); model_destroy(me);
+}
+
 // ---------------------------------------------------------------------------
 // 4 features per level (tiny-cuda-nn's n_features_per_level = 4)
 
@@ -410,6 +462,7 @@ int main(void) {
         cmocka_unit_test(test_tensors),
         cmocka_unit_test(test_deterministic),
         cmocka_unit_test(test_learns),
+        cmocka_unit_test(test_render_early_stop),
         cmocka_unit_test(test_features4),
         cmocka_unit_test(test_features_bad),
     };

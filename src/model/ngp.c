@@ -657,6 +657,12 @@ static void ngp_render(Model *m, const RayBatch *b, RenderOut *out_in) {
      * A trained model's rays stop within fewer samples and render at the step trained.
      * Every step is stretched, the cone's too (a step max(dt, c s) becomes f times it). */
     NgpStep keep = I->st;
+    /* Rays end sooner than in training: below 1e-3 of the light left instead of 1e-4
+     * (the 30-minute lego model, 25 test views: 35.029 dB both, 0.392 s a view against
+     * 0.447; the fox after 10 minutes 28.269 against 28.279 dB, 2.3-3.1 s against
+     * 2.8-4.0; a fresh fox model's view 2.83 against 3.69 s) */
+    float keep_t = I->h.t_thresh;
+    if (I->h.render_t_thresh > 0) I->h.t_thresh = I->h.render_t_thresh;
     if (I->h.render_samples > 0 && I->live_per_ray > I->h.render_samples) {
         double f = I->live_per_ray / I->h.render_samples;
         I->st.dt = (float)(keep.dt * f);
@@ -673,6 +679,7 @@ static void ngp_render(Model *m, const RayBatch *b, RenderOut *out_in) {
     }
     I->rendering = 0;
     I->st = keep;
+    I->h.t_thresh = keep_t;
 }
 
 static void ngp_destroy(Model *m) {
@@ -863,6 +870,7 @@ void ngp_hyper_config(NgpHyper *h, const NerfConfig *cfg, const Scene *s) {
     h->levels = cfg->n_levels;
     h->features = cfg->n_features_per_level;
     h->render_samples = cfg->render_samples;
+    h->render_t_thresh = (float)cfg->render_early_stop_eps;
     if (cfg->target_sample_batch_size > 0) h->budget = cfg->target_sample_batch_size;
 }
 

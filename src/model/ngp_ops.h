@@ -70,6 +70,7 @@ typedef struct NgpHyper {
                           * 1 pass A, then a second march; 2 rounds through the whole network */
     int contract;      /* 1: unbounded scene (contraction outside the inner box; config 'unbounded') */
     float cone_angle;  /* steps max(dt, cone_angle * s); -1: 1/256 when contract, else 0 */
+    float render_t_thresh; /* rendering: t_thresh for renders (0: t_thresh) */
     int render_samples; /* rendering: steps stretched by max(1, live samples per ray / this),
                          * the training's estimate (0: never) */
     int half_table;    /* 1: renders' hash forward reads a half-precision copy of the table
