@@ -209,7 +209,10 @@ static void ensure_slots(Clx *c, NgpImpl *I, size_t n) {
  * gradients) when train (contents are not kept: callers only grow them between
  * phases). */
 static void ensure_samples(Clx *c, NgpImpl *I, size_t n, int train) {
-    if (n <= I->scap && I->s_ray && (!train || I->hid)) return;
+    /* the default renderer's pass B takes the density net's outputs from pass A into the
+     * colour net's input rows: no hash-grid features (32 of its 74 rows a sample) */
+    int need_enc = train || !I->rendering || I->h.render_two_pass;
+    if (n <= I->scap && I->s_ray && (!train || I->hid) && (!need_enc || I->enc)) return;
     /* the capacity only grows, but a training step after renders sizes the buffers
      * (with its activations, 200 more rows a sample) by its own count, not the renders' */
     if (n < I->scap && !(train && !I->hid)) n = I->scap;
@@ -226,7 +229,8 @@ static void ensure_samples(Clx *c, NgpImpl *I, size_t n, int train) {
     I->scap = ngp_pad(cap);
     I->ld = (int)ld;
     I->s_ray = zalloc(I, ld * f); I->s_k = zalloc(I, ld * f); I->s_s = zalloc(I, ld * f); I->cell = zalloc(I, ld * f);
-    I->x01 = zalloc(I, 3 * ld * f); I->enc = zalloc(I, nenc * ld * f); I->cin = zalloc(I, NGP_CIN * ld * f);
+    I->x01 = zalloc(I, 3 * ld * f); I->enc = need_enc ? zalloc(I, nenc * ld * f) : NULL;
+    I->cin = zalloc(I, NGP_CIN * ld * f);
     I->rgb = zalloc(I, 3 * ld * f);
     if (!train) return;
     I->hid = zalloc(I, NGP_HROWS * ld * f); /* values and ReLU masks */
@@ -605,6 +609,18 @@ static void render_two_pass(Model *m, const RayBatch *b, int r0, int n, RenderOu
 static void render_store(Model *m, const RayBatch *b, int r0, int r1, RenderOut *out) {
     NgpImpl *I = m->impl;
     Clx *c = m->c;
+    if (!I->stcap || !I->st_geo || !I->scap) {
+        /* the first render: room for about a budget of samples at once (a chunk of rays
+         * takes about that many, up to 2-3x where the object fills the image), not grown
+         * from small (a lego view's buffers grew 4 times, 0.45 ms a MB each) */
+        size_t hint = (size_t)(r1 - r0) * 32;
+        if (hint > (size_t)I->h.budget) hint = (size_t)I->h.budget;
+        I->geo_store = 1;
+        I->st_used = 0;
+        store_reserve(c, I, ngp_pad(2 * hint));
+        I->geo_store = 0;
+        ensure_samples(c, I, hint, 0);
+    }
     for (int a = r0; a < r1;) {
         double want = I->h.budget / (I->live_render > 1 ? I->live_render : 1) + 64;
         int n = want < r1 - a ? (int)want : r1 - a;
