@@ -58,21 +58,26 @@ static void small_hyper(NgpHyper *h) {
     h->occ_warmup = 64;
 }
 
-/* levels x features (0 x 0: small_hyper's 8 x 2) */
-static Model *make_model_lf(const Scene *s, int seed, int two_pass, int levels, int features) {
+/* The fast mode with instant-ngp's Adam on s, white background, hyper-parameters h. */
+static Model *make_model_h(const Scene *s, int seed, const NgpHyper *h) {
     NerfConfig cfg;
     nerf_config_defaults(&cfg);
     snprintf(cfg.model, sizeof cfg.model, "ngp");
     cfg.white_bkgd = 1;
     cfg.seed = seed;
     cfg.adam_beta1 = 0.9; cfg.adam_beta2 = 0.99; cfg.adam_eps = 1e-15;
+    Model *m = ngp_model_create_ex(th_cl(), &cfg, s, h);
+    if (!m) { cn_report(); fail_msg("ngp_model_create_ex failed"); }
+    return m;
+}
+
+/* levels x features (0 x 0: small_hyper's 8 x 2) */
+static Model *make_model_lf(const Scene *s, int seed, int two_pass, int levels, int features) {
     NgpHyper h;
     small_hyper(&h);
     h.render_two_pass = two_pass;
     if (levels) { h.levels = levels; h.features = features; }
-    Model *m = ngp_model_create_ex(th_cl(), &cfg, s, &h);
-    if (!m) { cn_report(); fail_msg("ngp_model_create_ex failed"); }
-    return m;
+    return make_model_h(s, seed, &h);
 }
 
 static Model *make_model_ex(const Scene *s, int seed, int two_pass) { return make_model_lf(s, seed, two_pass, 0, 0); }
@@ -258,18 +263,10 @@ static void test_learns(void **state) {
  * light left (< the threshold); 0 and t_thresh itself render the same bits; training
  * steps between renders are unchanged (the threshold is put back). */
 static Model *make_model_tt(const Scene *s, int seed, float tt) {
-    NerfConfig cfg;
-    nerf_config_defaults(&cfg);
-    snprintf(cfg.model, sizeof cfg.model, "ngp");
-    cfg.white_bkgd = 1;
-    cfg.seed = seed;
-    cfg.adam_beta1 = 0.9; cfg.adam_beta2 = 0.99; cfg.adam_eps = 1e-15;
     NgpHyper h;
     small_hyper(&h);
     h.render_t_thresh = tt;
-    Model *m = ngp_model_create_ex(th_cl(), &cfg, s, &h);
-    if (!m) { cn_report(); fail_msg("ngp_model_create_ex failed"); }
-    return m;
+    return make_model_h(s, seed, &h);
 }
 
 static void test_render_early_stop(void **state) {

@@ -170,7 +170,9 @@ static void store_reserve(Clx *c, NgpImpl *I, size_t need) {
     if (need <= I->stcap && I->st_ray && (!I->geo_store || I->st_geo)) return;
     size_t cap = need < (1 << 16) ? (1 << 16) : need + need / 2, nenc = (size_t)I->o.g.F * I->o.g.L;
     if (cap < I->stcap) cap = I->stcap; /* (a first geo_store render after training: the same size) */
-    if (I->rendering && cap < 2 * I->stcap) cap = 2 * I->stcap; /* see ensure_samples */
+    /* renders grow by doubling (see ensure_samples); a render after training that only
+     * adds the density net's output rows keeps the training's capacity */
+    if (I->rendering && need > I->stcap && cap < 2 * I->stcap) cap = 2 * I->stcap;
     size_t ld = ngp_ld(cap);
     cl_mem *q[] = {&I->st_ray, &I->st_k, &I->st_s, &I->st_j, &I->st_x, &I->st_enc, &I->st_raw, &I->st_geo};
     size_t rows[] = {1, 1, 1, 1, 3, nenc, 1, I->geo_store || I->st_geo ? NGP_GEO : 0}, used = I->st_used,
