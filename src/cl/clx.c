@@ -273,9 +273,6 @@ const char *clx_default_opts(const Clx *c) {
     return buf;
 }
 
-// ----------------------------------------------------------------------------
-// programs
-//
 // Built programs are kept on disk as the device's binaries (CL_PROGRAM_BINARIES),
 // named by a 128-bit hash of everything the build depends on: the platform and
 // device names and versions, the driver version, the options and the source text.
@@ -287,6 +284,7 @@ const char *clx_default_opts(const Clx *c) {
 // Oclgrind (its reports need the source) and with CLNERF_CACHE_DIR=0.
 
 #define KB_MAGIC "CLNKB01"
+#define FNV_OFFSET 1469598103934665603ull
 typedef struct KbHead {
     char magic[8];
     uint64_t key[2], len, sum;
@@ -318,7 +316,7 @@ static int kb_dir(const Clx *c, char *buf, size_t n) {
 }
 
 static void kb_key(const Clx *c, const char *const *srcs, int nsrc, const char *fullopts, uint64_t key[2]) {
-    key[0] = 1469598103934665603ull;
+    key[0] = FNV_OFFSET;
     key[1] = 0x6a09e667f3bcc909ull;
     char info[512];
     key_add(key, KB_MAGIC);
@@ -337,7 +335,8 @@ static void kb_key(const Clx *c, const char *const *srcs, int nsrc, const char *
     for (int i = 0; i < nsrc; i++) key_add(key, srcs[i]);
 }
 
-/* The program from the cached binary of key, built; NULL when there is none usable. */
+/* The program from the cached binary of key, built; NULL when there is none usable
+ * (plain stdio, not cn_read_file: a missing file is the usual case, not an error). */
 static cl_program kb_load(Clx *c, const char *path, const uint64_t key[2], const char *fullopts) {
     FILE *f = fopen(path, "rb");
     if (!f) return NULL;
@@ -348,7 +347,7 @@ static cl_program kb_load(Clx *c, const char *path, const uint64_t key[2], const
     if (ok) {
         bin = malloc((size_t)h.len);
         ok = bin && fread(bin, 1, (size_t)h.len, f) == h.len && fgetc(f) == EOF &&
-             fnv64(1469598103934665603ull, bin, (size_t)h.len) == h.sum;
+             fnv64(FNV_OFFSET, bin, (size_t)h.len) == h.sum;
     }
     fclose(f);
     cl_program p = NULL;
@@ -379,7 +378,7 @@ static void kb_store(const char *dir, const char *path, const uint64_t key[2], c
         memcpy(h.magic, KB_MAGIC, sizeof h.magic);
         h.key[0] = key[0]; h.key[1] = key[1];
         h.len = len;
-        h.sum = fnv64(1469598103934665603ull, bin, len);
+        h.sum = fnv64(FNV_OFFSET, bin, len);
         memcpy(buf, &h, sizeof h);
         int had_err = cn_errmsg()[0] != 0;
         if ((cn_mkdirs(dir) || cn_write_atomic(path, buf, sizeof h + len)) && !had_err) cn_errclear();
