@@ -73,6 +73,39 @@ __kernel void composite_train(const uint R, __global const uint *restrict offs, 
     }
 }
 
+/* Rendering with the weights of pass A (march_absorb's min_w): rays ray_base + r, whose
+ * coloured samples are [offs[r], offs[r+1]) with weights w[q] and colours rgb; acc_a,
+ * acc_d and T (per ray) are those of all its samples (the uncoloured ones' weight too):
+ * the colour is sum w c scaled to the whole weight acc_a (the weight of samples below
+ * min_w goes to the mean colour of the others), plus T bg; depth acc_d / |d|. */
+__kernel void composite_weighted(const uint R, const uint ray_base, __global const uint *restrict offs,
+                                 const uint ld, __global const float *restrict w, __global const float *restrict rgb,
+                                 __global const float *restrict T, __global const float *restrict acc_a,
+                                 __global const float *restrict acc_d, __global const float *restrict d,
+                                 const float4 bg, __global float *restrict out_rgb, __global float *restrict out_depth,
+                                 __global float *restrict out_acc, __global float *restrict out_disp) {
+    uint r = get_global_id(0);
+    if (r >= R) return;
+    uint ray = ray_base + r;
+    float dl = sqrt(d[3 * ray] * d[3 * ray] + d[3 * ray + 1] * d[3 * ray + 1] + d[3 * ray + 2] * d[3 * ray + 2]);
+    float W = 0.0f, C0 = 0.0f, C1 = 0.0f, C2 = 0.0f;
+    for (uint q = offs[r]; q < offs[r + 1]; q++) {
+        float wq = w[q];
+        C0 += wq * rgb[q];
+        C1 += wq * rgb[ld + q];
+        C2 += wq * rgb[2 * ld + q];
+        W += wq;
+    }
+    float A = acc_a[ray], t = T[ray], f = W > 0.0f ? A / W : 0.0f;
+    float D = acc_d[ray] / dl;
+    out_rgb[3 * ray] = C0 * f + t * bg.x;
+    out_rgb[3 * ray + 1] = C1 * f + t * bg.y;
+    out_rgb[3 * ray + 2] = C2 * f + t * bg.z;
+    out_depth[ray] = D;
+    out_acc[ray] = A;
+    out_disp[ray] = 1.0f / fmax(1e-10f, D / fmax(A, 1e-10f));
+}
+
 // rendering: rays ray_base + r get rgb (3 floats), depth, acc, disp
 __kernel void composite_render(const uint R, const uint ray_base, __global const uint *restrict offs,
                                const uint ld, __global const float *restrict raw,

@@ -259,7 +259,11 @@ __kernel void march(const uint n, __global const uint *restrict alive, const uin
  * (raw log-density raw[q]) into T[r] while T >= thresh and live[r] < cap; the first
  * sample it refuses sets kstop[r] = that sample's k and ends the ray; a ray that ran
  * out of steps ends with kstop = K_END, one that reached the limit with kstop = kpos.
- * flag[i] = 1 for rays still marching. */
+ * flag[i] = 1 for rays still marching.
+ * min_w > 0 (renders, with write_j): a taken sample's weight w = T (1 - exp(-sigma dt))
+ * goes to acc_a[r] and w s to acc_d[r] (every taken sample); it is skipped (samp_j =
+ * K_END, not coloured) while the ray's skipped weight acc_s[r] + w stays below min_w,
+ * else it gets the index ncol[r]++ and w_out[q] = w. */
 __kernel void march_absorb(const uint n, __global const uint *restrict alive, __global const uint *restrict offs,
                            const uint slot, const uint slot_base, __global const uint *restrict samp_k,
                            __global const float *restrict raw, const uint write_j, __global uint *restrict samp_j,
@@ -267,7 +271,9 @@ __kernel void march_absorb(const uint n, __global const uint *restrict alive, __
                            const float thresh, const uint cap,
                            __global const uint *restrict kpos, __global float *restrict T,
                            __global uint *restrict live, __global uint *restrict kstop,
-                           __global uint *restrict flag) {
+                           __global uint *restrict flag, const float min_w, __global uint *restrict ncol,
+                           __global float *restrict acc_a, __global float *restrict acc_d,
+                           __global float *restrict acc_s, __global float *restrict w_out) {
     uint i = get_global_id(0);
     if (i >= n) return;
     uint r = alive[i];
@@ -275,13 +281,24 @@ __kernel void march_absorb(const uint n, __global const uint *restrict alive, __
     uint nl = live[r], done = 0, ks = K_END;
     uint q0 = slot ? slot_base + i * slot : slot_base + offs[i];
     uint q1 = slot ? q0 + offs[i] : slot_base + offs[i + 1], q = q0;
+    int wts = min_w > 0.0f && write_j;
+    uint nc = wts ? ncol[r] : 0u;
+    float A = wts ? acc_a[r] : 0.0f, D = wts ? acc_d[r] : 0.0f, S = wts ? acc_s[r] : 0.0f;
     for (; q < q1; q++) {
         if (t < thresh || nl >= cap) { ks = samp_k[q]; done = 1; break; }
         float sigma = exp(fmin(raw[q], 80.0f));
-        t *= exp(-sigma * fmax(dt, cone * samp_s[q]));
-        if (write_j) samp_j[q] = nl;
+        float e = exp(-sigma * fmax(dt, cone * samp_s[q]));
+        if (wts) {
+            float w = t * (1.0f - e);
+            A += w;
+            D += w * samp_s[q];
+            if (S + w < min_w) { S += w; samp_j[q] = K_END; }
+            else { samp_j[q] = nc++; w_out[q] = w; }
+        } else if (write_j) samp_j[q] = nl;
+        t *= e;
         nl++;
     }
+    if (wts) { ncol[r] = nc; acc_a[r] = A; acc_d[r] = D; acc_s[r] = S; }
     if (write_j)
         for (uint qe = slot ? q0 + slot : q1; q < qe; q++) samp_j[q] = K_END;
     if (!done) {

@@ -277,6 +277,92 @@ static void composite_render_case(float cone) {
     seg_free(&t);
 }
 
+/* composite_weighted (renders with render_min_weight): rays base.. of the batch whose
+ * coloured samples are those of weight >= min_w among the segment's samples (weights
+ * from the reference's transmittance), with acc_a, acc_d and T over all samples: against
+ * the reference; and with min_w = 0 (every sample coloured) against composite_render's
+ * reference. Rays with no coloured sample get T bg. */
+static void composite_weighted_case(double min_w) {
+    Clx *c = th_cl();
+    Seg t;
+    seg_make(&t, th_small() ? 12 : 400, 5);
+    int base = 2, Rall = t.R, R = Rall - base;
+    float dt = 0.02f, bgf[3] = {0.25f, 0.5f, 1.0f};
+    double bgd[3] = {0.25, 0.5, 1.0};
+    size_t L = (size_t)t.ld;
+    uint32_t *offs = malloc(((size_t)R + 1) * 4);
+    float *w = calloc(L, 4), *rgb = calloc(3 * L, 4), *Tr = calloc((size_t)Rall, 4), *aa = calloc((size_t)Rall, 4);
+    float *ad = calloc((size_t)Rall, 4);
+    float *ref[4], *g[4];
+    for (int i = 0; i < 4; i++) ref[i] = calloc((size_t)Rall * 3, 4);
+    double rr[40], rc[120], dts[40], wc[40], cc[120], C[3], D;
+    size_t n = 0;
+    int skipped = 0, empty = 0;
+    offs[0] = 0;
+    for (int r = base; r < Rall; r++) {
+        int ns = (int)(t.offs[r + 1] - t.offs[r]), k = 0;
+        ray_inputs(&t, r, rr, rc);
+        ray_steps(&t, r, dt, 0.0f, dts);
+        double T = 1, A = 0, Ds = 0;
+        for (int i = 0; i < ns; i++) {
+            double a = 1 - exp(-exp(rr[i]) * dts[i]), wi = T * a;
+            A += wi;
+            Ds += wi * t.s[t.offs[r] + (uint32_t)i];
+            T *= 1 - a;
+            if (wi < min_w) { skipped++; continue; }
+            wc[k] = (float)wi;
+            w[n] = (float)wi;
+            for (int q = 0; q < 3; q++) { cc[3 * k + q] = rc[3 * i + q]; rgb[(size_t)q * L + n] = (float)rc[3 * i + q]; }
+            k++;
+            n++;
+        }
+        empty += k == 0;
+        offs[r - base + 1] = (uint32_t)n;
+        Tr[r] = (float)T; aa[r] = (float)A; ad[r] = (float)Ds;
+        double dl = sqrt((double)t.d[3 * r] * t.d[3 * r] + (double)t.d[3 * r + 1] * t.d[3 * r + 1] +
+                         (double)t.d[3 * r + 2] * t.d[3 * r + 2]);
+        ref_ngp_composite_weighted(k, wc, cc, aa[r], ad[r], Tr[r], dl, bgd, C, &D);
+        if (min_w == 0) { /* all coloured: composite_render's reference */
+            double C2[3], D2, A2, ss[40];
+            for (int i = 0; i < ns; i++) ss[i] = t.s[t.offs[r] + (uint32_t)i];
+            ref_ngp_composite_render(ns, rr, rc, ss, dts, dl, bgd, C2, &D2, &A2);
+            for (int q = 0; q < 3; q++) assert_true(fabs(C2[q] - C[q]) <= 1e-5);
+            assert_true(fabs(D2 - D) <= 1e-5 * (1 + D2));
+        }
+        for (int q = 0; q < 3; q++) ref[0][3 * r + q] = (float)C[q];
+        ref[1][r] = (float)D;
+        ref[2][r] = aa[r];
+        ref[3][r] = (float)(1.0 / fmax(1e-10, D / fmax(aa[r], 1e-10)));
+    }
+    if (min_w > 0) assert_true(skipped > 0 && empty > 0 && n > 0); /* the cases were there */
+    cl_mem bo = clx_alloc_copy(c, offs, ((size_t)R + 1) * 4), bw = clx_alloc_copy(c, w, L * 4);
+    cl_mem brgb = clx_alloc_copy(c, rgb, 3 * L * 4), bT = clx_alloc_copy(c, Tr, (size_t)Rall * 4);
+    cl_mem baa = clx_alloc_copy(c, aa, (size_t)Rall * 4), bad = clx_alloc_copy(c, ad, (size_t)Rall * 4);
+    cl_mem bd = clx_alloc_copy(c, t.d, (size_t)Rall * 12);
+    cl_mem out[4];
+    for (int i = 0; i < 4; i++) { out[i] = clx_alloc(c, (size_t)Rall * 12); zero_buf(c, out[i], (size_t)Rall * 12); }
+    ngp_composite_weighted(ops(), R, base, bo, t.ld, bw, brgb, bT, baa, bad, bd, bgf, out[0], out[1], out[2], out[3]);
+    for (int i = 0; i < 4; i++) {
+        g[i] = malloc((size_t)Rall * 12);
+        clx_read(c, out[i], g[i], (size_t)Rall * 12);
+    }
+    assert_true(th_allclose("weighted rgb", g[0], ref[0], (size_t)Rall * 3, 1e-5, 1e-4));
+    assert_true(th_allclose("weighted depth", g[1], ref[1], (size_t)Rall, 1e-5, 1e-4));
+    assert_true(th_allclose("weighted acc", g[2], ref[2], (size_t)Rall, 1e-6, 0));
+    assert_true(th_allclose("weighted disp", g[3], ref[3], (size_t)Rall, 1e-5, 1e-3));
+    for (int i = 0; i < 4; i++) { clx_free(c, out[i]); free(g[i]); free(ref[i]); }
+    clx_free(c, bo); clx_free(c, bw); clx_free(c, brgb); clx_free(c, bT); clx_free(c, baa); clx_free(c, bad);
+    clx_free(c, bd);
+    free(offs); free(w); free(rgb); free(Tr); free(aa); free(ad);
+    seg_free(&t);
+}
+
+static void test_composite_weighted(void **state) {
+    (void)state;
+    composite_weighted_case(0.0);
+    composite_weighted_case(0.02);
+}
+
 static void test_composite_render(void **state) {
     (void)state;
     composite_render_case(0.0f);
@@ -355,6 +441,7 @@ int main(void) {
         cmocka_unit_test(test_composite_train_bg_per_ray),
         cmocka_unit_test(test_random_bg),
         cmocka_unit_test(test_composite_render),
+        cmocka_unit_test(test_composite_weighted),
         cmocka_unit_test(test_composite_render_cone),
         cmocka_unit_test(test_adam),
     };

@@ -302,6 +302,49 @@ static void test_render_early_stop(void **state) {
     model_destroy(m0); model_destroy(m1); model_destroy(me);
 }
 
+/* render_min_weight (NgpHyper.render_min_w): a ray's samples skip the colour net while
+ * their summed weight stays below it, so pass B takes fewer samples than are live; a
+ * pixel moves by at most that weight (the skipped weight times a difference of colours
+ * in [0, 1]); the same pass A;
+ * training steps after such renders are those of a model without them (pass A's store
+ * rows the weights overwrite are rewritten by the next step). */
+static Model *make_model_mw(const Scene *s, int seed, float mw) {
+    NgpHyper h;
+    small_hyper(&h);
+    h.render_min_w = mw;
+    return make_model_h(s, seed, &h);
+}
+
+static void test_render_min_weight(void **state) {
+    (void)state;
+    const Scene *s = scene();
+    int cam = first_test_camera(s), n = s->cams[cam].w * s->cams[cam].h;
+    float amin, amax, la[90], lb[90];
+    Model *m0 = make_model_mw(s, 4, 0), *m1 = make_model_mw(s, 4, 1e-2f);
+    train_steps(m0, s, 1, 80, la, NULL);
+    train_steps(m1, s, 1, 80, lb, NULL);
+    assert_memory_equal(la, lb, 80 * sizeof(float));
+    float *a = malloc((size_t)n * 12), *b = malloc((size_t)n * 12);
+    double p0 = view_psnr_rgb(m0, s, cam, &amin, &amax, a);
+    NgpProfile f0 = *ngp_profile(m0);
+    double p1 = view_psnr_rgb(m1, s, cam, &amin, &amax, b);
+    NgpProfile f1 = *ngp_profile(m1);
+    print_message("render_min_weight 0 -> 1e-2: coloured samples %ld -> %ld (of %ld live), PSNR %.3f -> %.3f dB\n",
+                  f0.samples_b, f1.samples_b, f1.samples_live, p0, p1);
+    assert_true(f0.samples_b == f0.samples_live && f1.samples_live == f0.samples_live);
+    assert_true(f1.samples_b < f1.samples_live);
+    assert_true(f1.samples_a == f0.samples_a);
+    assert_true(fabs(p1 - p0) < 0.2);
+    assert_true(th_allclose("min weight 1e-2 vs 0", b, a, (size_t)n * 3, 1e-2 + 1e-4, 0));
+    assert_true(memcmp(a, b, (size_t)n * 12) != 0);
+    /* the steps after a render are those of the model without min weight */
+    train_steps(m0, s, 81, 90, la + 80, NULL);
+    train_steps(m1, s, 81, 90, lb + 80, NULL);
+    assert_memory_equal(la, lb, sizeof la);
+    free(a); free(b);
+    model_destroy(m0); model_destroy(m1);
+}
+
 // ---------------------------------------------------------------------------
 // 4 features per level (tiny-cuda-nn's n_features_per_level = 4)
 
@@ -460,6 +503,7 @@ int main(void) {
         cmocka_unit_test(test_deterministic),
         cmocka_unit_test(test_learns),
         cmocka_unit_test(test_render_early_stop),
+        cmocka_unit_test(test_render_min_weight),
         cmocka_unit_test(test_features4),
         cmocka_unit_test(test_features_bad),
     };

@@ -554,6 +554,76 @@ static void absorb_case(float cone) {
             for (uint32_t q = offs[i]; q < offs[i + 1]; q++)
                 assert_int_equal(gj[B + q], q - offs[i] < taken ? j + (q - offs[i]) : NGP_K_END);
         }
+        /* renders' weights (min_w > 0): the same T, live, kstop and flags, bit for bit;
+         * each taken sample's weight T (1 - exp(-sigma dt)) summed into acc_a (w s into
+         * acc_d) onto what they held; skipped (samp_j = K_END, acc_s += w) while the
+         * ray's skipped weight acc_s + w stays below min_w, else samp_j = the next
+         * coloured index (ncol[r]++) with w_out = w (and K_END for the samples not taken) */
+        {
+            const float min_w = 0.05f;
+            uint32_t *nc0 = malloc((size_t)R * 4), *gnc = malloc((size_t)R * 4);
+            float *aa0 = malloc((size_t)R * 4), *ad0 = malloc((size_t)R * 4), *gaa = malloc((size_t)R * 4);
+            float *gad = malloc((size_t)R * 4), *wo = malloc(nq * 4), *gwo = malloc(nq * 4);
+            float *as0 = malloc((size_t)R * 4), *gas = malloc((size_t)R * 4);
+            for (int r = 0; r < R; r++) {
+                nc0[r] = (uint32_t)r % 3; aa0[r] = 0.25f; ad0[r] = 0.5f;
+                as0[r] = r % 2 ? 0.0f : 0.0125f;
+            }
+            for (size_t q = 0; q < nq; q++) { sjB[q] = 7; wo[q] = -1.0f; }
+            cl_mem b_nc = clx_alloc_copy(c, nc0, (size_t)R * 4), b_aa = clx_alloc_copy(c, aa0, (size_t)R * 4);
+            cl_mem b_ad = clx_alloc_copy(c, ad0, (size_t)R * 4), b_wo = clx_alloc_copy(c, wo, nq * 4);
+            cl_mem b_as = clx_alloc_copy(c, as0, (size_t)R * 4);
+            clx_write(c, b_sj, sjB, nq * 4);
+            clx_write(c, bT, T, (size_t)R * 4);
+            clx_write(c, bl, live, (size_t)R * 4);
+            zero_buf(c, bks, (size_t)R * 4);
+            NgpAbsorbW aw = {min_w, b_nc, b_aa, b_ad, b_as, b_wo};
+            ngp_absorb_w(ops(), R, ba, bo, 0, B, b_sk, b_ss, b_raw, b_sj, st, thresh, cap, bkp, bT, bl, bks, bfl, &aw);
+            clx_read(c, bT, gT2, (size_t)R * 4); clx_read(c, bl, gl2, (size_t)R * 4);
+            clx_read(c, bks, gks2, (size_t)R * 4); clx_read(c, bfl, gf2, (size_t)R * 4);
+            clx_read(c, b_sj, gj, nq * 4); clx_read(c, b_nc, gnc, (size_t)R * 4);
+            clx_read(c, b_aa, gaa, (size_t)R * 4); clx_read(c, b_ad, gad, (size_t)R * 4);
+            clx_read(c, b_wo, gwo, nq * 4); clx_read(c, b_as, gas, (size_t)R * 4);
+            assert_memory_equal(gT2, gT, (size_t)R * 4);
+            assert_memory_equal(gl2, gl, (size_t)R * 4);
+            assert_memory_equal(gks2, gks, (size_t)R * 4);
+            assert_memory_equal(gf2, gf, (size_t)R * 4);
+            for (int q = 0; q < B; q++) { assert_int_equal(gj[q], 7u); assert_true(gwo[q] == -1.0f); }
+            int ncoloured = 0, nskipped = 0;
+            for (int i = 0; i < R; i++) {
+                uint32_t r = alive[i], taken = gl[r] - live[r], nc = nc0[r];
+                double t = T[r], A = aa0[r], D = ad0[r], S = as0[r];
+                for (uint32_t q = offs[i]; q < offs[i + 1]; q++) {
+                    uint32_t qq = (uint32_t)B + q;
+                    if (q - offs[i] >= taken) {
+                        assert_int_equal(gj[qq], NGP_K_END);
+                        continue;
+                    }
+                    double e = exp(-exp(raw[q]) * fmaxf(dt, cone * ssv[q])), w = t * (1 - e);
+                    A += w;
+                    D += w * ssv[q];
+                    t *= e;
+                    if (fabs(S + w - min_w) < 2e-6 * min_w) fail_msg("a weight %g at the threshold: change the data", w);
+                    if (S + w >= min_w) {
+                        assert_int_equal(gj[qq], nc++);
+                        assert_true(fabs(gwo[qq] - w) <= 1e-4 * w); /* (1 - exp(-x): float rounding of e near 1) */
+                        ncoloured++;
+                    } else {
+                        S += w;
+                        assert_int_equal(gj[qq], NGP_K_END);
+                        assert_true(gwo[qq] == -1.0f);
+                        nskipped++;
+                    }
+                }
+                assert_int_equal(gnc[r], nc);
+                assert_true(fabs(gaa[r] - A) <= 1e-4 * A);
+                assert_true(fabs(gad[r] - D) <= 1e-4 * D);
+                assert_true(fabs(gas[r] - S) <= 1e-4 * S);
+            }
+            assert_true(ncoloured > 0 && nskipped > 0); /* both kinds were tested */
+            clx_free(c, b_nc); clx_free(c, b_aa); clx_free(c, b_ad); clx_free(c, b_wo); clx_free(c, b_as);
+            free(nc0); free(gnc); free(aa0); free(ad0); free(gaa); free(gad); free(wo); free(gwo); free(as0); free(gas);
+        }
         clx_free(c, b_sk); clx_free(c, b_raw); clx_free(c, b_ss); clx_free(c, b_sj);
         free(skB); free(sjB); free(gj); free(rawB); free(ssB);
     }

@@ -55,6 +55,7 @@ typedef struct NgpImpl {
     /* per ray, indexed by the ray's index in its batch */
     int rcap;
     cl_mem iota, kpos, T, live, kstop, flag, alive[2], cnt, offs, ray_err, acc_rgb, acc_d, acc_a;
+    cl_mem ncol; /* renders with render_min_w: the coloured samples per ray */
     cl_mem sc_depth, sc_acc, sc_disp; /* stand-ins for the render outputs a caller leaves NULL */
     cl_mem rbg, rtarget;              /* random_bkgd: per ray background and target (R x 3) */
     cl_mem bgc;                       /* the fixed background colour (4 floats) */
@@ -125,7 +126,7 @@ static void hash_fwd_m(Model *m, int base, int N, int ld, cl_mem x01, cl_mem enc
 
 static void free_rays(Clx *c, NgpImpl *I) {
     cl_mem *r[] = {&I->iota, &I->kpos, &I->T, &I->live, &I->kstop, &I->flag, &I->alive[0], &I->alive[1],
-                   &I->cnt, &I->offs, &I->ray_err, &I->acc_rgb, &I->acc_d, &I->acc_a,
+                   &I->cnt, &I->offs, &I->ray_err, &I->acc_rgb, &I->acc_d, &I->acc_a, &I->ncol,
                    &I->sc_depth, &I->sc_acc, &I->sc_disp, &I->rbg, &I->rtarget};
     for (size_t i = 0; i < sizeof r / sizeof *r; i++) { clx_free(c, *r[i]); *r[i] = NULL; }
     free(I->h_live); free(I->h_offs);
@@ -144,7 +145,7 @@ static void ensure_rays(Clx *c, NgpImpl *I, int R) {
     I->kpos = zalloc(I, b); I->T = zalloc(I, b); I->live = zalloc(I, b); I->kstop = zalloc(I, b);
     I->flag = zalloc(I, b); I->alive[0] = zalloc(I, b); I->alive[1] = zalloc(I, b);
     I->cnt = zalloc(I, b1); I->offs = zalloc(I, b1); I->ray_err = zalloc(I, b);
-    I->acc_rgb = zalloc(I, 3 * b); I->acc_d = zalloc(I, b); I->acc_a = zalloc(I, b);
+    I->acc_rgb = zalloc(I, 3 * b); I->acc_d = zalloc(I, b); I->acc_a = zalloc(I, b); I->ncol = zalloc(I, b);
     I->sc_depth = zalloc(I, b); I->sc_acc = zalloc(I, b); I->sc_disp = zalloc(I, b);
     if (I->random_bg) { I->rbg = zalloc(I, 3 * b); I->rtarget = zalloc(I, 3 * b); }
     I->h_live = cn_malloc(b);
@@ -348,6 +349,16 @@ static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint
     fill_u32(I, I->T, (size_t)r0, (size_t)n, one_bits);
     fill_u32(I, I->live, (size_t)r0, (size_t)n, 0);
     fill_u32(I, I->kstop, (size_t)r0, (size_t)n, NGP_K_END);
+    /* renders with render_min_w: the weights of the samples as they are taken (see render_store) */
+    NgpAbsorbW aw = {0, NULL, NULL, NULL, NULL, NULL};
+    if (store && I->rendering && I->geo_store && I->h.render_min_w > 0) {
+        aw.min_w = I->h.render_min_w;
+        aw.ncol = I->ncol; aw.acc_a = I->acc_a; aw.acc_d = I->acc_d; aw.acc_s = I->acc_rgb; /* (row 0 of 3) */
+        fill_u32(I, I->ncol, (size_t)r0, (size_t)n, 0);
+        fill_u32(I, I->acc_a, (size_t)r0, (size_t)n, 0);
+        fill_u32(I, I->acc_d, (size_t)r0, (size_t)n, 0);
+        fill_u32(I, I->acc_rgb, (size_t)r0, (size_t)n, 0);
+    }
     clx_copy_region(c, I->alive[0], 0, I->iota, (size_t)r0 * 4, (size_t)n * 4);
     NgpMarch mp = march_args(m, b, jitter, stream);
     long evaluated = 0, rb = round_budget(I, n, live_per_ray);
@@ -370,8 +381,10 @@ static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint
             cl_mem raw = I->geo_store ? I->st_geo : I->st_raw; /* the log-density: row 0 of the outputs */
             if (I->geo_store) ngp_dens_geo_at(&I->o, (int)base, (int)Md, I->stld, I->st_enc, m->params, &I->w, raw);
             else ngp_dens_sigma_at(&I->o, (int)base, (int)Md, I->stld, I->st_enc, m->params, &I->w, raw);
-            ngp_absorb_at(&I->o, na, I->alive[cur], I->offs, 0, (int)base, I->st_k, I->st_s, raw, I->st_j,
-                          I->st, I->h.t_thresh, I->h.max_samples, I->kpos, I->T, I->live, I->kstop, I->flag);
+            /* (the weights go to the points' first row: pass B of a render reads no point) */
+            aw.w_out = I->st_x;
+            ngp_absorb_w(&I->o, na, I->alive[cur], I->offs, 0, (int)base, I->st_k, I->st_s, raw, I->st_j, I->st,
+                         I->h.t_thresh, I->h.max_samples, I->kpos, I->T, I->live, I->kstop, I->flag, &aw);
             I->st_used = base + Md;
             M = Md;
         } else {
@@ -611,6 +624,11 @@ static void render_two_pass(Model *m, const RayBatch *b, int r0, int n, RenderOu
 static void render_store(Model *m, const RayBatch *b, int r0, int r1, RenderOut *out) {
     NgpImpl *I = m->impl;
     Clx *c = m->c;
+    /* render_min_w: pass A weighs each sample as it is taken (T (1 - exp(-sigma dt)));
+     * a ray's samples skip the colour net while their summed weight stays below
+     * render_min_w, and the colours of the others, scaled to the weight of all, make
+     * the pixel (depth and opacity from all) */
+    int wts = I->h.render_min_w > 0;
     if (!I->stcap || !I->st_geo || !I->scap) {
         /* the first render: room for about a budget of samples at once (a chunk of rays
          * takes about that many, up to 2-3x where the object fills the image), not grown
@@ -632,9 +650,13 @@ static void render_store(Model *m, const RayBatch *b, int r0, int r1, RenderOut 
         I->geo_store = 0;
         clx_read_at(c, I->live, (size_t)a * 4, I->h_live, (size_t)n * 4);
         uint32_t N = 0;
+        for (int i = 0; i < n; i++) N += I->h_live[i];
+        I->live_render = 0.5 * I->live_render + 0.5 * (double)N / n; /* (all live samples: the chunking's) */
+        I->prof.samples_live += N;
+        if (wts) clx_read_at(c, I->ncol, (size_t)a * 4, I->h_live, (size_t)n * 4); /* pass B: the coloured */
+        N = 0;
         I->h_offs[0] = 0;
         for (int i = 0; i < n; i++) I->h_offs[i + 1] = N += I->h_live[i];
-        I->live_render = 0.5 * I->live_render + 0.5 * (double)N / n;
         clx_write(c, I->offs, I->h_offs, ((size_t)n + 1) * 4);
         ensure_samples(c, I, N ? N : 1, 0);
         /* the live samples' density-net outputs go straight to the colour net's input rows */
@@ -645,8 +667,12 @@ static void render_store(Model *m, const RayBatch *b, int r0, int r1, RenderOut 
             ngp_sh_fwd(&I->o, (int)N, I->ld, I->s_ray, 0, b->vd, I->cin, NGP_GEO);
             ngp_col_fwd(&I->o, (int)N, I->ld, I->cin, m->params, &I->w, NULL, NULL, I->rgb);
         }
-        ngp_composite_render(&I->o, n, a, I->offs, I->ld, I->cin, I->rgb, I->s_s, I->st, b->d, I->bg, out->rgb,
-                             out->depth, out->acc, out->disp);
+        if (wts) /* (the weights: the points' first row, see pass_a) */
+            ngp_composite_weighted(&I->o, n, a, I->offs, I->ld, I->x01, I->rgb, I->T, I->acc_a, I->acc_d, b->d, I->bg,
+                                   out->rgb, out->depth, out->acc, out->disp);
+        else
+            ngp_composite_render(&I->o, n, a, I->offs, I->ld, I->cin, I->rgb, I->s_s, I->st, b->d, I->bg, out->rgb,
+                                 out->depth, out->acc, out->disp);
         a += n;
     }
 }
@@ -665,7 +691,7 @@ static void ngp_render(Model *m, const RayBatch *b, RenderOut *out_in) {
     if (!o.depth) o.depth = I->sc_depth;
     if (!o.acc) o.acc = I->sc_acc;
     if (!o.disp) o.disp = I->sc_disp;
-    I->prof.samples_a = I->prof.samples_b = 0;
+    I->prof.samples_a = I->prof.samples_b = I->prof.samples_live = 0;
     I->prof.rays = R;
     if (!I->occ_synced) occ_sync(m); /* once: callers render in batches of a few thousand rays */
     /* Early in training the density is a haze the occupancy grid cannot prune yet, and
@@ -889,6 +915,7 @@ void ngp_hyper_config(NgpHyper *h, const NerfConfig *cfg, const Scene *s) {
     h->features = cfg->n_features_per_level;
     h->render_samples = cfg->render_samples;
     h->render_t_thresh = (float)cfg->render_early_stop_eps;
+    h->render_min_w = (float)cfg->render_min_weight;
     if (cfg->target_sample_batch_size > 0) h->budget = cfg->target_sample_batch_size;
 }
 

@@ -534,7 +534,16 @@ void ngp_absorb(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, cl_mem sa
 void ngp_absorb_at(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, int slot_base, cl_mem samp_k,
                    cl_mem samp_s, cl_mem raw, cl_mem samp_j, NgpStep st, float thresh, int cap, cl_mem kpos, cl_mem T,
                    cl_mem live, cl_mem kstop, cl_mem flag) {
+    NgpAbsorbW none = {0, NULL, NULL, NULL, NULL, NULL};
+    ngp_absorb_w(o, n, alive, offs, slot, slot_base, samp_k, samp_s, raw, samp_j, st, thresh, cap, kpos, T, live,
+                 kstop, flag, &none);
+}
+
+void ngp_absorb_w(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, int slot_base, cl_mem samp_k,
+                  cl_mem samp_s, cl_mem raw, cl_mem samp_j, NgpStep st, float thresh, int cap, cl_mem kpos, cl_mem T,
+                  cl_mem live, cl_mem kstop, cl_mem flag, const NgpAbsorbW *aw) {
     if (n <= 0) return;
+    CN_ASSERT(aw->min_w <= 0 || (samp_j && aw->ncol && aw->acc_a && aw->acc_d && aw->acc_s && aw->w_out));
     cl_kernel k = KO(absorb, "march_absorb");
     cl_uint nn = (cl_uint)n, cp = (cl_uint)cap, sl = (cl_uint)slot, sb = (cl_uint)slot_base, wj = samp_j != NULL;
     cl_mem sj = or_dummy(o, samp_j);
@@ -545,6 +554,11 @@ void ngp_absorb_at(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, int sl
     CLX_ARG(k, i++, thresh); CLX_ARG(k, i++, cp);
     CLX_ARG(k, i++, kpos); CLX_ARG(k, i++, T); CLX_ARG(k, i++, live); CLX_ARG(k, i++, kstop);
     CLX_ARG(k, i++, flag);
+    cl_float mw = aw->min_w > 0 ? aw->min_w : 0.0f;
+    cl_mem nc = or_dummy(o, aw->ncol), aa = or_dummy(o, aw->acc_a), ad = or_dummy(o, aw->acc_d);
+    cl_mem as = or_dummy(o, aw->acc_s), wo = or_dummy(o, aw->w_out);
+    CLX_ARG(k, i++, mw); CLX_ARG(k, i++, nc); CLX_ARG(k, i++, aa); CLX_ARG(k, i++, ad); CLX_ARG(k, i++, as);
+    CLX_ARG(k, i++, wo);
     clx_run1(o->c, k, (size_t)n, 64);
 }
 
@@ -675,6 +689,20 @@ void ngp_composite_train(NgpOps *o, int R, cl_mem offs, int ld, cl_mem raw, cl_m
     CLX_ARG(k, i++, samp_s); CLX_ARG(k, i++, st.dt); CLX_ARG(k, i++, st.cone);
     CLX_ARG(k, i++, target); CLX_ARG(k, i++, bg); CLX_ARG(k, i++, bs); CLX_ARG(k, i++, scale);
     CLX_ARG(k, i++, dlogit); CLX_ARG(k, i++, dsig); CLX_ARG(k, i++, ray_err);
+    clx_run1(o->c, k, (size_t)R, 64);
+}
+
+void ngp_composite_weighted(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, cl_mem w, cl_mem rgb, cl_mem T,
+                            cl_mem acc_a, cl_mem acc_d, cl_mem d, const float bg[3], cl_mem rgb_out, cl_mem depth,
+                            cl_mem acc, cl_mem disp) {
+    if (R <= 0) return;
+    cl_kernel k = KR(comp_weighted, "composite_weighted");
+    cl_uint r = (cl_uint)R, rb = (cl_uint)ray_base, l = (cl_uint)ld;
+    cl_float4 b = {{bg[0], bg[1], bg[2], 0}};
+    int i = 0;
+    CLX_ARG(k, i++, r); CLX_ARG(k, i++, rb); CLX_ARG(k, i++, offs); CLX_ARG(k, i++, l); CLX_ARG(k, i++, w);
+    CLX_ARG(k, i++, rgb); CLX_ARG(k, i++, T); CLX_ARG(k, i++, acc_a); CLX_ARG(k, i++, acc_d); CLX_ARG(k, i++, d);
+    CLX_ARG(k, i++, b); CLX_ARG(k, i++, rgb_out); CLX_ARG(k, i++, depth); CLX_ARG(k, i++, acc); CLX_ARG(k, i++, disp);
     clx_run1(o->c, k, (size_t)R, 64);
 }
 

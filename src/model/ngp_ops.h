@@ -71,6 +71,8 @@ typedef struct NgpHyper {
     int contract;      /* 1: unbounded scene (contraction outside the inner box; config 'unbounded') */
     float cone_angle;  /* steps max(dt, cone_angle * s); -1: 1/256 when contract, else 0 */
     float render_t_thresh; /* rendering: t_thresh for renders (0: t_thresh) */
+    float render_min_w; /* rendering: a ray's samples skip the colour net while their summed weight
+                         * T alpha stays below this (0: none skip) */
     int render_samples; /* rendering: steps stretched by max(1, live samples per ray / this),
                          * the training's estimate (0: never) */
     int half_table;    /* 1: renders' hash forward reads a half-precision copy of the table
@@ -89,6 +91,8 @@ enum { NGP_T_OCC, NGP_T_PASSA, NGP_T_MARCH, NGP_T_FWD, NGP_T_LOSS, NGP_T_BWD, NG
 typedef struct NgpProfile {
     double t[NGP_NT];
     long samples_a, samples_b; /* pass A (density only) and pass B (full) samples */
+    long samples_live;         /* renders (default renderer): the live samples (pass B takes those of
+                                * at least render_min_weight) */
     int rays;                  /* rays used (within the budget) */
     double render_stretch;     /* the last render's step / the trained step (>= 1) */
 } NgpProfile;
@@ -150,7 +154,7 @@ typedef struct NgpOps {
     cl_kernel dens_fwd, dens_sigma, dens_geo, dens_bwd, col_fwd, col_bwd, wgrad, wsum;
     cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb, compact_slots, gather_live, fill_u32;
     cl_kernel occ_points, occ_splat, occ_ema, fsum_blocks, fsum_top, occ_bits, occ_list;
-    cl_kernel comp_train, comp_render, comp_round, render_finish, adam, adam_lines;
+    cl_kernel comp_train, comp_render, comp_weighted, comp_round, render_finish, adam, adam_lines;
     cl_kernel rand_bg;
     char hopt[96], hopt_half[112], mopt[256]; /* build options of hashgrid.cl (fp32, half table) and tinymlp.cl */
 } NgpOps;
@@ -271,6 +275,17 @@ void ngp_absorb(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, cl_mem sa
 void ngp_absorb_at(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, int slot_base, cl_mem samp_k,
                    cl_mem samp_s, cl_mem raw, cl_mem samp_j, NgpStep st, float thresh, int cap, cl_mem kpos, cl_mem T,
                    cl_mem live, cl_mem kstop, cl_mem flag);
+/* Renders' weights (march_absorb's min_w > 0, with samp_j): every taken sample's weight
+ * w = T (1 - exp(-sigma dt)) adds to acc_a[r] and w s to acc_d[r]; it is skipped (samp_j
+ * = K_END: not coloured) while the ray's skipped weight acc_s[r] + w stays below min_w,
+ * else coloured: samp_j = ncol[r]++ and w_out[q] = w. */
+typedef struct NgpAbsorbW {
+    float min_w; /* 0: off (samp_j = the index among the taken samples) */
+    cl_mem ncol, acc_a, acc_d, acc_s, w_out;
+} NgpAbsorbW;
+void ngp_absorb_w(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, int slot_base, cl_mem samp_k,
+                  cl_mem samp_s, cl_mem raw, cl_mem samp_j, NgpStep st, float thresh, int cap, cl_mem kpos, cl_mem T,
+                  cl_mem live, cl_mem kstop, cl_mem flag, const NgpAbsorbW *aw);
 /* Rows q < n with samp_j[q] != K_END and ray_base <= ray_in[q] < ray_base + nrays go to
  * offs[ray - ray_base] + samp_j[q]: ray, s, x01 and nenc rows of enc_in (the F*L encoding
  * rows, or the density net's 16 outputs). */
@@ -307,6 +322,12 @@ void ngp_composite_train(NgpOps *o, int R, cl_mem offs, int ld, cl_mem raw, cl_m
  * (composited over bgc by alpha) composited over bg instead: target + (1 - alpha)(bg - bgc). */
 void ngp_random_bg(NgpOps *o, int R, uint32_t seed, uint32_t stream, cl_mem alpha, cl_mem target, const float bgc[3],
                    cl_mem bg, cl_mem out);
+/* Rays ray_base + r (r < R) from their coloured samples [offs[r], offs[r+1]) (weights w,
+ * colours rgb) and the sums over all their samples (acc_a, acc_d; T the light left): the
+ * colour sum w c scaled by acc_a / sum w, plus T bg; depth acc_d / |d|, acc, disp. */
+void ngp_composite_weighted(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, cl_mem w, cl_mem rgb, cl_mem T,
+                            cl_mem acc_a, cl_mem acc_d, cl_mem d, const float bg[3], cl_mem rgb_out, cl_mem depth,
+                            cl_mem acc, cl_mem disp);
 void ngp_composite_render(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, cl_mem raw, cl_mem rgb,
                           cl_mem samp_s, NgpStep st, cl_mem d, const float bg[3], cl_mem rgb_out, cl_mem depth,
                           cl_mem acc, cl_mem disp);

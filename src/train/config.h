@@ -43,6 +43,7 @@ typedef struct NerfConfig {
                                * resolves it: 1 for the fast mode, else the dataset's convention; -2 (a run's
                                * config.txt from before the key): the dataset's convention */
     double render_early_stop_eps; /* fast mode: rendering stops a ray below this transmittance */
+    double render_min_weight;     /* fast mode: rendered samples of a smaller weight skip the colour net */
     int render_samples;       /* fast mode: rendering stretches steps to about this many samples a ray (0: never) */
     int n_levels;             /* fast mode: hash-grid levels (tiny-cuda-nn's name) */
     int n_features_per_level; /* fast mode: features per level, 2 or 4 (tiny-cuda-nn's name) */

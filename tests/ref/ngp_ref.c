@@ -345,6 +345,18 @@ void ref_ngp_composite_render(int n, const double *raw, const double *rgb, const
     *acc = A;
 }
 
+void ref_ngp_composite_weighted(int n, const double *w, const double *rgb, double acc_a, double acc_d, double T,
+                                double dlen, const double bg[3], double *C, double *depth) {
+    double W = 0, c3[3] = {0, 0, 0};
+    for (int i = 0; i < n; i++) {
+        for (int c = 0; c < 3; c++) c3[c] += w[i] * rgb[3 * i + c];
+        W += w[i];
+    }
+    double f = W > 0 ? acc_a / W : 0;
+    for (int c = 0; c < 3; c++) C[c] = c3[c] * f + T * bg[c];
+    *depth = acc_d / dlen;
+}
+
 // ---------------------------------------------------------------------------
 // occupancy bits (the kernel's blocked float sum)
 

@@ -68,6 +68,11 @@ void ref_ngp_composite(int n, const double *raw, const double *rgb, const double
                    const double *dC, double *draw, double *dlogit);
 void ref_ngp_composite_render(int n, const double *raw, const double *rgb, const double *s, const double *dts,
                           double dlen, const double bg[3], double *C, double *depth, double *acc);
+/* Rendering from coloured samples' weights w (n, rgb interleaved) and the sums over all
+ * the ray's samples (acc_a = sum w, acc_d = sum w s, T the light left): colour
+ * sum w c * acc_a / sum w (0 when no sample) + T bg, depth acc_d / dlen. */
+void ref_ngp_composite_weighted(int n, const double *w, const double *rgb, double acc_a, double acc_d, double T,
+                                double dlen, const double bg[3], double *C, double *depth);
 
 // ---------------------------------------------------------------------------
 // occupancy grid: occ = max(decay*occ, new); bits from occ > min(thresh, mean)
