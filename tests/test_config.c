@@ -101,7 +101,7 @@ static void test_defaults_are_nerf_pytorch(void **state) {
         for (const OptDef *e = nerf_config_defs; e < d; e++)
             if (e->off == d->off) fail_msg("'%s' and '%s' share a field", e->name, d->name);
     }
-    assert_int_equal(n, 64);
+    assert_int_equal(n, 65);
     /* pixel_offset: auto (-1) until train resolves it (pixel centres for the fast mode) */
     assert_int_equal(cfg.pixel_offset, -1);
     assert_string_equal(cfg.lrate_schedule, "exp");
@@ -119,6 +119,7 @@ static void test_defaults_are_nerf_pytorch(void **state) {
     assert_int_equal(cfg.render_samples, 64); /* the early renders' stretch */
     assert_true(cfg.render_early_stop_eps == 1e-3); /* renders end rays sooner than training's 1e-4 */
     assert_true(cfg.render_min_weight == 1e-3);     /* and colour only the samples that weigh */
+    assert_int_equal(cfg.render_rounds_samples, 32); /* or render in rounds: rays of many samples */
     snprintf(cfg.unbounded, sizeof cfg.unbounded, "maybe");
     assert_int_equal(nerf_config_validate(&cfg, "t.txt"), CN_EINPUT);
     cn_errclear();

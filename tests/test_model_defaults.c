@@ -238,7 +238,8 @@ static void test_old_config_txt_reads_unchanged(void **state) {
     fclose(f);
     /* it holds every key of the table once, but for the keys added after it was written
      * (which then read as their defaults, printed back below) */
-    static const char *added[] = {"render_samples", "pixel_offset", "render_early_stop_eps", "render_min_weight", NULL};
+    static const char *added[] = {"render_samples", "pixel_offset", "render_early_stop_eps", "render_min_weight",
+                                  "render_rounds_samples", NULL};
     int rows = 0;
     for (const OptDef *d = nerf_config_defs; d->name; d++, rows++) {
         char needle[128];
@@ -268,13 +269,15 @@ static void test_old_config_txt_reads_unchanged(void **state) {
     assert_int_equal(c.render_samples, 64);
     assert_true(c.render_early_stop_eps == 1e-3);
     assert_true(c.render_min_weight == 1e-3);
+    assert_int_equal(c.render_rounds_samples, 32);
     /* pixel_offset: -2, the dataset's convention (as the run traced), never auto's pixel
      * centres for the fast mode; train writes the scene's value once it has loaded it */
     assert_int_equal(c.pixel_offset, -2);
     static const char *const lines[] = {"\nrender_samples = 64\n", "\npixel_offset = auto\n",
                                         "\nrender_early_stop_eps = 0.001\n",
-                                        "\nrender_min_weight = 0.001\n"}; /* the added keys: out */
-    for (int q = 0; q < 4; q++) {
+                                        "\nrender_min_weight = 0.001\n",
+                                        "\nrender_rounds_samples = 32\n"}; /* the added keys: out */
+    for (int q = 0; q < 5; q++) {
         char *at = strstr(buf, lines[q]);
         assert_non_null(at);
         memmove(at + 1, at + strlen(lines[q]), strlen(at + strlen(lines[q])) + 1);

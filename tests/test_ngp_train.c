@@ -231,14 +231,31 @@ static void test_learns(void **state) {
     int n = s->cams[cam].w * s->cams[cam].h;
     float *a = malloc((size_t)n * 12), *b = malloc((size_t)n * 12);
     view_psnr_rgb(m, s, cam, &amin, &amax, a);
+    float *r2 = malloc((size_t)n * 12);
     for (int mode = 1; mode <= 2; mode++) {
         Model *m2 = make_model_ex(s, 3, mode);
         clx_copy(th_cl(), m2->params, m->params, m->nparams * sizeof(float));
         view_psnr_rgb(m2, s, cam, &amin, &amax, b);
         if (mode == 1) assert_memory_equal(a, b, (size_t)n * 12);
         else assert_true(th_allclose("render rounds vs kept samples", a, b, (size_t)n * 3, 2e-3, 0));
+        if (mode == 2) memcpy(r2, b, (size_t)n * 12);
         model_destroy(m2);
     }
+    /* render_rounds_lpr: the default renderer renders in rounds when the training's live
+     * samples per ray (in the parameters) are at least it: the bits of rounds asked for
+     * at 1 sample, those of the kept samples at 1e9 */
+    for (int k = 0; k < 2; k++) {
+        NgpHyper h;
+        small_hyper(&h);
+        h.render_rounds_lpr = k ? 1e9f : 1.0f;
+        Model *m2 = make_model_h(s, 3, &h);
+        clx_copy(th_cl(), m2->params, m->params, m->nparams * sizeof(float));
+        view_psnr_rgb(m2, s, cam, &amin, &amax, b);
+        assert_int_equal(ngp_profile(m2)->render_mode, k ? 0 : 2);
+        assert_memory_equal(b, k ? a : r2, (size_t)n * 12);
+        model_destroy(m2);
+    }
+    free(r2);
     /* only rgb wanted (depth, acc and disp NULL, as train's --test-views asks): the
      * same pixels, and no write through the missing buffers */
     {

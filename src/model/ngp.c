@@ -52,6 +52,7 @@ typedef struct NgpImpl {
      * training reads the parameters themselves */
     cl_mem th;
     int th_t, rendering;
+    int render_mode; /* while rendering: the renderer chosen (render_two_pass's values) */
     /* per ray, indexed by the ray's index in its batch */
     int rcap;
     cl_mem iota, kpos, T, live, kstop, flag, alive[2], cnt, offs, ray_err, acc_rgb, acc_d, acc_a;
@@ -214,7 +215,7 @@ static void ensure_slots(Clx *c, NgpImpl *I, size_t n) {
 static void ensure_samples(Clx *c, NgpImpl *I, size_t n, int train) {
     /* the default renderer's pass B takes the density net's outputs from pass A into the
      * colour net's input rows: no hash-grid features (32 of its 74 rows a sample) */
-    int need_enc = train || !I->rendering || I->h.render_two_pass;
+    int need_enc = train || !I->rendering || I->render_mode;
     if (n <= I->scap && I->s_ray && (!train || I->hid) && (!need_enc || I->enc)) return;
     /* the capacity only grows, but a training step after renders sizes the buffers
      * (with its activations, 200 more rows a sample) by its own count, not the renders' */
@@ -578,6 +579,8 @@ static void render_rounds(Model *m, const RayBatch *b, int r0, int r1, RenderOut
         ngp_compact_slots(&I->o, na, K, I->cnt, I->offs, I->q_ray, I->q_k, I->q_s, I->q_x, I->qld, I->s_ray, I->s_k,
                           I->s_s, I->x01, I->ld);
         if (M) forward(m, (int)M, 0, b->vd);
+        I->prof.samples_b += M; /* (every sample through the whole network) */
+        I->prof.samples_live += M;
         ngp_composite_round(&I->o, na, I->alive[cur], I->offs, I->ld, I->cin, I->rgb, I->s_s, I->st, b->d,
                             I->h.t_thresh, I->h.max_samples, I->kpos, I->T, I->live, I->acc_rgb, I->acc_d, I->acc_a,
                             I->flag);
@@ -714,14 +717,26 @@ static void ngp_render(Model *m, const RayBatch *b, RenderOut *out_in) {
     }
     I->prof.render_stretch = I->st.dt / keep.dt;
     int chunk = m->cfg.chunk > 0 ? m->cfg.chunk : NGP_RENDER_RAYS;
+    /* Rays of many samples (early training's haze, real captures) render in rounds
+     * through the whole network: pass A then takes little more than the live samples
+     * (1.05-1.1x for the fox), so keeping them and gathering them for the colour net
+     * costs more than colouring them all (the fox's 10-minute model, 7 views: 44-46 s of
+     * CPU against 46-56; 94 live samples a ray). Few samples a ray (a trained lego, 7) end
+     * within a round: pass A takes 1.27x the live samples, and the store keeps the colour
+     * net to the live ones (and to those that show: render_min_w). By the training's
+     * estimate (in the checkpoint: renders stay reproducible). */
+    I->render_mode = I->h.render_two_pass;
+    if (!I->render_mode && I->h.render_rounds_lpr > 0 && I->live_per_ray >= I->h.render_rounds_lpr) I->render_mode = 2;
+    I->prof.render_mode = I->render_mode;
     I->rendering = 1;
     for (int r0 = 0; r0 < R; r0 += chunk) {
         int n = R - r0 < chunk ? R - r0 : chunk;
-        if (I->h.render_two_pass == 1) render_two_pass(m, b, r0, n, out);
-        else if (I->h.render_two_pass == 2) render_rounds(m, b, r0, r0 + n, out);
+        if (I->render_mode == 1) render_two_pass(m, b, r0, n, out);
+        else if (I->render_mode == 2) render_rounds(m, b, r0, r0 + n, out);
         else render_store(m, b, r0, r0 + n, out);
     }
     I->rendering = 0;
+    I->render_mode = 0;
     I->st = keep;
     I->h.t_thresh = keep_t;
 }
@@ -916,6 +931,7 @@ void ngp_hyper_config(NgpHyper *h, const NerfConfig *cfg, const Scene *s) {
     h->render_samples = cfg->render_samples;
     h->render_t_thresh = (float)cfg->render_early_stop_eps;
     h->render_min_w = (float)cfg->render_min_weight;
+    h->render_rounds_lpr = (float)cfg->render_rounds_samples;
     if (cfg->target_sample_batch_size > 0) h->budget = cfg->target_sample_batch_size;
 }
 

@@ -71,6 +71,8 @@ typedef struct NgpHyper {
     int contract;      /* 1: unbounded scene (contraction outside the inner box; config 'unbounded') */
     float cone_angle;  /* steps max(dt, cone_angle * s); -1: 1/256 when contract, else 0 */
     float render_t_thresh; /* rendering: t_thresh for renders (0: t_thresh) */
+    float render_rounds_lpr; /* rendering: with render_two_pass 0, rays render in rounds (2) when the
+                              * training's live samples per ray are at least this (0: never) */
     float render_min_w; /* rendering: a ray's samples skip the colour net while their summed weight
                          * T alpha stays below this (0: none skip) */
     int render_samples; /* rendering: steps stretched by max(1, live samples per ray / this),
@@ -95,6 +97,7 @@ typedef struct NgpProfile {
                                 * at least render_min_weight) */
     int rays;                  /* rays used (within the budget) */
     double render_stretch;     /* the last render's step / the trained step (>= 1) */
+    int render_mode;           /* the last render's renderer (NgpHyper.render_two_pass's values) */
 } NgpProfile;
 extern const char *const ngp_phase_names[NGP_NT];
 /* The profile of model m (an ngp model) after its last step. */

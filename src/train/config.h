@@ -44,6 +44,7 @@ typedef struct NerfConfig {
                                * config.txt from before the key): the dataset's convention */
     double render_early_stop_eps; /* fast mode: rendering stops a ray below this transmittance */
     double render_min_weight;     /* fast mode: rendered samples of a smaller weight skip the colour net */
+    int render_rounds_samples;    /* fast mode: renders in rounds from this many live samples a ray */
     int render_samples;       /* fast mode: rendering stretches steps to about this many samples a ray (0: never) */
     int n_levels;             /* fast mode: hash-grid levels (tiny-cuda-nn's name) */
     int n_features_per_level; /* fast mode: features per level, 2 or 4 (tiny-cuda-nn's name) */
