@@ -279,10 +279,11 @@ static void test_learns(void **state) {
  * of training's t_thresh, so they take fewer samples, and the pixels move by about the
  * light left (< the threshold); 0 and t_thresh itself render the same bits; training
  * steps between renders are unchanged (the threshold is put back). */
-static Model *make_model_tt(const Scene *s, int seed, float tt) {
+static Model *make_model_render(const Scene *s, int seed, float tt, float mw) {
     NgpHyper h;
     small_hyper(&h);
     h.render_t_thresh = tt;
+    h.render_min_w = mw;
     return make_model_h(s, seed, &h);
 }
 
@@ -291,7 +292,8 @@ static void test_render_early_stop(void **state) {
     const Scene *s = scene();
     int cam = first_test_camera(s), n = s->cams[cam].w * s->cams[cam].h;
     float amin, amax, la[90], lb[90];
-    Model *m0 = make_model_tt(s, 4, 0), *m1 = make_model_tt(s, 4, 1e-2f), *me = make_model_tt(s, 4, 1e-4f);
+    Model *m0 = make_model_render(s, 4, 0, 0), *m1 = make_model_render(s, 4, 1e-2f, 0);
+    Model *me = make_model_render(s, 4, 1e-4f, 0);
     train_steps(m0, s, 1, 80, la, NULL);
     train_steps(m1, s, 1, 80, lb, NULL);
     float *a = malloc((size_t)n * 12), *b = malloc((size_t)n * 12);
@@ -325,19 +327,12 @@ static void test_render_early_stop(void **state) {
  * in [0, 1]); the same pass A;
  * training steps after such renders are those of a model without them (pass A's store
  * rows the weights overwrite are rewritten by the next step). */
-static Model *make_model_mw(const Scene *s, int seed, float mw) {
-    NgpHyper h;
-    small_hyper(&h);
-    h.render_min_w = mw;
-    return make_model_h(s, seed, &h);
-}
-
 static void test_render_min_weight(void **state) {
     (void)state;
     const Scene *s = scene();
     int cam = first_test_camera(s), n = s->cams[cam].w * s->cams[cam].h;
     float amin, amax, la[90], lb[90];
-    Model *m0 = make_model_mw(s, 4, 0), *m1 = make_model_mw(s, 4, 1e-2f);
+    Model *m0 = make_model_render(s, 4, 0, 0), *m1 = make_model_render(s, 4, 0, 1e-2f);
     train_steps(m0, s, 1, 80, la, NULL);
     train_steps(m1, s, 1, 80, lb, NULL);
     assert_memory_equal(la, lb, 80 * sizeof(float));
