@@ -278,7 +278,8 @@ static void composite_render_case(float cone) {
 }
 
 /* composite_weighted (renders with render_min_weight): rays base.. of the batch whose
- * coloured samples are those of weight >= min_w among the segment's samples (weights
+ * coloured samples are those of weight >= min_w among the segment's samples (the kernel
+ * does not choose them: march_absorb does, test_occgrid; here any subset will do; weights
  * from the reference's transmittance), with acc_a, acc_d and T over all samples: against
  * the reference; and with min_w = 0 (every sample coloured) against composite_render's
  * reference. Rays with no coloured sample get T bg. */

@@ -382,7 +382,8 @@ static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint
             cl_mem raw = I->geo_store ? I->st_geo : I->st_raw; /* the log-density: row 0 of the outputs */
             if (I->geo_store) ngp_dens_geo_at(&I->o, (int)base, (int)Md, I->stld, I->st_enc, m->params, &I->w, raw);
             else ngp_dens_sigma_at(&I->o, (int)base, (int)Md, I->stld, I->st_enc, m->params, &I->w, raw);
-            /* (the weights go to the points' first row: pass B of a render reads no point) */
+            /* (the weights go to the points' first row: pass B of a render reads no point;
+             * set every round, as store_reserve may have moved the store) */
             aw.w_out = I->st_x;
             ngp_absorb_w(&I->o, na, I->alive[cur], I->offs, 0, (int)base, I->st_k, I->st_s, raw, I->st_j, I->st,
                          I->h.t_thresh, I->h.max_samples, I->kpos, I->T, I->live, I->kstop, I->flag, &aw);
