@@ -74,13 +74,15 @@ inline void hg_cell(float px, float py, float pz, float s, float *fx, float *fy,
 }
 
 // ---------------------------------------------------------------------------
-// forward: enc[(F*l+f)*ld + n] for rows n = base + i. No bounds check: the host
-// launches a multiple of 64 work-items with base + that <= ld, and rows past the sample
+// forward: enc[(F*l+f)*eld + ebase + i] from the point at row n = base + i of x01 (ld):
+// the training's store writes the features beside the points (eld = ld, ebase = base),
+// a render's pass A into a scratch of one round (ebase 0). No bounds check: the host
+// launches a multiple of 64 work-items with base + that <= ld (ebase + that <= eld), and rows past the sample
 // count hold finite (stale) points, so the body is straight-line code that PoCL
 // vectorises across work-items (gathers).
 inline void hg_fwd_level(int l, uint n, uint ld, float px, float py, float pz, __global const HG_TAB *tab,
                          __global const uint4 *restrict lvl, __global const float *restrict lscale,
-                         __global float *restrict enc) {
+                         __global float *restrict enc) { /* (n, ld: the row of enc and its stride) */
     uint4 lv = lvl[l];
     float fx, fy, fz;
     uint cx, cy, cz;
@@ -117,11 +119,11 @@ inline void hg_fwd_level(int l, uint n, uint ld, float px, float py, float pz, _
 __kernel void hash_fwd(const uint ld, const uint base, __global const float *restrict x01,
                        __global const HG_TAB *restrict table, const uint toff,
                        __global const uint4 *restrict lvl, __global const float *restrict lscale,
-                       __global float *restrict enc) {
-    uint n = base + get_global_id(0);
+                       __global float *restrict enc, const uint eld, const uint ebase) {
+    uint n = base + get_global_id(0), en = ebase + get_global_id(0);
     float px = hg_clamp01(x01[n]), py = hg_clamp01(x01[ld + n]), pz = hg_clamp01(x01[2 * ld + n]);
 #pragma unroll
-    for (int l = 0; l < HG_L; l++) hg_fwd_level(l, n, ld, px, py, pz, table + toff, lvl, lscale, enc);
+    for (int l = 0; l < HG_L; l++) hg_fwd_level(l, en, eld, px, py, pz, table + toff, lvl, lscale, enc);
 }
 
 /* One level per work-item row: a 2-D range (samples, HG_L), work-groups (64, 1), so the
@@ -131,11 +133,11 @@ __kernel void hash_fwd(const uint ld, const uint base, __global const float *res
 __kernel void hash_fwd_lv(const uint ld, const uint base, __global const float *restrict x01,
                           __global const HG_TAB *restrict table, const uint toff,
                           __global const uint4 *restrict lvl, __global const float *restrict lscale,
-                          __global float *restrict enc) {
-    uint n = base + get_global_id(0);
+                          __global float *restrict enc, const uint eld, const uint ebase) {
+    uint n = base + get_global_id(0), en = ebase + get_global_id(0);
     int l = (int)get_global_id(1);
     float px = hg_clamp01(x01[n]), py = hg_clamp01(x01[ld + n]), pz = hg_clamp01(x01[2 * ld + n]);
-    hg_fwd_level(l, n, ld, px, py, pz, table + toff, lvl, lscale, enc);
+    hg_fwd_level(l, en, eld, px, py, pz, table + toff, lvl, lscale, enc);
 }
 
 inline uint16 hg_corner_index16(uint4 lv, uint16 x, uint16 y, uint16 z) {
@@ -179,7 +181,7 @@ inline void hg_corners16(uint4 lv, float s, float16 px, float16 py, float16 pz, 
 __kernel void hash_fwd_blk(const uint ld, const uint base, const uint nrows, __global const float *restrict x01,
                            __global const HG_TAB *restrict table, const uint toff,
                            __global const uint4 *restrict lvl, __global const float *restrict lscale,
-                           __global float *restrict enc) {
+                           __global float *restrict enc, const uint eld, const uint ebase) {
     uint n0 = base + (uint)get_global_id(0) * HG_SPAN, end = base + nrows;
     int l = (int)get_global_id(1);
     uint4 lv = lvl[l];
@@ -205,11 +207,12 @@ __kernel void hash_fwd_blk(const uint ld, const uint base, const uint nrows, __g
             o0[i] = a.x; o1[i] = a.y; o2[i] = a.z; o3[i] = a.w;
 #endif
         }
-        vstore16(vload16(0, o0), 0, enc + (size_t)(HG_F * l) * ld + n);
-        vstore16(vload16(0, o1), 0, enc + (size_t)(HG_F * l + 1) * ld + n);
+        uint en = n - base + ebase;
+        vstore16(vload16(0, o0), 0, enc + (size_t)(HG_F * l) * eld + en);
+        vstore16(vload16(0, o1), 0, enc + (size_t)(HG_F * l + 1) * eld + en);
 #if HG_F == 4
-        vstore16(vload16(0, o2), 0, enc + (size_t)(4 * l + 2) * ld + n);
-        vstore16(vload16(0, o3), 0, enc + (size_t)(4 * l + 3) * ld + n);
+        vstore16(vload16(0, o2), 0, enc + (size_t)(4 * l + 2) * eld + en);
+        vstore16(vload16(0, o3), 0, enc + (size_t)(4 * l + 3) * eld + en);
 #endif
     }
 }

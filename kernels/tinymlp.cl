@@ -212,15 +212,16 @@ __kernel void dens_fwd(const uint N, const uint ld, __global const float *restri
 }
 
 // the log-density alone (row 0 of the density net's output) of samples base + n,
-// n < N (base a multiple of 16): marching and the occupancy grid need nothing else
+// n < N (base a multiple of 16), from their features at rows eb + n of enc (DIN x eld;
+// eb a multiple of 16): marching and the occupancy grid need nothing else
 __kernel void dens_sigma(const uint N, const uint base, const uint ld, __global const float *restrict enc,
                          __global const float *restrict P, const uint w0, const uint w1,
-                         __global float *restrict out) {
+                         __global float *restrict out, const uint eb, const uint eld) {
     SAMPLE_LOOP {
         uint m = n + base;
         vf x[DIN], h[HID];
 #pragma unroll
-        for (int k = 0; k < DIN; k++) x[k] = VLD(enc + k * ld + m);
+        for (int k = 0; k < DIN; k++) x[k] = VLD(enc + k * eld + eb + n);
         DENSE_FWD(h, P + w0, x, HID, DIN, 1, NO_EPI);
 #if VW == 1
         __global const float *W1 = P + w1;
@@ -239,18 +240,20 @@ __kernel void dens_sigma(const uint N, const uint base, const uint ld, __global 
 }
 
 // the density net's 16 outputs (row 0 the log-density, rows 1..15 geo features) of
-// samples base + n, n < N (base a multiple of 16), into out (16 x ld at base + n): the
-// renderer's pass A keeps them, so that its pass B runs only the colour net. The same
-// ops as dens_fwd (and row 0 as dens_sigma): the same bits. Ordinary stores: the rows
-// are read back soon (the round's absorb, then the gather of the live samples).
+// samples base + n, n < N (base a multiple of 16), into out (16 x ld at base + n), from
+// their features at rows eb + n of enc (DIN x eld): the renderer's pass A keeps the
+// outputs (its features are a round's scratch), so that its pass B runs only the colour
+// net. The same ops as dens_fwd (and row 0 as dens_sigma): the same bits. Ordinary
+// stores: the rows are read back soon (the round's absorb, then the gather of the live
+// samples).
 __kernel void dens_geo(const uint N, const uint base, const uint ld, __global const float *restrict enc,
                        __global const float *restrict P, const uint w0, const uint w1,
-                       __global float *restrict out) {
+                       __global float *restrict out, const uint eb, const uint eld) {
     SAMPLE_LOOP {
         uint m = n + base;
         vf x[DIN], h[HID], y[DOUT];
 #pragma unroll
-        for (int k = 0; k < DIN; k++) x[k] = VLD(enc + k * ld + m);
+        for (int k = 0; k < DIN; k++) x[k] = VLD(enc + k * eld + eb + n);
         DENSE_FWD(h, P + w0, x, HID, DIN, 1, NO_EPI);
 #define EPI_G(i) VST(y[i], out + (i) * ld + m)
         DENSE_FWD(y, P + w1, h, DOUT, HID, 0, EPI_G);

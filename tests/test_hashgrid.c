@@ -104,11 +104,16 @@ static void test_geometry(void **state) {
 /* The forward in its three forms: all levels per work-item (hash_fwd), one level per
  * work-item row (hash_fwd_lv) and one level of 256 rows per work-item, 16 at a time
  * (hash_fwd_blk, the CPU default): the same arithmetic, so the same bits. From the
- * table at tab (floats) or, with half, the half copy th; out gets enc (F*L x ld). */
+ * table at tab (floats) or, with half, the half copy th; out gets enc (F*L x ld).
+ * Each form also encodes the points of rows 16.. into rows 32.. of a buffer of another
+ * leading dimension (ngp_hash_fwd_into, a render round's scratch): the same bits. */
 static void forward_forms(NgpOps *o, const Case *t, cl_mem x, DevPtr tab, cl_mem th, cl_mem enc, float *out) {
     Clx *c = th_cl();
-    size_t ne = (size_t)t->g.F * t->g.L * t->ld;
-    float *got = malloc(ne * 4);
+    int FL = t->g.F * t->g.L, nb = t->N - 16, eld = t->ld + 32;
+    assert_true(eld != t->ld && nb > 0);
+    size_t ne = (size_t)FL * t->ld, nse = (size_t)FL * eld;
+    float *got = malloc(ne * 4), *sgot = malloc(nse * 4);
+    cl_mem senc = clx_alloc(c, nse * 4);
     for (int form = NGP_FWD_ALL; form <= NGP_FWD_BLOCK; form++) {
         zero_buf(c, enc, ne * 4);
         o->fwd_lv = form;
@@ -116,10 +121,18 @@ static void forward_forms(NgpOps *o, const Case *t, cl_mem x, DevPtr tab, cl_mem
         else ngp_hash_fwd(o, t->N, t->ld, x, tab, enc);
         clx_read(c, enc, form == NGP_FWD_ALL ? out : got, ne * 4);
         if (form != NGP_FWD_ALL)
-            for (int f = 0; f < t->g.F * t->g.L; f++)
+            for (int f = 0; f < FL; f++)
                 assert_memory_equal(got + (size_t)f * t->ld, out + (size_t)f * t->ld, (size_t)t->N * 4);
+        zero_buf(c, senc, nse * 4);
+        ngp_hash_fwd_into(o, 16, nb, t->ld, x, th ? dp(th, 0) : tab, th != NULL, senc, 32, eld);
+        clx_read(c, senc, sgot, nse * 4);
+        for (int f = 0; f < FL; f++) {
+            assert_memory_equal(sgot + (size_t)f * eld + 32, out + (size_t)f * t->ld + 16, (size_t)nb * 4);
+            for (int n = 0; n < 32; n++) assert_true(sgot[(size_t)f * eld + n] == 0.0f); /* rows before: untouched */
+        }
     }
-    free(got);
+    clx_free(c, senc);
+    free(got); free(sgot);
 }
 
 /* enc (read back) against the reference forward on the table values, the real rows

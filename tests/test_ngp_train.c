@@ -368,6 +368,7 @@ typedef struct Host {
 
 static void host_of(Model *m, Host *h, int download) {
     assert_true(m->ntensors <= 16);
+    model_train_bufs(m);
     h->p = download ? model_download(m, m->params) : calloc(m->nparams, sizeof(float));
     h->m = download ? model_download(m, m->adam_m) : calloc(m->nparams, sizeof(float));
     h->v = download ? model_download(m, m->adam_v) : calloc(m->nparams, sizeof(float));

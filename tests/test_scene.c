@@ -378,6 +378,55 @@ static void test_transforms_parallel_decode(void **state) {
     }
 }
 
+/* pick_every / pick_max (a render's --every K --max-views M): of the wanted split only
+ * the cameras render_views takes get pixels, the same as a full load's; the others keep
+ * their size and pose, no pixels, and are not "without an image"; other splits none. */
+static void test_transforms_pick(void **state) {
+    (void)state;
+    const char *d = sub_dir("tf_pick");
+    assert_int_equal(cn_mkdirs(sub_dir("tf_pick/images")), 0);
+    enum { N = 24, W = 12, H = 10 };
+    static float keep[N][W * H * 3];
+    char js[32768] = "{\"fl_x\": 20.5, \"fl_y\": 21.0, \"frames\": [\n";
+    for (int i = 0; i < N; i++) {
+        char name[64], fr[512];
+        snprintf(name, sizeof name, "images/p_%02d.png", i);
+        write_png(d, name, W, H, 3, (uint32_t)(300 + i), keep[i]);
+        frame_json(fr, sizeof fr, name, 0.1 * i, "");
+        strcat(js, fr);
+        strcat(js, i < N - 1 ? ",\n" : "\n]}\n");
+    }
+    write_text(d, "transforms.json", js);
+    SceneOpts o;
+    scene_opts_default(&o);
+    o.test_every = 4; /* frames 0, 4, ..., 20 are the test split (6) */
+    o.splits_mask = 1 << SPLIT_TEST;
+    const int every[3] = {1, 2, 4}, maxv[3] = {0, 2, 0};
+    for (int c = 0; c < 3; c++) {
+        o.pick_every = every[c];
+        o.pick_max = maxv[c];
+        Scene s;
+        if (scene_load(&s, d, &o)) fail_msg("%s", cn_errmsg());
+        assert_int_equal(s.count[SPLIT_TEST], 6);
+        int k = 0, loaded = 0;
+        for (int i = 0; i < s.ncam; i++) {
+            const Camera *cm = &s.cams[i];
+            assert_int_equal(cm->no_image, 0);
+            assert_int_equal(cm->w, W);
+            if (cm->split != SPLIT_TEST) { assert_null(cm->rgb); continue; }
+            int want = k++ % every[c] == 0 && (maxv[c] == 0 || loaded < maxv[c]);
+            if (!want) { assert_null(cm->rgb); continue; }
+            assert_non_null(cm->rgb);
+            loaded++;
+            for (int q = 0; q < W * H * 3; q++)
+                if (fabsf(cm->rgb[q] - keep[cm->frame][q]) > 1e-6f)
+                    fail_msg("%s: pixel value %d is %g, written %g", cm->name, q, cm->rgb[q], keep[cm->frame][q]);
+        }
+        assert_int_equal(loaded, c == 0 ? 6 : c == 1 ? 2 : 2);
+        scene_free(&s);
+    }
+}
+
 /* A listed image that is missing: an error naming it, or with skip_missing the frame
  * is dropped (instant-ngp drops such frames silently). */
 static void test_transforms_skip_missing(void **state) {
@@ -579,6 +628,7 @@ int main(void) {
         cmocka_unit_test(test_klevr_small),
         cmocka_unit_test(test_transforms_every_8th),
         cmocka_unit_test(test_transforms_parallel_decode),
+        cmocka_unit_test(test_transforms_pick),
         cmocka_unit_test(test_transforms_skip_missing),
         cmocka_unit_test(test_transforms_lists_and_box),
         cmocka_unit_test(test_transforms_split_files),

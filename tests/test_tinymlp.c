@@ -163,6 +163,24 @@ static void check_nets(int vw) {
     ngp_dens_geo_at(&o, 0, N, ld, b_enc, P, &t.w, b_geo);
     float *geo = rd(c, b_geo, 16 * L);
     for (int k = 0; k < 16; k++) assert_memory_equal(geo + (size_t)k * ld, cin + (size_t)k * ld, (size_t)N * f);
+    /* the same from features in another buffer (a render round's scratch: rows 32.. of
+     * leading dimension eld) into rows 16.. of out: the same bits */
+    {
+        int nb = N - 16, eld = ld + 32;
+        assert_true(nb > 0 && eld != ld);
+        float *e2 = calloc((size_t)din * eld, f);
+        for (int k = 0; k < din; k++) memcpy(e2 + (size_t)k * eld + 32, enc + (size_t)k * ld + 16, (size_t)nb * f);
+        cl_mem b_e2 = clx_alloc_copy(c, e2, (size_t)din * eld * f);
+        zero_buf(c, b_geo, 16 * L * f);
+        ngp_dens_geo_from(&o, 16, nb, ld, b_e2, 32, eld, P, &t.w, b_geo);
+        clx_read(c, b_geo, geo, 16 * L * f);
+        for (int k = 0; k < 16; k++) {
+            assert_memory_equal(geo + (size_t)k * ld + 16, cin + (size_t)k * ld + 16, (size_t)nb * f);
+            for (int n = 0; n < 16; n++) assert_true(geo[(size_t)k * ld + n] == 0.0f);
+        }
+        clx_free(c, b_e2);
+        free(e2);
+    }
     clx_free(c, b_geo);
     free(geo);
 

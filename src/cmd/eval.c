@@ -116,7 +116,7 @@ static int ensure_renders(int split) {
     if (have) return 0;
     if (!g_o.quiet) printf("rendering the %s views of %s into %s\n", split_names[split], g_o.run, dir);
     Run run;
-    RunSource src = {g_o.data, NULL, split, 0};
+    RunSource src = {g_o.data, NULL, split, 0, g_o.every, 0};
     int rc = run_open(&run, g_o.run, &src, g_o.device, 1 << split);
     if (rc) return rc;
     RenderSettings rs = {split_names[split], g_o.every, 0, 0, 0, 0}; /* chunk 0: the model's */
@@ -170,6 +170,7 @@ int cmd_eval(int argc, char **argv) {
         so.downscale = g_o.downscale;
         so.test_every = g_o.test_every;
         so.splits_mask = 1 << split;
+        so.pick_every = g_o.every; /* the ground truth of the views scored only */
         so.images_optional = 1; /* absent ground truth is reported by eval_score_dir */
         Scene s;
         memset(&s, 0, sizeof s);

@@ -192,7 +192,8 @@ int cmd_render(int argc, char **argv) {
         cn_report();
         return CN_EINPUT;
     }
-    RunSource src = {g_o.data, g_o.poses[0] ? g_o.poses : NULL, split, g_o.downscale};
+    /* the ground truth of the views rendered only (lego_400 --every 16: 13 images decoded, not 200) */
+    RunSource src = {g_o.data, g_o.poses[0] ? g_o.poses : NULL, split, g_o.downscale, g_o.every, g_o.max_views};
     int rc = run_open(&r, g_o.run, &src, g_o.device, mask);
     if (rc) { cn_report(); return rc; }
     char outdir[2 * OPT_STRLEN + 16] = "";

@@ -485,6 +485,7 @@ int eval_run(Clx *c, const char *run, const char *data, int split, const EvalOpt
     SceneOpts so;
     scene_opts_from_config(&so, &cfg);
     so.splits_mask = 1 << split;
+    so.pick_every = o->every; /* the ground truth of the views scored only (select_views' choice) */
     so.images_optional = 1; /* absent ground truth is reported by eval_score_dir */
     snprintf(sub, sizeof sub, EVAL_RENDER_DIR, split_names[split]);
     cn_path_join(pred, sizeof pred, run, sub);

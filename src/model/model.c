@@ -36,10 +36,15 @@ const ModelTensor *model_tensor(const Model *m, const char *name) {
 void model_alloc_params(Model *m) {
     size_t bytes = m->nparams * sizeof(float);
     m->params = clx_alloc(m->c, bytes);
+    clx_fill0(m->c, m->params, bytes);
+}
+
+void model_train_bufs(Model *m) {
+    if (m->grads) return;
+    size_t bytes = m->nparams * sizeof(float);
     m->grads = clx_alloc(m->c, bytes);
     m->adam_m = clx_alloc(m->c, bytes);
     m->adam_v = clx_alloc(m->c, bytes);
-    clx_fill0(m->c, m->params, bytes);
     clx_fill0(m->c, m->grads, bytes);
     clx_fill0(m->c, m->adam_m, bytes);
     clx_fill0(m->c, m->adam_v, bytes);

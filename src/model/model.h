@@ -93,9 +93,15 @@ const ModelTensor *model_tensor(const Model *m, const char *name);
 Model *nerf_model_create(Clx *c, const NerfConfig *cfg, const Scene *s);
 Model *ngp_model_create(Clx *c, const NerfConfig *cfg, const Scene *s);
 
-/* Helpers for implementations: allocate params/grads/moments for `n` floats
- * (grads, m, v zeroed) after the tensor table is filled. */
+/* Helpers for implementations: allocate the parameters (zeroed) after the tensor
+ * table is filled. */
 void model_alloc_params(Model *m);
+
+/* The gradient and Adam's moments (zeroed), allocated at their first need: a model
+ * that only renders (render, eval) holds the parameters alone (a fast-mode model:
+ * 3 x 52.6 MB less to allocate and zero-fill). Every train_step and update calls it,
+ * and so must anything else that reads or writes grads, adam_m or adam_v. */
+void model_train_bufs(Model *m);
 
 #endif
 

@@ -331,6 +331,7 @@ static void load_chunk(Model *m, const RayBatch *b, int r0, int R) {
 
 static void nerf_update(Model *m, double lr) {
     const NerfConfig *cfg = &m->cfg;
+    model_train_bufs(m);
     m->adam_t++;
     op_adam(m->c, m->nparams, m->params, m->grads, m->adam_m, m->adam_v, (float)lr, (float)cfg->adam_beta1,
             (float)cfg->adam_beta2, (float)cfg->adam_eps, m->adam_t);
@@ -338,6 +339,7 @@ static void nerf_update(Model *m, double lr) {
 
 static int nerf_train_step(Model *m, const RayBatch *b, int step, double lr, StepStats *stats) {
     Nerf *nf = m->impl;
+    model_train_bufs(m);
     const NerfConfig *cfg = &m->cfg;
     Clx *c = m->c;
     Pass p = {1, (cl_uint)cfg->seed, (cl_uint)step, (float)cfg->raw_noise_std};

@@ -71,6 +71,12 @@ typedef struct NgpImpl {
     cl_mem st_ray, st_k, st_s, st_j, st_x, st_enc, st_raw;
     cl_mem st_geo; /* rendering (geo_store): the density net's 16 outputs, so pass B runs only the colour net */
     int geo_store;
+    /* rendering (geo_store): a round's hash-grid features (F*L x rld, capacity rcap_enc), read
+     * only by that round's density net, so the store keeps no features (st_enc is
+     * allocated for training only) */
+    cl_mem renc;
+    size_t rcap_enc;
+    int rld;
     /* rendering rounds' marching slots (before compaction): capacity qcap, leading dim qld */
     size_t qcap;
     int qld;
@@ -111,10 +117,10 @@ static void fill_u32(NgpImpl *I, cl_mem m, size_t first, size_t n, uint32_t v) {
  * grid is half precision; half the bytes read: a lego view's encoding 0.7-0.8x the
  * time, its PSNR the same to 1e-4 dB). The copy is remade after the parameters
  * change: Adam steps, or (as the occupancy grid's copy) a load before the first use. */
-static void hash_fwd_m(Model *m, int base, int N, int ld, cl_mem x01, cl_mem enc) {
+static void hash_fwd_m(Model *m, int base, int N, int ld, cl_mem x01, cl_mem enc, int ebase, int eld) {
     NgpImpl *I = m->impl;
     if (!I->rendering || !I->h.half_table) {
-        ngp_hash_fwd_at(&I->o, base, N, ld, x01, dp(m->params, 0), enc);
+        ngp_hash_fwd_into(&I->o, base, N, ld, x01, dp(m->params, 0), 0, enc, ebase, eld);
         return;
     }
     if (!I->th) I->th = zalloc(I, I->o.g.n_entries * (size_t)I->o.g.F * 2); /* at the first render */
@@ -122,7 +128,7 @@ static void hash_fwd_m(Model *m, int base, int N, int ld, cl_mem x01, cl_mem enc
         ngp_table_to_half(&I->o, dp(m->params, 0), I->th);
         I->th_t = m->adam_t;
     }
-    ngp_hash_fwd_half_at(&I->o, base, N, ld, x01, I->th, enc);
+    ngp_hash_fwd_into(&I->o, base, N, ld, x01, dp(I->th, 0), 1, enc, ebase, eld);
 }
 
 static void free_rays(Clx *c, NgpImpl *I) {
@@ -164,12 +170,28 @@ static void free_store(Clx *c, NgpImpl *I) {
     cl_mem *q[] = {&I->st_ray, &I->st_k, &I->st_s, &I->st_j, &I->st_x, &I->st_enc, &I->st_raw, &I->st_geo};
     for (int i = 0; i < 8; i++) { clx_free(c, *q[i]); *q[i] = NULL; }
     I->stcap = 0;
+    clx_free(c, I->renc);
+    I->renc = NULL;
+    I->rcap_enc = 0;
+}
+
+/* A render round's feature scratch for n samples. */
+static void ensure_renc(Clx *c, NgpImpl *I, size_t n) {
+    if (n <= I->rcap_enc && I->renc) return;
+    clx_free(c, I->renc);
+    size_t cap = n < 4096 ? 4096 : n + n / 8, ld;
+    if (cap < 2 * I->rcap_enc) cap = 2 * I->rcap_enc; /* see ensure_samples */
+    ld = ngp_ld(cap);
+    I->rcap_enc = ngp_pad(cap);
+    I->rld = (int)ld;
+    I->renc = zalloc(I, (size_t)I->o.g.F * I->o.g.L * ld * 4);
 }
 
 /* Room for rows [0, need) in the pass-A store, keeping rows [0, st_used) (and the
- * rows of the density net's outputs when geo_store). */
+ * rows of the density net's outputs when geo_store; the features' rows unless
+ * geo_store, and always once they exist). */
 static void store_reserve(Clx *c, NgpImpl *I, size_t need) {
-    if (need <= I->stcap && I->st_ray && (!I->geo_store || I->st_geo)) return;
+    if (need <= I->stcap && I->st_ray && (!I->geo_store || I->st_geo) && (I->geo_store || I->st_enc)) return;
     size_t cap = need < (1 << 16) ? (1 << 16) : need + need / 2, nenc = (size_t)I->o.g.F * I->o.g.L;
     if (cap < I->stcap) cap = I->stcap; /* (a first geo_store render after training: the same size) */
     /* renders grow by doubling (see ensure_samples); a render after training that only
@@ -177,7 +199,8 @@ static void store_reserve(Clx *c, NgpImpl *I, size_t need) {
     if (I->rendering && need > I->stcap && cap < 2 * I->stcap) cap = 2 * I->stcap;
     size_t ld = ngp_ld(cap);
     cl_mem *q[] = {&I->st_ray, &I->st_k, &I->st_s, &I->st_j, &I->st_x, &I->st_enc, &I->st_raw, &I->st_geo};
-    size_t rows[] = {1, 1, 1, 1, 3, nenc, 1, I->geo_store || I->st_geo ? NGP_GEO : 0}, used = I->st_used,
+    size_t rows[] = {1, 1, 1, 1, 3, !I->geo_store || I->st_enc ? nenc : 0, 1, I->geo_store || I->st_geo ? NGP_GEO : 0},
+           used = I->st_used,
            old = (size_t)I->stld;
     for (int i = 0; i < 8; i++) {
         if (!rows[i]) continue;
@@ -276,7 +299,7 @@ static NgpMarch march_args(const Model *m, const RayBatch *b, int jitter, uint32
 /* Log-density of n points x01 into cin row 0. */
 static void density_eval(Model *m, int n) {
     NgpImpl *I = m->impl;
-    hash_fwd_m(m, 0, n, I->ld, I->x01, I->enc);
+    hash_fwd_m(m, 0, n, I->ld, I->x01, I->enc, 0, I->ld);
     ngp_dens_sigma(&I->o, n, I->ld, I->enc, m->params, &I->w, I->cin);
 }
 
@@ -378,10 +401,15 @@ static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint
             fill_u32(I, I->st_j, I->st_used, base - I->st_used, NGP_K_END); /* the gap is no sample */
             ngp_compact_slots_at(&I->o, na, K, I->cnt, I->offs, I->q_ray, I->q_k, I->q_s, I->q_x, I->qld, (int)base,
                                  I->st_ray, I->st_k, I->st_s, I->st_x, I->stld);
-            hash_fwd_m(m, (int)base, (int)Md, I->stld, I->st_x, I->st_enc);
             cl_mem raw = I->geo_store ? I->st_geo : I->st_raw; /* the log-density: row 0 of the outputs */
-            if (I->geo_store) ngp_dens_geo_at(&I->o, (int)base, (int)Md, I->stld, I->st_enc, m->params, &I->w, raw);
-            else ngp_dens_sigma_at(&I->o, (int)base, (int)Md, I->stld, I->st_enc, m->params, &I->w, raw);
+            if (I->geo_store) { /* (the features: the round's scratch) */
+                ensure_renc(c, I, ngp_pad(Md ? Md : 1));
+                hash_fwd_m(m, (int)base, (int)Md, I->stld, I->st_x, I->renc, 0, I->rld);
+                ngp_dens_geo_from(&I->o, (int)base, (int)Md, I->stld, I->renc, 0, I->rld, m->params, &I->w, raw);
+            } else {
+                hash_fwd_m(m, (int)base, (int)Md, I->stld, I->st_x, I->st_enc, (int)base, I->stld);
+                ngp_dens_sigma_at(&I->o, (int)base, (int)Md, I->stld, I->st_enc, m->params, &I->w, raw);
+            }
             /* (the weights go to the points' first row: pass B of a render reads no point;
              * set every round, as store_reserve may have moved the store) */
             aw.w_out = I->st_x;
@@ -429,7 +457,7 @@ static void forward_from_enc(Model *m, int N, int keep, cl_mem vd) {
 static void forward(Model *m, int N, int keep, cl_mem vd) {
     NgpImpl *I = m->impl;
     int ld = I->ld;
-    hash_fwd_m(m, 0, N, ld, I->x01, I->enc);
+    hash_fwd_m(m, 0, N, ld, I->x01, I->enc, 0, ld);
     ngp_dens_fwd(&I->o, N, ld, I->enc, m->params, &I->w, keep ? I->hid : NULL, I->cin);
     ngp_sh_fwd(&I->o, N, ld, I->s_ray, 0, vd, I->cin, NGP_GEO);
     ngp_col_fwd(&I->o, N, ld, I->cin, m->params, &I->w, keep ? I->h1 : NULL, keep ? I->h2 : NULL, I->rgb);
@@ -446,6 +474,7 @@ static uint32_t stream_of(int step) { return (uint32_t)step * 8u + 5u; }
  * marked: then every line). */
 static void adam_step(Model *m, double lr, int use_map) {
     NgpImpl *I = m->impl;
+    model_train_bufs(m);
     m->adam_t++;
     ngp_adam(&I->o, I->n_train, m->tensors[0].n, m->params, m->grads, m->adam_m, m->adam_v, (float)lr,
              (float)m->cfg.adam_beta1, (float)m->cfg.adam_beta2, (float)m->cfg.adam_eps, m->adam_t,
@@ -459,6 +488,7 @@ static int ngp_train_step(Model *m, const RayBatch *b, int step, double lr, Step
     Clx *c = m->c;
     int R = b->R;
     if (R <= 0 || !b->target) return cn_err(CN_EINPUT, "ngp: train_step needs rays with targets");
+    model_train_bufs(m);
     ensure_rays(c, I, R);
     memset(&I->prof, 0, sizeof I->prof);
     mark(c, I, -1);

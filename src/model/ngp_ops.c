@@ -221,16 +221,20 @@ cl_mem ngp_zalloc(NgpOps *o, size_t bytes) {
 // ---------------------------------------------------------------------------
 // encodings
 
-/* The forward in o->fwd_lv's form from table (floats; half: halves). */
-static void hash_fwd_any(NgpOps *o, int base, int N, int ld, cl_mem x01, DevPtr table, int half, cl_mem enc) {
+/* The forward in o->fwd_lv's form from table (floats; half: halves) of the points at
+ * rows base.. of x01 (ld) into rows ebase.. of enc (eld). */
+void ngp_hash_fwd_into(NgpOps *o, int base, int N, int ld, cl_mem x01, DevPtr table, int half, cl_mem enc, int ebase,
+                       int eld) {
     if (N <= 0) return;
-    cl_uint l = (cl_uint)ld, b = (cl_uint)base;
+    cl_uint l = (cl_uint)ld, b = (cl_uint)base, el = (cl_uint)eld, eb = (cl_uint)ebase;
     CN_ASSERT(ld % 16 == 0 && (size_t)base + ngp_pad((size_t)N) <= (size_t)ld);
+    CN_ASSERT(eld % 16 == 0 && ebase % 16 == 0 && (size_t)ebase + ngp_pad((size_t)N) <= (size_t)eld);
     if (o->fwd_lv == NGP_FWD_BLOCK) {
         cl_kernel k = half ? KHH(hash_fwd_blk_h, "hash_fwd_blk") : KH(hash_fwd_blk, "hash_fwd_blk");
         cl_uint rows = (cl_uint)((N + 15) / 16 * 16);
         CLX_ARG(k, 0, l); CLX_ARG(k, 1, b); CLX_ARG(k, 2, rows); CLX_ARG(k, 3, x01); CLX_ARG(k, 4, table.buf);
         CLX_ARG(k, 5, table.off); CLX_ARG(k, 6, o->lvl); CLX_ARG(k, 7, o->lscale); CLX_ARG(k, 8, enc);
+        CLX_ARG(k, 9, el); CLX_ARG(k, 10, eb);
         size_t g[2] = {(rows + NGP_HG_SPAN - 1) / NGP_HG_SPAN, (size_t)o->g.L}, lc[2] = {1, 1};
         clx_run(o->c, k, 2, g, lc);
         return;
@@ -238,7 +242,7 @@ static void hash_fwd_any(NgpOps *o, int base, int N, int ld, cl_mem x01, DevPtr 
     cl_kernel k = o->fwd_lv != NGP_FWD_LEVEL ? (half ? KHH(hash_fwd_h, "hash_fwd") : KH(hash_fwd, "hash_fwd"))
                   : half ? KHH(hash_fwd_lv_h, "hash_fwd_lv") : KH(hash_fwd_lv, "hash_fwd_lv");
     CLX_ARG(k, 0, l); CLX_ARG(k, 1, b); CLX_ARG(k, 2, x01); CLX_ARG(k, 3, table.buf); CLX_ARG(k, 4, table.off);
-    CLX_ARG(k, 5, o->lvl); CLX_ARG(k, 6, o->lscale); CLX_ARG(k, 7, enc);
+    CLX_ARG(k, 5, o->lvl); CLX_ARG(k, 6, o->lscale); CLX_ARG(k, 7, enc); CLX_ARG(k, 8, el); CLX_ARG(k, 9, eb);
     if (o->fwd_lv == NGP_FWD_LEVEL) {
         size_t g[2] = {(size_t)N, (size_t)o->g.L}, lc[2] = {64, 1};
         clx_run(o->c, k, 2, g, lc);
@@ -248,15 +252,15 @@ static void hash_fwd_any(NgpOps *o, int base, int N, int ld, cl_mem x01, DevPtr 
 }
 
 void ngp_hash_fwd_at(NgpOps *o, int base, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc) {
-    hash_fwd_any(o, base, N, ld, x01, table, 0, enc);
+    ngp_hash_fwd_into(o, base, N, ld, x01, table, 0, enc, base, ld);
 }
 
 void ngp_hash_fwd_half_at(NgpOps *o, int base, int N, int ld, cl_mem x01, cl_mem th, cl_mem enc) {
-    hash_fwd_any(o, base, N, ld, x01, dp(th, 0), 1, enc);
+    ngp_hash_fwd_into(o, base, N, ld, x01, dp(th, 0), 1, enc, base, ld);
 }
 
 void ngp_hash_fwd_half(NgpOps *o, int N, int ld, cl_mem x01, cl_mem th, cl_mem enc) {
-    hash_fwd_any(o, 0, N, ld, x01, dp(th, 0), 1, enc);
+    ngp_hash_fwd_into(o, 0, N, ld, x01, dp(th, 0), 1, enc, 0, ld);
 }
 
 void ngp_table_to_half(NgpOps *o, DevPtr table, cl_mem th) {
@@ -320,22 +324,29 @@ void ngp_dens_fwd(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *
     run_vec(o, k, N);
 }
 
-/* dens_sigma or dens_geo (the same arguments) on rows base..base+N-1 */
-static void dens_out_at(NgpOps *o, cl_kernel k, int base, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w,
-                        cl_mem out) {
-    CN_ASSERT(base % 16 == 0);
+/* dens_sigma or dens_geo (the same arguments) on rows base..base+N-1 (ld) of out, from
+ * rows eb..eb+N-1 of enc (eld) */
+static void dens_out_at(NgpOps *o, cl_kernel k, int base, int N, int ld, cl_mem enc, int eb, int eld, cl_mem P,
+                        const NgpNet *w, cl_mem out) {
+    CN_ASSERT(base % 16 == 0 && eb % 16 == 0);
     cl_uint n = padded(o, N), b = (cl_uint)base, l = (cl_uint)ld, w0 = (cl_uint)w->d0, w1 = (cl_uint)w->d1;
+    cl_uint e0 = (cl_uint)eb, el = (cl_uint)eld;
     CLX_ARG(k, 0, n); CLX_ARG(k, 1, b); CLX_ARG(k, 2, l); CLX_ARG(k, 3, enc); CLX_ARG(k, 4, P); CLX_ARG(k, 5, w0);
-    CLX_ARG(k, 6, w1); CLX_ARG(k, 7, out);
+    CLX_ARG(k, 6, w1); CLX_ARG(k, 7, out); CLX_ARG(k, 8, e0); CLX_ARG(k, 9, el);
     run_vec(o, k, N);
 }
 
 void ngp_dens_sigma_at(NgpOps *o, int base, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out) {
-    if (N > 0) dens_out_at(o, KM(dens_sigma, "dens_sigma"), base, N, ld, enc, P, w, out);
+    if (N > 0) dens_out_at(o, KM(dens_sigma, "dens_sigma"), base, N, ld, enc, base, ld, P, w, out);
 }
 
 void ngp_dens_geo_at(NgpOps *o, int base, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out) {
-    if (N > 0) dens_out_at(o, KM(dens_geo, "dens_geo"), base, N, ld, enc, P, w, out);
+    ngp_dens_geo_from(o, base, N, ld, enc, base, ld, P, w, out);
+}
+
+void ngp_dens_geo_from(NgpOps *o, int base, int N, int ld, cl_mem enc, int eb, int eld, cl_mem P, const NgpNet *w,
+                       cl_mem out) {
+    if (N > 0) dens_out_at(o, KM(dens_geo, "dens_geo"), base, N, ld, enc, eb, eld, P, w, out);
 }
 
 void ngp_dens_sigma(NgpOps *o, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out) {

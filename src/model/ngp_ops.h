@@ -190,6 +190,11 @@ void ngp_table_to_half(NgpOps *o, DevPtr table, cl_mem th);
  * forms, the same arithmetic on the rounded entries). */
 void ngp_hash_fwd_half(NgpOps *o, int N, int ld, cl_mem x01, cl_mem th, cl_mem enc);
 void ngp_hash_fwd_half_at(NgpOps *o, int base, int N, int ld, cl_mem x01, cl_mem th, cl_mem enc);
+/* Either of them (half: table holds halves) for the points at rows base..base+N-1 of
+ * x01 (ld) into rows ebase..ebase+N-1 of enc (eld; ebase a multiple of 16, ebase +
+ * pad(N) <= eld): a render's pass A encodes a round into a scratch of its own. */
+void ngp_hash_fwd_into(NgpOps *o, int base, int N, int ld, cl_mem x01, DevPtr table, int half, cl_mem enc, int ebase,
+                       int eld);
 /* gtable += d enc / d table applied to denc (F*L x ld), for n < N. */
 void ngp_hash_bwd(NgpOps *o, int N, int ld, cl_mem x01, cl_mem denc, DevPtr gtable);
 /* out rows row0..row0+15 = SH(vd[ray]), ray = ray_id[n] (ray_id NULL: ray_base + n). */
@@ -210,6 +215,9 @@ void ngp_dens_sigma_at(NgpOps *o, int base, int N, int ld, cl_mem enc, cl_mem P,
 /* out (16 x ld) = all of ngp_dens_fwd's output rows (no activations kept) for rows
  * base..base+N-1 (base a multiple of 16). */
 void ngp_dens_geo_at(NgpOps *o, int base, int N, int ld, cl_mem enc, cl_mem P, const NgpNet *w, cl_mem out);
+/* The same from the features at rows eb..eb+N-1 of enc (DIN x eld; eb a multiple of 16). */
+void ngp_dens_geo_from(NgpOps *o, int base, int N, int ld, cl_mem enc, int eb, int eld, cl_mem P, const NgpNet *w,
+                       cl_mem out);
 void ngp_dens_bwd(NgpOps *o, int N, int ld, cl_mem dout, cl_mem hid, cl_mem P, const NgpNet *w, cl_mem dhid,
                   cl_mem denc);
 void ngp_col_fwd(NgpOps *o, int N, int ld, cl_mem cin, cl_mem P, const NgpNet *w, cl_mem h1, cl_mem h2,

@@ -801,6 +801,10 @@ int render_views(Run *r, const Scene *s, const char *outdir, int with_gt, const 
         const Camera *cm = &s->cams[i];
         if (with_gt && cm->split != split) continue;
         if (k++ % o->every) continue;
+        if (with_gt && !cm->no_image && !cm->rgb) { /* the run was opened with other views' pixels */
+            rc = cn_err(CN_ERUNTIME, "%s: the ground-truth pixels of %s are not loaded", s->dir, cm->name);
+            break;
+        }
         char label[200], stem[128], path[2 * OPT_STRLEN + 200], eta[32];
         /* ETA from the mean time per view so far */
         double el = cn_now() - t0;

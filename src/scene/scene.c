@@ -281,6 +281,7 @@ typedef struct {
     atomic_int next, failed;
     int *rc;     /* per camera */
     char **msg;  /* per camera, the error's text */
+    unsigned char *skip; /* per camera: not picked (SceneOpts.pick_every, pick_max) */
 } PixelJobs;
 
 static void *pixel_worker(void *arg) {
@@ -290,7 +291,7 @@ static void *pixel_worker(void *arg) {
         int i = atomic_fetch_add(&J->next, 1);
         if (i >= J->s->ncam) break;
         Camera *c = &J->s->cams[i];
-        if (!scene_wants_images(J->o, c->split) || c->no_image) continue;
+        if (!scene_wants_images(J->o, c->split) || c->no_image || J->skip[i]) continue;
         int rc = load_pixels(J->s, c, J->factor, J->use_alpha);
         if (rc) {
             J->rc[i] = rc;
@@ -308,6 +309,13 @@ static int load_all_pixels(Scene *s, const SceneOpts *o, int factor, int use_alp
     atomic_init(&J.failed, 0);
     J.rc = cn_calloc((size_t)s->ncam, sizeof *J.rc);
     J.msg = cn_calloc((size_t)s->ncam, sizeof *J.msg);
+    J.skip = cn_calloc((size_t)s->ncam, 1);
+    int seen[NSPLIT] = {0}, taken[NSPLIT] = {0}, every = o->pick_every > 1 ? o->pick_every : 1;
+    for (int i = 0; i < s->ncam; i++) {
+        int sp = s->cams[i].split;
+        J.skip[i] = seen[sp]++ % every != 0 || (o->pick_max > 0 && taken[sp] >= o->pick_max);
+        taken[sp] += !J.skip[i];
+    }
     long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
     int nt = ncpu < 1 ? 1 : ncpu > 16 ? 16 : (int)ncpu;
     if (nt > s->ncam) nt = s->ncam;
@@ -326,6 +334,7 @@ static int load_all_pixels(Scene *s, const SceneOpts *o, int factor, int use_alp
     }
     free(J.rc);
     free(J.msg);
+    free(J.skip);
     return rc;
 }
 

@@ -84,6 +84,9 @@ typedef struct SceneOpts {
     int downscale;            /* integer area-filter factor, 1 = full resolution */
     int load_images;          /* 0: cameras only (info without decoding pixels) */
     int splits_mask;          /* bit per split to load images for; 0 = all */
+    int pick_every, pick_max; /* > 0: of each split, the pixels of every pick_every-th camera only, and
+                                 of at most pick_max of them (0: no limit): a render's --every and
+                                 --max-views (cameras in the order of s->cams) */
     int test_every;           /* transforms.json without split: every Nth frame to test (8) */
     /* Rendering from poses: an absent image file is not an error (the camera gets
      * no_image, its size from the file's metadata, else frame->width/height), splits

@@ -73,10 +73,15 @@ typedef struct HostState {
     CkptTensor *t;
 } HostState;
 
-static void host_state(Model *m, HostState *h, int download) {
+/* The host side of a checkpoint: the parameters, and Adam's moments when optim. */
+static void host_state(Model *m, HostState *h, int download, int optim) {
     h->p = download ? model_download(m, m->params) : cn_calloc(m->nparams, sizeof(float));
-    h->m = download ? model_download(m, m->adam_m) : cn_calloc(m->nparams, sizeof(float));
-    h->v = download ? model_download(m, m->adam_v) : cn_calloc(m->nparams, sizeof(float));
+    h->m = h->v = NULL;
+    if (optim) {
+        model_train_bufs(m);
+        h->m = download ? model_download(m, m->adam_m) : cn_calloc(m->nparams, sizeof(float));
+        h->v = download ? model_download(m, m->adam_v) : cn_calloc(m->nparams, sizeof(float));
+    }
     h->t = cn_calloc((size_t)m->ntensors, sizeof *h->t);
     for (int i = 0; i < m->ntensors; i++) {
         const ModelTensor *T = &m->tensors[i];
@@ -85,8 +90,8 @@ static void host_state(Model *m, HostState *h, int download) {
         c->ndim = T->ndim;
         for (int k = 0; k < T->ndim; k++) c->shape[k] = T->shape[k];
         c->data = h->p + T->off;
-        c->exp_avg = h->m + T->off;
-        c->exp_avg_sq = h->v + T->off;
+        c->exp_avg = h->m ? h->m + T->off : NULL;
+        c->exp_avg_sq = h->v ? h->v + T->off : NULL;
     }
 }
 
@@ -96,7 +101,7 @@ static void host_state_free(HostState *h) {
 
 static int save_model(const char *dir, Model *m, long step, double seconds, double loss, double psnr, long rays) {
     HostState h;
-    host_state(m, &h, 1);
+    host_state(m, &h, 1, 1);
     CkptState s;
     memset(&s, 0, sizeof s);
     s.step = step;
@@ -112,15 +117,19 @@ static int save_model(const char *dir, Model *m, long step, double seconds, doub
     return rc;
 }
 
-static int load_model(const char *dir, Model *m, CkptState *s) {
+/* The checkpoint's weights, and its optimizer state when optim (resuming: a render
+ * needs the weights alone, and skips reading the moments, twice the weights' bytes). */
+static int load_model(const char *dir, Model *m, CkptState *s, int optim) {
     HostState h;
-    host_state(m, &h, 0);
+    host_state(m, &h, 0, optim);
     int rc = ckpt_load(dir, s, h.t, m->ntensors);
     if (rc == 0) {
         size_t bytes = m->nparams * sizeof(float);
         clx_write(m->c, m->params, h.p, bytes);
-        clx_write(m->c, m->adam_m, h.m, bytes);
-        clx_write(m->c, m->adam_v, h.v, bytes);
+        if (optim) {
+            clx_write(m->c, m->adam_m, h.m, bytes);
+            clx_write(m->c, m->adam_v, h.v, bytes);
+        }
         m->adam_t = (int)s->rng[0];
     }
     host_state_free(&h);
@@ -226,6 +235,7 @@ static long next_rays(long rays_used, long samples_used, long target, long max_r
 /* Rank 0's parameters, Adam moments and step count to every rank. */
 static int bcast_model(Model *m) {
     if (par_size() <= 1) return 0;
+    model_train_bufs(m);
     cl_mem bufs[3] = {m->params, m->adam_m, m->adam_v};
     float *h = cn_malloc(m->nparams * sizeof(float) + 1);
     int rc = 0;
@@ -249,6 +259,7 @@ static int bcast_model(Model *m) {
 static int dp_reduce(Model *m, float *g, StepStats *st, double lr) {
     size_t bytes = m->nparams * sizeof(float);
     int ngp = !strcmp(m->type, "ngp"), rc;
+    model_train_bufs(m);
     clx_read(m->c, m->grads, g, bytes);
     if (ngp) {
         double rays = ngp_profile(m)->rays, s[5] = {rays, rays * st->mse, (double)st->samples_used, st->flops, (double)st->samples};
@@ -469,7 +480,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
     if (!root) {
     } else if (o->resume && have_ckpt) {
         CkptState s;
-        if ((rc = load_model(run, m, &s)) == 0) {
+        if ((rc = load_model(run, m, &s, 1)) == 0) {
             start = s.step;
             trained_s = s.seconds;
             if (adapt && s.rays > 0) rays = s.rays < max_rays ? s.rays : max_rays;
@@ -737,7 +748,7 @@ int run_open(Run *r, const char *dir, const RunSource *src, const char *device, 
     nerf_config_defaults(&r->cfg);
     int rc = ckpt_read_config(dir, &r->cfg);
     if (rc) return rc;
-    RunSource none = {NULL, NULL, SPLIT_TEST, 0};
+    RunSource none = {NULL, NULL, SPLIT_TEST, 0, 0, 0};
     if (!src) src = &none;
     const char *sd = src->data && src->data[0] ? src->data : r->cfg.datadir;
     SceneFrame fr;
@@ -752,13 +763,15 @@ int run_open(Run *r, const char *dir, const RunSource *src, const char *device, 
     so.images_optional = 1;
     so.frame = rc == 0 ? &fr : NULL;
     if (src->downscale > 0) so.downscale = src->downscale;
+    so.pick_every = src->every;
+    so.pick_max = src->max_views;
     rc = src->poses ? scene_load_poses(&r->scene, src->poses, src->split, &so) : scene_load(&r->scene, sd, &so);
     if (rc) return rc;
     if ((rc = clx_open(&r->cl, device)) != 0) { scene_free(&r->scene); return rc; }
     r->model = model_create(&r->cl, &r->cfg, &r->scene);
     if (!r->model) { clx_close(&r->cl); scene_free(&r->scene); return CN_EINPUT; }
     CkptState s;
-    if ((rc = load_model(dir, r->model, &s)) != 0) { run_close(r); return rc; }
+    if ((rc = load_model(dir, r->model, &s, 0)) != 0) { run_close(r); return rc; }
     r->step = (int)s.step;
     return 0;
 }

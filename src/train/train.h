@@ -62,6 +62,8 @@ typedef struct RunSource {
     const char *poses; /* a pose file instead of a directory (scene_load_poses), or NULL */
     int split;         /* with poses: the split taken from the file */
     int downscale;     /* 0: the run's */
+    int every, max_views; /* > 0: the pixels of every K-th camera of a split, at most this many (the
+                             views a render takes; SceneOpts.pick_every, pick_max) */
 } RunSource;
 #define RUN_SCENE_JSON "scene.json"
 
