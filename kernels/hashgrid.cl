@@ -217,12 +217,14 @@ __kernel void hash_fwd_blk(const uint ld, const uint base, const uint nrows, __g
     }
 }
 
-/* The forward's half copy: dst[i] = src[soff + i] rounded to nearest even, i < n. */
+/* The forward's half copy: dst[i] = src[soff + i] rounded to nearest even, i < n (n a
+ * multiple of 8: levels hold multiples of 8 entries); work-item g converts entries
+ * 8g..8g+7 with one vstore_half8_rte (a scalar vstore_half_rte per work-item converted
+ * 0.5 G entries/s with PoCL on AVX2: a lego render's 13 M in 26 ms, now 4-6 ms). */
 __kernel void table_to_half(const uint n, __global const float *restrict src, const uint soff,
                             __global half *restrict dst) {
-    uint i = get_global_id(0);
-    if (i >= n) return;
-    vstore_half_rte(src[soff + i], i, dst);
+    uint g = get_global_id(0);
+    if (8 * g < n) vstore_half8_rte(vload8(0, src + soff + 8 * g), g, dst);
 }
 
 // ---------------------------------------------------------------------------

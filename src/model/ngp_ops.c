@@ -268,7 +268,8 @@ void ngp_table_to_half(NgpOps *o, DevPtr table, cl_mem th) {
     cl_kernel k = KH(table_to_half, "table_to_half");
     cl_uint nn = (cl_uint)n, off = (cl_uint)table.off;
     CLX_ARG(k, 0, nn); CLX_ARG(k, 1, table.buf); CLX_ARG(k, 2, off); CLX_ARG(k, 3, th);
-    clx_run1(o->c, k, n, 64);
+    CN_ASSERT(n % 8 == 0);
+    clx_run1(o->c, k, n / 8, 64);
 }
 
 void ngp_hash_fwd(NgpOps *o, int N, int ld, cl_mem x01, DevPtr table, cl_mem enc) {
