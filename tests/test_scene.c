@@ -332,25 +332,42 @@ static void test_transforms_every_8th(void **state) {
 }
 
 
+/* SUB/transforms.json listing n frames SUB/images/PREFIX_NN.png (w x h RGB, seeds seed +
+ * i; their values into keep, w*h*3 floats a frame), one pose apart each; returns SUB's path. */
+static const char *frames_dir(const char *sub, const char *prefix, int n, int w, int h, uint32_t seed, float *keep) {
+    static char dir[4][2048];
+    static int next;
+    char *d = dir[next++ % 4], imgs[1100];
+    snprintf(d, sizeof dir[0], "%s", sub_dir(sub));
+    snprintf(imgs, sizeof imgs, "%s/images", sub);
+    assert_int_equal(cn_mkdirs(sub_dir(imgs)), 0);
+    char js[32768] = "{\"fl_x\": 20.5, \"fl_y\": 21.0, \"frames\": [\n";
+    for (int i = 0; i < n; i++) {
+        char name[64], fr[512];
+        snprintf(name, sizeof name, "images/%s_%02d.png", prefix, i);
+        write_png(d, name, w, h, 3, seed + (uint32_t)i, keep + (size_t)i * w * h * 3);
+        frame_json(fr, sizeof fr, name, 0.1 * i, "");
+        strcat(js, fr);
+        strcat(js, i < n - 1 ? ",\n" : "\n]}\n");
+    }
+    write_text(d, "transforms.json", js);
+    return d;
+}
+
+/* Camera c's n pixel values are those written (within 1e-6). */
+static void expect_pixels(const Camera *c, const float *keep, int n) {
+    for (int p = 0; p < n; p++)
+        if (fabsf(c->rgb[p] - keep[p]) > 1e-6f) fail_msg("%s: pixel value %d is %g, written %g", c->name, p, c->rgb[p], keep[p]);
+}
+
 /* The images are decoded by several threads (scene.c): each camera still gets its own
  * pixels, and of two images that cannot be decoded (a valid header, a truncated body)
  * the error names the first listed, whichever thread met it first. */
 static void test_transforms_parallel_decode(void **state) {
     (void)state;
-    const char *d = sub_dir("tf_par");
-    assert_int_equal(cn_mkdirs(sub_dir("tf_par/images")), 0);
     enum { N = 24, W = 20, H = 14 };
     static float keep[N][W * H * 3];
-    char js[32768] = "{\"fl_x\": 20.5, \"fl_y\": 21.0, \"frames\": [\n";
-    for (int i = 0; i < N; i++) {
-        char name[64], fr[512];
-        snprintf(name, sizeof name, "images/f_%02d.png", i);
-        write_png(d, name, W, H, 3, (uint32_t)(100 + i), keep[i]);
-        frame_json(fr, sizeof fr, name, 0.1 * i, "");
-        strcat(js, fr);
-        strcat(js, i < N - 1 ? ",\n" : "\n]}\n");
-    }
-    write_text(d, "transforms.json", js);
+    const char *d = frames_dir("tf_par", "f", N, W, H, 100, keep[0]);
     SceneOpts o;
     scene_opts_default(&o);
     o.test_every = 0;
@@ -358,9 +375,7 @@ static void test_transforms_parallel_decode(void **state) {
     if (scene_load(&s, d, &o)) fail_msg("%s", cn_errmsg());
     assert_int_equal(s.ncam, N);
     for (int i = 0; i < N; i++) {
-        const Camera *c = find_cam(&s, SPLIT_TRAIN, i);
-        for (int p = 0; p < W * H * 3; p++)
-            if (fabsf(c->rgb[p] - keep[i][p]) > 1e-6f) fail_msg("%s: pixel value %d is %g, written %g", c->name, p, c->rgb[p], keep[i][p]);
+        expect_pixels(find_cam(&s, SPLIT_TRAIN, i), keep[i], W * H * 3);
     }
     scene_free(&s);
     for (int i = 5; i < N; i += 12) { /* f_05 and f_17: cut after the header */
@@ -383,20 +398,9 @@ static void test_transforms_parallel_decode(void **state) {
  * their size and pose, no pixels, and are not "without an image"; other splits none. */
 static void test_transforms_pick(void **state) {
     (void)state;
-    const char *d = sub_dir("tf_pick");
-    assert_int_equal(cn_mkdirs(sub_dir("tf_pick/images")), 0);
     enum { N = 24, W = 12, H = 10 };
     static float keep[N][W * H * 3];
-    char js[32768] = "{\"fl_x\": 20.5, \"fl_y\": 21.0, \"frames\": [\n";
-    for (int i = 0; i < N; i++) {
-        char name[64], fr[512];
-        snprintf(name, sizeof name, "images/p_%02d.png", i);
-        write_png(d, name, W, H, 3, (uint32_t)(300 + i), keep[i]);
-        frame_json(fr, sizeof fr, name, 0.1 * i, "");
-        strcat(js, fr);
-        strcat(js, i < N - 1 ? ",\n" : "\n]}\n");
-    }
-    write_text(d, "transforms.json", js);
+    const char *d = frames_dir("tf_pick", "p", N, W, H, 300, keep[0]);
     SceneOpts o;
     scene_opts_default(&o);
     o.test_every = 4; /* frames 0, 4, ..., 20 are the test split (6) */
@@ -418,13 +422,32 @@ static void test_transforms_pick(void **state) {
             if (!want) { assert_null(cm->rgb); continue; }
             assert_non_null(cm->rgb);
             loaded++;
-            for (int q = 0; q < W * H * 3; q++)
-                if (fabsf(cm->rgb[q] - keep[cm->frame][q]) > 1e-6f)
-                    fail_msg("%s: pixel value %d is %g, written %g", cm->name, q, cm->rgb[q], keep[cm->frame][q]);
+            expect_pixels(cm, keep[cm->frame], W * H * 3);
         }
         assert_int_equal(loaded, c == 0 ? 6 : c == 1 ? 2 : 2);
         scene_free(&s);
     }
+    /* the training's choice: all of the train split, of the test split pick_views spread
+     * over it (every 6 / 2 = 3rd, at most 2: test frames 0 and 12) */
+    o.pick_every = o.pick_max = 0;
+    o.splits_mask = 1 << SPLIT_TRAIN | 1 << SPLIT_TEST;
+    o.pick_split = SPLIT_TEST;
+    o.pick_views = 2;
+    Scene s;
+    if (scene_load(&s, d, &o)) fail_msg("%s", cn_errmsg());
+    int ntrain = 0, ntest = 0;
+    for (int i = 0; i < s.ncam; i++) {
+        const Camera *cm = &s.cams[i];
+        int want = cm->split == SPLIT_TRAIN || cm->frame == 0 || cm->frame == 12;
+        if (!want) { assert_null(cm->rgb); continue; }
+        assert_non_null(cm->rgb);
+        expect_pixels(cm, keep[cm->frame], W * H * 3);
+        ntrain += cm->split == SPLIT_TRAIN;
+        ntest += cm->split == SPLIT_TEST;
+    }
+    assert_int_equal(ntrain, 18);
+    assert_int_equal(ntest, 2);
+    scene_free(&s);
 }
 
 /* A listed image that is missing: an error naming it, or with skip_missing the frame

@@ -29,6 +29,7 @@ void scene_opts_default(SceneOpts *o) {
     o->splits_mask = 0;
     o->test_every = 8;
     o->pixel_offset = -1;
+    o->pick_split = -1;
 }
 
 // --- JSON ------------------------------------------------------------------------
@@ -310,10 +311,15 @@ static int load_all_pixels(Scene *s, const SceneOpts *o, int factor, int use_alp
     J.rc = cn_calloc((size_t)s->ncam, sizeof *J.rc);
     J.msg = cn_calloc((size_t)s->ncam, sizeof *J.msg);
     J.skip = cn_calloc((size_t)s->ncam, 1);
-    int seen[NSPLIT] = {0}, taken[NSPLIT] = {0}, every = o->pick_every > 1 ? o->pick_every : 1;
+    int seen[NSPLIT] = {0}, taken[NSPLIT] = {0}, every[NSPLIT], most[NSPLIT];
+    for (int sp = 0; sp < NSPLIT; sp++) {
+        int n = s->count[sp], pv = o->pick_views, mine = o->pick_split < 0 || o->pick_split == sp;
+        every[sp] = !mine ? 1 : pv > 0 ? (n > pv ? n / pv : 1) : o->pick_every > 1 ? o->pick_every : 1;
+        most[sp] = !mine ? 0 : pv > 0 ? pv : o->pick_max;
+    }
     for (int i = 0; i < s->ncam; i++) {
         int sp = s->cams[i].split;
-        J.skip[i] = seen[sp]++ % every != 0 || (o->pick_max > 0 && taken[sp] >= o->pick_max);
+        J.skip[i] = seen[sp]++ % every[sp] != 0 || (most[sp] > 0 && taken[sp] >= most[sp]);
         taken[sp] += !J.skip[i];
     }
     long ncpu = sysconf(_SC_NPROCESSORS_ONLN);

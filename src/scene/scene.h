@@ -87,6 +87,9 @@ typedef struct SceneOpts {
     int pick_every, pick_max; /* > 0: of each split, the pixels of every pick_every-th camera only, and
                                  of at most pick_max of them (0: no limit): a render's --every and
                                  --max-views (cameras in the order of s->cams) */
+    int pick_views;           /* > 0 (instead): of a split of n cameras, every max(1, n / pick_views)-th,
+                                 at most pick_views: the training's test views */
+    int pick_split;           /* -1 (default): pick in every split; else in this one only */
     int test_every;           /* transforms.json without split: every Nth frame to test (8) */
     /* Rendering from poses: an absent image file is not an error (the camera gets
      * no_image, its size from the file's metadata, else frame->width/height), splits
