@@ -246,6 +246,16 @@ static int read_scaled(const char *path, const Camera *c, int factor, const char
     return 0;
 }
 
+/* A camera whose pixels are not decoded (SceneOpts.probe_rest): its file's header, and
+ * the size check of read_scaled. */
+static int probe_pixels(const Camera *c, int factor) {
+    int w, h, ch, rc = img_probe(c->file, &w, &h, &ch);
+    if (rc) return rc;
+    if (w != c->w * factor || h != c->h * factor)
+        return cn_err(CN_EINPUT, "%s: image is %dx%d, the cameras say %dx%d", c->file, w, h, c->w * factor, c->h * factor);
+    return 0;
+}
+
 /* Decodes one camera's image: full size check, area downscale of all channels
  * (RGBA before compositing), then RGB (+ alpha). */
 static int load_pixels(const Scene *s, Camera *c, int factor, int use_alpha) {
@@ -292,8 +302,10 @@ static void *pixel_worker(void *arg) {
         int i = atomic_fetch_add(&J->next, 1);
         if (i >= J->s->ncam) break;
         Camera *c = &J->s->cams[i];
-        if (!scene_wants_images(J->o, c->split) || c->no_image || J->skip[i]) continue;
-        int rc = load_pixels(J->s, c, J->factor, J->use_alpha);
+        if (c->no_image) continue;
+        int decode = scene_wants_images(J->o, c->split) && !J->skip[i];
+        if (!decode && !(J->o->probe_rest && J->o->load_images)) continue;
+        int rc = decode ? load_pixels(J->s, c, J->factor, J->use_alpha) : probe_pixels(c, J->factor);
         if (rc) {
             J->rc[i] = rc;
             J->msg[i] = strdup(cn_errmsg());
@@ -470,7 +482,7 @@ static int missing_images(Scene *s, const SceneOpts *o) {
     if (o->images_optional || !o->load_images) return 0;
     int n = 0, first = -1;
     for (int i = 0; i < s->ncam; i++)
-        if ((o->skip_missing || scene_wants_images(o, s->cams[i].split)) && !present(s->cams[i].file)) {
+        if ((o->skip_missing || o->probe_rest || scene_wants_images(o, s->cams[i].split)) && !present(s->cams[i].file)) {
             n++;
             if (first < 0) first = i;
         }

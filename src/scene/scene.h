@@ -90,6 +90,9 @@ typedef struct SceneOpts {
     int pick_views;           /* > 0 (instead): of a split of n cameras, every max(1, n / pick_views)-th,
                                  at most pick_views: the training's test views */
     int pick_split;           /* -1 (default): pick in every split; else in this one only */
+    int probe_rest;           /* 1: the cameras whose pixels are not decoded (other splits, not picked)
+                                 are still checked: present, and an image of the cameras' size (its
+                                 header read), with the errors a decode would give */
     int test_every;           /* transforms.json without split: every Nth frame to test (8) */
     /* Rendering from poses: an absent image file is not an error (the camera gets
      * no_image, its size from the file's metadata, else frame->width/height), splits

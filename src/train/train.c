@@ -413,11 +413,12 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
     /* the pixels training uses: the train split's, and of the test split the views that the
      * test log or the last test PSNR scores (test_psnr's choice: test_views, 25 by
      * default, spread over the split); the val split's none (lego_400: 125 images decoded
-     * of 400) */
+     * of 400; the others' headers are read) */
     int want_test = o->test_every > 0 || o->test_steps.n > 0 || o->test_views > 0;
     so.splits_mask = (1 << SPLIT_TRAIN) | (want_test ? 1 << SPLIT_TEST : 0);
     so.pick_split = SPLIT_TEST;
     so.pick_views = o->test_views > 0 ? o->test_views : 25;
+    so.probe_rest = 1; /* a broken image of any split still stops the run here, not at eval */
     double t0 = cn_now();
     rc = scene_load(&scene, data, &so);
     if (!rc) cfg->pixel_offset = scene.pixel_offset;
