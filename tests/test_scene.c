@@ -425,6 +425,12 @@ static void test_transforms_pick(void **state) {
             expect_pixels(cm, keep[cm->frame], W * H * 3);
         }
         assert_int_equal(loaded, c == 0 ? 6 : c == 1 ? 2 : 2);
+        /* the consumers' choice (render_views, eval) is scene_pick's: the same cameras */
+        int idx[N], n = scene_pick(&s, SPLIT_TEST, every[c], maxv[c], idx);
+        assert_int_equal(n, loaded);
+        for (int j = 0; j < n; j++) assert_non_null(s.cams[idx[j]].rgb);
+        /* the loader read every header for the size (no w/h in the file): probe_rest reads none again */
+        for (int i = 0; i < s.ncam; i++) assert_int_equal(s.cams[i].header_read, 1);
         scene_free(&s);
     }
     /* the training's choice: all of the train split, of the test split pick_views spread
@@ -447,7 +453,38 @@ static void test_transforms_pick(void **state) {
     }
     assert_int_equal(ntrain, 18);
     assert_int_equal(ntest, 2);
+    int idx[N];
+    assert_int_equal(scene_pick(&s, SPLIT_TEST, scene_spread(s.count[SPLIT_TEST], 2), 2, idx), 2);
+    assert_int_equal(s.cams[idx[0]].frame, 0);
+    assert_int_equal(s.cams[idx[1]].frame, 12);
     scene_free(&s);
+}
+
+/* scene_pick over a hand-made split pattern: every, most, one split or all, and the
+ * counted-only form; scene_spread's max(1, n / views). */
+static void test_scene_pick(void **state) {
+    (void)state;
+    Scene s;
+    memset(&s, 0, sizeof s);
+    Camera cams[10];
+    memset(cams, 0, sizeof cams);
+    const int split[10] = {0, 2, 2, 0, 2, 1, 2, 2, 0, 2}; /* test cameras: 1 2 4 6 7 9 */
+    for (int i = 0; i < 10; i++) cams[i].split = split[i];
+    s.cams = cams;
+    s.ncam = 10;
+    int idx[10];
+    assert_int_equal(scene_pick(&s, SPLIT_TEST, 2, 0, idx), 3);
+    assert_int_equal(idx[0], 1); assert_int_equal(idx[1], 4); assert_int_equal(idx[2], 7);
+    assert_int_equal(scene_pick(&s, SPLIT_TEST, 2, 2, idx), 2);
+    assert_int_equal(idx[1], 4);
+    assert_int_equal(scene_pick(&s, SPLIT_TEST, 0, 0, NULL), 6); /* every < 1: each */
+    assert_int_equal(scene_pick(&s, -1, 3, 0, idx), 4);            /* every camera: 0 3 6 9 */
+    assert_int_equal(idx[0], 0); assert_int_equal(idx[1], 3); assert_int_equal(idx[3], 9);
+    assert_int_equal(scene_pick(&s, SPLIT_VAL, 1, 5, idx), 1);
+    assert_int_equal(idx[0], 5);
+    assert_int_equal(scene_spread(200, 25), 8);
+    assert_int_equal(scene_spread(30, 25), 1);
+    assert_int_equal(scene_spread(6, 0), 1);
 }
 
 /* A listed image that is missing: an error naming it, or with skip_missing the frame
@@ -652,6 +689,7 @@ int main(void) {
         cmocka_unit_test(test_transforms_every_8th),
         cmocka_unit_test(test_transforms_parallel_decode),
         cmocka_unit_test(test_transforms_pick),
+        cmocka_unit_test(test_scene_pick),
         cmocka_unit_test(test_transforms_skip_missing),
         cmocka_unit_test(test_transforms_lists_and_box),
         cmocka_unit_test(test_transforms_split_files),

@@ -49,16 +49,6 @@ static const char *depth_path(char *buf, size_t n, const char *dir, const char *
     return cn_path_join(buf, n, dir, file);
 }
 
-/* The cameras scored: every `every`-th of the split, in the scene's order. */
-static int select_views(const Scene *s, int split, int every, int *idx) {
-    int n = 0, k = 0;
-    for (int i = 0; i < s->ncam; i++) {
-        if (s->cams[i].split != split) continue;
-        if (k++ % every == 0) idx[n++] = i;
-    }
-    return n;
-}
-
 /* Everything checked before any scoring: each view has an image of the right size. */
 static int check_inputs(const Scene *s, const int *idx, int n, const char *pred, const char *split) {
     char path[2048];
@@ -217,7 +207,7 @@ int eval_score_dir(Clx *c, const Scene *s, int split, const char *pred_dir, cons
     r->every = o->every;
     if (!cn_is_dir(pred_dir)) return cn_err(CN_EINPUT, "%s: --pred: not a directory", pred_dir);
     int *idx = cn_malloc((size_t)(s->ncam + 1) * sizeof *idx);
-    int n = select_views(s, split, o->every, idx), rc = 0, have = 0, maxpx = 0, min_w = 1 << 30, min_h = 1 << 30;
+    int n = scene_pick(s, split, o->every, 0, idx), rc = 0, have = 0, maxpx = 0, min_w = 1 << 30, min_h = 1 << 30;
     LpipsWeights lw = {0};
     if (n == 0) {
         free(idx);
@@ -485,7 +475,7 @@ int eval_run(Clx *c, const char *run, const char *data, int split, const EvalOpt
     SceneOpts so;
     scene_opts_from_config(&so, &cfg);
     so.splits_mask = 1 << split;
-    so.pick_every = o->every; /* the ground truth of the views scored only (select_views' choice) */
+    so.pick_every = o->every; /* the ground truth of the views scored only (scene_pick's choice) */
     so.images_optional = 1; /* absent ground truth is reported by eval_score_dir */
     snprintf(sub, sizeof sub, EVAL_RENDER_DIR, split_names[split]);
     cn_path_join(pred, sizeof pred, run, sub);

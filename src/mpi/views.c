@@ -15,16 +15,8 @@ int par_render_views(Run *r, const Scene *s, const char *outdir, int with_gt, co
     for (int k = 0; k < NSPLIT; k++)
         if (o->split && !strcmp(o->split, split_names[k])) split = k;
     /* the views render_views would render, in its order */
-    int *sel = cn_malloc((size_t)(s->ncam + 1) * sizeof *sel), n = 0, total = 0;
-    for (int i = 0; i < s->ncam; i++)
-        if (!with_gt || s->cams[i].split == split) total++;
-    int want = o->every > 0 ? (total + o->every - 1) / o->every : total;
-    if (o->max_views > 0 && want > o->max_views) want = o->max_views;
-    for (int i = 0, k = 0; i < s->ncam && n < want; i++) {
-        if (with_gt && s->cams[i].split != split) continue;
-        if (k++ % (o->every > 0 ? o->every : 1)) continue;
-        sel[n++] = i;
-    }
+    int *sel = cn_malloc((size_t)(s->ncam + 1) * sizeof *sel);
+    int n = with_gt && split < 0 ? 0 : scene_pick(s, with_gt ? split : -1, o->every, o->max_views, sel);
     long lo, hi;
     par_share(n, par_rank(), K, &lo, &hi);
     int rc = 0;

@@ -783,24 +783,17 @@ int render_views(Run *r, const Scene *s, const char *outdir, int with_gt, const 
     if (rc) return rc;
     Batcher bt;
     batcher_init(&bt, &r->cl, s, o->chunk > 0 ? o->chunk : r->model->render_rays, 0, -1);
-    int k = 0, done = 0, total = 0;
-    for (int i = 0; i < s->ncam; i++) if (!with_gt || s->cams[i].split == split) total++;
-    int want = (total + o->every - 1) / o->every;
-    if (o->max_views > 0 && want > o->max_views) want = o->max_views;
+    int *sel = cn_malloc((size_t)s->ncam * sizeof *sel), done = 0;
+    int want = scene_pick(s, with_gt ? split : -1, o->every, o->max_views, sel);
     int nogt = 0;
-    for (int i = 0, kk = 0, d = 0; with_gt && i < s->ncam && d < want; i++) {
-        if (s->cams[i].split != split || kk++ % o->every) continue;
-        d++;
-        nogt += s->cams[i].no_image;
-    }
+    for (int d = 0; with_gt && d < want; d++) nogt += s->cams[sel[d]].no_image;
     if (nogt)
         printf("%d of the %d %s views have no ground-truth image: rendering them from their poses alone\n", nogt, want,
                o->split);
     double t0 = cn_now();
-    for (int i = 0; i < s->ncam && done < want; i++) {
+    while (done < want) {
+        int i = sel[done];
         const Camera *cm = &s->cams[i];
-        if (with_gt && cm->split != split) continue;
-        if (k++ % o->every) continue;
         if (with_gt && !cm->no_image && !cm->rgb) { /* the run was opened with other views' pixels */
             rc = cn_err(CN_ERUNTIME, "%s: the ground-truth pixels of %s are not loaded", s->dir, cm->name);
             break;
@@ -846,6 +839,7 @@ int render_views(Run *r, const Scene *s, const char *outdir, int with_gt, const 
         fflush(stdout); /* the line now, also into a pipe or a log file */
     }
     batcher_free(&bt);
+    free(sel);
     if (!rc) printf("%d views in %.1f s written to %s\n", done, cn_now() - t0, outdir);
     return rc;
 }

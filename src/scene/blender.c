@@ -60,8 +60,8 @@ static int load_frame(Scene *s, const char *dir, const char *path, const json_t 
     snprintf(field, sizeof field, "frames[%d].transform_matrix", idx);
     int rc = sj_mat4(json_object_get(fr, "transform_matrix"), c->c2w_orig, path, field);
     if (!rc) rc = scene_check_pose(c->c2w_orig, path, field);
-    if (!rc) rc = o->images_optional && !cn_file_exists(c->file) ? pose_size(c, root, fr, o, path, idx)
-                                                                 : img_probe(c->file, &c->w, &c->h, NULL);
+    if (!rc && o->images_optional && !cn_file_exists(c->file)) rc = pose_size(c, root, fr, o, path, idx);
+    else if (!rc && (rc = img_probe(c->file, &c->w, &c->h, NULL)) == 0) c->header_read = 1;
     if (rc) return rc;
     double focal = 0.5 * c->w / tan(0.5 * angle);
     c->fx = c->fy = (float)focal;

@@ -187,6 +187,20 @@ void scene_box_bounds(const float o[3], const float bmin[3], const float bmax[3]
     *far = f > *near ? f : *near * 2;
 }
 
+int scene_pick(const Scene *s, int split, int every, int most, int *idx) {
+    if (every < 1) every = 1;
+    int n = 0;
+    for (int i = 0, k = 0; i < s->ncam && (most <= 0 || n < most); i++) {
+        if (split >= 0 && s->cams[i].split != split) continue;
+        if (k++ % every) continue;
+        if (idx) idx[n] = i;
+        n++;
+    }
+    return n;
+}
+
+int scene_spread(int n, int views) { return views > 0 && n > views ? n / views : 1; }
+
 int scene_wants_images(const SceneOpts *o, int split) {
     return o->load_images && (o->splits_mask == 0 || (o->splits_mask >> split) & 1);
 }
@@ -222,6 +236,17 @@ static int normalise_pose(const Scene *s, Camera *c) {
     return 0;
 }
 
+#define IMAGE_SIZE_FMT "image is %dx%d, the cameras say %dx%d"
+
+/* 0 when the file (w x h) is the camera's size times factor, else CN_EINPUT "<path>: " and
+ * what_fmt's text (the file's size, then the expected one). */
+static int size_check(const char *path, int w, int h, const Camera *c, int factor, const char *what_fmt) {
+    if (w == c->w * factor && h == c->h * factor) return 0;
+    char what[160];
+    snprintf(what, sizeof what, what_fmt, w, h, c->w * factor, c->h * factor);
+    return cn_err(CN_EINPUT, "%s: %s", path, what);
+}
+
 /* Reads path, checks it is the camera's size times factor (else CN_EINPUT with
  * what_fmt: "<what> is %dx%d, ... %dx%d", the file's then the expected size) and
  * box-downscales it by factor. */
@@ -229,10 +254,7 @@ static int read_scaled(const char *path, const Camera *c, int factor, const char
     Image im, sm;
     int rc = img_read(path, &im);
     if (rc) return rc;
-    if (im.w != c->w * factor || im.h != c->h * factor) {
-        char what[160];
-        snprintf(what, sizeof what, what_fmt, im.w, im.h, c->w * factor, c->h * factor);
-        rc = cn_err(CN_EINPUT, "%s: %s", path, what);
+    if ((rc = size_check(path, im.w, im.h, c, factor, what_fmt)) != 0) {
         img_free(&im);
         return rc;
     }
@@ -250,17 +272,14 @@ static int read_scaled(const char *path, const Camera *c, int factor, const char
  * the size check of read_scaled. */
 static int probe_pixels(const Camera *c, int factor) {
     int w, h, ch, rc = img_probe(c->file, &w, &h, &ch);
-    if (rc) return rc;
-    if (w != c->w * factor || h != c->h * factor)
-        return cn_err(CN_EINPUT, "%s: image is %dx%d, the cameras say %dx%d", c->file, w, h, c->w * factor, c->h * factor);
-    return 0;
+    return rc ? rc : size_check(c->file, w, h, c, factor, IMAGE_SIZE_FMT);
 }
 
 /* Decodes one camera's image: full size check, area downscale of all channels
  * (RGBA before compositing), then RGB (+ alpha). */
 static int load_pixels(const Scene *s, Camera *c, int factor, int use_alpha) {
     Image im;
-    int rc = read_scaled(c->file, c, factor, "image is %dx%d, the cameras say %dx%d", &im);
+    int rc = read_scaled(c->file, c, factor, IMAGE_SIZE_FMT, &im);
     if (rc) return rc;
     size_t n = (size_t)c->w * c->h;
     int ch = im.c, grey = ch < 3, ac = ch == 2 ? 1 : ch >= 4 ? 3 : -1;
@@ -304,7 +323,7 @@ static void *pixel_worker(void *arg) {
         Camera *c = &J->s->cams[i];
         if (c->no_image) continue;
         int decode = scene_wants_images(J->o, c->split) && !J->skip[i];
-        if (!decode && !(J->o->probe_rest && J->o->load_images)) continue;
+        if (!decode && (c->header_read || !(J->o->probe_rest && J->o->load_images))) continue;
         int rc = decode ? load_pixels(J->s, c, J->factor, J->use_alpha) : probe_pixels(c, J->factor);
         if (rc) {
             J->rc[i] = rc;
@@ -323,17 +342,15 @@ static int load_all_pixels(Scene *s, const SceneOpts *o, int factor, int use_alp
     J.rc = cn_calloc((size_t)s->ncam, sizeof *J.rc);
     J.msg = cn_calloc((size_t)s->ncam, sizeof *J.msg);
     J.skip = cn_calloc((size_t)s->ncam, 1);
-    int seen[NSPLIT] = {0}, taken[NSPLIT] = {0}, every[NSPLIT], most[NSPLIT];
+    int *idx = cn_malloc((size_t)s->ncam * sizeof *idx);
     for (int sp = 0; sp < NSPLIT; sp++) {
-        int n = s->count[sp], pv = o->pick_views, mine = o->pick_split < 0 || o->pick_split == sp;
-        every[sp] = !mine ? 1 : pv > 0 ? (n > pv ? n / pv : 1) : o->pick_every > 1 ? o->pick_every : 1;
-        most[sp] = !mine ? 0 : pv > 0 ? pv : o->pick_max;
+        int pv = o->pick_views, every = pv > 0 ? scene_spread(s->count[sp], pv) : o->pick_every;
+        int most = pv > 0 ? pv : o->pick_max;
+        if ((o->pick_split >= 0 && o->pick_split != sp) || (every <= 1 && most <= 0)) continue;
+        for (int i = 0; i < s->ncam; i++) J.skip[i] |= s->cams[i].split == sp;
+        for (int k = 0, n = scene_pick(s, sp, every, most, idx); k < n; k++) J.skip[idx[k]] = 0;
     }
-    for (int i = 0; i < s->ncam; i++) {
-        int sp = s->cams[i].split;
-        J.skip[i] = seen[sp]++ % every[sp] != 0 || (most[sp] > 0 && taken[sp] >= most[sp]);
-        taken[sp] += !J.skip[i];
-    }
+    free(idx);
     long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
     int nt = ncpu < 1 ? 1 : ncpu > 16 ? 16 : (int)ncpu;
     if (nt > s->ncam) nt = s->ncam;

@@ -23,6 +23,8 @@ typedef struct Camera {
     float *alpha;            /* h*w or NULL */
     float *depth;            /* h*w distance along the (normalised-world) ray, or NULL */
     int no_image;            /* 1: the image file is absent (SceneOpts.images_optional): poses only */
+    int header_read;         /* 1: the loader took w, h from the image's header (so the file opens,
+                                is an image, and is its size: SceneOpts.probe_rest need not read it) */
     int dist_model;          /* lens distortion: CAM_DIST_NONE, CAM_DIST_OPENCV, CAM_DIST_FISHEYE */
     float dist[8];           /* OPENCV: k1 k2 k3 k4 p1 p2 (k4 unused: 0); FISHEYE: k1 k2 k3 k4 */
 } Camera;
@@ -115,6 +117,13 @@ int scene_load(Scene *s, const char *dir, const SceneOpts *o);
  * a camera there would see its near space coarsely. Returns 1 when the box grew. */
 int scene_box_fit_cameras(Scene *s);
 void scene_free(Scene *s);
+/* The one choice of views, in the order of s->cams: of the cameras of `split` (-1: every
+ * camera), every `every`-th (< 1: each), at most `most` of them (<= 0: no limit). Their
+ * indices go to idx (s->ncam entries; NULL: counted only); returns their number. render
+ * --every / --max-views, eval --every, training's test views and SceneOpts' picking take it. */
+int scene_pick(const Scene *s, int split, int every, int most, int *idx);
+/* The `every` that spreads at most `views` over n cameras: max(1, n / views) (SceneOpts.pick_views). */
+int scene_spread(int n, int views);
 /* Format detected from the files present: "blender", "klevr", "transforms" or NULL. */
 const char *scene_detect(const char *dir);
 /* Loads the cameras of one pose file (a KLEVR metadata.json, a Blender or nerfstudio

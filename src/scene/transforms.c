@@ -142,6 +142,7 @@ static int set_intrinsics(Camera *c, const Intr *in, const char *file, const cha
     } else {
         int rc = img_probe(c->file, &c->w, &c->h, NULL);
         if (rc) return rc;
+        c->header_read = 1;
     }
     double fx, fy;
     if (in->has[I_FX]) fx = in->v[I_FX];

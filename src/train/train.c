@@ -4,6 +4,7 @@
 #define _POSIX_C_SOURCE 200809L
 #include "train.h"
 
+#include <assert.h>
 #include <math.h>
 #include <signal.h>
 #include <stdlib.h>
@@ -153,6 +154,8 @@ static int resolve_data(const TrainOpts *o, const NerfConfig *cfg, char *dir, si
 }
 
 static double test_psnr(Model *m, Batcher *bt, const Scene *s, int nviews, int *counted);
+/* The test views the test log and the last test PSNR score: --test-views, else 25. */
+static int test_view_count(const TrainOpts *o) { return o->test_views > 0 ? o->test_views : 25; }
 
 /* CPU seconds of this process (all its threads: PoCL's workers too). */
 static double cpu_now(void) {
@@ -333,7 +336,7 @@ static void testlog_open(TestLog *t, const char *run, const TrainOpts *o, Clx *c
     t->active = 1;
     t->at = o->test_steps;
     t->every = o->test_every;
-    t->views = o->test_views > 0 ? o->test_views : 25;
+    t->views = test_view_count(o);
     t->s = s;
     t->next = (floor(trained_s / t->every + 1e-9) + 1) * t->every;
     snprintf(t->csv, sizeof t->csv, "%s/test.csv", run);
@@ -417,7 +420,7 @@ int train_main(TrainOpts *o, NerfConfig *cfg) {
     int want_test = o->test_every > 0 || o->test_steps.n > 0 || o->test_views > 0;
     so.splits_mask = (1 << SPLIT_TRAIN) | (want_test ? 1 << SPLIT_TEST : 0);
     so.pick_split = SPLIT_TEST;
-    so.pick_views = o->test_views > 0 ? o->test_views : 25;
+    so.pick_views = test_view_count(o);
     so.probe_rest = 1; /* a broken image of any split still stops the run here, not at eval */
     double t0 = cn_now();
     rc = scene_load(&scene, data, &so);
@@ -689,7 +692,8 @@ fail:
 
 /* Mean PSNR (of the mean MSE per view) over nviews test views spread over the split. */
 static double test_psnr(Model *m, Batcher *bt, const Scene *s, int nviews, int *counted) {
-    int ntest = s->count[SPLIT_TEST], every = ntest > nviews ? ntest / nviews : 1, k = 0;
+    int *sel = cn_malloc((size_t)s->ncam * sizeof *sel);
+    int nsel = scene_pick(s, SPLIT_TEST, scene_spread(s->count[SPLIT_TEST], nviews), nviews, sel);
     double sum = 0;
     *counted = 0;
     Clx *c = m->c;
@@ -698,11 +702,12 @@ static double test_psnr(Model *m, Batcher *bt, const Scene *s, int nviews, int *
     out.rgb = clx_alloc(c, (size_t)bt->cap * 3 * sizeof(float));
     float *h = cn_malloc((size_t)bt->cap * 3 * sizeof(float));
     uint32_t *ids = cn_malloc((size_t)bt->cap * 2 * sizeof(uint32_t));
-    for (int i = 0; i < s->ncam && *counted < nviews; i++) {
+    for (int v = 0; v < nsel; v++) {
+        int i = sel[v];
         const Camera *cm = &s->cams[i];
-        if (cm->split != SPLIT_TEST) continue;
-        if (k++ % every) continue;
-        if (!cm->rgb) continue;
+        /* the scene decoded exactly these views' pixels (SceneOpts.pick_views, scene_pick) */
+        assert(cm->rgb || cm->no_image);
+        if (!cm->rgb) continue; /* a view without its image (rendered from its pose) is not scored */
         double se = 0;
         long np = (long)cm->w * cm->h;
         for (long st = 0; st < np; st += bt->cap) {
@@ -724,6 +729,7 @@ static double test_psnr(Model *m, Batcher *bt, const Scene *s, int nviews, int *
     }
     free(h);
     free(ids);
+    free(sel);
     clx_free(c, out.rgb);
     return *counted ? sum / *counted : NAN;
 }
