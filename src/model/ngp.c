@@ -357,6 +357,10 @@ static long round_budget(const NgpImpl *I, int n, double live_per_ray) {
     return b < I->h.round_budget ? (long)b : (long)I->h.round_budget;
 }
 
+/* Whether a render skips the colour net for the samples before a ray's summed weight
+ * reaches render_min_w (pass A weighs them, render_store colours the others). */
+static int colour_skip(const NgpImpl *I) { return I->rendering && I->h.render_min_w > 0; }
+
 /* Rays [r0, r1) of b: live[r] and kstop[r]. Returns the samples evaluated. With
  * store, each round's samples (points, hash-grid features, densities and their index
  * in their ray, or K_END when not taken) are appended to the pass-A store for pass B;
@@ -375,7 +379,7 @@ static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint
     fill_u32(I, I->kstop, (size_t)r0, (size_t)n, NGP_K_END);
     /* renders with render_min_w: the weights of the samples as they are taken (see render_store) */
     NgpAbsorbW aw = {0, NULL, NULL, NULL, NULL, NULL};
-    if (store && I->rendering && I->geo_store && I->h.render_min_w > 0) {
+    if (store && I->geo_store && colour_skip(I)) {
         aw.min_w = I->h.render_min_w;
         aw.ncol = I->ncol; aw.acc_a = I->acc_a; aw.acc_d = I->acc_d; aw.acc_s = I->acc_rgb; /* (row 0 of 3) */
         fill_u32(I, I->ncol, (size_t)r0, (size_t)n, 0);
@@ -662,7 +666,7 @@ static void render_store(Model *m, const RayBatch *b, int r0, int r1, RenderOut 
      * a ray's samples skip the colour net while their summed weight stays below
      * render_min_w, and the colours of the others, scaled to the weight of all, make
      * the pixel (depth and opacity from all) */
-    int wts = I->h.render_min_w > 0;
+    int wts = colour_skip(I);
     if (!I->stcap || !I->st_geo || !I->scap) {
         /* the first render: room for about a budget of samples at once (a chunk of rays
          * takes about that many, up to 2-3x where the object fills the image), not grown
