@@ -460,18 +460,24 @@ static void test_transforms_pick(void **state) {
     scene_free(&s);
 }
 
+/* A scene of n zeroed cameras (c, the caller's), the rest zero too. */
+static Scene hand_scene(Camera *c, int n) {
+    Scene s;
+    memset(&s, 0, sizeof s);
+    memset(c, 0, (size_t)n * sizeof *c);
+    s.cams = c;
+    s.ncam = n;
+    return s;
+}
+
 /* scene_pick over a hand-made split pattern: every, most, one split or all, and the
  * counted-only form; scene_spread's max(1, n / views). */
 static void test_scene_pick(void **state) {
     (void)state;
-    Scene s;
-    memset(&s, 0, sizeof s);
     Camera cams[10];
-    memset(cams, 0, sizeof cams);
+    Scene s = hand_scene(cams, 10);
     const int split[10] = {0, 2, 2, 0, 2, 1, 2, 2, 0, 2}; /* test cameras: 1 2 4 6 7 9 */
     for (int i = 0; i < 10; i++) cams[i].split = split[i];
-    s.cams = cams;
-    s.ncam = 10;
     int idx[10];
     assert_int_equal(scene_pick(&s, SPLIT_TEST, 2, 0, idx), 3);
     assert_int_equal(idx[0], 1); assert_int_equal(idx[1], 4); assert_int_equal(idx[2], 7);
@@ -607,12 +613,8 @@ static void test_transforms_split_files(void **state) {
 // --- packed records and the CLI ---------------------------------------------------------------------
 static void test_pack_cameras(void **state) {
     (void)state;
-    Scene s;
-    memset(&s, 0, sizeof s);
     Camera c[2];
-    memset(c, 0, sizeof c);
-    s.ncam = 2;
-    s.cams = c;
+    Scene s = hand_scene(c, 2);
     s.pixel_offset = 1; s.normalize_dirs = 0; s.ray_box = 1;
     for (int k = 0; k < 3; k++) { s.box_min[k] = -1.0f - (float)k; s.box_max[k] = 1.0f + (float)k; }
     for (int i = 0; i < 2; i++) {
