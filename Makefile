@@ -33,8 +33,11 @@ OPT ?= -O2
 WARN := -Wall -Wextra
 CFLAGS += -std=c11 $(OPT) -g $(WARN) -D_DEFAULT_SOURCE -MMD -MP $(SANFLAGS)
 CXXFLAGS += -std=c++17 $(OPT) -g $(WARN) -MMD -MP $(SANFLAGS)
-LDLIBS := -lOpenCL -ljansson -lmicrohttpd -lOpenImageIO -lOpenImageIO_Util -lopenblas -lstdc++ -lm -lpthread
-LDFLAGS += $(SANFLAGS)
+LDLIBS := -lOpenCL -ljansson -lmicrohttpd -lopenblas -lm -lpthread -ldl
+# OpenImageIO is not linked into the binary: image.cpp is a shared module, embedded and
+# loaded at the first image call (src/img/image_load.c), which takes these from the binary
+LDFLAGS += $(SANFLAGS) -Wl,--dynamic-list=src/img/exports.list
+IMG_LIBS := -lOpenImageIO -lOpenImageIO_Util
 
 # MPI (src/mpi/par.c): in the default build, so that CI and every binary can run under
 # mpirun; MPI starts only when a launcher started the process. `make MPI=0` builds without
@@ -49,7 +52,7 @@ SRC_C   := $(shell find src -name '*.c' | sort)
 SRC_CXX := $(shell find src -name '*.cpp' | sort)
 KERNELS := kernels/common.clh $(sort $(wildcard kernels/*.cl))
 WEB     := $(sort $(wildcard web/*.html web/*.js web/*.css))
-OBJ     := $(SRC_C:%.c=$(BUILD)/%.o) $(SRC_CXX:%.cpp=$(BUILD)/%.o) $(BUILD)/kernels_embed.o $(BUILD)/web_embed.o
+OBJ     := $(SRC_C:%.c=$(BUILD)/%.o) $(BUILD)/kernels_embed.o $(BUILD)/web_embed.o $(BUILD)/img_embed.o
 LIBOBJ  := $(filter-out $(BUILD)/src/main.o,$(OBJ))
 
 TEST_SRC  := $(sort $(wildcard tests/test_*.c))
@@ -74,16 +77,20 @@ deps:
 
 # ---------------------------------------------------------------------------
 # build
-$(BIN): $(OBJ)
-	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS)
+$(BIN): $(OBJ) src/img/exports.list
+	$(CC) $(LDFLAGS) -o $@ $(OBJ) $(LDLIBS)
 
 $(BUILD)/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) -c -o $@ $<
 
-$(BUILD)/%.o: %.cpp
+# the C++ shim over OpenImageIO: a shared module (see src/img/image_load.c)
+$(BUILD)/%.pic.o: %.cpp
 	@mkdir -p $(dir $@)
-	$(CXX) $(CXXFLAGS) -c -o $@ $<
+	$(CXX) $(CXXFLAGS) -fPIC -c -o $@ $<
+
+$(BUILD)/img_module.so: $(SRC_CXX:%.cpp=$(BUILD)/%.pic.o)
+	$(CXX) -shared $(SANFLAGS) -o $@ $^ $(IMG_LIBS)
 
 $(BUILD)/tools/embed: tools/embed.c
 	@mkdir -p $(dir $@)
@@ -104,10 +111,19 @@ $(BUILD)/web_embed.c: $(BUILD)/tools/embed $(WEB)
 $(BUILD)/web_embed.o: $(BUILD)/web_embed.c
 	$(CC) $(CFLAGS) -w -c -o $@ $<
 
+# the image module embedded the same way, as clnerf_embedded_imgmods[] (src/img/image_load.c)
+$(BUILD)/img_embed.c: $(BUILD)/tools/embed $(BUILD)/img_module.so
+	$(BUILD)/tools/embed $@.tmp $(BUILD)/img_module.so
+	sed -e 's/clnerf_embedded_kernel/clnerf_embedded_imgmod/g' -e 's/EmbeddedKernel/EmbeddedImgModule/g' \
+	    -e 's|from kernels/|from image.cpp|' $@.tmp >$@ && rm -f $@.tmp
+
+$(BUILD)/img_embed.o: $(BUILD)/img_embed.c
+	$(CC) $(CFLAGS) -w -c -o $@ $<
+
 # ---------------------------------------------------------------------------
 # tests: one cmocka binary per tests/test_*.c, linked with the library objects,
 # the harness and the plain-C references in tests/ref/
-$(BUILD)/tests/%: tests/%.c $(TEST_LIB) $(LIBOBJ)
+$(BUILD)/tests/%: tests/%.c $(TEST_LIB) $(LIBOBJ) src/img/exports.list
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) -Isrc -Itests -o $@ $< $(TEST_LIB) $(LIBOBJ) $(LDFLAGS) $(LDLIBS) -lcmocka
 

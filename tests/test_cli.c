@@ -1,12 +1,15 @@
 /* test_cli.c - the CLI contract: help for every command, exit codes, device choice
  * errors, and a deliberately broken kernel giving its build log and exit code 1.
  * TH_NO_OCLGRIND (runs the binary in subprocesses). */
-#define _POSIX_C_SOURCE 200809L
+#define _GNU_SOURCE
+#include <link.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "harness.h"
+#include "img/image.h"
+#include "util/util.h"
 
 static char out[1 << 16];
 
@@ -62,6 +65,39 @@ static void test_no_platform_names_package(void **state) {
     assert_non_null(strstr(out, "pocl-opencl-icd"));
 }
 
+/* The base name under which OpenImageIO was loaded into this process (its soname), or NULL. */
+static char oiio_soname[256];
+static int find_oiio(struct dl_phdr_info *info, size_t size, void *arg) {
+    (void)size; (void)arg;
+    const char *b = strrchr(info->dlpi_name, '/');
+    b = b ? b + 1 : info->dlpi_name;
+    if (strncmp(b, "libOpenImageIO.so", 17) != 0) return 0;
+    snprintf(oiio_soname, sizeof oiio_soname, "%s", b);
+    return 1;
+}
+
+/* OpenImageIO unusable (an empty file in its place): a command that needs no image still
+ * runs, one that does stops with a one-line runtime error (exit 1) naming the cause. */
+static void test_unusable_openimageio(void **state) {
+    (void)state;
+    int w, h, c;
+    img_probe("/nonexistent.png", &w, &h, &c); /* loads the image module here */
+    cn_errclear();
+    dl_iterate_phdr(find_oiio, NULL);
+    if (!oiio_soname[0]) fail_msg("OpenImageIO was not loaded by an image call");
+    th_write_tmp(oiio_soname, "");
+    setenv("LD_LIBRARY_PATH", th_tmpdir(), 1);
+    int v = th_run_cli("--version", out, sizeof out);
+    char args[2048];
+    snprintf(args, sizeof args, "synth --out '%s/synth_no_oiio' --size 8 --views 3", th_tmpdir());
+    int rc = th_run_cli(args, out, sizeof out);
+    unsetenv("LD_LIBRARY_PATH");
+    assert_int_equal(v, 0);
+    assert_int_equal(rc, 1);
+    assert_non_null(strstr(out, "cannot load OpenImageIO"));
+    assert_non_null(strstr(out, oiio_soname));
+}
+
 static void test_broken_kernel_prints_log(void **state) {
     (void)state;
     const char *d = th_tmpdir();
@@ -87,6 +123,7 @@ int main(void) {
         cmocka_unit_test(test_devices_lists_pocl),
         cmocka_unit_test(test_no_platform_names_package),
         cmocka_unit_test(test_broken_kernel_prints_log),
+        cmocka_unit_test(test_unusable_openimageio),
     };
     return cmocka_run_group_tests_name("cli", tests, NULL, NULL);
 }

@@ -24,6 +24,33 @@ static const char *tmp_path(const char *name) {
     return cn_path_join(path_buf, sizeof path_buf, th_tmpdir(), name);
 }
 
+/* Whether OpenImageIO is mapped into this process (/proc/self/maps). */
+static int oiio_mapped(void) {
+    FILE *f = fopen("/proc/self/maps", "r");
+    if (!f) return -1;
+    char line[4096];
+    int found = 0;
+    while (!found && fgets(line, sizeof line, f)) found = strstr(line, "libOpenImageIO") != NULL;
+    fclose(f);
+    return found;
+}
+
+/* OpenImageIO (261 libraries, 0.3-0.5 s of dynamic linking) is loaded at the first image
+ * call, not at start (src/img/image_load.c): this test runs first in its process. */
+static void test_loaded_on_first_use(void **state) {
+    (void)state;
+    if (oiio_mapped() < 0) skip();
+    assert_int_equal(oiio_mapped(), 0);
+    Image im = {0};
+    img_free(&im); /* no image yet: nothing to load */
+    assert_int_equal(oiio_mapped(), 0);
+    int w, h, c;
+    assert_int_equal(img_probe(tmp_path("no_such_image.png"), &w, &h, &c), CN_EINPUT);
+    assert_non_null(strstr(cn_errmsg(), "no_such_image.png"));
+    cn_errclear();
+    assert_int_equal(oiio_mapped(), 1);
+}
+
 // --- round trips -------------------------------------------------------------
 static void test_png8_round_trip(void **state) {
     (void)state;
@@ -262,6 +289,7 @@ static void test_read_errors(void **state) {
 
 int main(void) {
     const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_loaded_on_first_use), /* first: no image call before it */
         cmocka_unit_test(test_png8_round_trip),
         cmocka_unit_test(test_png8_clamps_and_rounds),
         cmocka_unit_test(test_png16_read),
