@@ -49,11 +49,21 @@ static int write_all(int fd, const unsigned char *p, size_t n) {
     return 0;
 }
 
+/* RTLD_DEEPBIND: OpenImageIO's libraries resolve their symbols in their own scope first
+ * (as when they were linked at start), not after the binary's 28 libraries: `clnerf info`
+ * on lego_400 0.31-0.34 s without it, 0.27-0.28 with (0.26 linked at start). The
+ * sanitizer runtimes refuse it (their interceptors must come first). */
+#if defined(__SANITIZE_ADDRESS__)
+#define MODULE_FLAGS (RTLD_NOW | RTLD_LOCAL)
+#else
+#define MODULE_FLAGS (RTLD_NOW | RTLD_LOCAL | RTLD_DEEPBIND)
+#endif
+
 /* The module's bytes written to fd (path names it), then dlopen'ed; NULL with err set. */
 static void *load_from(int fd, const char *path, const struct EmbeddedImgModule *m, char *err, size_t n) {
     void *h = NULL;
     if (write_all(fd, m->data, m->len) != 0) snprintf(err, n, "writing %u bytes to %s: %s", m->len, path, strerror(errno));
-    else if (!(h = dlopen(path, RTLD_NOW | RTLD_LOCAL))) snprintf(err, n, "%s", dlerror());
+    else if (!(h = dlopen(path, MODULE_FLAGS))) snprintf(err, n, "%s", dlerror());
     return h;
 }
 
