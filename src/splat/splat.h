@@ -1,0 +1,49 @@
+/* splat.h - a set of 3D Gaussians as the reference stores them (../shared/docs/splat-reference.md
+ * §1), and the camera the rasterizer takes. Shared by the .ply reader/writer (ply.c), the
+ * rasterizer's host side (raster.c, kernels/splat.cl) and the commands.
+ *
+ * Every value is kept as stored (before activation): log scales, logit opacity, the raw
+ * quaternion (w, x, y, z), SH coefficients. Arrays are structure-of-arrays, float32. */
+#ifndef CLNERF_SPLAT_H
+#define CLNERF_SPLAT_H
+
+#include <stddef.h>
+
+#define SPLAT_MAX_SH_DEGREE 3
+/* The higher SH coefficients per channel for a degree: 0, 3, 8, 15. */
+#define SPLAT_REST_PER_CHANNEL(deg) (((deg) + 1) * ((deg) + 1) - 1)
+
+typedef struct Splats {
+    int n;           /* number of Gaussians */
+    int sh_degree;   /* 0..3, from the number of f_rest properties */
+    float *xyz;      /* n*3, world */
+    float *f_dc;     /* n*3, the DC coefficient of R, G, B */
+    float *f_rest;   /* n*3*K, K = SPLAT_REST_PER_CHANNEL(sh_degree), as in the .ply: channel-major
+                        per Gaussian, [i*3*K + c*K + k] (NULL when K = 0) */
+    float *opacity;  /* n, logit */
+    float *scale;    /* n*3, log of the standard deviations */
+    float *rot;      /* n*4, w x y z, not normalised */
+} Splats;
+
+/* A pinhole camera as the reference rasterizes: world-to-camera in COLMAP/OpenCV axes
+ * (x right, y down, looking down +z), row-major 3x4 [R | t] so that t_view = R*xyz + t. */
+typedef struct SplatCamera {
+    int w, h;
+    float fx, fy, cx, cy;   /* pixels; pixel centres at integer coordinates + 0.5 (as the scene's cameras) */
+    float w2c[12];
+} SplatCamera;
+
+/* Allocates the arrays for n Gaussians of a degree (zeroed). Returns 0 or CN_ERUNTIME. */
+int splats_alloc(Splats *s, int n, int sh_degree);
+void splats_free(Splats *s);
+
+/* The standard .ply (ply.c). read: 0, or CN_EINPUT with a one-line error naming the file and
+ * what is wrong (not a ply, an unsupported format, a missing / misordered / mistyped property,
+ * a truncated body, a non-finite value, a zero quaternion). write: atomically, the properties
+ * in the reference's order, normals zero; a read-write round trip of a valid file is
+ * byte-identical. */
+int splats_read_ply(const char *path, Splats *s);
+int splats_read_ply_mem(const char *name, const void *data, size_t len, Splats *s);
+int splats_write_ply(const char *path, const Splats *s);
+
+#endif
