@@ -75,6 +75,16 @@ OPS_INLINE float rnd_normal(uint seed, uint stream, uint n) {
 
 OPS_INLINE float sigmoid_f(float x) { return 1.0f / (1.0f + exp(-x)); }
 
+/* clamp(x, -b, b) for b >= 0, the same bits, with no negated operand. Not clamp(E - P,
+ * -B * Tn, B * Tn) in render_bwd: there the compiler may hoist -B (B is loop-invariant)
+ * out of the tile loop, and Intel's OpenCL CPU compiler (2026.2, optimised builds; with
+ * -cl-opt-disable it is right) then keeps that hoisted value, live across the loop's
+ * barriers, once per work-group instead of once per work-item: work-item 0, the only
+ * one whose B is set, read another work-item's -B (-0, or the other ray's), and every
+ * negative suffix was clamped to -0 (dsigma_raw wrong, test_render test_negative_suffix).
+ * Keep negations of values that live across a barrier out of these loops. */
+OPS_INLINE float clamp_abs(float x, float b) { return fabs(x) <= b ? x : copysign(b, x); }
+
 OPS_INLINE float ray_norm(__global const float *d, uint r) {
     float a = d[3 * r], b = d[3 * r + 1], c = d[3 * r + 2];
     return sqrt(a * a + b * b + c * c);
@@ -211,7 +221,7 @@ void render_bwd(__global const float *sg, const uint so, const uint lds, __globa
                 P += e * wt;
                 /* |suffix| <= max|e| * T_{s+1}: the clamp removes the cancellation noise of
                  * E - P once the ray is opaque (it can only move it towards the exact value) */
-                float suffix = t0 + k + 1 < S ? clamp(E - P, -B * Tn, B * Tn) : 0.0f;
+                float suffix = t0 + k + 1 < S ? clamp_abs(E - P, B * Tn) : 0.0f;
                 l_w[y][k] = wt;
                 l_da[y][k] = e * T - suffix / trans;
                 T = Tn;

@@ -202,6 +202,29 @@ static void test_opaque_rays(void **state) {
     check_vs_ref(1, 1.0f, 1, 1000.0f);
 }
 
+/* Every sample's dL/dw_s = g . c_s < 0 (g < 0, no white background): the suffix sums
+ * E - P are all negative, so the backward's clamp to [-max|e| T, max|e| T] must keep its
+ * lower bound, in every work-item's ray. Intel's OpenCL CPU compiler once read the
+ * lower bound -B from another work-item (the B of work-item 0 only, hoisted and negated
+ * across the tile loop's barriers) and clamped each negative suffix to -0. */
+static void test_negative_suffix(void **state) {
+    (void)state;
+    Clx *c = th_cl();
+    int R = th_small() ? 4 : 64, S = 64; /* a whole tile: RENDER_TS work-items a ray */
+    size_t N = (size_t)R * S;
+    Batch bt = make_batch_scaled(R, S, 0, 0.0f, 91, 4, 5.0f);
+    for (int r = 0; r < R; r++)
+        for (int k = 0; k < 3; k++) bt.drgb[3 * r + k] = -(0.2f + 0.1f * (float)((r + k) % 5));
+    Out g = out_alloc(R, S), f = out_alloc(R, S);
+    run_device(c, &bt, 0.0f, 91, 4, 0, &g);
+    run_ref(&bt, 0.0f, 91, 4, 0, &f);
+    assert_true(th_allclose("weights (negative suffix)", g.w, f.w, N, FWD_ATOL, FWD_RTOL));
+    assert_true(th_allclose("dsigma_raw (negative suffix)", g.dsig, f.dsig, N, BWD_ATOL, BWD_RTOL));
+    assert_true(th_allclose("dlogits (negative suffix)", g.dcl, f.dcl, N * 3, BWD_ATOL, BWD_RTOL));
+    out_free(&g); out_free(&f);
+    free_batch(&bt);
+}
+
 // ----------------------------------------------------------------------------
 // backward vs finite differences (double)
 
@@ -371,6 +394,7 @@ int main(void) {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_vs_ref),
         cmocka_unit_test(test_opaque_rays),
+        cmocka_unit_test(test_negative_suffix),
         cmocka_unit_test(test_bwd_finite_differences),
         cmocka_unit_test(test_hand_rays),
         cmocka_unit_test(test_torch_fixture),
