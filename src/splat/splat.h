@@ -8,6 +8,7 @@
 #define CLNERF_SPLAT_H
 
 #include <stddef.h>
+#include <stdio.h>
 
 #define SPLAT_MAX_SH_DEGREE 3
 /* The higher SH coefficients per channel for a degree: 0, 3, 8, 15. */
@@ -45,5 +46,27 @@ void splats_free(Splats *s);
 int splats_read_ply(const char *path, Splats *s);
 int splats_read_ply_mem(const char *name, const void *data, size_t len, Splats *s);
 int splats_write_ply(const char *path, const Splats *s);
+
+/* --- added by the .ply reader (ply.c, splat.c) --- */
+/* The most Gaussians a set may hold (47 721 858): every index of f_rest (n*45 floats at degree 3)
+ * fits an int. A .ply claiming more is rejected before anything is allocated. */
+#define SPLATS_MAX_N (2147483647 / 45)
+/* Floats per Gaussian in the arrays above: 14 + 3*K (14, 23, 38, 59 for degree 0..3). */
+size_t splats_floats_per_gaussian(int sh_degree);
+/* Whether n Gaussians fit a device: n * (4 * splats_floats_per_gaussian + extra_bytes_per_gaussian)
+ * bytes against global_mem, and the largest array (f_rest) against max_alloc (0: unchecked).
+ * extra_bytes_per_gaussian is the rasterizer's own per-Gaussian device footprint (its
+ * projected means, conics, colours, keys...). Returns 0, or CN_EINPUT with "NAME: N Gaussians
+ * need X GiB of device memory, the device has Y GiB (at most M Gaussians)". */
+int splats_check_fits(const char *name, int n, int sh_degree, unsigned long long global_mem,
+                      unsigned long long max_alloc, double extra_bytes_per_gaussian);
+/* Every value finite and every quaternion non-zero (|q| >= 1e-15); else `code` with a line naming
+ * NAME, the Gaussian's index and the property. The reader applies it (CN_EINPUT), and so does
+ * the writer (CN_ERUNTIME), so that whatever clnerf writes it can read back. */
+int splats_validate(const char *name, const Splats *s, int code);
+/* The .ply bytes (header and body, as splats_write_ply writes them) to f; 0 or CN_ERUNTIME. */
+int splats_write_ply_f(FILE *f, const Splats *s);
+/* Bytes of the canonical header for n Gaussians of a degree (what splats_write_ply_f writes first). */
+size_t splats_ply_header_len(int n, int sh_degree);
 
 #endif
