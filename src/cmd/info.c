@@ -20,6 +20,8 @@
 #include "../util/util.h"
 #include "cmd.h"
 
+int info_splats(const char *path); /* info_splats.c: --splats FILE.ply */
+
 typedef struct {
     char data[OPT_STRLEN];
     char dataset_type[OPT_STRLEN];
@@ -35,11 +37,12 @@ typedef struct {
     int pixel_offset;
     int no_ndc;
     char device[OPT_STRLEN];
+    char splats[OPT_STRLEN];
 } InfoOpts;
 
 static const OptDef info_opts[] = {
     OPT_S(InfoOpts, data, "data", "", "dataset directory (required)"),
-    OPT_S(InfoOpts, dataset_type, "dataset_type", "auto", "auto, blender, klevr or transforms"),
+    OPT_S(InfoOpts, dataset_type, "dataset_type", "auto", "auto, blender, klevr, transforms, colmap or llff"),
     OPT_I(InfoOpts, downscale, "downscale", "1", 1, 64, "integer area-filter factor for images and intrinsics"),
     OPT_B(InfoOpts, white_bkgd, "white_bkgd", "true", "composite RGBA onto white (else black)"),
     OPT_I(InfoOpts, test_every, "test_every", "8", 0, 1000000, "transforms.json without splits: every Nth frame is a test view (0: none)"),
@@ -59,6 +62,8 @@ static const OptDef info_opts[] = {
     OPT_B(InfoOpts, no_ndc, "no_ndc", "false", "LLFF: world rays, as training's no_ndc (else NDC rays, written "
           "beside the world rays)"),
     OPT_S(InfoOpts, device, "device", "auto", "--rays: OpenCL device: auto, cpu, gpu, accelerator, P:D, N or part of a name"),
+    OPT_S(InfoOpts, splats, "splats", "", "instead of --data: a 3DGS .ply; prints its Gaussian count, SH degree, the means' "
+          "bounding box, opacity and scale statistics"),
     OPT_END,
 };
 
@@ -68,6 +73,7 @@ static const OptGroup groups[] = {{"options", info_opts, &g_o, g_given}};
 
 void help_info(FILE *f) {
     opt_help(f, "usage: clnerf info --data DIR [--dataset_type T] [--downscale N] [--white_bkgd B] [--cameras FILE.json]\n"
+                "       clnerf info --splats FILE.ply\n"
                 "                   [--rays VIEW --json OUT.json [--stride K] [--split S] [--pixel_offset B] [--no_ndc]]\n"
                 "Prints a dataset's format, images per split, resolution, focal (fx, fy), cx, cy, near/far or box,\n"
                 "world normalisation and the camera positions' extent, from the cameras alone.\n"
@@ -440,6 +446,7 @@ static int write_rays(const Scene *s, int cam) {
 int cmd_info(int argc, char **argv) {
     opt_defaults(groups, 1);
     CMD_PARSE(groups, 1, argc, argv, help_info);
+    if (g_o.splats[0]) return info_splats(g_o.splats); /* info_splats.c */
     if (!g_o.data[0]) {
         cn_err(CN_EINPUT, "info: --data DIR is required");
         cn_report();
