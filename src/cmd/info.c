@@ -73,8 +73,8 @@ static const OptGroup groups[] = {{"options", info_opts, &g_o, g_given}};
 
 void help_info(FILE *f) {
     opt_help(f, "usage: clnerf info --data DIR [--dataset_type T] [--downscale N] [--white_bkgd B] [--cameras FILE.json]\n"
-                "       clnerf info --splats FILE.ply\n"
                 "                   [--rays VIEW --json OUT.json [--stride K] [--split S] [--pixel_offset B] [--no_ndc]]\n"
+                "       clnerf info --splats FILE.ply\n"
                 "Prints a dataset's format, images per split, resolution, focal (fx, fy), cx, cy, near/far or box,\n"
                 "world normalisation and the camera positions' extent, from the cameras alone.\n"
                 "--rays VIEW --json OUT: the rays of VIEW's pixels i = 0, K, 2K, .. < width, j = 0, K, .. < height\n"
