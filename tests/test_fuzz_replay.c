@@ -15,6 +15,7 @@
 #include "fuzz/fuzz_checkpoint.c"
 #include "fuzz/fuzz_config.c"
 #include "fuzz/fuzz_image.c"
+#include "fuzz/fuzz_ply.c"
 #include "fuzz/fuzz_safetensors.c"
 #include "fuzz/fuzz_scene_blender.c"
 #include "fuzz/fuzz_scene_klevr.c"
@@ -82,6 +83,7 @@ REPLAY_TEST(fuzz_safetensors)
 REPLAY_TEST(fuzz_checkpoint)
 REPLAY_TEST(fuzz_image)
 REPLAY_TEST(fuzz_view_request)
+REPLAY_TEST(fuzz_ply)
 
 int main(void) {
     const struct CMUnitTest tests[] = {
@@ -93,6 +95,7 @@ int main(void) {
         cmocka_unit_test(test_fuzz_checkpoint),
         cmocka_unit_test(test_fuzz_image),
         cmocka_unit_test(test_fuzz_view_request),
+        cmocka_unit_test(test_fuzz_ply),
     };
     return cmocka_run_group_tests_name("fuzz_replay", tests, NULL, NULL);
 }

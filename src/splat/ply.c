@@ -10,7 +10,8 @@
  *     scale_0 scale_1 scale_2 rot_0 rot_1 rot_2 rot_3
  *   every one `float` (or its alias `float32`), K = 0, 9, 24 or 45 (SH degree 0..3); the
  *   normals may be absent (gsplat's and other exporters omit them) and are never kept;
- *   scalar properties of any type after rot_3 (a fork's extras) are skipped;
+ *   scalar properties of any type after rot_3 (a fork's extras) are skipped, unless their
+ *   names are the reference's (f_rest_9 or nx after rot_3 is misplaced, not extra);
  * - `comment` and `obj_info` lines anywhere in the header, blank lines, CRLF line ends;
  * - a body of exactly the vertex data when vertex is the last element (trailing bytes are
  *   an error: they mean a wrong count), every value finite, every quaternion non-zero.
@@ -306,6 +307,10 @@ static int check_layout(PlyHeader *h) {
         const PlyProp *p = &h->p[i];
         for (int j = 0; j < h->nstd; j++)
             if (strcmp(p->name, exp[j]) == 0) return cn_err(CN_EINPUT, "%s: property '%s' appears twice", f, p->name);
+        static const char *const family[] = {"nx", "ny", "nz", "opacity", "f_dc_", "f_rest_", "scale_", "rot_"};
+        for (int j = 0; j < 8; j++)
+            if (j < 4 ? strcmp(p->name, family[j]) == 0 : strncmp(p->name, family[j], strlen(family[j])) == 0)
+                return cn_err(CN_EINPUT, "%s: property '%s' comes after rot_3 (the order is %s)", f, p->name, ORDER_NOTE);
         if (p->list) return cn_err(CN_EINPUT, "%s: property %s (after rot_3) is a list, which is not supported", f, p->name);
         h->row += (size_t)p->type->size;
     }

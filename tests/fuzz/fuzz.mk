@@ -37,7 +37,7 @@ FUZZ_ENV = LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp:print_suppression
 
 FUZZ_ALL := $(patsubst tests/fuzz/%.c,%,$(sort $(wildcard tests/fuzz/fuzz_*.c)))
 FUZZ_TARGETS ?= $(FUZZ_ALL)
-FUZZ_LIBSRC := $(filter-out src/img/image_load.c,$(filter src/util/% src/cli/% src/scene/% src/img/% src/train/% src/view/query.c,$(SRC_C) $(SRC_CXX)))
+FUZZ_LIBSRC := $(filter-out src/img/image_load.c,$(filter src/util/% src/cli/% src/scene/% src/img/% src/train/% src/view/query.c src/splat/ply.c src/splat/splat.c,$(SRC_C) $(SRC_CXX)))
 FUZZ_LIBOBJ := $(patsubst %,$(FUZZ_DIR)/%.o,$(basename $(FUZZ_LIBSRC)))
 FUZZ_LIB := $(FUZZ_DIR)/libclnerf-fuzz.a
 
