@@ -151,3 +151,4 @@ clean:
 
 # fuzzing (libFuzzer, clang): targets and rules in tests/fuzz/fuzz.mk
 -include tests/fuzz/fuzz.mk
+-include mk/intel.mk
