@@ -375,23 +375,21 @@ static int check_count(const St *st, const char *file, int want) {
     return cn_err(CN_EINPUT, "%s: %d tensors, the model has %d (a checkpoint of a different model?)", file, st_count(st), want);
 }
 
-int ckpt_load(const char *dir, CkptState *s, const CkptTensor *t, int n) {
-    int adam, rc, nt;
-    CkptFile w, o;
-    CkptState tmp;
-    if ((rc = check_tensors(t, n, &adam)) != 0) return rc;
-    if ((rc = read_json(dir, &tmp, &w, &o, &nt)) != 0) return rc;
+void (*ckpt_load_between)(const char *dir);
+
+/* Loads the files w and o (as read from checkpoint.json) into the tensors. */
+static int load_files(const char *dir, const CkptFile *w, const CkptFile *o, int nt, const CkptTensor *t, int n, int adam) {
     char wpath[PATHN], opath[PATHN];
-    cn_path_join(wpath, sizeof wpath, dir, w.name);
-    cn_path_join(opath, sizeof opath, dir, o.name);
+    cn_path_join(wpath, sizeof wpath, dir, w->name);
+    cn_path_join(opath, sizeof opath, dir, o->name);
     if (nt != n) return cn_err(CN_EINPUT, "%s/%s: %d tensors, the model has %d (a checkpoint of a different model?)", dir, CKPT_JSON, nt, n);
-    if (adam && !o.name[0]) return cn_err(CN_EINPUT, "%s/%s: the checkpoint has no optimizer state", dir, CKPT_JSON);
-    St *ws = open_checked(dir, &w), *os = NULL;
+    if (adam && !o->name[0]) return cn_err(CN_EINPUT, "%s/%s: the checkpoint has no optimizer state", dir, CKPT_JSON);
+    St *ws = open_checked(dir, w), *os = NULL;
     if (!ws) return CN_EINPUT;
-    rc = check_count(ws, wpath, n);
+    int rc = check_count(ws, wpath, n);
     for (int i = 0; i < n && !rc; i++) rc = take(ws, wpath, t[i].name, &t[i], t[i].data);
     if (!rc && adam) {
-        if (!(os = open_checked(dir, &o))) rc = CN_EINPUT;
+        if (!(os = open_checked(dir, o))) rc = CN_EINPUT;
         if (!rc) rc = check_count(os, opath, 2 * n);
         char key[1024];
         for (int i = 0; i < n && !rc; i++) {
@@ -403,7 +401,35 @@ int ckpt_load(const char *dir, CkptState *s, const CkptTensor *t, int n) {
     }
     st_close(ws);
     st_close(os);
-    if (rc) return rc;
+    return rc;
+}
+
+static int same_file(const CkptFile *a, const CkptFile *b) {
+    return !strcmp(a->name, b->name) && a->bytes == b->bytes && a->fnv == b->fnv;
+}
+
+int ckpt_load(const char *dir, CkptState *s, const CkptTensor *t, int n) {
+    int adam, rc, nt;
+    CkptFile w, o;
+    CkptState tmp;
+    if ((rc = check_tensors(t, n, &adam)) != 0) return rc;
+    for (int attempt = 1;; attempt++) {
+        if ((rc = read_json(dir, &tmp, &w, &o, &nt)) != 0) return rc;
+        if (ckpt_load_between) ckpt_load_between(dir);
+        if ((rc = load_files(dir, &w, &o, nt, t, n, adam)) == 0) break;
+        /* A run that trains meanwhile (a render, eval or view reading it) switches
+         * checkpoint.json and deletes the files of the checkpoint before the previous
+         * one: when checkpoint.json names other files now, read those. */
+        if (attempt == 3) return rc;
+        char msg[2048];
+        snprintf(msg, sizeof msg, "%s", cn_errmsg());
+        CkptState s2;
+        CkptFile w2, o2;
+        int nt2;
+        if (read_json(dir, &s2, &w2, &o2, &nt2) != 0 || (same_file(&w, &w2) && same_file(&o, &o2)))
+            return cn_err(rc, "%s", msg);
+        cn_errclear();
+    }
     *s = tmp;
     return 0;
 }

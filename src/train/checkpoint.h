@@ -52,8 +52,15 @@ int ckpt_save(const char *dir, const CkptState *s, const NerfConfig *cfg, const 
  * checksum, that the tensor names and shapes are exactly the expected ones (an
  * error names the tensor and both shapes), and fills the buffers and *s. Adam state
  * is loaded only for tensors whose exp_avg is non-NULL (when any is, all must be).
- * Returns 0 or CN_EINPUT with a one-line error naming the file. */
+ * Returns 0 or CN_EINPUT with a one-line error naming the file.
+ * Readers take no lock (src/train/runlock.h): when the run trains meanwhile and the files
+ * read from checkpoint.json are gone or replaced by the time they are opened (the
+ * training saved twice since and deleted them), it reads the new checkpoint.json and
+ * tries again (3 tries). */
 int ckpt_load(const char *dir, CkptState *s, const CkptTensor *t, int n);
+/* Tests only: called by ckpt_load after each read of checkpoint.json, before the files it
+ * names are opened (NULL: nothing). */
+extern void (*ckpt_load_between)(const char *dir);
 /* 1 when dir holds a checkpoint.json. */
 int ckpt_exists(const char *dir);
 /* Writes RUN/config.txt (the effective config as key = value) atomically. */
