@@ -8,6 +8,7 @@
 #include "../cli/opt.h"
 #include "../train/checkpoint.h"
 #include "../train/config.h"
+#include "../train/runlock.h"
 #include "../train/train.h"
 #include "../util/util.h"
 #include "../view/live.h"
@@ -88,22 +89,23 @@ int cmd_train(int argc, char **argv) {
         snprintf(g_cfg.expname, sizeof g_cfg.expname, "%s", g_o.out[0] ? (b && b[1] ? b + 1 : g_o.out) : "clnerf");
     }
     char dir[2 * OPT_STRLEN + 8]; /* the run directory, as train_main names it */
-    train_run_dir(&g_o, &g_cfg, dir, sizeof dir);
+    if (g_o.out[0]) snprintf(dir, sizeof dir, "%s", g_o.out);
+    else snprintf(dir, sizeof dir, "%s/%s", g_cfg.basedir, g_cfg.expname[0] ? g_cfg.expname : "clnerf");
     /* one writer per run directory: a second one stops here, before its viewer starts or
      * anything is written (train_main holds the lock too; taken here it counts twice) */
-    if ((rc = train_lock_run(dir)) != 0) return rc;
+    if ((rc = runlock_take_job(dir)) != 0) return rc;
     if (!g_v.view) {
         rc = train_main(&g_o, &g_cfg);
-        train_unlock_run(dir);
+        runlock_release_job(dir);
         return rc;
     }
     VwServerOpts so = {g_v.host, g_v.port, dir, 1, 0, 0};
     VwLive *lv;
-    if ((rc = vw_live_start(&lv, &so, g_v.share)) != 0) { cn_report(); train_unlock_run(dir); return rc; }
+    if ((rc = vw_live_start(&lv, &so, g_v.share)) != 0) { cn_report(); runlock_release_job(dir); return rc; }
     g_o.step_hook = vw_live_hook;
     g_o.hook_arg = lv;
     rc = train_main(&g_o, &g_cfg);
     vw_live_stop(lv);
-    train_unlock_run(dir);
+    runlock_release_job(dir);
     return rc;
 }

@@ -15,6 +15,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "../mpi/par.h"
 #include "../util/util.h"
 
 #define PATHN 4096
@@ -240,4 +241,20 @@ void runlock_release(const char *dir) {
     if (h->fd >= 0) close(h->fd);
     if (h->made_dir) rmdir(h->dir); /* only when empty: a run that wrote nothing */
     memset(h, 0, sizeof *h);
+}
+
+int runlock_take_job(const char *dir) {
+    int root = par_rank() == 0, rc = root ? runlock_take(dir) : 0;
+    if (rc && root) cn_report();
+    int brc = par_bcast(&rc, sizeof rc, "the start"); /* every rank stops when rank 0 could not lock */
+    if (brc) {
+        cn_report();
+        if (root && !rc) runlock_release(dir);
+        return brc;
+    }
+    return rc;
+}
+
+void runlock_release_job(const char *dir) {
+    if (par_rank() == 0) runlock_release(dir);
 }

@@ -29,4 +29,10 @@ int runlock_take(const char *dir);
  * refused for bad input leaves no empty directory behind). */
 void runlock_release(const char *dir);
 
+/* The same for a job (mpirun -n K: rank 0 owns the run directory): rank 0 takes or
+ * releases the lock, and every rank learns whether rank 0 could (0, or the exit code,
+ * reported by rank 0 alone). Without MPI, runlock_take and runlock_release. */
+int runlock_take_job(const char *dir);
+void runlock_release_job(const char *dir);
+
 #endif

@@ -389,39 +389,19 @@ static void testlog_close(TestLog *t) {
 // ----------------------------------------------------------------------------
 // the loop
 
-void train_run_dir(const TrainOpts *o, const NerfConfig *cfg, char *run, size_t n) {
-    if (o->out[0]) snprintf(run, n, "%s", o->out);
-    else snprintf(run, n, "%s/%s", cfg->basedir, cfg->expname[0] ? cfg->expname : "clnerf");
-}
-
-int train_lock_run(const char *run) {
-    int rc = par_rank() == 0 ? runlock_take(run) : 0;
-    if (rc && par_rank() == 0) cn_report();
-    int brc = par_bcast(&rc, sizeof rc, "the start"); /* every rank stops when rank 0 could not lock */
-    if (brc) {
-        cn_report();
-        if (par_rank() == 0 && !rc) runlock_release(run);
-        return brc;
-    }
-    return rc;
-}
-
-void train_unlock_run(const char *run) {
-    if (par_rank() == 0) runlock_release(run);
-}
-
 static int train_run(TrainOpts *o, NerfConfig *cfg, const char *run);
 
 int train_main(TrainOpts *o, NerfConfig *cfg) {
     int rc = nerf_config_validate(cfg, "config");
     if (rc) { cn_report(); return rc; }
     char run[2 * OPT_STRLEN + 8];
-    train_run_dir(o, cfg, run, sizeof run);
+    if (o->out[0]) snprintf(run, sizeof run, "%s", o->out);
+    else snprintf(run, sizeof run, "%s/%s", cfg->basedir, cfg->expname[0] ? cfg->expname : "clnerf");
     /* one writer per run directory: rank 0 holds RUN/.lock before it reads or writes the
      * run, until it is done (a second writer is refused here, having written nothing) */
-    if ((rc = train_lock_run(run)) != 0) return rc;
+    if ((rc = runlock_take_job(run)) != 0) return rc;
     rc = train_run(o, cfg, run);
-    train_unlock_run(run);
+    runlock_release_job(run);
     return rc;
 }
 

@@ -38,17 +38,8 @@ typedef struct TrainOpts {
 
 extern const OptDef train_cli_defs[];
 
-/* Runs `clnerf train` with parsed options; returns the exit code. It holds the run
- * directory's lock (train_lock_run) while it runs. */
+/* Runs `clnerf train` with parsed options; returns the exit code. */
 int train_main(TrainOpts *o, NerfConfig *cfg);
-/* The run directory train_main writes: --out, else basedir/expname. */
-void train_run_dir(const TrainOpts *o, const NerfConfig *cfg, char *run, size_t n);
-/* One writer per run directory (src/train/runlock.h): rank 0 takes RUN/.lock, every rank
- * learns whether it could. 0, or the exit code (2: another process writes the run;
- * reported by rank 0). Taken again by the same process it counts once more;
- * train_unlock_run undoes one. */
-int train_lock_run(const char *run);
-void train_unlock_run(const char *run);
 
 /* A loaded run for render/eval: its config, scene (cameras; images when asked),
  * device and model with the newest checkpoint's weights. */
