@@ -452,6 +452,10 @@ static void test_bad_properties(void **state) {
     expect_bad("xlist.ply", &q, &(Build){0}, "property stuff (after rot_3) is a list", NULL);
     q = p, add(&q, "x", "float");
     expect_bad("twice.ply", &q, &(Build){0}, "property 'x' appears twice", NULL);
+    q = p, add(&q, "f_rest_9", "float");
+    expect_bad("restlate.ply", &q, &(Build){0}, "property 'f_rest_9' comes after rot_3", NULL);
+    q = std_props(1, 0, "float"), add(&q, "nx", "float"), add(&q, "ny", "float"), add(&q, "nz", "float");
+    expect_bad("normlate.ply", &q, &(Build){0}, "property 'nx' comes after rot_3", "the order is x y z [nx ny nz]");
     q = p, q.n = 4;
     expect_bad("partnorm.ply", &q, &(Build){0}, "property 'ny' is missing", NULL);
     /* f_rest: counts, gaps, order */
@@ -529,6 +533,7 @@ static void test_bad_values(void **state) {
 // ---------------------------------------------------------------------------
 // a huge count in a small file: refused before anything is allocated
 
+#if !defined(__SANITIZE_ADDRESS__)
 /* The process's virtual size in bytes (0 if unknown). */
 static unsigned long long vm_size(void) {
     FILE *f = fopen("/proc/self/status", "r");
@@ -539,6 +544,7 @@ static unsigned long long vm_size(void) {
     if (f) fclose(f);
     return kb * 1024;
 }
+#endif
 
 static void test_huge_count_small_file(void **state) {
     (void)state;
