@@ -13,6 +13,7 @@
 #include "../mpi/par.h"
 #include "../mpi/views.h"
 #include "../render/render.h"
+#include "../splat/splat_model.h"
 #include "../train/train.h"
 #include "../util/util.h"
 #include "cmd.h"
@@ -20,13 +21,17 @@
 typedef struct RenderOpts {
     char run[OPT_STRLEN], split[OPT_STRLEN], out[OPT_STRLEN], path[OPT_STRLEN], device[OPT_STRLEN];
     char data[OPT_STRLEN], depth_kind[OPT_STRLEN], colormap[OPT_STRLEN], rays[OPT_STRLEN], json[OPT_STRLEN];
-    char poses[OPT_STRLEN];
+    char poses[OPT_STRLEN], splats[OPT_STRLEN], bg[OPT_STRLEN];
     int every, frames, chunk, max_views, downscale;
 } RenderOpts;
 
 #define RO RenderOpts
 static const OptDef render_defs[] = {
-    OPT_S(RO, run, "run", "", "run directory written by clnerf train (required)"),
+    OPT_S(RO, run, "run", "", "run directory written by clnerf train (or --splats)"),
+    OPT_S(RO, splats, "splats", "", "render this 3D Gaussian splatting .ply (the reference's layout, in its dataset's world) "
+          "instead of a run: with --data DIR, --poses FILE or --path FILE.json"),
+    OPT_S(RO, bg, "bg", "auto", "with --splats: the background, auto (white for Blender scenes, else black), white, black "
+          "or R,G,B"),
     OPT_S(RO, split, "split", "test", "dataset split to render: test, val or train"),
     OPT_I(RO, every, "every", "1", 1, 1e6, "render every K-th view of the split"),
     OPT_I(RO, max_views, "max-views", "0", 0, 1e6, "render at most this many views (0: all)"),
@@ -53,7 +58,7 @@ static const OptGroup groups[] = {{"render options", render_defs, &g_o, g_given}
 
 void help_render(FILE *f) {
     opt_help(f,
-             "usage: clnerf render --run RUN [--split test|val|train] [--every K] [--out DIR]\n"
+             "usage: clnerf render --run RUN | --splats FILE.ply [--split test|val|train] [--every K] [--out DIR]\n"
              "                     [--data DIR | --poses FILE] [--path orbit|spiral|FILE.json --frames N]\n"
              "                     [--rays FILE.json --json OUT.json]\n"
              "Per view: NAME.png (RGB, named like the ground truth), NAME_depth.exr (float), NAME_depth.png\n"
@@ -172,8 +177,20 @@ static int render_rays(Run *r) {
 int cmd_render(int argc, char **argv) {
     opt_defaults(groups, 1);
     CMD_PARSE(groups, 1, argc, argv, help_render);
-    if (!g_o.run[0]) {
-        cn_err(CN_EINPUT, "command line: --run RUN is required (a directory written by clnerf train)");
+    if (!g_o.run[0] == !g_o.splats[0]) {
+        cn_err(CN_EINPUT, "command line: give --run RUN (a directory written by clnerf train) or --splats FILE.ply%s",
+               g_o.run[0] ? ", not both" : "");
+        cn_report();
+        return CN_EINPUT;
+    }
+    if (g_o.splats[0] && g_o.rays[0]) {
+        cn_err(CN_EINPUT, "command line: --rays renders a ray-marched run's rays; splats render whole views (--data, --poses or --path)");
+        cn_report();
+        return CN_EINPUT;
+    }
+    if (g_o.splats[0] && !g_o.data[0] && !g_o.poses[0] && (!g_o.path[0] || !strcmp(g_o.path, "orbit") || !strcmp(g_o.path, "spiral"))) {
+        cn_err(CN_EINPUT, "command line: --splats needs cameras: --data DIR (a scene; its images may be absent), --poses FILE, "
+               "or --path FILE.json (a camera path)%s", g_o.path[0] ? "; orbit and spiral follow a scene's cameras: add --data" : "");
         cn_report();
         return CN_EINPUT;
     }
@@ -194,7 +211,8 @@ int cmd_render(int argc, char **argv) {
     }
     /* the ground truth of the views rendered only (lego_400 --every 16: 13 images decoded, not 200) */
     RunSource src = {g_o.data, g_o.poses[0] ? g_o.poses : NULL, split, g_o.downscale, g_o.every, g_o.max_views};
-    int rc = run_open(&r, g_o.run, &src, g_o.device, mask);
+    int rc = g_o.splats[0] ? splat_run_open(&r, g_o.splats, &src, g_o.device, mask, g_o.bg)
+                           : run_open(&r, g_o.run, &src, g_o.device, mask);
     if (rc) { cn_report(); return rc; }
     char outdir[2 * OPT_STRLEN + 16] = "";
     RenderSettings rs = {g_o.split, g_o.every, g_o.max_views, g_o.chunk, !strcmp(g_o.depth_kind, "z"),
@@ -225,7 +243,7 @@ int cmd_render(int argc, char **argv) {
         }
         if (!rc) {
             if (g_o.out[0]) snprintf(outdir, sizeof outdir, "%s", g_o.out);
-            else snprintf(outdir, sizeof outdir, "%s/path_%s", g_o.run, kind);
+            else snprintf(outdir, sizeof outdir, "%s%spath_%s", r.dir, g_o.splats[0] ? "_" : "/", kind);
             char cpath[sizeof outdir + 32];
             snprintf(cpath, sizeof cpath, "%s/camera_path.json", outdir);
             /* the frames first, so that a user can edit them while the views render */
@@ -244,7 +262,7 @@ int cmd_render(int argc, char **argv) {
         }
     } else {
         if (g_o.out[0]) snprintf(outdir, sizeof outdir, "%s", g_o.out);
-        else snprintf(outdir, sizeof outdir, "%s/render_%s", g_o.run, g_o.split);
+        else snprintf(outdir, sizeof outdir, "%s%srender_%s", r.dir, g_o.splats[0] ? "_" : "/", g_o.split);
         rc = par_render_views(&r, &r.scene, outdir, 1, &rs); /* mpirun: the views shared over the ranks */
     }
     run_close(&r);

@@ -10,6 +10,8 @@
 #include "../scene/scene.h"
 #include "../train/config.h"
 
+struct View;
+
 typedef struct ModelTensor {
     char name[96];
     int ndim;
@@ -78,6 +80,11 @@ typedef struct Model {
      * out buffers are allocated by the caller with R (or R*3) floats; rgb is required,
      * the others may be NULL (not wanted). */
     void (*render)(struct Model *m, const RayBatch *b, RenderOut *out);
+    /* Optional: renders camera `cam` of s whole (a model that rasterizes views rather than
+     * marching rays: the splats, src/splat/splat_model.c); render_view and the viewer call it
+     * instead of batching rays through `render`, which such a model leaves NULL. Fills every
+     * plane of the View (see src/render/render.h); 0 or an error code with a recorded message. */
+    int (*render_view)(struct Model *m, const Scene *s, int cam, struct View *v);
     /* Optional: per-step scene-dependent state (occupancy grid...) saved with checkpoints
      * as extra tensors: the model lists them in tensors with names starting "state.". */
     void (*destroy)(struct Model *m);

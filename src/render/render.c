@@ -22,6 +22,11 @@
 
 void render_view(Model *m, Batcher *bt, const Scene *s, int cam, View *v, void (*progress)(double f, void *arg),
                  void *arg) {
+    if (m->render_view) { /* a model that renders whole views (splats) */
+        if (m->render_view(m, s, cam, v)) cn_die_last(CN_ERUNTIME);
+        if (progress) progress(1.0, arg);
+        return;
+    }
     Clx *c = m->c;
     const Camera *cm = &s->cams[cam];
     size_t np = (size_t)cm->w * cm->h, f = sizeof(float);

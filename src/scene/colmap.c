@@ -84,6 +84,7 @@ typedef struct {
 typedef struct {
     int64_t id;
     double x[3];
+    unsigned char rgb[3];
 } CmPt;
 
 typedef struct {
@@ -307,7 +308,8 @@ static int read_points_bin(Model *m, Bin *r) {
         CmPt *p = &m->pts[m->npts];
         uint64_t id = get_u64(r);
         for (int k = 0; k < 3; k++) p->x[k] = get_f64(r);
-        r->at += 3 + 8; /* rgb, error */
+        for (int k = 0; k < 3; k++) p->rgb[k] = r->b[r->at++];
+        r->at += 8; /* error */
         snprintf(ctx, sizeof ctx, "point record %llu (POINT3D_ID %llu)", (unsigned long long)i,
                  (unsigned long long)id);
         if (id > (uint64_t)INT64_MAX) return cn_err(CN_EINPUT, "%s: %s: POINT3D_ID is out of range", r->file, ctx);
@@ -507,6 +509,10 @@ static int read_points_txt(Model *m, Txt *t) {
                     return cn_err(CN_EINPUT, "%s: line %d: %s: %g is not a finite coordinate", t->file, t->line,
                                   f[k], v);
                 p->x[k] = v;
+            } else if (!rc && k < 6) {
+                if (!(v >= 0 && v <= 255))
+                    return cn_err(CN_EINPUT, "%s: line %d: %s: %g is not a colour in 0..255", t->file, t->line, f[k], v);
+                p->rgb[k - 3] = (unsigned char)v;
             }
         }
         if (rc) return rc;
@@ -899,5 +905,32 @@ int scene_load_colmap(Scene *s, const char *dir, const SceneOpts *o) {
     s->bounds = SCENE_BOUNDS_CAMERA;
     if (!rc) rc = scene_finish(s, o, 1);
     if (rc) scene_free(s);
+    return rc;
+}
+
+int colmap_read_points(const char *dir, float **xyz, unsigned char **rgb, int *n) {
+    *xyz = NULL;
+    *rgb = NULL;
+    *n = 0;
+    char md[2048];
+    if (!colmap_model_dir(dir, md, sizeof md))
+        return cn_err(CN_EINPUT, "%s: no COLMAP model (cameras.bin or cameras.txt in sparse/0, colmap/sparse/0 or sparse)", dir);
+    Model m;
+    memset(&m, 0, sizeof m);
+    int rc = read_model(&m, md);
+    if (!rc && m.npts > (size_t)INT32_MAX / 3) rc = cn_err(CN_EINPUT, "%s: %zu points are too many", m.fpts, m.npts);
+    if (!rc) {
+        /* in POINT3D_ID order, so that a model's points come out the same whatever its file's order */
+        sort(m.pts, m.npts, sizeof *m.pts, cmp_pt);
+        *n = (int)m.npts;
+        *xyz = cn_malloc((m.npts + 1) * 3 * sizeof(float));
+        *rgb = cn_malloc((m.npts + 1) * 3);
+        for (size_t i = 0; i < m.npts; i++)
+            for (int k = 0; k < 3; k++) {
+                (*xyz)[3 * i + k] = (float)m.pts[i].x[k];
+                (*rgb)[3 * i + k] = m.pts[i].rgb[k];
+            }
+    }
+    model_free(&m);
     return rc;
 }

@@ -18,4 +18,9 @@ const char *colmap_model_dir(const char *dir, char *out, size_t n);
  * and the record or line. */
 int scene_load_colmap(Scene *s, const char *dir, const SceneOpts *o);
 
+/* The sparse points of the COLMAP model under dir (colmap_model_dir), in COLMAP's world (which
+ * is the scene's dataset world), with their colours, in POINT3D_ID order: *xyz n*3, *rgb n*3
+ * (malloc'd; the caller frees). 0, or CN_EINPUT naming the file and record. */
+int colmap_read_points(const char *dir, float **xyz, unsigned char **rgb, int *n);
+
 #endif

@@ -69,4 +69,13 @@ int splats_write_ply_f(FILE *f, const Splats *s);
 /* Bytes of the canonical header for n Gaussians of a degree (what splats_write_ply_f writes first). */
 size_t splats_ply_header_len(int n, int sh_degree);
 
+/* --- initialisation (init.c) --- */
+/* One Gaussian per point: scale the log of the root of the mean squared distance to the 3 nearest
+ * other points (at least 1e-7; a grid search, not O(N^2)), identity rotation, opacity (in (0, 1),
+ * stored as its logit), f_dc = (rgb / 255 - 0.5) / C0, f_rest 0. 0 or CN_EINPUT. */
+int splats_from_points(Splats *s, const float *xyz, const unsigned char *rgb, int n, int sh_degree, float opacity);
+/* n points uniform in the box [lo, hi] with uniform random colours, from the seed (counter-based:
+ * the same points on every machine); *xyz n*3, *rgb n*3, malloc'd. */
+int splats_random_points(int n, const float lo[3], const float hi[3], unsigned int seed, float **xyz, unsigned char **rgb);
+
 #endif
