@@ -12,6 +12,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 
 #include "harness.h"
 #include "util/util.h"
@@ -144,6 +145,8 @@ static const Case cases[] = {
     {"build fails", "CLNERF_FAULT=build:2", "", 1, "CL_BUILD_PROGRAM_FAILURE", "another --device"},
     {"broken kernel dir", "@", "", 1, "CLNERF_KERNEL_DIR", "unset CLNERF_KERNEL_DIR"},
     {"device goes away", "CLNERF_FAULT=device:100", "", 1, "CL_DEVICE_NOT_AVAILABLE", "another --device"},
+    {"work-group too big", "CLNERF_FAULT=wgsize:1", "", 1, "(CL_KERNEL_WORK_GROUP_SIZE)", "another --device"},
+    {"device's groups small", "CLNERF_FAULT=maxwg", "", 2, "cannot run clnerf's kernels", "CL_DEVICE_MAX_WORK_GROUP_SIZE"},
     {"no such device name", "", "--device no-such-gpu-xyz", 2, "no such OpenCL device", "clnerf devices"},
     {"no such P:D", "", "--device 9:9", 2, "no such OpenCL device", "P:D"},
     {"no such index", "", "--device 99", 2, "no such OpenCL device", "'99'"},
@@ -187,11 +190,55 @@ static void test_render_launch_failure(void **state) {
     check_kept("render launch failure");
 }
 
+static int ci_has(const char *hay, const char *w) {
+    for (size_t n = strlen(w); *hay; hay++)
+        if (!strncasecmp(hay, w, n)) return 1;
+    return 0;
+}
+
+/* --device by a platform's name: the first word of each platform's name in `clnerf
+ * devices` (letters only: "Intel(R) OpenCL" -> "Intel") picks that platform's first
+ * device, unless an earlier platform's name or version holds the word too. */
+static void test_device_by_platform_name(void **state) {
+    (void)state;
+    static char list[1 << 14];
+    assert_int_equal(th_run_cli("devices", list, sizeof list), 0);
+    char names[16][256];
+    int np = 0;
+    for (const char *l = list; l && *l && np < 16; l = strchr(l, '\n') ? strchr(l, '\n') + 1 : NULL) {
+        unsigned p;
+        int at = 0;
+        if (sscanf(l, "platform %u: %n", &p, &at) != 1 || !at || p != (unsigned)np) continue;
+        const char *nl = strchr(l, '\n');
+        int len = nl ? (int)(nl - l) : (int)strlen(l);
+        snprintf(names[np++], sizeof names[0], "%.*s", len, l);
+    }
+    assert_true(np >= 1);
+    for (int p = 0; p < np; p++) {
+        const char *n = strchr(names[p], ':') + 2;
+        char word[64];
+        int k = 0;
+        while (k < 63 && ((n[k] >= 'A' && n[k] <= 'Z') || (n[k] >= 'a' && n[k] <= 'z'))) { word[k] = n[k]; k++; }
+        word[k] = 0;
+        if (k < 3) continue;
+        int earlier = 0;
+        for (int q = 0; q < p; q++) earlier |= ci_has(names[q], word);
+        if (earlier) continue;
+        char args[128], want[160];
+        snprintf(args, sizeof args, "devices --device %s", word);
+        assert_int_equal(th_run_cli(args, out, sizeof out), 0);
+        snprintf(want, sizeof want, "default choice for --device %s: %d:0 ", word, p);
+        if (!strstr(out, want)) fail_msg("--device %s does not pick platform %d (%s): %s", word, p, names[p], out);
+        print_message("--device %-10s -> %s", word, strstr(out, want));
+    }
+}
+
 int main(void) {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_failures_keep_checkpoint),
         cmocka_unit_test(test_fault_hook_inert),
         cmocka_unit_test(test_render_launch_failure),
+        cmocka_unit_test(test_device_by_platform_name),
     };
     return cmocka_run_group_tests_name("device_failures", tests, setup, teardown);
 }

@@ -53,7 +53,9 @@ void clx_fail(cl_int err, const char *call, const char *file, int line) {
  * CLNERF_FAULT=KIND[:N] makes the N-th (default first) call of that kind fail as the
  * device would: alloc (clCreateBuffer: CL_MEM_OBJECT_ALLOCATION_FAILURE), launch
  * (CL_OUT_OF_RESOURCES), build (CL_BUILD_PROGRAM_FAILURE), device (a launch on a
- * device that went away: CL_DEVICE_NOT_AVAILABLE). */
+ * device that went away: CL_DEVICE_NOT_AVAILABLE), wgsize (the N-th kernel made runs
+ * with work-groups of 1 work-item only, as CL_KERNEL_WORK_GROUP_SIZE may say on a GPU),
+ * maxwg (the device opened offers work-groups of 64 work-items). */
 static int clx_fault(const char *kind) {
     static const char *e;
     static long seen, at;
@@ -163,6 +165,19 @@ int clx_open(Clx *c, const char *spec) {
 
     int found = 0, first_cpu_p = -1, first_cpu_d = -1, count = 0;
     cl_device_id chosen = 0;
+    /* part of a name: a platform's name or version ("Intel", "PoCL", "NVIDIA") picks that
+     * platform's first device; else the first device whose name holds it ("pthread") */
+    for (cl_uint p = 0; p < np && substr && !found; p++) {
+        char pname[256] = "", pver[256] = "";
+        clGetPlatformInfo(ps[p], CL_PLATFORM_NAME, sizeof pname, pname, NULL);
+        clGetPlatformInfo(ps[p], CL_PLATFORM_VERSION, sizeof pver, pver, NULL);
+        pname[sizeof pname - 1] = pver[sizeof pver - 1] = 0;
+        if (!ci_contains(pname, substr) && !ci_contains(pver, substr)) continue;
+        cl_device_id ds[MAXD];
+        cl_uint nd = 0;
+        if (clGetDeviceIDs(ps[p], CL_DEVICE_TYPE_ALL, MAXD, ds, &nd) != CL_SUCCESS || nd == 0) continue;
+        found = 1; c->pidx = (int)p; c->didx = 0; chosen = ds[0];
+    }
     for (cl_uint p = 0; p < np && !found; p++) {
         cl_device_id ds[MAXD];
         cl_uint nd = 0;
@@ -191,7 +206,7 @@ int clx_open(Clx *c, const char *spec) {
         found = 1; c->pidx = first_cpu_p; c->didx = first_cpu_d; chosen = ds[first_cpu_d];
     }
     if (!found)
-        return cn_err(CN_EINPUT, "--device '%s': no such OpenCL device (see 'clnerf devices'; use cpu, gpu, accelerator, P:D or part of a name)", spec);
+        return cn_err(CN_EINPUT, "--device '%s': no such OpenCL device (see 'clnerf devices'; use cpu, gpu, accelerator, P:D or part of a device's or platform's name)", spec);
 
     c->platform = ps[c->pidx];
     c->device = chosen;
@@ -207,10 +222,17 @@ int clx_open(Clx *c, const char *spec) {
     clGetDeviceInfo(chosen, CL_DEVICE_MAX_MEM_ALLOC_SIZE, sizeof c->max_alloc, &c->max_alloc, NULL);
     clGetDeviceInfo(chosen, CL_DEVICE_LOCAL_MEM_SIZE, sizeof c->local_mem, &c->local_mem, NULL);
     clGetDeviceInfo(chosen, CL_DEVICE_MAX_WORK_GROUP_SIZE, sizeof c->max_wg, &c->max_wg, NULL);
+    clGetDeviceInfo(chosen, CL_DEVICE_MAX_WORK_ITEM_SIZES, sizeof c->max_items, c->max_items, NULL);
     clGetDeviceInfo(chosen, CL_DEVICE_MAX_COMPUTE_UNITS, sizeof c->compute_units, &c->compute_units, NULL);
     clGetDeviceInfo(chosen, CL_DEVICE_NATIVE_VECTOR_WIDTH_FLOAT, sizeof c->native_vec_float, &c->native_vec_float, NULL);
     c->is_cpu = (c->type & CL_DEVICE_TYPE_CPU) != 0;
     c->is_oclgrind = ci_contains(c->platform_name, "oclgrind");
+    if (clx_fault("maxwg")) c->max_wg = 64; /* test hook: a device of small work-groups */
+    char why[400];
+    if (clx_device_short(c, why, sizeof why)) {
+        memset(c, 0, sizeof *c);
+        return cn_err(CN_EINPUT, "%s", why);
+    }
 
     cl_int e;
     c->ctx = clCreateContext(NULL, 1, &chosen, NULL, NULL, &e);
@@ -218,6 +240,32 @@ int clx_open(Clx *c, const char *spec) {
     c->q = clCreateCommandQueue(c->ctx, chosen, 0, &e);
     if (e != CL_SUCCESS) return cn_err(CN_EINPUT, "device '%s' cannot be used: clCreateCommandQueue failed: %s", c->name, clx_errname(e));
     return 0;
+}
+
+int clx_device_short(const Clx *c, char *buf, size_t n) {
+    static const size_t need_items[3] = {CLX_NEED_ITEMS0, CLX_NEED_ITEMS1, CLX_NEED_ITEMS2};
+    const char *what = NULL;
+    char have[160] = "";
+    if (c->max_wg < CLX_NEED_WG) {
+        what = "work-groups";
+        snprintf(have, sizeof have, "of at most %zu work-items (CL_DEVICE_MAX_WORK_GROUP_SIZE), clnerf's kernels need %d",
+                 c->max_wg, CLX_NEED_WG);
+    }
+    for (int d = 0; d < 3 && !what; d++)
+        if (c->max_items[d] < need_items[d]) {
+            what = "work-groups";
+            snprintf(have, sizeof have, "of at most %zu x %zu x %zu work-items (CL_DEVICE_MAX_WORK_ITEM_SIZES), clnerf's kernels need %d x %d x %d",
+                     c->max_items[0], c->max_items[1], c->max_items[2], CLX_NEED_ITEMS0, CLX_NEED_ITEMS1, CLX_NEED_ITEMS2);
+        }
+    if (!what && c->local_mem < CLX_NEED_LMEM) {
+        what = "local memory";
+        snprintf(have, sizeof have, "of %llu bytes (CL_DEVICE_LOCAL_MEM_SIZE), clnerf's kernels need %d",
+                 (unsigned long long)c->local_mem, CLX_NEED_LMEM);
+    }
+    if (!what) return 0;
+    snprintf(buf, n, "device '%s' (%s) cannot run clnerf's kernels: its %s are %s (more than OpenCL 1.2 promises; choose another --device, see 'clnerf devices')",
+             c->name, c->platform_name, what, have);
+    return 1;
 }
 
 void clx_close(Clx *c) {
@@ -472,10 +520,61 @@ cl_kernel clx_kernel(Clx *c, const char *file, const char *name, const char *opt
     cl_kernel k = clCreateKernel(p, name, &e);
     if (e != CL_SUCCESS) cn_die(CN_ERUNTIME, "kernel '%s' not found in kernels/%s: %s", name, file, clx_errname(e));
     ClxKern *ck = &c->kerns[c->nkerns++];
+    memset(ck, 0, sizeof *ck);
     ck->prog = p;
     snprintf(ck->name, sizeof ck->name, "%s", name);
     ck->k = k;
+    if (clGetKernelWorkGroupInfo(k, c->device, CL_KERNEL_WORK_GROUP_SIZE, sizeof ck->wg_max, &ck->wg_max, NULL) != CL_SUCCESS)
+        ck->wg_max = c->max_wg;
+    if (clGetKernelWorkGroupInfo(k, c->device, CL_KERNEL_COMPILE_WORK_GROUP_SIZE, sizeof ck->reqd, ck->reqd, NULL) != CL_SUCCESS)
+        memset(ck->reqd, 0, sizeof ck->reqd);
+    if (clGetKernelWorkGroupInfo(k, c->device, CL_KERNEL_LOCAL_MEM_SIZE, sizeof ck->lmem, &ck->lmem, NULL) != CL_SUCCESS)
+        ck->lmem = 0;
+    if (clx_fault("wgsize")) ck->wg_max = 1; /* test hook: the device runs this kernel 1 work-item a group */
+    if (ck->lmem > c->local_mem)
+        cn_die(CN_ERUNTIME, "kernel %s (kernels/%s) needs %llu bytes of local memory, device '%s' has %llu: choose another --device",
+               name, file, (unsigned long long)ck->lmem, c->name, (unsigned long long)c->local_mem);
     return k;
+}
+
+static ClxKern *kern_info(Clx *c, cl_kernel k) {
+    static _Thread_local int last; /* launches repeat a kernel: look there first */
+    if (last < c->nkerns && c->kerns[last].k == k) return &c->kerns[last];
+    for (int i = 0; i < c->nkerns; i++)
+        if (c->kerns[i].k == k) { last = i; return &c->kerns[i]; }
+    return NULL;
+}
+
+size_t clx_kernel_wg(Clx *c, cl_kernel k) {
+    ClxKern *ck = kern_info(c, k);
+    return ck ? ck->wg_max : c->max_wg;
+}
+
+/* The launch's local size against what the kernel runs with on this device. */
+static void launch_check(Clx *c, cl_kernel k, cl_uint dim, const size_t *local) {
+    ClxKern *ck = kern_info(c, k);
+    if (!ck) return; /* not made by clx_kernel: the driver checks it */
+    size_t total = 1;
+    char ls[64];
+    int n = 0;
+    for (cl_uint i = 0; i < dim; i++) {
+        total *= local[i];
+        n += snprintf(ls + n, sizeof ls - (size_t)n, "%s%zu", i ? " x " : "", local[i]);
+    }
+    int reqd = ck->reqd[0] != 0;
+    for (cl_uint i = 0; i < 3 && reqd; i++)
+        if (ck->reqd[i] != (i < dim ? local[i] : 1))
+            cn_die(CN_ERUNTIME, "kernel %s: launched with work-groups of %s, its reqd_work_group_size is %zu x %zu x %zu (a bug in clnerf)",
+                   ck->name, ls, ck->reqd[0], ck->reqd[1], ck->reqd[2]);
+    if (total > ck->wg_max)
+        cn_die(CN_ERUNTIME, "kernel %s: work-groups of %s%s%.0f work-items, device '%s' runs it with at most %zu "
+               "(CL_KERNEL_WORK_GROUP_SIZE): choose another --device",
+               ck->name, dim > 1 ? ls : "", dim > 1 ? " = " : "", (double)total, c->name, ck->wg_max);
+    for (cl_uint i = 0; i < dim; i++)
+        if (local[i] > c->max_items[i] && c->max_items[i])
+            cn_die(CN_ERUNTIME, "kernel %s: work-groups of %s, device '%s' allows at most %zu along dimension %u "
+                   "(CL_DEVICE_MAX_WORK_ITEM_SIZES): choose another --device",
+                   ck->name, ls, c->name, c->max_items[i], i);
 }
 
 // ----------------------------------------------------------------------------
@@ -601,6 +700,7 @@ void clx_run(Clx *c, cl_kernel k, cl_uint dim, const size_t *global, const size_
         if (local && local[i]) g[i] = (g[i] + local[i] - 1) / local[i] * local[i];
         if (g[i] == 0) return;
     }
+    if (local) launch_check(c, k, dim, local);
     if (clx_fault("launch")) clx_fail(CL_OUT_OF_RESOURCES, "clEnqueueNDRangeKernel", __FILE__, __LINE__);
     if (clx_fault("device")) clx_fail(CL_DEVICE_NOT_AVAILABLE, "clEnqueueNDRangeKernel", __FILE__, __LINE__);
     CL_CHECK(clEnqueueNDRangeKernel(c->q, k, dim, NULL, g, local, 0, NULL, NULL));

@@ -18,6 +18,9 @@ typedef struct ClxKern {
     cl_program prog;
     char name[64];
     cl_kernel k;
+    size_t wg_max;   /* CL_KERNEL_WORK_GROUP_SIZE on this device (what a launch may use) */
+    size_t reqd[3];  /* CL_KERNEL_COMPILE_WORK_GROUP_SIZE (reqd_work_group_size), 0s when none */
+    cl_ulong lmem;   /* CL_KERNEL_LOCAL_MEM_SIZE: its __local arrays */
 } ClxKern;
 
 typedef struct Clx {
@@ -31,6 +34,7 @@ typedef struct Clx {
     int clc_major, clc_minor; /* device OpenCL C version */
     cl_ulong global_mem, max_alloc, local_mem;
     size_t max_wg;
+    size_t max_items[3]; /* CL_DEVICE_MAX_WORK_ITEM_SIZES */
     cl_uint compute_units;
     cl_uint native_vec_float; /* CL_DEVICE_NATIVE_VECTOR_WIDTH_FLOAT: 16 on AVX-512 PoCL, 8 on AVX2 */
     int is_cpu, is_oclgrind;
@@ -64,8 +68,9 @@ void clx_fail(cl_int err, const char *call, const char *file, int line);
 int clx_list(FILE *out);
 
 /* Opens a device chosen by spec: NULL/""/"auto" (a GPU if any, else the CPU),
- * "cpu", "gpu", "accelerator", "P:D", or a substring of the device name
- * (case-insensitive). Returns 0, or CN_EINPUT with a recorded error. */
+ * "cpu", "gpu", "accelerator", "P:D", a plain index N over all platforms, or part
+ * (case-insensitive) of a platform's name or version ("Intel", "PoCL": its first device)
+ * or else of a device's name ("pthread"). Returns 0, or CN_EINPUT with a recorded error. */
 int clx_open(Clx *c, const char *spec);
 void clx_close(Clx *c);
 
@@ -102,8 +107,29 @@ void clx_copy(Clx *c, cl_mem dst, cl_mem src, size_t bytes);
 /* Device-to-device copy of a region (offsets in bytes). */
 void clx_copy_region(Clx *c, cl_mem dst, size_t dst_off, cl_mem src, size_t src_off, size_t bytes);
 
+/* What clnerf's kernels need beyond OpenCL 1.2's minimums (which promise work-groups
+ * of 1 work-item): work-groups of CLX_NEED_WG work-items, CLX_NEED_ITEMS0/1/2 along each
+ * dimension (splat_blend 256 x 1 with one pixel a work-item, mlp_transpose 16 x 16,
+ * lpips' convolution 1 x 1 x 8),
+ * and CLX_NEED_LMEM bytes of local memory (the most any kernel holds, with room). clx_open
+ * refuses a device that offers less, in one line. */
+#define CLX_NEED_WG 256
+#define CLX_NEED_ITEMS0 256
+#define CLX_NEED_ITEMS1 16
+#define CLX_NEED_ITEMS2 8
+#define CLX_NEED_LMEM 16384
+/* The one-line reason a device cannot run clnerf's kernels into buf; 0 when it can. */
+int clx_device_short(const Clx *c, char *buf, size_t n);
+
+/* The largest work-group k runs with on this device (CL_KERNEL_WORK_GROUP_SIZE, which
+ * may be below the device's CL_DEVICE_MAX_WORK_GROUP_SIZE: registers, local memory). */
+size_t clx_kernel_wg(Clx *c, cl_kernel k);
+
 /* Launch: global sizes are rounded up to a multiple of local (kernels guard with
- * if (i < n)); local may be NULL. */
+ * if (i < n)); local may be NULL. A local size that the kernel cannot run with on this
+ * device (beyond CL_KERNEL_WORK_GROUP_SIZE or CL_DEVICE_MAX_WORK_ITEM_SIZES, not its
+ * reqd_work_group_size) or a kernel whose local memory exceeds the device's is a
+ * one-line runtime error naming the kernel and both sizes (exit 1). */
 void clx_run(Clx *c, cl_kernel k, cl_uint dim, const size_t *global, const size_t *local);
 void clx_run1(Clx *c, cl_kernel k, size_t n, size_t local);
 void clx_finish(Clx *c);

@@ -10,12 +10,14 @@
 
 typedef struct {
     char device[OPT_STRLEN];
-    int build;
+    int build, kernels;
 } DevOpts;
 
 static const OptDef dev_opts[] = {
     OPT_S(DevOpts, device, "device", "auto", "device for --build: auto, cpu, gpu, accelerator, P:D, N or part of a name"),
     OPT_B(DevOpts, build, "build", "false", "build every kernel file on the device and report"),
+    OPT_B(DevOpts, kernels, "kernels", "false", "with --build: each kernel's largest work-group on the device "
+          "(CL_KERNEL_WORK_GROUP_SIZE), its reqd_work_group_size, local and private memory"),
     OPT_END,
 };
 
@@ -24,10 +26,35 @@ static unsigned char g_given[OPT_MAXROWS]; /* which options were given (opt_was_
 static const OptGroup groups[] = {{"options", dev_opts, &g_o, g_given}};
 
 void help_devices(FILE *f) {
-    opt_help(f, "usage: clnerf devices [--build] [--device SPEC]\n"
+    opt_help(f, "usage: clnerf devices [--build [--kernels]] [--device SPEC]\n"
                 "Lists every OpenCL platform and device: index P:D, name, type, compute units, global memory,\n"
                 "OpenCL C version. The default device is the first GPU, else the CPU.",
              groups, 1);
+}
+
+/* One line a kernel of p: what a launch may use on this device and what it holds. */
+static void print_kernels(Clx *c, cl_program p) {
+    cl_uint n = 0;
+    if (clCreateKernelsInProgram(p, 0, NULL, &n) != CL_SUCCESS || n == 0) return;
+    cl_kernel *ks = cn_calloc(n, sizeof *ks);
+    if (clCreateKernelsInProgram(p, n, ks, NULL) == CL_SUCCESS) {
+        for (cl_uint i = 0; i < n; i++) {
+            char name[128] = "?";
+            size_t wg = 0, reqd[3] = {0, 0, 0};
+            cl_ulong lmem = 0, pmem = 0;
+            clGetKernelInfo(ks[i], CL_KERNEL_FUNCTION_NAME, sizeof name, name, NULL);
+            clGetKernelWorkGroupInfo(ks[i], c->device, CL_KERNEL_WORK_GROUP_SIZE, sizeof wg, &wg, NULL);
+            clGetKernelWorkGroupInfo(ks[i], c->device, CL_KERNEL_COMPILE_WORK_GROUP_SIZE, sizeof reqd, reqd, NULL);
+            clGetKernelWorkGroupInfo(ks[i], c->device, CL_KERNEL_LOCAL_MEM_SIZE, sizeof lmem, &lmem, NULL);
+            clGetKernelWorkGroupInfo(ks[i], c->device, CL_KERNEL_PRIVATE_MEM_SIZE, sizeof pmem, &pmem, NULL);
+            char rq[64] = "none";
+            if (reqd[0]) snprintf(rq, sizeof rq, "%zu x %zu x %zu", reqd[0], reqd[1], reqd[2]);
+            printf("  %-24s work-group <= %5zu, reqd %-12s local %6llu B, private %6llu B\n", name, wg, rq,
+                   (unsigned long long)lmem, (unsigned long long)pmem);
+            clReleaseKernel(ks[i]);
+        }
+    }
+    free(ks);
 }
 
 int cmd_devices(int argc, char **argv) {
@@ -48,6 +75,7 @@ int cmd_devices(int argc, char **argv) {
             cl_program p = clx_program_try(&c, names[i], "");
             if (!p) { cn_report(); nbad++; continue; }
             printf("built kernels/%s in %.2f s\n", names[i], cn_now() - t0);
+            if (g_o.kernels) print_kernels(&c, p);
         }
         clx_close(&c);
         if (nbad) return CN_ERUNTIME;
