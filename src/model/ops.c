@@ -74,11 +74,11 @@ void op_sample_pdf_merge(Clx *c, int R, int S, cl_mem z, cl_mem w, int NI, int d
 // encode.cl
 
 static void encode_launch(Clx *c, cl_kernel k, int R, int S, int W) {
-    size_t rows = OPS_ENC_ROWS;
-    while (rows > 1 && (size_t)W * rows > c->max_wg) rows /= 2;
+    size_t rows = OPS_ENC_ROWS, wg = clx_kernel_wg(c, k); /* the kernel's limit, not the device's */
+    while (rows > 1 && (size_t)W * rows > wg) rows /= 2;
     size_t g[3] = {(size_t)W, (size_t)S, (size_t)R}, l[3] = {(size_t)W, rows, 1};
-    /* a row wider than the device's work-group limit: let the driver choose */
-    clx_run(c, k, 3, g, (size_t)W <= c->max_wg ? l : NULL);
+    /* a row wider than the kernel's work-group limit: let the driver choose */
+    clx_run(c, k, 3, g, (size_t)W <= wg && (size_t)W <= c->max_items[0] ? l : NULL);
 }
 
 static void encode_check(const char *op, int R, int S, int L, int include_input, DevPtr out, int ld) {
