@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "../cli/opt.h"
+#include "../splat/splat_model.h"
 #include "../train/train.h"
 #include "../util/util.h"
 #include "../view/engine.h"
@@ -14,14 +15,17 @@
 #include "cmd.h"
 
 typedef struct ViewOpts {
-    char run[OPT_STRLEN], host[OPT_STRLEN], device[OPT_STRLEN];
+    char run[OPT_STRLEN], host[OPT_STRLEN], device[OPT_STRLEN], splats[OPT_STRLEN], data[OPT_STRLEN], bg[OPT_STRLEN];
     int port, slice;
     double preview_ms, slice_ms;
 } ViewOpts;
 
 #define VO ViewOpts
 static const OptDef view_defs[] = {
-    OPT_S(VO, run, "run", "", "run directory written by clnerf train (required)"),
+    OPT_S(VO, run, "run", "", "run directory written by clnerf train (or --splats)"),
+    OPT_S(VO, splats, "splats", "", "view this 3D Gaussian splatting .ply instead of a run, with --data DIR's cameras"),
+    OPT_S(VO, data, "data", "", "with --splats: the scene whose cameras are shown (its images may be absent)"),
+    OPT_S(VO, bg, "bg", "auto", "with --splats: the background, auto (white for Blender scenes, else black), white, black or R,G,B"),
     OPT_I(VO, port, "port", "7007", 0, 65535, "port to listen on (0: any free port; the URL printed says which)"),
     OPT_S(VO, host, "host", "127.0.0.1", "address to listen on; any but loopback makes every request need the printed token"),
     OPT_F(VO, preview_ms, "preview-ms", "60", 5, 5000, "render time a quick frame (while the camera moves) aims at"),
@@ -38,7 +42,7 @@ static const OptGroup groups[] = {{"view options", view_defs, &g_o, g_given}};
 
 void help_view(FILE *f) {
     opt_help(f,
-             "usage: clnerf view --run RUN [--port 7007] [--host 127.0.0.1]\n"
+             "usage: clnerf view --run RUN | --splats FILE.ply --data DIR [--port 7007] [--host 127.0.0.1]\n"
              "Serves a page (http://localhost:PORT/) that renders the run from any angle: drag to orbit,\n"
              "right-drag or shift-drag to pan, wheel or pinch to zoom; the dataset's cameras drawn as\n"
              "frustums (click one to jump to it and see its ground truth); RGB, depth and opacity; a quick\n"
@@ -55,17 +59,22 @@ static void on_signal(int sig) { g_stop = sig; }
 int cmd_view(int argc, char **argv) {
     opt_defaults(groups, 1);
     CMD_PARSE(groups, 1, argc, argv, help_view);
-    if (!g_o.run[0]) {
-        cn_err(CN_EINPUT, "command line: --run RUN is required (a directory written by clnerf train)");
+    if (!g_o.run[0] == !g_o.splats[0] || (g_o.splats[0] && !g_o.data[0])) {
+        cn_err(CN_EINPUT, "command line: give --run RUN (a directory written by clnerf train) or --splats FILE.ply with "
+               "--data DIR (the scene whose cameras are shown)%s", g_o.run[0] && g_o.splats[0] ? ", not both" : "");
         cn_report();
         return CN_EINPUT;
     }
     Run r;
-    int rc = run_open(&r, g_o.run, NULL, g_o.device, 0);
+    RunSource src = {g_o.data, NULL, SPLIT_TEST, 0, 0, 0};
+    int rc = g_o.splats[0] ? splat_run_open(&r, g_o.splats, &src, g_o.device, 0, g_o.bg)
+                           : run_open(&r, g_o.run, NULL, g_o.device, 0);
     if (rc) { cn_report(); return rc; }
-    printf("run %s: %s model at step %d, %d cameras, device %s\n", g_o.run, r.model->type, r.step, r.scene.ncam,
+    const char *what = g_o.splats[0] ? g_o.splats : g_o.run;
+    printf("run %s: %s model at step %d, %d cameras, device %s\n", what, r.model->type, r.step, r.scene.ncam,
            r.cl.name);
-    VwServerOpts so = {g_o.host, g_o.port, g_o.run, 0, g_o.preview_ms / 1e3, g_o.slice_ms / 1e3};
+    /* a splat set's camera paths go to FILE/paths/ (FILE: the .ply without .ply) */
+    VwServerOpts so = {g_o.host, g_o.port, r.dir, 0, g_o.preview_ms / 1e3, g_o.slice_ms / 1e3};
     VwServer *srv;
     if ((rc = vw_server_start(&srv, &so)) != 0) {
         cn_report();

@@ -140,6 +140,19 @@ void vw_frame_begin(VwEngine *e, VwFrame *f, const VwCamera *cam, int mode) {
 int vw_frame_step(VwEngine *e, VwFrame *f, int max_rays) {
     if (f->done >= f->npx) return 1;
     double t0 = cn_now();
+    if (e->m->render_view) { /* a model that renders whole views (splats): the frame at once */
+        View v;
+        if (e->m->render_view(e->m, &e->one, 0, &v)) cn_die_last(CN_ERUNTIME);
+        memcpy(f->rgb, v.rgb, (size_t)f->npx * 3 * sizeof(float));
+        if (f->acc) memcpy(f->acc, v.acc, (size_t)f->npx * sizeof(float));
+        if (f->depth) memcpy(f->depth, v.depth, (size_t)f->npx * sizeof(float));
+        view_free(&v);
+        f->done = f->npx;
+        double dt = cn_now() - t0;
+        f->seconds += dt;
+        if (dt > 0) e->rays_per_s = e->rays_per_s > 0 ? 0.7 * e->rays_per_s + 0.3 * f->npx / dt : f->npx / dt;
+        return 1;
+    }
     int want = max_rays > 0 && max_rays < e->cap ? max_rays : e->cap;
     Clx *c = e->m->c;
     size_t fl = sizeof(float);
