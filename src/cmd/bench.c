@@ -20,7 +20,7 @@ typedef struct {
 } BenchOpts;
 
 static const OptDef bench_opts[] = {
-    OPT_S(BenchOpts, device, "device", "auto", "OpenCL device: auto, cpu, gpu, accelerator, P:D, N or part of a name"),
+    OPT_S(BenchOpts, device, "device", "auto", "OpenCL device: auto, cpu, gpu, accelerator, P:D, N, or part of a platform's name (Intel, PoCL) or a device's"),
     OPT_S(BenchOpts, json, "json", "", "also write every figure (value, unit, limit, ratio) and the device to this JSON file"),
     OPT_B(BenchOpts, quick, "quick", "false", "smaller shapes and 3 runs per figure (finishes within a minute)"),
     OPT_I(BenchOpts, reps, "reps", "0", 0, 64, "timed runs per figure, the median is reported (0: 5, quick: 3)"),

@@ -14,7 +14,7 @@ typedef struct {
 } DevOpts;
 
 static const OptDef dev_opts[] = {
-    OPT_S(DevOpts, device, "device", "auto", "device for --build: auto, cpu, gpu, accelerator, P:D, N or part of a name"),
+    OPT_S(DevOpts, device, "device", "auto", "device for --build: auto, cpu, gpu, accelerator, P:D, N, or part of a platform's name (Intel, PoCL) or a device's"),
     OPT_B(DevOpts, build, "build", "false", "build every kernel file on the device and report"),
     OPT_B(DevOpts, kernels, "kernels", "false", "with --build: each kernel's largest work-group on the device "
           "(CL_KERNEL_WORK_GROUP_SIZE), its reqd_work_group_size, local and private memory"),
