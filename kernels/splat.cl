@@ -373,8 +373,10 @@ void splat_blend(const int W, const int H, const int tiles_x, __global const uin
     __local int l_ndone;
     const int lid = get_local_id(0);
     const int tx = get_group_id(0), ty = get_group_id(1);
-    const int row = lid / (TILE / BLEND_VW), col = (lid % (TILE / BLEND_VW)) * BLEND_VW;
-    const int py = ty * TILE + row, px0 = tx * TILE + col;
+    /* no x / y beside x % y: LLVM pairs them with a freeze, which Oclgrind cannot check */
+    const uint row = (uint)lid / (TILE / BLEND_VW);
+    const int col = (int)((uint)lid - row * (TILE / BLEND_VW)) * BLEND_VW;
+    const int py = ty * TILE + (int)row, px0 = tx * TILE + col;
     const fv pxf = (float)px0 + V_IOTA;
     const float pyf = (float)py;
     iv done = !((pxf < (float)W) & (iv)(py < H ? V_TRUE : 0));

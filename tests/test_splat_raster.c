@@ -274,8 +274,7 @@ static void test_stages(void **state) {
 // ----------------------------------------------------------------------------
 // the sort against qsort
 
-static void sort_case(size_t n, uint32_t seed, int tiles, uint32_t dmask, int distinct) {
-    SplatRaster *r = raster();
+static void sort_case(SplatRaster *r, size_t n, uint32_t seed, int tiles, uint32_t dmask, int distinct) {
     Clx *c = r->c;
     uint64_t *k = malloc(n * 8 + 8), *ke = malloc(n * 8 + 8);
     uint32_t *v = malloc(n * 4 + 4), *ve = malloc(n * 4 + 4);
@@ -310,13 +309,19 @@ static void sort_case(size_t n, uint32_t seed, int tiles, uint32_t dmask, int di
 static void test_sort(void **state) {
     (void)state;
     int small = th_small();
-    sort_case(0, 1, 1, 0, 1);
-    sort_case(1, 2, 1, 0xffff, 1);
-    sort_case(2, 3, 4, 0xff, 1);
-    sort_case(small ? 700 : 20000, 4, 1000, 0x00ffffff, 1);
-    sort_case(small ? 900 : 70001, 5, 8160, 0x3fffffff, 0);  /* 1080p's tiles, duplicates */
-    sort_case(small ? 500 : 9000, 6, 1, 0x000fff0f, 0);      /* one tile, gaps in the depth bits */
-    sort_case(small ? 300 : 5000, 7, 3, 0, 0);               /* depths all equal */
+    /* a rasterizer of its own: under Oclgrind 21.10, key buffers filled from the host here and
+     * later rewritten by splat_duplicate in another test were reported as uninitialised reads
+     * (PoCL shows every key written, poisoned buffers included) */
+    SplatRaster r;
+    assert_int_equal(splat_raster_init(&r, th_cl()), 0);
+    sort_case(&r, 0, 1, 1, 0, 1);
+    sort_case(&r, 1, 2, 1, 0xffff, 1);
+    sort_case(&r, 2, 3, 4, 0xff, 1);
+    sort_case(&r, small ? 700 : 20000, 4, 1000, 0x00ffffff, 1);
+    sort_case(&r, small ? 900 : 70001, 5, 8160, 0x3fffffff, 0);  /* 1080p's tiles, duplicates */
+    sort_case(&r, small ? 500 : 9000, 6, 1, 0x000fff0f, 0);      /* one tile, gaps in the depth bits */
+    sort_case(&r, small ? 300 : 5000, 7, 3, 0, 0);               /* depths all equal */
+    splat_raster_free(&r);
 }
 
 // ----------------------------------------------------------------------------
