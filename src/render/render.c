@@ -4,8 +4,10 @@
 #define _POSIX_C_SOURCE 200809L
 #include <jansson.h>
 #include <math.h>
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "../img/image.h"
@@ -760,15 +762,27 @@ int render_path_write(const Scene *ps, const char *path) {
 
 // ----------------------------------------------------------------------------
 // a split or a path of a run, to files
+//
+// The views are rendered on this thread and written on another: a view's five files
+// (PNG, EXR, the depth picture, opacity, the sheet; each encoded, fsync'ed and renamed)
+// are made while the device renders the next view. Writing took 20-30 ms of CPU a
+// 256x256 view but 100-170 ms of wall at load 7-13 (the fsyncs), all of it added to the
+// render's wall before; now it is hidden behind the next view's rendering. At most
+// WRITE_QUEUE views wait for the writer (their host buffers only), and the files of
+// every view are the same bytes as when written in turn.
+
+static pthread_mutex_t g_print_mu = PTHREAD_MUTEX_INITIALIZER; /* the progress bar and the writer's lines */
 
 static void bar(double f, void *arg) {
     const char *label = arg;
     if (!isatty(1)) return;
     int n = (int)(f * 30);
+    pthread_mutex_lock(&g_print_mu);
     printf("\r%s [", label);
     for (int i = 0; i < 30; i++) putchar(i < n ? '#' : '.');
     printf("] %3.0f%%", f * 100);
     fflush(stdout);
+    pthread_mutex_unlock(&g_print_mu);
 }
 
 static void stem_of(const char *name, char *stem, size_t n) {
@@ -777,13 +791,181 @@ static void stem_of(const char *name, char *stem, size_t n) {
     if (dot) *dot = 0;
 }
 
+/* $CLNERF_PROFILE=1 or $CLNERF_RENDER_TIMES=1 (which leaves the kernels unserialised):
+ * the phases of render_views at the end, wall and CPU seconds. The model's CPU is the
+ * process's (the device's threads) less the writer's own; the writer's phases are its
+ * thread's CPU. */
+enum { HP_MODEL, HP_RGB, HP_EXR, HP_ACC, HP_CMAP, HP_DPNG, HP_SHEET, HP_WAIT, HP_N };
+typedef struct HostPhases { double wall[HP_N], cpu[HP_N], w0, c0; } HostPhases;
+
+static double cpu_clock(clockid_t id) {
+    struct timespec ts;
+    clock_gettime(id, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static void hp_mark(HostPhases *hp, int p, clockid_t id) {
+    double w = cn_now(), c = cpu_clock(id);
+    if (p >= 0) { hp->wall[p] += w - hp->w0; hp->cpu[p] += c - hp->c0; }
+    hp->w0 = w;
+    hp->c0 = c;
+}
+
+static int hp_wanted(void) {
+    const char *a = getenv("CLNERF_PROFILE"), *b = getenv("CLNERF_RENDER_TIMES");
+    return (a && a[0] == '1') || (b && b[0] == '1');
+}
+
+#define WRITE_QUEUE 2
+
+typedef struct ViewJob {
+    View v;
+    int cam;     /* camera of s */
+    double took; /* its render's seconds */
+} ViewJob;
+
+typedef struct Writer {
+    const Scene *s;
+    const char *outdir;
+    int with_gt, zk, viridis, want;
+    double t0;
+    pthread_t th;
+    int threaded;
+    pthread_mutex_t mu;
+    pthread_cond_t cv; /* a job queued or taken, the end asked for */
+    ViewJob q[WRITE_QUEUE];
+    int head, n, stop;
+    int rc, done;      /* the first failure (its message in msg); views written */
+    char msg[2048];
+    HostPhases hp;     /* the writer's phases (thread CPU) */
+} Writer;
+
+/* Writes view job j's files (see `clnerf render --help`); 0 or an error code with a
+ * recorded message (this thread's). */
+static int write_view(Writer *wr, const ViewJob *j) {
+    const Camera *cm = &wr->s->cams[j->cam];
+    const View *v = &j->v;
+    HostPhases *hp = &wr->hp;
+    clockid_t ck = wr->threaded ? CLOCK_THREAD_CPUTIME_ID : CLOCK_PROCESS_CPUTIME_ID;
+    char stem[128], fname[200], path[2 * OPT_STRLEN + 200];
+    stem_of(cm->name, stem, sizeof stem);
+    int w = v->w, h = v->h, rc;
+    const float *dk = wr->zk ? v->zdepth : v->depth;
+    hp_mark(hp, -1, ck);
+    rc = img_write_png(cn_path_join(path, sizeof path, wr->outdir, cm->name), w, h, 3, v->rgb);
+    hp_mark(hp, HP_RGB, ck);
+    snprintf(fname, sizeof fname, "%s_depth.exr", stem);
+    if (!rc) rc = img_write_float(cn_path_join(path, sizeof path, wr->outdir, fname), w, h, 1, dk);
+    hp_mark(hp, HP_EXR, ck);
+    snprintf(fname, sizeof fname, "%s_opacity.png", stem);
+    if (!rc) rc = img_write_png(cn_path_join(path, sizeof path, wr->outdir, fname), w, h, 1, v->acc);
+    hp_mark(hp, HP_ACC, ck);
+    if (rc) return rc;
+    /* colour-map range: the 2nd..98th percentile of the opaque pixels' depth
+     * (the camera's near/far when too few pixels are opaque) */
+    float nearv = cm->near, farv = cm->far;
+    depth_range(dk, v->acc, w * h, &nearv, &farv);
+    int dh = 0;
+    float *dpic = depth_picture(dk, v->acc, w, h, nearv, farv, wr->viridis, &dh);
+    hp_mark(hp, HP_CMAP, ck);
+    snprintf(fname, sizeof fname, "%s_depth.png", stem);
+    rc = img_write_png(cn_path_join(path, sizeof path, wr->outdir, fname), w, dh, 3, dpic);
+    hp_mark(hp, HP_DPNG, ck);
+    snprintf(fname, sizeof fname, "%s_sheet.png", stem);
+    /* no ground-truth panel for a view rendered from its pose alone */
+    if (!rc)
+        rc = write_sheet(cn_path_join(path, sizeof path, wr->outdir, fname), wr->with_gt ? cm->rgb : NULL, v->rgb, dpic,
+                         w, h, dh);
+    hp_mark(hp, HP_SHEET, ck);
+    free(dpic);
+    return rc;
+}
+
+/* Job j written (or skipped after a failure), its line printed, its buffers freed. */
+static void finish_job(Writer *wr, ViewJob *j) {
+    int rc = wr->rc ? wr->rc : write_view(wr, j);
+    if (rc && !wr->rc) {
+        snprintf(wr->msg, sizeof wr->msg, "%s", cn_errmsg());
+        wr->rc = rc;
+    }
+    if (!rc) {
+        const Camera *cm = &wr->s->cams[j->cam];
+        int done = ++wr->done;
+        char eta[32];
+        double el = cn_now() - wr->t0;
+        pthread_mutex_lock(&g_print_mu);
+        if (isatty(1)) printf("\r");
+        printf("rendered %d/%d %s (%dx%d) in %.2f s, ETA %s -> %s\n", done, wr->want, cm->name, j->v.w, j->v.h, j->took,
+               progress_hms(el / done * (wr->want - done), eta, sizeof eta), wr->outdir);
+        fflush(stdout); /* the line now, also into a pipe or a log file */
+        pthread_mutex_unlock(&g_print_mu);
+    }
+    view_free(&j->v);
+}
+
+static void *writer_main(void *arg) {
+    Writer *wr = arg;
+    pthread_mutex_lock(&wr->mu);
+    for (;;) {
+        while (!wr->n && !wr->stop) pthread_cond_wait(&wr->cv, &wr->mu);
+        if (!wr->n) break;
+        ViewJob j = wr->q[wr->head];
+        pthread_mutex_unlock(&wr->mu);
+        finish_job(wr, &j); /* (rc, done and hp are the writer's alone until it is joined) */
+        pthread_mutex_lock(&wr->mu);
+        wr->head = (wr->head + 1) % WRITE_QUEUE;
+        wr->n--;
+        pthread_cond_broadcast(&wr->cv);
+    }
+    pthread_mutex_unlock(&wr->mu);
+    return NULL;
+}
+
+/* Hands job j to the writer (waits while the queue is full); without a thread, writes
+ * it here. Nonzero once a write has failed (j is then freed, not written). */
+static int writer_push(Writer *wr, ViewJob *j) {
+    if (!wr->threaded) {
+        finish_job(wr, j);
+        return wr->rc;
+    }
+    pthread_mutex_lock(&wr->mu);
+    while (wr->n == WRITE_QUEUE) pthread_cond_wait(&wr->cv, &wr->mu);
+    wr->q[(wr->head + wr->n) % WRITE_QUEUE] = *j;
+    wr->n++;
+    pthread_cond_broadcast(&wr->cv);
+    pthread_mutex_unlock(&wr->mu);
+    return 0;
+}
+
+/* Whether a write has failed so far (the writer's rc, read under its lock). */
+static int writer_failed(Writer *wr) {
+    if (!wr->threaded) return wr->rc;
+    pthread_mutex_lock(&wr->mu);
+    int rc = wr->rc;
+    pthread_mutex_unlock(&wr->mu);
+    return rc;
+}
+
+/* Waits for the queued views' files; the writer's failure (its message in wr->msg) or 0. */
+static int writer_end(Writer *wr) {
+    if (wr->threaded) {
+        pthread_mutex_lock(&wr->mu);
+        wr->stop = 1;
+        pthread_cond_broadcast(&wr->cv);
+        pthread_mutex_unlock(&wr->mu);
+        pthread_join(wr->th, NULL);
+        pthread_cond_destroy(&wr->cv);
+        pthread_mutex_destroy(&wr->mu);
+    }
+    return wr->rc;
+}
+
 int render_views(Run *r, const Scene *s, const char *outdir, int with_gt, const RenderSettings *o) {
     int split = -1;
     if (!s->ncam) return cn_err(CN_EINPUT, "nothing to render");
     for (int k = 0; k < NSPLIT; k++) if (!strcmp(o->split, split_names[k])) split = k;
     if (with_gt && split < 0) return cn_err(CN_EINPUT, "--split: unknown split '%s' (test, val or train)", o->split);
     if (with_gt && s->count[split] == 0) return cn_err(CN_EINPUT, "%s: the scene has no %s split", s->dir, o->split);
-    int viridis = o->viridis, zk = o->zdepth;
     int rc = cn_mkdirs(outdir);
     if (rc) return rc;
     Batcher bt;
@@ -795,57 +977,74 @@ int render_views(Run *r, const Scene *s, const char *outdir, int with_gt, const 
     if (nogt)
         printf("%d of the %d %s views have no ground-truth image: rendering them from their poses alone\n", nogt, want,
                o->split);
-    double t0 = cn_now();
-    while (done < want) {
+    double t0 = cn_now(), c0 = cpu_clock(CLOCK_PROCESS_CPUTIME_ID);
+    Writer wr;
+    memset(&wr, 0, sizeof wr);
+    wr.s = s;
+    wr.outdir = outdir;
+    wr.with_gt = with_gt;
+    wr.zk = o->zdepth;
+    wr.viridis = o->viridis;
+    wr.want = want;
+    wr.t0 = t0;
+    if (want > 1) { /* (one view: nothing to overlap) */
+        pthread_mutex_init(&wr.mu, NULL);
+        pthread_cond_init(&wr.cv, NULL);
+        wr.threaded = pthread_create(&wr.th, NULL, writer_main, &wr) == 0;
+        if (!wr.threaded) {
+            pthread_cond_destroy(&wr.cv);
+            pthread_mutex_destroy(&wr.mu);
+        }
+    }
+    HostPhases hp; /* this thread's: the model, and waits for the writer */
+    memset(&hp, 0, sizeof hp);
+    while (done < want && !writer_failed(&wr)) {
         int i = sel[done];
         const Camera *cm = &s->cams[i];
         if (with_gt && !cm->no_image && !cm->rgb) { /* the run was opened with other views' pixels */
             rc = cn_err(CN_ERUNTIME, "%s: the ground-truth pixels of %s are not loaded", s->dir, cm->name);
             break;
         }
-        char label[200], stem[128], path[2 * OPT_STRLEN + 200], eta[32];
+        char label[200], eta[32];
         /* ETA from the mean time per view so far */
         double el = cn_now() - t0;
         progress_hms(done ? el / done * (want - done) : -1, eta, sizeof eta);
         snprintf(label, sizeof label, "view %d/%d %s (ETA %s)", done + 1, want, cm->name, eta);
-        View v;
-        double tv = cn_now();
-        render_view(r->model, &bt, s, i, &v, bar, label);
-        double took = cn_now() - tv;
-        stem_of(cm->name, stem, sizeof stem);
-        int w = v.w, h = v.h;
-        rc = img_write_png(cn_path_join(path, sizeof path, outdir, cm->name), w, h, 3, v.rgb);
-        char fname[200];
-        snprintf(fname, sizeof fname, "%s_depth.exr", stem);
-        if (!rc) rc = img_write_float(cn_path_join(path, sizeof path, outdir, fname), w, h, 1, zk ? v.zdepth : v.depth);
-        snprintf(fname, sizeof fname, "%s_opacity.png", stem);
-        if (!rc) rc = img_write_png(cn_path_join(path, sizeof path, outdir, fname), w, h, 1, v.acc);
-        /* colour-map range: the 2nd..98th percentile of the opaque pixels' depth
-         * (the camera's near/far when too few pixels are opaque) */
-        const float *dk0 = zk ? v.zdepth : v.depth;
-        float nearv = cm->near, farv = cm->far;
-        depth_range(dk0, v.acc, w * h, &nearv, &farv);
-        const float *dk = zk ? v.zdepth : v.depth;
-        int dh = 0;
-        float *dpic = depth_picture(dk, v.acc, w, h, nearv, farv, viridis, &dh);
-        snprintf(fname, sizeof fname, "%s_depth.png", stem);
-        if (!rc) rc = img_write_png(cn_path_join(path, sizeof path, outdir, fname), w, dh, 3, dpic);
-        snprintf(fname, sizeof fname, "%s_sheet.png", stem);
-        /* no ground-truth panel for a view rendered from its pose alone */
-        if (!rc) rc = write_sheet(cn_path_join(path, sizeof path, outdir, fname), with_gt ? cm->rgb : NULL, v.rgb, dpic, w, h, dh);
-        free(dpic);
-        view_free(&v);
-        if (rc) break;
+        ViewJob j;
+        j.cam = i;
+        hp_mark(&hp, -1, CLOCK_PROCESS_CPUTIME_ID);
+        double tv = hp.w0;
+        render_view(r->model, &bt, s, i, &j.v, bar, label);
+        hp_mark(&hp, HP_MODEL, CLOCK_PROCESS_CPUTIME_ID);
+        j.took = hp.w0 - tv;
         done++;
-        if (isatty(1)) printf("\r");
-        el = cn_now() - t0;
-        printf("rendered %d/%d %s (%dx%d) in %.2f s, ETA %s -> %s\n", done, want, cm->name, w, h, took,
-               progress_hms(el / done * (want - done), eta, sizeof eta), outdir);
-        fflush(stdout); /* the line now, also into a pipe or a log file */
+        writer_push(&wr, &j);
+        hp_mark(&hp, HP_WAIT, CLOCK_PROCESS_CPUTIME_ID);
     }
+    int wrc = writer_end(&wr);
+    hp_mark(&hp, HP_WAIT, CLOCK_PROCESS_CPUTIME_ID);
+    if (!rc && wrc) rc = cn_err(wrc, "%s", wr.msg); /* (the writer's message, recorded on this thread) */
     batcher_free(&bt);
     free(sel);
-    if (!rc) printf("%d views in %.1f s written to %s\n", done, cn_now() - t0, outdir);
+    if (hp_wanted()) {
+        static const char *names[HP_N] = {"model (render_view)", "RGB PNG", "depth EXR", "opacity PNG",
+                                          "depth range + picture", "depth PNG", "sheet PNG", "waits for the writer"};
+        double wcpu = 0, wwall = 0;
+        for (int p = 0; p < HP_N; p++)
+            if (p != HP_MODEL && p != HP_WAIT) { wcpu += wr.hp.cpu[p]; wwall += wr.hp.wall[p]; }
+        if (wr.threaded) {
+            hp.cpu[HP_MODEL] -= wcpu; /* (the process's CPU while the writer ran beside it) */
+        } else { /* the writes were this thread's */
+            hp.wall[HP_WAIT] -= wwall;
+            hp.cpu[HP_WAIT] -= wcpu;
+        }
+        fprintf(stderr, "render phases (%s writer thread):    wall s    CPU s\n", wr.threaded ? "a" : "no");
+        for (int p = 0; p < HP_N; p++) {
+            const HostPhases *ph = p == HP_MODEL || p == HP_WAIT ? &hp : &wr.hp;
+            fprintf(stderr, "  %-32s %8.3f %8.3f\n", names[p], ph->wall[p], ph->cpu[p]);
+        }
+        fprintf(stderr, "  %-32s %8.3f %8.3f\n", "all views", cn_now() - t0, cpu_clock(CLOCK_PROCESS_CPUTIME_ID) - c0);
+    }
+    if (!rc) printf("%d views in %.1f s written to %s\n", wr.done, cn_now() - t0, outdir);
     return rc;
 }
-
