@@ -650,6 +650,99 @@ static void test_view_http(void **state) {
     free(b);
 }
 
+// ----------------------------------------------------------------------------
+// a vanilla run (issue 33)
+
+#define VANILLA "--netdepth 2 --netwidth 32 --netdepth_fine 2 --netwidth_fine 32 --skips [0] --multires 4 " \
+                "--multires_views 2 --N_samples 16 --N_importance 16 --N_rand 256 --i_print 1000 --seed 3"
+
+/* The frame of /api/info's first test camera at scale 1 against `clnerf render --run RUN
+ * --split test --max-views 1` (the same camera): the PSNR of one to the other. */
+static double frame_vs_split_render(const Viewer *v, const char *run, const char *tag) {
+    char h[2048], q[4096], pick[1100], rd[1100], png[1400];
+    assert_int_equal(http(v, "", "/api/info"), 200);
+    snprintf(pick, sizeof pick, "%s/pick", th_tmpdir());
+    assert_int_equal(th_sh("python3 -c 'import json,sys; c=json.load(open(sys.argv[1]))[\"cameras\"]; "
+                           "i=[k for k in range(len(c)) if c[k][\"split\"]==\"test\"][0]; print(i, c[i][\"name\"], end=\"\")' "
+                           "'%s' >'%s'", g_body, pick),
+                     0);
+    char *t = slurp(pick, NULL), name[600] = "";
+    int cam = -1;
+    assert_int_equal(sscanf(t, "%d %599s", &cam, name), 2);
+    free(t);
+    cam_query(v, cam, "&scale=1&client=vs", q, sizeof q);
+    expect(v, "", q, 200);
+    size_t n;
+    unsigned char *px = (unsigned char *)slurp(g_body, &n);
+    int fw = atoi(header("X-Frame-W", h, sizeof h)), fh = atoi(header("X-Frame-H", h, sizeof h));
+    assert_int_equal(n, (size_t)fw * fh * 3);
+    snprintf(rd, sizeof rd, "%s/render_%s", th_tmpdir(), tag);
+    assert_int_equal(th_run_clif(g_out, sizeof g_out, "render --run %s --split test --max-views 1 --out %s", run, rd), 0);
+    snprintf(png, sizeof png, "%s/%s", rd, name);
+    Image im;
+    if (img_read(png, &im) != 0) fail_msg("%s: %s", png, cn_errmsg());
+    if (im.w != fw || im.h != fh) fail_msg("%s: camera %d (%s): the viewer's frame is %dx%d, the render %dx%d", tag, cam, name, fw, fh, im.w, im.h);
+    float *rgb = cn_malloc((size_t)fw * fh * 3 * sizeof(float));
+    for (int i = 0; i < fw * fh; i++)
+        for (int k = 0; k < 3; k++) rgb[3 * i + k] = im.px[(size_t)i * im.c + k];
+    double p = psnr_u8(px, rgb, (size_t)fw * fh * 3);
+    print_message("%s: the viewer's frame of test camera %d (%s, %dx%d) against clnerf render --split test: PSNR %.2f dB\n", tag,
+                  cam, name, fw, fh, p);
+    free(rgb);
+    img_free(&im);
+    free(px);
+    return p;
+}
+
+/* `clnerf view` of vanilla runs (a KLEVR scene; an LLFF one, forward-facing with NDC rays):
+ * the run is served (info, curves, ground truth), frames equal clnerf render's, depth and
+ * opacity, quick previews. */
+static void test_view_vanilla(void **state) {
+    (void)state;
+    NEED_OR_SKIP(have("curl"), "curl");
+    NEED_OR_SKIP(have("python3"), "python3");
+    const struct { const char *format, *extra; } runs[] = {{"klevr", ""}, {"llff", "--factor 1"}};
+    for (size_t r = 0; r < sizeof runs / sizeof runs[0]; r++) {
+        char sc[800], run[800], h[2048], q[4096];
+        snprintf(sc, sizeof sc, "%s/vscene_%s", th_tmpdir(), runs[r].format);
+        snprintf(run, sizeof run, "%s/vrun_%s", th_tmpdir(), runs[r].format);
+        double t0 = cn_now();
+        assert_int_equal(th_run_clif(g_out, sizeof g_out, "synth --out %s --format %s --size 32 --views 24 --quiet", sc,
+                                     runs[r].format), 0);
+        assert_int_equal(th_run_clif(g_out, sizeof g_out, "train --data %s --out %s --iters 20 %s " VANILLA, sc, run,
+                                     runs[r].extra), 0);
+        print_message("vanilla %s run: 20 steps in %.1f s\n", runs[r].format, cn_now() - t0);
+        Viewer v;
+        viewer_start(&v, runs[r].format, "--run '%s' --port 0", run);
+        expect(&v, "", "/", 200);
+        expect(&v, "", "/api/info", 200);
+        char *b = slurp(g_body, NULL);
+        assert_non_null(strstr(b, "\"model\":\"nerf\""));
+        free(b);
+        expect(&v, "", "/api/stats", 200);
+        b = slurp(g_body, NULL);
+        assert_non_null(strstr(b, "\"train\":[[1,"));
+        assert_non_null(strstr(b, "\"step\":20"));
+        free(b);
+        double p = frame_vs_split_render(&v, run, runs[r].format);
+        assert_true(p >= 40);
+        cam_query(&v, 0, "&scale=1&client=v1&mode=depth", q, sizeof q);
+        expect(&v, "", q, 200);
+        double near = atof(header("X-Depth-Near", h, sizeof h)), far = atof(header("X-Depth-Far", h, sizeof h));
+        print_message("%s: depth frame, colour range %g..%g\n", runs[r].format, near, far);
+        assert_true(far > near);
+        cam_query(&v, 0, "&scale=2&client=v1&mode=opacity", q, sizeof q);
+        expect(&v, "", q, 200);
+        assert_int_equal(atoi(header("X-Frame-W", h, sizeof h)), 16);
+        cam_query(&v, 1, "&scale=0&client=v1", q, sizeof q); /* a quick frame while the camera moves */
+        expect(&v, "", q, 200);
+        int pw = atoi(header("X-Frame-W", h, sizeof h));
+        assert_true(pw >= 1 && pw <= 32);
+        expect(&v, "", "/api/gt?cam=0", 200);
+        assert_int_equal(viewer_stop(&v), 0);
+    }
+}
+
 /* Off loopback: every request carries the printed random token (or the page's cookie). */
 static void test_view_token(void **state) {
     (void)state;
@@ -709,6 +802,7 @@ int main(void) {
         cmocka_unit_test(test_view_cli),
         cmocka_unit_test(test_view_http),
         cmocka_unit_test(test_view_token),
+        cmocka_unit_test(test_view_vanilla),
         cmocka_unit_test(test_view_browser),
     };
     return cmocka_run_group_tests_name("view", tests, NULL, NULL);

@@ -206,13 +206,20 @@ int vw_server_wait(VwServer *s, double timeout_s) {
     return has;
 }
 
+/* The fewest rays of a slice (between checks for a newer camera) and of a quick frame:
+ * small enough that a slow model (vanilla: a few hundred rays a second here) still drops
+ * a stale frame and answers a moving camera within a fraction of a second. */
+#define VW_MIN_RAYS 64
+
 /* The render size of a frame job: the request's divisor, or for a preview the one
  * whose pixels the engine renders in about preview_s. */
 static int frame_divisor(const VwServer *s, const VwEngine *e, const VwFrameReq *r) {
     if (r->scale > 0) return r->scale;
     double px = (double)r->cam.w * r->cam.h;
     double target = s->preview_px > 0 ? s->preview_px : e->rays_per_s > 0 ? e->rays_per_s * s->o.preview_s : 4096;
-    if (target < 256) target = 256;
+    /* at least 8x8 pixels: a full-size vanilla model renders a few hundred rays a second
+     * on a CPU, so a 16x16 floor made its quick frames take about a second */
+    if (target < VW_MIN_RAYS) target = VW_MIN_RAYS;
     int d = (int)ceil(sqrt(px / target));
     return d < 1 ? 1 : d > VW_SCALE_MAX ? VW_SCALE_MAX : d;
 }
@@ -305,7 +312,7 @@ double vw_server_service(VwServer *s, VwEngine *e, double budget_s, int max_slic
     if (max_slice <= 0 || max_slice > e->cap) max_slice = e->cap;
     for (;;) {
         int slice_rays = e->rays_per_s > 0 ? (int)(e->rays_per_s * s->o.slice_s) : 1024;
-        slice_rays = slice_rays < 256 ? 256 : slice_rays > max_slice ? max_slice : slice_rays;
+        slice_rays = slice_rays < VW_MIN_RAYS ? VW_MIN_RAYS : slice_rays > max_slice ? max_slice : slice_rays;
         pthread_mutex_lock(&s->mu);
         int fresh = 0;
         if (!s->cur) {
