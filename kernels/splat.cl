@@ -36,9 +36,12 @@
 #endif
 #define SORT_BINS (1 << SORT_BITS)
 #ifndef BLEND_VW
-#define BLEND_VW 8 /* pixels per work-item (a row's neighbours): 1, 2, 4, 8 or 16 */
+#define BLEND_VW 8 /* pixels of a row per work-item, as one vector: 1, 2, 4, 8 or 16 */
 #endif
-#define BLEND_WG (256 / BLEND_VW)
+#ifndef BLEND_ROWS
+#define BLEND_ROWS 1 /* rows per work-item: 1, 2, 4, 8 or 16 */
+#endif
+#define BLEND_WG ((16 / BLEND_VW) * (16 / BLEND_ROWS))
 #ifndef BLEND_BATCH
 #define BLEND_BATCH 256 /* Gaussians per batch in local memory */
 #endif
@@ -52,106 +55,158 @@
 // ---------------------------------------------------------------------------
 // project
 
-/* cam: R (row-major 3x3), t, fx, fy, cx, cy; cam2: camera centre, the Jacobian's clamp of
- * t.x/t.z to [-lim.x, lim.y] and of t.y/t.z to [-lim.z, lim.w]; dims: w, h, tiles_x, tiles_y.
- * deg: the SH degree evaluated (<= the stored degree, whose K = rest per channel). */
+#ifndef PROJ_VW
+#define PROJ_VW 1 /* Gaussians per work-item, as one vector: 1, 4, 8 or 16 (ld is a multiple of 16) */
+#endif
+#if PROJ_VW == 1
+typedef float pf;
+typedef int pi;
+#define P_LOAD(p) (*(p))
+#define P_STORE(v, p) (*(p) = (v))
+#define P_INT(x) ((int)(x))
+#elif PROJ_VW == 4
+typedef float4 pf;
+typedef int4 pi;
+#define P_LOAD(p) vload4(0, (p))
+#define P_STORE(v, p) vstore4((v), 0, (p))
+#define P_INT(x) convert_int4(x)
+#elif PROJ_VW == 8
+typedef float8 pf;
+typedef int8 pi;
+#define P_LOAD(p) vload8(0, (p))
+#define P_STORE(v, p) vstore8((v), 0, (p))
+#define P_INT(x) convert_int8(x)
+#elif PROJ_VW == 16
+typedef float16 pf;
+typedef int16 pi;
+#define P_LOAD(p) vload16(0, (p))
+#define P_STORE(v, p) vstore16((v), 0, (p))
+#define P_INT(x) convert_int16(x)
+#else
+#error "PROJ_VW must be 1, 4, 8 or 16"
+#endif
+
+/* cam: R (row-major 3x3), t, fx, fy, cx, cy; cpos: the camera centre; lim: the Jacobian's clamp
+ * of t.x/t.z to [-lim.x, lim.y] and of t.y/t.z to [-lim.z, lim.w]; dims: w, h, tiles_x, tiles_y.
+ * deg: the SH degree evaluated (<= the stored degree, whose K = rest per channel). Work-item
+ * g projects Gaussians [g * PROJ_VW, (g + 1) * PROJ_VW) as the lanes of vectors (a plane's
+ * values are contiguous: vector loads), lane by lane the same operations as one at a time. */
 __kernel void splat_project(const int n, const int ld, const int K, const int deg, __global const float *restrict P,
                             const float16 cam, const float4 cpos, const float4 lim, const int4 dims,
                             __global float4 *restrict g_xy, __global float4 *restrict g_conic,
                             __global float4 *restrict g_rgb, __global int *restrict radii,
                             __global uint *restrict tiles, __global uchar *restrict clamped) {
-    int i = get_global_id(0);
+    const int i = get_global_id(0) * PROJ_VW;
     if (i >= n) return;
-    float x = P[i], y = P[ld + i], z = P[2 * ld + i];
-    float tx = cam.s0 * x + cam.s1 * y + cam.s2 * z + cam.s9;
-    float ty = cam.s3 * x + cam.s4 * y + cam.s5 * z + cam.sa;
-    float tz = cam.s6 * x + cam.s7 * y + cam.s8 * z + cam.sb;
-    float fx = cam.sc, fy = cam.sd, cx = cam.se, cy = cam.sf;
+#define PL(p) P_LOAD(P + (p) * ld + i)
+    const pf x = PL(0), y = PL(1), z = PL(2);
+    const pf tx = cam.s0 * x + cam.s1 * y + cam.s2 * z + cam.s9;
+    const pf ty = cam.s3 * x + cam.s4 * y + cam.s5 * z + cam.sa;
+    const pf tz = cam.s6 * x + cam.s7 * y + cam.s8 * z + cam.sb;
+    const float fx = cam.sc, fy = cam.sd, cx = cam.se, cy = cam.sf;
 
     /* covariance: R(q) diag(s^2) R(q)^T */
-    float s0 = exp(P[PL_SCALE * ld + i]), s1 = exp(P[(PL_SCALE + 1) * ld + i]), s2 = exp(P[(PL_SCALE + 2) * ld + i]);
-    float qw = P[PL_ROT * ld + i], qx = P[(PL_ROT + 1) * ld + i], qy = P[(PL_ROT + 2) * ld + i],
-          qz = P[(PL_ROT + 3) * ld + i];
-    float ql = sqrt(qw * qw + qx * qx + qy * qy + qz * qz);
+    const pf s0 = exp(PL(PL_SCALE)), s1 = exp(PL(PL_SCALE + 1)), s2 = exp(PL(PL_SCALE + 2));
+    pf qw = PL(PL_ROT), qx = PL(PL_ROT + 1), qy = PL(PL_ROT + 2), qz = PL(PL_ROT + 3);
+    const pf ql = sqrt(qw * qw + qx * qx + qy * qy + qz * qz);
     qw = qw / ql; qx = qx / ql; qy = qy / ql; qz = qz / ql;
-    float r00 = 1.0f - 2.0f * (qy * qy + qz * qz), r01 = 2.0f * (qx * qy - qw * qz), r02 = 2.0f * (qx * qz + qw * qy);
-    float r10 = 2.0f * (qx * qy + qw * qz), r11 = 1.0f - 2.0f * (qx * qx + qz * qz), r12 = 2.0f * (qy * qz - qw * qx);
-    float r20 = 2.0f * (qx * qz - qw * qy), r21 = 2.0f * (qy * qz + qw * qx), r22 = 1.0f - 2.0f * (qx * qx + qy * qy);
-    float m00 = r00 * s0, m01 = r01 * s1, m02 = r02 * s2;
-    float m10 = r10 * s0, m11 = r11 * s1, m12 = r12 * s2;
-    float m20 = r20 * s0, m21 = r21 * s1, m22 = r22 * s2;
-    float v00 = m00 * m00 + m01 * m01 + m02 * m02, v01 = m00 * m10 + m01 * m11 + m02 * m12;
-    float v02 = m00 * m20 + m01 * m21 + m02 * m22, v11 = m10 * m10 + m11 * m11 + m12 * m12;
-    float v12 = m10 * m20 + m11 * m21 + m12 * m22, v22 = m20 * m20 + m21 * m21 + m22 * m22;
+    const pf r00 = 1.0f - 2.0f * (qy * qy + qz * qz), r01 = 2.0f * (qx * qy - qw * qz), r02 = 2.0f * (qx * qz + qw * qy);
+    const pf r10 = 2.0f * (qx * qy + qw * qz), r11 = 1.0f - 2.0f * (qx * qx + qz * qz), r12 = 2.0f * (qy * qz - qw * qx);
+    const pf r20 = 2.0f * (qx * qz - qw * qy), r21 = 2.0f * (qy * qz + qw * qx), r22 = 1.0f - 2.0f * (qx * qx + qy * qy);
+    const pf m00 = r00 * s0, m01 = r01 * s1, m02 = r02 * s2;
+    const pf m10 = r10 * s0, m11 = r11 * s1, m12 = r12 * s2;
+    const pf m20 = r20 * s0, m21 = r21 * s1, m22 = r22 * s2;
+    const pf v00 = m00 * m00 + m01 * m01 + m02 * m02, v01 = m00 * m10 + m01 * m11 + m02 * m12;
+    const pf v02 = m00 * m20 + m01 * m21 + m02 * m22, v11 = m10 * m10 + m11 * m11 + m12 * m12;
+    const pf v12 = m10 * m20 + m11 * m21 + m12 * m22, v22 = m20 * m20 + m21 * m21 + m22 * m22;
 
     /* EWA: T = J W (2x3), cov = T V T^T + 0.3 I */
-    float txc = fmin(lim.y, fmax(-lim.x, tx / tz)) * tz;
-    float tyc = fmin(lim.w, fmax(-lim.z, ty / tz)) * tz;
-    float j00 = fx / tz, j02 = -(fx * txc) / (tz * tz);
-    float j11 = fy / tz, j12 = -(fy * tyc) / (tz * tz);
-    float t00 = j00 * cam.s0 + j02 * cam.s6, t01 = j00 * cam.s1 + j02 * cam.s7, t02 = j00 * cam.s2 + j02 * cam.s8;
-    float t10 = j11 * cam.s3 + j12 * cam.s6, t11 = j11 * cam.s4 + j12 * cam.s7, t12 = j11 * cam.s5 + j12 * cam.s8;
-    float u00 = t00 * v00 + t01 * v01 + t02 * v02, u01 = t00 * v01 + t01 * v11 + t02 * v12;
-    float u02 = t00 * v02 + t01 * v12 + t02 * v22;
-    float u10 = t10 * v00 + t11 * v01 + t12 * v02, u11 = t10 * v01 + t11 * v11 + t12 * v12;
-    float u12 = t10 * v02 + t11 * v12 + t12 * v22;
-    float ca = u00 * t00 + u01 * t01 + u02 * t02 + 0.3f;
-    float cb = u00 * t10 + u01 * t11 + u02 * t12;
-    float cc = u10 * t10 + u11 * t11 + u12 * t12 + 0.3f;
-    float det = ca * cc - cb * cb;
-    float det_inv = 1.0f / det;
-    float mid = 0.5f * (ca + cc);
-    float sq = sqrt(fmax(0.1f, mid * mid - det));
-    float lmax = fmax(mid + sq, mid - sq);
-    float rad = fmin(ceil(3.0f * sqrt(lmax)), 1073741824.0f); /* NaN -> 2^30: culled below or clipped */
-    float mx = fx * tx / tz + cx - 0.5f, my = fy * ty / tz + cy - 0.5f;
-    float gx = (float)dims.z, gy = (float)dims.w;
-    int x0 = (int)fmin(fmax((mx - rad) / 16.0f, 0.0f), gx), x1 = (int)fmin(fmax((mx + rad + 16.0f - 1.0f) / 16.0f, 0.0f), gx);
-    int y0 = (int)fmin(fmax((my - rad) / 16.0f, 0.0f), gy), y1 = (int)fmin(fmax((my + rad + 16.0f - 1.0f) / 16.0f, 0.0f), gy);
-    uint nt = (uint)((x1 - x0) * (y1 - y0));
-    int vis = tz > 0.2f && det != 0.0f && nt > 0 && rad > 0.0f;
+    const pf txc = fmin(lim.y, fmax(-lim.x, tx / tz)) * tz;
+    const pf tyc = fmin(lim.w, fmax(-lim.z, ty / tz)) * tz;
+    const pf j00 = fx / tz, j02 = -(fx * txc) / (tz * tz);
+    const pf j11 = fy / tz, j12 = -(fy * tyc) / (tz * tz);
+    const pf t00 = j00 * cam.s0 + j02 * cam.s6, t01 = j00 * cam.s1 + j02 * cam.s7, t02 = j00 * cam.s2 + j02 * cam.s8;
+    const pf t10 = j11 * cam.s3 + j12 * cam.s6, t11 = j11 * cam.s4 + j12 * cam.s7, t12 = j11 * cam.s5 + j12 * cam.s8;
+    const pf u00 = t00 * v00 + t01 * v01 + t02 * v02, u01 = t00 * v01 + t01 * v11 + t02 * v12;
+    const pf u02 = t00 * v02 + t01 * v12 + t02 * v22;
+    const pf u10 = t10 * v00 + t11 * v01 + t12 * v02, u11 = t10 * v01 + t11 * v11 + t12 * v12;
+    const pf u12 = t10 * v02 + t11 * v12 + t12 * v22;
+    const pf ca = u00 * t00 + u01 * t01 + u02 * t02 + 0.3f;
+    const pf cb = u00 * t10 + u01 * t11 + u02 * t12;
+    const pf cc = u10 * t10 + u11 * t11 + u12 * t12 + 0.3f;
+    const pf det = ca * cc - cb * cb;
+    const pf det_inv = 1.0f / det;
+    const pf mid = 0.5f * (ca + cc);
+    const pf sq = sqrt(fmax(0.1f, mid * mid - det));
+    const pf lmax = fmax(mid + sq, mid - sq);
+    const pf rad = fmin(ceil(3.0f * sqrt(lmax)), 1073741824.0f); /* NaN -> 2^30: culled below or clipped */
+    const pf mx = fx * tx / tz + cx - 0.5f, my = fy * ty / tz + cy - 0.5f;
+    const float gx = (float)dims.z, gy = (float)dims.w;
+    const pi x0 = P_INT(fmin(fmax((mx - rad) / 16.0f, 0.0f), gx)), x1 = P_INT(fmin(fmax((mx + rad + 16.0f - 1.0f) / 16.0f, 0.0f), gx));
+    const pi y0 = P_INT(fmin(fmax((my - rad) / 16.0f, 0.0f), gy)), y1 = P_INT(fmin(fmax((my + rad + 16.0f - 1.0f) / 16.0f, 0.0f), gy));
+    const pi nt = (x1 - x0) * (y1 - y0);
+    const pi vis = (tz > 0.2f) & (det != 0.0f) & (nt > 0) & (rad > 0.0f);
 
     /* colour: SH of degree deg at d = normalise(xyz - centre), + 0.5, clamped at 0 */
-    float dx = x - cpos.x, dy = y - cpos.y, dz = z - cpos.z;
-    float dl = sqrt(dx * dx + dy * dy + dz * dz);
+    pf dx = x - cpos.x, dy = y - cpos.y, dz = z - cpos.z;
+    const pf dl = sqrt(dx * dx + dy * dy + dz * dz);
     dx = dx / dl; dy = dy / dl; dz = dz / dl;
-    float xx = dx * dx, yy = dy * dy, zz = dz * dz, xy = dx * dy, yz = dy * dz, xz = dx * dz;
-    float b[16];
-    b[0] = 0.28209479177387814f;
-    b[1] = -0.4886025119029199f * dy; b[2] = 0.4886025119029199f * dz; b[3] = -0.4886025119029199f * dx;
-    b[4] = 1.0925484305920792f * xy; b[5] = -1.0925484305920792f * yz;
-    b[6] = 0.31539156525252005f * (2.0f * zz - xx - yy); b[7] = -1.0925484305920792f * xz;
-    b[8] = 0.5462742152960396f * (xx - yy);
-    b[9] = -0.5900435899266435f * dy * (3.0f * xx - yy); b[10] = 2.890611442640554f * xy * dz;
-    b[11] = -0.4570457994644658f * dy * (4.0f * zz - xx - yy);
-    b[12] = 0.3731763325901154f * dz * (2.0f * zz - 3.0f * xx - 3.0f * yy);
-    b[13] = -0.4570457994644658f * dx * (4.0f * zz - xx - yy); b[14] = 1.445305721320277f * dz * (xx - yy);
-    b[15] = -0.5900435899266435f * dx * (xx - 3.0f * yy);
-    int nb = (deg + 1) * (deg + 1);
-    float rgb[3];
-    uchar cl = 0;
+    const pf xx = dx * dx, yy = dy * dy, zz = dz * dz, xy = dx * dy, yz = dy * dz, xz = dx * dz;
+    const pf b1 = -0.4886025119029199f * dy, b2 = 0.4886025119029199f * dz, b3 = -0.4886025119029199f * dx;
+    const pf b4 = 1.0925484305920792f * xy, b5 = -1.0925484305920792f * yz;
+    const pf b6 = 0.31539156525252005f * (2.0f * zz - xx - yy), b7 = -1.0925484305920792f * xz;
+    const pf b8 = 0.5462742152960396f * (xx - yy);
+    const pf b9 = -0.5900435899266435f * dy * (3.0f * xx - yy), b10 = 2.890611442640554f * xy * dz;
+    const pf b11 = -0.4570457994644658f * dy * (4.0f * zz - xx - yy);
+    const pf b12 = 0.3731763325901154f * dz * (2.0f * zz - 3.0f * xx - 3.0f * yy);
+    const pf b13 = -0.4570457994644658f * dx * (4.0f * zz - xx - yy), b14 = 1.445305721320277f * dz * (xx - yy);
+    const pf b15 = -0.5900435899266435f * dx * (xx - 3.0f * yy);
+    pf rgb[3];
+    pi cl = 0;
+#define SH_C(k) PL(PL_REST + c * K + (k) - 1)
     for (int c = 0; c < 3; c++) {
-        float v = b[0] * P[(3 + c) * ld + i];
-        for (int k = 1; k < nb; k++) v += b[k] * P[(PL_REST + c * K + k - 1) * ld + i];
+        pf v = 0.28209479177387814f * PL(3 + c);
+        if (deg > 0) {
+            v += b1 * SH_C(1); v += b2 * SH_C(2); v += b3 * SH_C(3);
+        }
+        if (deg > 1) {
+            v += b4 * SH_C(4); v += b5 * SH_C(5); v += b6 * SH_C(6); v += b7 * SH_C(7); v += b8 * SH_C(8);
+        }
+        if (deg > 2) {
+            v += b9 * SH_C(9); v += b10 * SH_C(10); v += b11 * SH_C(11); v += b12 * SH_C(12);
+            v += b13 * SH_C(13); v += b14 * SH_C(14); v += b15 * SH_C(15);
+        }
         v += 0.5f;
-        cl |= v < 0.0f ? (uchar)(1 << c) : (uchar)0;
+        cl |= ((v < 0.0f) & 1) << c;
         rgb[c] = fmax(v, 0.0f);
     }
-    float op = 1.0f / (1.0f + exp(-P[PL_OPACITY * ld + i]));
-    if (vis) {
-        g_xy[i] = (float4)(mx, my, tz, op);
-        g_conic[i] = (float4)(cc * det_inv, -cb * det_inv, ca * det_inv, 0.0f);
-        g_rgb[i] = (float4)(rgb[0], rgb[1], rgb[2], 0.0f);
-        radii[i] = (int)rad;
-        tiles[i] = nt;
-        clamped[i] = cl;
-    } else {
-        g_xy[i] = (float4)(0.0f);
-        g_conic[i] = (float4)(0.0f);
-        g_rgb[i] = (float4)(0.0f);
-        radii[i] = 0;
-        tiles[i] = 0;
-        clamped[i] = 0;
+#undef SH_C
+    const pf op = 1.0f / (1.0f + exp(-PL(PL_OPACITY)));
+#undef PL
+    /* lane by lane to the per-Gaussian outputs */
+    float a_mx[PROJ_VW], a_my[PROJ_VW], a_tz[PROJ_VW], a_op[PROJ_VW], a_ca[PROJ_VW], a_cb[PROJ_VW], a_cc[PROJ_VW];
+    float a_di[PROJ_VW], a_r[PROJ_VW], a_g[PROJ_VW], a_b[PROJ_VW], a_rad[PROJ_VW];
+    int a_nt[PROJ_VW], a_cl[PROJ_VW], a_vis[PROJ_VW];
+    P_STORE(mx, a_mx); P_STORE(my, a_my); P_STORE(tz, a_tz); P_STORE(op, a_op); P_STORE(ca, a_ca);
+    P_STORE(cb, a_cb); P_STORE(cc, a_cc); P_STORE(det_inv, a_di); P_STORE(rgb[0], a_r); P_STORE(rgb[1], a_g);
+    P_STORE(rgb[2], a_b); P_STORE(rad, a_rad); P_STORE(nt, a_nt); P_STORE(cl, a_cl); P_STORE(vis, a_vis);
+    for (int k = 0; k < PROJ_VW && i + k < n; k++) {
+        const int q = i + k;
+        if (a_vis[k]) {
+            g_xy[q] = (float4)(a_mx[k], a_my[k], a_tz[k], a_op[k]);
+            g_conic[q] = (float4)(a_cc[k] * a_di[k], -a_cb[k] * a_di[k], a_ca[k] * a_di[k], 0.0f);
+            g_rgb[q] = (float4)(a_r[k], a_g[k], a_b[k], 0.0f);
+            radii[q] = (int)a_rad[k];
+            tiles[q] = (uint)a_nt[k];
+            clamped[q] = (uchar)a_cl[k];
+        } else {
+            g_xy[q] = (float4)(0.0f);
+            g_conic[q] = (float4)(0.0f);
+            g_rgb[q] = (float4)(0.0f);
+            radii[q] = 0;
+            tiles[q] = 0;
+            clamped[q] = 0;
+        }
     }
 }
 
@@ -361,34 +416,43 @@ typedef int16 iv;
  * T (1 - alpha) < 1e-4; C += rgb alpha T, D += z alpha T, S += alpha T, T *= 1 - alpha.
  * Out: rgb (interleaved) C + T bg, depth D / S (0 where S = 0), alpha 1 - T, T, and last
  * (1-based position in the tile's list of the last Gaussian blended, 0: none).
- * A batch's Gaussian whose power is below log(1 / (255 opacity)) - 1e-3 at every live pixel of
- * the work-item cannot reach alpha 1/255 there: its exp is skipped (the same result). */
+ * A work-item holds BLEND_ROWS rows of BLEND_VW pixels (a vector per row). Per Gaussian of a
+ * batch (in local memory) it visits only the rows, and only when its pixels' columns, that
+ * meet the box of the ellipse where power >= log(1 / (255 opacity)) - 1e-3, outside which
+ * alpha stays below 1/255; and where that holds at every live pixel of a row, the row's exp is
+ * skipped too: the same result as visiting every pixel. */
 __kernel __attribute__((reqd_work_group_size(BLEND_WG, 1, 1)))
 void splat_blend(const int W, const int H, const int tiles_x, __global const uint *restrict ranges,
                  __global const uint *restrict vals, __global const float4 *restrict g_xy,
                  __global const float4 *restrict g_conic, __global const float4 *restrict g_rgb, const float4 bg,
                  __global float *restrict out_rgb, __global float *restrict out_depth,
                  __global float *restrict out_alpha, __global float *restrict out_T, __global uint *restrict out_last) {
-    __local float4 l_xy[BLEND_BATCH], l_co[BLEND_BATCH], l_rgb[BLEND_BATCH];
+    __local float4 l_xy[BLEND_BATCH], l_co[BLEND_BATCH], l_rgb[BLEND_BATCH], l_bb[BLEND_BATCH];
     __local int l_ndone;
     const int lid = get_local_id(0);
     const int tx = get_group_id(0), ty = get_group_id(1);
     /* no x / y beside x % y: LLVM pairs them with a freeze, which Oclgrind cannot check */
-    const uint row = (uint)lid / (TILE / BLEND_VW);
-    const int col = (int)((uint)lid - row * (TILE / BLEND_VW)) * BLEND_VW;
-    const int py = ty * TILE + (int)row, px0 = tx * TILE + col;
+    const uint wr = (uint)lid / (16 / BLEND_VW);
+    const int col = (int)((uint)lid - wr * (16 / BLEND_VW)) * BLEND_VW;
+    const int py0 = ty * 16 + (int)wr * BLEND_ROWS, px0 = tx * 16 + col;
     const fv pxf = (float)px0 + V_IOTA;
-    const float pyf = (float)py;
-    iv done = !((pxf < (float)W) & (iv)(py < H ? V_TRUE : 0));
+    const float py0f = (float)py0, x_lo = (float)px0, x_hi = (float)(px0 + BLEND_VW - 1);
+    fv T[BLEND_ROWS], C0[BLEND_ROWS], C1[BLEND_ROWS], C2[BLEND_ROWS], D[BLEND_ROWS], S[BLEND_ROWS];
+    iv last[BLEND_ROWS], done[BLEND_ROWS];
+    int rows_done = 0;
+    for (int r = 0; r < BLEND_ROWS; r++) {
+        T[r] = 1.0f; C0[r] = 0.0f; C1[r] = 0.0f; C2[r] = 0.0f; D[r] = 0.0f; S[r] = 0.0f;
+        last[r] = 0;
+        done[r] = !((pxf < (float)W) & (iv)(py0 + r < H ? V_TRUE : 0));
+        rows_done += V_ALL(done[r]) ? 1 : 0;
+    }
     const uint t = (uint)(ty * tiles_x + tx);
     const uint r0 = ranges[2 * t], r1 = ranges[2 * t + 1];
     const int n = (int)(r1 - r0);
-    fv T = 1.0f, C0 = 0.0f, C1 = 0.0f, C2 = 0.0f, D = 0.0f, S = 0.0f;
-    iv last = 0;
     for (int b0 = 0; b0 < n; b0 += BLEND_BATCH) {
         if (lid == 0) l_ndone = 0;
         barrier(CLK_LOCAL_MEM_FENCE);
-        if (V_ALL(done)) atomic_inc(&l_ndone);
+        if (rows_done == BLEND_ROWS) atomic_inc(&l_ndone);
         barrier(CLK_LOCAL_MEM_FENCE);
         if (l_ndone == BLEND_WG) break;
         const int m = min(BLEND_BATCH, n - b0);
@@ -396,51 +460,71 @@ void splat_blend(const int W, const int H, const int tiles_x, __global const uin
             uint g = vals[r0 + b0 + j];
             float4 a = g_xy[g], co = g_conic[g];
             co.w = log(1.0f / (255.0f * a.w)) - 1e-3f;
+            /* the box of power >= co.w: -2 power = d^T conic d <= Q, |dx| <= sqrt(Q c / det),
+             * |dy| <= sqrt(Q a / det), widened by 0.1 % + 0.01 px (float rounding of power is
+             * far below the 1e-3 between co.w and the alpha threshold) */
+            float Q = -2.0f * co.w, dc = co.x * co.z - co.y * co.y;
+            float hx = Q <= 0.0f ? -1.0f : (dc > 0.0f ? sqrt(Q * co.z / dc) * 1.001f + 0.01f : INFINITY);
+            float hy = Q <= 0.0f ? -1.0f : (dc > 0.0f ? sqrt(Q * co.x / dc) * 1.001f + 0.01f : INFINITY);
             l_xy[j] = a;
             l_co[j] = co;
             l_rgb[j] = g_rgb[g];
+            l_bb[j] = (float4)(a.x - hx, a.x + hx, a.y - hy, a.y + hy);
         }
         barrier(CLK_LOCAL_MEM_FENCE);
-        if (!V_ALL(done)) {
+        if (rows_done < BLEND_ROWS) {
             for (int j = 0; j < m; j++) {
+                const float4 bb = l_bb[j];
+                if (!(x_hi >= bb.x && x_lo <= bb.y)) continue;
+                /* this work-item's rows in [bb.z, bb.w] (in float: the box may be infinite) */
+                const float rlo = fmax(ceil(bb.z - py0f), 0.0f), rhi = fmin(floor(bb.w - py0f), (float)(BLEND_ROWS - 1));
+                if (!(rlo <= rhi)) continue;
                 const float4 a = l_xy[j], co = l_co[j];
                 const fv dx = a.x - pxf;
-                const float dy = a.y - pyf;
-                const fv power = -0.5f * (co.x * dx * dx + co.z * dy * dy) - co.y * dx * dy;
-                const iv live = !done & (power <= 0.0f) & (power >= co.w);
-                if (!V_ANY(live)) continue;
-                const fv alpha = fmin(0.99f, a.w * exp(power));
-                const iv ok = live & (alpha >= 1.0f / 255.0f);
-                const fv tT = T * (1.0f - alpha);
-                const iv stop = ok & (tT < 0.0001f);
-                const iv bl = ok & !stop;
-                done = done | stop;
-                const float4 c = l_rgb[j];
-                C0 = select(C0, C0 + c.x * alpha * T, bl);
-                C1 = select(C1, C1 + c.y * alpha * T, bl);
-                C2 = select(C2, C2 + c.z * alpha * T, bl);
-                D = select(D, D + a.z * alpha * T, bl);
-                S = select(S, S + alpha * T, bl);
-                T = select(T, tT, bl);
-                last = select(last, (iv)(b0 + j + 1), bl);
+                const fv axx = co.x * dx * dx, bx = co.y * dx;
+                for (int r = (int)rlo; r <= (int)rhi; r++) {
+                    if (V_ALL(done[r])) continue;
+                    const float dy = a.y - (py0f + (float)r);
+                    const fv power = -0.5f * (axx + co.z * dy * dy) - bx * dy;
+                    const iv live = !done[r] & (power <= 0.0f) & (power >= co.w);
+                    if (!V_ANY(live)) continue;
+                    const fv alpha = fmin(0.99f, a.w * exp(power));
+                    const iv ok = live & (alpha >= 1.0f / 255.0f);
+                    const fv Tr = T[r], tT = Tr * (1.0f - alpha);
+                    const iv stop = ok & (tT < 0.0001f);
+                    const iv bl = ok & !stop;
+                    done[r] = done[r] | stop;
+                    rows_done += V_ALL(done[r]) ? 1 : 0;
+                    const float4 c = l_rgb[j];
+                    C0[r] = select(C0[r], C0[r] + c.x * alpha * Tr, bl);
+                    C1[r] = select(C1[r], C1[r] + c.y * alpha * Tr, bl);
+                    C2[r] = select(C2[r], C2[r] + c.z * alpha * Tr, bl);
+                    D[r] = select(D[r], D[r] + a.z * alpha * Tr, bl);
+                    S[r] = select(S[r], S[r] + alpha * Tr, bl);
+                    T[r] = select(Tr, tT, bl);
+                    last[r] = select(last[r], (iv)(b0 + j + 1), bl);
+                }
             }
         }
     }
-    if (py >= H) return;
-    float c0[BLEND_VW], c1[BLEND_VW], c2[BLEND_VW], dd[BLEND_VW], ss[BLEND_VW], tt[BLEND_VW];
-    int ll[BLEND_VW];
-    V_STORE(C0, c0); V_STORE(C1, c1); V_STORE(C2, c2); V_STORE(D, dd); V_STORE(S, ss); V_STORE(T, tt);
-    V_STOREI(last, ll);
-    for (int k = 0; k < BLEND_VW; k++) {
-        int px = px0 + k;
-        if (px >= W) break;
-        int p = py * W + px;
-        out_rgb[3 * p] = c0[k] + tt[k] * bg.x;
-        out_rgb[3 * p + 1] = c1[k] + tt[k] * bg.y;
-        out_rgb[3 * p + 2] = c2[k] + tt[k] * bg.z;
-        out_depth[p] = ss[k] > 0.0f ? dd[k] / ss[k] : 0.0f;
-        out_alpha[p] = 1.0f - tt[k];
-        out_T[p] = tt[k];
-        out_last[p] = (uint)ll[k];
+    for (int r = 0; r < BLEND_ROWS; r++) {
+        const int py = py0 + r;
+        if (py >= H) break;
+        float c0[BLEND_VW], c1[BLEND_VW], c2[BLEND_VW], dd[BLEND_VW], ss[BLEND_VW], tt[BLEND_VW];
+        int ll[BLEND_VW];
+        V_STORE(C0[r], c0); V_STORE(C1[r], c1); V_STORE(C2[r], c2); V_STORE(D[r], dd); V_STORE(S[r], ss);
+        V_STORE(T[r], tt); V_STOREI(last[r], ll);
+        for (int k = 0; k < BLEND_VW; k++) {
+            int px = px0 + k;
+            if (px >= W) break;
+            int p = py * W + px;
+            out_rgb[3 * p] = c0[k] + tt[k] * bg.x;
+            out_rgb[3 * p + 1] = c1[k] + tt[k] * bg.y;
+            out_rgb[3 * p + 2] = c2[k] + tt[k] * bg.z;
+            out_depth[p] = ss[k] > 0.0f ? dd[k] / ss[k] : 0.0f;
+            out_alpha[p] = 1.0f - tt[k];
+            out_T[p] = tt[k];
+            out_last[p] = (uint)ll[k];
+        }
     }
 }

@@ -132,6 +132,7 @@ void bench_run(Bench *b) {
         {"model", bench_hook_train_step},
         {"model", bench_hook_render},
         {"fast", bench_hook_fast_mode},
+        {"splat", bench_hook_splat},
         {"memory", bench_rows_memory},
     };
     for (size_t i = 0; i < sizeof items / sizeof items[0]; i++) {

@@ -72,6 +72,7 @@ void bench_rows_memory(Bench *b);  /* peak resident memory of the process vs phy
 void bench_hook_train_step(Bench *b) __attribute__((weak));
 void bench_hook_render(Bench *b) __attribute__((weak));
 void bench_hook_fast_mode(Bench *b) __attribute__((weak));
+void bench_hook_splat(Bench *b) __attribute__((weak)); /* src/bench/bench_splat.c: the splat rasterizer */
 
 /* The MLP layer shapes of the vanilla model: k1 (+ k2 concatenated) -> M. */
 typedef struct BenchLayer { const char *name; int k1, k2, M, relu, count; } BenchLayer; /* count: layers of this shape */

@@ -66,24 +66,42 @@ int splat_raster_init(SplatRaster *r, Clx *c) {
     const char *env = getenv("CLNERF_SPLAT_OPTS");
     /* CPU (PoCL): 8 pixels a work-item (one AVX2 register; AVX-512 also runs float8 well), 8-bit
      * digits over blocks of 8192 keys; GPU: one pixel a work-item, the reference's layout */
-    r->blend_vw = opt_int(env, "-DBLEND_VW", c->is_cpu ? 8 : 1);
+    r->blend_vw = opt_int(env, "-DBLEND_VW", c->is_cpu ? 16 : 1);
+    r->blend_rows = opt_int(env, "-DBLEND_ROWS", c->is_cpu ? 16 : 1);
+    r->proj_vw = opt_int(env, "-DPROJ_VW", c->is_cpu ? (c->native_vec_float >= 16 ? 16 : 8) : 1);
     r->sort_bits = opt_int(env, "-DSORT_BITS", 8);
     r->sort_chunk = opt_int(env, "-DSORT_CHUNK", c->is_cpu ? 8192 : 1024);
     if (c->is_oclgrind) r->sort_chunk = 256; /* small tests still run several blocks */
-    int vw_ok = r->blend_vw == 1 || r->blend_vw == 2 || r->blend_vw == 4 || r->blend_vw == 8 || r->blend_vw == 16;
+    int vw = r->blend_vw, rows = r->blend_rows;
+    int vw_ok = vw >= 1 && vw <= 16 && !(vw & (vw - 1)) && rows >= 1 && rows <= 16 && !(rows & (rows - 1));
+    vw_ok &= r->proj_vw == 1 || r->proj_vw == 4 || r->proj_vw == 8 || r->proj_vw == 16;
     if (!vw_ok || r->sort_bits < 1 || r->sort_bits > 12 || r->sort_chunk < 1)
         return cn_err(CN_ERUNTIME,
-                      "CLNERF_SPLAT_OPTS: BLEND_VW must be 1, 2, 4, 8 or 16, SORT_BITS 1..12, SORT_CHUNK >= 1 (got %d, %d, %d)",
-                      r->blend_vw, r->sort_bits, r->sort_chunk);
+                      "CLNERF_SPLAT_OPTS: BLEND_VW and BLEND_ROWS must be 1, 2, 4, 8 or 16, PROJ_VW 1, 4, 8 or 16, "
+                      "SORT_BITS 1..12, SORT_CHUNK >= 1 (got %d, %d, %d, %d, %d)", r->blend_vw, r->blend_rows,
+                      r->proj_vw, r->sort_bits, r->sort_chunk);
+    /* other -D options of CLNERF_SPLAT_OPTS go to the build as they are */
+    char extra[96] = "";
+    for (const char *p = env ? env : ""; *p;) {
+        while (*p == ' ') p++;
+        size_t len = strcspn(p, " ");
+        int ours = !strncmp(p, "-DBLEND_VW=", 11) || !strncmp(p, "-DBLEND_ROWS=", 13) || !strncmp(p, "-DPROJ_VW=", 10) || !strncmp(p, "-DSORT_BITS=", 12) || !strncmp(p, "-DSORT_CHUNK=", 13);
+        if (len && !ours && strlen(extra) + len + 2 < sizeof extra) {
+            strncat(extra, " ", sizeof extra - strlen(extra) - 1);
+            strncat(extra, p, len);
+        }
+        p += len;
+    }
     for (;;) {
-        snprintf(r->opts, sizeof r->opts, "-DBLEND_VW=%d -DSORT_BITS=%d -DSCAN_B=%d", r->blend_vw, r->sort_bits, SCAN_B);
+        snprintf(r->opts, sizeof r->opts, "-DBLEND_VW=%d -DBLEND_ROWS=%d -DPROJ_VW=%d -DSORT_BITS=%d -DSCAN_B=%d%s",
+                 r->blend_vw, r->blend_rows, r->proj_vw, r->sort_bits, SCAN_B, extra);
         if (!clx_program_try(c, "splat.cl", r->opts)) return CN_ERUNTIME;
         r->k_blend = kern(r, "splat_blend");
-        if (kernel_wg(c, r->k_blend) >= (size_t)(256 / r->blend_vw)) break;
-        if (r->blend_vw == 16)
-            return cn_err(CN_ERUNTIME, "splat_blend: the device runs work-groups of at most %zu work-items, 16 needed",
-                          kernel_wg(c, r->k_blend));
-        r->blend_vw *= 2; /* fewer, wider work-items */
+        if (kernel_wg(c, r->k_blend) >= (size_t)(256 / (r->blend_vw * r->blend_rows))) break;
+        /* fewer work-items: more rows each, then wider vectors */
+        if (r->blend_rows < 16) r->blend_rows *= 2;
+        else if (r->blend_vw < 16) r->blend_vw *= 2;
+        else return cn_err(CN_ERUNTIME, "splat_blend: the device cannot run its kernel in a work-group of 1");
     }
     r->k_project = kern(r, "splat_project");
     r->k_scan_blocks = kern(r, "splat_scan_blocks");
@@ -95,8 +113,8 @@ int splat_raster_init(SplatRaster *r, Clx *c) {
     r->k_scatter = kern(r, "splat_radix_scatter");
     r->k_fill = kern(r, "splat_fill_u32");
     r->k_ranges = kern(r, "splat_ranges");
-    size_t wg = kernel_wg(c, r->k_project);
-    r->project_wg = wg >= 64 ? 64 : (int)wg;
+    size_t wg = kernel_wg(c, r->k_project), want = c->is_cpu ? 8 : 64;
+    r->project_wg = (int)(wg >= want ? want : wg);
     return 0;
 }
 
@@ -199,7 +217,7 @@ int splat_project(SplatRaster *r, const SplatCamera *cam) {
     CLX_ARG(k, 5, cm); CLX_ARG(k, 6, cp); CLX_ARG(k, 7, lim); CLX_ARG(k, 8, dims);
     CLX_ARG(k, 9, r->g_xy.m); CLX_ARG(k, 10, r->g_conic.m); CLX_ARG(k, 11, r->g_rgb.m);
     CLX_ARG(k, 12, r->radii.m); CLX_ARG(k, 13, r->tiles.m); CLX_ARG(k, 14, r->clamped.m);
-    if (r->n > 0) clx_run1(r->c, k, (size_t)r->n, (size_t)r->project_wg);
+    if (r->n > 0) clx_run1(r->c, k, ((size_t)r->n + r->proj_vw - 1) / r->proj_vw, (size_t)r->project_wg);
     return 0;
 }
 
@@ -314,7 +332,7 @@ void splat_blend(SplatRaster *r, const float bg[3]) {
     CLX_ARG(k, 4, r->vals[r->sorted].m); CLX_ARG(k, 5, r->g_xy.m); CLX_ARG(k, 6, r->g_conic.m);
     CLX_ARG(k, 7, r->g_rgb.m); CLX_ARG(k, 8, b); CLX_ARG(k, 9, r->out_rgb.m); CLX_ARG(k, 10, r->out_depth.m);
     CLX_ARG(k, 11, r->out_alpha.m); CLX_ARG(k, 12, r->out_T.m); CLX_ARG(k, 13, r->out_last.m);
-    size_t wg = (size_t)(256 / r->blend_vw);
+    size_t wg = (size_t)(256 / (r->blend_vw * r->blend_rows));
     size_t global[2] = {(size_t)r->tiles_x * wg, (size_t)r->tiles_y}, local[2] = {wg, 1};
     clx_run(c, k, 2, global, local);
 }

@@ -47,7 +47,7 @@ typedef struct SplatRaster {
     SplatBuf out_rgb, out_depth, out_alpha, out_T, out_last; /* per pixel; rgb interleaved */
     int w, h, tiles_x, tiles_y;
     /* tunables (chosen at init; see splat_raster_init) */
-    int blend_vw, sort_bits, sort_chunk, project_wg;
+    int blend_vw, blend_rows, proj_vw, sort_bits, sort_chunk, project_wg;
     char opts[128];
     cl_kernel k_project, k_scan_blocks, k_scan_top, k_duplicate, k_hist, k_scan_digits, k_scan_dtop, k_scatter,
         k_fill, k_ranges, k_blend;
@@ -56,9 +56,10 @@ typedef struct SplatRaster {
     size_t bytes, peak_bytes; /* device bytes held by the rasterizer, now and at most */
 } SplatRaster;
 
-/* Builds the kernels. Tunables from $CLNERF_SPLAT_OPTS ("-DBLEND_VW=8 -DSORT_BITS=8
- * -DSORT_CHUNK=8192"), else per device type; the blend's work-group (256 / BLEND_VW) is checked
- * against CL_KERNEL_WORK_GROUP_SIZE and VW raised until it fits. 0, or CN_ERUNTIME recorded. */
+/* Builds the kernels. Tunables from $CLNERF_SPLAT_OPTS ("-DBLEND_VW=16 -DBLEND_ROWS=16
+ * -DSORT_BITS=8 -DSORT_CHUNK=8192"; other -D options go to the build), else per device type;
+ * the blend's work-group (256 / (VW * ROWS)) is checked against CL_KERNEL_WORK_GROUP_SIZE and
+ * made smaller (more rows, then wider vectors per work-item) until it fits. 0, or CN_ERUNTIME. */
 int splat_raster_init(SplatRaster *r, Clx *c);
 void splat_raster_free(SplatRaster *r);
 
