@@ -453,6 +453,49 @@ static int convert_poses(const double *v, int n, const char *path, double *P, do
 }
 
 // --- the scene ---------------------------------------------------------------------------
+/* The NDC box (kernels/ndc.cl, near plane n = 1) that holds every camera's rays between
+ * the scene's near bound and infinity: z in [-1, 1], x and y the extremes of the four
+ * image-corner rays of every camera at the depth s->near (NDC z = 1 - 2/near) and at
+ * NDC z = 1 (a projective map: the frustum's image is the hull of its corner rays), 1 %
+ * wider, and at least [-1, 1]. nerf-pytorch's NDC cube is the reference camera's
+ * frustum only: the other cameras' corner rays leave it (on a rig of 17 views, 25 % of
+ * the rays before the far bound), and a box that clips them renders those corners
+ * black (the fast mode's grids cover the box; the vanilla model does not use it). */
+static void ndc_box(Scene *s, const double *P, int n, int w, int h, double focal) {
+    double ax = -focal / (0.5 * w), ay = -focal / (0.5 * h), nn = 1.0;
+    double zc = 1.0 - 2.0 * nn / fmax((double)s->near, 1.0 + 1e-6), lo[2] = {-1, -1}, hi[2] = {1, 1};
+    for (int i = 0; i < n; i++) {
+        const double *M = P + (size_t)i * 12;
+        for (int k = 0; k < 4; k++) {
+            double dc[3] = {((k & 1 ? w : 0) - 0.5 * w) / focal, -((k & 2 ? h : 0) - 0.5 * h) / focal, -1.0}, d[3],
+                   o[3];
+            for (int r = 0; r < 3; r++) {
+                d[r] = M[r * 4] * dc[0] + M[r * 4 + 1] * dc[1] + M[r * 4 + 2] * dc[2];
+                o[r] = M[r * 4 + 3];
+            }
+            if (!(d[2] < -1e-9)) continue; /* a corner ray that does not go forward: no NDC point */
+            double t = -(nn + o[2]) / d[2];
+            for (int r = 0; r < 3; r++) o[r] += t * d[r];
+            double O[3] = {ax * o[0] / o[2], ay * o[1] / o[2], 1.0 + 2.0 * nn / o[2]};
+            double D[3] = {ax * (d[0] / d[2] - o[0] / o[2]), ay * (d[1] / d[2] - o[1] / o[2]), -2.0 * nn / o[2]};
+            if (!(D[2] > 0) || !isfinite(O[0] + O[1] + O[2] + D[0] + D[1])) continue;
+            for (int e = 0; e < 2; e++) {
+                double tt = ((e ? 1.0 : zc) - O[2]) / D[2];
+                for (int a = 0; a < 2; a++) {
+                    double x = O[a] + tt * D[a];
+                    lo[a] = fmin(lo[a], x);
+                    hi[a] = fmax(hi[a], x);
+                }
+            }
+        }
+    }
+    for (int a = 0; a < 2; a++) {
+        double pad = 0.01 * (hi[a] - lo[a]);
+        s->box_min[a] = (float)(lo[a] < -1 ? lo[a] - pad : -1.0);
+        s->box_max[a] = (float)(hi[a] > 1 ? hi[a] + pad : 1.0);
+    }
+}
+
 int scene_load_llff(Scene *s, const char *dir, const SceneOpts *o) {
     char npy[2048];
     cn_path_join(npy, sizeof npy, dir, "poses_bounds.npy");
@@ -552,6 +595,7 @@ int scene_load_llff(Scene *s, const char *dir, const SceneOpts *o) {
         snprintf(field, sizeof field, "row %d (the recentred pose)", i);
         if ((rc = scene_check_pose(c->c2w_orig, npy, field))) goto fail;
     }
+    if (!o->no_ndc) ndc_box(s, P, n, w, h, focal);
     if (o->no_ndc) {
         /* world rays: nerf-pytorch's no_ndc bounds, and a box around the cameras reaching far */
         s->ndc = 0;
