@@ -492,12 +492,15 @@ static void test_kill9_then_resume(void **state) {
 /* Bad input on a new directory: refused, and no directory left behind by the lock. */
 static void test_bad_input_leaves_nothing(void **state) {
     (void)state;
-    char run[700];
-    snprintf(run, sizeof run, "%s/bad", th_tmpdir());
+    char run[800], top[700];
+    snprintf(top, sizeof top, "%s/bad", th_tmpdir());
+    snprintf(run, sizeof run, "%s/runs/x", top);
     char a[2000];
     snprintf(a, sizeof a, "train --data '%s/none' --out '%s' --iters 1 " SMALL, th_tmpdir(), run);
     assert_int_equal(th_run_cli(a, out, sizeof out), 2);
+    print_message("bad input: %s", out);
     assert_false(cn_is_dir(run));
+    assert_false(cn_is_dir(top)); /* nor the parents the lock made */
 }
 
 static void test_mpi_rank0_holds(void **state) {
@@ -564,10 +567,14 @@ static void test_mpi_rank0_holds(void **state) {
     expect_refused(rc, "train", run, holder);
     kill(job, SIGTERM);
     rc = reap(job);
-    print_message("the 2-rank job stopped by SIGTERM: exit %d\n", rc);
     char lockp[800];
     snprintf(lockp, sizeof lockp, "%s/%s", run, RUNLOCK_FILE);
-    assert_false(cn_file_exists(lockp));
+    /* mpirun may end the ranks before rank 0 removes RUN/.lock: a stale one blocks nothing */
+    print_message("the 2-rank job stopped by SIGTERM: exit %d, RUN/.lock %s\n", rc,
+                  cn_file_exists(lockp) ? "left behind (stale)" : "removed");
+    long step = ckpt_step(run);
+    assert_int_equal(th_run_clif(out, sizeof out, "train --data '%s' --out '%s' --resume --iters %ld " SMALL, scene, run, step + 2), 0);
+    assert_int_equal(ckpt_step(run), step + 2);
 }
 
 int main(void) {

@@ -414,6 +414,8 @@ int ckpt_load(const char *dir, CkptState *s, const CkptTensor *t, int n) {
     CkptState tmp;
     if ((rc = check_tensors(t, n, &adam)) != 0) return rc;
     for (int attempt = 1;; attempt++) {
+        memset(&w, 0, sizeof w);
+        memset(&o, 0, sizeof o);
         if ((rc = read_json(dir, &tmp, &w, &o, &nt)) != 0) return rc;
         if (ckpt_load_between) ckpt_load_between(dir);
         if ((rc = load_files(dir, &w, &o, nt, t, n, adam)) == 0) break;
@@ -426,6 +428,8 @@ int ckpt_load(const char *dir, CkptState *s, const CkptTensor *t, int n) {
         CkptState s2;
         CkptFile w2, o2;
         int nt2;
+        memset(&w2, 0, sizeof w2);
+        memset(&o2, 0, sizeof o2);
         if (read_json(dir, &s2, &w2, &o2, &nt2) != 0 || (same_file(&w, &w2) && same_file(&o, &o2)))
             return cn_err(rc, "%s", msg);
         cn_errclear();

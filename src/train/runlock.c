@@ -24,10 +24,11 @@
 
 /* The locks this process holds. */
 typedef struct Held {
-    int refs, fd, made_dir;
+    int refs, fd;
     dev_t dev;          /* the directory's */
     ino_t ino;
     char dir[PATHN], path[PATHN];
+    char made[PATHN];   /* the outermost directory runlock_take created ("" none) */
 } Held;
 static Held g_held[MAXHELD];
 
@@ -171,12 +172,30 @@ static void describe_holder(int fd, char *out, size_t n) {
 // ---------------------------------------------------------------------------
 // taking and releasing
 
+/* The outermost of dir and its parents that does not exist yet, into out. */
+static void outermost_missing(const char *dir, char *out, size_t n) {
+    char p[PATHN];
+    snprintf(p, sizeof p, "%s", dir);
+    snprintf(out, n, "%s", dir);
+    for (;;) {
+        size_t l = strlen(p);
+        while (l > 1 && p[l - 1] == '/') p[--l] = 0;
+        char *sl = strrchr(p, '/');
+        if (!sl || sl == p) return;
+        *sl = 0;
+        if (cn_is_dir(p)) return;
+        snprintf(out, n, "%s", p);
+    }
+}
+
 int runlock_take(const char *dir) {
-    int made = 0;
+    char made[PATHN] = "";
     for (int attempt = 0; attempt < 20; attempt++) {
         if (!cn_is_dir(dir)) {
+            char top[PATHN];
+            outermost_missing(dir, top, sizeof top);
             if (cn_mkdirs(dir) != 0) return CN_ERUNTIME;
-            made = 1;
+            if (!made[0]) snprintf(made, sizeof made, "%s", top);
         }
         struct stat ds;
         if (stat(dir, &ds) != 0) return cn_err(CN_ERUNTIME, "%s: %s", dir, strerror(errno));
@@ -222,7 +241,7 @@ int runlock_take(const char *dir) {
         memset(slot, 0, sizeof *slot);
         slot->refs = 1;
         slot->fd = fd;
-        slot->made_dir = made;
+        snprintf(slot->made, sizeof slot->made, "%s", made);
         slot->dev = ds.st_dev;
         slot->ino = ds.st_ino;
         snprintf(slot->dir, sizeof slot->dir, "%s", dir);
@@ -239,7 +258,15 @@ void runlock_release(const char *dir) {
     if (!h || --h->refs > 0) return;
     unlink(h->path); /* while locked: a process that opened it meanwhile sees it replaced */
     if (h->fd >= 0) close(h->fd);
-    if (h->made_dir) rmdir(h->dir); /* only when empty: a run that wrote nothing */
+    /* the directories it made, when empty (a run that wrote nothing): dir, then its
+     * parents up to the outermost one made */
+    char p[PATHN];
+    snprintf(p, sizeof p, "%s", h->dir);
+    while (h->made[0] && rmdir(p) == 0 && strcmp(p, h->made) != 0) {
+        char *sl = strrchr(p, '/');
+        if (!sl || sl == p) break;
+        *sl = 0;
+    }
     memset(h, 0, sizeof *h);
 }
 

@@ -25,8 +25,8 @@
  * notes that on stderr and returns 0: one writer is then not enforced. */
 int runlock_take(const char *dir);
 /* Undoes one runlock_take of dir. The last one removes RUN/.lock and unlocks, then
- * removes dir if runlock_take created it and nothing else was written into it (a run
- * refused for bad input leaves no empty directory behind). */
+ * removes the directories runlock_take created (dir and missing parents) that nothing
+ * else was written into (a run refused for bad input leaves no empty directory behind). */
 void runlock_release(const char *dir);
 
 /* The same for a job (mpirun -n K: rank 0 owns the run directory): rank 0 takes or
