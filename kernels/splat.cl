@@ -42,8 +42,13 @@
 #define BLEND_ROWS 1 /* rows per work-item: 1, 2, 4, 8 or 16 */
 #endif
 #define BLEND_WG ((16 / BLEND_VW) * (16 / BLEND_ROWS))
+#ifdef BLEND_NATIVE_EXP
+#define BLEND_EXP native_exp /* faster, less exact: off by default */
+#else
+#define BLEND_EXP exp
+#endif
 #ifndef BLEND_BATCH
-#define BLEND_BATCH 256 /* Gaussians per batch in local memory */
+#define BLEND_BATCH 256 /* Gaussians per batch in local memory (the host passes 64 on CPUs) */
 #endif
 #define TILE 16
 
@@ -94,8 +99,9 @@ typedef int16 pi;
 __kernel void splat_project(const int n, const int ld, const int K, const int deg, __global const float *restrict P,
                             const float16 cam, const float4 cpos, const float4 lim, const int4 dims,
                             __global float4 *restrict g_xy, __global float4 *restrict g_conic,
-                            __global float4 *restrict g_rgb, __global int *restrict radii,
-                            __global uint *restrict tiles, __global uchar *restrict clamped) {
+                            __global float4 *restrict g_rgb, __global float4 *restrict g_box,
+                            __global int *restrict radii, __global uint *restrict tiles,
+                            __global uchar *restrict clamped) {
     const int i = get_global_id(0) * PROJ_VW;
     if (i >= n) return;
 #define PL(p) P_LOAD(P + (p) * ld + i)
@@ -183,30 +189,37 @@ __kernel void splat_project(const int n, const int ld, const int K, const int de
 #undef SH_C
     const pf op = 1.0f / (1.0f + exp(-PL(PL_OPACITY)));
 #undef PL
+    /* for the blend: the conic, thr = log(1 / (255 opacity)) - 1e-3, below which alpha < 1/255, and
+     * the box of power >= thr: -2 power = d^T conic d <= Q = -2 thr, |dx| <= sqrt(Q c / det),
+     * |dy| <= sqrt(Q a / det), widened by 0.1 % + 0.01 px (the float rounding of power is far
+     * below the 1e-3 between thr and the alpha threshold); -1: never, infinite: degenerate */
+    const pf ka = cc * det_inv, kb = -cb * det_inv, kc = ca * det_inv;
+    const pf thr = log(1.0f / (255.0f * op)) - 1e-3f, Q = -2.0f * thr, dc = ka * kc - kb * kb;
+    const pf hx = select(select((pf)INFINITY, sqrt(Q * kc / dc) * 1.001f + 0.01f, dc > 0.0f), (pf)-1.0f, Q <= 0.0f);
+    const pf hy = select(select((pf)INFINITY, sqrt(Q * ka / dc) * 1.001f + 0.01f, dc > 0.0f), (pf)-1.0f, Q <= 0.0f);
     /* lane by lane to the per-Gaussian outputs */
-    float a_mx[PROJ_VW], a_my[PROJ_VW], a_tz[PROJ_VW], a_op[PROJ_VW], a_ca[PROJ_VW], a_cb[PROJ_VW], a_cc[PROJ_VW];
-    float a_di[PROJ_VW], a_r[PROJ_VW], a_g[PROJ_VW], a_b[PROJ_VW], a_rad[PROJ_VW];
+    float a_mx[PROJ_VW], a_my[PROJ_VW], a_tz[PROJ_VW], a_op[PROJ_VW];
+    float a_r[PROJ_VW], a_g[PROJ_VW], a_b[PROJ_VW], a_rad[PROJ_VW];
+    float a_ka[PROJ_VW], a_kb[PROJ_VW], a_kc[PROJ_VW], a_thr[PROJ_VW], a_hx[PROJ_VW], a_hy[PROJ_VW];
     int a_nt[PROJ_VW], a_cl[PROJ_VW], a_vis[PROJ_VW];
-    P_STORE(mx, a_mx); P_STORE(my, a_my); P_STORE(tz, a_tz); P_STORE(op, a_op); P_STORE(ca, a_ca);
-    P_STORE(cb, a_cb); P_STORE(cc, a_cc); P_STORE(det_inv, a_di); P_STORE(rgb[0], a_r); P_STORE(rgb[1], a_g);
+    P_STORE(mx, a_mx); P_STORE(my, a_my); P_STORE(tz, a_tz); P_STORE(op, a_op); P_STORE(ka, a_ka);
+    P_STORE(kb, a_kb); P_STORE(kc, a_kc); P_STORE(thr, a_thr); P_STORE(hx, a_hx); P_STORE(hy, a_hy); P_STORE(rgb[0], a_r); P_STORE(rgb[1], a_g);
     P_STORE(rgb[2], a_b); P_STORE(rad, a_rad); P_STORE(nt, a_nt); P_STORE(cl, a_cl); P_STORE(vis, a_vis);
+    /* vstore4 rather than a float4 store: Oclgrind reported the latter's IR (an undef vector
+     * store before the lanes) as uninitialised writes */
+    __global float *o_xy = (__global float *)g_xy, *o_co = (__global float *)g_conic;
+    __global float *o_rgb = (__global float *)g_rgb, *o_box = (__global float *)g_box;
     for (int k = 0; k < PROJ_VW && i + k < n; k++) {
         const int q = i + k;
-        if (a_vis[k]) {
-            g_xy[q] = (float4)(a_mx[k], a_my[k], a_tz[k], a_op[k]);
-            g_conic[q] = (float4)(a_cc[k] * a_di[k], -a_cb[k] * a_di[k], a_ca[k] * a_di[k], 0.0f);
-            g_rgb[q] = (float4)(a_r[k], a_g[k], a_b[k], 0.0f);
-            radii[q] = (int)a_rad[k];
-            tiles[q] = (uint)a_nt[k];
-            clamped[q] = (uchar)a_cl[k];
-        } else {
-            g_xy[q] = (float4)(0.0f);
-            g_conic[q] = (float4)(0.0f);
-            g_rgb[q] = (float4)(0.0f);
-            radii[q] = 0;
-            tiles[q] = 0;
-            clamped[q] = 0;
-        }
+        const int v = a_vis[k] != 0;
+        vstore4(v ? (float4)(a_mx[k], a_my[k], a_tz[k], a_op[k]) : (float4)(0.0f), q, o_xy);
+        vstore4(v ? (float4)(a_ka[k], a_kb[k], a_kc[k], a_thr[k]) : (float4)(0.0f), q, o_co);
+        vstore4(v ? (float4)(a_r[k], a_g[k], a_b[k], 0.0f) : (float4)(0.0f), q, o_rgb);
+        vstore4(v ? (float4)(a_mx[k] - a_hx[k], a_mx[k] + a_hx[k], a_my[k] - a_hy[k], a_my[k] + a_hy[k]) : (float4)(0.0f),
+                q, o_box);
+        radii[q] = v ? (int)a_rad[k] : 0;
+        tiles[q] = v ? (uint)a_nt[k] : 0u;
+        clamped[q] = v ? (uchar)a_cl[k] : (uchar)0;
     }
 }
 
@@ -416,19 +429,56 @@ typedef int16 iv;
  * T (1 - alpha) < 1e-4; C += rgb alpha T, D += z alpha T, S += alpha T, T *= 1 - alpha.
  * Out: rgb (interleaved) C + T bg, depth D / S (0 where S = 0), alpha 1 - T, T, and last
  * (1-based position in the tile's list of the last Gaussian blended, 0: none).
- * A work-item holds BLEND_ROWS rows of BLEND_VW pixels (a vector per row). Per Gaussian of a
- * batch (in local memory) it visits only the rows, and only when its pixels' columns, that
- * meet the box of the ellipse where power >= log(1 / (255 opacity)) - 1e-3, outside which
- * alpha stays below 1/255; and where that holds at every live pixel of a row, the row's exp is
- * skipped too: the same result as visiting every pixel. */
+ * A work-item holds BLEND_ROWS rows of BLEND_VW pixels (a vector per row). Per Gaussian it
+ * visits only the rows, and only when its pixels' columns, that meet the Gaussian's box
+ * (g_box: where power >= thr = g_conic.w, outside which alpha stays below 1/255); and where
+ * power < thr at every live pixel of a row, the row's exp is skipped: the same result as
+ * visiting every pixel. The work-group loads the Gaussians in batches into local memory and
+ * stops when all its pixels are done. On PoCL, 2 work-items of 16 rows x 8 pixels a tile and
+ * batches of 64 ran fastest (lego-sized frame, 400 x 400: 1 row x 16 pixels, 16 work-items,
+ * took twice the CPU; reading the list from global memory without barriers, 2x; the 8-pixel
+ * rows of 32 work-items with the box computed at load time, 3x). */
+
+/* One Gaussian (mean a, conic co, colour c, box bb, 1-based position pos) on this work-item's rows. */
+#define BLEND_ENTRY(bb, A_LOAD, CO_LOAD, C_LOAD, pos)                                                   \
+    if (x_hi >= (bb).x && x_lo <= (bb).y) {                                                            \
+        const float rlo = fmax(ceil((bb).z - py0f), 0.0f), rhi = fmin(floor((bb).w - py0f), (float)(BLEND_ROWS - 1)); \
+        if (rlo <= rhi) {                                                                              \
+            const float4 a = (A_LOAD), co = (CO_LOAD);                                                  \
+            const fv dx = a.x - pxf;                                                                   \
+            const fv axx = co.x * dx * dx, bx = co.y * dx;                                             \
+            for (int r = (int)rlo; r <= (int)rhi; r++) {                                               \
+                if (V_ALL(done[r])) continue;                                                          \
+                const float dy = a.y - (py0f + (float)r);                                              \
+                const fv power = -0.5f * (axx + co.z * dy * dy) - bx * dy;                             \
+                const iv live = !done[r] & (power <= 0.0f) & (power >= co.w);                          \
+                if (!V_ANY(live)) continue;                                                            \
+                const fv alpha = fmin(0.99f, a.w * exp(power));                                        \
+                const iv ok = live & (alpha >= 1.0f / 255.0f);                                         \
+                const fv Tr = T[r], tT = Tr * (1.0f - alpha);                                          \
+                const iv stop = ok & (tT < 0.0001f);                                                   \
+                const iv bl = ok & !stop;                                                              \
+                done[r] = done[r] | stop;                                                              \
+                rows_done += V_ALL(done[r]) ? 1 : 0;                                                   \
+                const float4 c = (C_LOAD);                                                             \
+                C0[r] = select(C0[r], C0[r] + c.x * alpha * Tr, bl);                                   \
+                C1[r] = select(C1[r], C1[r] + c.y * alpha * Tr, bl);                                   \
+                C2[r] = select(C2[r], C2[r] + c.z * alpha * Tr, bl);                                   \
+                D[r] = select(D[r], D[r] + a.z * alpha * Tr, bl);                                      \
+                S[r] = select(S[r], S[r] + alpha * Tr, bl);                                            \
+                T[r] = select(Tr, tT, bl);                                                             \
+                last[r] = select(last[r], (iv)(pos), bl);                                              \
+            }                                                                                          \
+        }                                                                                              \
+    }
+
 __kernel __attribute__((reqd_work_group_size(BLEND_WG, 1, 1)))
 void splat_blend(const int W, const int H, const int tiles_x, __global const uint *restrict ranges,
                  __global const uint *restrict vals, __global const float4 *restrict g_xy,
-                 __global const float4 *restrict g_conic, __global const float4 *restrict g_rgb, const float4 bg,
-                 __global float *restrict out_rgb, __global float *restrict out_depth,
-                 __global float *restrict out_alpha, __global float *restrict out_T, __global uint *restrict out_last) {
-    __local float4 l_xy[BLEND_BATCH], l_co[BLEND_BATCH], l_rgb[BLEND_BATCH], l_bb[BLEND_BATCH];
-    __local int l_ndone;
+                 __global const float4 *restrict g_conic, __global const float4 *restrict g_rgb,
+                 __global const float4 *restrict g_box, const float4 bg, __global float *restrict out_rgb,
+                 __global float *restrict out_depth, __global float *restrict out_alpha,
+                 __global float *restrict out_T, __global uint *restrict out_last) {
     const int lid = get_local_id(0);
     const int tx = get_group_id(0), ty = get_group_id(1);
     /* no x / y beside x % y: LLVM pairs them with a freeze, which Oclgrind cannot check */
@@ -449,6 +499,8 @@ void splat_blend(const int W, const int H, const int tiles_x, __global const uin
     const uint t = (uint)(ty * tiles_x + tx);
     const uint r0 = ranges[2 * t], r1 = ranges[2 * t + 1];
     const int n = (int)(r1 - r0);
+    __local float4 l_xy[BLEND_BATCH], l_co[BLEND_BATCH], l_rgb[BLEND_BATCH], l_bb[BLEND_BATCH];
+    __local int l_ndone;
     for (int b0 = 0; b0 < n; b0 += BLEND_BATCH) {
         if (lid == 0) l_ndone = 0;
         barrier(CLK_LOCAL_MEM_FENCE);
@@ -458,54 +510,17 @@ void splat_blend(const int W, const int H, const int tiles_x, __global const uin
         const int m = min(BLEND_BATCH, n - b0);
         for (int j = lid; j < m; j += BLEND_WG) {
             uint g = vals[r0 + b0 + j];
-            float4 a = g_xy[g], co = g_conic[g];
-            co.w = log(1.0f / (255.0f * a.w)) - 1e-3f;
-            /* the box of power >= co.w: -2 power = d^T conic d <= Q, |dx| <= sqrt(Q c / det),
-             * |dy| <= sqrt(Q a / det), widened by 0.1 % + 0.01 px (float rounding of power is
-             * far below the 1e-3 between co.w and the alpha threshold) */
-            float Q = -2.0f * co.w, dc = co.x * co.z - co.y * co.y;
-            float hx = Q <= 0.0f ? -1.0f : (dc > 0.0f ? sqrt(Q * co.z / dc) * 1.001f + 0.01f : INFINITY);
-            float hy = Q <= 0.0f ? -1.0f : (dc > 0.0f ? sqrt(Q * co.x / dc) * 1.001f + 0.01f : INFINITY);
-            l_xy[j] = a;
-            l_co[j] = co;
+            l_xy[j] = g_xy[g];
+            l_co[j] = g_conic[g];
             l_rgb[j] = g_rgb[g];
-            l_bb[j] = (float4)(a.x - hx, a.x + hx, a.y - hy, a.y + hy);
+            l_bb[j] = g_box[g];
         }
         barrier(CLK_LOCAL_MEM_FENCE);
-        if (rows_done < BLEND_ROWS) {
+        if (rows_done < BLEND_ROWS)
             for (int j = 0; j < m; j++) {
                 const float4 bb = l_bb[j];
-                if (!(x_hi >= bb.x && x_lo <= bb.y)) continue;
-                /* this work-item's rows in [bb.z, bb.w] (in float: the box may be infinite) */
-                const float rlo = fmax(ceil(bb.z - py0f), 0.0f), rhi = fmin(floor(bb.w - py0f), (float)(BLEND_ROWS - 1));
-                if (!(rlo <= rhi)) continue;
-                const float4 a = l_xy[j], co = l_co[j];
-                const fv dx = a.x - pxf;
-                const fv axx = co.x * dx * dx, bx = co.y * dx;
-                for (int r = (int)rlo; r <= (int)rhi; r++) {
-                    if (V_ALL(done[r])) continue;
-                    const float dy = a.y - (py0f + (float)r);
-                    const fv power = -0.5f * (axx + co.z * dy * dy) - bx * dy;
-                    const iv live = !done[r] & (power <= 0.0f) & (power >= co.w);
-                    if (!V_ANY(live)) continue;
-                    const fv alpha = fmin(0.99f, a.w * exp(power));
-                    const iv ok = live & (alpha >= 1.0f / 255.0f);
-                    const fv Tr = T[r], tT = Tr * (1.0f - alpha);
-                    const iv stop = ok & (tT < 0.0001f);
-                    const iv bl = ok & !stop;
-                    done[r] = done[r] | stop;
-                    rows_done += V_ALL(done[r]) ? 1 : 0;
-                    const float4 c = l_rgb[j];
-                    C0[r] = select(C0[r], C0[r] + c.x * alpha * Tr, bl);
-                    C1[r] = select(C1[r], C1[r] + c.y * alpha * Tr, bl);
-                    C2[r] = select(C2[r], C2[r] + c.z * alpha * Tr, bl);
-                    D[r] = select(D[r], D[r] + a.z * alpha * Tr, bl);
-                    S[r] = select(S[r], S[r] + alpha * Tr, bl);
-                    T[r] = select(Tr, tT, bl);
-                    last[r] = select(last[r], (iv)(b0 + j + 1), bl);
-                }
+                BLEND_ENTRY(bb, l_xy[j], l_co[j], l_rgb[j], b0 + j + 1)
             }
-        }
     }
     for (int r = 0; r < BLEND_ROWS; r++) {
         const int py = py0 + r;

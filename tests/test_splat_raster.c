@@ -379,8 +379,8 @@ static void test_bits(void **state) {
     cam_main(&cam, small ? 64 : 200, small ? 48 : 150);
     size_t np = (size_t)cam.w * cam.h;
     float bg[3] = {0, 0, 0};
-    const char *opts[] = {NULL, NULL, "-DSORT_CHUNK=300 -DSORT_BITS=5", "-DBLEND_VW=16 -DSORT_BITS=11",
-                          "-DBLEND_VW=1 -DSORT_CHUNK=1000"};
+    const char *opts[] = {NULL, NULL, "-DSORT_CHUNK=300 -DSORT_BITS=5", "-DBLEND_VW=16 -DBLEND_ROWS=4 -DSORT_BITS=11",
+                          "-DBLEND_VW=1 -DBLEND_ROWS=1 -DBLEND_BATCH=256 -DPROJ_VW=1 -DSORT_CHUNK=1000"};
     int nopts = small ? 3 : 5;
     float *img[5], *dep[5], *alp[5];
     for (int o = 0; o < nopts; o++) {

@@ -37,8 +37,8 @@ static void buf_free(SplatRaster *r, SplatBuf *b) {
 }
 
 size_t splat_raster_bytes_per_gaussian(int sh_degree) {
-    /* parameters (planes), g_xy + g_conic + g_rgb, radius, tiles, clamp bits */
-    return (size_t)planes(sh_degree) * 4 + 3 * 16 + 4 + 4 + 1;
+    /* parameters (planes), g_xy + g_conic + g_rgb + g_box, radius, tiles, clamp bits */
+    return (size_t)planes(sh_degree) * 4 + 4 * 16 + 4 + 4 + 1;
 }
 size_t splat_raster_bytes_per_key(void) { return 2 * (8 + 4); /* key + value, ping-pong */ }
 size_t splat_raster_bytes_per_pixel(void) { return 12 + 4 + 4 + 4 + 4; /* rgb, depth, alpha, T, last */ }
@@ -66,26 +66,33 @@ int splat_raster_init(SplatRaster *r, Clx *c) {
     const char *env = getenv("CLNERF_SPLAT_OPTS");
     /* CPU (PoCL): 8 pixels a work-item (one AVX2 register; AVX-512 also runs float8 well), 8-bit
      * digits over blocks of 8192 keys; GPU: one pixel a work-item, the reference's layout */
-    r->blend_vw = opt_int(env, "-DBLEND_VW", c->is_cpu ? 16 : 1);
+    /* CPU (PoCL): 2 work-items a tile of 16 rows x 8 pixels (a float8 each), batches of 64 (a
+     * tile's pixels are mostly done after about 50 of its Gaussians); GPU: a work-item a pixel,
+     * batches of 256 (the reference's layout) */
+    r->blend_vw = opt_int(env, "-DBLEND_VW", c->is_cpu ? 8 : 1);
     r->blend_rows = opt_int(env, "-DBLEND_ROWS", c->is_cpu ? 16 : 1);
-    r->proj_vw = opt_int(env, "-DPROJ_VW", c->is_cpu ? (c->native_vec_float >= 16 ? 16 : 8) : 1);
+    r->blend_batch = opt_int(env, "-DBLEND_BATCH", c->is_cpu ? 64 : 256);
+    /* projection: 8 (AVX2) or 16 (AVX-512) Gaussians a work-item on CPUs; one under Oclgrind,
+     * whose float8 builtins gave wrong clamp bits and false uninitialised reports here (21.10) */
+    r->proj_vw = opt_int(env, "-DPROJ_VW", c->is_cpu && !c->is_oclgrind ? (c->native_vec_float >= 16 ? 16 : 8) : 1);
     r->sort_bits = opt_int(env, "-DSORT_BITS", 8);
     r->sort_chunk = opt_int(env, "-DSORT_CHUNK", c->is_cpu ? 8192 : 1024);
     if (c->is_oclgrind) r->sort_chunk = 256; /* small tests still run several blocks */
     int vw = r->blend_vw, rows = r->blend_rows;
     int vw_ok = vw >= 1 && vw <= 16 && !(vw & (vw - 1)) && rows >= 1 && rows <= 16 && !(rows & (rows - 1));
+    vw_ok &= r->blend_batch >= 1 && r->blend_batch <= 1024;
     vw_ok &= r->proj_vw == 1 || r->proj_vw == 4 || r->proj_vw == 8 || r->proj_vw == 16;
     if (!vw_ok || r->sort_bits < 1 || r->sort_bits > 12 || r->sort_chunk < 1)
         return cn_err(CN_ERUNTIME,
-                      "CLNERF_SPLAT_OPTS: BLEND_VW and BLEND_ROWS must be 1, 2, 4, 8 or 16, PROJ_VW 1, 4, 8 or 16, "
-                      "SORT_BITS 1..12, SORT_CHUNK >= 1 (got %d, %d, %d, %d, %d)", r->blend_vw, r->blend_rows,
-                      r->proj_vw, r->sort_bits, r->sort_chunk);
+                      "CLNERF_SPLAT_OPTS: BLEND_VW and BLEND_ROWS must be 1, 2, 4, 8 or 16, BLEND_BATCH 1..1024, "
+                      "PROJ_VW 1, 4, 8 or 16, SORT_BITS 1..12, SORT_CHUNK >= 1 (got %d, %d, %d, %d, %d, %d)",
+                      r->blend_vw, r->blend_rows, r->blend_batch, r->proj_vw, r->sort_bits, r->sort_chunk);
     /* other -D options of CLNERF_SPLAT_OPTS go to the build as they are */
     char extra[96] = "";
     for (const char *p = env ? env : ""; *p;) {
         while (*p == ' ') p++;
         size_t len = strcspn(p, " ");
-        int ours = !strncmp(p, "-DBLEND_VW=", 11) || !strncmp(p, "-DBLEND_ROWS=", 13) || !strncmp(p, "-DPROJ_VW=", 10) || !strncmp(p, "-DSORT_BITS=", 12) || !strncmp(p, "-DSORT_CHUNK=", 13);
+        int ours = !strncmp(p, "-DBLEND_VW=", 11) || !strncmp(p, "-DBLEND_ROWS=", 13) || !strncmp(p, "-DPROJ_VW=", 10) || !strncmp(p, "-DBLEND_BATCH=", 14) || !strncmp(p, "-DSORT_BITS=", 12) || !strncmp(p, "-DSORT_CHUNK=", 13);
         if (len && !ours && strlen(extra) + len + 2 < sizeof extra) {
             strncat(extra, " ", sizeof extra - strlen(extra) - 1);
             strncat(extra, p, len);
@@ -93,8 +100,9 @@ int splat_raster_init(SplatRaster *r, Clx *c) {
         p += len;
     }
     for (;;) {
-        snprintf(r->opts, sizeof r->opts, "-DBLEND_VW=%d -DBLEND_ROWS=%d -DPROJ_VW=%d -DSORT_BITS=%d -DSCAN_B=%d%s",
-                 r->blend_vw, r->blend_rows, r->proj_vw, r->sort_bits, SCAN_B, extra);
+        snprintf(r->opts, sizeof r->opts,
+                 "-DBLEND_VW=%d -DBLEND_ROWS=%d -DBLEND_BATCH=%d -DPROJ_VW=%d -DSORT_BITS=%d -DSCAN_B=%d%s", r->blend_vw,
+                 r->blend_rows, r->blend_batch, r->proj_vw, r->sort_bits, SCAN_B, extra);
         if (!clx_program_try(c, "splat.cl", r->opts)) return CN_ERUNTIME;
         r->k_blend = kern(r, "splat_blend");
         if (kernel_wg(c, r->k_blend) >= (size_t)(256 / (r->blend_vw * r->blend_rows))) break;
@@ -119,7 +127,7 @@ int splat_raster_init(SplatRaster *r, Clx *c) {
 }
 
 void splat_raster_free(SplatRaster *r) {
-    SplatBuf *all[] = {&r->params, &r->g_xy, &r->g_conic, &r->g_rgb, &r->radii, &r->tiles, &r->clamped,
+    SplatBuf *all[] = {&r->params, &r->g_xy, &r->g_conic, &r->g_rgb, &r->g_box, &r->radii, &r->tiles, &r->clamped,
                        &r->bsum, &r->bbits, &r->info, &r->keys[0], &r->keys[1], &r->vals[0], &r->vals[1],
                        &r->hist, &r->dsum, &r->ranges, &r->out_rgb, &r->out_depth, &r->out_alpha, &r->out_T,
                        &r->out_last};
@@ -157,6 +165,7 @@ int splat_raster_upload(SplatRaster *r, const Splats *s) {
     buf_need(r, &r->g_xy, ld * 16);
     buf_need(r, &r->g_conic, ld * 16);
     buf_need(r, &r->g_rgb, ld * 16);
+    buf_need(r, &r->g_box, ld * 16);
     buf_need(r, &r->radii, ld * 4);
     buf_need(r, &r->tiles, ld * 4);
     buf_need(r, &r->clamped, ld);
@@ -216,7 +225,7 @@ int splat_project(SplatRaster *r, const SplatCamera *cam) {
     CLX_ARG(k, 0, n); CLX_ARG(k, 1, ld); CLX_ARG(k, 2, K); CLX_ARG(k, 3, deg); CLX_ARG(k, 4, r->params.m);
     CLX_ARG(k, 5, cm); CLX_ARG(k, 6, cp); CLX_ARG(k, 7, lim); CLX_ARG(k, 8, dims);
     CLX_ARG(k, 9, r->g_xy.m); CLX_ARG(k, 10, r->g_conic.m); CLX_ARG(k, 11, r->g_rgb.m);
-    CLX_ARG(k, 12, r->radii.m); CLX_ARG(k, 13, r->tiles.m); CLX_ARG(k, 14, r->clamped.m);
+    CLX_ARG(k, 12, r->g_box.m); CLX_ARG(k, 13, r->radii.m); CLX_ARG(k, 14, r->tiles.m); CLX_ARG(k, 15, r->clamped.m);
     if (r->n > 0) clx_run1(r->c, k, ((size_t)r->n + r->proj_vw - 1) / r->proj_vw, (size_t)r->project_wg);
     return 0;
 }
@@ -330,8 +339,9 @@ void splat_blend(SplatRaster *r, const float bg[3]) {
     cl_kernel k = r->k_blend;
     CLX_ARG(k, 0, W); CLX_ARG(k, 1, H); CLX_ARG(k, 2, tx); CLX_ARG(k, 3, r->ranges.m);
     CLX_ARG(k, 4, r->vals[r->sorted].m); CLX_ARG(k, 5, r->g_xy.m); CLX_ARG(k, 6, r->g_conic.m);
-    CLX_ARG(k, 7, r->g_rgb.m); CLX_ARG(k, 8, b); CLX_ARG(k, 9, r->out_rgb.m); CLX_ARG(k, 10, r->out_depth.m);
-    CLX_ARG(k, 11, r->out_alpha.m); CLX_ARG(k, 12, r->out_T.m); CLX_ARG(k, 13, r->out_last.m);
+    CLX_ARG(k, 7, r->g_rgb.m); CLX_ARG(k, 8, r->g_box.m); CLX_ARG(k, 9, b); CLX_ARG(k, 10, r->out_rgb.m);
+    CLX_ARG(k, 11, r->out_depth.m); CLX_ARG(k, 12, r->out_alpha.m); CLX_ARG(k, 13, r->out_T.m);
+    CLX_ARG(k, 14, r->out_last.m);
     size_t wg = (size_t)(256 / (r->blend_vw * r->blend_rows));
     size_t global[2] = {(size_t)r->tiles_x * wg, (size_t)r->tiles_y}, local[2] = {wg, 1};
     clx_run(c, k, 2, global, local);

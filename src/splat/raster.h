@@ -33,7 +33,7 @@ typedef struct SplatRaster {
     int deg;          /* SH degree evaluated (<= sh_degree; set by upload to sh_degree) */
     SplatBuf params;
     /* projection, per Gaussian */
-    SplatBuf g_xy, g_conic, g_rgb; /* float4 each */
+    SplatBuf g_xy, g_conic, g_rgb, g_box; /* float4 each (see kernels/splat.cl) */
     SplatBuf radii, tiles, clamped;
     /* bin */
     SplatBuf bsum, bbits, info;
@@ -47,7 +47,7 @@ typedef struct SplatRaster {
     SplatBuf out_rgb, out_depth, out_alpha, out_T, out_last; /* per pixel; rgb interleaved */
     int w, h, tiles_x, tiles_y;
     /* tunables (chosen at init; see splat_raster_init) */
-    int blend_vw, blend_rows, proj_vw, sort_bits, sort_chunk, project_wg;
+    int blend_vw, blend_rows, blend_batch, proj_vw, sort_bits, sort_chunk, project_wg;
     char opts[128];
     cl_kernel k_project, k_scan_blocks, k_scan_top, k_duplicate, k_hist, k_scan_digits, k_scan_dtop, k_scatter,
         k_fill, k_ranges, k_blend;
@@ -56,8 +56,9 @@ typedef struct SplatRaster {
     size_t bytes, peak_bytes; /* device bytes held by the rasterizer, now and at most */
 } SplatRaster;
 
-/* Builds the kernels. Tunables from $CLNERF_SPLAT_OPTS ("-DBLEND_VW=16 -DBLEND_ROWS=16
- * -DSORT_BITS=8 -DSORT_CHUNK=8192"; other -D options go to the build), else per device type;
+/* Builds the kernels. Tunables from $CLNERF_SPLAT_OPTS ("-DBLEND_VW=8 -DBLEND_ROWS=16
+ * -DBLEND_BATCH=64 -DPROJ_VW=8 -DSORT_BITS=8 -DSORT_CHUNK=8192"; other -D options go to the
+ * build), else per device type (see splat_raster_init);
  * the blend's work-group (256 / (VW * ROWS)) is checked against CL_KERNEL_WORK_GROUP_SIZE and
  * made smaller (more rows, then wider vectors per work-item) until it fits. 0, or CN_ERUNTIME. */
 int splat_raster_init(SplatRaster *r, Clx *c);
