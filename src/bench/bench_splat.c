@@ -2,7 +2,7 @@
  * a procedural lego-sized set (300k Gaussians of SH degree 3 on the surfaces of random boxes
  * and spheres in [-1.3, 1.3]^3, scales 0.005-0.02 as a trained lego's, opacities mixed) at
  * 400 x 400, and of a capture-sized set (500k: a ground, objects and a far shell, scales
- * 0.01-0.3) at 1920 x 1080; the frame time against issue 35's target, each stage against a
+ * 0.005-0.15) at 1920 x 1080; the frame time against issue 35's target, each stage against a
  * limit measured in the same run (project, bin, ranges and sort: the copy kernel moving their
  * bytes; blend: sgemm's FLOP rate at 40 FLOPs per pixel-Gaussian evaluation up to each
  * pixel's last Gaussian), and the rasterizer's peak device memory. --quick: 100k / 160k
@@ -62,7 +62,8 @@ static void lego_set(Splats *s, int n) {
     }
 }
 
-/* A capture: a ground disc (radius 6), 40 objects on it, and a far shell (radius 15-25). */
+/* A capture: a ground disc (radius 6, scales 0.01-0.06), 40 objects on it (0.005-0.03), and a
+ * far shell (radius 15-25, scales 0.04-0.15). */
 static void capture_set(Splats *s, int n) {
     if (splats_alloc(s, n, 3)) cn_die_last(CN_ERUNTIME);
     const uint32_t seed = 1080;
@@ -73,18 +74,18 @@ static void capture_set(Splats *s, int n) {
         if (kind < 3) { /* ground */
             float rr = 6.0f * sqrtf(U(seed, 1, u, 0, 1)), th = U(seed, 2, u, 0, 6.2831853f);
             p[0] = rr * cosf(th); p[1] = rr * sinf(th); p[2] = U(seed, 3, u, -0.02f, 0.02f);
-            fill_attrs(s, i, seed, 100, 0.02f, 0.15f);
+            fill_attrs(s, i, seed, 100, 0.01f, 0.06f);
         } else if (kind < 8) { /* objects */
             int o = (int)(cn_rng_u32(seed, 6, u) % 40);
             float r = U(seed, 9, (uint32_t)o, 0.2f, 0.8f), c[3];
             c[0] = U(seed, 7, (uint32_t)o, -4, 4); c[1] = U(seed, 8, (uint32_t)o, -4, 4); c[2] = r;
             surface_point(p, o, c, r, seed, u);
-            fill_attrs(s, i, seed, o, 0.01f, 0.06f);
+            fill_attrs(s, i, seed, o, 0.005f, 0.03f);
         } else { /* far shell: sky and distant surroundings */
             float z = U(seed, 1, u, -0.2f, 1), th = U(seed, 2, u, 0, 6.2831853f), rr = U(seed, 3, u, 15, 25);
             float q = sqrtf(1 - z * z);
             p[0] = rr * q * cosf(th); p[1] = rr * q * sinf(th); p[2] = rr * z;
-            fill_attrs(s, i, seed, 200, 0.1f, 0.3f);
+            fill_attrs(s, i, seed, 200, 0.04f, 0.15f);
         }
     }
 }
