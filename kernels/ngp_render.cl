@@ -77,19 +77,24 @@ __kernel void composite_train(const uint R, __global const uint *restrict offs, 
  * coloured samples are [offs[r], offs[r+1]) with weights w[q] and colours rgb; acc_a,
  * acc_d and T (per ray) are those of all its samples (the uncoloured ones' weight too):
  * the colour is sum w c scaled to the whole weight acc_a (the weight of samples below
- * min_w goes to the mean colour of the others), plus T bg; depth acc_d / |d|. */
+ * min_w goes to the mean colour of the others), plus T bg; depth acc_d / |d|.
+ * use_idx: sample q's weight and colour are at row idx[q] (render_store's samples in
+ * the pass-A store's order, kernels/occgrid.cl live_index), the same sums in the same
+ * order. */
 __kernel void composite_weighted(const uint R, const uint ray_base, __global const uint *restrict offs,
                                  const uint ld, __global const float *restrict w, __global const float *restrict rgb,
                                  __global const float *restrict T, __global const float *restrict acc_a,
                                  __global const float *restrict acc_d, __global const float *restrict d,
                                  const float4 bg, __global float *restrict out_rgb, __global float *restrict out_depth,
-                                 __global float *restrict out_acc, __global float *restrict out_disp) {
+                                 __global float *restrict out_acc, __global float *restrict out_disp,
+                                 __global const uint *restrict idx, const uint use_idx) {
     uint r = get_global_id(0);
     if (r >= R) return;
     uint ray = ray_base + r;
     float dl = sqrt(d[3 * ray] * d[3 * ray] + d[3 * ray + 1] * d[3 * ray + 1] + d[3 * ray + 2] * d[3 * ray + 2]);
     float W = 0.0f, C0 = 0.0f, C1 = 0.0f, C2 = 0.0f;
-    for (uint q = offs[r]; q < offs[r + 1]; q++) {
+    for (uint p = offs[r]; p < offs[r + 1]; p++) {
+        uint q = use_idx ? idx[p] : p;
         float wq = w[q];
         C0 += wq * rgb[q];
         C1 += wq * rgb[ld + q];

@@ -352,6 +352,21 @@ __kernel void gather_live(const uint n, const uint ray_base, const uint nrays, c
     for (uint f = 0; f < nenc; f++) enc_out[f * ld_out + d] = enc_in[f * ld_in + q];
 }
 
+/* Renders (render_store): where the kept samples of the rays are, not the samples
+ * themselves: idx[offs[ray - ray_base] + samp_j[q]] = q for the rows q < n with samp_j[q]
+ * != K_END and ray_base <= ray_in[q] < ray_base + nrays (gather_live's selection and
+ * destinations; the colour net then runs over the store's rows in place and the
+ * compositing reads each ray's samples through idx, in their order). */
+__kernel void live_index(const uint n, const uint ray_base, const uint nrays, __global const uint *restrict samp_j,
+                         __global const uint *restrict ray_in, __global const uint *restrict offs,
+                         __global uint *restrict idx) {
+    uint q = get_global_id(0);
+    if (q >= n) return;
+    uint j = samp_j[q], r = ray_in[q];
+    if (j == K_END || r < ray_base || r - ray_base >= nrays) return;
+    idx[offs[r - ray_base] + j] = q;
+}
+
 // ---------------------------------------------------------------------------
 // occupancy grid update
 /* G = 2^lg. mode 0: cell (base + i) mod G^3; 1: a uniformly random cell; 2: a random cell of the

@@ -69,7 +69,11 @@ typedef struct NgpImpl {
     size_t stcap, st_used;
     int stld;
     cl_mem st_ray, st_k, st_s, st_j, st_x, st_enc, st_raw;
-    cl_mem st_geo; /* rendering (geo_store): the density net's 16 outputs, so pass B runs only the colour net */
+    cl_mem st_geo; /* rendering (geo_store): the colour net's input rows, the density net's 16 outputs
+                    * (pass B runs only the colour net) and the SH rows */
+    cl_mem st_rgb; /* rendering (geo_store): the colour net's outputs, in the store's rows */
+    cl_mem st_idx; /* rendering: the store rows of each ray's coloured samples (capacity idx_cap) */
+    size_t idx_cap;
     int geo_store;
     /* rendering (geo_store): a round's hash-grid features (F*L x rld, capacity rcap_enc), read
      * only by that round's density net, so the store keeps no features (st_enc is
@@ -167,9 +171,11 @@ static void free_samples(Clx *c, NgpImpl *I) {
 }
 
 static void free_store(Clx *c, NgpImpl *I) {
-    cl_mem *q[] = {&I->st_ray, &I->st_k, &I->st_s, &I->st_j, &I->st_x, &I->st_enc, &I->st_raw, &I->st_geo};
-    for (int i = 0; i < 8; i++) { clx_free(c, *q[i]); *q[i] = NULL; }
+    cl_mem *q[] = {&I->st_ray, &I->st_k, &I->st_s, &I->st_j, &I->st_x, &I->st_enc, &I->st_raw, &I->st_geo, &I->st_rgb,
+                   &I->st_idx};
+    for (int i = 0; i < 10; i++) { clx_free(c, *q[i]); *q[i] = NULL; }
     I->stcap = 0;
+    I->idx_cap = 0;
     clx_free(c, I->renc);
     I->renc = NULL;
     I->rcap_enc = 0;
@@ -198,11 +204,12 @@ static void store_reserve(Clx *c, NgpImpl *I, size_t need) {
      * adds the density net's output rows keeps the training's capacity */
     if (I->rendering && need > I->stcap && cap < 2 * I->stcap) cap = 2 * I->stcap;
     size_t ld = ngp_ld(cap);
-    cl_mem *q[] = {&I->st_ray, &I->st_k, &I->st_s, &I->st_j, &I->st_x, &I->st_enc, &I->st_raw, &I->st_geo};
-    size_t rows[] = {1, 1, 1, 1, 3, !I->geo_store || I->st_enc ? nenc : 0, 1, I->geo_store || I->st_geo ? NGP_GEO : 0},
+    cl_mem *q[] = {&I->st_ray, &I->st_k, &I->st_s, &I->st_j, &I->st_x, &I->st_enc, &I->st_raw, &I->st_geo, &I->st_rgb};
+    int geo = I->geo_store || I->st_geo;
+    size_t rows[] = {1, 1, 1, 1, 3, !I->geo_store || I->st_enc ? nenc : 0, 1, geo ? NGP_CIN : 0, geo ? 3 : 0},
            used = I->st_used,
            old = (size_t)I->stld;
-    for (int i = 0; i < 8; i++) {
+    for (int i = 0; i < 9; i++) {
         if (!rows[i]) continue;
         cl_mem nw = zalloc(I, rows[i] * ld * 4);
         if (*q[i] && used)
@@ -403,6 +410,8 @@ static long pass_a(Model *m, const RayBatch *b, int r0, int r1, int jitter, uint
             size_t Md = ngp_scan_total(&I->o, na, I->offs), base = ngp_pad(I->st_used);
             store_reserve(c, I, base + ngp_pad(Md ? Md : 1));
             fill_u32(I, I->st_j, I->st_used, base - I->st_used, NGP_K_END); /* the gap is no sample */
+            if (I->geo_store) /* (a ray of the batch: a render's colour net runs over the gap's rows too) */
+                fill_u32(I, I->st_ray, I->st_used, base - I->st_used, (uint32_t)r0);
             ngp_compact_slots_at(&I->o, na, K, I->cnt, I->offs, I->q_ray, I->q_k, I->q_s, I->q_x, I->qld, (int)base,
                                  I->st_ray, I->st_k, I->st_s, I->st_x, I->stld);
             cl_mem raw = I->geo_store ? I->st_geo : I->st_raw; /* the log-density: row 0 of the outputs */
@@ -667,7 +676,7 @@ static void render_store(Model *m, const RayBatch *b, int r0, int r1, RenderOut 
      * render_min_w, and the colours of the others, scaled to the weight of all, make
      * the pixel (depth and opacity from all) */
     int wts = colour_skip(I);
-    if (!I->stcap || !I->st_geo || !I->scap) {
+    if (!I->stcap || !I->st_geo || (!wts && !I->scap)) {
         /* the first render: room for about a budget of samples at once (a chunk of rays
          * takes about that many, up to 2-3x where the object fills the image), not grown
          * from small (a lego view's buffers grew 4 times, 0.45 ms a MB each) */
@@ -677,7 +686,7 @@ static void render_store(Model *m, const RayBatch *b, int r0, int r1, RenderOut 
         I->st_used = 0;
         store_reserve(c, I, ngp_pad(2 * hint));
         I->geo_store = 0;
-        ensure_samples(c, I, hint, 0);
+        if (!wts) ensure_samples(c, I, hint, 0);
     }
     for (int a = r0; a < r1;) {
         double want = I->h.budget / (I->live_render > 1 ? I->live_render : 1) + 64;
@@ -696,21 +705,42 @@ static void render_store(Model *m, const RayBatch *b, int r0, int r1, RenderOut 
         I->h_offs[0] = 0;
         for (int i = 0; i < n; i++) I->h_offs[i + 1] = N += I->h_live[i];
         clx_write(c, I->offs, I->h_offs, ((size_t)n + 1) * 4);
-        ensure_samples(c, I, N ? N : 1, 0);
-        /* the live samples' density-net outputs go straight to the colour net's input rows */
-        ngp_gather_live(&I->o, (int)I->st_used, a, n, I->st_j, I->st_ray, I->st_s, I->st_x, NGP_GEO, I->st_geo, I->stld,
-                        I->offs, I->s_ray, I->s_s, I->x01, I->cin, I->ld);
         I->prof.samples_b += N;
-        if (N) {
-            ngp_sh_fwd(&I->o, (int)N, I->ld, I->s_ray, 0, b->vd, I->cin, NGP_GEO);
-            ngp_col_fwd(&I->o, (int)N, I->ld, I->cin, m->params, &I->w, NULL, NULL, I->rgb);
-        }
-        if (wts) /* (the weights: the points' first row, see pass_a) */
-            ngp_composite_weighted(&I->o, n, a, I->offs, I->ld, I->x01, I->rgb, I->T, I->acc_a, I->acc_d, b->d, I->bg,
-                                   out->rgb, out->depth, out->acc, out->disp);
-        else
+        if (wts) {
+            /* The colour net over the store's rows in place (pass A's order; the samples not
+             * taken or not coloured and the gaps between rounds too: 8-15 % more rows than
+             * coloured samples), the compositing reading each ray's coloured samples through
+             * idx in their order: the same sums. Copying the coloured samples' 16 outputs,
+             * ray and weight into per-ray segments first (gather_live) was 8-10 % of a
+             * render's CPU (a KLEVR view of a 180-s model, 575k samples), more than the
+             * extra rows cost. */
+            size_t U = I->st_used;
+            if (N > I->idx_cap) {
+                clx_free(c, I->st_idx);
+                I->idx_cap = I->idx_cap * 2 > N ? I->idx_cap * 2 : N;
+                I->st_idx = zalloc(I, I->idx_cap * 4);
+            }
+            if (!I->st_idx) { I->idx_cap = 64; I->st_idx = zalloc(I, I->idx_cap * 4); }
+            ngp_live_index(&I->o, (int)U, a, n, I->st_j, I->st_ray, I->offs, I->st_idx);
+            if (N) {
+                ngp_sh_fwd(&I->o, (int)U, I->stld, I->st_ray, 0, b->vd, I->st_geo, NGP_GEO);
+                ngp_col_fwd(&I->o, (int)U, I->stld, I->st_geo, m->params, &I->w, NULL, NULL, I->st_rgb);
+            }
+            /* (the weights: the points' first row, see pass_a) */
+            ngp_composite_weighted_idx(&I->o, n, a, I->offs, I->stld, I->st_x, I->st_rgb, I->T, I->acc_a, I->acc_d, b->d,
+                                       I->bg, out->rgb, out->depth, out->acc, out->disp, I->st_idx);
+        } else {
+            ensure_samples(c, I, N ? N : 1, 0);
+            /* the live samples' density-net outputs go straight to the colour net's input rows */
+            ngp_gather_live(&I->o, (int)I->st_used, a, n, I->st_j, I->st_ray, I->st_s, I->st_x, NGP_GEO, I->st_geo,
+                            I->stld, I->offs, I->s_ray, I->s_s, I->x01, I->cin, I->ld);
+            if (N) {
+                ngp_sh_fwd(&I->o, (int)N, I->ld, I->s_ray, 0, b->vd, I->cin, NGP_GEO);
+                ngp_col_fwd(&I->o, (int)N, I->ld, I->cin, m->params, &I->w, NULL, NULL, I->rgb);
+            }
             ngp_composite_render(&I->o, n, a, I->offs, I->ld, I->cin, I->rgb, I->s_s, I->st, b->d, I->bg, out->rgb,
                                  out->depth, out->acc, out->disp);
+        }
         a += n;
     }
 }

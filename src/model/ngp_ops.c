@@ -610,6 +610,16 @@ void ngp_gather_live(NgpOps *o, int n, int ray_base, int nrays, cl_mem samp_j, c
     clx_run1(o->c, k, (size_t)n, 64);
 }
 
+void ngp_live_index(NgpOps *o, int n, int ray_base, int nrays, cl_mem samp_j, cl_mem ray_in, cl_mem offs, cl_mem idx) {
+    if (n <= 0) return;
+    cl_kernel k = KO(live_index, "live_index");
+    cl_uint nn = (cl_uint)n, rb = (cl_uint)ray_base, nr = (cl_uint)nrays;
+    int i = 0;
+    CLX_ARG(k, i++, nn); CLX_ARG(k, i++, rb); CLX_ARG(k, i++, nr); CLX_ARG(k, i++, samp_j); CLX_ARG(k, i++, ray_in);
+    CLX_ARG(k, i++, offs); CLX_ARG(k, i++, idx);
+    clx_run1(o->c, k, (size_t)n, 64);
+}
+
 // ---------------------------------------------------------------------------
 // occupancy grid
 
@@ -704,18 +714,26 @@ void ngp_composite_train(NgpOps *o, int R, cl_mem offs, int ld, cl_mem raw, cl_m
     clx_run1(o->c, k, (size_t)R, 64);
 }
 
-void ngp_composite_weighted(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, cl_mem w, cl_mem rgb, cl_mem T,
-                            cl_mem acc_a, cl_mem acc_d, cl_mem d, const float bg[3], cl_mem rgb_out, cl_mem depth,
-                            cl_mem acc, cl_mem disp) {
+void ngp_composite_weighted_idx(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, cl_mem w, cl_mem rgb, cl_mem T,
+                                cl_mem acc_a, cl_mem acc_d, cl_mem d, const float bg[3], cl_mem rgb_out, cl_mem depth,
+                                cl_mem acc, cl_mem disp, cl_mem idx) {
     if (R <= 0) return;
     cl_kernel k = KR(comp_weighted, "composite_weighted");
-    cl_uint r = (cl_uint)R, rb = (cl_uint)ray_base, l = (cl_uint)ld;
+    cl_uint r = (cl_uint)R, rb = (cl_uint)ray_base, l = (cl_uint)ld, ui = idx != NULL;
     cl_float4 b = {{bg[0], bg[1], bg[2], 0}};
+    cl_mem ix = or_dummy(o, idx);
     int i = 0;
     CLX_ARG(k, i++, r); CLX_ARG(k, i++, rb); CLX_ARG(k, i++, offs); CLX_ARG(k, i++, l); CLX_ARG(k, i++, w);
     CLX_ARG(k, i++, rgb); CLX_ARG(k, i++, T); CLX_ARG(k, i++, acc_a); CLX_ARG(k, i++, acc_d); CLX_ARG(k, i++, d);
     CLX_ARG(k, i++, b); CLX_ARG(k, i++, rgb_out); CLX_ARG(k, i++, depth); CLX_ARG(k, i++, acc); CLX_ARG(k, i++, disp);
+    CLX_ARG(k, i++, ix); CLX_ARG(k, i++, ui);
     clx_run1(o->c, k, (size_t)R, 64);
+}
+
+void ngp_composite_weighted(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, cl_mem w, cl_mem rgb, cl_mem T,
+                            cl_mem acc_a, cl_mem acc_d, cl_mem d, const float bg[3], cl_mem rgb_out, cl_mem depth,
+                            cl_mem acc, cl_mem disp) {
+    ngp_composite_weighted_idx(o, R, ray_base, offs, ld, w, rgb, T, acc_a, acc_d, d, bg, rgb_out, depth, acc, disp, NULL);
 }
 
 void ngp_composite_render(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, cl_mem raw, cl_mem rgb,

@@ -155,7 +155,7 @@ typedef struct NgpOps {
     cl_kernel hash_fwd, hash_fwd_lv, hash_fwd_blk, hash_fwd_h, hash_fwd_lv_h, hash_fwd_blk_h, table_to_half;
     cl_kernel hash_bwd_level, hash_bwd_atomic, hash_fx_flush, sh_fwd, bench_gather;
     cl_kernel dens_fwd, dens_sigma, dens_geo, dens_bwd, col_fwd, col_bwd, wgrad, wsum;
-    cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb, compact_slots, gather_live, fill_u32;
+    cl_kernel scan_blocks, scan_top, scan_final, compact, march, absorb, compact_slots, gather_live, live_index, fill_u32;
     cl_kernel occ_points, occ_splat, occ_ema, fsum_blocks, fsum_top, occ_bits, occ_list;
     cl_kernel comp_train, comp_render, comp_weighted, comp_round, render_finish, adam, adam_lines;
     cl_kernel rand_bg;
@@ -303,6 +303,9 @@ void ngp_absorb_w(NgpOps *o, int n, cl_mem alive, cl_mem offs, int slot, int slo
 void ngp_gather_live(NgpOps *o, int n, int ray_base, int nrays, cl_mem samp_j, cl_mem ray_in, cl_mem s_in, cl_mem x_in,
                      int nenc, cl_mem enc_in, int ld_in, cl_mem offs, cl_mem ray_out, cl_mem s_out, cl_mem x_out,
                      cl_mem enc_out, int ld_out);
+/* Renders: idx[offs[ray - ray_base] + samp_j[q]] = q for ngp_gather_live's rows (where the
+ * kept samples are in the store, instead of copies of them). */
+void ngp_live_index(NgpOps *o, int n, int ray_base, int nrays, cl_mem samp_j, cl_mem ray_in, cl_mem offs, cl_mem idx);
 /* Slot j < cnt[i] of ray i (of n, slot slots each) to offs[i] + j. */
 void ngp_compact_slots(NgpOps *o, int n, int slot, cl_mem cnt, cl_mem offs, cl_mem ray_in, cl_mem k_in, cl_mem s_in,
                        cl_mem x_in, int ld_in, cl_mem ray_out, cl_mem k_out, cl_mem s_out, cl_mem x_out, int ld_out);
@@ -339,6 +342,10 @@ void ngp_random_bg(NgpOps *o, int R, uint32_t seed, uint32_t stream, cl_mem alph
 void ngp_composite_weighted(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, cl_mem w, cl_mem rgb, cl_mem T,
                             cl_mem acc_a, cl_mem acc_d, cl_mem d, const float bg[3], cl_mem rgb_out, cl_mem depth,
                             cl_mem acc, cl_mem disp);
+/* The same with sample q of [offs[r], offs[r+1]) at row idx[q] of w and rgb (idx NULL: at q). */
+void ngp_composite_weighted_idx(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, cl_mem w, cl_mem rgb, cl_mem T,
+                                cl_mem acc_a, cl_mem acc_d, cl_mem d, const float bg[3], cl_mem rgb_out, cl_mem depth,
+                                cl_mem acc, cl_mem disp, cl_mem idx);
 void ngp_composite_render(NgpOps *o, int R, int ray_base, cl_mem offs, int ld, cl_mem raw, cl_mem rgb,
                           cl_mem samp_s, NgpStep st, cl_mem d, const float bg[3], cl_mem rgb_out, cl_mem depth,
                           cl_mem acc, cl_mem disp);
