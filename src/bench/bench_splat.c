@@ -200,8 +200,7 @@ static void bench_case(Bench *b, const char *tag, const Splats *s, const SplatCa
 }
 
 /* The two scenes of the rows (which 0: lego, 1: capture; quick: the smaller ones). */
-void bench_splat_scene(int which, int quick, Splats *s, SplatCamera *cam);
-void bench_splat_scene(int which, int quick, Splats *s, SplatCamera *cam) {
+static void bench_splat_scene(int which, int quick, Splats *s, SplatCamera *cam) {
     if (which == 0) {
         const float eye[3] = {2.8f, -2.6f, 1.6f}, at[3] = {0, 0, 0};
         lego_set(s, quick ? 100000 : 300000);
