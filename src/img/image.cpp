@@ -153,7 +153,13 @@ static void set_channels(ImageSpec &sp, int c) {
     sp.attribute("DateTime", "");
 }
 
-static int write_atomic(const char *path, int w, int h, int c, TypeDesc fmt, const void *data) {
+/* zlib level of the PNGs: 3 instead of libpng's 6 halves the encoding (a 256x256 render
+ * 21 -> 10 ms, its comparison sheet 35 -> 22 ms) for files about 5 % larger; the pixels
+ * are the same. */
+#define PNG_LEVEL 3
+
+/* level: the PNG compression level (-1: the writer's default; other formats ignore it) */
+static int write_atomic(const char *path, int w, int h, int c, TypeDesc fmt, const void *data, int level = -1) {
     if (w <= 0 || h <= 0 || w > IMG_MAX_SIDE || h > IMG_MAX_SIDE || c <= 0 || c > IMG_MAX_CHANNELS)
         return cn_err(CN_ERUNTIME, "%s: cannot write a %dx%dx%d image", path, w, h, c);
     std::string tmp = temp_name(path);
@@ -163,6 +169,7 @@ static int write_atomic(const char *path, int w, int h, int c, TypeDesc fmt, con
                       one_line(OIIO::geterror()).c_str());
     ImageSpec sp(w, h, c, fmt);
     set_channels(sp, c);
+    if (level >= 0) sp.attribute("png:compressionLevel", level);
     if (!out->open(tmp, sp)) {
         std::string m = one_line(out->geterror());
         return cn_err(CN_ERUNTIME, "%s: cannot create image file: %s", path, m.c_str());
@@ -201,7 +208,7 @@ extern "C" int img_write_png(const char *path, int w, int h, int c, const float 
         v = v > 0.0f ? (v < 1.0f ? v : 1.0f) : 0.0f; // NaN -> 0
         b[i] = (unsigned char)lrintf(v * 255.0f);
     }
-    return write_atomic(path, w, h, c, TypeDesc::UINT8, b.data());
+    return write_atomic(path, w, h, c, TypeDesc::UINT8, b.data(), PNG_LEVEL);
 }
 
 extern "C" int img_write_float(const char *path, int w, int h, int c, const float *px) {
