@@ -1,0 +1,93 @@
+/* backward.c - see backward.h; the kernels are kernels/splat_bwd.cl. */
+#include "backward.h"
+
+#include <string.h>
+
+#include "../util/util.h"
+
+#define PLANES_BASE 14
+
+static void bwd_need(SplatBackward *b, SplatBuf *s, size_t bytes) {
+    if (s->cap >= bytes && s->m) return;
+    size_t cap = s->cap ? s->cap : 256;
+    while (cap < bytes) cap *= 2;
+    if (s->m) {
+        clx_free(b->c, s->m);
+        b->bytes -= s->cap;
+    }
+    s->m = clx_alloc(b->c, cap);
+    s->cap = cap;
+    b->bytes += cap;
+}
+
+int splat_backward_init(SplatBackward *b, Clx *c) {
+    memset(b, 0, sizeof *b);
+    b->c = c;
+    if (!clx_program_try(c, "splat_bwd.cl", "")) return CN_ERUNTIME;
+    b->k_blend_bwd = clx_kernel(c, "splat_bwd.cl", "splat_blend_bwd", "");
+    b->k_project_bwd = clx_kernel(c, "splat_bwd.cl", "splat_project_bwd", "");
+    return 0;
+}
+
+void splat_backward_free(SplatBackward *b) {
+    if (b->eg.m) clx_free(b->c, b->eg.m);
+    b->eg.m = NULL;
+    b->eg.cap = 0;
+    b->bytes = 0;
+}
+
+size_t splat_backward_grad_floats(const SplatRaster *r) {
+    return (size_t)(PLANES_BASE + 3 * SPLAT_REST_PER_CHANNEL(r->sh_degree)) * (size_t)r->ld;
+}
+
+int splat_backward(SplatRaster *r, SplatBackward *b, const SplatCamera *cam, const float bg[3], cl_mem dL_drgb,
+                   cl_mem dL_dalpha, cl_mem grads, cl_mem g2d, cl_mem vis) {
+    if (cam->w != r->w || cam->h != r->h)
+        return cn_err(CN_EINPUT, "splat backward: camera %dx%d, the forward frame was %dx%d", cam->w, cam->h, r->w,
+                      r->h);
+    Clx *c = b->c;
+    double t0 = cn_now();
+    cl_int W = r->w, H = r->h, tx = r->tiles_x, nt = r->tiles_x * r->tiles_y, has_a = dL_dalpha != NULL;
+    bwd_need(b, &b->eg, ((size_t)(r->nkeys > 0 ? r->nkeys : 1)) * SPLAT_BWD_EG * sizeof(float));
+    if (!r->vals[r->sorted].m) splat_raster_reserve_keys(r, 1);
+    cl_float4 bgv = {{bg[0], bg[1], bg[2], 0.0f}};
+    cl_mem da = has_a ? dL_dalpha : dL_drgb;
+    cl_kernel k = b->k_blend_bwd;
+    CLX_ARG(k, 0, W); CLX_ARG(k, 1, H); CLX_ARG(k, 2, tx); CLX_ARG(k, 3, nt); CLX_ARG(k, 4, r->ranges.m);
+    CLX_ARG(k, 5, r->vals[r->sorted].m); CLX_ARG(k, 6, r->g_xy.m); CLX_ARG(k, 7, r->g_conic.m);
+    CLX_ARG(k, 8, r->g_rgb.m); CLX_ARG(k, 9, r->out_T.m); CLX_ARG(k, 10, r->out_last.m); CLX_ARG(k, 11, bgv);
+    CLX_ARG(k, 12, dL_drgb); CLX_ARG(k, 13, da); CLX_ARG(k, 14, has_a); CLX_ARG(k, 15, b->eg.m);
+    clx_run1(c, k, (size_t)nt, 1);
+    if (b->profile) {
+        clx_finish(c);
+        double t1 = cn_now();
+        b->t_blend = t1 - t0;
+        t0 = t1;
+    }
+    /* the camera as splat_project packs it */
+    const float *R = cam->w2c;
+    cl_float16 cm;
+    for (int i = 0; i < 3; i++) {
+        for (int j = 0; j < 3; j++) cm.s[3 * i + j] = R[4 * i + j];
+        cm.s[9 + i] = R[4 * i + 3];
+    }
+    cm.s[12] = cam->fx; cm.s[13] = cam->fy; cm.s[14] = cam->cx; cm.s[15] = cam->cy;
+    cl_float4 cp = {{-(R[0] * R[3] + R[4] * R[7] + R[8] * R[11]), -(R[1] * R[3] + R[5] * R[7] + R[9] * R[11]),
+                     -(R[2] * R[3] + R[6] * R[7] + R[10] * R[11]), 0.0f}};
+    cl_float4 lim;
+    splat_camera_limits(cam, lim.s);
+    cl_int4 dims = {{cam->w, cam->h, r->tiles_x, r->tiles_y}};
+    cl_int n = r->n, ld = r->ld, K = SPLAT_REST_PER_CHANNEL(r->sh_degree), deg = r->deg;
+    k = b->k_project_bwd;
+    CLX_ARG(k, 0, n); CLX_ARG(k, 1, ld); CLX_ARG(k, 2, K); CLX_ARG(k, 3, deg); CLX_ARG(k, 4, r->params.m);
+    CLX_ARG(k, 5, cm); CLX_ARG(k, 6, cp); CLX_ARG(k, 7, lim); CLX_ARG(k, 8, dims); CLX_ARG(k, 9, r->g_xy.m);
+    CLX_ARG(k, 10, r->radii.m); CLX_ARG(k, 11, r->tiles.m); CLX_ARG(k, 12, r->clamped.m);
+    CLX_ARG(k, 13, r->keys[r->sorted].m); CLX_ARG(k, 14, r->vals[r->sorted].m); CLX_ARG(k, 15, r->ranges.m);
+    CLX_ARG(k, 16, b->eg.m); CLX_ARG(k, 17, grads); CLX_ARG(k, 18, g2d); CLX_ARG(k, 19, vis);
+    if (r->n > 0) clx_run1(c, k, (size_t)r->n, c->is_cpu ? 8 : 64);
+    if (b->profile) {
+        clx_finish(c);
+        b->t_project = cn_now() - t0;
+    }
+    return 0;
+}
