@@ -6,12 +6,15 @@
  *
  * The set: Gaussians made from the sparse points of a synth COLMAP scene (splats_from_points, the
  * reference's initialisation, at opacity 0.95), so the renders must resemble the scene's images:
- * their PSNR must beat the background alone by a margin. TH_NO_OCLGRIND (runs the binary). */
+ * their PSNR must beat the background alone by a margin. `clnerf view --splats` in headless Chromium
+ * (tests/view_browser.py: frames equal to `clnerf render --splats`, modes, touch, a click on a camera,
+ * snapshot, keyframes rendered as a path). TH_NO_OCLGRIND (runs the binary). */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include "harness.h"
@@ -162,11 +165,30 @@ static void test_bad_input(void **state) {
     assert_non_null(strstr(out, "--bg"));
 }
 
+/* The viewer on the set, in headless Chromium (the checks of tests/view_browser.py). */
+static void test_view_browser(void **state) {
+    (void)state;
+    int deps = access("/usr/bin/python3", X_OK) == 0 && th_sh("command -v chromium >/dev/null && command -v chromedriver "
+                                                             ">/dev/null && /usr/bin/python3 -c 'import selenium' 2>/dev/null") == 0;
+    if (!deps) {
+        if (th_is_ci()) fail_msg("python3, chromium, chromium-driver or python3-selenium is missing (required under CI)");
+        print_message("skipped: python3, chromium, chromium-driver or python3-selenium is missing\n");
+        skip();
+    }
+    const char *build = getenv("BUILD"), *bin = getenv("CLNERF_BIN");
+    char logdir[1024];
+    snprintf(logdir, sizeof logdir, "%s/test-logs/test_splat_cli", build && build[0] ? build : "build");
+    int rc = th_sh("/usr/bin/python3 tests/view_browser.py --bin '%s' --splats '%s' --data '%s' --out '%s' 2>&1",
+                   bin ? bin : "./clnerf", ply, scene, logdir);
+    assert_int_equal(WIFEXITED(rc) ? WEXITSTATUS(rc) : 128, 0);
+}
+
 int main(void) {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_render_data_and_eval),
         cmocka_unit_test(test_poses_alone_and_paths),
         cmocka_unit_test(test_bad_input),
+        cmocka_unit_test(test_view_browser),
     };
     return cmocka_run_group_tests(tests, setup, NULL);
 }

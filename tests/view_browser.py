@@ -6,7 +6,13 @@ it equals `clnerf render --path` of the camera the page reports (PSNR >= 40 dB),
 and opacity modes and a click on a camera frustum (its ground truth beside the render)
 work, and that keyframes save as a camera path. Keeps screenshots in --out.
 
-  python3 tests/view_browser.py --bin CLNERF --run RUN --out DIR [--measure N]
+  python3 tests/view_browser.py --bin CLNERF --run RUN --out DIR [--measure N] [--fps SECONDS]
+  python3 tests/view_browser.py --bin CLNERF --splats FILE.ply --data DIR --out DIR ...
+
+--splats FILE.ply --data DIR views a 3D Gaussian splatting set with that scene's cameras
+(`clnerf view --splats`), and the reference frame comes from `clnerf render --splats`.
+--fps SECONDS orbits the camera without a rest for that long and prints the frames the page
+showed a second while it moved, and their sizes (JSON on the MEASURE line).
 
 --measure N also makes N separate camera moves, each followed by a rest, and prints
 the first-frame and refine latencies the page measured (JSON on the last line).
@@ -98,9 +104,9 @@ def mean_abs(a, b):
 
 
 # --- the viewer process ------------------------------------------------------------------
-def start_view(binary, run, log):
+def start_view(binary, source, log):
     f = open(log, "w")
-    p = subprocess.Popen([binary, "view", "--run", run, "--port", "0"], stdout=subprocess.PIPE,
+    p = subprocess.Popen([binary, "view"] + source + ["--port", "0"], stdout=subprocess.PIPE,
                          stderr=subprocess.STDOUT, text=True, bufsize=1)
     url, t0 = None, time.time()
     while time.time() - t0 < 120:
@@ -142,7 +148,7 @@ def drag(driver, el, dx, dy, steps=6):
     a.release().perform()
 
 
-def render_reference(binary, run, cam, workdir):
+def render_reference(binary, source, cam, workdir):
     """`clnerf render --path` of a one-frame camera path (the agreed clnerf-camera-path
     format, "keyframes": false) holding the camera the page reports; its RGB bytes."""
     path = {"format": "clnerf-camera-path", "version": 1, "keyframes": False, "frames": [cam]}
@@ -151,7 +157,8 @@ def render_reference(binary, run, cam, workdir):
         json.dump(path, f)
     out = os.path.join(workdir, "render_ref")
     shutil.rmtree(out, ignore_errors=True)
-    r = subprocess.run([binary, "render", "--run", run, "--path", pf, "--out", out],
+    src = source[:2] if "--splats" in source else source  # the path file holds the camera: no scene needed
+    r = subprocess.run([binary, "render"] + src + ["--path", pf, "--out", out],
                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     if r.returncode != 0:
         fail("clnerf render --path failed (%d):\n%s" % (r.returncode, r.stdout))
@@ -164,12 +171,20 @@ def render_reference(binary, run, cam, workdir):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--bin", required=True)
-    ap.add_argument("--run", required=True)
+    ap.add_argument("--run")
+    ap.add_argument("--splats")
+    ap.add_argument("--data")
+    ap.add_argument("--fps", type=float, default=0)
     ap.add_argument("--out", required=True)
     ap.add_argument("--measure", type=int, default=0)
     ap.add_argument("--quick", action="store_true", help="only the measurement (no checks of modes, clicks, paths)")
     ap.add_argument("--screenshot", help="at the end, zoom out to show the cameras and save a screenshot here")
     a = ap.parse_args()
+    if bool(a.run) == bool(a.splats) or (a.splats and not a.data):
+        ap.error("give --run RUN, or --splats FILE.ply with --data DIR")
+    source = ["--run", a.run] if a.run else ["--splats", a.splats, "--data", a.data]
+    # where the viewer saves camera paths: RUN/paths, or FILE/paths for FILE.ply
+    a.paths_dir = os.path.join(a.run if a.run else re.sub(r"\.ply$", "", a.splats), "paths")
     os.makedirs(a.out, exist_ok=True)
     try:
         from selenium import webdriver
@@ -184,7 +199,7 @@ def main():
         print("MISSING: chromium and chromium-driver (Debian packages)")
         sys.exit(77)
 
-    view, url, vlog = start_view(a.bin, a.run, os.path.join(a.out, "view_server.log"))
+    view, url, vlog = start_view(a.bin, source, os.path.join(a.out, "view_server.log"))
     driver = None
     try:
         o = Options()
@@ -226,7 +241,7 @@ def main():
         driver.save_screenshot(os.path.join(a.out, "view_browser.png"))
 
         # the frame equals clnerf render of the same camera
-        ref = render_reference(a.bin, a.run, last["camera"], a.out)
+        ref = render_reference(a.bin, source, last["camera"], a.out)
         p = psnr(px1, ref)
         note("the shown frame against clnerf render --path of its camera: PSNR %s dB" % (
             "inf" if p == float("inf") else "%.2f" % p))
@@ -332,7 +347,7 @@ def main():
             driver.find_element("id", "addkey").click()
             driver.execute_script("document.getElementById('pathname').value = 'browser_test'")
             driver.find_element("id", "savepath").click()
-            pf = os.path.join(a.run, "paths", "browser_test.json")
+            pf = os.path.join(a.paths_dir, "browser_test.json")
             t0 = time.time()
             while not os.path.exists(pf) and time.time() - t0 < 30:
                 time.sleep(0.1)
@@ -346,7 +361,7 @@ def main():
             note("2 keyframes saved as %s" % pf)
             out = os.path.join(a.out, "render_keyframes")
             shutil.rmtree(out, ignore_errors=True)
-            r = subprocess.run([a.bin, "render", "--run", a.run, "--path", pf, "--frames", "4", "--out", out],
+            r = subprocess.run([a.bin, "render"] + source[:2] + ["--path", pf, "--frames", "4", "--out", out],
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
             frames = sorted(f for f in os.listdir(out) if re.match(r"path_\d{4}\.png$", f)) if r.returncode == 0 else []
             if r.returncode != 0 or len(frames) != 4:
@@ -371,6 +386,31 @@ def main():
                    "preview_render_ms_median": med(v["previewRenderMs"]),
                    "full_render_ms_median": med(v["fullRenderMs"]),
                    "preview_sizes": sorted(set(v["previewSizes"])), "full_size": [v["last"]["w"], v["last"]["h"]]}
+            note("MEASURE " + json.dumps(res))
+        if a.fps > 0:
+            # the camera moves without a rest (zoomed in and out every 8 ms from the page's own timer,
+            # faster than frames can come): every frame the page shows meanwhile, and its size
+            wait_for(driver, "window.clnerfView.idle()", 90, "a full frame before the orbit")
+            full = [driver.execute_script("return window.clnerfView.last.w"),
+                    driver.execute_script("return window.clnerfView.last.h")]
+            n0 = driver.execute_script("return window.clnerfView.frames")
+            p0 = driver.execute_script("return window.clnerfView.previews")
+            t0 = time.time()
+            driver.execute_script("var v = window.clnerfView, k = 0;"
+                                  "window._clnerfMove = setInterval(function () { v.zoom(k++ % 2 ? 1.01 : 1 / 1.01); }, 8);")
+            time.sleep(a.fps)
+            driver.execute_script("clearInterval(window._clnerfMove);")
+            dt = time.time() - t0
+            v = driver.execute_script("return window.clnerfView")
+            shown, previews = v["frames"] - n0, v["previews"] - p0
+            sizes = v["previewSizes"][len(v["previewSizes"]) - previews:] if previews else []
+            at_full = sum(1 for z in sizes if z == "%dx%d" % tuple(full))
+            res = {"seconds": round(dt, 2), "frames_shown": shown, "fps": round(shown / dt, 1),
+                   "moving_frames": previews, "moving_frames_at_full_size": at_full,
+                   "moving_full_size_fps": round(at_full / dt, 1), "full_size": full,
+                   "moving_sizes": sorted(set(sizes)),
+                   "full_render_ms_median": sorted(v["fullRenderMs"])[len(v["fullRenderMs"]) // 2] if v["fullRenderMs"] else None,
+                   "preview_render_ms_median": sorted(v["previewRenderMs"])[len(v["previewRenderMs"]) // 2] if v["previewRenderMs"] else None}
             note("MEASURE " + json.dumps(res))
         if a.screenshot:
             driver.execute_script("window.clnerfView.zoom(%s)" % os.environ.get("VIEW_SHOT_ZOOM", "1.9"))
