@@ -434,10 +434,10 @@ typedef int16 iv;
  * (g_box: where power >= thr = g_conic.w, outside which alpha stays below 1/255); and where
  * power < thr at every live pixel of a row, the row's exp is skipped: the same result as
  * visiting every pixel. The work-group loads the Gaussians in batches into local memory and
- * stops when all its pixels are done. On PoCL, 2 work-items of 16 rows x 8 pixels a tile and
- * batches of 64 ran fastest (lego-sized frame, 400 x 400: 1 row x 16 pixels, 16 work-items,
- * took twice the CPU; reading the list from global memory without barriers, 2x; the 8-pixel
- * rows of 32 work-items with the box computed at load time, 3x). */
+ * stops when all its pixels are done. On PoCL (2-core Zen 3, AVX2) one work-item of 16 rows x
+ * 16 pixels a tile and batches of 64 ran fastest (1080p capture-sized frame: blend 355 ms CPU;
+ * 2 work-items of 16 x 8: 450; 16 work-items of 1 x 16: about 2x; reading the list from global
+ * memory without barriers, 2x; 32 work-items of 1 x 8 with the box computed at load time, 3x). */
 
 /* One Gaussian (mean a, conic co, colour c, box bb, 1-based position pos) on this work-item's rows. */
 #define BLEND_ENTRY(bb, A_LOAD, CO_LOAD, C_LOAD, pos)                                                   \

@@ -367,8 +367,9 @@ static void test_frames(void **state) {
     }
 }
 
-/* The same bits run to run, from a fresh rasterizer, and with other tunables (sort blocks,
- * digit width: the sort is exact; blend vector width: the same per-pixel operations). */
+/* The same bits run to run, from a fresh rasterizer, and with other sort tunables (blocks,
+ * digit width: the sort is exact); other blend layouts (vector width, rows, work-group size,
+ * batch) within the image tolerance (a vector exp may round its last bit otherwise). */
 static void test_bits(void **state) {
     (void)state;
     Clx *c = th_cl();
@@ -379,13 +380,19 @@ static void test_bits(void **state) {
     cam_main(&cam, small ? 64 : 200, small ? 48 : 150);
     size_t np = (size_t)cam.w * cam.h;
     float bg[3] = {0, 0, 0};
-    const char *opts[] = {NULL, NULL, "-DSORT_CHUNK=300 -DSORT_BITS=5", "-DBLEND_VW=16 -DBLEND_ROWS=4 -DSORT_BITS=11",
-                          "-DBLEND_VW=1 -DBLEND_ROWS=1 -DBLEND_BATCH=256 -DPROJ_VW=1 -DSORT_CHUNK=1000"};
-    int nopts = small ? 3 : 5;
-    float *img[5], *dep[5], *alp[5];
-    for (int o = 0; o < nopts; o++) {
+    const struct { const char *opts; int same; } cfg[] = {
+        {NULL, 1},
+        {NULL, 1},
+        {"-DBLEND_VW=8 -DBLEND_ROWS=4 -DBLEND_BATCH=16", 0}, /* 8 work-items a tile, small batches */
+        {"-DSORT_CHUNK=300 -DSORT_BITS=5", 1},
+        {"-DBLEND_VW=16 -DBLEND_ROWS=4 -DSORT_BITS=11", 0},
+        {"-DBLEND_VW=1 -DBLEND_ROWS=1 -DBLEND_BATCH=256 -DPROJ_VW=1 -DSORT_CHUNK=1000", 0},
+    };
+    int ncfg = small ? 3 : 6;
+    float *img[6], *dep[6], *alp[6];
+    for (int o = 0; o < ncfg; o++) {
         SplatRaster r;
-        if (opts[o]) setenv("CLNERF_SPLAT_OPTS", opts[o], 1);
+        if (cfg[o].opts) setenv("CLNERF_SPLAT_OPTS", cfg[o].opts, 1);
         assert_int_equal(splat_raster_init(&r, c), 0);
         unsetenv("CLNERF_SPLAT_OPTS");
         assert_int_equal(splat_raster_upload(&r, &s), 0);
@@ -399,16 +406,17 @@ static void test_bits(void **state) {
         }
         splat_raster_free(&r);
         if (o == 0) continue;
-        if (o < 3) { /* same kernels: the same bits */
+        if (cfg[o].same) {
             assert_memory_equal(img[o], img[0], np * 12);
             assert_memory_equal(dep[o], dep[0], np * 4);
             assert_memory_equal(alp[o], alp[0], np * 4);
         } else {
-            assert_true(th_allclose("other vector width rgb", img[o], img[0], np * 3, TOL_IMG, 0));
-            assert_true(th_allclose("other vector width alpha", alp[o], alp[0], np, TOL_IMG, 0));
+            assert_true(th_allclose("other blend layout rgb", img[o], img[0], np * 3, TOL_IMG, 0));
+            assert_true(th_allclose("other blend layout depth", dep[o], dep[0], np, TOL_IMG, TOL_IMG));
+            assert_true(th_allclose("other blend layout alpha", alp[o], alp[0], np, TOL_IMG, 0));
         }
     }
-    for (int o = 0; o < nopts; o++) { free(img[o]); free(dep[o]); free(alp[o]); }
+    for (int o = 0; o < ncfg; o++) { free(img[o]); free(dep[o]); free(alp[o]); }
     splats_free(&s);
 }
 

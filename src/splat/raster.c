@@ -66,10 +66,9 @@ int splat_raster_init(SplatRaster *r, Clx *c) {
     const char *env = getenv("CLNERF_SPLAT_OPTS");
     /* CPU (PoCL): 8 pixels a work-item (one AVX2 register; AVX-512 also runs float8 well), 8-bit
      * digits over blocks of 8192 keys; GPU: one pixel a work-item, the reference's layout */
-    /* CPU (PoCL): 2 work-items a tile of 16 rows x 8 pixels (a float8 each), batches of 64 (a
-     * tile's pixels are mostly done after about 50 of its Gaussians); GPU: a work-item a pixel,
-     * batches of 256 (the reference's layout) */
-    r->blend_vw = opt_int(env, "-DBLEND_VW", c->is_cpu ? 8 : 1);
+    /* CPU (PoCL): one work-item a tile of 16 rows x 16 pixels (a float16 each), batches of 64;
+     * GPU: a work-item a pixel, batches of 256 (the reference's layout) */
+    r->blend_vw = opt_int(env, "-DBLEND_VW", c->is_cpu ? 16 : 1);
     r->blend_rows = opt_int(env, "-DBLEND_ROWS", c->is_cpu ? 16 : 1);
     r->blend_batch = opt_int(env, "-DBLEND_BATCH", c->is_cpu ? 64 : 256);
     /* projection: 8 (AVX2) or 16 (AVX-512) Gaussians a work-item on CPUs; one under Oclgrind,
