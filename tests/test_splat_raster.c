@@ -486,6 +486,10 @@ static void test_edges(void **state) {
     assert_int_equal(splat_render(r, &bad, bg, img, d, a), CN_EINPUT);
     Splats wrong = {.n = 1, .sh_degree = 4};
     assert_int_equal(splat_raster_upload(r, &wrong), CN_EINPUT);
+    SplatRaster fresh; /* nothing uploaded */
+    assert_int_equal(splat_raster_init(&fresh, c), 0);
+    assert_int_equal(splat_render(&fresh, &cam, bg, img, d, a), CN_ERUNTIME);
+    splat_raster_free(&fresh);
     cn_errclear();
     free(img); free(d); free(a);
 }

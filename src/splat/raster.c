@@ -145,15 +145,20 @@ int splat_raster_upload(SplatRaster *r, const Splats *s) {
     size_t n = (size_t)s->n, ld = (n + 15) / 16 * 16;
     if (ld == 0) ld = 16;
     float *h = cn_calloc((size_t)np * ld, sizeof(float));
-    for (size_t i = 0; i < n; i++) {
-        for (int k = 0; k < 3; k++) {
-            h[k * ld + i] = s->xyz[3 * i + k];
-            h[(3 + k) * ld + i] = s->f_dc[3 * i + k];
-            h[(7 + k) * ld + i] = s->scale[3 * i + k];
-        }
-        h[6 * ld + i] = s->opacity[i];
-        for (int k = 0; k < 4; k++) h[(10 + k) * ld + i] = s->rot[4 * i + k];
-        for (int j = 0; j < 3 * K; j++) h[(PLANES_BASE + j) * ld + i] = s->f_rest[i * 3 * K + j];
+    /* transposed in blocks of 256 Gaussians, whose rows stay in the cache across the planes */
+    for (size_t i0 = 0; i0 < n; i0 += 256) {
+        size_t i1 = i0 + 256 < n ? i0 + 256 : n;
+        for (int k = 0; k < 3; k++)
+            for (size_t i = i0; i < i1; i++) {
+                h[k * ld + i] = s->xyz[3 * i + k];
+                h[(3 + k) * ld + i] = s->f_dc[3 * i + k];
+                h[(7 + k) * ld + i] = s->scale[3 * i + k];
+            }
+        for (size_t i = i0; i < i1; i++) h[6 * ld + i] = s->opacity[i];
+        for (int k = 0; k < 4; k++)
+            for (size_t i = i0; i < i1; i++) h[(10 + k) * ld + i] = s->rot[4 * i + k];
+        for (int j = 0; j < 3 * K; j++)
+            for (size_t i = i0; i < i1; i++) h[(PLANES_BASE + j) * ld + i] = s->f_rest[i * 3 * K + j];
     }
     buf_need(r, &r->params, (size_t)np * ld * sizeof(float));
     clx_write(r->c, r->params.m, h, (size_t)np * ld * sizeof(float));
@@ -250,8 +255,8 @@ long splat_bin(SplatRaster *r) {
     cl_uint info[4];
     clx_read(c, r->info.m, info, sizeof info);
     uint64_t total = info[0] | (uint64_t)info[1] << 32;
-    size_t most = c->max_alloc / 8;
-    if (total > 0xffffffffull || total > most) {
+    size_t most = (size_t)(c->max_alloc / 8);
+    if (total > 0x7fffffffull || total > most) {
         cn_err(CN_ERUNTIME, "splat: the frame's Gaussians touch %llu tiles in all, more than a device buffer holds "
                "(%zu): render a smaller image or fewer Gaussians", (unsigned long long)total, most);
         return -1;
@@ -349,6 +354,7 @@ void splat_blend(SplatRaster *r, const float bg[3]) {
 int splat_render(SplatRaster *r, const SplatCamera *cam, const float bg[3], float *out_rgb, float *out_depth,
                  float *out_alpha) {
     memset(&r->t, 0, sizeof r->t);
+    if (!r->params.m) return cn_err(CN_ERUNTIME, "splat_render: no set uploaded (splat_raster_upload first)");
     double t0 = cn_now(), t = t0;
     int rc = splat_project(r, cam);
     if (rc) return rc;
