@@ -75,7 +75,7 @@ int splat_raster_init(SplatRaster *r, Clx *c) {
      * whose float8 builtins gave wrong clamp bits and false uninitialised reports here (21.10) */
     r->proj_vw = opt_int(env, "-DPROJ_VW", c->is_cpu && !c->is_oclgrind ? (c->native_vec_float >= 16 ? 16 : 8) : 1);
     r->sort_bits = opt_int(env, "-DSORT_BITS", 8);
-    r->sort_chunk = opt_int(env, "-DSORT_CHUNK", c->is_cpu ? 8192 : 1024);
+    r->sort_chunk = opt_int(env, "-DSORT_CHUNK", c->is_cpu ? 32768 : 1024); /* 1080p capture: 8192: sort 102 ms CPU, 32768: 91 */
     if (c->is_oclgrind) r->sort_chunk = 256; /* small tests still run several blocks */
     int vw = r->blend_vw, rows = r->blend_rows;
     int vw_ok = vw >= 1 && vw <= 16 && !(vw & (vw - 1)) && rows >= 1 && rows <= 16 && !(rows & (rows - 1));

@@ -57,7 +57,7 @@ typedef struct SplatRaster {
 } SplatRaster;
 
 /* Builds the kernels. Tunables from $CLNERF_SPLAT_OPTS ("-DBLEND_VW=16 -DBLEND_ROWS=16
- * -DBLEND_BATCH=64 -DPROJ_VW=8 -DSORT_BITS=8 -DSORT_CHUNK=8192"; other -D options go to the
+ * -DBLEND_BATCH=64 -DPROJ_VW=8 -DSORT_BITS=8 -DSORT_CHUNK=32768"; other -D options go to the
  * build), else per device type (see splat_raster_init);
  * the blend's work-group (256 / (VW * ROWS)) is checked against CL_KERNEL_WORK_GROUP_SIZE and
  * made smaller (more rows, then wider vectors per work-item) until it fits. 0, or CN_ERUNTIME. */
