@@ -90,8 +90,9 @@ __kernel void splat_blend_bwd(const int W, const int H, const int tiles_x, const
         }
 }
 
-/* lower bound of (key, g) in [lo, hi) of the sorted keys / vals */
-static uint find_entry(__global const ulong *restrict keys, __global const uint *restrict vals, uint lo, uint hi,
+/* lower bound of (key, g) in [lo, hi) of the sorted keys / vals (no restrict: inlined, it gave
+ * a noalias scope declaration Oclgrind cannot run) */
+static uint find_entry(__global const ulong *keys, __global const uint *vals, uint lo, uint hi,
                        const ulong key, const uint g) {
     while (lo < hi) {
         const uint m = lo + (hi - lo) / 2;

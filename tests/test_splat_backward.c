@@ -26,7 +26,7 @@
  * (central, step 1e-6): the float32 gradient, per parameter group, within TOL_FD_REL of the
  * group's largest |gradient| plus TOL_FD_REL of the value itself. */
 #define TOL_REF_REL 1e-5
-#define TOL_FD_REL 2e-3
+#define TOL_FD_REL 1e-4
 #define FD_STEP 1e-6
 
 static SplatRaster *raster(void) {
@@ -402,11 +402,104 @@ static void test_bits(void **state) {
     splats_free(&s);
 }
 
+
+// ----------------------------------------------------------------------------
+// the PyTorch autograd fixture (tests/fixtures/make_splat_grad_fixture.py)
+
+/* |clnerf - autograd| <= TOL_FIX_REL |autograd| + TOL_FIX_FLOOR max|autograd of the group| */
+#define TOL_FIX_REL 1e-4
+#define TOL_FIX_FLOOR 1e-5
+
+typedef struct Rd { const unsigned char *p; size_t left; } Rd;
+
+static void rd(Rd *r, void *dst, size_t n) {
+    if (r->left < n) fail_msg("splat_grad_fixture.bin: truncated");
+    memcpy(dst, r->p, n);
+    r->p += n;
+    r->left -= n;
+}
+
+static void test_fixture(void **state) {
+    (void)state;
+    const char *path = "tests/fixtures/splat/splat_grad_fixture.bin";
+    size_t len = 0;
+    char *buf = cn_read_file(path, &len);
+    if (!buf) fail_msg("%s: %s (run the tests from the repository root)", path, cn_errmsg());
+    Rd f = {(const unsigned char *)buf, len};
+    char magic[8];
+    int32_t hd[4];
+    rd(&f, magic, 8);
+    assert_memory_equal(magic, "SPLATGR1", 8);
+    rd(&f, hd, sizeof hd);
+    int n = hd[0], deg = hd[1], K = SPLAT_REST_PER_CHANNEL(deg), np = 14 + 3 * K;
+    SplatCamera cam;
+    memset(&cam, 0, sizeof cam);
+    cam.w = hd[2]; cam.h = hd[3];
+    float cf[4], bg[3];
+    rd(&f, cf, 16);
+    cam.fx = cf[0]; cam.fy = cf[1]; cam.cx = cf[2]; cam.cy = cf[3];
+    rd(&f, cam.w2c, 48);
+    rd(&f, bg, 12);
+    Splats s;
+    assert_int_equal(splats_alloc(&s, n, deg), 0);
+    for (int i = 0; i < n; i++) {
+        rd(&f, s.xyz + 3 * i, 12);
+        rd(&f, s.f_dc + 3 * i, 12);
+        rd(&f, s.f_rest + (size_t)i * 3 * K, (size_t)12 * K);
+        rd(&f, s.opacity + i, 4);
+        rd(&f, s.scale + 3 * i, 12);
+        rd(&f, s.rot + 4 * i, 16);
+    }
+    size_t npx = (size_t)cam.w * cam.h;
+    float *w = malloc(npx * 12), *wa = malloc(npx * 4);
+    rd(&f, w, npx * 12);
+    rd(&f, wa, npx * 4);
+    double *ge = malloc((size_t)n * np * 8), *g2e = malloc((size_t)n * 8);
+    uint8_t *ve = malloc((size_t)n);
+    rd(&f, ge, (size_t)n * np * 8);
+    rd(&f, g2e, (size_t)n * 8);
+    rd(&f, ve, (size_t)n);
+    assert_int_equal(f.left, 0);
+    Run u;
+    device_run(&s, &cam, bg, w, wa, &u);
+    assert_int_equal(u.np, np);
+    assert_memory_equal(u.vis, ve, (size_t)n);
+    int ok = 1;
+    double *a = malloc((size_t)n * np * 8), *e = malloc((size_t)n * np * 8);
+    for (int gi = 0; gi < 6; gi++) {
+        size_t m = 0;
+        double me = 0, worst = 0;
+        for (int i = 0; i < n; i++)
+            for (int q = 0; q < np; q++)
+                if (group_of(q) == gi) {
+                    a[m] = u.grads[(size_t)i * np + q];
+                    e[m] = ge[(size_t)i * np + q];
+                    me = fmax(me, fabs(e[m]));
+                    m++;
+                }
+        for (size_t k = 0; k < m; k++) worst = fmax(worst, fabs(a[k] - e[k]) / (fabs(e[k]) + me));
+        char what[96];
+        snprintf(what, sizeof what, "autograd fixture, %s (worst |err| / (|g| + max|g|) %.2e)", GROUP[gi], worst);
+        print_message("%s\n", what);
+        assert_true(me > 0);
+        ok &= th_allclose_d(what, a, e, m, TOL_FIX_FLOOR * me, TOL_FIX_REL);
+    }
+    for (int i = 0; i < n; i++) a[i] = u.g2d[i];
+    double m2 = 0;
+    for (int i = 0; i < n; i++) m2 = fmax(m2, g2e[i]);
+    ok &= th_allclose_d("autograd fixture, densification statistic", a, g2e, (size_t)n, TOL_FIX_FLOOR * m2, TOL_FIX_REL);
+    assert_true(ok);
+    free(a); free(e); free(ge); free(g2e); free(ve); free(w); free(wa); free(buf);
+    run_free(&u);
+    splats_free(&s);
+}
+
 int main(void) {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_vs_ref),
         cmocka_unit_test(test_fd),
         cmocka_unit_test(test_bits),
+        cmocka_unit_test(test_fixture),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
