@@ -217,11 +217,30 @@ static void test_prepare_photos(void **state) {
     assert_true(cn_file_exists(p));
     /* the cameras are the synth's own (pixel-accurate SIFT on 256 px renders) */
     assert_true(check_poses(scene, syn, 0.01, 1.0) == reg);
-    /* and the scene trains and renders */
+    /* the command it prints: the capture config (a path that opens from here), a run of the
+     * scene's own, the resolution explicit (384 px: the images' own) */
+    char *line = strstr(out, "train it with: clnerf train ");
+    assert_non_null(line);
+    char cmd[2048];
+    snprintf(cmd, sizeof cmd, "%.*s", (int)strcspn(line + 22, "\n"), line + 22);
+    print_message("prepare's next step: clnerf %s\n", cmd);
+    char cfg[1024] = "", want[1024];
+    const char *c = strstr(cmd, " --config ");
+    assert_non_null(c);
+    sscanf(c + 10, "%1023s", cfg);
+    assert_true(strlen(cfg) >= strlen("configs/capture_ngp.txt"));
+    assert_string_equal(cfg + strlen(cfg) - strlen("configs/capture_ngp.txt"), "configs/capture_ngp.txt");
+    assert_true(cn_file_exists(cfg));
+    snprintf(want, sizeof want, "train --data %s --config ", scene);
+    assert_true(strncmp(cmd, want, strlen(want)) == 0);
+    assert_non_null(strstr(cmd, " --out runs/scene_photos --downscale 1"));
+    assert_non_null(strstr(out, "the images are 384x384; --downscale 1: 384x384, 2: 192x192, 4: 96x96, 8: 48x48."));
+    /* and the scene trains with it (a few steps, into the test's own run directory) and renders */
     char r[900];
     snprintf(r, sizeof r, "%s/run_photos", th_tmpdir());
-    assert_int_equal(run("train --data %s --out %s --model ngp --N_rand 512 --iters 5 --i_print 1000", scene, r), 0);
+    assert_int_equal(run("%s --out %s --N_rand 512 --iters 5 --i_print 1000", cmd, r), 0);
     assert_non_null(strstr(out, "(transforms)"));
+    assert_non_null(strstr(out, "384x384"));
     assert_int_equal(run("render --run %s --split test --max-views 1 --downscale 8", r), 0);
 }
 

@@ -339,7 +339,7 @@ static void test_view_cli(void **state) {
     (void)state;
     need_run();
     assert_int_equal(th_run_cli("view", g_out, sizeof g_out), 2);
-    assert_non_null(strstr(g_out, "--run RUN is required"));
+    assert_non_null(strstr(g_out, "give --run RUN")); /* or --splats FILE.ply --data DIR */
     assert_int_equal(th_run_clif(g_out, sizeof g_out, "view --run %s/nothing", th_tmpdir()), 2);
     assert_int_equal(th_run_clif(g_out, sizeof g_out, "view --run %s --port 70000", g_run), 2);
     assert_int_equal(th_run_clif(g_out, sizeof g_out, "view --run %s --host no-such-host.invalid --port 0", g_run), 2);

@@ -63,6 +63,59 @@ void help_prepare(FILE *f) {
              groups, 1);
 }
 
+// ---------------------------------------------------------------------------
+// what to do next
+
+/* A file of clnerf's configs/ directory beside the binary (the source tree: ./clnerf at
+ * its root, build dirs below it), as a path to type: relative when under the current
+ * directory, else absolute. NULL when there is none (the binary was copied elsewhere). */
+static const char *shipped_config(const char *name, char *buf, size_t n) {
+    char exe[4096], cwd[4096], cand[4200], real[4096];
+    ssize_t len = readlink("/proc/self/exe", exe, sizeof exe - 1);
+    if (len <= 0) return NULL;
+    exe[len] = 0;
+    char *sl = strrchr(exe, '/');
+    if (!sl) return NULL;
+    *sl = 0;
+    const char *rel[] = {"configs", "../configs", "../share/clnerf/configs"};
+    for (size_t i = 0; i < sizeof rel / sizeof rel[0]; i++) {
+        snprintf(cand, sizeof cand, "%s/%s/%s", exe, rel[i], name);
+        if (!cn_file_exists(cand) || !realpath(cand, real)) continue;
+        size_t cl = getcwd(cwd, sizeof cwd) ? strlen(cwd) : 0;
+        if (cl > 1 && !strncmp(real, cwd, cl) && real[cl] == '/') snprintf(buf, n, "%s", real + cl + 1);
+        else snprintf(buf, n, "%s", real);
+        return buf;
+    }
+    return NULL;
+}
+
+/* The command that trains the scene: configs/capture_ngp.txt, a run directory of its own,
+ * and the resolution as an explicit --downscale (the config leaves it to the user): the
+ * images' own size unless their long side is over 1920 px, and what each size costs. */
+static void print_next_step(const char *scene, const char *image) {
+    char p[2 * OPT_STRLEN], cfgp[4096], name[OPT_STRLEN];
+    int w = 0, h = 0, c = 0;
+    snprintf(p, sizeof p, "%s/images/%s", scene, image);
+    if (img_probe(p, &w, &h, &c) != 0) cn_errclear();
+    int k = 1;
+    while (k < 8 && (w > h ? w : h) / k > 1920 && w % (2 * k) == 0 && h % (2 * k) == 0) k *= 2;
+    snprintf(name, sizeof name, "%s", scene);
+    while (strlen(name) > 1 && name[strlen(name) - 1] == '/') name[strlen(name) - 1] = 0;
+    const char *base = strrchr(name, '/') ? strrchr(name, '/') + 1 : name;
+    const char *cfg = shipped_config("capture_ngp.txt", cfgp, sizeof cfgp);
+    if (cfg) printf("train it with: clnerf train --data %s --config %s --out runs/%s --downscale %d\n", scene, cfg, base, k);
+    else printf("train it with: clnerf train --data %s --model ngp --out runs/%s --downscale %d   (the settings of clnerf's "
+                "configs/capture_ngp.txt)\n", scene, base, k);
+    if (w <= 0) return;
+    char sizes[512] = "";
+    for (int f = 1; f <= 8; f *= 2) /* the factors the loader takes: both sides divisible */
+        if (w % f == 0 && h % f == 0)
+            snprintf(sizes + strlen(sizes), sizeof sizes - strlen(sizes), "%s%d: %dx%d", f > 1 ? ", " : "", f, w / f, h / f);
+    printf("  the images are %dx%d; --downscale %s. A step takes the same time at any size; the memory and the time a "
+           "test view renders are 1/4 at each halving (instant-ngp's fox on 2 cores: about 25 s a view at 1080x1920, "
+           "1.2 s at 270x480)\n", w, h, sizes);
+}
+
 /* Fewer than --map-again-below of the nin images registered: the mapper runs again. */
 static int map_again_due(int registered, int nin) { return (double)registered < g_o.map_again * nin; }
 
@@ -421,7 +474,7 @@ int cmd_prepare(int argc, char **argv) {
     }
     printf("prepare: %d of %d images registered, mean reprojection error %.2f px, %d points, in %.0f s; scene in %s\n",
            ps.registered, nin, ps.reproj_px, ps.points, cn_now() - tstart, g_o.out);
-    printf("train it with: clnerf train --data %s --model ngp\n", g_o.out);
+    print_next_step(g_o.out, names[0]);
     free_list(names, nin);
     free(sharp);
     return 0;
