@@ -64,7 +64,7 @@ static void reexec_without_openblas_env(int argc, char **argv) {
     free(args);
 }
 
-static const char *const known_groups[] = {"copy", "blas", "mlp", "ops", "model", "fast", "memory", NULL};
+static const char *const known_groups[] = {"copy", "blas", "mlp", "ops", "model", "fast", "memory", "splat", NULL};
 
 int cmd_bench(int argc, char **argv) {
     opt_defaults(groups, 1);
@@ -73,7 +73,7 @@ int cmd_bench(int argc, char **argv) {
         int ok = 0;
         for (int i = 0; known_groups[i]; i++) ok |= !strcmp(known_groups[i], g_o.only);
         if (!ok) {
-            cn_err(CN_EINPUT, "--only '%s': expected copy, blas, mlp, ops, model, fast or memory", g_o.only);
+            cn_err(CN_EINPUT, "--only '%s': expected copy, blas, mlp, ops, model, fast, memory or splat", g_o.only);
             cn_report();
             return CN_EINPUT;
         }
