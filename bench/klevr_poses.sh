@@ -36,12 +36,16 @@ fi
 mkdir -p "$OUT/poses"
 cp "$META" "$OUT/poses/metadata.json"   # the poses alone
 load0=$(cut -d' ' -f1-3 /proc/loadavg)
-# wall and CPU of the render command alone (bash's times: the children's user and sys)
+# wall and CPU of the render command alone (bash's times, run in this shell, not a
+# subshell: its second line is the children's user and sys)
 t0=$(date +%s.%N)
-c0=$(times | tail -1)
+times > "$OUT/.times0"
 "$BIN" render --run "$OUT/run" --data "$OUT/poses" --split test --out "$OUT/render"
-c1=$(times | tail -1)
+times > "$OUT/.times1"
 t1=$(date +%s.%N)
+c0=$(tail -1 "$OUT/.times0")
+c1=$(tail -1 "$OUT/.times1")
+rm -f "$OUT/.times0" "$OUT/.times1"
 load1=$(cut -d' ' -f1-3 /proc/loadavg)
 secs() { echo "$1" | awk '{ s = 0; for (i = 1; i <= 2; i++) { split($i, a, "m"); sub("s", "", a[2]); s += a[1] * 60 + a[2] } printf "%.2f", s }'; }
 cpu=$(echo "$(secs "$c1") - $(secs "$c0")" | bc)
