@@ -67,8 +67,9 @@ void help_prepare(FILE *f) {
 // what to do next
 
 /* A file of clnerf's configs/ directory beside the binary (the source tree: ./clnerf at
- * its root, build dirs below it), as a path to type: relative when under the current
- * directory, else absolute. NULL when there is none (the binary was copied elsewhere). */
+ * its root, build dirs below it; or PREFIX/share/clnerf/configs for PREFIX/bin/clnerf), as
+ * a path to type: relative when under the current directory, else absolute. NULL when
+ * there is none (the binary was copied elsewhere). */
 static const char *shipped_config(const char *name, char *buf, size_t n) {
     char exe[4096], cwd[4096], cand[4200], real[4096];
     ssize_t len = readlink("/proc/self/exe", exe, sizeof exe - 1);
@@ -100,12 +101,11 @@ static void print_next_step(const char *scene, const char *image) {
     int k = 1;
     while (k < 8 && (w > h ? w : h) / k > 1920 && w % (2 * k) == 0 && h % (2 * k) == 0) k *= 2;
     snprintf(name, sizeof name, "%s", scene);
-    while (strlen(name) > 1 && name[strlen(name) - 1] == '/') name[strlen(name) - 1] = 0;
     const char *base = strrchr(name, '/') ? strrchr(name, '/') + 1 : name;
     const char *cfg = shipped_config("capture_ngp.txt", cfgp, sizeof cfgp);
     if (cfg) printf("train it with: clnerf train --data %s --config %s --out runs/%s --downscale %d\n", scene, cfg, base, k);
-    else printf("train it with: clnerf train --data %s --model ngp --out runs/%s --downscale %d   (the settings of clnerf's "
-                "configs/capture_ngp.txt)\n", scene, base, k);
+    else printf("train it with: clnerf train --data %s --model ngp --out runs/%s --downscale %d   (or with --config "
+                "configs/capture_ngp.txt of clnerf's sources: not found beside this binary)\n", scene, base, k);
     if (w <= 0) return;
     char sizes[512] = "";
     for (int f = 1; f <= 8; f *= 2) /* the factors the loader takes: both sides divisible */
@@ -224,6 +224,8 @@ static int analyze(const char *colmap, const char *model, int *reg, int *points,
 int cmd_prepare(int argc, char **argv) {
     opt_defaults(groups, 1);
     CMD_PARSE(groups, 1, argc, argv, help_prepare);
+    /* --out scenes/mine/ is scenes/mine (else the work directory OUT.tmp.PID would lie inside OUT) */
+    for (size_t l = strlen(g_o.out); l > 1 && g_o.out[l - 1] == '/'; l--) g_o.out[l - 1] = 0;
     int video = g_o.video[0] != 0, rc = 0;
     const char *cm = !strcmp(g_o.camera_model, "opencv") ? "OPENCV"
                      : !strcmp(g_o.camera_model, "opencv_fisheye") ? "OPENCV_FISHEYE"
