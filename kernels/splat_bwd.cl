@@ -1,13 +1,14 @@
 /* splat_bwd.cl - the 3D Gaussian splatting rasterizer's backward pass (../shared/docs/splat-reference.md
  * §2-3), after a forward frame of kernels/splat.cl; references in tests/ref/splat_bwd_ref.c.
  *
- *   blend_bwd    a work-item per tile: its pixels in row-major order, each walking its tile's
- *                list back from the last Gaussian it blended, rebuilding T (T / (1 - alpha)) by
- *                the forward's rules (skip power > 0 or power < thr, alpha = min(0.99, o exp(power)),
- *                skip alpha < 1/255, the background term), adds its contributions to the list
- *                entry's 9 sums (dL/d rgb 3, opacity 1, conic a b c 3, mean x y 2) held in `eg`
- *                at the entry's sorted-key position. One work-item owns a tile's positions:
- *                no atomics, a fixed order.
+ *   blend_bwd    a work-item per tile: its list walked back from the largest last Gaussian
+ *                blended, each pixel rebuilding T (T / (1 - alpha)) by the forward's rules (skip
+ *                power > 0 or power < thr, alpha = min(0.99, o exp(power)), skip alpha < 1/255,
+ *                entries past its last, the background term); per entry the contributions of
+ *                its pixels, row-major, summed into its 9 sums (dL/d rgb 3, opacity 1, conic
+ *                a b c 3, mean x y 2) written to `eg` at the entry's sorted-key position. A
+ *                work-item owns its tile's positions: no atomics, a fixed order. Pixels as
+ *                float8 halves of rows (splat_blend_bwd_scalar: one at a time, for Oclgrind).
  *   project_bwd  a work-item per Gaussian: finds the key position of each tile it touched (the
  *                forward's rectangle; a binary search of (key, Gaussian) in the tile's range:
  *                keys are sorted, equal keys stably by Gaussian), sums its entries in tile order,
@@ -26,68 +27,208 @@
 #define EG 9 /* sums per list entry: rgb 0-2, opacity 3, conic 4-6, mean 7-8 */
 
 /* Tile t of a W x H image (tiles_x wide). dL_drgb: h*w*3 interleaved; dL_dalpha: h*w, read
- * when has_alpha. T_out / last: the forward's final T and 1-based last position per pixel. */
+ * when has_alpha. T_out / last: the forward's final T and 1-based last position per pixel.
+ * The work-item holds its 256 pixels' state as 32 float8 (16 rows of two 8-pixel halves: the
+ * T rebuilt so far, the colour behind per unit T, the pixel's dL/d rgb and d T terms) and
+ * walks the list back from the largest last; per entry it visits, as the forward, the halves
+ * that meet the Gaussian's box in x (g_box) on the rows that meet it in y, the lanes whose last
+ * lies beyond the entry, and adds their contributions lane-wise; the lanes are summed in a
+ * fixed order at the end of the entry: one write per entry. */
+#define HSUM8(v) ((((v).s0 + (v).s1) + ((v).s2 + (v).s3)) + (((v).s4 + (v).s5) + ((v).s6 + (v).s7)))
 __kernel void splat_blend_bwd(const int W, const int H, const int tiles_x, const int ntiles,
                               __global const uint *restrict ranges, __global const uint *restrict vals,
                               __global const float4 *restrict g_xy, __global const float4 *restrict g_conic,
-                              __global const float4 *restrict g_rgb, __global const float *restrict T_out,
-                              __global const uint *restrict last, const float4 bg,
-                              __global const float *restrict dL_drgb, __global const float *restrict dL_dalpha,
-                              const int has_alpha, __global float *restrict eg) {
+                              __global const float4 *restrict g_rgb, __global const float4 *restrict g_box,
+                              __global const float *restrict T_out, __global const uint *restrict last,
+                              const float4 bg, __global const float *restrict dL_drgb,
+                              __global const float *restrict dL_dalpha, const int has_alpha,
+                              __global float *restrict eg) {
     const int t = get_global_id(0);
     if (t >= ntiles) return;
     const uint r0 = ranges[2 * t], r1 = ranges[2 * t + 1];
-    for (uint j = r0 * EG; j < r1 * EG; j++) eg[j] = 0.0f;
+    if (r1 <= r0) return;
+    const int ty = t / tiles_x, tx = t - ty * tiles_x;
+    const int x0 = tx * 16, y0 = ty * 16;
+    float8 pT[32], pTf[32], pa0[32], pa1[32], pa2[32], pd0[32], pd1[32], pd2[32], pdT[32];
+    int8 pl[32];
+    uint maxl = 0;
+    for (int k = 0; k < 32; k++) {
+        const int py = y0 + (k >> 1), pxb = x0 + (k & 1) * 8;
+        float tT[8], td0[8], td1[8], td2[8], tdT[8];
+        int tl[8];
+        for (int l = 0; l < 8; l++) {
+            const int px = pxb + l;
+            if (px < W && py < H) {
+                const int p = py * W + px;
+                const uint nl = last[p];
+                maxl = max(maxl, nl);
+                tl[l] = (int)nl;
+                tT[l] = T_out[p];
+                const float d0 = dL_drgb[3 * p], d1 = dL_drgb[3 * p + 1], d2 = dL_drgb[3 * p + 2];
+                td0[l] = d0; td1[l] = d1; td2[l] = d2;
+                /* the final colour's T bg term, and the alpha image 1 - T: both scale with T */
+                tdT[l] = d0 * bg.x + d1 * bg.y + d2 * bg.z - (has_alpha ? dL_dalpha[p] : 0.0f);
+            } else {
+                tl[l] = 0; tT[l] = 1.0f; td0[l] = td1[l] = td2[l] = tdT[l] = 0.0f;
+            }
+        }
+        pl[k] = vload8(0, tl);
+        pT[k] = pTf[k] = vload8(0, tT);
+        pd0[k] = vload8(0, td0); pd1[k] = vload8(0, td1); pd2[k] = vload8(0, td2); pdT[k] = vload8(0, tdT);
+        pa0[k] = pa1[k] = pa2[k] = (float8)(0.0f);
+    }
+    for (uint pos = r0 + maxl; pos < r1; pos++)
+        for (int q = 0; q < EG; q++) eg[(size_t)pos * EG + q] = 0.0f;
+    const float8 iota = (float8)(0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f);
+    const float fy0 = (float)y0;
+    for (int j = (int)maxl - 1; j >= 0; j--) {
+        const uint pos = r0 + (uint)j;
+        const uint g = vals[pos];
+        const float4 bb = g_box[g];
+        float8 S0 = 0.0f, S1 = 0.0f, S2 = 0.0f, S3 = 0.0f, S4 = 0.0f, S5 = 0.0f, S6 = 0.0f, S7 = 0.0f, S8 = 0.0f;
+        const float rlo = fmax(ceil(bb.z - fy0), 0.0f), rhi = fmin(floor(bb.w - fy0), 15.0f);
+        if (rlo <= rhi) {
+            const float4 a = g_xy[g], co = g_conic[g], c = g_rgb[g];
+            for (int h = 0; h < 2; h++) {
+                const float xl = (float)(x0 + 8 * h);
+                if (!(xl + 7.0f >= bb.x && xl <= bb.y)) continue;
+                const float8 dx = a.x - (xl + iota);
+                const float8 axx = co.x * dx * dx, bx = co.y * dx;
+                for (int r = (int)rlo; r <= (int)rhi; r++) {
+                    const int k = 2 * r + h;
+                    int8 live = (int8)(j) < pl[k];
+                    if (!any(live)) continue;
+                    const float dy = a.y - (fy0 + (float)r);
+                    const float8 power = -0.5f * (axx + co.z * dy * dy) - bx * dy;
+                    live = live & (power <= 0.0f) & (power >= co.w);
+                    if (!any(live)) continue;
+                    const float8 G = exp(power), oG = a.w * G;
+                    const float8 alpha = fmin(0.99f, oG);
+                    const int8 ok = live & (alpha >= 1.0f / 255.0f);
+                    if (!any(ok)) continue;
+                    const float8 om = 1.0f - alpha;
+                    const float8 T = select(pT[k], pT[k] / om, ok); /* T before this Gaussian */
+                    pT[k] = T;
+                    const float8 d0 = pd0[k], d1 = pd1[k], d2 = pd2[k];
+                    const float8 acc0 = pa0[k], acc1 = pa1[k], acc2 = pa2[k];
+                    const float8 w = select((float8)(0.0f), alpha * T, ok);
+                    S0 += w * d0;
+                    S1 += w * d1;
+                    S2 += w * d2;
+                    /* dC/dalpha = T (c - acc), acc the colour behind per unit of T after it;
+                     * dT_final/dalpha = -T_final / (1 - alpha) */
+                    const float8 dA = T * ((c.x - acc0) * d0 + (c.y - acc1) * d1 + (c.z - acc2) * d2) - pTf[k] / om * pdT[k];
+                    pa0[k] = select(acc0, alpha * c.x + om * acc0, ok);
+                    pa1[k] = select(acc1, alpha * c.y + om * acc1, ok);
+                    pa2[k] = select(acc2, alpha * c.z + om * acc2, ok);
+                    /* alpha clamped at 0.99: no gradient through it */
+                    const int8 ug = ok & (oG <= 0.99f);
+                    const float8 dAo = select((float8)(0.0f), dA, ug);
+                    S3 += G * dAo;
+                    const float8 dp = a.w * G * dAo; /* dL/dpower */
+                    S4 += dp * (-0.5f * dx * dx);
+                    S5 += dp * (-dx * dy);
+                    S6 += dp * (-0.5f * dy * dy);
+                    S7 += dp * (-co.x * dx - co.y * dy);
+                    S8 += dp * (-co.z * dy - co.y * dx);
+                }
+            }
+        }
+        __global float *e = eg + (size_t)pos * EG;
+        e[0] = HSUM8(S0); e[1] = HSUM8(S1); e[2] = HSUM8(S2); e[3] = HSUM8(S3); e[4] = HSUM8(S4);
+        e[5] = HSUM8(S5); e[6] = HSUM8(S6); e[7] = HSUM8(S7); e[8] = HSUM8(S8);
+    }
+}
+
+/* splat_blend_bwd one pixel at a time (Oclgrind's uninitialised-value check could not run the
+ * float8 kernel: it stopped without a report). The same decisions and, per entry, the same
+ * pixels in row-major order (the sums' order differs: lanes). The work-item holds its 256 pixels' state (T rebuilt so far, the colour behind per unit T,
+ * the pixel's dL/d rgb and d T terms) and walks the list back from the largest last; per
+ * entry it visits the pixels of the Gaussian's box (g_box: outside it power < thr, which the
+ * forward skips) row-major, those whose last lies beyond the entry, and sums their
+ * contributions in that order: one write per entry. */
+__kernel void splat_blend_bwd_scalar(const int W, const int H, const int tiles_x, const int ntiles,
+                              __global const uint *restrict ranges, __global const uint *restrict vals,
+                              __global const float4 *restrict g_xy, __global const float4 *restrict g_conic,
+                              __global const float4 *restrict g_rgb, __global const float4 *restrict g_box,
+                              __global const float *restrict T_out, __global const uint *restrict last,
+                              const float4 bg, __global const float *restrict dL_drgb,
+                              __global const float *restrict dL_dalpha, const int has_alpha,
+                              __global float *restrict eg) {
+    const int t = get_global_id(0);
+    if (t >= ntiles) return;
+    const uint r0 = ranges[2 * t], r1 = ranges[2 * t + 1];
     if (r1 <= r0) return;
     const int ty = t / tiles_x, tx = t - ty * tiles_x;
     const int x0 = tx * 16, y0 = ty * 16, x1 = min(W, x0 + 16), y1 = min(H, y0 + 16);
+    float pT[256], pTf[256], pa0[256], pa1[256], pa2[256], pd0[256], pd1[256], pd2[256], pdT[256];
+    uint pl[256];
+    uint maxl = 0;
     for (int py = y0; py < y1; py++)
         for (int px = x0; px < x1; px++) {
-            const int p = py * W + px;
+            const int p = py * W + px, k = (py - y0) * 16 + (px - x0);
             const uint nl = last[p];
-            if (nl == 0) continue;
-            const float Tf = T_out[p];
+            pl[k] = nl;
+            maxl = max(maxl, nl);
+            pT[k] = pTf[k] = T_out[p];
+            pa0[k] = pa1[k] = pa2[k] = 0.0f;
             const float d0 = dL_drgb[3 * p], d1 = dL_drgb[3 * p + 1], d2 = dL_drgb[3 * p + 2];
+            pd0[k] = d0; pd1[k] = d1; pd2[k] = d2;
             /* the final colour's T bg term, and the alpha image 1 - T: both scale with T */
-            const float dT = d0 * bg.x + d1 * bg.y + d2 * bg.z - (has_alpha ? dL_dalpha[p] : 0.0f);
-            const float pxf = (float)px, pyf = (float)py;
-            float T = Tf;
-            float acc0 = 0.0f, acc1 = 0.0f, acc2 = 0.0f; /* colour blended behind, per unit T */
-            for (int j = (int)nl - 1; j >= 0; j--) {
-                const uint pos = r0 + (uint)j;
-                const uint g = vals[pos];
-                const float4 a = g_xy[g], co = g_conic[g];
-                const float dx = a.x - pxf, dy = a.y - pyf;
-                const float axx = co.x * dx * dx, bx = co.y * dx;
-                const float power = -0.5f * (axx + co.z * dy * dy) - bx * dy;
-                if (power > 0.0f || power < co.w) continue;
-                const float G = exp(power), oG = a.w * G;
-                const float alpha = fmin(0.99f, oG);
-                if (alpha < 1.0f / 255.0f) continue;
-                const float om = 1.0f - alpha;
-                T = T / om; /* T before this Gaussian */
-                const float4 c = g_rgb[g];
-                const float w = alpha * T;
-                __global float *e = eg + (size_t)pos * EG;
-                e[0] += w * d0;
-                e[1] += w * d1;
-                e[2] += w * d2;
-                /* dC/dalpha = T (c - acc) where acc is the colour behind per unit of T after it;
-                 * dT_final/dalpha = -T_final / (1 - alpha) */
-                float dA = T * ((c.x - acc0) * d0 + (c.y - acc1) * d1 + (c.z - acc2) * d2) - Tf / om * dT;
-                acc0 = alpha * c.x + om * acc0;
-                acc1 = alpha * c.y + om * acc1;
-                acc2 = alpha * c.z + om * acc2;
-                if (oG > 0.99f) continue; /* alpha clamped: no gradient through it */
-                e[3] += G * dA;
-                const float dp = a.w * G * dA; /* dL/dpower */
-                e[4] += dp * (-0.5f * dx * dx);
-                e[5] += dp * (-dx * dy);
-                e[6] += dp * (-0.5f * dy * dy);
-                e[7] += dp * (-co.x * dx - co.y * dy);
-                e[8] += dp * (-co.z * dy - co.y * dx);
-            }
+            pdT[k] = d0 * bg.x + d1 * bg.y + d2 * bg.z - (has_alpha ? dL_dalpha[p] : 0.0f);
         }
+    for (uint pos = r0 + maxl; pos < r1; pos++)
+        for (int q = 0; q < EG; q++) eg[(size_t)pos * EG + q] = 0.0f;
+    const float fx0 = (float)x0, fx1 = (float)(x1 - 1), fy0 = (float)y0, fy1 = (float)(y1 - 1);
+    for (int j = (int)maxl - 1; j >= 0; j--) {
+        const uint pos = r0 + (uint)j;
+        const uint g = vals[pos];
+        const float4 bb = g_box[g];
+        float s0 = 0.0f, s1 = 0.0f, s2 = 0.0f, s3 = 0.0f, s4 = 0.0f, s5 = 0.0f, s6 = 0.0f, s7 = 0.0f, s8 = 0.0f;
+        const float xlo = fmax(ceil(bb.x), fx0), xhi = fmin(floor(bb.y), fx1);
+        const float ylo = fmax(ceil(bb.z), fy0), yhi = fmin(floor(bb.w), fy1);
+        if (xlo <= xhi && ylo <= yhi) {
+            const float4 a = g_xy[g], co = g_conic[g], c = g_rgb[g];
+            const int ix0 = (int)xlo, ix1 = (int)xhi, iy0 = (int)ylo, iy1 = (int)yhi;
+            for (int py = iy0; py <= iy1; py++)
+                for (int px = ix0; px <= ix1; px++) {
+                    const int k = (py - y0) * 16 + (px - x0);
+                    if ((uint)j >= pl[k]) continue;
+                    const float dx = a.x - (float)px, dy = a.y - (float)py;
+                    const float axx = co.x * dx * dx, bx = co.y * dx;
+                    const float power = -0.5f * (axx + co.z * dy * dy) - bx * dy;
+                    if (power > 0.0f || power < co.w) continue;
+                    const float G = exp(power), oG = a.w * G;
+                    const float alpha = fmin(0.99f, oG);
+                    if (alpha < 1.0f / 255.0f) continue;
+                    const float om = 1.0f - alpha;
+                    const float T = pT[k] / om; /* T before this Gaussian */
+                    pT[k] = T;
+                    const float d0 = pd0[k], d1 = pd1[k], d2 = pd2[k];
+                    const float acc0 = pa0[k], acc1 = pa1[k], acc2 = pa2[k];
+                    const float w = alpha * T;
+                    s0 += w * d0;
+                    s1 += w * d1;
+                    s2 += w * d2;
+                    /* dC/dalpha = T (c - acc), acc the colour behind per unit of T after it;
+                     * dT_final/dalpha = -T_final / (1 - alpha) */
+                    const float dA = T * ((c.x - acc0) * d0 + (c.y - acc1) * d1 + (c.z - acc2) * d2) - pTf[k] / om * pdT[k];
+                    pa0[k] = alpha * c.x + om * acc0;
+                    pa1[k] = alpha * c.y + om * acc1;
+                    pa2[k] = alpha * c.z + om * acc2;
+                    if (oG > 0.99f) continue; /* alpha clamped: no gradient through it */
+                    s3 += G * dA;
+                    const float dp = a.w * G * dA; /* dL/dpower */
+                    s4 += dp * (-0.5f * dx * dx);
+                    s5 += dp * (-dx * dy);
+                    s6 += dp * (-0.5f * dy * dy);
+                    s7 += dp * (-co.x * dx - co.y * dy);
+                    s8 += dp * (-co.z * dy - co.y * dx);
+                }
+        }
+        __global float *e = eg + (size_t)pos * EG;
+        e[0] = s0; e[1] = s1; e[2] = s2; e[3] = s3; e[4] = s4; e[5] = s5; e[6] = s6; e[7] = s7; e[8] = s8;
+    }
 }
 
 /* lower bound of (key, g) in [lo, hi) of the sorted keys / vals (no restrict: inlined, it gave

@@ -205,8 +205,22 @@ static float max_abs(const float *x, size_t n) {
 // ----------------------------------------------------------------------------
 // kernel by kernel against the references
 
+static void vs_ref_one(void);
+
+/* Both layouts of the blend's backward (the float8 one cannot run under Oclgrind's check). */
 static void test_vs_ref(void **state) {
     (void)state;
+    SplatBackward *b = bwd();
+    int def = b->scalar;
+    for (int v = th_small() ? 1 : 0; v < 2; v++) {
+        b->scalar = v;
+        print_message("blend backward %s\n", v ? "a pixel at a time" : "float8 halves of rows");
+        vs_ref_one();
+    }
+    b->scalar = def;
+}
+
+static void vs_ref_one(void) {
     SplatRaster *r = raster();
     Clx *c = r->c;
     Splats s;
@@ -272,6 +286,36 @@ static void test_vs_ref(void **state) {
 static const char *const GROUP[6] = {"xyz", "f_dc", "opacity", "scale", "rot", "f_rest"};
 static int group_of(int q) { return q < 3 ? 0 : q < 6 ? 1 : q < 7 ? 2 : q < 10 ? 3 : q < 14 ? 4 : 5; }
 
+/* Pixels whose list holds, past the last Gaussian blended, one that passes the skips: the
+ * forward stopped there (T (1 - alpha) < 1e-4). From the reference forward. */
+static int count_stopped(const Splats *s, const SplatCamera *cam, const RefSplatProj *p) {
+    int tx = (cam->w + 15) / 16, ty = (cam->h + 15) / 16, W = cam->w, H = cam->h;
+    size_t nk = ref_splat_keys(p, s->n, tx, ty, NULL, NULL);
+    uint64_t *keys = malloc((nk + 1) * 8);
+    uint32_t *vals = malloc((nk + 1) * 4), *ranges = malloc((size_t)tx * ty * 8), *last = malloc((size_t)W * H * 4);
+    ref_splat_keys(p, s->n, tx, ty, keys, vals);
+    ref_splat_sort(keys, vals, nk);
+    ref_splat_ranges(keys, nk, tx * ty, ranges);
+    const float bg[3] = {0, 0, 0};
+    ref_splat_blend(W, H, ranges, vals, p, bg, NULL, NULL, NULL, NULL, last);
+    int stopped = 0;
+    for (int py = 0; py < H; py++)
+        for (int px = 0; px < W; px++) {
+            int t = (py / 16) * tx + px / 16;
+            for (uint32_t j = ranges[2 * t] + last[py * W + px]; j < ranges[2 * t + 1]; j++) {
+                const RefSplatProj *g = &p[vals[j]];
+                float dx = g->mx - (float)px, dy = g->my - (float)py;
+                float power = -0.5f * (g->conic[0] * dx * dx + g->conic[2] * dy * dy) - g->conic[1] * dx * dy;
+                if (power <= 0.0f && fminf(0.99f, g->opacity * expf(power)) >= 1.0f / 255.0f) {
+                    stopped++;
+                    break;
+                }
+            }
+        }
+    free(keys); free(vals); free(ranges); free(last);
+    return stopped;
+}
+
 static void test_fd(void **state) {
     (void)state;
     if (th_small()) {
@@ -295,16 +339,19 @@ static void test_fd(void **state) {
     clx_read(r->c, r->out_T.m, T, npx * 4);
     RefSplatProj *pr = malloc((size_t)n * sizeof *pr);
     ref_splat_project(&s, 3, &cam, pr);
-    int stopped = 0, straddle = 0;
-    for (size_t p = 0; p < npx; p++) stopped += T[p] < 2e-3f; /* three 0.96 layers: T ~ 6e-5 would cross 1e-4 */
+    int stopped = count_stopped(&s, &cam, pr), straddle = 0;
     for (int i = 0; i < n; i++) straddle += pr[i].tiles >= 2;
+    print_message("scene: %d pixels stop at T < 1e-4, %d Gaussians straddle tiles\n", stopped, straddle);
     assert_true(stopped > 0);
     assert_true(straddle >= 3);
-    assert_true(pr[JCLAMP].tiles > 0 && u.vis[JCLAMP]);
+    /* t.x / t.z beyond the clamp, and visible */
+    float lim[4];
+    splat_camera_limits(&cam, lim);
+    const float *g = s.xyz + 3 * JCLAMP, *R = cam.w2c;
+    float tx = R[0] * g[0] + R[1] * g[1] + R[2] * g[2] + R[3], tz = R[8] * g[0] + R[9] * g[1] + R[10] * g[2] + R[11];
+    assert_true(tx / tz > lim[1] && pr[JCLAMP].tiles > 0 && u.vis[JCLAMP]);
     assert_true(pr[SHCLAMP].tiles > 0 && (pr[SHCLAMP].clamped & 1));
-    float *lp = malloc(4);
-    (void)lp;
-    free(lp);
+    assert_true(pr[CAPPED].tiles > 0 && pr[CAPPED].opacity > 0.995f);
     double *P = params_d(&s), *wd = malloc(npx * 3 * 8), *wad = malloc(npx * 8);
     for (size_t i = 0; i < npx * 3; i++) wd[i] = w[i];
     for (size_t i = 0; i < npx; i++) wad[i] = wa[i];

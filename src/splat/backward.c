@@ -2,6 +2,7 @@
 #include "backward.h"
 
 #include <string.h>
+#include <time.h>
 
 #include "../util/util.h"
 
@@ -20,11 +21,20 @@ static void bwd_need(SplatBackward *b, SplatBuf *s, size_t bytes) {
     b->bytes += cap;
 }
 
+/* process CPU seconds (the host thread and the runtime's worker threads) */
+static double cpu_now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 int splat_backward_init(SplatBackward *b, Clx *c) {
     memset(b, 0, sizeof *b);
     b->c = c;
     if (!clx_program_try(c, "splat_bwd.cl", "")) return CN_ERUNTIME;
     b->k_blend_bwd = clx_kernel(c, "splat_bwd.cl", "splat_blend_bwd", "");
+    b->k_blend_bwd_scalar = clx_kernel(c, "splat_bwd.cl", "splat_blend_bwd_scalar", "");
+    b->scalar = c->is_oclgrind;
     b->k_project_bwd = clx_kernel(c, "splat_bwd.cl", "splat_project_bwd", "");
     return 0;
 }
@@ -46,23 +56,26 @@ int splat_backward(SplatRaster *r, SplatBackward *b, const SplatCamera *cam, con
         return cn_err(CN_EINPUT, "splat backward: camera %dx%d, the forward frame was %dx%d", cam->w, cam->h, r->w,
                       r->h);
     Clx *c = b->c;
-    double t0 = cn_now();
+    double t0 = cn_now(), u0 = b->profile ? cpu_now() : 0;
     cl_int W = r->w, H = r->h, tx = r->tiles_x, nt = r->tiles_x * r->tiles_y, has_a = dL_dalpha != NULL;
     bwd_need(b, &b->eg, ((size_t)(r->nkeys > 0 ? r->nkeys : 1)) * SPLAT_BWD_EG * sizeof(float));
     if (!r->vals[r->sorted].m) splat_raster_reserve_keys(r, 1);
     cl_float4 bgv = {{bg[0], bg[1], bg[2], 0.0f}};
     cl_mem da = has_a ? dL_dalpha : dL_drgb;
-    cl_kernel k = b->k_blend_bwd;
+    cl_kernel k = b->scalar ? b->k_blend_bwd_scalar : b->k_blend_bwd;
     CLX_ARG(k, 0, W); CLX_ARG(k, 1, H); CLX_ARG(k, 2, tx); CLX_ARG(k, 3, nt); CLX_ARG(k, 4, r->ranges.m);
     CLX_ARG(k, 5, r->vals[r->sorted].m); CLX_ARG(k, 6, r->g_xy.m); CLX_ARG(k, 7, r->g_conic.m);
-    CLX_ARG(k, 8, r->g_rgb.m); CLX_ARG(k, 9, r->out_T.m); CLX_ARG(k, 10, r->out_last.m); CLX_ARG(k, 11, bgv);
-    CLX_ARG(k, 12, dL_drgb); CLX_ARG(k, 13, da); CLX_ARG(k, 14, has_a); CLX_ARG(k, 15, b->eg.m);
+    CLX_ARG(k, 8, r->g_rgb.m); CLX_ARG(k, 9, r->g_box.m); CLX_ARG(k, 10, r->out_T.m); CLX_ARG(k, 11, r->out_last.m);
+    CLX_ARG(k, 12, bgv); CLX_ARG(k, 13, dL_drgb); CLX_ARG(k, 14, da); CLX_ARG(k, 15, has_a); CLX_ARG(k, 16, b->eg.m);
     clx_run1(c, k, (size_t)nt, 1);
     if (b->profile) {
         clx_finish(c);
         double t1 = cn_now();
+        double u1 = cpu_now();
         b->t_blend = t1 - t0;
+        b->cpu_blend = u1 - u0;
         t0 = t1;
+        u0 = u1;
     }
     /* the camera as splat_project packs it */
     const float *R = cam->w2c;
@@ -88,6 +101,7 @@ int splat_backward(SplatRaster *r, SplatBackward *b, const SplatCamera *cam, con
     if (b->profile) {
         clx_finish(c);
         b->t_project = cn_now() - t0;
+        b->cpu_project = cpu_now() - u0;
     }
     return 0;
 }

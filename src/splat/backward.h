@@ -3,9 +3,10 @@
  * or its stages up to splat_blend), the gradients of a loss of the frame's images with respect
  * to every stored parameter, and the densification statistic.
  *
- * Reduction without float atomics, in a fixed order: a work-item per tile walks its pixels in
- * row-major order, each pixel its list back to front, adding into per list-entry sums held at
- * the entry's sorted-key position (the tile owns those positions); then a work-item per Gaussian
+ * Reduction without float atomics, in a fixed order: a work-item per tile walks its list back to
+ * front holding its 256 pixels' state, and per entry sums the contributions of the pixels of
+ * the Gaussian's box in row-major order into the entry's sums, written once at its sorted-key
+ * position (the tile owns those positions); then a work-item per Gaussian
  * finds its entry in each tile it touched (a binary search of (key, index) in the tile's range)
  * and sums them in tile order, then goes back through the projection. Same bits run to run.
  * Device buffers grow by doubling and are kept between frames. */
@@ -20,10 +21,13 @@
 
 typedef struct SplatBackward {
     Clx *c;
-    cl_kernel k_blend_bwd, k_project_bwd;
+    cl_kernel k_blend_bwd, k_blend_bwd_scalar, k_project_bwd;
+    int scalar; /* the blend's backward a pixel at a time (set under Oclgrind, whose check of
+                   uninitialised values could not run the float8 kernel); else float8 halves of rows */
     SplatBuf eg; /* SPLAT_BWD_EG floats per sorted key */
     size_t bytes;
-    double t_blend, t_project; /* seconds of the last call's stages (when profile is set) */
+    double t_blend, t_project;     /* wall seconds of the last call's stages (when profile is set) */
+    double cpu_blend, cpu_project; /* and process CPU seconds */
     int profile;
 } SplatBackward;
 
