@@ -362,13 +362,24 @@ __kernel void splat_fill_u32(const uint n, const uint v, __global uint *restrict
 }
 
 /* ranges[2t], ranges[2t + 1] = the first and one past the last sorted key of tile t (0, 0 when
- * it has none: filled before) */
-__kernel void splat_ranges(const uint n, __global const ulong *restrict keys, __global uint *restrict ranges) {
-    uint i = get_global_id(0);
-    if (i >= n) return;
-    uint t = (uint)(keys[i] >> 32);
-    if (i == 0 || (uint)(keys[i - 1] >> 32) != t) ranges[2 * t] = i;
-    if (i == n - 1 || (uint)(keys[i + 1] >> 32) != t) ranges[2 * t + 1] = i + 1;
+ * it has none: filled before); work-item b over the keys [b * chunk, (b + 1) * chunk) (a
+ * work-item a key cost PoCL more in scheduling than the comparisons themselves) */
+__kernel void splat_ranges(const uint n, const uint chunk, __global const ulong *restrict keys,
+                           __global uint *restrict ranges) {
+    uint i0 = get_global_id(0) * chunk;
+    if (i0 >= n) return;
+    uint i1 = min(n, i0 + chunk);
+    uint prev = i0 == 0 ? 0xffffffffu : (uint)(keys[i0 - 1] >> 32);
+    for (uint i = i0; i < i1; i++) {
+        uint t = (uint)(keys[i] >> 32);
+        if (t != prev) {
+            if (i > i0) ranges[2 * prev + 1] = i; /* at i0: the block before writes it */
+            ranges[2 * t] = i;
+            prev = t;
+        }
+    }
+    if (i1 == n) ranges[2 * prev + 1] = n;
+    else if ((uint)(keys[i1] >> 32) != prev) ranges[2 * prev + 1] = i1;
 }
 
 // ---------------------------------------------------------------------------
@@ -448,7 +459,7 @@ typedef int16 iv;
             const fv dx = a.x - pxf;                                                                   \
             const fv axx = co.x * dx * dx, bx = co.y * dx;                                             \
             for (int r = (int)rlo; r <= (int)rhi; r++) {                                               \
-                if (V_ALL(done[r])) continue;                                                          \
+                if ((rdone >> r) & 1u) continue;                                                       \
                 const float dy = a.y - (py0f + (float)r);                                              \
                 const fv power = -0.5f * (axx + co.z * dy * dy) - bx * dy;                             \
                 const iv live = !done[r] & (power <= 0.0f) & (power >= co.w);                          \
@@ -458,8 +469,13 @@ typedef int16 iv;
                 const fv Tr = T[r], tT = Tr * (1.0f - alpha);                                          \
                 const iv stop = ok & (tT < 0.0001f);                                                   \
                 const iv bl = ok & !stop;                                                              \
-                done[r] = done[r] | stop;                                                              \
-                rows_done += V_ALL(done[r]) ? 1 : 0;                                                   \
+                if (V_ANY(stop)) {                                                                     \
+                    done[r] = done[r] | stop;                                                          \
+                    if (V_ALL(done[r])) {                                                              \
+                        rdone |= 1u << r;                                                              \
+                        rows_done++;                                                                   \
+                    }                                                                                  \
+                }                                                                                      \
                 const float4 c = (C_LOAD);                                                             \
                 C0[r] = select(C0[r], C0[r] + c.x * alpha * Tr, bl);                                   \
                 C1[r] = select(C1[r], C1[r] + c.y * alpha * Tr, bl);                                   \
@@ -490,11 +506,15 @@ void splat_blend(const int W, const int H, const int tiles_x, __global const uin
     fv T[BLEND_ROWS], C0[BLEND_ROWS], C1[BLEND_ROWS], C2[BLEND_ROWS], D[BLEND_ROWS], S[BLEND_ROWS];
     iv last[BLEND_ROWS], done[BLEND_ROWS];
     int rows_done = 0;
+    uint rdone = 0; /* bit r: row r's pixels all done */
     for (int r = 0; r < BLEND_ROWS; r++) {
         T[r] = 1.0f; C0[r] = 0.0f; C1[r] = 0.0f; C2[r] = 0.0f; D[r] = 0.0f; S[r] = 0.0f;
         last[r] = 0;
         done[r] = !((pxf < (float)W) & (iv)(py0 + r < H ? V_TRUE : 0));
-        rows_done += V_ALL(done[r]) ? 1 : 0;
+        if (V_ALL(done[r])) {
+            rdone |= 1u << r;
+            rows_done++;
+        }
     }
     const uint t = (uint)(ty * tiles_x + tx);
     const uint r0 = ranges[2 * t], r1 = ranges[2 * t + 1];

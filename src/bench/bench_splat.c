@@ -138,12 +138,14 @@ static void bench_case(Bench *b, const char *tag, const Splats *s, const SplatCa
     double t = bench_time(b, run_frame, &a);
     /* the stages: waited for one by one */
     int n = b->reps < 64 ? b->reps : 64;
-    double st[6][64];
+    double st[6][64], cu[7][64];
     r.profile = 1;
     for (int i = 0; i < n; i++) {
         run_frame(&a);
         double v[6] = {r.t.project, r.t.bin, r.t.sort, r.t.ranges, r.t.blend, r.t.read};
+        double u[7] = {r.cpu.project, r.cpu.bin, r.cpu.sort, r.cpu.ranges, r.cpu.blend, r.cpu.read, r.cpu.total};
         for (int k = 0; k < 6; k++) st[k][i] = v[k];
+        for (int k = 0; k < 7; k++) cu[k][i] = u[k];
     }
     r.profile = 0;
     double tp = median(st[0], n), tb = median(st[1], n), ts = median(st[2], n), tr = median(st[3], n);
@@ -195,6 +197,12 @@ static void bench_case(Bench *b, const char *tag, const Splats *s, const SplatCa
     if (!b->quiet)
         fprintf(stderr, "  splat %s: project %.1f ms, bin %.1f, sort %.1f, ranges %.1f, blend %.1f, read %.1f\n", tag,
                 tp * 1e3, tb * 1e3, ts * 1e3, tr * 1e3, tl * 1e3, trd * 1e3);
+    if (!b->quiet) { /* process CPU time (host + runtime threads): steadier than wall on a loaded machine */
+        double m[7];
+        for (int k = 0; k < 7; k++) m[k] = median(cu[k], n);
+        fprintf(stderr, "  splat %s CPU: project %.1f ms, bin %.1f, sort %.1f, ranges %.1f, blend %.1f, read %.1f; "
+                "frame %.1f\n", tag, m[0] * 1e3, m[1] * 1e3, m[2] * 1e3, m[3] * 1e3, m[4] * 1e3, m[5] * 1e3, m[6] * 1e3);
+    }
     free(a.rgb);
     splat_raster_free(&r);
 }

@@ -5,6 +5,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "../util/util.h"
 
@@ -191,11 +192,22 @@ void splat_camera_limits(const SplatCamera *cam, float lim[4]) {
     lim[3] = ((float)cam->h - cam->cy) / cam->fy + 0.3f * tfy;
 }
 
+/* process CPU seconds (the host thread and the runtime's worker threads) */
+static double cpu_now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 static double stage_mark(SplatRaster *r, double *acc, double t0) {
     if (!r->profile) return t0;
     clx_finish(r->c);
-    double t = cn_now();
+    double t = cn_now(), u = cpu_now();
     *acc += t - t0;
+    /* the same stage's CPU time: acc's offset in r->t is its offset in r->cpu */
+    double *cacc = (double *)((char *)&r->cpu + ((char *)acc - (char *)&r->t));
+    *cacc += u - r->cpu_mark;
+    r->cpu_mark = u;
     return t;
 }
 
@@ -323,9 +335,11 @@ void splat_ranges(SplatRaster *r) {
     CLX_ARG(k, 0, two); CLX_ARG(k, 1, zero); CLX_ARG(k, 2, r->ranges.m);
     clx_run1(c, k, two, 64);
     if (nk == 0) return;
+    /* blocks of 16384 keys on CPUs (Oclgrind: 64, several blocks in small tests), 32 on GPUs */
+    cl_uint chunk = c->is_oclgrind ? 64 : c->is_cpu ? 16384 : 32, nblk = (nk + chunk - 1) / chunk;
     k = r->k_ranges;
-    CLX_ARG(k, 0, nk); CLX_ARG(k, 1, r->keys[r->sorted].m); CLX_ARG(k, 2, r->ranges.m);
-    clx_run1(c, k, nk, 64);
+    CLX_ARG(k, 0, nk); CLX_ARG(k, 1, chunk); CLX_ARG(k, 2, r->keys[r->sorted].m); CLX_ARG(k, 3, r->ranges.m);
+    clx_run1(c, k, nblk, 1);
 }
 
 void splat_blend(SplatRaster *r, const float bg[3]) {
@@ -354,6 +368,8 @@ void splat_blend(SplatRaster *r, const float bg[3]) {
 int splat_render(SplatRaster *r, const SplatCamera *cam, const float bg[3], float *out_rgb, float *out_depth,
                  float *out_alpha) {
     memset(&r->t, 0, sizeof r->t);
+    memset(&r->cpu, 0, sizeof r->cpu);
+    r->cpu_mark = r->profile ? cpu_now() : 0;
     if (!r->params.m) return cn_err(CN_ERUNTIME, "splat_render: no set uploaded (splat_raster_upload first)");
     double t0 = cn_now(), t = t0;
     int rc = splat_project(r, cam);
@@ -376,5 +392,10 @@ int splat_render(SplatRaster *r, const SplatCamera *cam, const float bg[3], floa
     double t1 = cn_now();
     r->t.read = r->profile ? t1 - t : 0;
     r->t.total = t1 - t0;
+    if (r->profile) {
+        double u = cpu_now();
+        r->cpu.read = u - r->cpu_mark;
+        r->cpu.total = r->cpu.project + r->cpu.bin + r->cpu.sort + r->cpu.ranges + r->cpu.blend + r->cpu.read;
+    }
     return 0;
 }

@@ -52,7 +52,8 @@ typedef struct SplatRaster {
     cl_kernel k_project, k_scan_blocks, k_scan_top, k_duplicate, k_hist, k_scan_digits, k_scan_dtop, k_scatter,
         k_fill, k_ranges, k_blend;
     int profile;
-    SplatTiming t;
+    SplatTiming t, cpu; /* wall and process CPU seconds (cpu: only with profile) */
+    double cpu_mark;
     size_t bytes, peak_bytes; /* device bytes held by the rasterizer, now and at most */
 } SplatRaster;
 
