@@ -22,6 +22,18 @@
 // ----------------------------------------------------------------------------
 // views
 
+void view_alloc(View *v, int w, int h) {
+    size_t np = (size_t)w * h, f = sizeof(float);
+    memset(v, 0, sizeof *v);
+    v->w = w;
+    v->h = h;
+    v->rgb = cn_malloc(np * 3 * f);
+    v->depth = cn_malloc(np * f);
+    v->zdepth = cn_malloc(np * f);
+    v->acc = cn_malloc(np * f);
+    v->disp = cn_malloc(np * f);
+}
+
 void render_view(Model *m, Batcher *bt, const Scene *s, int cam, View *v, void (*progress)(double f, void *arg),
                  void *arg) {
     if (m->render_view) { /* a model that renders whole views (splats) */
@@ -32,14 +44,7 @@ void render_view(Model *m, Batcher *bt, const Scene *s, int cam, View *v, void (
     Clx *c = m->c;
     const Camera *cm = &s->cams[cam];
     size_t np = (size_t)cm->w * cm->h, f = sizeof(float);
-    memset(v, 0, sizeof *v);
-    v->w = cm->w;
-    v->h = cm->h;
-    v->rgb = cn_malloc(np * 3 * f);
-    v->depth = cn_malloc(np * f);
-    v->zdepth = cn_malloc(np * f);
-    v->acc = cn_malloc(np * f);
-    v->disp = cn_malloc(np * f);
+    view_alloc(v, cm->w, cm->h);
     int cap = bt->cap;
     uint32_t *ids = cn_malloc((size_t)cap * 2 * sizeof(uint32_t));
     RenderOut out;

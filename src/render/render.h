@@ -21,6 +21,8 @@ typedef struct View {
  * bt->cap rays; `progress` (may be NULL) is called with the fraction done. */
 void render_view(Model *m, Batcher *bt, const Scene *s, int cam, View *v, void (*progress)(double f, void *arg),
                  void *arg);
+/* Allocates every plane of a w x h view (uninitialised); view_free releases them. */
+void view_alloc(View *v, int w, int h);
 void view_free(View *v);
 
 /* Colour maps: t in [0,1] -> rgb. */

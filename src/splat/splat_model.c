@@ -46,15 +46,7 @@ static int splat_render_view(Model *m, const Scene *s, int cam, View *v) {
                 "as the reference renders undistorted images)\n", cm->name);
         im->warned_lens = 1;
     }
-    size_t np = (size_t)cm->w * cm->h, f = sizeof(float);
-    memset(v, 0, sizeof *v);
-    v->w = cm->w;
-    v->h = cm->h;
-    v->rgb = cn_malloc(np * 3 * f);
-    v->depth = cn_malloc(np * f);
-    v->zdepth = cn_malloc(np * f);
-    v->acc = cn_malloc(np * f);
-    v->disp = cn_malloc(np * f);
+    view_alloc(v, cm->w, cm->h);
     SplatCamera sc;
     splat_camera_from(cm, &sc);
     int rc = splat_render(&im->r, &sc, im->bg, v->rgb, v->zdepth, v->acc);
