@@ -158,12 +158,15 @@ static void run_free(Run *u) {
     memset(u, 0, sizeof *u);
 }
 
+static int g_deg = -1; /* the SH degree the next device_run evaluates (-1: the set's) */
+
 static void device_run(const Splats *s, const SplatCamera *cam, const float bg[3], const float *w, const float *wa,
                        Run *u) {
     SplatRaster *r = raster();
     SplatBackward *b = bwd();
     Clx *c = r->c;
     assert_int_equal(splat_raster_upload(r, s), 0);
+    if (g_deg >= 0) r->deg = g_deg;
     assert_int_equal(splat_render(r, cam, bg, NULL, NULL, NULL), 0);
     size_t npx = (size_t)cam->w * cam->h;
     cl_mem dw = clx_alloc_copy(c, w, npx * 12), dwa = wa ? clx_alloc_copy(c, wa, npx * 4) : NULL;
@@ -286,6 +289,86 @@ static void vs_ref_one(void) {
 static const char *const GROUP[6] = {"xyz", "f_dc", "opacity", "scale", "rot", "f_rest"};
 static int group_of(int q) { return q < 3 ? 0 : q < 6 ? 1 : q < 7 ? 2 : q < 10 ? 3 : q < 14 ? 4 : 5; }
 
+/* Central differences of ref_splat_loss_d at every stored parameter (n rows of 14 + 3K). */
+static float *fd_grads(const Splats *s, int deg, const SplatCamera *cam, const float bg[3], const float *w,
+                       const float *wa) {
+    int n = s->n, np = 14 + 3 * SPLAT_REST_PER_CHANNEL(s->sh_degree);
+    size_t npx = (size_t)cam->w * cam->h, tot = (size_t)n * np;
+    double *P = params_d(s), *wd = malloc(npx * 3 * 8), *wad = malloc(npx * 8);
+    for (size_t i = 0; i < npx * 3; i++) wd[i] = w[i];
+    for (size_t i = 0; i < npx; i++) wad[i] = wa ? wa[i] : 0.0;
+    float *fd = malloc(tot * 4);
+    for (size_t j = 0; j < tot; j++) {
+        double v = P[j];
+        P[j] = v + FD_STEP;
+        double lpv = ref_splat_loss_d(n, s->sh_degree, deg, P, cam, bg, wd, wad, NULL, NULL);
+        P[j] = v - FD_STEP;
+        double lmv = ref_splat_loss_d(n, s->sh_degree, deg, P, cam, bg, wd, wad, NULL, NULL);
+        P[j] = v;
+        fd[j] = (float)((lpv - lmv) / (2 * FD_STEP));
+    }
+    free(P); free(wd); free(wad);
+    return fd;
+}
+
+/* The device's gradients against fd, group by group, each within TOL_FD_REL of the group's
+ * largest |difference| plus TOL_FD_REL relative. Returns 1 when all are close. */
+static int fd_compare(const Run *u, const float *fd, int n, int np) {
+    size_t tot = (size_t)n * np;
+    int ok = 1;
+    float *a = malloc(tot * 4), *e = malloc(tot * 4);
+    for (int gi = 0; gi < 6; gi++) {
+        size_t m = 0;
+        for (int i = 0; i < n; i++)
+            for (int q = 0; q < np; q++)
+                if (group_of(q) == gi) {
+                    a[m] = u->grads[(size_t)i * np + q];
+                    e[m] = fd[(size_t)i * np + q];
+                    m++;
+                }
+        float me = max_abs(e, m);
+        double worst = 0;
+        for (size_t k = 0; k < m; k++) worst = fmax(worst, fabs(a[k] - e[k]) / (me > 0 ? me : 1));
+        char what[96];
+        snprintf(what, sizeof what, "finite differences, %s (worst |err| / max|g| %.2e, max|g| %.3g)", GROUP[gi], worst,
+                 me);
+        print_message("%s\n", what);
+        assert_true(me > 0);
+        ok &= th_allclose(what, a, e, m, TOL_FD_REL * me, TOL_FD_REL);
+    }
+    free(a); free(e);
+    return ok;
+}
+
+/* SH degree 1 evaluated on a degree-3 set, no alpha term, black background: the higher f_rest
+ * get exactly 0. */
+static void test_fd_deg1(void **state) {
+    (void)state;
+    if (th_small()) {
+        print_message("SKIP under Oclgrind: finite differences are host-only float64 work\n");
+        skip();
+    }
+    Splats s;
+    make_scene(&s, 24, 21);
+    SplatCamera cam;
+    cam_main(&cam, 32, 24);
+    const float bg[3] = {0, 0, 0};
+    float *w = weights(32 * 24 * 3, 22);
+    Run u;
+    g_deg = 1;
+    device_run(&s, &cam, bg, w, NULL, &u);
+    g_deg = -1;
+    float *fd = fd_grads(&s, 1, &cam, bg, w, NULL);
+    assert_true(fd_compare(&u, fd, s.n, u.np));
+    int K = SPLAT_REST_PER_CHANNEL(3);
+    for (int i = 0; i < s.n; i++)
+        for (int c = 0; c < 3; c++)
+            for (int k = 3; k < K; k++) assert_true(u.grads[(size_t)i * u.np + 14 + c * K + k] == 0.0f);
+    free(fd); free(w);
+    run_free(&u);
+    splats_free(&s);
+}
+
 /* Pixels whose list holds, past the last Gaussian blended, one that passes the skips: the
  * forward stopped there (T (1 - alpha) < 1e-4). From the reference forward. */
 static int count_stopped(const Splats *s, const SplatCamera *cam, const RefSplatProj *p) {
@@ -352,42 +435,8 @@ static void test_fd(void **state) {
     assert_true(tx / tz > lim[1] && pr[JCLAMP].tiles > 0 && u.vis[JCLAMP]);
     assert_true(pr[SHCLAMP].tiles > 0 && (pr[SHCLAMP].clamped & 1));
     assert_true(pr[CAPPED].tiles > 0 && pr[CAPPED].opacity > 0.995f);
-    double *P = params_d(&s), *wd = malloc(npx * 3 * 8), *wad = malloc(npx * 8);
-    for (size_t i = 0; i < npx * 3; i++) wd[i] = w[i];
-    for (size_t i = 0; i < npx; i++) wad[i] = wa[i];
-    size_t tot = (size_t)n * np;
-    float *fd = malloc(tot * 4);
-    for (size_t j = 0; j < tot; j++) {
-        double v = P[j];
-        P[j] = v + FD_STEP;
-        double lpv = ref_splat_loss_d(n, 3, 3, P, &cam, bg, wd, wad, NULL, NULL);
-        P[j] = v - FD_STEP;
-        double lmv = ref_splat_loss_d(n, 3, 3, P, &cam, bg, wd, wad, NULL, NULL);
-        P[j] = v;
-        fd[j] = (float)((lpv - lmv) / (2 * FD_STEP));
-    }
-    int ok = 1;
-    for (int gi = 0; gi < 6; gi++) {
-        size_t m = 0;
-        float *a = malloc(tot * 4), *e = malloc(tot * 4);
-        for (int i = 0; i < n; i++)
-            for (int q = 0; q < np; q++)
-                if (group_of(q) == gi) {
-                    a[m] = u.grads[(size_t)i * np + q];
-                    e[m] = fd[(size_t)i * np + q];
-                    m++;
-                }
-        float me = max_abs(e, m);
-        double worst = 0;
-        for (size_t k = 0; k < m; k++) worst = fmax(worst, fabs(a[k] - e[k]) / me);
-        char what[96];
-        snprintf(what, sizeof what, "finite differences, %s (worst |err| / max|g| %.2e, max|g| %.3g)", GROUP[gi], worst,
-                 me);
-        print_message("%s\n", what);
-        assert_true(me > 0);
-        ok &= th_allclose(what, a, e, m, TOL_FD_REL * me, TOL_FD_REL);
-        free(a); free(e);
-    }
+    float *fd = fd_grads(&s, 3, &cam, bg, w, wa);
+    int ok = fd_compare(&u, fd, n, np);
     /* the special cases' own gradients, at their own scale */
     int special[3] = {JCLAMP, SHCLAMP, CAPPED};
     for (int k = 0; k < 3; k++) {
@@ -400,13 +449,13 @@ static void test_fd(void **state) {
     /* no gradient through the clamped red channel */
     assert_true(u.grads[(size_t)SHCLAMP * np + 3] == 0.0f);
     assert_true(ok);
-    free(fd); free(P); free(wd); free(wad); free(T); free(pr); free(w); free(wa);
+    free(fd); free(T); free(pr); free(w); free(wa);
     run_free(&u);
     splats_free(&s);
 }
 
 // ----------------------------------------------------------------------------
-// bits, culled, bad input
+// bits, culled, bad input (a camera of another size, no forward frame)
 
 static void test_bits(void **state) {
     (void)state;
@@ -443,6 +492,13 @@ static void test_bits(void **state) {
            d2 = clx_alloc(r->c, (size_t)r->ld * 4), dv = clx_alloc(r->c, (size_t)r->ld);
     assert_int_equal(splat_backward(r, bwd(), &other, bg, dw, NULL, dg, d2, dv), CN_EINPUT);
     cn_errclear();
+    /* no forward frame yet */
+    SplatRaster fresh;
+    assert_int_equal(splat_raster_init(&fresh, r->c), 0);
+    assert_int_equal(splat_raster_upload(&fresh, &s), 0);
+    assert_int_equal(splat_backward(&fresh, bwd(), &cam, bg, dw, NULL, dg, d2, dv), CN_ERUNTIME);
+    cn_errclear();
+    splat_raster_free(&fresh);
     clx_free(r->c, dw); clx_free(r->c, dg); clx_free(r->c, d2); clx_free(r->c, dv);
     free(w);
     run_free(&a); run_free(&b);
@@ -545,6 +601,7 @@ int main(void) {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_vs_ref),
         cmocka_unit_test(test_fd),
+        cmocka_unit_test(test_fd_deg1),
         cmocka_unit_test(test_bits),
         cmocka_unit_test(test_fixture),
     };

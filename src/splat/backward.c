@@ -52,6 +52,8 @@ size_t splat_backward_grad_floats(const SplatRaster *r) {
 
 int splat_backward(SplatRaster *r, SplatBackward *b, const SplatCamera *cam, const float bg[3], cl_mem dL_drgb,
                    cl_mem dL_dalpha, cl_mem grads, cl_mem g2d, cl_mem vis) {
+    if (!r->out_T.m || !r->ranges.m)
+        return cn_err(CN_ERUNTIME, "splat backward: no forward frame (splat_render first)");
     if (cam->w != r->w || cam->h != r->h)
         return cn_err(CN_EINPUT, "splat backward: camera %dx%d, the forward frame was %dx%d", cam->w, cam->h, r->w,
                       r->h);

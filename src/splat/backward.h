@@ -43,7 +43,8 @@ void splat_backward_free(SplatBackward *b);
  * vis, n bytes: 1 where the Gaussian's radius > 0. Gradients are of the stored values: xyz,
  * f_dc, logit opacity, log scale, raw quaternion, f_rest; no gradient through a clamped SH
  * channel, through alpha where o exp(power) > 0.99 (the 0.99 clamp), nor through t.x / t.z
- * (t.y / t.z) where the Jacobian's clamp holds it. 0, or CN_EINPUT (camera not the frame's size). */
+ * (t.y / t.z) where the Jacobian's clamp holds it. 0, or CN_EINPUT (camera not the frame's size),
+ * CN_ERUNTIME (no forward frame). */
 int splat_backward(SplatRaster *r, SplatBackward *b, const SplatCamera *cam, const float bg[3], cl_mem dL_drgb,
                    cl_mem dL_dalpha, cl_mem grads, cl_mem g2d, cl_mem vis);
 
