@@ -174,7 +174,8 @@ static void test_prepare_photos(void **state) {
      * --map-again-below 1: 21-22 of the 24 register, so the mapper always runs twice here
      * (the second start, and keeping the larger model, are what is tested; a first run
      * that collapsed, about one in eight, is mended by the second) */
-    assert_int_equal(run("prepare --images %s --out %s --camera-model pinhole --refine-principal-point false "
+    /* --out with a trailing slash: the same scene (its work directory beside it, not in it) */
+    assert_int_equal(run("prepare --images %s --out %s/ --camera-model pinhole --refine-principal-point false "
                          "--map-again-below 1", imgs, scene), 0);
     double took = cn_now() - t0;
     print_message("prepare of 24 photos at 384 px: %.1f s\n", took);
