@@ -20,7 +20,7 @@ RUN=${RUN:-runs/render_times}
 STAGES=${STAGES:-0 30 90 300}
 EVERY=${EVERY:-8}
 MAX=${MAX:-2}
-EXTRA=${EXTRA:-}
+EXTRA=${EXTRA:---downscale 4}  # 270x480: configs/capture_ngp.txt sets no resolution
 rm -rf "$RUN"
 done_s=0
 echo "seconds,step,view_seconds,max_view_seconds"
