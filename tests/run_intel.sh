@@ -23,12 +23,16 @@ if [ ! -f "$venv/clnerf-icd/intel.icd" ] || [ ! -d "$venv/clnerf-lib" ]; then
 fi
 
 # The kernel tests (every test that opens a device with th_cl(), as tests/run.sh's
-# Oclgrind pass picks them), and the end-to-end tests of training, rendering and
-# evaluation through the binary that finish in minutes: vanilla training and resume
-# (test_train), the fast mode's training/render/eval (test_ngp_train, test_ngp_cli),
-# render from poses (test_render_poses) and eval (test_eval_cli, already a kernel test).
+# Oclgrind pass picks them: the fast mode's training and render, eval, LPIPS, LLFF and
+# forward-facing scenes among them), and the end-to-end tests through the binary whose
+# device work the kernel tests do not already cover: vanilla training, resume and its
+# bits (test_train: the vanilla model's backward failed there before render_bwd's fix),
+# the fast mode's train -> render -> eval CLI (test_ngp_cli), renders from poses
+# (test_render_poses) and device failures / --device by platform name
+# (test_device_failures). Measured at load 10-15 on 2 cores: 766 s for these 35 tests.
 # Left to the PoCL run: bad-input tables, CLI plumbing, MPI, viewer, prepare/COLMAP,
-# crash safety and the scene readers, whose device work repeats the tests above.
+# crash safety, seed configs and the scene readers (their device work repeats the
+# above, at 20+ minutes more).
 INTEL_TESTS="$(grep -l 'th_cl()' tests/test_*.c | xargs -n1 basename | sed 's/\.c$//' | tr '\n' ' ')"
 INTEL_TESTS="$INTEL_TESTS test_train test_ngp_cli test_render_poses test_device_failures"
 tests=${TESTS:-$INTEL_TESTS}
