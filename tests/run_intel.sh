@@ -29,7 +29,7 @@ fi
 # bits (test_train: the vanilla model's backward failed there before render_bwd's fix),
 # the fast mode's train -> render -> eval CLI (test_ngp_cli), renders from poses
 # (test_render_poses) and device failures / --device by platform name
-# (test_device_failures). Measured at load 10-15 on 2 cores: 766 s for these 35 tests.
+# (test_device_failures). Measured at load 10-15 on 2 cores: 766 s for these 31 test files (161 tests).
 # Left to the PoCL run: bad-input tables, CLI plumbing, MPI, viewer, prepare/COLMAP,
 # crash safety, seed configs and the scene readers (their device work repeats the
 # above, at 20+ minutes more).
