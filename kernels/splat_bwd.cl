@@ -9,9 +9,11 @@
  *                a b c 3, mean x y 2) written to `eg` at the entry's sorted-key position. A
  *                work-item owns its tile's positions: no atomics, a fixed order. Pixels as
  *                float8 halves of rows (splat_blend_bwd_scalar: one at a time, for Oclgrind).
- *   project_bwd  a work-item per Gaussian: finds the key position of each tile it touched (the
- *                forward's rectangle; a binary search of (key, Gaussian) in the tile's range:
- *                keys are sorted, equal keys stably by Gaussian), sums its entries in tile order,
+ *   slots        per Gaussian the sorted positions of its entries in the order of its tiles:
+ *                offsets (an exclusive scan of the tiles touched, serial per block then over
+ *                the blocks), then per sorted position its slot (the entry's tile's index in
+ *                the Gaussian's rectangle), each slot written once.
+ *   project_bwd  a work-item per Gaussian: sums its entries in the order of its slots,
  *                then back through the projection to the stored parameters (planes of ld, the
  *                layout of r->params), the densification statistic |dL/d mean2D| in NDC units
  *                and the visibility flag.
@@ -231,17 +233,61 @@ __kernel void splat_blend_bwd_scalar(const int W, const int H, const int tiles_x
     }
 }
 
-/* lower bound of (key, g) in [lo, hi) of the sorted keys / vals (no restrict: inlined, it gave
- * a noalias scope declaration Oclgrind cannot run) */
-static uint find_entry(__global const ulong *keys, __global const uint *vals, uint lo, uint hi,
-                       const ulong key, const uint g) {
-    while (lo < hi) {
-        const uint m = lo + (hi - lo) / 2;
-        const ulong k = keys[m];
-        if (k < key || (k == key && vals[m] < g)) lo = m + 1;
-        else hi = m;
+// ---------------------------------------------------------------------------
+// each Gaussian's entries: slots off[i] .. off[i] + tiles[i] - 1 hold the sorted positions of
+// its entries in the order of its tiles (row-major in its rectangle)
+
+#define OFF_B 512 /* Gaussians per block of the offsets' scan */
+
+/* Block b (one work-item): bsum[b] = its Gaussians' tiles. */
+__kernel void splat_bwd_off_blocks(const int n, __global const uint *restrict tiles, __global uint *restrict bsum) {
+    const int b = get_global_id(0), i0 = b * OFF_B;
+    if (i0 >= n) return;
+    const int i1 = min(n, i0 + OFF_B);
+    uint s = 0;
+    for (int i = i0; i < i1; i++) s += tiles[i];
+    bsum[b] = s;
+}
+
+/* One work-item: bsum exclusive in place. */
+__kernel void splat_bwd_off_top(const int nb, __global uint *restrict bsum) {
+    if (get_global_id(0) != 0) return;
+    uint s = 0;
+    for (int b = 0; b < nb; b++) {
+        const uint v = bsum[b];
+        bsum[b] = s;
+        s += v;
     }
-    return lo;
+}
+
+/* Block b: off[i] = the tiles of the Gaussians before i. */
+__kernel void splat_bwd_off(const int n, __global const uint *restrict tiles, __global const uint *restrict bsum,
+                            __global uint *restrict off) {
+    const int b = get_global_id(0), i0 = b * OFF_B;
+    if (i0 >= n) return;
+    const int i1 = min(n, i0 + OFF_B);
+    uint s = bsum[b];
+    for (int i = i0; i < i1; i++) {
+        off[i] = s;
+        s += tiles[i];
+    }
+}
+
+/* Sorted position pos: slot[off[g] + (its tile's index in g's rectangle)] = pos (each slot
+ * written once). dims: w, h, tiles_x, tiles_y. */
+__kernel void splat_bwd_slots(const uint nkeys, __global const ulong *restrict keys, __global const uint *restrict vals,
+                              __global const float4 *restrict g_xy, __global const int *restrict radii,
+                              const int4 dims, __global const uint *restrict off, __global uint *restrict slot) {
+    const uint pos = get_global_id(0);
+    if (pos >= nkeys) return;
+    const uint g = vals[pos], t = (uint)(keys[pos] >> 32);
+    const float4 gx = g_xy[g];
+    const float rad = (float)radii[g], gtx = (float)dims.z, gty = (float)dims.w;
+    /* the forward's rectangle (splat_duplicate) */
+    const int x0 = (int)fmin(fmax((gx.x - rad) / 16.0f, 0.0f), gtx), x1 = (int)fmin(fmax((gx.x + rad + 16.0f - 1.0f) / 16.0f, 0.0f), gtx);
+    const int y0 = (int)fmin(fmax((gx.y - rad) / 16.0f, 0.0f), gty);
+    const int ty = (int)(t / (uint)dims.z), tx = (int)t - ty * dims.z;
+    slot[off[g] + (uint)((ty - y0) * (x1 - x0) + (tx - x0))] = pos;
 }
 
 /* cam, cpos, lim, dims as splat_project (kernels/splat.cl). Out: grads (planes of ld floats,
@@ -251,8 +297,8 @@ __kernel void splat_project_bwd(const int n, const int ld, const int K, const in
                                 const float16 cam, const float4 cpos, const float4 lim, const int4 dims,
                                 __global const float4 *restrict g_xy, __global const int *restrict radii,
                                 __global const uint *restrict tiles, __global const uchar *restrict clamped,
-                                __global const ulong *restrict keys, __global const uint *restrict vals,
-                                __global const uint *restrict ranges, __global const float *restrict eg,
+                                __global const uint *restrict off, __global const uint *restrict slot,
+                                __global const float *restrict eg,
                                 __global float *restrict grads, __global float *restrict g2d,
                                 __global uchar *restrict vis) {
     const int i = get_global_id(0);
@@ -264,23 +310,15 @@ __kernel void splat_project_bwd(const int n, const int ld, const int K, const in
         vis[i] = 0;
         return;
     }
-    /* the entries of the tiles it touched, in tile order (the forward's rectangle) */
+    /* its entries, in the order of its tiles */
     const float4 gx = g_xy[i];
-    const float rad = (float)radii[i], gtx = (float)dims.z, gty = (float)dims.w;
-    const int x0 = (int)fmin(fmax((gx.x - rad) / 16.0f, 0.0f), gtx), x1 = (int)fmin(fmax((gx.x + rad + 16.0f - 1.0f) / 16.0f, 0.0f), gtx);
-    const int y0 = (int)fmin(fmax((gx.y - rad) / 16.0f, 0.0f), gty), y1 = (int)fmin(fmax((gx.y + rad + 16.0f - 1.0f) / 16.0f, 0.0f), gty);
-    const ulong d = (ulong)as_uint(gx.z);
     float s[EG];
     for (int k = 0; k < EG; k++) s[k] = 0.0f;
-    for (int ty = y0; ty < y1; ty++)
-        for (int tx = x0; tx < x1; tx++) {
-            const uint t = (uint)(ty * dims.z + tx);
-            const uint lo = ranges[2 * t], hi = ranges[2 * t + 1];
-            const ulong key = ((ulong)t << 32) | d;
-            const uint pos = find_entry(keys, vals, lo, hi, key, (uint)i);
-            if (pos >= hi || keys[pos] != key || vals[pos] != (uint)i) continue; /* never */
-            for (int k = 0; k < EG; k++) s[k] += eg[(size_t)pos * EG + k];
-        }
+    const uint o = off[i], nt = tiles[i];
+    for (uint q = 0; q < nt; q++) {
+        const uint pos = slot[o + q];
+        for (int k = 0; k < EG; k++) s[k] += eg[(size_t)pos * EG + k];
+    }
     const float dmx = s[7], dmy = s[8];
     g2d[i] = sqrt((dmx * 0.5f * (float)dims.x) * (dmx * 0.5f * (float)dims.x) +
                   (dmy * 0.5f * (float)dims.y) * (dmy * 0.5f * (float)dims.y));

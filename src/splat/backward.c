@@ -7,6 +7,7 @@
 #include "../util/util.h"
 
 #define PLANES_BASE 14
+#define OFF_B 512 /* kernels/splat_bwd.cl */
 
 static void bwd_need(SplatBackward *b, SplatBuf *s, size_t bytes) {
     if (s->cap >= bytes && s->m) return;
@@ -36,13 +37,20 @@ int splat_backward_init(SplatBackward *b, Clx *c) {
     b->k_blend_bwd_scalar = clx_kernel(c, "splat_bwd.cl", "splat_blend_bwd_scalar", "");
     b->scalar = c->is_oclgrind;
     b->k_project_bwd = clx_kernel(c, "splat_bwd.cl", "splat_project_bwd", "");
+    b->k_off_blocks = clx_kernel(c, "splat_bwd.cl", "splat_bwd_off_blocks", "");
+    b->k_off_top = clx_kernel(c, "splat_bwd.cl", "splat_bwd_off_top", "");
+    b->k_off = clx_kernel(c, "splat_bwd.cl", "splat_bwd_off", "");
+    b->k_slots = clx_kernel(c, "splat_bwd.cl", "splat_bwd_slots", "");
     return 0;
 }
 
 void splat_backward_free(SplatBackward *b) {
-    if (b->eg.m) clx_free(b->c, b->eg.m);
-    b->eg.m = NULL;
-    b->eg.cap = 0;
+    SplatBuf *all[] = {&b->eg, &b->off, &b->obsum, &b->slot};
+    for (size_t i = 0; i < sizeof all / sizeof all[0]; i++) {
+        if (all[i]->m) clx_free(b->c, all[i]->m);
+        all[i]->m = NULL;
+        all[i]->cap = 0;
+    }
     b->bytes = 0;
 }
 
@@ -93,12 +101,36 @@ int splat_backward(SplatRaster *r, SplatBackward *b, const SplatCamera *cam, con
     splat_camera_limits(cam, lim.s);
     cl_int4 dims = {{cam->w, cam->h, r->tiles_x, r->tiles_y}};
     cl_int n = r->n, ld = r->ld, K = SPLAT_REST_PER_CHANNEL(r->sh_degree), deg = r->deg;
+    /* each Gaussian's entries: offsets (a scan of the tiles touched), then the slots */
+    cl_int nb = (r->n + OFF_B - 1) / OFF_B;
+    cl_uint nk = (cl_uint)r->nkeys;
+    bwd_need(b, &b->off, (size_t)r->ld * 4);
+    bwd_need(b, &b->obsum, ((size_t)nb + 1) * 4);
+    bwd_need(b, &b->slot, ((size_t)nk + 1) * 4);
+    if (r->n > 0) {
+        k = b->k_off_blocks;
+        CLX_ARG(k, 0, n); CLX_ARG(k, 1, r->tiles.m); CLX_ARG(k, 2, b->obsum.m);
+        clx_run1(c, k, (size_t)nb, 1);
+        k = b->k_off_top;
+        CLX_ARG(k, 0, nb); CLX_ARG(k, 1, b->obsum.m);
+        clx_run1(c, k, 1, 1);
+        k = b->k_off;
+        CLX_ARG(k, 0, n); CLX_ARG(k, 1, r->tiles.m); CLX_ARG(k, 2, b->obsum.m); CLX_ARG(k, 3, b->off.m);
+        clx_run1(c, k, (size_t)nb, 1);
+    }
+    if (nk > 0) {
+        k = b->k_slots;
+        CLX_ARG(k, 0, nk); CLX_ARG(k, 1, r->keys[r->sorted].m); CLX_ARG(k, 2, r->vals[r->sorted].m);
+        CLX_ARG(k, 3, r->g_xy.m); CLX_ARG(k, 4, r->radii.m); CLX_ARG(k, 5, dims); CLX_ARG(k, 6, b->off.m);
+        CLX_ARG(k, 7, b->slot.m);
+        clx_run1(c, k, nk, 64);
+    }
     k = b->k_project_bwd;
     CLX_ARG(k, 0, n); CLX_ARG(k, 1, ld); CLX_ARG(k, 2, K); CLX_ARG(k, 3, deg); CLX_ARG(k, 4, r->params.m);
     CLX_ARG(k, 5, cm); CLX_ARG(k, 6, cp); CLX_ARG(k, 7, lim); CLX_ARG(k, 8, dims); CLX_ARG(k, 9, r->g_xy.m);
     CLX_ARG(k, 10, r->radii.m); CLX_ARG(k, 11, r->tiles.m); CLX_ARG(k, 12, r->clamped.m);
-    CLX_ARG(k, 13, r->keys[r->sorted].m); CLX_ARG(k, 14, r->vals[r->sorted].m); CLX_ARG(k, 15, r->ranges.m);
-    CLX_ARG(k, 16, b->eg.m); CLX_ARG(k, 17, grads); CLX_ARG(k, 18, g2d); CLX_ARG(k, 19, vis);
+    CLX_ARG(k, 13, b->off.m); CLX_ARG(k, 14, b->slot.m); CLX_ARG(k, 15, b->eg.m); CLX_ARG(k, 16, grads);
+    CLX_ARG(k, 17, g2d); CLX_ARG(k, 18, vis);
     if (r->n > 0) clx_run1(c, k, (size_t)r->n, c->is_cpu ? 8 : 64);
     if (b->profile) {
         clx_finish(c);

@@ -6,9 +6,10 @@
  * Reduction without float atomics, in a fixed order: a work-item per tile walks its list back to
  * front holding its 256 pixels' state, and per entry sums the contributions of the pixels of
  * the Gaussian's box in row-major order into the entry's sums, written once at its sorted-key
- * position (the tile owns those positions); then a work-item per Gaussian
- * finds its entry in each tile it touched (a binary search of (key, index) in the tile's range)
- * and sums them in tile order, then goes back through the projection. Same bits run to run.
+ * position (the tile owns those positions); then each sorted position is written into its
+ * Gaussian's slots (an exclusive scan of the tiles each touched gives every Gaussian a run of
+ * slots, one per tile of its rectangle, row-major), and a work-item per Gaussian sums its
+ * entries in slot order, then goes back through the projection. Same bits run to run.
  * Device buffers grow by doubling and are kept between frames. */
 #ifndef CLNERF_SPLAT_BACKWARD_H
 #define CLNERF_SPLAT_BACKWARD_H
@@ -21,10 +22,12 @@
 
 typedef struct SplatBackward {
     Clx *c;
-    cl_kernel k_blend_bwd, k_blend_bwd_scalar, k_project_bwd;
+    cl_kernel k_blend_bwd, k_blend_bwd_scalar, k_project_bwd, k_off_blocks, k_off_top, k_off, k_slots;
     int scalar; /* the blend's backward a pixel at a time (set under Oclgrind, whose check of
                    uninitialised values could not run the float8 kernel); else float8 halves of rows */
-    SplatBuf eg; /* SPLAT_BWD_EG floats per sorted key */
+    SplatBuf eg;           /* SPLAT_BWD_EG floats per sorted key */
+    SplatBuf off, obsum;   /* per Gaussian its first slot; per block of the scan its sum */
+    SplatBuf slot;         /* per key: the sorted positions of each Gaussian's entries, tile order */
     size_t bytes;
     double t_blend, t_project;     /* wall seconds of the last call's stages (when profile is set) */
     double cpu_blend, cpu_project; /* and process CPU seconds */
