@@ -385,6 +385,38 @@ __kernel void splat_ranges(const uint n, const uint chunk, __global const ulong 
 // ---------------------------------------------------------------------------
 // blend
 
+/* any() / all() of a mask (lanes 0 / -1) as a tree of ORs / ANDs of its halves: PoCL's builtins
+ * cost the 1080p capture-sized frame's blend a third more (350 -> 265 ms CPU). Under Oclgrind
+ * (the host passes BLEND_BUILTIN_ANY) the builtins: its --uninitialized pass (21.10) crashed on
+ * the halves' tree. */
+#ifdef BLEND_BUILTIN_ANY
+#define v2_any any
+#define v2_all all
+#define v4_any any
+#define v4_all all
+#define v8_any any
+#define v8_all all
+#define v16_any any
+#define v16_all all
+#else
+#if BLEND_VW >= 2
+inline int v2_any(int2 m) { return (m.x | m.y) != 0; }
+inline int v2_all(int2 m) { return (m.x & m.y) != 0; }
+#endif
+#if BLEND_VW >= 4
+inline int v4_any(int4 m) { return v2_any(m.lo | m.hi); }
+inline int v4_all(int4 m) { return v2_all(m.lo & m.hi); }
+#endif
+#if BLEND_VW >= 8
+inline int v8_any(int8 m) { return v4_any(m.lo | m.hi); }
+inline int v8_all(int8 m) { return v4_all(m.lo & m.hi); }
+#endif
+#if BLEND_VW >= 16
+inline int v16_any(int16 m) { return v8_any(m.lo | m.hi); }
+inline int v16_all(int16 m) { return v8_all(m.lo & m.hi); }
+#endif
+#endif
+
 #if BLEND_VW == 1
 typedef float fv;
 typedef int iv;
@@ -399,8 +431,8 @@ typedef float2 fv;
 typedef int2 iv;
 #define V_IOTA ((float2)(0.0f, 1.0f))
 #define V_TRUE (-1)
-#define V_ANY(m) any(m)
-#define V_ALL(m) all(m)
+#define V_ANY(m) v2_any(m)
+#define V_ALL(m) v2_all(m)
 #define V_STORE(v, p) vstore2((v), 0, (p))
 #define V_STOREI(v, p) vstore2((v), 0, (p))
 #elif BLEND_VW == 4
@@ -408,8 +440,8 @@ typedef float4 fv;
 typedef int4 iv;
 #define V_IOTA ((float4)(0.0f, 1.0f, 2.0f, 3.0f))
 #define V_TRUE (-1)
-#define V_ANY(m) any(m)
-#define V_ALL(m) all(m)
+#define V_ANY(m) v4_any(m)
+#define V_ALL(m) v4_all(m)
 #define V_STORE(v, p) vstore4((v), 0, (p))
 #define V_STOREI(v, p) vstore4((v), 0, (p))
 #elif BLEND_VW == 8
@@ -417,8 +449,8 @@ typedef float8 fv;
 typedef int8 iv;
 #define V_IOTA ((float8)(0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f))
 #define V_TRUE (-1)
-#define V_ANY(m) any(m)
-#define V_ALL(m) all(m)
+#define V_ANY(m) v8_any(m)
+#define V_ALL(m) v8_all(m)
 #define V_STORE(v, p) vstore8((v), 0, (p))
 #define V_STOREI(v, p) vstore8((v), 0, (p))
 #elif BLEND_VW == 16
@@ -426,8 +458,8 @@ typedef float16 fv;
 typedef int16 iv;
 #define V_IOTA ((float16)(0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f, 8.0f, 9.0f, 10.0f, 11.0f, 12.0f, 13.0f, 14.0f, 15.0f))
 #define V_TRUE (-1)
-#define V_ANY(m) any(m)
-#define V_ALL(m) all(m)
+#define V_ANY(m) v16_any(m)
+#define V_ALL(m) v16_all(m)
 #define V_STORE(v, p) vstore16((v), 0, (p))
 #define V_STOREI(v, p) vstore16((v), 0, (p))
 #else

@@ -89,6 +89,7 @@ int splat_raster_init(SplatRaster *r, Clx *c) {
                       r->blend_vw, r->blend_rows, r->blend_batch, r->proj_vw, r->sort_bits, r->sort_chunk);
     /* other -D options of CLNERF_SPLAT_OPTS go to the build as they are */
     char extra[96] = "";
+    if (c->is_oclgrind) strcpy(extra, " -DBLEND_BUILTIN_ANY"); /* see kernels/splat.cl */
     for (const char *p = env ? env : ""; *p;) {
         while (*p == ' ') p++;
         size_t len = strcspn(p, " ");
