@@ -1,5 +1,6 @@
 /* test_forward_facing.c - forward-facing captures (LLFF, NDC) in the fast mode
- * (issue 34). A `clnerf synth --format llff` rig (20 views of 96x72, centres spread over
+ * (issue 34). A `clnerf synth --format llff --scene unbounded` rig (20 views of 96x72: the
+ * objects inside a textured background sphere; centres spread over
  * a patch, each looking a little aside):
  *  - test_ndc_box_holds_rays: every pixel ray of every camera, moved to NDC by the
  *    training's own kernels (rays_generate: rays.cl + ndc.cl), stays inside the scene box
@@ -9,10 +10,11 @@
  *    only: on this rig about a fifth of the rays leave it before the far bound, and the
  *    fast mode rendered those image corners black (the old box fails here: the fraction
  *    outside [-1, 1]^2 is printed).
- *  - test_corners_learned: `clnerf train --config configs/llff_ngp.txt` for 60 steps,
- *    then a training view rendered: the mean absolute error of its four corner blocks
- *    (12 x 9 px) is below 2x that of its centre block and below 0.12 (clipped rays leave
- *    black corners: the old box's corner error is several times the centre's).
+ *  - test_corners_learned: `clnerf train --config configs/llff_ngp.txt` (with a smaller
+ *    sample budget) for 60 steps, then every 4th training view rendered: the mean
+ *    absolute error of the views' four corner blocks (12 x 9 px) must be below 0.085 and
+ *    that of their centre block below 0.145. Measured: the shipped config (world rays,
+ *    contracted) 0.060 and 0.114; the old one (NDC rays in the NDC cube) 0.111 and 0.177.
  * TH_NO_OCLGRIND (runs the binary and trains; the kernels' Oclgrind tests are
  * test_rays.c and test_ndc.c). */
 #define _POSIX_C_SOURCE 200809L
@@ -28,13 +30,17 @@
 #include "scene/scene.h"
 #include "util/util.h"
 
+#define FF_STEPS "60"
+#define FF_CORNER_MAX 0.085
+#define FF_CENTRE_MAX 0.145
+
 static char g_out[1 << 16];
 static char g_syn[1024];
 
 static int setup(void **state) {
     (void)state;
     snprintf(g_syn, sizeof g_syn, "%s/ff_synth", th_tmpdir());
-    if (th_run_clif(g_out, sizeof g_out, "synth --out %s --format llff --size 96 --views 20 --quiet", g_syn)) {
+    if (th_run_clif(g_out, sizeof g_out, "synth --out %s --format llff --scene unbounded --size 96 --views 20 --quiet", g_syn)) {
         print_error("clnerf synth failed: %s\n", g_out);
         return -1;
     }
@@ -105,9 +111,63 @@ static void test_ndc_box_holds_rays(void **state) {
     scene_free(&s);
 }
 
+/* The mean absolute error of a block (bw x bh at x0, y0) of a render against its ground truth. */
+static double block_mae(const Image *a, const Image *b, int x0, int y0, int bw, int bh) {
+    double e = 0;
+    for (int y = y0; y < y0 + bh; y++)
+        for (int x = x0; x < x0 + bw; x++)
+            for (int k = 0; k < 3; k++)
+                e += fabs(a->px[((size_t)y * a->w + x) * a->c + k] - b->px[((size_t)y * b->w + x) * b->c + k]);
+    return e / (3.0 * bw * bh);
+}
+
+static void test_corners_learned(void **state) {
+    (void)state;
+    char run[1200];
+    snprintf(run, sizeof run, "%s/ff_run", th_tmpdir());
+    /* configs/llff_ngp.txt as shipped, with a smaller sample budget for a short test */
+    int rc = th_run_clif(g_out, sizeof g_out,
+                         "train --config configs/llff_ngp.txt --data %s --factor 1 --out %s --iters " FF_STEPS
+                         " --N_rand 1024 --target_sample_batch_size 32768 --i_print 1000",
+                         g_syn, run);
+    if (rc) fail_msg("train exited %d: %.2000s", rc, g_out);
+    rc = th_run_clif(g_out, sizeof g_out, "render --run %s --split train --every 4", run);
+    if (rc) fail_msg("render exited %d: %.2000s", rc, g_out);
+    double corner = 0, centre = 0;
+    int views = 0;
+    for (int i = 1; i < 20; i++) {
+        if (i % 8 == 0) continue;
+        char pr[1400], pg[1400];
+        snprintf(pr, sizeof pr, "%s/render_train/img_%04d.png", run, i);
+        snprintf(pg, sizeof pg, "%s/images/img_%04d.png", g_syn, i);
+        if (!cn_file_exists(pr)) continue;
+        Image a, b;
+        if (img_read(pr, &a) || img_read(pg, &b)) fail_msg("%s: %s", pr, cn_errmsg());
+        assert_true(a.w == b.w && a.h == b.h && a.c >= 3 && b.c >= 3);
+        int bw = a.w / 8, bh = a.h / 8;
+        double c4 = block_mae(&a, &b, 0, 0, bw, bh) + block_mae(&a, &b, a.w - bw, 0, bw, bh) +
+                    block_mae(&a, &b, 0, a.h - bh, bw, bh) + block_mae(&a, &b, a.w - bw, a.h - bh, bw, bh);
+        double ce = block_mae(&a, &b, (a.w - bw) / 2, (a.h - bh) / 2, bw, bh);
+        print_message("%s: corner blocks' mean absolute error %.4f, centre block's %.4f\n", pr, c4 / 4, ce);
+        corner += c4 / 4;
+        centre += ce;
+        views++;
+        img_free(&a);
+        img_free(&b);
+    }
+    assert_true(views >= 3);
+    corner /= views;
+    centre /= views;
+    print_message("%d training views after " FF_STEPS " steps: corners %.4f, centre %.4f (mean absolute error)\n", views,
+                  corner, centre);
+    assert_true(corner < FF_CORNER_MAX);
+    assert_true(centre < FF_CENTRE_MAX);
+}
+
 int main(void) {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_ndc_box_holds_rays),
+        cmocka_unit_test(test_corners_learned),
     };
     return cmocka_run_group_tests_name("forward_facing", tests, setup, NULL);
 }
