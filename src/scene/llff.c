@@ -28,9 +28,11 @@
  * - Bounds: NDC unless o->no_ndc (nerf-pytorch's default): s->ndc = 1, s->ndc_near = 1;
  *   the rays are moved to NDC on the device (kernels/ndc.cl), which sets each ray's near
  *   0 and far 1. The cameras and the scene keep the world bounds no_ndc uses, near =
- *   0.9 min(bounds), far = max(bounds) (SCENE_BOUNDS_FIXED), and the scene box is the
- *   NDC cube [-1, 1]^3 where the samples live (the fast mode's grid); with no_ndc, the
- *   box of the camera centres grown by far on every side.
+ *   0.9 min(bounds), far = max(bounds) (SCENE_BOUNDS_FIXED). The scene box (the fast
+ *   mode's grids; the vanilla model does not use it) is, in NDC, z in [-1, 1] and x, y
+ *   wide enough for every camera's rays from the near bound to infinity (ndc_box: the
+ *   NDC cube [-1, 1]^3 alone is the reference camera's frustum and clipped the others'
+ *   corners); with no_ndc, the box of the camera centres grown by far on every side.
  * - Config (src/train/train.c scene_opts_from_config): factor -> downscale (unless
  *   downscale or half_res is given), llffhold -> test_every, no_ndc; spherify is
  *   rejected by the config check. */
