@@ -157,8 +157,8 @@ def render_reference(binary, source, cam, workdir):
         json.dump(path, f)
     out = os.path.join(workdir, "render_ref")
     shutil.rmtree(out, ignore_errors=True)
-    src = source[:2] if "--splats" in source else source  # the path file holds the camera: no scene needed
-    r = subprocess.run([binary, "render"] + src + ["--path", pf, "--out", out],
+    # with --splats the scene stays: its format chooses the background (white for Blender) as in the viewer
+    r = subprocess.run([binary, "render"] + source + ["--path", pf, "--out", out],
                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     if r.returncode != 0:
         fail("clnerf render --path failed (%d):\n%s" % (r.returncode, r.stdout))
@@ -361,7 +361,7 @@ def main():
             note("2 keyframes saved as %s" % pf)
             out = os.path.join(a.out, "render_keyframes")
             shutil.rmtree(out, ignore_errors=True)
-            r = subprocess.run([a.bin, "render"] + source[:2] + ["--path", pf, "--frames", "4", "--out", out],
+            r = subprocess.run([a.bin, "render"] + source + ["--path", pf, "--frames", "4", "--out", out],
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
             frames = sorted(f for f in os.listdir(out) if re.match(r"path_\d{4}\.png$", f)) if r.returncode == 0 else []
             if r.returncode != 0 or len(frames) != 4:

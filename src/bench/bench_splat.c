@@ -220,14 +220,27 @@ static void bench_splat_scene(int which, int quick, Splats *s, SplatCamera *cam)
     }
 }
 
+/* CLNERF_BENCH_SPLAT_PLY=DIR: the rows' sets are also written as DIR/lego.ply and DIR/capture.ply
+ * (the viewer's frame-rate measurement opens them: tests/view_browser.py --fps). */
+static void maybe_write(const Splats *s, const char *name) {
+    const char *dir = getenv("CLNERF_BENCH_SPLAT_PLY");
+    if (!dir || !dir[0]) return;
+    char path[1200];
+    snprintf(path, sizeof path, "%s/%s.ply", dir, name);
+    if (cn_mkdirs(dir) || splats_write_ply(path, s)) cn_report();
+    else fprintf(stderr, "  splat: %d Gaussians written to %s\n", s->n, path);
+}
+
 void bench_hook_splat(Bench *b) {
     int q = b->quick;
     Splats s;
     SplatCamera cam;
     bench_splat_scene(0, q, &s, &cam);
+    maybe_write(&s, "lego");
     bench_case(b, q ? "lego 100k 200x200" : "lego 300k 400x400", &s, &cam, q ? 0.04 / 4 : 0.04);
     splats_free(&s);
     bench_splat_scene(1, q, &s, &cam);
+    maybe_write(&s, "capture");
     bench_case(b, q ? "capture 160k 960x540" : "capture 500k 1920x1080", &s, &cam, q ? 0.3 / 4 : 0.3);
     splats_free(&s);
 }

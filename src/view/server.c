@@ -215,6 +215,9 @@ int vw_server_wait(VwServer *s, double timeout_s) {
  * whose pixels the engine renders in about preview_s. */
 static int frame_divisor(const VwServer *s, const VwEngine *e, const VwFrameReq *r) {
     if (r->scale > 0) return r->scale;
+    /* a model that renders whole views (splats) spends its time per Gaussian, not per pixel:
+     * a smaller frame would hardly be quicker, so previews are full frames too */
+    if (e->m && e->m->render_view) return 1;
     double px = (double)r->cam.w * r->cam.h;
     double target = s->preview_px > 0 ? s->preview_px : e->rays_per_s > 0 ? e->rays_per_s * s->o.preview_s : 4096;
     /* at least 8x8 pixels: a full-size vanilla model renders a few hundred rays a second
