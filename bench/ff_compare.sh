@@ -12,7 +12,7 @@
 #            (504x378, the objects inside a textured background sphere), factor 1:
 #            17 train, 3 test
 # Settings: ARGS_A / ARGS_B (extra train options, default: the config as it is, and
-# --no_ndc True). Results: WORK_DIR/results.txt, one line a run.
+# --no_ndc False: NDC rays). Results: WORK_DIR/results.txt, one line a run.
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 BIN=${CLNERF_BIN:-$ROOT/clnerf}
@@ -53,7 +53,7 @@ run() { # NAME DATA extra...
         tee -a results.txt
 }
 read -r -a A <<<"${ARGS_A:-}"
-read -r -a B <<<"${ARGS_B:---no_ndc True}"
+read -r -a B <<<"${ARGS_B:---no_ndc False}"
 run fox_a foxllff "${A[@]}"
 run fox_b foxllff "${B[@]}"
 run synth_a synthff --factor 1 "${A[@]}"
