@@ -9,18 +9,7 @@
 #define PLANES_BASE 14
 #define OFF_B 512 /* kernels/splat_bwd.cl */
 
-static void bwd_need(SplatBackward *b, SplatBuf *s, size_t bytes) {
-    if (s->cap >= bytes && s->m) return;
-    size_t cap = s->cap ? s->cap : 256;
-    while (cap < bytes) cap *= 2;
-    if (s->m) {
-        clx_free(b->c, s->m);
-        b->bytes -= s->cap;
-    }
-    s->m = clx_alloc(b->c, cap);
-    s->cap = cap;
-    b->bytes += cap;
-}
+static void bwd_need(SplatBackward *b, SplatBuf *s, size_t bytes) { splat_buf_need(b->c, s, bytes, &b->bytes); }
 
 /* process CPU seconds (the host thread and the runtime's worker threads) */
 static double cpu_now(void) {
@@ -88,17 +77,9 @@ int splat_backward(SplatRaster *r, SplatBackward *b, const SplatCamera *cam, con
         u0 = u1;
     }
     /* the camera as splat_project packs it */
-    const float *R = cam->w2c;
     cl_float16 cm;
-    for (int i = 0; i < 3; i++) {
-        for (int j = 0; j < 3; j++) cm.s[3 * i + j] = R[4 * i + j];
-        cm.s[9 + i] = R[4 * i + 3];
-    }
-    cm.s[12] = cam->fx; cm.s[13] = cam->fy; cm.s[14] = cam->cx; cm.s[15] = cam->cy;
-    cl_float4 cp = {{-(R[0] * R[3] + R[4] * R[7] + R[8] * R[11]), -(R[1] * R[3] + R[5] * R[7] + R[9] * R[11]),
-                     -(R[2] * R[3] + R[6] * R[7] + R[10] * R[11]), 0.0f}};
-    cl_float4 lim;
-    splat_camera_limits(cam, lim.s);
+    cl_float4 cp, lim;
+    splat_camera_pack(cam, &cm, &cp, &lim);
     cl_int4 dims = {{cam->w, cam->h, r->tiles_x, r->tiles_y}};
     cl_int n = r->n, ld = r->ld, K = SPLAT_REST_PER_CHANNEL(r->sh_degree), deg = r->deg;
     /* each Gaussian's entries: offsets (a scan of the tiles touched), then the slots */

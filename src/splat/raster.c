@@ -17,17 +17,21 @@ static int planes(int deg) { return PLANES_BASE + 3 * SPLAT_REST_PER_CHANNEL(deg
 // ----------------------------------------------------------------------------
 // buffers: grow by doubling, never shrink
 
-static void buf_need(SplatRaster *r, SplatBuf *b, size_t bytes) {
+void splat_buf_need(Clx *c, SplatBuf *b, size_t bytes, size_t *held) {
     if (b->cap >= bytes && b->m) return;
     size_t cap = b->cap ? b->cap : 256;
     while (cap < bytes) cap *= 2;
     if (b->m) {
-        clx_free(r->c, b->m);
-        r->bytes -= b->cap;
+        clx_free(c, b->m);
+        *held -= b->cap;
     }
-    b->m = clx_alloc(r->c, cap);
+    b->m = clx_alloc(c, cap);
     b->cap = cap;
-    r->bytes += cap;
+    *held += cap;
+}
+
+static void buf_need(SplatRaster *r, SplatBuf *b, size_t bytes) {
+    splat_buf_need(r->c, b, bytes, &r->bytes);
     if (r->bytes > r->peak_bytes) r->peak_bytes = r->bytes;
 }
 
@@ -212,6 +216,20 @@ static double stage_mark(SplatRaster *r, double *acc, double t0) {
     return t;
 }
 
+void splat_camera_pack(const SplatCamera *cam, cl_float16 *cm, cl_float4 *cp, cl_float4 *lim) {
+    const float *R = cam->w2c;
+    for (int i = 0; i < 3; i++) {
+        for (int j = 0; j < 3; j++) cm->s[3 * i + j] = R[4 * i + j];
+        cm->s[9 + i] = R[4 * i + 3];
+    }
+    cm->s[12] = cam->fx; cm->s[13] = cam->fy; cm->s[14] = cam->cx; cm->s[15] = cam->cy;
+    /* camera centre -R^T t */
+    cl_float4 c = {{-(R[0] * R[3] + R[4] * R[7] + R[8] * R[11]), -(R[1] * R[3] + R[5] * R[7] + R[9] * R[11]),
+                    -(R[2] * R[3] + R[6] * R[7] + R[10] * R[11]), 0.0f}};
+    *cp = c;
+    splat_camera_limits(cam, lim->s);
+}
+
 int splat_project(SplatRaster *r, const SplatCamera *cam) {
     const float *R = cam->w2c;
     int ok = cam->w > 0 && cam->h > 0 && cam->w <= 65536 && cam->h <= 65536 && isfinite(cam->fx) &&
@@ -226,16 +244,8 @@ int splat_project(SplatRaster *r, const SplatCamera *cam) {
     r->tiles_x = (cam->w + SPLAT_TILE - 1) / SPLAT_TILE;
     r->tiles_y = (cam->h + SPLAT_TILE - 1) / SPLAT_TILE;
     cl_float16 cm;
-    for (int i = 0; i < 3; i++) {
-        for (int j = 0; j < 3; j++) cm.s[3 * i + j] = R[4 * i + j];
-        cm.s[9 + i] = R[4 * i + 3];
-    }
-    cm.s[12] = cam->fx; cm.s[13] = cam->fy; cm.s[14] = cam->cx; cm.s[15] = cam->cy;
-    /* camera centre -R^T t */
-    cl_float4 cp = {{-(R[0] * R[3] + R[4] * R[7] + R[8] * R[11]), -(R[1] * R[3] + R[5] * R[7] + R[9] * R[11]),
-                     -(R[2] * R[3] + R[6] * R[7] + R[10] * R[11]), 0.0f}};
-    cl_float4 lim;
-    splat_camera_limits(cam, lim.s);
+    cl_float4 cp, lim;
+    splat_camera_pack(cam, &cm, &cp, &lim);
     cl_int4 dims = {{cam->w, cam->h, r->tiles_x, r->tiles_y}};
     cl_int n = r->n, ld = r->ld, K = SPLAT_REST_PER_CHANNEL(r->sh_degree), deg = r->deg;
     cl_kernel k = r->k_project;

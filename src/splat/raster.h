@@ -26,6 +26,10 @@ typedef struct SplatBuf {
     size_t cap; /* bytes */
 } SplatBuf;
 
+/* b holds at least `bytes` (grown by doubling from 256, the old contents dropped); *held counts the
+ * bytes of the buffers it serves. */
+void splat_buf_need(Clx *c, SplatBuf *b, size_t bytes, size_t *held);
+
 typedef struct SplatRaster {
     Clx *c;
     /* the uploaded set: planes of ld floats (see kernels/splat.cl) */
@@ -96,5 +100,8 @@ size_t splat_raster_bytes_per_pixel(void);
 /* The camera's Jacobian clamp: t.x/t.z to [-lim[0], lim[1]], t.y/t.z to [-lim[2], lim[3]]
  * (the reference's +-1.3 tan(fov/2) when the principal point is the image centre). */
 void splat_camera_limits(const SplatCamera *cam, float lim[4]);
+/* The camera as the kernels take it (splat_project, the backward): cm = R (9), t (3), fx fy cx cy;
+ * cp = the camera centre -R^T t; lim = splat_camera_limits. */
+void splat_camera_pack(const SplatCamera *cam, cl_float16 *cm, cl_float4 *cp, cl_float4 *lim);
 
 #endif
