@@ -16,6 +16,7 @@
 #include "harness.h"
 #include "ref/splat_bwd_ref.h"
 #include "ref/splat_ref.h"
+#include "ref/splat_scene.h"
 #include "splat/backward.h"
 #include "splat/raster.h"
 #include "util/util.h"
@@ -29,18 +30,8 @@
 #define TOL_FD_REL 1e-4
 #define FD_STEP 1e-6
 
-static SplatRaster *raster(void) {
-    static SplatRaster r;
-    static int ready;
-    if (!ready) {
-        if (splat_raster_init(&r, th_cl()) != 0) {
-            cn_report();
-            fail_msg("splat_raster_init failed");
-        }
-        ready = 1;
-    }
-    return &r;
-}
+/* the test process's rasterizer on the device under test (built at the first call) */
+#define raster splat_scene_raster
 
 static SplatBackward *bwd(void) {
     static SplatBackward b;
@@ -58,44 +49,16 @@ static SplatBackward *bwd(void) {
 // ----------------------------------------------------------------------------
 // the scene
 
-static void normalize3(float *v) {
-    float l = sqrtf(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-    for (int k = 0; k < 3; k++) v[k] /= l;
-}
-
 static const float EYE[3] = {0.3f, -4.0f, 0.8f}, AT[3] = {0, 0, 0};
 
-static void axes(float x[3], float y[3], float z[3]) {
-    float up[3] = {0, 0, 1};
-    for (int k = 0; k < 3; k++) z[k] = AT[k] - EYE[k];
-    normalize3(z);
-    x[0] = z[1] * up[2] - z[2] * up[1]; x[1] = z[2] * up[0] - z[0] * up[2]; x[2] = z[0] * up[1] - z[1] * up[0];
-    normalize3(x);
-    y[0] = z[1] * x[2] - z[2] * x[1]; y[1] = z[2] * x[0] - z[0] * x[2]; y[2] = z[0] * x[1] - z[1] * x[0];
-}
-
 static void cam_main(SplatCamera *cam, int w, int h) {
-    float x[3], y[3], z[3];
-    axes(x, y, z);
-    const float *rows[3] = {x, y, z};
-    memset(cam, 0, sizeof *cam);
-    cam->w = w; cam->h = h;
-    cam->fx = 1.1f * (float)w; cam->fy = 1.12f * (float)w; cam->cx = 0.5f * (float)w + 0.7f; cam->cy = 0.5f * (float)h - 0.4f;
-    for (int i = 0; i < 3; i++) {
-        for (int j = 0; j < 3; j++) cam->w2c[4 * i + j] = rows[i][j];
-        cam->w2c[4 * i + 3] = -(rows[i][0] * EYE[0] + rows[i][1] * EYE[1] + rows[i][2] * EYE[2]);
-    }
+    splat_scene_look_at(cam, EYE, AT, w, h, 1.1f * (float)w, 1.12f * (float)w, 0.5f * (float)w + 0.7f,
+                        0.5f * (float)h - 0.4f);
 }
 
-static void view_point(float *p, float d, float ox, float oy) {
-    float x[3], y[3], z[3];
-    axes(x, y, z);
-    for (int k = 0; k < 3; k++) p[k] = EYE[k] + d * (z[k] + ox * x[k] + oy * y[k]);
-}
+static void view_point(float *p, float d, float ox, float oy) { splat_scene_view_point(EYE, AT, p, d, ox, oy); }
 
-static float U(uint32_t seed, uint32_t stream, uint32_t i, float lo, float hi) {
-    return lo + (hi - lo) * cn_rng_uniform(seed, stream, i);
-}
+#define U splat_scene_uniform
 
 enum { STACK0 = 0, NSTACK = 5, CAPPED = 5, JCLAMP = 6, SHCLAMP = 7, NSPECIAL = 8 };
 

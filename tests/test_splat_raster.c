@@ -13,6 +13,7 @@
 
 #include "harness.h"
 #include "ref/splat_ref.h"
+#include "ref/splat_scene.h"
 #include "splat/raster.h"
 #include "util/util.h"
 
@@ -24,65 +25,29 @@
 #define TOL_IMG 1e-5
 #define TOL_FIXTURE 1e-4
 
-static SplatRaster *raster(void) {
-    static SplatRaster r;
-    static int ready;
-    if (!ready) {
-        if (splat_raster_init(&r, th_cl()) != 0) {
-            cn_report();
-            fail_msg("splat_raster_init failed");
-        }
-        ready = 1;
-    }
-    return &r;
-}
+/* the test process's rasterizer on the device under test (built at the first call) */
+#define raster splat_scene_raster
 
 // ----------------------------------------------------------------------------
 // scenes
 
-static void normalize3(float *v) {
-    float l = sqrtf(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-    for (int k = 0; k < 3; k++) v[k] /= l;
-}
+static const float EYE[3] = {0.3f, -4.0f, 0.8f}, AT[3] = {0, 0, 0};
 
-/* OpenCV axes: z forward, x right, y down (world up +z). */
+/* fy = 1.02 fx: the tests' cameras are not square */
 static void look_at(SplatCamera *cam, const float eye[3], const float at[3], int w, int h, float fx, float cx,
                     float cy) {
-    float z[3] = {at[0] - eye[0], at[1] - eye[1], at[2] - eye[2]}, up[3] = {0, 0, 1};
-    normalize3(z);
-    float x[3] = {z[1] * up[2] - z[2] * up[1], z[2] * up[0] - z[0] * up[2], z[0] * up[1] - z[1] * up[0]};
-    normalize3(x);
-    float y[3] = {z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2], z[0] * x[1] - z[1] * x[0]};
-    const float *rows[3] = {x, y, z};
-    memset(cam, 0, sizeof *cam);
-    cam->w = w; cam->h = h;
-    cam->fx = fx; cam->fy = fx * 1.02f; cam->cx = cx; cam->cy = cy;
-    for (int i = 0; i < 3; i++) {
-        for (int j = 0; j < 3; j++) cam->w2c[4 * i + j] = rows[i][j];
-        cam->w2c[4 * i + 3] = -(rows[i][0] * eye[0] + rows[i][1] * eye[1] + rows[i][2] * eye[2]);
-    }
+    splat_scene_look_at(cam, eye, at, w, h, fx, fx * 1.02f, cx, cy);
 }
-
-static const float EYE[3] = {0.3f, -4.0f, 0.8f}, AT[3] = {0, 0, 0};
 
 static void cam_main(SplatCamera *cam, int w, int h) {
     look_at(cam, EYE, AT, w, h, 1.1f * (float)w, 0.5f * (float)w, 0.5f * (float)h);
 }
 
-static float U(uint32_t seed, uint32_t stream, uint32_t i, float lo, float hi) {
-    return lo + (hi - lo) * cn_rng_uniform(seed, stream, i);
-}
+#define U splat_scene_uniform
 
 /* A point at view depth d (along the main camera's axis) with lateral offsets (ox, oy) in
  * units of d. */
-static void view_point(float *p, float d, float ox, float oy) {
-    float z[3] = {AT[0] - EYE[0], AT[1] - EYE[1], AT[2] - EYE[2]}, up[3] = {0, 0, 1};
-    normalize3(z);
-    float x[3] = {z[1] * up[2] - z[2] * up[1], z[2] * up[0] - z[0] * up[2], z[0] * up[1] - z[1] * up[0]};
-    normalize3(x);
-    float y[3] = {z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2], z[0] * x[1] - z[1] * x[0]};
-    for (int k = 0; k < 3; k++) p[k] = EYE[k] + d * (z[k] + ox * x[k] + oy * y[k]);
-}
+static void view_point(float *p, float d, float ox, float oy) { splat_scene_view_point(EYE, AT, p, d, ox, oy); }
 
 enum { SPECIAL = 14 };
 
